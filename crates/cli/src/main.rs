@@ -1,0 +1,44 @@
+//! The `diversign` binary: subcommands wire the library crates together; no logic lives here.
+
+mod demo;
+mod replay;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Command an underwater robot with hand gestures.
+#[derive(Parser)]
+#[command(name = "diversign", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Replay a recognition log through the interaction logic and measure it.
+    Replay(replay::ReplayArgs),
+    /// Run the main job on the bundled default input and print its results.
+    Demo(demo::DemoArgs),
+}
+
+/// The repository's `data/` folder (bundled fixtures, vocabulary, reference set).
+pub fn data_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("DIVERSIGN_DATA") {
+        return PathBuf::from(d);
+    }
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data"))
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result: Result<()> = match cli.command {
+        Cmd::Replay(a) => replay::run(a),
+        Cmd::Demo(a) => demo::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,248 @@
+//! End-to-end tests of `diversign replay` and `diversign demo`, driving the real binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_diversign"))
+}
+
+fn data(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn commands(path: &Path) -> Vec<(f64, String)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["t"].as_f64().unwrap(), v["command"].as_str().unwrap().to_string())
+        })
+        .collect()
+}
+
+fn names(c: &[(f64, String)]) -> Vec<&str> {
+    c.iter().map(|(_, n)| n.as_str()).collect()
+}
+
+#[test]
+fn example_session_gives_the_expected_commands_under_each_condition() {
+    let out = tmp("all");
+    let o = run(&[
+        "replay",
+        "--log",
+        data("sessions/example/recognitions.jsonl").to_str().unwrap(),
+        "--trials",
+        data("sessions/example/trials.csv").to_str().unwrap(),
+        "--condition",
+        "all",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let full = commands(&out.join("full/commands.jsonl"));
+    assert_eq!(
+        names(&full),
+        ["hold", "descend", "hold", "left", "hold", "track", "track_end", "hold", "ascend"]
+    );
+    // Surfacing confirmed 0.3 s after its first frame at 24.0.
+    assert!((full[8].0 - 24.3).abs() < 1e-9);
+    let hold = commands(&out.join("hold/commands.jsonl"));
+    assert_eq!(
+        names(&hold),
+        ["hold", "descend", "hold", "ascend", "hold", "track", "track_end", "hold", "ascend"]
+    );
+    assert!((hold[6].0 - 18.5).abs() < 1e-9, "track_end at the dropout");
+    let direct = commands(&out.join("direct/commands.jsonl"));
+    assert_eq!(names(&direct)[..4], ["hold", "descend", "left", "hold"]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("hold/metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["n_trials"], 4);
+    assert_eq!(m["n_intervals"], 3);
+    assert_eq!(m["mtr"], 0.25);
+    assert_eq!(m["iftr"], 0.0);
+    assert_eq!(m["incorrect"], 0.25);
+    assert_eq!(m["condition"], "hold");
+    let md = std::fs::read_to_string(out.join("comparison.md")).unwrap();
+    assert!(md.contains("| direct | 0.00% (0/4) | 33.33% (1/3) |"), "{md}");
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    // The table printed on stdout is the Markdown file.
+    assert_eq!(String::from_utf8_lossy(&o.stdout), md);
+}
+
+#[test]
+fn flags_change_the_parameters() {
+    let out = tmp("flags");
+    let o = run(&[
+        "replay",
+        "--log",
+        data("sessions/example/recognitions.jsonl").to_str().unwrap(),
+        "--condition",
+        "full",
+        "--confirm",
+        "Surfacing=0",
+        "--track-persistence",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c = commands(&out.join("commands.jsonl"));
+    // Without confirmation the transient Surfacing at 9.0 is issued; a 0.5 s persistence ends
+    // Tracking during the 1 s dropout, at the deadline 18.4667 + 0.5.
+    assert_eq!(c[3], (9.0, "ascend".to_string()));
+    assert_eq!(c[6].1, "track_end");
+    assert!((c[6].0 - (18.466667 + 0.5)).abs() < 1e-6, "{c:?}");
+    assert!(!out.join("metrics.json").exists(), "no metrics without --trials");
+}
+
+#[test]
+fn sessions_replay_from_fresh_machines_and_echo_their_ids() {
+    let dir = tmp("sessions");
+    let log = dir.join("log.jsonl");
+    std::fs::write(
+        &log,
+        "{\"t\":0,\"label\":\"Hold\",\"session\":1}\n{\"t\":0,\"label\":\"Hold\",\"session\":\"b\"}\n{\"t\":1,\"label\":\"Left\",\"session\":1}\n{\"t\":0.5,\"label\":\"Right\",\"session\":\"b\"}\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "replay",
+        "--log",
+        log.to_str().unwrap(),
+        "--condition",
+        "hold",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(dir.join("commands.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines,
+        [
+            "{\"t\":0.0,\"command\":\"hold\",\"session\":1}",
+            "{\"t\":1.0,\"command\":\"left\",\"session\":1}",
+            "{\"t\":0.0,\"command\":\"hold\",\"session\":\"b\"}",
+            "{\"t\":0.5,\"command\":\"right\",\"session\":\"b\"}",
+        ]
+    );
+}
+
+fn expect_failure(args: &[&str], needle: &str) {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "expected failure for {args:?}");
+    assert!(err.contains(needle), "stderr {err:?} lacks {needle:?}");
+}
+
+#[test]
+fn bad_logs_and_trials_fail_with_file_and_line() {
+    let dir = tmp("bad");
+    let cases = [
+        ("nojson.jsonl", "{\"t\":0,\"label\":\"Hold\"}\n{oops\n", "nojson.jsonl:2: bad JSON"),
+        ("not.jsonl", "{\"label\":\"Hold\"}\n", "not.jsonl:1: missing field `t`"),
+        ("str.jsonl", "{\"t\":\"x\",\"label\":\"Hold\"}\n", "str.jsonl:1: `t` must be a number"),
+        ("nan.jsonl", "{\"t\":NaN,\"label\":\"Hold\"}\n", "nan.jsonl:1: bad JSON"),
+        (
+            "back.jsonl",
+            "{\"t\":2,\"label\":\"Hold\"}\n{\"t\":1,\"label\":\"Hold\"}\n",
+            "back.jsonl:2: time goes backwards",
+        ),
+        ("unk.jsonl", "{\"t\":2,\"label\":\"Wave\"}\n", "unk.jsonl:1: unknown label \"Wave\""),
+    ];
+    for (name, text, needle) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        expect_failure(&["replay", "--log", p.to_str().unwrap(), "--out", dir.to_str().unwrap()], needle);
+    }
+    // The unknown label is accepted as REJECT only on request.
+    let p = dir.join("unk.jsonl");
+    let o = run(&[
+        "replay",
+        "--log",
+        p.to_str().unwrap(),
+        "--unknown-label-as-reject",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let good = data("sessions/example/recognitions.jsonl");
+    let trials = [
+        ("cols.csv", "session,start,intent\n", "cols.csv:1: missing column `end`"),
+        (
+            "order.csv",
+            "session,start,end,intent\nexample,5,4,Diving\n",
+            "order.csv:2: end 4 is before start 5",
+        ),
+        (
+            "intent.csv",
+            "session,start,end,intent\nexample,1,4,Jump\n",
+            "intent.csv:2: unknown intent \"Jump\"",
+        ),
+        (
+            "sess.csv",
+            "session,start,end,intent\nnope,1,4,Left\n",
+            "sess.csv:2: session \"nope\" is not in the log",
+        ),
+        (
+            "overlap.csv",
+            "session,start,end,intent\nexample,1,4,Left\nexample,3,6,Left\n",
+            "overlap.csv:3: trial overlaps",
+        ),
+    ];
+    for (name, text, needle) in trials {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        expect_failure(
+            &[
+                "replay",
+                "--log",
+                good.to_str().unwrap(),
+                "--trials",
+                p.to_str().unwrap(),
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            needle,
+        );
+    }
+    expect_failure(
+        &["replay", "--log", good.to_str().unwrap(), "--condition", "fast", "--out", dir.to_str().unwrap()],
+        "unknown condition",
+    );
+    expect_failure(
+        &["replay", "--log", good.to_str().unwrap(), "--confirm", "Jump=1", "--out", dir.to_str().unwrap()],
+        "no gesture named",
+    );
+    expect_failure(
+        &["replay", "--log", good.to_str().unwrap(), "--auth-window", "-1", "--out", dir.to_str().unwrap()],
+        "--auth-window",
+    );
+    expect_failure(
+        &["replay", "--log", "/nonexistent/log.jsonl", "--out", dir.to_str().unwrap()],
+        "/nonexistent/log.jsonl",
+    );
+}
+
+#[test]
+fn demo_prints_the_table() {
+    let out = tmp("demo");
+    let o = run(&["demo", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("| full |"), "{s}");
+    assert!(out.join("full/states.jsonl").exists());
+}

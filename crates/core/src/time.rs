@@ -1,0 +1,87 @@
+//! Timestamps as integer microseconds, so that deadline comparisons are exact.
+
+use std::fmt;
+
+/// An instant on a recording's own clock, in integer microseconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub struct Timestamp(pub i64);
+
+/// Error converting seconds to a timestamp or duration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TimeError {
+    /// The value was NaN or infinite.
+    #[error("time {0} is not a finite number")]
+    NotFinite(f64),
+    /// The value does not fit in 64-bit microseconds.
+    #[error("time {0} s is out of range")]
+    OutOfRange(f64),
+}
+
+/// Converts seconds to integer microseconds, rounding to the nearest microsecond.
+pub fn secs_to_micros(secs: f64) -> Result<i64, TimeError> {
+    if !secs.is_finite() {
+        return Err(TimeError::NotFinite(secs));
+    }
+    let us = (secs * 1e6).round();
+    // ±2^53 µs is ±285 years: far beyond any session, and exact in f64.
+    if us.abs() > 9.007_199_254_740_992e15 {
+        return Err(TimeError::OutOfRange(secs));
+    }
+    Ok(us as i64)
+}
+
+impl Timestamp {
+    /// A timestamp from seconds (rounded to the microsecond).
+    pub fn from_secs(secs: f64) -> Result<Self, TimeError> {
+        secs_to_micros(secs).map(Timestamp)
+    }
+
+    /// A timestamp from integer microseconds.
+    pub const fn from_micros(us: i64) -> Self {
+        Timestamp(us)
+    }
+
+    /// The timestamp in microseconds.
+    pub const fn micros(self) -> i64 {
+        self.0
+    }
+
+    /// The timestamp in seconds.
+    pub fn secs(self) -> f64 {
+        self.0 as f64 / 1e6
+    }
+
+    /// This instant plus a duration in microseconds (saturating).
+    pub const fn plus(self, us: i64) -> Self {
+        Timestamp(self.0.saturating_add(us))
+    }
+}
+
+impl fmt::Display for Timestamp {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:.6}s", self.secs())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thirty_fps_steps_land_exactly() {
+        // 15 frames at 1/30 s is 0.5 s exactly in microseconds, although the f64 sum is not.
+        let mut t = 0.0f64;
+        for _ in 0..15 {
+            t += 1.0 / 30.0;
+        }
+        assert!(t < 0.5);
+        assert_eq!(Timestamp::from_secs(t).unwrap(), Timestamp::from_secs(0.5).unwrap());
+    }
+
+    #[test]
+    fn rejects_non_finite() {
+        assert!(Timestamp::from_secs(f64::NAN).is_err());
+        assert!(Timestamp::from_secs(f64::INFINITY).is_err());
+        assert!(Timestamp::from_secs(1e300).is_err());
+    }
+}

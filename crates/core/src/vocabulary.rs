@@ -1,0 +1,275 @@
+//! The gesture vocabulary: gesture names, their hand count, command binding and confirmation time.
+//!
+//! The file format is a small CSV (see `data/vocabulary.csv`): `#` lines are comments, then the header
+//! `gesture,command,hands,confirm_s,shape`, then one row per gesture.
+
+use crate::{secs_to_micros, Command};
+use std::fmt;
+use std::path::Path;
+
+/// Index of a gesture in its [`Vocabulary`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct GestureId(pub u16);
+
+/// One recognition outcome: a gesture, a hand with no confident class, or no hand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Label {
+    /// A gesture of the vocabulary.
+    Gesture(GestureId),
+    /// A hand was seen but no class was confident (the rejection gate refused).
+    Reject,
+    /// No hand in the frame.
+    None,
+}
+
+/// The wire name of the rejection label.
+pub const REJECT: &str = "REJECT";
+/// The wire name of the no-hand label.
+pub const NONE: &str = "NONE";
+
+/// One gesture of the vocabulary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GestureDef {
+    /// Name used in reference sets, logs and annotations.
+    pub name: String,
+    /// The command the gesture asks for.
+    pub command: Command,
+    /// Hands the gesture uses (1 or 2).
+    pub hands: u8,
+    /// Temporal confirmation time in microseconds (0 = issue at once).
+    pub confirm_us: i64,
+    /// Free-text description of the hand shape.
+    pub shape: String,
+}
+
+/// Error reading a vocabulary file.
+#[derive(Debug, thiserror::Error)]
+pub enum VocabularyError {
+    /// The file could not be read.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A line of the file is wrong.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The file.
+        file: String,
+        /// 1-based line number (0 for the file as a whole).
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+/// The set of gestures the system knows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Vocabulary {
+    gestures: Vec<GestureDef>,
+}
+
+const DEFAULT_VOCABULARY: &str = include_str!("../../../data/vocabulary.csv");
+const HEADER: [&str; 5] = ["gesture", "command", "hands", "confirm_s", "shape"];
+
+impl Vocabulary {
+    /// The bundled default vocabulary (SPEC.md §2).
+    pub fn default_set() -> Self {
+        // The bundled file is checked by a unit test; a failure here is a build defect.
+        Self::parse(DEFAULT_VOCABULARY, "<bundled vocabulary.csv>").expect("bundled vocabulary is valid")
+    }
+
+    /// Reads a vocabulary file.
+    pub fn load(path: &Path) -> Result<Self, VocabularyError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| VocabularyError::Io { file: file.clone(), source })?;
+        Self::parse(&text, &file)
+    }
+
+    /// Parses vocabulary text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, VocabularyError> {
+        let err = |line: usize, msg: String| VocabularyError::Line { file: file.to_string(), line, msg };
+        let mut header_seen = false;
+        let mut gestures: Vec<GestureDef> = Vec::new();
+        for (i, raw) in text.lines().enumerate() {
+            let line_no = i + 1;
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.splitn(5, ',').map(str::trim).collect();
+            if !header_seen {
+                if fields != HEADER {
+                    return Err(err(
+                        line_no,
+                        format!("expected header `{}`, found `{line}`", HEADER.join(",")),
+                    ));
+                }
+                header_seen = true;
+                continue;
+            }
+            if fields.len() < 4 {
+                return Err(err(
+                    line_no,
+                    format!("expected 5 fields ({}), found {}", HEADER.join(","), fields.len()),
+                ));
+            }
+            let name = fields[0].to_string();
+            if name.is_empty() || name.contains(char::is_whitespace) {
+                return Err(err(line_no, format!("gesture name {name:?} must be non-empty with no spaces")));
+            }
+            if name.eq_ignore_ascii_case(REJECT) || name.eq_ignore_ascii_case(NONE) {
+                return Err(err(line_no, format!("gesture name {name:?} is reserved")));
+            }
+            if gestures.iter().any(|g| g.name.eq_ignore_ascii_case(&name)) {
+                return Err(err(line_no, format!("duplicate gesture name {name:?}")));
+            }
+            let command: Command = fields[1].parse().map_err(|e| err(line_no, format!("{e}")))?;
+            if command == Command::TrackEnd {
+                return Err(err(line_no, "track_end is issued by the logic, not bound to a gesture".into()));
+            }
+            let hands: u8 = match fields[2] {
+                "1" => 1,
+                "2" => 2,
+                other => return Err(err(line_no, format!("hands must be 1 or 2, found {other:?}"))),
+            };
+            let confirm_s: f64 = fields[3]
+                .parse()
+                .map_err(|_| err(line_no, format!("confirm_s {:?} is not a number", fields[3])))?;
+            if confirm_s.is_nan() || confirm_s < 0.0 {
+                return Err(err(line_no, format!("confirm_s must be >= 0, found {}", fields[3])));
+            }
+            let confirm_us = secs_to_micros(confirm_s).map_err(|e| err(line_no, e.to_string()))?;
+            let shape = fields.get(4).copied().unwrap_or("").to_string();
+            gestures.push(GestureDef { name, command, hands, confirm_us, shape });
+        }
+        if !header_seen {
+            return Err(err(0, "empty vocabulary (no header)".into()));
+        }
+        if !gestures.iter().any(|g| g.command == Command::Hold) {
+            return Err(err(
+                0,
+                "no gesture is bound to `hold`: the authorisation gesture is required".into(),
+            ));
+        }
+        if gestures.len() > u16::MAX as usize {
+            return Err(err(0, "too many gestures".into()));
+        }
+        Ok(Vocabulary { gestures })
+    }
+
+    /// All gestures, indexed by [`GestureId`].
+    pub fn gestures(&self) -> &[GestureDef] {
+        &self.gestures
+    }
+
+    /// Number of gestures.
+    pub fn len(&self) -> usize {
+        self.gestures.len()
+    }
+
+    /// True if there are no gestures (never the case for a parsed vocabulary).
+    pub fn is_empty(&self) -> bool {
+        self.gestures.is_empty()
+    }
+
+    /// The definition of a gesture.
+    pub fn get(&self, id: GestureId) -> &GestureDef {
+        &self.gestures[id.0 as usize]
+    }
+
+    /// Looks a gesture up by exact name.
+    pub fn id(&self, name: &str) -> Option<GestureId> {
+        self.gestures.iter().position(|g| g.name == name).map(|i| GestureId(i as u16))
+    }
+
+    /// Parses a label name: a gesture name, `REJECT` or `NONE`.
+    pub fn label(&self, name: &str) -> Option<Label> {
+        match name {
+            REJECT => Some(Label::Reject),
+            NONE => Some(Label::None),
+            _ => self.id(name).map(Label::Gesture),
+        }
+    }
+
+    /// The wire name of a label.
+    pub fn label_name(&self, label: Label) -> &str {
+        match label {
+            Label::Gesture(id) => &self.get(id).name,
+            Label::Reject => REJECT,
+            Label::None => NONE,
+        }
+    }
+
+    /// The command bound to a gesture.
+    pub fn command(&self, id: GestureId) -> Command {
+        self.get(id).command
+    }
+
+    /// Iterates over `(id, definition)`.
+    pub fn iter(&self) -> impl Iterator<Item = (GestureId, &GestureDef)> {
+        self.gestures.iter().enumerate().map(|(i, g)| (GestureId(i as u16), g))
+    }
+
+    /// Sets a gesture's confirmation time.
+    pub fn set_confirm(&mut self, id: GestureId, confirm_us: i64) {
+        self.gestures[id.0 as usize].confirm_us = confirm_us.max(0);
+    }
+}
+
+impl fmt::Display for Vocabulary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "{}", HEADER.join(","))?;
+        for g in &self.gestures {
+            writeln!(f, "{},{},{},{},{}", g.name, g.command, g.hands, g.confirm_us as f64 / 1e6, g.shape)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bundled_vocabulary_is_the_spec_default() {
+        let v = Vocabulary::default_set();
+        let names: Vec<&str> = v.gestures().iter().map(|g| g.name.as_str()).collect();
+        assert_eq!(names, ["Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"]);
+        let surf = v.id("Surfacing").unwrap();
+        assert_eq!(v.get(surf).confirm_us, 300_000);
+        assert_eq!(v.command(surf), Command::Ascend);
+        assert_eq!(v.get(v.id("SurfacingTop").unwrap()).hands, 2);
+        assert_eq!(v.label("REJECT"), Some(Label::Reject));
+        assert_eq!(v.label("NONE"), Some(Label::None));
+        assert_eq!(v.label("hold"), None);
+    }
+
+    #[test]
+    fn round_trips_through_display() {
+        let v = Vocabulary::default_set();
+        let again = Vocabulary::parse(&v.to_string(), "x").unwrap();
+        assert_eq!(v, again);
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let bad = "gesture,command,hands,confirm_s,shape\nHold,hold,1,0,palm\nFoo,fly,1,0,x\n";
+        let e = Vocabulary::parse(bad, "v.csv").unwrap_err().to_string();
+        assert!(e.starts_with("v.csv:3:"), "{e}");
+        assert!(e.contains("fly"), "{e}");
+        let dup = "gesture,command,hands,confirm_s,shape\nHold,hold,1,0,a\nhold,hold,1,0,b\n";
+        assert!(Vocabulary::parse(dup, "v").unwrap_err().to_string().contains("duplicate"));
+        let no_hold = "gesture,command,hands,confirm_s,shape\nUp,ascend,1,0,a\n";
+        assert!(Vocabulary::parse(no_hold, "v").unwrap_err().to_string().contains("hold"));
+        let neg = "gesture,command,hands,confirm_s,shape\nHold,hold,1,-1,a\n";
+        assert!(Vocabulary::parse(neg, "v").unwrap_err().to_string().contains(">= 0"));
+        let nan = "gesture,command,hands,confirm_s,shape\nHold,hold,1,NaN,a\n";
+        assert!(Vocabulary::parse(nan, "v").is_err());
+        let reserved = "gesture,command,hands,confirm_s,shape\nHold,hold,1,0,a\nREJECT,left,1,0,a\n";
+        assert!(Vocabulary::parse(reserved, "v").unwrap_err().to_string().contains("reserved"));
+    }
+}

@@ -1,0 +1,48 @@
+//! Offline evaluation: reading recognition logs and trial annotations, replaying them through the
+//! interaction logic, and the trial metrics of SPEC.md §6 (MTR, IFTR, incorrect output, per-gesture
+//! trigger rates, response delay, Tracking premature interruption).
+
+pub mod log;
+pub mod metrics;
+pub mod output;
+pub mod replay;
+pub mod trials;
+
+pub use log::{parse_log, read_log, Frame, LogOptions, RecognitionLog, Session};
+pub use metrics::{compute_metrics, Metrics, SessionRun, TrialOutcome};
+pub use replay::{replay_log, replay_session, ReplayResult};
+pub use trials::{assign_trials, parse_trials, read_trials, Trial};
+
+/// Errors from reading or evaluating recordings; every variant names the file and, where it can,
+/// the line.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// A file could not be read or written.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A line of an input file is wrong.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The file.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+impl EvalError {
+    pub(crate) fn line(file: &str, line: usize, msg: impl Into<String>) -> Self {
+        EvalError::Line { file: file.to_string(), line, msg: msg.into() }
+    }
+
+    pub(crate) fn io(file: &std::path::Path, source: std::io::Error) -> Self {
+        EvalError::Io { file: file.display().to_string(), source }
+    }
+}

@@ -1,0 +1,399 @@
+//! The gesture-to-command interaction logic (SPEC.md §5): one parameterised state machine.
+//!
+//! Input is a time-ordered stream of per-frame labels; output is timestamped [`Command`]s and the
+//! [`State`] after every event. The machine never reads a clock: time is the events' own timestamps,
+//! and deadlines fire on the next event or on an explicit [`Machine::tick`].
+//!
+//! Rules (all times integer microseconds):
+//! - **Hold** has the highest priority: it emits `track_end` if tracking, `hold` if not already
+//!   holding, and (re)opens authorisation until `t + T_auth`.
+//! - While authorised, the first task gesture becomes its command and consumes the authorisation.
+//!   A gesture with confirmation time `T_c > 0` first enters *confirming*; it issues on the first
+//!   frame with `t - t0 >= T_c` if every frame since `t0` showed it. Any other output cancels the
+//!   confirmation and returns to the authorised state with the same deadline; when that output is
+//!   itself a task gesture, it is then handled as the first task gesture of that state (it issues or
+//!   starts its own confirmation on the same frame).
+//! - **Tracking** is a state. With persistence `T_t` every Tracking frame extends it to `t + T_t`
+//!   and it ends (`track_end` stamped with the deadline) when that passes; without persistence it
+//!   ends on the first frame that is not Tracking. Hold ends it at once.
+//! - A deadline `d` has passed at `t` when `t > d`; deadlines are checked before the event.
+//! - `direct`: every onset (label differs from the previous frame's) of any gesture is issued, with
+//!   no state.
+
+use diversign_core::{Command, CommandEvent, GestureId, Label, Timestamp, Vocabulary};
+use serde::Serialize;
+use std::fmt;
+use std::str::FromStr;
+
+/// The evaluation presets of the one machine (SPEC.md §5 "Conditions").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Condition {
+    /// Every onset is issued at once; no authorisation.
+    Direct,
+    /// Hold authorisation only; no confirmation; Tracking ends on its first non-Tracking frame.
+    Hold,
+    /// Hold authorisation plus per-gesture confirmation.
+    HoldConfirm,
+    /// Authorisation, confirmation and Tracking persistence (the deployed logic).
+    Full,
+}
+
+impl Condition {
+    /// The four conditions in the order of the paper's Table III.
+    pub const ALL: [Condition; 4] =
+        [Condition::Direct, Condition::Hold, Condition::HoldConfirm, Condition::Full];
+
+    /// The condition's name (`direct`, `hold`, `hold_confirm`, `full`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Condition::Direct => "direct",
+            Condition::Hold => "hold",
+            Condition::HoldConfirm => "hold_confirm",
+            Condition::Full => "full",
+        }
+    }
+}
+
+impl fmt::Display for Condition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Error for an unknown condition name.
+#[derive(Debug, thiserror::Error)]
+#[error("unknown condition {0:?} (expected direct, hold, hold_confirm or full)")]
+pub struct UnknownCondition(pub String);
+
+impl FromStr for Condition {
+    type Err = UnknownCondition;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Condition::ALL.into_iter().find(|c| c.as_str() == s).ok_or_else(|| UnknownCondition(s.to_string()))
+    }
+}
+
+/// The tunable parameters, before a condition decides which of them are in effect.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// Authorisation window `T_auth` in microseconds (default 5 s).
+    pub auth_window_us: i64,
+    /// Tracking persistence `T_t` in microseconds (default 3 s).
+    pub track_persistence_us: i64,
+    /// Confirmation time per gesture, indexed by [`GestureId`] (default: from the vocabulary).
+    pub confirm_us: Vec<i64>,
+}
+
+impl Settings {
+    /// Defaults of SPEC.md §5, with confirmation times taken from the vocabulary.
+    pub fn from_vocabulary(vocab: &Vocabulary) -> Self {
+        Settings {
+            auth_window_us: 5_000_000,
+            track_persistence_us: 3_000_000,
+            confirm_us: vocab.gestures().iter().map(|g| g.confirm_us).collect(),
+        }
+    }
+}
+
+/// Error from feeding the machine.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InteractError {
+    /// An event's time is earlier than the previous one's.
+    #[error("time went backwards: {t} after {last}")]
+    TimeWentBackwards {
+        /// The offending time.
+        t: Timestamp,
+        /// The latest time seen before.
+        last: Timestamp,
+    },
+    /// A label names a gesture the machine's vocabulary does not have.
+    #[error("gesture id {0} is not in the vocabulary")]
+    UnknownGesture(u16),
+}
+
+/// Where the machine is between events.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Not authorised: task gestures do nothing.
+    Idle,
+    /// A Hold opened authorisation until `deadline`.
+    Authorised {
+        /// Last instant at which a task gesture is still accepted.
+        deadline: Timestamp,
+    },
+    /// A task gesture with a confirmation time is being confirmed.
+    Confirming {
+        /// The gesture being confirmed.
+        gesture: GestureId,
+        /// Its first recognition.
+        since: Timestamp,
+        /// The authorisation deadline it must complete by.
+        deadline: Timestamp,
+    },
+    /// Tracking is active.
+    Tracking {
+        /// When it ends without a further Tracking frame (`None` without persistence).
+        until: Option<Timestamp>,
+    },
+}
+
+/// The machine's state, exposed after every event for live display and logs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct State {
+    /// The current phase.
+    pub phase: Phase,
+    /// True between a `hold` and the next task command.
+    pub holding: bool,
+}
+
+impl State {
+    /// The phase's name (`idle`, `authorised`, `confirming`, `tracking`).
+    pub fn phase_name(&self) -> &'static str {
+        match self.phase {
+            Phase::Idle => "idle",
+            Phase::Authorised { .. } => "authorised",
+            Phase::Confirming { .. } => "confirming",
+            Phase::Tracking { .. } => "tracking",
+        }
+    }
+
+    /// A serialisable view, with times in seconds and gestures named by `vocab`.
+    pub fn view<'a>(&self, vocab: &'a Vocabulary) -> StateView<'a> {
+        let (deadline, confirming, since, until) = match self.phase {
+            Phase::Idle => (None, None, None, None),
+            Phase::Authorised { deadline } => (Some(deadline.secs()), None, None, None),
+            Phase::Confirming { gesture, since, deadline } => {
+                (Some(deadline.secs()), Some(vocab.get(gesture).name.as_str()), Some(since.secs()), None)
+            }
+            Phase::Tracking { until } => (None, None, None, until.map(Timestamp::secs)),
+        };
+        StateView {
+            phase: self.phase_name(),
+            holding: self.holding,
+            auth_deadline: deadline,
+            confirming,
+            confirming_since: since,
+            tracking_until: until,
+        }
+    }
+}
+
+/// JSON shape of a [`State`].
+#[derive(Debug, Serialize)]
+pub struct StateView<'a> {
+    /// Phase name.
+    pub phase: &'static str,
+    /// Holding station.
+    pub holding: bool,
+    /// Authorisation deadline in seconds, when authorised or confirming.
+    pub auth_deadline: Option<f64>,
+    /// Gesture being confirmed.
+    pub confirming: Option<&'a str>,
+    /// First recognition of the gesture being confirmed, seconds.
+    pub confirming_since: Option<f64>,
+    /// Tracking deadline in seconds, when tracking with persistence.
+    pub tracking_until: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Role {
+    Hold,
+    Track,
+    OneShot,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Rule {
+    role: Role,
+    command: Command,
+    confirm_us: i64,
+}
+
+/// The interaction state machine.
+#[derive(Clone, Debug)]
+pub struct Machine {
+    rules: Vec<Rule>,
+    authorise: bool,
+    auth_window_us: i64,
+    track_persistence_us: Option<i64>,
+    phase: Phase,
+    holding: bool,
+    prev: Label,
+    last_t: Option<Timestamp>,
+}
+
+impl Machine {
+    /// A fresh machine for `vocab` under `condition` with `settings`.
+    ///
+    /// The condition decides what is in effect: `direct` disables authorisation, `hold` zeroes
+    /// confirmation and persistence, `hold_confirm` zeroes persistence, `full` keeps everything.
+    pub fn new(vocab: &Vocabulary, settings: &Settings, condition: Condition) -> Self {
+        let confirm = matches!(condition, Condition::HoldConfirm | Condition::Full);
+        let rules = vocab
+            .gestures()
+            .iter()
+            .enumerate()
+            .map(|(i, g)| Rule {
+                role: match g.command {
+                    Command::Hold => Role::Hold,
+                    Command::Track => Role::Track,
+                    _ => Role::OneShot,
+                },
+                command: g.command,
+                confirm_us: if confirm {
+                    settings.confirm_us.get(i).copied().unwrap_or(g.confirm_us).max(0)
+                } else {
+                    0
+                },
+            })
+            .collect();
+        Machine {
+            rules,
+            authorise: condition != Condition::Direct,
+            auth_window_us: settings.auth_window_us.max(0),
+            track_persistence_us: (condition == Condition::Full)
+                .then_some(settings.track_persistence_us.max(0)),
+            phase: Phase::Idle,
+            holding: false,
+            prev: Label::None,
+            last_t: None,
+        }
+    }
+
+    /// The state after the last event.
+    pub fn state(&self) -> State {
+        State { phase: self.phase, holding: self.holding }
+    }
+
+    /// Applies one frame's label at time `t`, appending any commands to `out`.
+    #[inline]
+    pub fn step(
+        &mut self,
+        t: Timestamp,
+        label: Label,
+        out: &mut Vec<CommandEvent>,
+    ) -> Result<(), InteractError> {
+        self.advance(t)?;
+        if let Label::Gesture(g) = label {
+            if g.0 as usize >= self.rules.len() {
+                return Err(InteractError::UnknownGesture(g.0));
+            }
+        }
+        if !self.authorise {
+            if let Label::Gesture(g) = label {
+                if self.prev != label {
+                    out.push(CommandEvent { t, command: self.rules[g.0 as usize].command });
+                }
+            }
+            self.prev = label;
+            return Ok(());
+        }
+        self.expire(t, out);
+        match label {
+            Label::Gesture(g) => {
+                let rule = self.rules[g.0 as usize];
+                if rule.role == Role::Hold {
+                    if matches!(self.phase, Phase::Tracking { .. }) {
+                        out.push(CommandEvent { t, command: Command::TrackEnd });
+                    }
+                    if !self.holding {
+                        out.push(CommandEvent { t, command: rule.command });
+                        self.holding = true;
+                    }
+                    self.phase = Phase::Authorised { deadline: t.plus(self.auth_window_us) };
+                } else {
+                    self.task(t, g, out);
+                }
+            }
+            Label::Reject | Label::None => match self.phase {
+                Phase::Confirming { deadline, .. } => self.phase = Phase::Authorised { deadline },
+                Phase::Tracking { until: None } => self.end_tracking(t, out),
+                _ => {}
+            },
+        }
+        self.prev = label;
+        Ok(())
+    }
+
+    /// Lets time pass to `t` with no frame: fires any deadline that has passed.
+    pub fn tick(&mut self, t: Timestamp, out: &mut Vec<CommandEvent>) -> Result<(), InteractError> {
+        self.advance(t)?;
+        if self.authorise {
+            self.expire(t, out);
+        }
+        Ok(())
+    }
+
+    fn advance(&mut self, t: Timestamp) -> Result<(), InteractError> {
+        if let Some(last) = self.last_t {
+            if t < last {
+                return Err(InteractError::TimeWentBackwards { t, last });
+            }
+        }
+        self.last_t = Some(t);
+        Ok(())
+    }
+
+    fn expire(&mut self, t: Timestamp, out: &mut Vec<CommandEvent>) {
+        match self.phase {
+            Phase::Authorised { deadline } | Phase::Confirming { deadline, .. } if t > deadline => {
+                self.phase = Phase::Idle;
+            }
+            Phase::Tracking { until: Some(d) } if t > d => self.end_tracking(d, out),
+            _ => {}
+        }
+    }
+
+    fn end_tracking(&mut self, t: Timestamp, out: &mut Vec<CommandEvent>) {
+        out.push(CommandEvent { t, command: Command::TrackEnd });
+        self.phase = Phase::Idle;
+    }
+
+    fn task(&mut self, t: Timestamp, g: GestureId, out: &mut Vec<CommandEvent>) {
+        match self.phase {
+            Phase::Idle => {}
+            Phase::Authorised { deadline } => self.begin(t, g, deadline, out),
+            Phase::Confirming { gesture, since, deadline } => {
+                if gesture == g {
+                    if t.0 - since.0 >= self.rules[g.0 as usize].confirm_us {
+                        self.issue(t, g, out);
+                    }
+                } else {
+                    // Cancelled; back to authorised with the same deadline, and this frame is the
+                    // first task gesture of that state.
+                    self.begin(t, g, deadline, out);
+                }
+            }
+            Phase::Tracking { until } => {
+                if self.rules[g.0 as usize].role == Role::Track {
+                    if until.is_some() {
+                        self.phase = Phase::Tracking { until: self.track_persistence_us.map(|p| t.plus(p)) };
+                    }
+                } else if until.is_none() {
+                    self.end_tracking(t, out);
+                }
+            }
+        }
+    }
+
+    fn begin(&mut self, t: Timestamp, g: GestureId, deadline: Timestamp, out: &mut Vec<CommandEvent>) {
+        if self.rules[g.0 as usize].confirm_us > 0 {
+            self.phase = Phase::Confirming { gesture: g, since: t, deadline };
+        } else {
+            self.issue(t, g, out);
+        }
+    }
+
+    fn issue(&mut self, t: Timestamp, g: GestureId, out: &mut Vec<CommandEvent>) {
+        let rule = self.rules[g.0 as usize];
+        out.push(CommandEvent { t, command: rule.command });
+        self.holding = false;
+        self.phase = if rule.role == Role::Track {
+            Phase::Tracking { until: self.track_persistence_us.map(|p| t.plus(p)) }
+        } else {
+            Phase::Idle
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests;
