@@ -1,6 +1,7 @@
 //! The `diversign` binary: subcommands wire the library crates together; no logic lives here.
 
 mod demo;
+mod refset;
 mod replay;
 
 use anyhow::Result;
@@ -21,6 +22,11 @@ enum Cmd {
     Replay(replay::ReplayArgs),
     /// Run the main job on the bundled default input and print its results.
     Demo(demo::DemoArgs),
+    /// Classify landmark rows with a reference set.
+    Classify(refset::ClassifyArgs),
+    /// Build, edit, inspect and evaluate reference sets.
+    #[command(subcommand)]
+    Refset(refset::RefsetCmd),
 }
 
 /// The repository's `data/` folder (bundled fixtures, vocabulary, reference set).
@@ -36,6 +42,8 @@ fn main() {
     let result: Result<()> = match cli.command {
         Cmd::Replay(a) => replay::run(a),
         Cmd::Demo(a) => demo::run(a),
+        Cmd::Classify(a) => refset::classify(a),
+        Cmd::Refset(c) => refset::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

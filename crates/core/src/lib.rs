@@ -6,7 +6,7 @@ mod time;
 mod vocabulary;
 
 pub use time::{secs_to_micros, TimeError, Timestamp};
-pub use vocabulary::{GestureDef, GestureId, Label, Vocabulary, VocabularyError};
+pub use vocabulary::{GestureDef, GestureId, Label, Vocabulary, VocabularyError, NONE, REJECT};
 
 use std::fmt;
 use std::str::FromStr;

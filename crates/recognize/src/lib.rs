@@ -1,1 +1,46 @@
-//! placeholder
+//! Gesture recognition from hand landmarks: features, reference sets (file format, build, edit,
+//! audit), and a brute-force KNN classifier with a calibrated distance-based rejection gate.
+
+pub mod audit;
+pub mod classifier;
+pub mod evaluate;
+pub mod features;
+pub mod knn;
+pub mod landmarks;
+pub mod refset;
+
+pub use classifier::{Classifier, Decision, Outcome, Prediction};
+pub use landmarks::{read_samples, Hand, Observation, Sample};
+pub use refset::{CalibrateBy, Calibration, RefSet};
+
+/// Errors of the recognizer; every variant names the file and, where it can, the line.
+#[derive(Debug, thiserror::Error)]
+pub enum RecognizeError {
+    /// A file could not be read or written.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A line of an input file is wrong.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The file.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+    /// The input is inconsistent (the message says where).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl RecognizeError {
+    pub(crate) fn line(file: &str, line: usize, msg: impl Into<String>) -> Self {
+        RecognizeError::Line { file: file.to_string(), line, msg: msg.into() }
+    }
+}

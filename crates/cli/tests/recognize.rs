@@ -1,0 +1,244 @@
+//! End-to-end tests of `diversign classify` and `diversign refset …` on the real landmark fixtures.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_diversign"))
+}
+
+fn data(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p).display().to_string()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-rtest-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn fail(args: &[&str], needle: &str) {
+    let o = run(args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "expected failure: {args:?}");
+    assert!(e.contains(needle), "stderr {e:?} lacks {needle:?}");
+}
+
+const SOURCES: [&str; 3] =
+    ["landmarks/sparrow/landmarks.csv", "landmarks/drone/landmarks.csv", "landmarks/scuba/landmarks.csv"];
+
+#[test]
+fn bundled_reference_set_is_reproducible_from_the_fixtures() {
+    let out = tmp("repro").join("default.csv");
+    let mut args = vec!["refset".to_string(), "build".into(), "--from".into()];
+    args.extend(SOURCES.iter().map(|s| data(s)));
+    args.extend(["--mirror".into(), "Left=Right".into(), "--out".into(), out.display().to_string()]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(&a);
+    let built = std::fs::read_to_string(&out).unwrap();
+    let bundled = std::fs::read_to_string(data("refset/default.csv")).unwrap();
+    assert!(built == bundled, "data/refset/default.csv is stale: run scripts/build-default-refset");
+}
+
+#[test]
+fn classify_writes_one_line_per_row_in_order() {
+    let dir = tmp("classify");
+    let pred = dir.join("pred.csv");
+    ok(&["classify", "--landmarks", &data("landmarks/drone/landmarks.csv"), "--out", pred.to_str().unwrap()]);
+    let text = std::fs::read_to_string(&pred).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "row,label,distance,margin");
+    assert_eq!(lines.len(), 361, "360 rows + header");
+    let input = std::fs::read_to_string(data("landmarks/drone/landmarks.csv")).unwrap();
+    for (i, (p, row)) in lines[1..].iter().zip(input.lines().skip(1)).enumerate() {
+        let f: Vec<&str> = p.split(',').collect();
+        assert_eq!(f[0], i.to_string());
+        let no_hand = row.split(',').nth(7) == Some("");
+        if no_hand {
+            assert_eq!(&f[1..], ["NONE", "", ""], "row {i}");
+        } else {
+            assert!(f[2].parse::<f32>().unwrap() >= 0.0);
+            // These rows are in the reference set: their own class is the nearest, at distance 0.
+            let truth = row.split(',').next().unwrap();
+            if ["Hold", "Surfacing", "Diving", "Tracking", "Left", "Right"].contains(&truth) {
+                assert_eq!(f[1], truth, "row {i}");
+            } else {
+                assert_ne!(f[1], "NONE");
+            }
+        }
+    }
+}
+
+#[test]
+fn held_out_accuracy_and_unknown_rejection_on_real_data() {
+    // Two-fold cross-validation by group (scuba sequences, photos): the reference set never holds
+    // the test rows' group; unknown shapes (horns, fist, index up, OK, not-OK) must be refused.
+    let mut args = vec!["refset".to_string(), "evaluate".into(), "--train".into()];
+    args.extend(SOURCES.iter().map(|s| data(s)));
+    let dir = tmp("eval");
+    args.extend(
+        ["--cv", "2", "--ignore", "no_class", "--mirror", "Left=Right", "--quantiles", "0.98", "--out"]
+            .map(String::from),
+    );
+    args.push(dir.display().to_string());
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(&a);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("scores.json")).unwrap()).unwrap();
+    let known = s["main"]["known_accuracy"].as_f64().unwrap();
+    let unknown = s["main"]["unknown_accepted"].as_f64().unwrap();
+    assert!(known >= 0.97, "known-gesture accuracy {known}");
+    assert!(unknown <= 0.05, "unknown shapes accepted {unknown}");
+    assert!(s["main"]["n_unknown"].as_u64().unwrap() > 1000);
+}
+
+#[test]
+fn refset_edit_round_trip() {
+    let dir = tmp("edit");
+    let set = dir.join("set.csv");
+    let s = set.to_str().unwrap();
+    ok(&["refset", "build", "--from", &data(SOURCES[0]), "--out", s]);
+    let stats = ok(&["refset", "stats", s]);
+    assert!(stats.contains("| Hold | 1 | 60 |"), "{stats}");
+    ok(&["refset", "remove", s, "--class", "Tracking"]);
+    assert!(!ok(&["refset", "stats", s]).contains("| Tracking |"));
+    // Add the drone V signs back as Tracking, and the drone thumbs as Left/Right.
+    let added = ok(&["refset", "add", s, "--from", &data(SOURCES[1])]);
+    assert!(added.contains("| Tracking | 1 | 72 |"), "{added}");
+    assert!(added.contains("| Left | 1 | 36 |"), "{added}");
+    let other = dir.join("other.csv");
+    ok(&["refset", "build", "--from", &data(SOURCES[0]), "--out", other.to_str().unwrap()]);
+    let merged = dir.join("merged.csv");
+    let m = ok(&["refset", "merge", s, other.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(m.contains("| Hold | 1 | 156 |"), "{m}");
+    let audit = ok(&["refset", "audit", merged.to_str().unwrap()]);
+    assert!(audit.contains("Separability V_ij"));
+    assert!(audit.contains("Least separable pairs"));
+}
+
+#[test]
+fn audit_of_the_default_set_warns_about_hold() {
+    let audit = ok(&["refset", "audit"]);
+    assert!(audit.contains("| Hold | Tracking |") || audit.contains("| V | Hold |"), "{audit}");
+    assert!(audit.contains("WARNING: the authorisation gesture Hold"), "{audit}");
+}
+
+#[test]
+fn bad_landmarks_and_reference_sets_fail_with_file_and_line() {
+    let dir = tmp("bad");
+    let header = "label,width,height,".to_string()
+        + &(0..21).flat_map(|i| ["x", "y", "z"].map(|c| format!("{c}{i}"))).collect::<Vec<_>>().join(",");
+    let coords = vec!["0.5"; 63].join(",");
+    let cases = [
+        (
+            "nan.csv",
+            format!("{header}\nHold,640,480,{}\n", coords.replacen("0.5", "NaN", 1)),
+            "nan.csv:2: column x0: NaN is not finite",
+        ),
+        (
+            "inf.csv",
+            format!("{header}\nHold,640,480,{}\n", coords.replacen("0.5", "inf", 1)),
+            "inf.csv:2: column x0",
+        ),
+        ("cols.csv", format!("{header}\nHold,640,480,{coords},1\n"), "cols.csv:2: expected 66 columns"),
+        ("head.csv", "label,width\n".to_string(), "head.csv:1: missing column `height`"),
+    ];
+    let out = dir.join("p.csv");
+    for (name, text, needle) in &cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        fail(&["classify", "--landmarks", p.to_str().unwrap(), "--out", out.to_str().unwrap()], needle);
+    }
+    // Reference-set files: a feature definition mismatch, an empty class, a duplicate class.
+    let good = std::fs::read_to_string(data("refset/default.csv")).unwrap();
+    let refsets = [
+        (
+            "feat.csv",
+            good.replacen("# feature diversign-hand-v1", "# feature other-v9", 1),
+            "feat.csv:2: feature definition \"other-v9\" differs",
+        ),
+        (
+            "empty.csv",
+            good.replacen("# class Left", "# class Extra hands=1 n=0 gate=0.5\n# class Left", 1),
+            "class Extra is empty",
+        ),
+        (
+            "dup.csv",
+            good.replacen("# class Left", "# class hold hands=1 n=1 gate=0.5\n# class Left", 1),
+            "duplicate class name \"hold\"",
+        ),
+        (
+            "n.csv",
+            good.replacen("# class Left hands=1 n=70", "# class Left hands=1 n=71", 1),
+            "declares n=71 but has 70 rows",
+        ),
+        (
+            "ver.csv",
+            good.replacen("# diversign-refset 1", "# diversign-refset 7", 1),
+            "ver.csv:1: format version 7",
+        ),
+    ];
+    for (name, text, needle) in &refsets {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        fail(
+            &[
+                "classify",
+                "--refset",
+                p.to_str().unwrap(),
+                "--landmarks",
+                &data(SOURCES[0]),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            needle,
+        );
+    }
+    // Building: a class with a single row cannot be calibrated.
+    let one = dir.join("one.csv");
+    std::fs::write(
+        &one,
+        format!(
+            "{header}\nHold,640,480,{}\nHold,640,480,{}\nLeft,640,480,{}\n",
+            real_hand(0.0),
+            real_hand(0.01),
+            real_hand(0.0)
+        ),
+    )
+    .unwrap();
+    fail(
+        &["refset", "build", "--from", one.to_str().unwrap(), "--out", dir.join("x.csv").to_str().unwrap()],
+        "class \"Left\" has 1 reference row",
+    );
+}
+
+/// A real hand from the sparrow fixture, shifted by `dx`.
+fn real_hand(dx: f32) -> String {
+    let text = std::fs::read_to_string(data(SOURCES[0])).unwrap();
+    let row = text.lines().nth(1).unwrap();
+    row.split(',')
+        .skip(7)
+        .take(63)
+        .enumerate()
+        .map(|(i, v)| {
+            let x: f32 = v.parse().unwrap();
+            if i % 3 == 0 {
+                (x + dx).to_string()
+            } else {
+                x.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}

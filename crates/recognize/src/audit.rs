@@ -1,0 +1,98 @@
+//! Reference-set audit: per-class counts and spread, the separability matrix
+//! `V_ij = (S_i + S_j) / D_ij` (SPEC.md §6: `S_i` the mean squared distance of class i's features to
+//! their centre, `D_ij` the squared distance between the centres; larger V = harder to separate),
+//! and the least separable pairs.
+
+use crate::knn::Table;
+
+/// Separability of the classes of one table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Separability {
+    /// Class indices present in the table.
+    pub classes: Vec<u16>,
+    /// Rows per class.
+    pub counts: Vec<usize>,
+    /// `S_i`.
+    pub spread: Vec<f64>,
+    /// `V[i][j]` (NaN on the diagonal; infinite when the centres coincide).
+    pub v: Vec<Vec<f64>>,
+}
+
+impl Separability {
+    /// The pairs `(i, j, V_ij)`, i < j (positions in `classes`), least separable first.
+    pub fn pairs_by_difficulty(&self) -> Vec<(usize, usize, f64)> {
+        let mut p = Vec::new();
+        for i in 0..self.classes.len() {
+            for j in i + 1..self.classes.len() {
+                p.push((i, j, self.v[i][j]));
+            }
+        }
+        p.sort_by(|a, b| b.2.total_cmp(&a.2));
+        p
+    }
+}
+
+/// Computes `S_i`, and `V_ij` for every pair of classes present in `t`.
+pub fn separability(t: &Table) -> Separability {
+    let dim = t.dim();
+    let mut classes: Vec<u16> = t.classes().to_vec();
+    classes.sort_unstable();
+    classes.dedup();
+    let pos = |c: u16| classes.binary_search(&c).unwrap_or(0);
+    let m = classes.len();
+    let mut centre = vec![vec![0f64; dim]; m];
+    let mut counts = vec![0usize; m];
+    for r in 0..t.len() {
+        let k = pos(t.class(r));
+        counts[k] += 1;
+        for (c, v) in centre[k].iter_mut().zip(t.row(r)) {
+            *c += *v as f64;
+        }
+    }
+    for (c, n) in centre.iter_mut().zip(&counts) {
+        for v in c.iter_mut() {
+            *v /= (*n).max(1) as f64;
+        }
+    }
+    let mut spread = vec![0f64; m];
+    for r in 0..t.len() {
+        let k = pos(t.class(r));
+        spread[k] += t.row(r).iter().zip(&centre[k]).map(|(a, b)| (*a as f64 - b).powi(2)).sum::<f64>();
+    }
+    for (s, n) in spread.iter_mut().zip(&counts) {
+        *s /= (*n).max(1) as f64;
+    }
+    let mut v = vec![vec![f64::NAN; m]; m];
+    for i in 0..m {
+        for j in 0..m {
+            if i != j {
+                let d: f64 = centre[i].iter().zip(&centre[j]).map(|(a, b)| (a - b).powi(2)).sum();
+                v[i][j] = if d > 0.0 { (spread[i] + spread[j]) / d } else { f64::INFINITY };
+            }
+        }
+    }
+    Separability { classes, counts, spread, v }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_computed_separability() {
+        // Class 0 at (0,0) and (2,0): centre (1,0), S = 1. Class 1 at (5,0) and (5,2): centre (5,1),
+        // S = 1. D = 16 + 1 = 17. V = 2/17.
+        let mut t = Table::new(8);
+        let row = |x: f32, y: f32| [x, y, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        t.push(&row(0.0, 0.0), 0);
+        t.push(&row(2.0, 0.0), 0);
+        t.push(&row(5.0, 0.0), 1);
+        t.push(&row(5.0, 2.0), 1);
+        let s = separability(&t);
+        assert_eq!(s.counts, [2, 2]);
+        assert_eq!(s.spread, [1.0, 1.0]);
+        assert!((s.v[0][1] - 2.0 / 17.0).abs() < 1e-12);
+        assert_eq!(s.v[0][1], s.v[1][0]);
+        assert!(s.v[0][0].is_nan());
+    }
+}
