@@ -1,6 +1,8 @@
 //! The `diversign` binary: subcommands wire the library crates together; no logic lives here.
 
+mod bench;
 mod demo;
+mod hands;
 mod refset;
 mod replay;
 
@@ -24,9 +26,23 @@ enum Cmd {
     Demo(demo::DemoArgs),
     /// Classify landmark rows with a reference set.
     Classify(refset::ClassifyArgs),
+    /// Fetch and verify the MediaPipe model files.
+    #[command(subcommand)]
+    Models(hands::ModelsCmd),
+    /// Find hands (21 landmarks each) in images or a sequence of frames.
+    Hands(hands::HandsArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCmd),
     /// Build, edit, inspect and evaluate reference sets.
     #[command(subcommand)]
     Refset(refset::RefsetCmd),
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// Per-stage latency of the hands graph, side by side with MediaPipe.
+    Hands(bench::BenchHandsArgs),
 }
 
 /// The repository's `data/` folder (bundled fixtures, vocabulary, reference set).
@@ -43,6 +59,9 @@ fn main() {
         Cmd::Replay(a) => replay::run(a),
         Cmd::Demo(a) => demo::run(a),
         Cmd::Classify(a) => refset::classify(a),
+        Cmd::Models(c) => hands::models_cmd(c),
+        Cmd::Hands(a) => hands::hands(a),
+        Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
         Cmd::Refset(c) => refset::run(c),
     };
     if let Err(e) = result {

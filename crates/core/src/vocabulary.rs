@@ -46,12 +46,12 @@ pub struct GestureDef {
 #[derive(Debug, thiserror::Error)]
 pub enum VocabularyError {
     /// The file could not be read.
-    #[error("{file}: {source}")]
+    #[error("{file}: {err}")]
     Io {
         /// The file.
         file: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (not a `source`: its text is already in the message).
+        err: std::io::Error,
     },
     /// A line of the file is wrong.
     #[error("{file}:{line}: {msg}")]
@@ -85,7 +85,7 @@ impl Vocabulary {
     pub fn load(path: &Path) -> Result<Self, VocabularyError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
-            .map_err(|source| VocabularyError::Io { file: file.clone(), source })?;
+            .map_err(|source| VocabularyError::Io { file: file.clone(), err: source })?;
         Self::parse(&text, &file)
     }
 

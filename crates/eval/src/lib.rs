@@ -18,12 +18,12 @@ pub use trials::{assign_trials, parse_trials, read_trials, Trial};
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     /// A file could not be read or written.
-    #[error("{file}: {source}")]
+    #[error("{file}: {err}")]
     Io {
         /// The file.
         file: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (not a `source`: its text is already in the message).
+        err: std::io::Error,
     },
     /// A line of an input file is wrong.
     #[error("{file}:{line}: {msg}")]
@@ -43,6 +43,6 @@ impl EvalError {
     }
 
     pub(crate) fn io(file: &std::path::Path, source: std::io::Error) -> Self {
-        EvalError::Io { file: file.display().to_string(), source }
+        EvalError::Io { file: file.display().to_string(), err: source }
     }
 }

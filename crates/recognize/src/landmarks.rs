@@ -83,8 +83,8 @@ fn coord_names(suffix: &str) -> Vec<String> {
 /// Reads a landmark CSV or a hands JSONL file, chosen by extension (`.csv`, `.jsonl`/`.json`).
 pub fn read_samples(path: &Path) -> Result<Vec<Sample>, RecognizeError> {
     let file = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).map_err(|source| RecognizeError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| RecognizeError::Io { file: file.clone(), err: source })?;
     match path.extension().and_then(|e| e.to_str()) {
         Some("csv") => parse_csv(&text, &file),
         Some("jsonl") | Some("json") => parse_jsonl(&text, &file),

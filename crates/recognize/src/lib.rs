@@ -17,12 +17,12 @@ pub use refset::{CalibrateBy, Calibration, RefSet};
 #[derive(Debug, thiserror::Error)]
 pub enum RecognizeError {
     /// A file could not be read or written.
-    #[error("{file}: {source}")]
+    #[error("{file}: {err}")]
     Io {
         /// The file.
         file: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (not a `source`: its text is already in the message).
+        err: std::io::Error,
     },
     /// A line of an input file is wrong.
     #[error("{file}:{line}: {msg}")]

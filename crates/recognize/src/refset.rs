@@ -261,14 +261,14 @@ impl RefSet {
     /// Writes the file.
     pub fn save(&self, path: &Path) -> Result<(), RecognizeError> {
         std::fs::write(path, self.to_text())
-            .map_err(|source| RecognizeError::Io { file: path.display().to_string(), source })
+            .map_err(|source| RecognizeError::Io { file: path.display().to_string(), err: source })
     }
 
     /// Reads a reference-set file.
     pub fn load(path: &Path) -> Result<RefSet, RecognizeError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
-            .map_err(|source| RecognizeError::Io { file: file.clone(), source })?;
+            .map_err(|source| RecognizeError::Io { file: file.clone(), err: source })?;
         RefSet::parse(&text, &file)
     }
 

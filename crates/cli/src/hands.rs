@@ -1,0 +1,210 @@
+//! `diversign models …` and `diversign hands …`: perception at the edge.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use diversign_hands::landmark::HandLandmarks;
+use diversign_hands::tracker::Options;
+use diversign_hands::{image::RgbImage, models, BackendKind, ModelKind};
+use serde_json::{json, Value};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// `diversign models` subcommands.
+#[derive(Subcommand, Debug)]
+pub enum ModelsCmd {
+    /// Download the pinned mediapipe==0.10.14 wheel with pip, extract and verify the models.
+    Fetch(ModelsArgs),
+    /// Check that the cached models are present and intact.
+    Verify(ModelsArgs),
+}
+
+/// Where the models live.
+#[derive(Args, Debug)]
+pub struct ModelsArgs {
+    /// Model cache (default: $DIVERSIGN_MODELS, else $XDG_CACHE_HOME/diversign/models).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Python interpreter that runs pip.
+    #[arg(long, default_value = "python3")]
+    pub python: String,
+}
+
+/// Runs a `diversign models` subcommand.
+pub fn models_cmd(c: ModelsCmd) -> Result<()> {
+    match c {
+        ModelsCmd::Fetch(a) => {
+            let dir = a.dir.unwrap_or_else(models::default_dir);
+            let got = models::fetch(&dir, &a.python)?;
+            if got.is_empty() {
+                println!("models already present and verified in {}", dir.display());
+            } else {
+                println!("fetched and verified {} into {}", got.join(", "), dir.display());
+            }
+        }
+        ModelsCmd::Verify(a) => {
+            let dir = a.dir.unwrap_or_else(models::default_dir);
+            models::verify(&dir)?;
+            println!("all {} models present and verified in {}", models::MODELS.len(), dir.display());
+        }
+    }
+    Ok(())
+}
+
+/// Perception flags shared by `hands` and later the live pipeline.
+#[derive(Args, Debug, Clone)]
+pub struct PerceptionArgs {
+    /// Most hands to find (MediaPipe max_num_hands).
+    #[arg(long, default_value_t = 2)]
+    pub max_hands: usize,
+    /// full or lite (MediaPipe model_complexity 1 or 0).
+    #[arg(long, default_value = "full")]
+    pub model: String,
+    /// Inference backend: auto or tract.
+    #[arg(long, default_value = "auto")]
+    pub backend: String,
+    /// Palm score threshold (min_detection_confidence).
+    #[arg(long, default_value_t = 0.5)]
+    pub min_detection_confidence: f32,
+    /// Hand presence threshold (min_tracking_confidence).
+    #[arg(long, default_value_t = 0.5)]
+    pub min_tracking_confidence: f32,
+    /// Model cache.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+}
+
+impl PerceptionArgs {
+    /// Opens the hands graph in image mode (`static_mode`) or video mode.
+    pub fn open(&self, static_mode: bool) -> Result<diversign_hands::tracker::HandTracker> {
+        let kind = match self.model.as_str() {
+            "full" => ModelKind::Full,
+            "lite" => ModelKind::Lite,
+            m => bail!("--model {m:?}: expected full or lite"),
+        };
+        let backend = match self.backend.as_str() {
+            "auto" | "tract" => BackendKind::Tract,
+            b => bail!("--backend {b:?}: expected auto or tract"),
+        };
+        if self.max_hands == 0 {
+            bail!("--max-hands must be at least 1");
+        }
+        for (flag, v) in [
+            ("--min-detection-confidence", self.min_detection_confidence),
+            ("--min-tracking-confidence", self.min_tracking_confidence),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                bail!("{flag} {v}: must be in [0, 1]");
+            }
+        }
+        let dir = self.models.clone().unwrap_or_else(models::default_dir);
+        let options = Options {
+            max_hands: self.max_hands,
+            static_image_mode: static_mode,
+            min_detection_confidence: self.min_detection_confidence,
+            min_tracking_confidence: self.min_tracking_confidence,
+        };
+        Ok(diversign_hands::open(&dir, kind, backend, options)?)
+    }
+}
+
+/// Arguments of `diversign hands` (a fixed interface).
+#[derive(Args, Debug)]
+pub struct HandsArgs {
+    /// Images, each processed independently (image mode).
+    pub images: Vec<PathBuf>,
+    /// A video: for now a folder of frames, processed in name order in video mode (tracking).
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+    /// Output JSONL (the shape of MediaPipe's reference files).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+}
+
+fn round(v: f32) -> Value {
+    // 7 significant digits, as the reference files print them.
+    let s = format!("{v:.7e}");
+    serde_json::from_str::<Value>(&s.parse::<f64>().map(|f| f.to_string()).unwrap_or(s))
+        .unwrap_or(Value::Null)
+}
+
+/// One hand as JSON.
+pub fn hand_json(h: &HandLandmarks) -> Value {
+    let pts = |p: &[[f32; 3]; 21]| -> Value {
+        p.iter().map(|q| Value::Array(q.iter().map(|&v| round(v)).collect())).collect()
+    };
+    json!({
+        "handedness": h.handedness,
+        "handedness_score": round(h.handedness_score),
+        "landmarks": pts(&h.landmarks),
+        "world_landmarks": pts(&h.world_landmarks),
+        "presence": round(h.presence),
+        "roi": {"x_center": round(h.roi.x_center), "y_center": round(h.roi.y_center), "width": round(h.roi.width), "height": round(h.roi.height), "rotation": round(h.roi.rotation)},
+    })
+}
+
+fn frames_in(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| ["jpg", "jpeg", "png"].contains(&e.to_ascii_lowercase().as_str()))
+        })
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        bail!("{}: no .jpg/.jpeg/.png frames", dir.display());
+    }
+    Ok(v)
+}
+
+/// Runs `diversign hands`.
+pub fn hands(a: HandsArgs) -> Result<()> {
+    let (files, video) = match (&a.video, a.images.is_empty()) {
+        (Some(v), true) => {
+            if !v.is_dir() {
+                bail!("--video {}: video files need the media stage (not built yet); extract the frames to a folder and pass the folder", v.display());
+            }
+            (frames_in(v)?, true)
+        }
+        (None, false) => (a.images.clone(), false),
+        (Some(_), false) => bail!("give images or --video, not both"),
+        (None, true) => bail!("give one or more images, or --video FRAMES_DIR"),
+    };
+    let mut tracker = a.perception.open(!video)?;
+    eprintln!("backend: {}", tracker.backend_name());
+    let f = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut w = std::io::BufWriter::new(f);
+    let mut failures = 0;
+    for (i, p) in files.iter().enumerate() {
+        let (width, height, hands) = match RgbImage::open(p) {
+            Ok(img) => {
+                let hands = tracker.process(&img)?;
+                (img.width, img.height, hands.iter().map(hand_json).collect::<Vec<_>>())
+            }
+            Err(e) if video => {
+                // A bad frame is a frame without hands; tracking restarts after it.
+                eprintln!("warning: frame {i}: {e}");
+                tracker.reset();
+                failures += 1;
+                (0, 0, Vec::new())
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let line = if video {
+            json!({"frame": i, "file": p.display().to_string(), "width": width, "height": height, "hands": hands})
+        } else {
+            json!({"file": p.display().to_string(), "width": width, "height": height, "hands": hands})
+        };
+        writeln!(w, "{line}")?;
+        w.flush()?;
+    }
+    if failures > 0 {
+        eprintln!("{failures} frame(s) could not be decoded");
+    }
+    eprintln!("wrote {} ({} {})", a.out.display(), files.len(), if video { "frames" } else { "images" });
+    Ok(())
+}

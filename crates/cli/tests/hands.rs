@@ -1,0 +1,112 @@
+//! End-to-end tests of `diversign hands` and `diversign models` (needs `diversign models fetch`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
+}
+
+fn fixture(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../hands/tests/fixtures").join(p).display().to_string()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-htest-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fail(args: &[&str], needle: &str) {
+    let o = run(args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "expected failure: {args:?}");
+    assert!(e.contains(needle), "stderr {e:?} lacks {needle:?}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn hands_writes_the_reference_shape() {
+    let dir = tmp("shape");
+    let out = dir.join("h.jsonl");
+    let a = fixture("sparrow/open_palm/0.jpg");
+    let b = fixture("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
+    let o = run(&["hands", &a, &b, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("backend: tract"));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["width"], 480);
+    assert_eq!(lines[0]["height"], 360);
+    let h = &lines[0]["hands"][0];
+    assert_eq!(
+        h["handedness"], "Left",
+        "the subject's right hand, as MediaPipe names it on unmirrored images"
+    );
+    assert_eq!(h["landmarks"].as_array().unwrap().len(), 21);
+    assert_eq!(h["world_landmarks"][20].as_array().unwrap().len(), 3);
+    // The reference says wrist at (0.48539, 0.88015).
+    let x = h["landmarks"][0][0].as_f64().unwrap();
+    let y = h["landmarks"][0][1].as_f64().unwrap();
+    assert!((x - 0.48539).abs() * 480.0 < 1.0 && (y - 0.88015).abs() * 360.0 < 1.0, "{x} {y}");
+    assert_eq!(lines[1]["hands"].as_array().unwrap().len(), 0, "no hand in that frame");
+}
+
+#[test]
+fn video_mode_over_a_frame_folder() {
+    let dir = tmp("video");
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..5 {
+        std::fs::copy(
+            fixture(&format!("landmarker_test_video/{i:04}.jpg")),
+            frames.join(format!("{i:04}.jpg")),
+        )
+        .unwrap();
+    }
+    // A corrupt frame in the middle is a frame without hands, with a warning.
+    std::fs::write(frames.join("0002.jpg"), b"\xff\xd8\xff broken").unwrap();
+    let out = dir.join("v.jsonl");
+    let o = run(&["hands", "--video", frames.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("warning: frame 2"));
+    let lines: Vec<serde_json::Value> =
+        std::fs::read_to_string(&out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 5);
+    assert_eq!(lines[3]["frame"], 3);
+    let counts: Vec<usize> = lines.iter().map(|l| l["hands"].as_array().unwrap().len()).collect();
+    assert_eq!(counts, [1, 1, 0, 1, 1]);
+}
+
+#[test]
+fn bad_images_and_models_give_clear_errors() {
+    let dir = tmp("bad");
+    let out = dir.join("o.jsonl");
+    let o = out.to_str().unwrap();
+    let trunc = dir.join("truncated.jpg");
+    let bytes = std::fs::read(fixture("sparrow/peace/0.jpg")).unwrap();
+    std::fs::write(&trunc, &bytes[..bytes.len() / 3]).unwrap();
+    fail(&["hands", trunc.to_str().unwrap(), "--out", o], "truncated.jpg");
+    let text = dir.join("text.png");
+    std::fs::write(&text, "hello").unwrap();
+    fail(&["hands", text.to_str().unwrap(), "--out", o], "text.png: cannot");
+    fail(&["hands", "/nonexistent/x.jpg", "--out", o], "/nonexistent/x.jpg");
+    let empty = dir.join("models");
+    std::fs::create_dir_all(&empty).unwrap();
+    fail(
+        &["hands", &fixture("sparrow/peace/0.jpg"), "--models", empty.to_str().unwrap(), "--out", o],
+        "diversign models fetch --dir",
+    );
+    fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--model", "huge", "--out", o], "--model");
+    fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--max-hands", "0", "--out", o], "--max-hands");
+    fail(&["hands", "--video", &fixture("sparrow/peace/0.jpg"), "--out", o], "media stage");
+    fail(&["models", "verify", "--dir", empty.to_str().unwrap()], "diversign models fetch");
+}
+
+#[test]
+fn models_verify_accepts_the_fetched_cache() {
+    let o = run(&["models", "verify"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

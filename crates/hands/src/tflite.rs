@@ -1,0 +1,540 @@
+//! Load-time rewrite of the MediaPipe `.tflite` models into a form tract-tflite can run.
+//!
+//! tract-tflite 0.23 lacks DEQUANTIZE and PRELU and lowers float MEAN through a rounding op. The
+//! model is parsed with the flatbuffer schema tract-tflite exports and written out again with:
+//! - DEQUANTIZE of an fp16 constant folded into an fp32 constant;
+//! - `PRELU(x, α)` expanded to `RELU(x) + MINIMUM(x, 0)·α`;
+//! - `MEAN(x, axes)` replaced by `SUM(x, axes) · (1/N)`.
+//!
+//! Every other operator, tensor and option is copied unchanged.
+
+use crate::HandsError;
+use flatbuffers::{FlatBufferBuilder, WIPOffset};
+use tract_tflite::tflite::{self, BuiltinOperator as B, BuiltinOptions as O, TensorType};
+
+#[derive(Clone, Debug)]
+struct Tensor {
+    name: String,
+    shape: Vec<i32>,
+    ty: TensorType,
+    data: Option<Vec<u8>>,
+}
+
+#[derive(Clone, Debug)]
+enum Opts {
+    None,
+    Conv {
+        padding: tflite::Padding,
+        sw: i32,
+        sh: i32,
+        act: tflite::ActivationFunctionType,
+        dw: i32,
+        dh: i32,
+    },
+    Depthwise {
+        padding: tflite::Padding,
+        sw: i32,
+        sh: i32,
+        mult: i32,
+        act: tflite::ActivationFunctionType,
+        dw: i32,
+        dh: i32,
+    },
+    Pool {
+        padding: tflite::Padding,
+        sw: i32,
+        sh: i32,
+        fw: i32,
+        fh: i32,
+        act: tflite::ActivationFunctionType,
+    },
+    FullyConnected {
+        act: tflite::ActivationFunctionType,
+        format: tflite::FullyConnectedOptionsWeightsFormat,
+        keep: bool,
+    },
+    Concat {
+        axis: i32,
+        act: tflite::ActivationFunctionType,
+    },
+    Add {
+        act: tflite::ActivationFunctionType,
+    },
+    Mul {
+        act: tflite::ActivationFunctionType,
+    },
+    Resize {
+        align: bool,
+        half: bool,
+    },
+    Reshape {
+        shape: Option<Vec<i32>>,
+    },
+    Reducer {
+        keep: bool,
+    },
+    Pad,
+}
+
+#[derive(Clone, Debug)]
+struct Op {
+    code: B,
+    inputs: Vec<i32>,
+    outputs: Vec<i32>,
+    opts: Opts,
+}
+
+fn bad(msg: impl Into<String>) -> HandsError {
+    HandsError::Model(msg.into())
+}
+
+fn f16_to_f32(h: u16) -> f32 {
+    let sign = ((h >> 15) & 1) as u32;
+    let exp = ((h >> 10) & 0x1f) as u32;
+    let frac = (h & 0x3ff) as u32;
+    let bits = match (exp, frac) {
+        (0, 0) => sign << 31,
+        (0, f) => {
+            // Subnormal: normalise.
+            let mut e = 127 - 15 + 1;
+            let mut f = f;
+            while f & 0x400 == 0 {
+                f <<= 1;
+                e -= 1;
+            }
+            (sign << 31) | ((e as u32) << 23) | ((f & 0x3ff) << 13)
+        }
+        (0x1f, f) => (sign << 31) | (0xff << 23) | (f << 13),
+        (e, f) => (sign << 31) | ((e + 127 - 15) << 23) | (f << 13),
+    };
+    f32::from_bits(bits)
+}
+
+fn read_options(op: &tflite::Operator) -> Result<Opts, HandsError> {
+    Ok(match op.builtin_options_type() {
+        O::NONE => Opts::None,
+        O::Conv2DOptions => {
+            let o = op.builtin_options_as_conv_2_doptions().ok_or_else(|| bad("conv options"))?;
+            Opts::Conv {
+                padding: o.padding(),
+                sw: o.stride_w(),
+                sh: o.stride_h(),
+                act: o.fused_activation_function(),
+                dw: o.dilation_w_factor(),
+                dh: o.dilation_h_factor(),
+            }
+        }
+        O::DepthwiseConv2DOptions => {
+            let o =
+                op.builtin_options_as_depthwise_conv_2_doptions().ok_or_else(|| bad("depthwise options"))?;
+            Opts::Depthwise {
+                padding: o.padding(),
+                sw: o.stride_w(),
+                sh: o.stride_h(),
+                mult: o.depth_multiplier(),
+                act: o.fused_activation_function(),
+                dw: o.dilation_w_factor(),
+                dh: o.dilation_h_factor(),
+            }
+        }
+        O::Pool2DOptions => {
+            let o = op.builtin_options_as_pool_2_doptions().ok_or_else(|| bad("pool options"))?;
+            Opts::Pool {
+                padding: o.padding(),
+                sw: o.stride_w(),
+                sh: o.stride_h(),
+                fw: o.filter_width(),
+                fh: o.filter_height(),
+                act: o.fused_activation_function(),
+            }
+        }
+        O::FullyConnectedOptions => {
+            let o = op.builtin_options_as_fully_connected_options().ok_or_else(|| bad("fc options"))?;
+            Opts::FullyConnected {
+                act: o.fused_activation_function(),
+                format: o.weights_format(),
+                keep: o.keep_num_dims(),
+            }
+        }
+        O::ConcatenationOptions => {
+            let o = op.builtin_options_as_concatenation_options().ok_or_else(|| bad("concat options"))?;
+            Opts::Concat { axis: o.axis(), act: o.fused_activation_function() }
+        }
+        O::AddOptions => {
+            let o = op.builtin_options_as_add_options().ok_or_else(|| bad("add options"))?;
+            Opts::Add { act: o.fused_activation_function() }
+        }
+        O::MulOptions => {
+            let o = op.builtin_options_as_mul_options().ok_or_else(|| bad("mul options"))?;
+            Opts::Mul { act: o.fused_activation_function() }
+        }
+        O::ResizeBilinearOptions => {
+            let o = op.builtin_options_as_resize_bilinear_options().ok_or_else(|| bad("resize options"))?;
+            Opts::Resize { align: o.align_corners(), half: o.half_pixel_centers() }
+        }
+        O::ReshapeOptions => {
+            let o = op.builtin_options_as_reshape_options().ok_or_else(|| bad("reshape options"))?;
+            Opts::Reshape { shape: o.new_shape().map(|v| v.iter().collect()) }
+        }
+        O::ReducerOptions => {
+            let o = op.builtin_options_as_reducer_options().ok_or_else(|| bad("reducer options"))?;
+            Opts::Reducer { keep: o.keep_dims() }
+        }
+        O::PadOptions => Opts::Pad,
+        other => return Err(bad(format!("unsupported builtin options {other:?}"))),
+    })
+}
+
+fn opcode(model: &tflite::Model, op: &tflite::Operator) -> Result<B, HandsError> {
+    let codes = model.operator_codes().ok_or_else(|| bad("no operator codes"))?;
+    let idx = op.opcode_index() as usize;
+    if idx >= codes.len() {
+        return Err(bad(format!("operator code index {idx} out of range")));
+    }
+    let c = codes.get(idx);
+    let dep = c.deprecated_builtin_code() as i32;
+    Ok(if dep == B::PLACEHOLDER_FOR_GREATER_OP_CODES.0 { c.builtin_code() } else { B(dep) })
+}
+
+/// Rewrites a `.tflite` model (bytes) so that tract-tflite can load it.
+pub fn rewrite(bytes: &[u8]) -> Result<Vec<u8>, HandsError> {
+    let model = tflite::root_as_model(bytes).map_err(|e| bad(format!("not a TFLite flatbuffer: {e}")))?;
+    let subgraphs = model.subgraphs().ok_or_else(|| bad("no subgraphs"))?;
+    if subgraphs.is_empty() {
+        return Err(bad("no subgraphs"));
+    }
+    let sub = subgraphs.get(0);
+    let buffers = model.buffers().ok_or_else(|| bad("no buffers"))?;
+    let flat_tensors = sub.tensors().ok_or_else(|| bad("no tensors"))?;
+    let mut tensors: Vec<Tensor> = Vec::with_capacity(flat_tensors.len());
+    for t in flat_tensors.iter() {
+        let b = t.buffer() as usize;
+        let data = if b != 0 && b < buffers.len() {
+            buffers.get(b).data().map(|d| d.bytes().to_vec()).filter(|d| !d.is_empty())
+        } else {
+            None
+        };
+        tensors.push(Tensor {
+            name: t.name().unwrap_or("").to_string(),
+            shape: t.shape().map(|s| s.iter().collect()).unwrap_or_default(),
+            ty: t.type_(),
+            data,
+        });
+    }
+    let flat_ops = sub.operators().ok_or_else(|| bad("no operators"))?;
+    let mut ops: Vec<Op> = Vec::with_capacity(flat_ops.len());
+    for op in flat_ops.iter() {
+        ops.push(Op {
+            code: opcode(&model, &op)?,
+            inputs: op.inputs().map(|v| v.iter().collect()).unwrap_or_default(),
+            outputs: op.outputs().map(|v| v.iter().collect()).unwrap_or_default(),
+            opts: read_options(&op)?,
+        });
+    }
+    let check = |i: i32, n: usize| -> Result<usize, HandsError> {
+        usize::try_from(i)
+            .ok()
+            .filter(|&i| i < n)
+            .ok_or_else(|| bad(format!("tensor index {i} out of range")))
+    };
+    let mut out_ops: Vec<Op> = Vec::with_capacity(ops.len() + 16);
+    for op in ops {
+        match op.code {
+            B::DEQUANTIZE => {
+                let (i, o) = (check(op.inputs[0], tensors.len())?, check(op.outputs[0], tensors.len())?);
+                let src = tensors[i].data.clone().ok_or_else(|| bad("DEQUANTIZE of a non-constant"))?;
+                if tensors[i].ty != TensorType::FLOAT16 {
+                    return Err(bad(format!(
+                        "DEQUANTIZE of {:?}: only fp16 constants are supported",
+                        tensors[i].ty
+                    )));
+                }
+                let f: Vec<u8> = src
+                    .chunks_exact(2)
+                    .flat_map(|c| f16_to_f32(u16::from_le_bytes([c[0], c[1]])).to_le_bytes())
+                    .collect();
+                tensors[o].data = Some(f);
+                tensors[o].ty = TensorType::FLOAT32;
+            }
+            B::PRELU => {
+                let (x, a, y) = (op.inputs[0], op.inputs[1], op.outputs[0]);
+                let rank = tensors[check(y, tensors.len())?].shape.len();
+                let yshape = tensors[y as usize].shape.clone();
+                let ai = check(a, tensors.len())?;
+                let ashape = tensors[ai].shape.clone();
+                if ashape.len() < rank {
+                    let mut s = vec![1; rank - ashape.len()];
+                    s.extend(ashape);
+                    tensors[ai].shape = s;
+                }
+                let mut new = |name: &str, shape: Vec<i32>, data: Option<Vec<u8>>| {
+                    tensors.push(Tensor { name: name.to_string(), shape, ty: TensorType::FLOAT32, data });
+                    (tensors.len() - 1) as i32
+                };
+                let base = format!("prelu{y}");
+                let relu = new(&format!("{base}/relu"), yshape.clone(), None);
+                let zero = new(&format!("{base}/zero"), vec![1; rank], Some(0f32.to_le_bytes().to_vec()));
+                let neg = new(&format!("{base}/neg"), yshape.clone(), None);
+                let scaled = new(&format!("{base}/scaled"), yshape, None);
+                out_ops.push(Op { code: B::RELU, inputs: vec![x], outputs: vec![relu], opts: Opts::None });
+                out_ops.push(Op {
+                    code: B::MINIMUM,
+                    inputs: vec![x, zero],
+                    outputs: vec![neg],
+                    opts: Opts::None,
+                });
+                out_ops.push(Op {
+                    code: B::MUL,
+                    inputs: vec![neg, a],
+                    outputs: vec![scaled],
+                    opts: Opts::Mul { act: tflite::ActivationFunctionType::NONE },
+                });
+                out_ops.push(Op {
+                    code: B::ADD,
+                    inputs: vec![relu, scaled],
+                    outputs: vec![y],
+                    opts: Opts::Add { act: tflite::ActivationFunctionType::NONE },
+                });
+            }
+            B::MEAN => {
+                let (x, axes, y) =
+                    (check(op.inputs[0], tensors.len())?, check(op.inputs[1], tensors.len())?, op.outputs[0]);
+                let xs = tensors[x].shape.clone();
+                let ad = tensors[axes].data.clone().ok_or_else(|| bad("MEAN with non-constant axes"))?;
+                let mut n: i64 = 1;
+                for c in ad.chunks_exact(4) {
+                    let mut ax = i32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                    if ax < 0 {
+                        ax += xs.len() as i32;
+                    }
+                    n *= *xs.get(ax as usize).ok_or_else(|| bad("MEAN axis out of range"))? as i64;
+                }
+                let yshape = tensors[check(y, tensors.len())?].shape.clone();
+                let rank = yshape.len().max(1);
+                tensors.push(Tensor {
+                    name: format!("mean{y}/sum"),
+                    shape: yshape.clone(),
+                    ty: TensorType::FLOAT32,
+                    data: None,
+                });
+                let sum = (tensors.len() - 1) as i32;
+                tensors.push(Tensor {
+                    name: format!("mean{y}/inv_n"),
+                    shape: vec![1; rank],
+                    ty: TensorType::FLOAT32,
+                    data: Some((1.0f32 / n as f32).to_le_bytes().to_vec()),
+                });
+                let inv = (tensors.len() - 1) as i32;
+                out_ops.push(Op {
+                    code: B::SUM,
+                    inputs: op.inputs.clone(),
+                    outputs: vec![sum],
+                    opts: op.opts.clone(),
+                });
+                out_ops.push(Op {
+                    code: B::MUL,
+                    inputs: vec![sum, inv],
+                    outputs: vec![y],
+                    opts: Opts::Mul { act: tflite::ActivationFunctionType::NONE },
+                });
+            }
+            _ => out_ops.push(op),
+        }
+    }
+    let inputs: Vec<i32> = sub.inputs().map(|v| v.iter().collect()).unwrap_or_default();
+    let outputs: Vec<i32> = sub.outputs().map(|v| v.iter().collect()).unwrap_or_default();
+    Ok(serialize(&tensors, &out_ops, &inputs, &outputs))
+}
+
+fn write_opts<'a>(
+    fbb: &mut FlatBufferBuilder<'a>,
+    o: &Opts,
+) -> (O, Option<WIPOffset<flatbuffers::UnionWIPOffset>>) {
+    use tflite::*;
+    match o {
+        Opts::None => (O::NONE, None),
+        Opts::Conv { padding, sw, sh, act, dw, dh } => {
+            let a = Conv2DOptionsArgs {
+                padding: *padding,
+                stride_w: *sw,
+                stride_h: *sh,
+                fused_activation_function: *act,
+                dilation_w_factor: *dw,
+                dilation_h_factor: *dh,
+            };
+            (O::Conv2DOptions, Some(Conv2DOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Depthwise { padding, sw, sh, mult, act, dw, dh } => {
+            let a = DepthwiseConv2DOptionsArgs {
+                padding: *padding,
+                stride_w: *sw,
+                stride_h: *sh,
+                depth_multiplier: *mult,
+                fused_activation_function: *act,
+                dilation_w_factor: *dw,
+                dilation_h_factor: *dh,
+            };
+            (O::DepthwiseConv2DOptions, Some(DepthwiseConv2DOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Pool { padding, sw, sh, fw, fh, act } => {
+            let a = Pool2DOptionsArgs {
+                padding: *padding,
+                stride_w: *sw,
+                stride_h: *sh,
+                filter_width: *fw,
+                filter_height: *fh,
+                fused_activation_function: *act,
+            };
+            (O::Pool2DOptions, Some(Pool2DOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::FullyConnected { act, format, keep } => {
+            let a = FullyConnectedOptionsArgs {
+                fused_activation_function: *act,
+                weights_format: *format,
+                keep_num_dims: *keep,
+                ..Default::default()
+            };
+            (O::FullyConnectedOptions, Some(FullyConnectedOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Concat { axis, act } => {
+            let a = ConcatenationOptionsArgs { axis: *axis, fused_activation_function: *act };
+            (O::ConcatenationOptions, Some(ConcatenationOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Add { act } => {
+            let a = AddOptionsArgs { fused_activation_function: *act, ..Default::default() };
+            (O::AddOptions, Some(AddOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Mul { act } => {
+            let a = MulOptionsArgs { fused_activation_function: *act };
+            (O::MulOptions, Some(MulOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Resize { align, half } => {
+            let a = ResizeBilinearOptionsArgs { align_corners: *align, half_pixel_centers: *half };
+            (O::ResizeBilinearOptions, Some(ResizeBilinearOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Reshape { shape } => {
+            let new_shape = shape.as_ref().map(|s| fbb.create_vector(s));
+            let a = ReshapeOptionsArgs { new_shape };
+            (O::ReshapeOptions, Some(ReshapeOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Reducer { keep } => {
+            let a = ReducerOptionsArgs { keep_dims: *keep };
+            (O::ReducerOptions, Some(ReducerOptions::create(fbb, &a).as_union_value()))
+        }
+        Opts::Pad => (O::PadOptions, Some(PadOptions::create(fbb, &PadOptionsArgs {}).as_union_value())),
+    }
+}
+
+fn serialize(tensors: &[Tensor], ops: &[Op], inputs: &[i32], outputs: &[i32]) -> Vec<u8> {
+    use tflite::*;
+    let mut fbb = FlatBufferBuilder::with_capacity(8 << 20);
+    let mut buffers = vec![Buffer::create(&mut fbb, &BufferArgs { data: None })];
+    let mut flat_tensors = Vec::with_capacity(tensors.len());
+    for t in tensors {
+        let buffer = match &t.data {
+            Some(d) => {
+                let data = fbb.create_vector(d);
+                buffers.push(Buffer::create(&mut fbb, &BufferArgs { data: Some(data) }));
+                (buffers.len() - 1) as u32
+            }
+            None => 0,
+        };
+        let shape = fbb.create_vector(&t.shape);
+        let name = fbb.create_string(&t.name);
+        flat_tensors.push(Tensor::create(
+            &mut fbb,
+            &TensorArgs { shape: Some(shape), type_: t.ty, buffer, name: Some(name), ..Default::default() },
+        ));
+    }
+    let mut codes: Vec<BuiltinOperator> = Vec::new();
+    let mut flat_ops = Vec::with_capacity(ops.len());
+    for op in ops {
+        let idx = match codes.iter().position(|c| *c == op.code) {
+            Some(i) => i,
+            None => {
+                codes.push(op.code);
+                codes.len() - 1
+            }
+        };
+        let (kind, opts) = write_opts(&mut fbb, &op.opts);
+        let inputs = fbb.create_vector(&op.inputs);
+        let outputs = fbb.create_vector(&op.outputs);
+        flat_ops.push(Operator::create(
+            &mut fbb,
+            &OperatorArgs {
+                opcode_index: idx as u32,
+                inputs: Some(inputs),
+                outputs: Some(outputs),
+                builtin_options_type: kind,
+                builtin_options: opts,
+                ..Default::default()
+            },
+        ));
+    }
+    let op_codes: Vec<_> = codes
+        .iter()
+        .map(|c| {
+            let dep = if c.0 < 127 { c.0 as i8 } else { 127 };
+            OperatorCode::create(
+                &mut fbb,
+                &OperatorCodeArgs {
+                    deprecated_builtin_code: dep,
+                    builtin_code: *c,
+                    version: 1,
+                    custom_code: None,
+                },
+            )
+        })
+        .collect();
+    let t = fbb.create_vector(&flat_tensors);
+    let o = fbb.create_vector(&flat_ops);
+    let i = fbb.create_vector(inputs);
+    let out = fbb.create_vector(outputs);
+    let sg = SubGraph::create(
+        &mut fbb,
+        &SubGraphArgs {
+            tensors: Some(t),
+            inputs: Some(i),
+            outputs: Some(out),
+            operators: Some(o),
+            name: None,
+        },
+    );
+    let sgs = fbb.create_vector(&[sg]);
+    let codes = fbb.create_vector(&op_codes);
+    let bufs = fbb.create_vector(&buffers);
+    let m = Model::create(
+        &mut fbb,
+        &ModelArgs {
+            version: 3,
+            operator_codes: Some(codes),
+            subgraphs: Some(sgs),
+            buffers: Some(bufs),
+            ..Default::default()
+        },
+    );
+    fbb.finish(m, Some("TFL3"));
+    fbb.finished_data().to_vec()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_floats_convert_exactly() {
+        assert_eq!(f16_to_f32(0x3c00), 1.0);
+        assert_eq!(f16_to_f32(0xc000), -2.0);
+        assert_eq!(f16_to_f32(0x3555), 0.33325195);
+        assert_eq!(f16_to_f32(0x0001), 5.9604645e-8);
+        assert_eq!(f16_to_f32(0x7bff), 65504.0);
+        assert_eq!(f16_to_f32(0x0000), 0.0);
+        assert!(f16_to_f32(0x8000).is_sign_negative());
+    }
+
+    #[test]
+    fn garbage_is_an_error_not_a_panic() {
+        assert!(rewrite(b"not a model at all").is_err());
+        assert!(rewrite(&[]).is_err());
+    }
+}

@@ -1,0 +1,141 @@
+//! The hands graph (MediaPipe HandLandmarkTrackingCpu): palm detection only when fewer than
+//! `max_hands` hands are tracked (always, in image mode), association of palm ROIs with the ROIs
+//! carried over from the previous frame's landmarks (IoU > 0.5 replaces), the landmark model on
+//! each ROI, and the next frame's ROI from this frame's landmarks.
+
+use crate::landmark::{HandLandmarker, HandLandmarks};
+use crate::palm::PalmDetector;
+use crate::roi::{rect_from_landmarks, NormRect};
+use crate::{image::RgbImage, HandsError};
+use std::time::{Duration, Instant};
+
+/// Graph options, with MediaPipe's defaults.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// Most hands to detect and track (MediaPipe `max_num_hands`, default 2).
+    pub max_hands: usize,
+    /// Image mode: every image independent, palm detection each time (`static_image_mode`).
+    pub static_image_mode: bool,
+    /// Palm score threshold (`min_detection_confidence`, 0.5).
+    pub min_detection_confidence: f32,
+    /// Hand presence threshold (`min_tracking_confidence`, 0.5).
+    pub min_tracking_confidence: f32,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_hands: 2,
+            static_image_mode: false,
+            min_detection_confidence: 0.5,
+            min_tracking_confidence: 0.5,
+        }
+    }
+}
+
+const ASSOCIATION_IOU: f32 = 0.5;
+
+/// Time spent per stage on the last frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Letterbox into the palm tensor.
+    pub palm_prep: Duration,
+    /// Palm model.
+    pub palm_model: Duration,
+    /// Decode + NMS + ROI.
+    pub palm_post: Duration,
+    /// Landmark crops.
+    pub crop: Duration,
+    /// Landmark model runs.
+    pub landmark_model: Duration,
+    /// Projection, tracking ROI, association.
+    pub post: Duration,
+    /// Whether palm detection ran.
+    pub palm_ran: bool,
+}
+
+/// Palm detector + landmark model + tracking state.
+pub struct HandTracker {
+    palm: PalmDetector,
+    landmarker: HandLandmarker,
+    options: Options,
+    prev: Vec<NormRect>,
+    /// Stage timings of the last frame.
+    pub times: StageTimes,
+}
+
+/// Keeps `rects` free of overlaps above the threshold: each new rect replaces the ones it overlaps.
+pub fn associate(rects: impl IntoIterator<Item = NormRect>) -> Vec<NormRect> {
+    let mut out: Vec<NormRect> = Vec::new();
+    for r in rects {
+        out.retain(|e| e.iou(&r) <= ASSOCIATION_IOU);
+        out.push(r);
+    }
+    out
+}
+
+impl HandTracker {
+    /// A tracker from the two models.
+    pub fn new(palm: PalmDetector, landmarker: HandLandmarker, options: Options) -> Self {
+        HandTracker { palm, landmarker, options, prev: Vec::new(), times: StageTimes::default() }
+    }
+
+    /// The options.
+    pub fn options(&self) -> Options {
+        self.options
+    }
+
+    /// The backend's name.
+    pub fn backend_name(&self) -> &'static str {
+        self.palm.backend_name()
+    }
+
+    /// Forgets the tracked hands (next frame runs palm detection).
+    pub fn reset(&mut self) {
+        self.prev.clear();
+    }
+
+    /// Processes one image or frame.
+    pub fn process(&mut self, img: &RgbImage) -> Result<Vec<HandLandmarks>, HandsError> {
+        let mut t = StageTimes::default();
+        let prev: Vec<NormRect> =
+            if self.options.static_image_mode { Vec::new() } else { std::mem::take(&mut self.prev) };
+        let mut palm_rects = Vec::new();
+        if prev.len() < self.options.max_hands {
+            t.palm_ran = true;
+            let s = Instant::now();
+            let pad = self.palm.prepare(img);
+            t.palm_prep = s.elapsed();
+            let s = Instant::now();
+            let mut dets = self.palm.infer(pad, self.options.min_detection_confidence)?;
+            t.palm_model = s.elapsed();
+            let s = Instant::now();
+            dets.truncate(self.options.max_hands);
+            palm_rects = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
+            t.palm_post = s.elapsed();
+        }
+        let s = Instant::now();
+        let rects = associate(palm_rects.into_iter().chain(prev));
+        t.post += s.elapsed();
+        let mut hands = Vec::with_capacity(rects.len());
+        for r in &rects {
+            let s = Instant::now();
+            let pad = self.landmarker.prepare(img, r);
+            t.crop += s.elapsed();
+            let s = Instant::now();
+            let h = self.landmarker.infer(r, pad, self.options.min_tracking_confidence)?;
+            t.landmark_model += s.elapsed();
+            if let Some(h) = h {
+                hands.push(h);
+            }
+        }
+        let s = Instant::now();
+        if !self.options.static_image_mode {
+            self.prev =
+                hands.iter().map(|h| rect_from_landmarks(&h.landmarks, img.width, img.height)).collect();
+        }
+        t.post += s.elapsed();
+        self.times = t;
+        Ok(hands)
+    }
+}

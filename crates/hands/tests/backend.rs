@@ -1,0 +1,60 @@
+//! The tract backend (on the rewritten flatbuffer) against Google's LiteRT runtime: every output
+//! of the four models on a fixed input, compared with LiteRT's outputs stored in
+//! `tests/fixtures/litert/` (made by `scripts/dev/litert_reference_outputs.py`).
+
+use diversign_hands::backend::{Backend, TractBackend};
+use diversign_hands::models;
+use std::path::Path;
+
+fn litert(name: &str, k: usize) -> Vec<f32> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/litert/{name}.out{k}.f32"));
+    std::fs::read(&p).unwrap().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+}
+
+#[test]
+fn tract_matches_litert_on_all_four_models() {
+    let dir = models::default_dir();
+    models::verify(&dir).unwrap_or_else(|e| panic!("{e}"));
+    for (name, n_out) in [
+        ("palm_detection_full", 2),
+        ("palm_detection_lite", 2),
+        ("hand_landmark_full", 4),
+        ("hand_landmark_lite", 4),
+    ] {
+        let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
+        let mut b = TractBackend::from_bytes(&bytes).unwrap();
+        let n: usize = b.input_shape().iter().product();
+        // The same input pattern as the reference script.
+        let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
+        let mut out = Vec::new();
+        b.run(&input, &mut out).unwrap();
+        assert_eq!(out.len(), n_out, "{name}: outputs");
+        for (k, o) in out.iter().enumerate() {
+            let want = litert(name, k);
+            assert_eq!(o.len(), want.len(), "{name} output {k}: length");
+            let scale = want.iter().fold(1f32, |m, v| m.max(v.abs()));
+            let worst = o.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+            eprintln!(
+                "{name} output {k}: {} values, max |tract − LiteRT| = {worst:.3e} (scale {scale:.1})",
+                o.len()
+            );
+            assert!(worst <= 1e-4 * scale, "{name} output {k}: max difference {worst} (scale {scale})");
+        }
+    }
+}
+
+#[test]
+fn a_model_with_the_wrong_shape_is_refused() {
+    let dir = models::default_dir();
+    models::verify(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let lm = TractBackend::from_bytes(&models::load(&dir, "hand_landmark_full.tflite").unwrap()).unwrap();
+    // A landmark model where the palm model belongs.
+    let e = diversign_hands::palm::PalmDetector::new(Box::new(lm))
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(e.contains("palm model input"), "{e}");
+    // Truncated model bytes.
+    let bytes = models::load(&dir, "palm_detection_lite.tflite").unwrap();
+    assert!(TractBackend::from_bytes(&bytes[..bytes.len() / 3]).is_err());
+}
