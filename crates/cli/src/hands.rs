@@ -27,6 +27,9 @@ pub struct ModelsArgs {
     /// Python interpreter that runs pip.
     #[arg(long, default_value = "python3")]
     pub python: String,
+    /// Skip the LiteRT runtime (the tract backend needs only the models).
+    #[arg(long)]
+    pub no_litert: bool,
 }
 
 /// Runs a `diversign models` subcommand.
@@ -34,7 +37,7 @@ pub fn models_cmd(c: ModelsCmd) -> Result<()> {
     match c {
         ModelsCmd::Fetch(a) => {
             let dir = a.dir.unwrap_or_else(models::default_dir);
-            let got = models::fetch(&dir, &a.python)?;
+            let got = models::fetch(&dir, &a.python, !a.no_litert)?;
             if got.is_empty() {
                 println!("models already present and verified in {}", dir.display());
             } else {
@@ -45,6 +48,10 @@ pub fn models_cmd(c: ModelsCmd) -> Result<()> {
             let dir = a.dir.unwrap_or_else(models::default_dir);
             models::verify(&dir)?;
             println!("all {} models present and verified in {}", models::MODELS.len(), dir.display());
+            match models::litert_library(&dir) {
+                Ok(p) => println!("LiteRT runtime present and verified: {}", p.display()),
+                Err(e) => println!("LiteRT runtime not available ({e}); the tract backend will be used"),
+            }
         }
     }
     Ok(())
@@ -59,7 +66,7 @@ pub struct PerceptionArgs {
     /// full or lite (MediaPipe model_complexity 1 or 0).
     #[arg(long, default_value = "full")]
     pub model: String,
-    /// Inference backend: auto or tract.
+    /// Inference backend: auto (LiteRT when fetched, else tract), litert or tract.
     #[arg(long, default_value = "auto")]
     pub backend: String,
     /// Palm score threshold (min_detection_confidence).
@@ -81,9 +88,8 @@ impl PerceptionArgs {
             "lite" => ModelKind::Lite,
             m => bail!("--model {m:?}: expected full or lite"),
         };
-        let backend = match self.backend.as_str() {
-            "auto" | "tract" => BackendKind::Tract,
-            b => bail!("--backend {b:?}: expected auto or tract"),
+        let Some(backend) = BackendKind::parse(&self.backend) else {
+            bail!("--backend {:?}: expected auto, litert or tract", self.backend);
         };
         if self.max_hands == 0 {
             bail!("--max-hands must be at least 1");

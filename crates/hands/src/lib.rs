@@ -5,6 +5,7 @@
 pub mod backend;
 pub mod image;
 pub mod landmark;
+pub mod litert;
 pub mod models;
 pub mod palm;
 pub mod roi;
@@ -47,8 +48,52 @@ pub enum ModelKind {
 /// Inference backend choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BackendKind {
+    /// LiteRT when its library is in the model cache, else tract.
+    Auto,
     /// Pure-Rust tract (always available).
     Tract,
+    /// Google's LiteRT (XNNPACK), loaded from the model cache.
+    LiteRt,
+}
+
+impl BackendKind {
+    /// Parses `auto`, `tract` or `litert`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "auto" => Some(BackendKind::Auto),
+            "tract" => Some(BackendKind::Tract),
+            "litert" => Some(BackendKind::LiteRt),
+            _ => None,
+        }
+    }
+}
+
+/// Loads a model with the chosen backend (`Auto` resolved already), `threads` CPU threads.
+pub fn load_backend(
+    dir: &Path,
+    name: &str,
+    kind: BackendKind,
+    threads: usize,
+) -> Result<Box<dyn backend::Backend>, HandsError> {
+    let bytes = models::load(dir, name)?;
+    Ok(match kind {
+        BackendKind::Tract | BackendKind::Auto => Box::new(backend::TractBackend::from_bytes(&bytes)?),
+        BackendKind::LiteRt => {
+            let lib = litert::LiteRt::load(&models::litert_library(dir)?)?;
+            Box::new(litert::LiteRtBackend::new(&lib, &bytes, threads)?)
+        }
+    })
+}
+
+/// Resolves `Auto`: LiteRT when its library is cached and loads, else tract.
+pub fn resolve_backend(dir: &Path, kind: BackendKind) -> BackendKind {
+    match kind {
+        BackendKind::Auto => match models::litert_library(dir).and_then(|p| litert::LiteRt::load(&p)) {
+            Ok(_) => BackendKind::LiteRt,
+            Err(_) => BackendKind::Tract,
+        },
+        k => k,
+    }
 }
 
 /// Opens the hands graph: loads and verifies the models from `dir`, builds the backends.
@@ -62,13 +107,8 @@ pub fn open(
         ModelKind::Full => ("palm_detection_full.tflite", "hand_landmark_full.tflite"),
         ModelKind::Lite => ("palm_detection_lite.tflite", "hand_landmark_lite.tflite"),
     };
-    let palm_bytes = models::load(dir, palm)?;
-    let lm_bytes = models::load(dir, lm)?;
-    let (p, l): (Box<dyn backend::Backend>, Box<dyn backend::Backend>) = match backend {
-        BackendKind::Tract => (
-            Box::new(backend::TractBackend::from_bytes(&palm_bytes)?),
-            Box::new(backend::TractBackend::from_bytes(&lm_bytes)?),
-        ),
-    };
+    let kind = resolve_backend(dir, backend);
+    let p = load_backend(dir, palm, kind, 1)?;
+    let l = load_backend(dir, lm, kind, 1)?;
     Ok(tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options))
 }

@@ -1,5 +1,6 @@
-//! The model files: where they are cached, how they are fetched (the pinned `mediapipe==0.10.14`
-//! wheel from PyPI, through pip), and their SHA-256 check.
+//! The model files and the LiteRT runtime: where they are cached, how they are fetched (the pinned
+//! `mediapipe==0.10.14` and `ai-edge-litert==2.2.0` wheels from PyPI, through pip), and their
+//! SHA-256 check.
 
 use crate::HandsError;
 use sha2::{Digest, Sha256};
@@ -36,6 +37,40 @@ pub const MODELS: [(&str, &str, &str); 4] = [
         "e9a4aaddf90dda56a87235303cf00e4c2d3fb28725f68fd88772997dac905c18",
     ),
 ];
+
+/// The pinned LiteRT runtime wheel (its `libLiteRt.so` matches the v2.2.0 C headers).
+pub const LITERT_WHEEL: &str = "ai-edge-litert==2.2.0";
+/// File name of the LiteRT library in the cache.
+pub const LITERT_LIB: &str = "libLiteRt.so";
+const LITERT_MEMBER: &str = "ai_edge_litert/libLiteRt.so";
+
+/// pip platform tag and SHA-256 of `libLiteRt.so` for this machine's architecture.
+pub fn litert_target() -> Option<(&'static str, &'static str)> {
+    match std::env::consts::ARCH {
+        "x86_64" => Some((
+            "manylinux_2_27_x86_64",
+            "0eb5067e9fc86a622953fd3fb077db95b1010e5e5fd4dc5d31ec52bcd045c9fd",
+        )),
+        "aarch64" => Some((
+            "manylinux_2_27_aarch64",
+            "fb21752e51cb9def7e154ccc65c7a12460d2c3c3116a50b4bb42e24dbc96128c",
+        )),
+        _ => None,
+    }
+}
+
+/// The cached LiteRT library, if present and intact.
+pub fn litert_library(dir: &Path) -> Result<PathBuf, HandsError> {
+    let (_, digest) = litert_target()
+        .ok_or_else(|| HandsError::Model(format!("no LiteRT build for {}", std::env::consts::ARCH)))?;
+    let p = dir.join(LITERT_LIB);
+    let bytes = std::fs::read(&p).map_err(|e| missing(dir, LITERT_LIB, &e.to_string()))?;
+    let got = sha256_hex(&bytes);
+    if got != digest {
+        return Err(missing(dir, LITERT_LIB, &format!("SHA-256 {got} is not the pinned {digest}")));
+    }
+    Ok(p)
+}
 
 /// The model cache: `$DIVERSIGN_MODELS`, else `$XDG_CACHE_HOME/diversign/models`, else
 /// `~/.cache/diversign/models`.
@@ -90,69 +125,95 @@ pub fn verify(dir: &Path) -> Result<(), HandsError> {
     Ok(())
 }
 
-/// Downloads the pinned wheel with `python` (`python3 -m pip download …`), extracts the four
-/// models into `dir`, and verifies them. Does nothing when they are already there and intact.
-pub fn fetch(dir: &Path, python: &str) -> Result<Vec<String>, HandsError> {
-    if verify(dir).is_ok() {
-        return Ok(Vec::new());
-    }
-    let io = |file: &Path| {
-        let file = file.display().to_string();
-        move |source| HandsError::Io { file, err: source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let dl = dir.join(".download");
-    std::fs::create_dir_all(&dl).map_err(io(&dl))?;
+/// Downloads `wheel` for `platform` with pip into `dl` and returns its path.
+fn download_wheel(
+    python: &str,
+    wheel: &str,
+    platform: &str,
+    prefix: &str,
+    dl: &Path,
+) -> Result<PathBuf, HandsError> {
     let status = Command::new(python)
-        .args(["-m", "pip", "download", "--no-deps", "--only-binary=:all:", "--platform", WHEEL_PLATFORM])
+        .args(["-m", "pip", "download", "--no-deps", "--only-binary=:all:", "--platform", platform])
         .args(["--python-version", WHEEL_PYTHON, "--implementation", "cp", "--quiet", "-d"])
-        .arg(&dl)
-        .arg(WHEEL)
+        .arg(dl)
+        .arg(wheel)
         .status()
         .map_err(|e| {
             HandsError::Model(format!("cannot run `{python} -m pip`: {e} (install Python 3 and pip)"))
         })?;
     if !status.success() {
-        return Err(HandsError::Model(format!("`{python} -m pip download {WHEEL}` failed ({status})")));
+        return Err(HandsError::Model(format!("`{python} -m pip download {wheel}` failed ({status})")));
     }
-    let wheel = std::fs::read_dir(&dl)
-        .map_err(io(&dl))?
+    std::fs::read_dir(dl)
+        .map_err(|e| HandsError::Io { file: dl.display().to_string(), err: e })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .find(|p| {
             p.file_name()
                 .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("mediapipe-0.10.14") && n.ends_with(".whl"))
+                .is_some_and(|n| n.starts_with(prefix) && n.ends_with(".whl"))
         })
-        .ok_or_else(|| {
-            HandsError::Model(format!("pip left no mediapipe-0.10.14 wheel in {}", dl.display()))
-        })?;
-    // A wheel is a zip; Python (needed for pip anyway) extracts the four members.
+        .ok_or_else(|| HandsError::Model(format!("pip left no {prefix} wheel in {}", dl.display())))
+}
+
+/// Extracts `(member, file name)` pairs of a wheel (a zip) into `dl` with Python's zipfile.
+fn extract(python: &str, wheel: &Path, dl: &Path, members: &[(&str, &str)]) -> Result<(), HandsError> {
     let script = "import sys, zipfile\nz = zipfile.ZipFile(sys.argv[1])\nfor m, out in zip(sys.argv[3::2], sys.argv[4::2]):\n    open(sys.argv[2] + '/' + out, 'wb').write(z.read(m))\n";
     let mut cmd = Command::new(python);
-    cmd.arg("-c").arg(script).arg(&wheel).arg(&dl);
-    for (name, member, _) in MODELS {
+    cmd.arg("-c").arg(script).arg(wheel).arg(dl);
+    for (member, name) in members {
         cmd.arg(member).arg(name);
     }
     let status = cmd.status().map_err(|e| HandsError::Model(format!("cannot run {python}: {e}")))?;
     if !status.success() {
-        return Err(HandsError::Model(format!(
-            "extracting the models from {} failed ({status})",
-            wheel.display()
-        )));
+        return Err(HandsError::Model(format!("extracting from {} failed ({status})", wheel.display())));
     }
+    Ok(())
+}
+
+/// Checks `dl/name` against `digest` and moves it into `dir`.
+fn install(dl: &Path, dir: &Path, name: &str, digest: &str, origin: &str) -> Result<(), HandsError> {
+    let tmp = dl.join(name);
+    let bytes =
+        std::fs::read(&tmp).map_err(|e| HandsError::Io { file: tmp.display().to_string(), err: e })?;
+    let got = sha256_hex(&bytes);
+    if got != digest {
+        return Err(HandsError::Model(format!("{name} from {origin} has SHA-256 {got}, expected {digest}")));
+    }
+    let dst = dir.join(name);
+    std::fs::rename(&tmp, &dst).map_err(|e| HandsError::Io { file: dst.display().to_string(), err: e })
+}
+
+/// Downloads the pinned wheels with `python` (`python3 -m pip download …`), extracts the four
+/// models (and, with `litert`, the LiteRT library) into `dir`, and verifies them. What is already
+/// there and intact is not fetched again. Returns the files fetched.
+pub fn fetch(dir: &Path, python: &str, litert: bool) -> Result<Vec<String>, HandsError> {
+    let need_models = verify(dir).is_err();
+    let need_litert = litert && litert_library(dir).is_err();
+    if !need_models && !need_litert {
+        return Ok(Vec::new());
+    }
+    let io = |file: &Path, err| HandsError::Io { file: file.display().to_string(), err };
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let dl = dir.join(".download");
+    std::fs::create_dir_all(&dl).map_err(|e| io(&dl, e))?;
     let mut done = Vec::new();
-    for (name, _, digest) in MODELS {
-        let tmp = dl.join(name);
-        let bytes = std::fs::read(&tmp).map_err(io(&tmp))?;
-        let got = sha256_hex(&bytes);
-        if got != digest {
-            return Err(HandsError::Model(format!(
-                "{name} from {WHEEL} has SHA-256 {got}, expected {digest}"
-            )));
+    if need_models {
+        let wheel = download_wheel(python, WHEEL, WHEEL_PLATFORM, "mediapipe-0.10.14", &dl)?;
+        let members: Vec<(&str, &str)> = MODELS.iter().map(|(n, m, _)| (*m, *n)).collect();
+        extract(python, &wheel, &dl, &members)?;
+        for (name, _, digest) in MODELS {
+            install(&dl, dir, name, digest, WHEEL)?;
+            done.push(name.to_string());
         }
-        let dst = dir.join(name);
-        std::fs::rename(&tmp, &dst).map_err(io(&dst))?;
-        done.push(name.to_string());
+    }
+    if need_litert {
+        let (platform, digest) = litert_target()
+            .ok_or_else(|| HandsError::Model(format!("no LiteRT wheel for {}", std::env::consts::ARCH)))?;
+        let wheel = download_wheel(python, LITERT_WHEEL, platform, "ai_edge_litert-2.2.0", &dl)?;
+        extract(python, &wheel, &dl, &[(LITERT_MEMBER, LITERT_LIB)])?;
+        install(&dl, dir, LITERT_LIB, digest, LITERT_WHEEL)?;
+        done.push(LITERT_LIB.to_string());
     }
     let _ = std::fs::remove_dir_all(&dl);
     Ok(done)

@@ -44,6 +44,44 @@ fn tract_matches_litert_on_all_four_models() {
 }
 
 #[test]
+fn litert_backend_reproduces_litert_exactly() {
+    let dir = models::default_dir();
+    models::verify(&dir).unwrap_or_else(|e| panic!("{e}"));
+    // The LiteRT runtime is part of the set-up (`diversign models fetch`); this test needs it.
+    let lib = models::litert_library(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let rt = diversign_hands::litert::LiteRt::load(&lib).unwrap();
+    for (name, n_out) in [
+        ("palm_detection_full", 2),
+        ("palm_detection_lite", 2),
+        ("hand_landmark_full", 4),
+        ("hand_landmark_lite", 4),
+    ] {
+        let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
+        for threads in [1, 2] {
+            let mut b = diversign_hands::litert::LiteRtBackend::new(&rt, &bytes, threads).unwrap();
+            assert_eq!(b.name(), "litert");
+            let n: usize = b.input_shape().iter().product();
+            let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
+            let mut out = Vec::new();
+            b.run(&input, &mut out).unwrap();
+            assert_eq!(out.len(), n_out, "{name}");
+            for (k, o) in out.iter().enumerate() {
+                let want = litert(name, k);
+                let worst = o.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+                let scale = want.iter().fold(1f32, |m, v| m.max(v.abs()));
+                // The Python reference ran LiteRT 2.3.0; ours is 2.2.0 with the same XNNPACK path.
+                assert!(
+                    worst <= 1e-5 * scale,
+                    "{name} output {k}, {threads} threads: max difference {worst}"
+                );
+            }
+            // A wrong-sized input is an error, not a crash.
+            assert!(b.run(&input[..10], &mut out).is_err());
+        }
+    }
+}
+
+#[test]
 fn a_model_with_the_wrong_shape_is_refused() {
     let dir = models::default_dir();
     models::verify(&dir).unwrap_or_else(|e| panic!("{e}"));

@@ -68,12 +68,12 @@ fn landmarks(h: &Value) -> Vec<[f64; 2]> {
 }
 
 /// Runs one fixture set (image mode or video mode) and compares with its reference.
-fn run_set(name: &str, static_mode: bool) -> Stats {
+fn run_set(name: &str, static_mode: bool, backend: BackendKind) -> Stats {
     let dir = fixtures().join(name);
     let mdir = models::default_dir();
     models::verify(&mdir).unwrap_or_else(|e| panic!("{e}"));
     let opts = Options { static_image_mode: static_mode, ..Options::default() };
-    let mut t = diversign_hands::open(&mdir, ModelKind::Full, BackendKind::Tract, opts).unwrap();
+    let mut t = diversign_hands::open(&mdir, ModelKind::Full, backend, opts).unwrap();
     let text = std::fs::read_to_string(dir.join("reference.jsonl")).unwrap();
     let mut s = Stats::default();
     for line in text.lines() {
@@ -111,12 +111,21 @@ fn run_set(name: &str, static_mode: bool) -> Stats {
             }
         }
     }
-    eprintln!("{}", s.report(name));
+    eprintln!("{} [{}]", s.report(name), t.backend_name());
     s
 }
 
 #[test]
-fn landmarks_match_mediapipe_on_real_photos_and_video() {
+fn landmarks_match_mediapipe_on_real_photos_and_video_tract() {
+    conformance(BackendKind::Tract);
+}
+
+#[test]
+fn landmarks_match_mediapipe_on_real_photos_and_video_litert() {
+    conformance(BackendKind::LiteRt);
+}
+
+fn conformance(backend: BackendKind) {
     let sets = [
         ("sparrow", true),
         ("drone", true),
@@ -126,7 +135,7 @@ fn landmarks_match_mediapipe_on_real_photos_and_video() {
     ];
     let mut all = Stats::default();
     for (name, static_mode) in sets {
-        let s = run_set(name, static_mode);
+        let s = run_set(name, static_mode, backend);
         assert!(s.hands_matched > 0, "{name}: no hands");
         assert_eq!(s.handedness_agree, s.hands_matched, "{name}: handedness differs");
         // Per-set regression bounds (measured values plus margin; see the README table).
