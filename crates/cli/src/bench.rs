@@ -141,34 +141,92 @@ fn run_mediapipe(python: &str, mode: &str, max_hands: usize, files: &[PathBuf]) 
     v["median_ms"].as_f64().context("median_ms missing")
 }
 
+/// One benchmark scenario: what runs, on which frames, and the ratio target against MediaPipe.
+struct Scenario {
+    name: &'static str,
+    files: Vec<PathBuf>,
+    static_mode: bool,
+    max_hands: usize,
+    redetect_every: u32,
+    target: f64,
+}
+
 /// Runs `diversign bench hands`.
 pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     let frames = images_under(&a.frames.clone().unwrap_or_else(|| fixtures().join("landmarker_test_video")))?;
     let photos = images_under(&a.photos.clone().unwrap_or_else(|| fixtures().join("sparrow")))?;
+    // A real frame with no hand in it (MediaPipe finds none), repeated.
+    let empty = fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
+    let scenarios = [
+        Scenario {
+            name: "tracking one hand (max_hands 1)",
+            files: frames.clone(),
+            static_mode: false,
+            max_hands: 1,
+            redetect_every: 1,
+            target: 0.5,
+        },
+        Scenario {
+            name: "image mode, hand present",
+            files: photos,
+            static_mode: true,
+            max_hands: a.perception.max_hands,
+            redetect_every: 1,
+            target: 0.5,
+        },
+        Scenario {
+            name: "no hand in view",
+            files: vec![empty; 40],
+            static_mode: false,
+            max_hands: a.perception.max_hands,
+            redetect_every: 1,
+            target: 0.5,
+        },
+        Scenario {
+            name: "max_hands 2, one hand in view",
+            files: frames,
+            static_mode: false,
+            max_hands: 2,
+            redetect_every: a.perception.redetect_every.max(1),
+            target: 0.3,
+        },
+    ];
+    let backend = {
+        let dir = a.perception.models.clone().unwrap_or_else(diversign_hands::models::default_dir);
+        let kind = diversign_hands::BackendKind::parse(&a.perception.backend)
+            .unwrap_or(diversign_hands::BackendKind::Auto);
+        format!("{:?}", diversign_hands::resolve_backend(&dir, kind)).to_lowercase()
+    };
     println!(
-        "diversign bench hands — model {}, max_hands {}, backend {}",
-        a.perception.model, a.perception.max_hands, a.perception.backend
+        "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
+        a.perception.model, a.perception.threads, a.perception.redetect_every
     );
-    println!("\n| set | mode | frames | palm ran | diversign median ms | p90 | MediaPipe median ms | ratio |\n|---|---|---|---|---|---|---|---|");
+    println!("\n| scenario | frames | palm ran | diversign median ms | p90 | MediaPipe median ms | ratio | target |\n|---|---|---|---|---|---|---|---|");
     let mut details = String::new();
-    for (name, files, static_mode) in [("video frames", &frames, false), ("photos", &photos, true)] {
-        let r = run_ours(&a.perception, files, static_mode, a.repeat)?;
-        let mode = if static_mode { "image" } else { "video" };
+    for sc in &scenarios {
+        let mut p = a.perception.clone();
+        p.max_hands = sc.max_hands;
+        p.redetect_every = sc.redetect_every;
+        let r = run_ours(&p, &sc.files, sc.static_mode, a.repeat)?;
+        let mode = if sc.static_mode { "image" } else { "video" };
         let mp = match &a.mediapipe_python {
-            Some(py) => Some(run_mediapipe(py, mode, a.perception.max_hands, files)?),
+            Some(py) => Some(run_mediapipe(py, mode, sc.max_hands, &sc.files)?),
             None => None,
         };
         let (mps, ratio) = match mp {
-            Some(m) => (format!("{m:.2}"), format!("{:.2}", r.total / m)),
+            Some(m) => {
+                let q = r.total / m;
+                (format!("{m:.2}"), format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }))
+            }
             None => ("–".into(), "–".into()),
         };
         println!(
-            "| {name} | {mode} | {} | {} | {:.2} | {:.2} | {mps} | {ratio} |",
-            r.frames, r.palm_frames, r.total, r.p90
+            "| {} ({mode}) | {} | {} | {:.2} | {:.2} | {mps} | {ratio} | ≤ {} |",
+            sc.name, r.frames, r.palm_frames, r.total, r.p90, sc.target
         );
         details.push_str(&format!(
-            "\n{name} ({mode} mode) per-stage medians, ms (decode {:.2} ms per image, not in the total):\n",
-            r.decode
+            "\n{}: per-stage medians, ms (decode {:.2} ms per image, not in the total):\n",
+            sc.name, r.decode
         ));
         for (s, v) in &r.stages {
             details.push_str(&format!("  {s:<18} {v:.3}\n"));

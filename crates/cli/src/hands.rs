@@ -57,6 +57,10 @@ pub fn models_cmd(c: ModelsCmd) -> Result<()> {
     Ok(())
 }
 
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get().min(4)).unwrap_or(1)
+}
+
 /// Perception flags shared by `hands` and later the live pipeline.
 #[derive(Args, Debug, Clone)]
 pub struct PerceptionArgs {
@@ -78,6 +82,12 @@ pub struct PerceptionArgs {
     /// Model cache.
     #[arg(long)]
     pub models: Option<PathBuf>,
+    /// CPU threads per model (LiteRT backend; default: the CPUs available, at most 4).
+    #[arg(long, default_value_t = default_threads())]
+    pub threads: usize,
+    /// Video mode: look for missing hands every N frames (1 = every frame, MediaPipe's behaviour).
+    #[arg(long, default_value_t = 1)]
+    pub redetect_every: u32,
 }
 
 impl PerceptionArgs {
@@ -108,6 +118,8 @@ impl PerceptionArgs {
             static_image_mode: static_mode,
             min_detection_confidence: self.min_detection_confidence,
             min_tracking_confidence: self.min_tracking_confidence,
+            threads: self.threads,
+            redetect_every: self.redetect_every,
         };
         Ok(diversign_hands::open(&dir, kind, backend, options)?)
     }

@@ -126,8 +126,16 @@ fn weight_table() -> &'static [[i32; 4]; 1024] {
     })
 }
 
+/// Round half to even (OpenCV's `cvRound`) without a libm call: adding and subtracting 1.5·2⁵²
+/// leaves the nearest integer under the default rounding mode. Valid for |v| < 2⁵¹.
+#[inline(always)]
+fn round_even(v: f64) -> i32 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    ((v + MAGIC) - MAGIC) as i32
+}
+
 /// Samples `roi` of `img` into `out` (`out_w × out_h × 3` floats in [0, 1], NHWC), mapping the
-/// rectangle's corners onto the tensor's edges.
+/// rectangle's corners onto the tensor's edges. One pass, straight into the tensor; no allocation.
 pub fn crop_to_tensor(
     img: &RgbImage,
     roi: &PixelRect,
@@ -137,17 +145,20 @@ pub fn crop_to_tensor(
     out: &mut [f32],
 ) {
     let (c, s) = (roi.rotation.cos() as f64, roi.rotation.sin() as f64);
-    // src = centre + R · ((x / W − ½)·w, (y / H − ½)·h)
-    let ax = c * roi.w as f64 / out_w as f64;
-    let ay = s * roi.w as f64 / out_w as f64;
-    let bx = -s * roi.h as f64 / out_h as f64;
-    let by = c * roi.h as f64 / out_h as f64;
-    let ox = roi.cx as f64 - 0.5 * (c * roi.w as f64 - s * roi.h as f64);
-    let oy = roi.cy as f64 - 0.5 * (s * roi.w as f64 + c * roi.h as f64);
+    // src = centre + R · ((x / W − ½)·w, (y / H − ½)·h), in 1/32 pixel units.
+    let t = TAB as f64;
+    let ax = t * c * roi.w as f64 / out_w as f64;
+    let ay = t * s * roi.w as f64 / out_w as f64;
+    let bx = -t * s * roi.h as f64 / out_h as f64;
+    let by = t * c * roi.h as f64 / out_h as f64;
+    let ox = t * (roi.cx as f64 - 0.5 * (c * roi.w as f64 - s * roi.h as f64));
+    let oy = t * (roi.cy as f64 - 0.5 * (s * roi.w as f64 + c * roi.h as f64));
     let (w, h) = (img.width as i32, img.height as i32);
     let stride = img.width as usize * 3;
     let table = weight_table();
     let data = &img.data;
+    // Coordinates far outside are clamped so that the integer maths cannot overflow.
+    let lim = (16.0 * (w.max(h) as f64 + out_w as f64 + out_h as f64)) * t;
     let px = |x: i32, y: i32, ch: usize| -> i32 {
         match border {
             Border::Zero => {
@@ -163,30 +174,35 @@ pub fn crop_to_tensor(
             }
         }
     };
+    const INV: f32 = 1.0 / 255.0;
+    let finish = |v: i32| ((v + (1 << 14)) >> 15).clamp(0, 255) as f32 * INV;
     for (yy, row) in out.chunks_exact_mut(out_w * 3).take(out_h).enumerate() {
+        let (rx, ry) = (ox + bx * yy as f64, oy + by * yy as f64);
         for (xx, o) in row.chunks_exact_mut(3).enumerate() {
-            let sx = ox + ax * xx as f64 + bx * yy as f64;
-            let sy = oy + ay * xx as f64 + by * yy as f64;
-            let xi = (sx * TAB as f64).round().clamp(i32::MIN as f64 / 64.0, i32::MAX as f64 / 64.0) as i32;
-            let yi = (sy * TAB as f64).round().clamp(i32::MIN as f64 / 64.0, i32::MAX as f64 / 64.0) as i32;
+            let xi = round_even((rx + ax * xx as f64).clamp(-lim, lim));
+            let yi = round_even((ry + ay * xx as f64).clamp(-lim, lim));
             let (x0, y0) = (xi >> 5, yi >> 5);
             let wt = &table[((yi & 31) * 32 + (xi & 31)) as usize];
-            let inside = x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h;
-            for (ch, o) in o.iter_mut().enumerate() {
-                let v = if inside {
-                    let i = y0 as usize * stride + x0 as usize * 3 + ch;
-                    data[i] as i32 * wt[0]
-                        + data[i + 3] as i32 * wt[1]
-                        + data[i + stride] as i32 * wt[2]
-                        + data[i + stride + 3] as i32 * wt[3]
-                } else {
-                    px(x0, y0, ch) * wt[0]
+            if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
+                let i = y0 as usize * stride + x0 as usize * 3;
+                let (r0, r1) = (&data[i..i + 6], &data[i + stride..i + stride + 6]);
+                for ch in 0..3 {
+                    let v = r0[ch] as i32 * wt[0]
+                        + r0[ch + 3] as i32 * wt[1]
+                        + r1[ch] as i32 * wt[2]
+                        + r1[ch + 3] as i32 * wt[3];
+                    o[ch] = finish(v);
+                }
+            } else if border == Border::Zero && (x0 + 1 < 0 || y0 + 1 < 0 || x0 >= w || y0 >= h) {
+                o.fill(0.0);
+            } else {
+                for (ch, o) in o.iter_mut().enumerate() {
+                    let v = px(x0, y0, ch) * wt[0]
                         + px(x0 + 1, y0, ch) * wt[1]
                         + px(x0, y0 + 1, ch) * wt[2]
-                        + px(x0 + 1, y0 + 1, ch) * wt[3]
-                };
-                let v8 = ((v + (1 << 14)) >> 15).clamp(0, 255);
-                *o = v8 as f32 / 255.0;
+                        + px(x0 + 1, y0 + 1, ch) * wt[3];
+                    *o = finish(v);
+                }
             }
         }
     }
@@ -237,6 +253,26 @@ mod tests {
         crop_to_tensor(&img, &roi, 32, 32, Border::Zero, &mut out);
         assert!(out[..32 * 3 * 4].iter().all(|&v| v == 0.0), "top rows are letterbox");
         assert!(out[32 * 3 * 16 + 2] > 0.4, "the middle is image");
+    }
+
+    #[test]
+    fn rounding_is_half_to_even() {
+        assert_eq!(round_even(2.5), 2);
+        assert_eq!(round_even(3.5), 4);
+        assert_eq!(round_even(-2.5), -2);
+        assert_eq!(round_even(-2.6), -3);
+        assert_eq!(round_even(7.49), 7);
+    }
+
+    #[test]
+    fn far_outside_rois_do_not_overflow() {
+        let img = gradient(8, 8);
+        let roi = PixelRect { cx: 1e9, cy: -1e9, w: 1e9, h: 1e9, rotation: 0.3 };
+        let mut out = vec![1.0; 4 * 4 * 3];
+        crop_to_tensor(&img, &roi, 4, 4, Border::Zero, &mut out);
+        assert!(out.iter().all(|&v| v == 0.0));
+        crop_to_tensor(&img, &roi, 4, 4, Border::Replicate, &mut out);
+        assert!(out.iter().all(|v| v.is_finite()));
     }
 
     #[test]

@@ -108,7 +108,8 @@ pub fn open(
         ModelKind::Lite => ("palm_detection_lite.tflite", "hand_landmark_lite.tflite"),
     };
     let kind = resolve_backend(dir, backend);
-    let p = load_backend(dir, palm, kind, 1)?;
-    let l = load_backend(dir, lm, kind, 1)?;
+    let threads = options.threads.max(1);
+    let p = load_backend(dir, palm, kind, threads)?;
+    let l = load_backend(dir, lm, kind, threads)?;
     Ok(tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options))
 }

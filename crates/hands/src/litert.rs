@@ -233,7 +233,7 @@ impl LiteRtBackend {
                 api.check("set accelerators", (api.set_accelerators)(opts, 1))?;
                 let payload = CString::new(format!("num_threads = {}\n", threads.max(1))).unwrap_or_default();
                 let mut opq: Handle = std::ptr::null_mut();
-                let id = c"cpu_delegate";
+                let id = c"xnnpack";
                 api.check(
                     "cpu options",
                     (api.create_opaque)(

@@ -20,6 +20,12 @@ pub struct Options {
     pub min_detection_confidence: f32,
     /// Hand presence threshold (`min_tracking_confidence`, 0.5).
     pub min_tracking_confidence: f32,
+    /// CPU threads per model (LiteRT; tract runs single-threaded).
+    pub threads: usize,
+    /// Video mode with fewer than `max_hands` tracked: run palm detection on every n-th frame
+    /// only (1 = every frame, as MediaPipe does), or sooner when [`HandTracker::request_detection`]
+    /// asks for it.
+    pub redetect_every: u32,
 }
 
 impl Default for Options {
@@ -29,6 +35,8 @@ impl Default for Options {
             static_image_mode: false,
             min_detection_confidence: 0.5,
             min_tracking_confidence: 0.5,
+            threads: 1,
+            redetect_every: 1,
         }
     }
 }
@@ -60,6 +68,8 @@ pub struct HandTracker {
     landmarker: HandLandmarker,
     options: Options,
     prev: Vec<NormRect>,
+    since_detection: u32,
+    detect_now: bool,
     /// Stage timings of the last frame.
     pub times: StageTimes,
 }
@@ -77,7 +87,15 @@ pub fn associate(rects: impl IntoIterator<Item = NormRect>) -> Vec<NormRect> {
 impl HandTracker {
     /// A tracker from the two models.
     pub fn new(palm: PalmDetector, landmarker: HandLandmarker, options: Options) -> Self {
-        HandTracker { palm, landmarker, options, prev: Vec::new(), times: StageTimes::default() }
+        HandTracker {
+            palm,
+            landmarker,
+            options,
+            prev: Vec::new(),
+            since_detection: 0,
+            detect_now: false,
+            times: StageTimes::default(),
+        }
     }
 
     /// The options.
@@ -93,6 +111,13 @@ impl HandTracker {
     /// Forgets the tracked hands (next frame runs palm detection).
     pub fn reset(&mut self) {
         self.prev.clear();
+        self.since_detection = 0;
+    }
+
+    /// Asks for palm detection on the next frame (for example when the tracked hand's pose
+    /// suggests a two-hand gesture is forming), whatever the cadence.
+    pub fn request_detection(&mut self) {
+        self.detect_now = true;
     }
 
     /// Processes one image or frame.
@@ -101,7 +126,13 @@ impl HandTracker {
         let prev: Vec<NormRect> =
             if self.options.static_image_mode { Vec::new() } else { std::mem::take(&mut self.prev) };
         let mut palm_rects = Vec::new();
-        if prev.len() < self.options.max_hands {
+        // Re-detection cadence: with no hand tracked, or in image mode, always detect.
+        let due = prev.is_empty()
+            || self.detect_now
+            || self.since_detection + 1 >= self.options.redetect_every.max(1);
+        if prev.len() < self.options.max_hands && due {
+            self.since_detection = 0;
+            self.detect_now = false;
             t.palm_ran = true;
             let s = Instant::now();
             let pad = self.palm.prepare(img);
@@ -113,6 +144,8 @@ impl HandTracker {
             dets.truncate(self.options.max_hands);
             palm_rects = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
             t.palm_post = s.elapsed();
+        } else {
+            self.since_detection = self.since_detection.saturating_add(1);
         }
         let s = Instant::now();
         let rects = associate(palm_rects.into_iter().chain(prev));

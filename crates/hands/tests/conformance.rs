@@ -171,3 +171,25 @@ fn video_mode_tracks_without_redetecting_every_frame() {
     }
     assert_eq!(palm_runs, 1, "with one hand tracked and max_hands 1, palm detection runs once");
 }
+
+#[test]
+fn redetection_cadence_bounds_palm_runs_and_keeps_the_hand() {
+    let mdir = models::default_dir();
+    models::verify(&mdir).unwrap_or_else(|e| panic!("{e}"));
+    let opts = Options { max_hands: 2, redetect_every: 5, ..Options::default() };
+    let mut t = diversign_hands::open(&mdir, ModelKind::Full, BackendKind::Auto, opts).unwrap();
+    let dir = fixtures().join("landmarker_test_video");
+    let mut runs = Vec::new();
+    for i in 0..30 {
+        if i == 12 {
+            t.request_detection();
+        }
+        let img = RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap();
+        assert_eq!(t.process(&img).unwrap().len(), 1, "frame {i}");
+        if t.times.palm_ran {
+            runs.push(i);
+        }
+    }
+    // Frame 0 (nothing tracked), then every 5th frame, plus the requested frame 12.
+    assert_eq!(runs, [0, 5, 10, 12, 17, 22, 27]);
+}
