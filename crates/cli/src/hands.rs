@@ -88,6 +88,9 @@ pub struct PerceptionArgs {
     /// Video mode: look for missing hands every N frames (1 = every frame, MediaPipe's behaviour).
     #[arg(long, default_value_t = 1)]
     pub redetect_every: u32,
+    /// Run two hands' landmark models side by side (two extra single-threaded models).
+    #[arg(long)]
+    pub parallel_hands: bool,
 }
 
 impl PerceptionArgs {
@@ -120,6 +123,7 @@ impl PerceptionArgs {
             min_tracking_confidence: self.min_tracking_confidence,
             threads: self.threads,
             redetect_every: self.redetect_every,
+            parallel_hands: self.parallel_hands,
         };
         Ok(diversign_hands::open(&dir, kind, backend, options)?)
     }

@@ -111,5 +111,12 @@ pub fn open(
     let threads = options.threads.max(1);
     let p = load_backend(dir, palm, kind, threads)?;
     let l = load_backend(dir, lm, kind, threads)?;
-    Ok(tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options))
+    let mut t =
+        tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options);
+    if options.parallel_hands && options.max_hands >= 2 && kind == BackendKind::LiteRt {
+        let a = landmark::HandLandmarker::new(load_backend(dir, lm, kind, 1)?)?;
+        let b = landmark::HandLandmarker::new(load_backend(dir, lm, kind, 1)?)?;
+        t = t.with_parallel_pair(a, b);
+    }
+    Ok(t)
 }

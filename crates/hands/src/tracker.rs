@@ -26,6 +26,9 @@ pub struct Options {
     /// only (1 = every frame, as MediaPipe does), or sooner when [`HandTracker::request_detection`]
     /// asks for it.
     pub redetect_every: u32,
+    /// With two hands tracked, run their landmark models side by side on two cores (two extra
+    /// single-threaded LiteRT models). Off by default: on 2 cores a 2-thread model is as fast.
+    pub parallel_hands: bool,
 }
 
 impl Default for Options {
@@ -37,6 +40,7 @@ impl Default for Options {
             min_tracking_confidence: 0.5,
             threads: 1,
             redetect_every: 1,
+            parallel_hands: false,
         }
     }
 }
@@ -66,6 +70,9 @@ pub struct StageTimes {
 pub struct HandTracker {
     palm: PalmDetector,
     landmarker: HandLandmarker,
+    /// Two single-threaded landmark models that run side by side when two hands are tracked
+    /// (`parallel_hands`, LiteRT, `max_hands` ≥ 2).
+    pair: Option<Box<[HandLandmarker; 2]>>,
     options: Options,
     prev: Vec<NormRect>,
     since_detection: u32,
@@ -90,6 +97,7 @@ impl HandTracker {
         HandTracker {
             palm,
             landmarker,
+            pair: None,
             options,
             prev: Vec::new(),
             since_detection: 0,
@@ -106,6 +114,12 @@ impl HandTracker {
     /// The backend's name.
     pub fn backend_name(&self) -> &'static str {
         self.palm.backend_name()
+    }
+
+    /// Adds the pair of single-threaded landmark models used for two hands at once.
+    pub fn with_parallel_pair(mut self, a: HandLandmarker, b: HandLandmarker) -> Self {
+        self.pair = Some(Box::new([a, b]));
+        self
     }
 
     /// Forgets the tracked hands (next frame runs palm detection).
@@ -151,15 +165,38 @@ impl HandTracker {
         let rects = associate(palm_rects.into_iter().chain(prev));
         t.post += s.elapsed();
         let mut hands = Vec::with_capacity(rects.len());
-        for r in &rects {
-            let s = Instant::now();
-            let pad = self.landmarker.prepare(img, r);
-            t.crop += s.elapsed();
-            let s = Instant::now();
-            let h = self.landmarker.infer(r, pad, self.options.min_tracking_confidence)?;
-            t.landmark_model += s.elapsed();
-            if let Some(h) = h {
-                hands.push(h);
+        let min_presence = self.options.min_tracking_confidence;
+        match (&mut self.pair, rects.as_slice()) {
+            (Some(pair), [r0, r1]) => {
+                // Two hands: one core each, crop and model.
+                let s = Instant::now();
+                let [a, b] = &mut **pair;
+                let (ha, hb) = std::thread::scope(|sc| {
+                    let other = sc.spawn(|| {
+                        let pad = b.prepare(img, r1);
+                        b.infer(r1, pad, min_presence)
+                    });
+                    let pad = a.prepare(img, r0);
+                    let ha = a.infer(r0, pad, min_presence);
+                    let hb = other
+                        .join()
+                        .unwrap_or_else(|_| Err(HandsError::Inference("landmark thread panicked".into())));
+                    (ha, hb)
+                });
+                t.landmark_model += s.elapsed();
+                hands.extend(ha?);
+                hands.extend(hb?);
+            }
+            _ => {
+                for r in &rects {
+                    let s = Instant::now();
+                    let pad = self.landmarker.prepare(img, r);
+                    t.crop += s.elapsed();
+                    let s = Instant::now();
+                    let h = self.landmarker.infer(r, pad, min_presence)?;
+                    t.landmark_model += s.elapsed();
+                    hands.extend(h);
+                }
             }
         }
         let s = Instant::now();
