@@ -126,6 +126,13 @@ fn weight_table() -> &'static [[i32; 4]; 1024] {
     })
 }
 
+/// `v / 255` for every byte value.
+fn unit_lut() -> &'static [f32; 256] {
+    use std::sync::OnceLock;
+    static T: OnceLock<[f32; 256]> = OnceLock::new();
+    T.get_or_init(|| std::array::from_fn(|i| i as f32 / 255.0))
+}
+
 /// Round half to even (OpenCV's `cvRound`) without a libm call: adding and subtracting 1.5·2⁵²
 /// leaves the nearest integer under the default rounding mode. Valid for |v| < 2⁵¹.
 #[inline(always)]
@@ -174,34 +181,47 @@ pub fn crop_to_tensor(
             }
         }
     };
-    const INV: f32 = 1.0 / 255.0;
-    let finish = |v: i32| ((v + (1 << 14)) >> 15).clamp(0, 255) as f32 * INV;
+    // Weights are non-negative and sum to 2^15, so the rounded value is always 0..=255.
+    let lut = unit_lut();
+    let finish = |v: i32| lut[(((v + (1 << 14)) >> 15) & 0xff) as usize];
+    // Two passes per row: the integer source coordinates of every output pixel (a tight loop the
+    // compiler vectorises), then the gathers.
+    let mut xs = [0i32; 512];
+    let mut ys = [0i32; 512];
+    let chunk = out_w.min(512);
     for (yy, row) in out.chunks_exact_mut(out_w * 3).take(out_h).enumerate() {
         let (rx, ry) = (ox + bx * yy as f64, oy + by * yy as f64);
-        for (xx, o) in row.chunks_exact_mut(3).enumerate() {
-            let xi = round_even((rx + ax * xx as f64).clamp(-lim, lim));
-            let yi = round_even((ry + ay * xx as f64).clamp(-lim, lim));
-            let (x0, y0) = (xi >> 5, yi >> 5);
-            let wt = &table[((yi & 31) * 32 + (xi & 31)) as usize];
-            if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
-                let i = y0 as usize * stride + x0 as usize * 3;
-                let (r0, r1) = (&data[i..i + 6], &data[i + stride..i + stride + 6]);
-                for ch in 0..3 {
-                    let v = r0[ch] as i32 * wt[0]
-                        + r0[ch + 3] as i32 * wt[1]
-                        + r1[ch] as i32 * wt[2]
-                        + r1[ch + 3] as i32 * wt[3];
-                    o[ch] = finish(v);
-                }
-            } else if border == Border::Zero && (x0 + 1 < 0 || y0 + 1 < 0 || x0 >= w || y0 >= h) {
-                o.fill(0.0);
-            } else {
-                for (ch, o) in o.iter_mut().enumerate() {
-                    let v = px(x0, y0, ch) * wt[0]
-                        + px(x0 + 1, y0, ch) * wt[1]
-                        + px(x0, y0 + 1, ch) * wt[2]
-                        + px(x0 + 1, y0 + 1, ch) * wt[3];
-                    *o = finish(v);
+        for start in (0..out_w).step_by(chunk) {
+            let n = chunk.min(out_w - start);
+            for k in 0..n {
+                let xx = (start + k) as f64;
+                xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
+                ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+            }
+            let row = &mut row[start * 3..(start + n) * 3];
+            for ((o, &xi), &yi) in row.chunks_exact_mut(3).zip(&xs[..n]).zip(&ys[..n]) {
+                let (x0, y0) = (xi >> 5, yi >> 5);
+                let wt = &table[((yi & 31) * 32 + (xi & 31)) as usize];
+                if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
+                    let i = y0 as usize * stride + x0 as usize * 3;
+                    let (r0, r1) = (&data[i..i + 6], &data[i + stride..i + stride + 6]);
+                    for ch in 0..3 {
+                        let v = r0[ch] as i32 * wt[0]
+                            + r0[ch + 3] as i32 * wt[1]
+                            + r1[ch] as i32 * wt[2]
+                            + r1[ch + 3] as i32 * wt[3];
+                        o[ch] = finish(v);
+                    }
+                } else if border == Border::Zero && (x0 + 1 < 0 || y0 + 1 < 0 || x0 >= w || y0 >= h) {
+                    o.fill(0.0);
+                } else {
+                    for (ch, o) in o.iter_mut().enumerate() {
+                        let v = px(x0, y0, ch) * wt[0]
+                            + px(x0 + 1, y0, ch) * wt[1]
+                            + px(x0, y0 + 1, ch) * wt[2]
+                            + px(x0 + 1, y0 + 1, ch) * wt[3];
+                        *o = finish(v);
+                    }
                 }
             }
         }
