@@ -13,9 +13,10 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
-/// Replays the bundled session under all four conditions and prints the comparison table.
+/// Replays the bundled real-clip sessions under all four conditions and prints the comparison
+/// table (see `data/sessions/real/SOURCE.md`).
 pub fn run(a: DemoArgs) -> Result<()> {
-    let session = crate::data_dir().join("sessions/example");
+    let session = crate::data_dir().join("sessions/real");
     let args = ReplayArgs {
         log: session.join("recognitions.jsonl"),
         condition: "all".into(),
@@ -28,7 +29,10 @@ pub fn run(a: DemoArgs) -> Result<()> {
         states: true,
         out: a.out.clone(),
     };
-    println!("diversign demo: replaying {} under all four conditions", args.log.display());
+    println!(
+        "diversign demo: {} — recognizer output on real held-out landmark clips, replayed under all four conditions",
+        args.log.display()
+    );
     if let Some(md) = run_replay(&args)? {
         println!("\n{md}");
     }

@@ -5,6 +5,7 @@ mod demo;
 mod hands;
 mod refset;
 mod replay;
+mod sessions;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -31,12 +32,21 @@ enum Cmd {
     Models(hands::ModelsCmd),
     /// Find hands (21 landmarks each) in images or a sequence of frames.
     Hands(hands::HandsArgs),
+    /// Assemble evaluation sessions from real landmark clips.
+    #[command(subcommand)]
+    Sessions(SessionsCmd),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
     /// Build, edit, inspect and evaluate reference sets.
     #[command(subcommand)]
     Refset(refset::RefsetCmd),
+}
+
+#[derive(Subcommand)]
+enum SessionsCmd {
+    /// Classify real clips and string them into Hold–task interactions with trial annotations.
+    Build(sessions::SessionsArgs),
 }
 
 #[derive(Subcommand)]
@@ -62,6 +72,7 @@ fn main() {
         Cmd::Models(c) => hands::models_cmd(c),
         Cmd::Hands(a) => hands::hands(a),
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
+        Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
         Cmd::Refset(c) => refset::run(c),
     };
     if let Err(e) = result {

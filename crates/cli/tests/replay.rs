@@ -246,3 +246,63 @@ fn demo_prints_the_table() {
     assert!(s.contains("| full |"), "{s}");
     assert!(out.join("full/states.jsonl").exists());
 }
+
+#[test]
+fn sessions_from_real_clips_are_deterministic_and_replayable() {
+    let out = tmp("sessions-build");
+    let run_build = |dir: &Path| {
+        let o = run(&[
+            "sessions",
+            "build",
+            "--clips",
+            data("landmarks/scuba/landmarks.csv").to_str().unwrap(),
+            "--trials",
+            "6",
+            "--seed",
+            "3",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (a, b) = (out.join("a"), out.join("b"));
+    run_build(&a);
+    run_build(&b);
+    let log = std::fs::read_to_string(a.join("recognitions.jsonl")).unwrap();
+    assert_eq!(
+        log,
+        std::fs::read_to_string(b.join("recognitions.jsonl")).unwrap(),
+        "same seed, same sessions"
+    );
+    let trials = std::fs::read_to_string(a.join("trials.csv")).unwrap();
+    assert_eq!(trials.lines().count(), 1 + 2 * 6);
+    for l in log.lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        let label = v["label"].as_str().unwrap();
+        assert!(
+            ["Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop", "REJECT", "NONE"]
+                .contains(&label),
+            "{label}"
+        );
+        if v["truth"] == "NONE" {
+            assert_eq!(label, "NONE");
+        }
+    }
+    let r = tmp("sessions-replay");
+    let o = run(&[
+        "replay",
+        "--log",
+        a.join("recognitions.jsonl").to_str().unwrap(),
+        "--trials",
+        a.join("trials.csv").to_str().unwrap(),
+        "--condition",
+        "all",
+        "--out",
+        r.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(r.join("full/metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["n_trials"], 12);
+    assert_eq!(m["n_intervals"], 10);
+}

@@ -6,6 +6,7 @@ pub mod log;
 pub mod metrics;
 pub mod output;
 pub mod replay;
+pub mod sessions;
 pub mod trials;
 
 pub use log::{parse_log, read_log, Frame, LogOptions, RecognitionLog, Session};

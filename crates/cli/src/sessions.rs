@@ -1,0 +1,72 @@
+//! `diversign sessions build`: evaluation sessions from real landmark clips (see
+//! `diversign_eval::sessions`).
+
+use crate::refset::load_refset;
+use anyhow::{Context, Result};
+use clap::Args;
+use diversign_core::Vocabulary;
+use diversign_eval::sessions::{assemble, clips_from, Plan};
+use diversign_recognize::read_samples;
+use std::path::PathBuf;
+
+/// Arguments of `diversign sessions build`.
+#[derive(Args, Debug)]
+pub struct SessionsArgs {
+    /// Landmark files whose `group`s are the clips (sequences), labelled.
+    #[arg(long = "clips", required = true, num_args = 1..)]
+    pub clips: Vec<PathBuf>,
+    /// Reference set that classifies every frame (must not contain these clips).
+    #[arg(long)]
+    pub refset: Option<PathBuf>,
+    /// Session names, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["real-a".to_string(), "real-b".to_string()])]
+    pub sessions: Vec<String>,
+    /// Trials per session.
+    #[arg(long, default_value_t = 30)]
+    pub trials: usize,
+    /// Task gestures, taken in turn.
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["Diving".to_string(), "Surfacing".to_string(), "SurfacingTop".to_string()])]
+    pub intents: Vec<String>,
+    /// Labels of distracting hand shapes shown between trials.
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["ok".to_string(), "not_ok".to_string(), "fist".to_string()])]
+    pub distractors: Vec<String>,
+    /// Seconds per clip frame.
+    #[arg(long, default_value_t = 0.1)]
+    pub frame_period: f64,
+    /// Seed of the plan.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Output folder (recognitions.jsonl, trials.csv).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `diversign sessions build`.
+pub fn build(a: SessionsArgs) -> Result<()> {
+    anyhow::ensure!(a.frame_period > 0.0 && a.frame_period.is_finite(), "--frame-period must be > 0");
+    let vocab = Vocabulary::default_set();
+    let r = load_refset(a.refset.as_deref(), &vocab)?;
+    let mut samples = Vec::new();
+    for f in &a.clips {
+        samples.extend(read_samples(f)?);
+    }
+    let clips = clips_from(samples);
+    let plan = Plan {
+        sessions: a.sessions.clone(),
+        trials: a.trials,
+        frame_period: a.frame_period,
+        intents: a.intents.clone(),
+        hold: "Hold".into(),
+        distractors: a.distractors.clone(),
+        seed: a.seed,
+    };
+    let out = assemble(&clips, &plan, r.classifier()).map_err(anyhow::Error::msg)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    std::fs::write(a.out.join("recognitions.jsonl"), &out.log)?;
+    std::fs::write(a.out.join("trials.csv"), &out.trials)?;
+    for (s, n) in &out.frames {
+        eprintln!("session {s}: {n} frames, {} trials", a.trials);
+    }
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
