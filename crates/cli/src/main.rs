@@ -6,6 +6,7 @@ mod hands;
 mod refset;
 mod replay;
 mod sessions;
+mod sweep;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -32,6 +33,8 @@ enum Cmd {
     Models(hands::ModelsCmd),
     /// Find hands (21 landmarks each) in images or a sequence of frames.
     Hands(hands::HandsArgs),
+    /// Vary one interaction parameter over a grid and measure every value.
+    Sweep(sweep::SweepArgs),
     /// Assemble evaluation sessions from real landmark clips.
     #[command(subcommand)]
     Sessions(SessionsCmd),
@@ -73,6 +76,7 @@ fn main() {
         Cmd::Hands(a) => hands::hands(a),
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
         Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
+        Cmd::Sweep(a) => sweep::run(a),
         Cmd::Refset(c) => refset::run(c),
     };
     if let Err(e) = result {

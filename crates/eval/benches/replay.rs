@@ -65,3 +65,29 @@ fn one_hour_all_conditions_with_metrics(b: Bencher) {
         divan::black_box(n)
     });
 }
+
+#[divan::bench(sample_count = 3)]
+fn sweep_1000_values_one_hour(b: Bencher) {
+    let (log_text, trials_text) = one_hour();
+    let v = Vocabulary::default_set();
+    let s = Settings::from_vocabulary(&v);
+    let log = parse_log(&log_text, "bench.jsonl", &v, LogOptions::default()).unwrap();
+    let trials = parse_trials(&trials_text, "bench.csv", &v).unwrap();
+    let per = assign_trials(&log, &trials, "bench.csv").unwrap();
+    let g = v.id("Surfacing").unwrap();
+    let values: Vec<f64> = (0..1000).map(|i| i as f64 * 0.001).collect();
+    b.bench_local(|| {
+        let rows = diversign_eval::sweep::sweep(
+            &v,
+            &s,
+            Condition::Full,
+            &log,
+            &per,
+            diversign_eval::sweep::Param::Confirm(g),
+            &values,
+            None,
+        )
+        .unwrap();
+        divan::black_box(rows.len())
+    });
+}

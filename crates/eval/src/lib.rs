@@ -5,8 +5,10 @@
 pub mod log;
 pub mod metrics;
 pub mod output;
+pub mod plot;
 pub mod replay;
 pub mod sessions;
+pub mod sweep;
 pub mod trials;
 
 pub use log::{parse_log, read_log, Frame, LogOptions, RecognitionLog, Session};

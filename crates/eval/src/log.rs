@@ -20,6 +20,10 @@ pub struct Frame {
     pub label: Label,
     /// 1-based line in the log file.
     pub line: usize,
+    /// The recognizer's best class before the rejection gate (`candidate` field), if logged.
+    pub candidate: Option<Label>,
+    /// Distance over that class's gate (`gate_ratio` field; ≤ 1 accepted), if logged.
+    pub gate_ratio: Option<f32>,
 }
 
 /// The frames of one session, in time order.
@@ -59,6 +63,10 @@ struct RawFrame<'a> {
     label: Option<Cow<'a, str>>,
     #[serde(default)]
     session: Option<Value>,
+    #[serde(default, borrow)]
+    candidate: Option<Cow<'a, str>>,
+    #[serde(default)]
+    gate_ratio: Option<f64>,
 }
 
 /// Reads a recognition log file.
@@ -152,7 +160,22 @@ pub fn parse_log(
                 ));
             }
         }
-        s.frames.push(Frame { t, label, line });
+        let candidate = match rec.candidate.as_deref() {
+            None => None,
+            Some(c) => match vocab.label(c) {
+                Some(l @ Label::Gesture(_)) => Some(l),
+                _ if opts.unknown_label_as_reject => None,
+                _ => return Err(EvalError::line(file, line, format!("unknown candidate {c:?}"))),
+            },
+        };
+        let gate_ratio = match rec.gate_ratio {
+            Some(g) if g.is_finite() && g >= 0.0 => Some(g as f32),
+            Some(g) => {
+                return Err(EvalError::line(file, line, format!("`gate_ratio` {g} must be a number >= 0")))
+            }
+            None => None,
+        };
+        s.frames.push(Frame { t, label, line, candidate, gate_ratio });
     }
     Ok(RecognitionLog { file: file.to_string(), sessions, has_sessions })
 }

@@ -15,7 +15,15 @@ fn trial(v: &Vocabulary, session: &str, start: f64, end: f64, intent: &str) -> T
 }
 
 fn frames(v: &Vocabulary, list: &[(f64, &str)]) -> Vec<Frame> {
-    list.iter().map(|&(t, l)| Frame { t: ts(t), label: v.label(l).unwrap(), line: 0 }).collect()
+    list.iter()
+        .map(|&(t, l)| Frame {
+            t: ts(t),
+            label: v.label(l).unwrap(),
+            line: 0,
+            candidate: None,
+            gate_ratio: None,
+        })
+        .collect()
 }
 
 #[test]

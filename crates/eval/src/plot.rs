@@ -1,0 +1,333 @@
+//! Plots as files a person opens: SVG (with text) and PNG (the same chart rasterised, legend as
+//! colour swatches) line charts and scatter plots, and SVG heat maps. No plotting dependency: the
+//! SVG is written by hand, the PNG drawn into an RGB buffer and encoded with the `image` crate.
+
+use std::fmt::Write as _;
+
+/// Series colours (colour-blind-safe palette).
+pub const COLORS: [[u8; 3]; 8] = [
+    [0, 114, 178],
+    [213, 94, 0],
+    [0, 158, 115],
+    [204, 121, 167],
+    [230, 159, 0],
+    [86, 180, 233],
+    [120, 120, 120],
+    [0, 0, 0],
+];
+
+fn hex(c: [u8; 3]) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// One named series of points.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend name.
+    pub name: String,
+    /// Points (x, y); non-finite y values are skipped.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Axis ranges and labels of a chart.
+#[derive(Clone, Debug)]
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// X axis label.
+    pub x_label: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// Draw lines between points (else points only).
+    pub lines: bool,
+}
+
+const W: f64 = 800.0;
+const H: f64 = 500.0;
+const L: f64 = 70.0;
+const R: f64 = 200.0;
+const T: f64 = 40.0;
+const B: f64 = 60.0;
+
+fn ranges(series: &[Series]) -> (f64, f64, f64, f64) {
+    let pts = series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if !x0.is_finite() {
+        return (0.0, 1.0, 0.0, 1.0);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    let pad = (y1 - y0) * 0.05;
+    (x0, x1, y0 - pad, y1 + pad)
+}
+
+fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = hi - lo;
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 6.0).unwrap_or(mag * 10.0);
+    let mut v = (lo / step).ceil() * step;
+    let mut out = Vec::new();
+    while v <= hi + step * 1e-9 && out.len() < 20 {
+        out.push(if v.abs() < step * 1e-9 { 0.0 } else { v });
+        v += step;
+    }
+    out
+}
+
+/// The chart as SVG text.
+pub fn svg(chart: &Chart, series: &[Series]) -> String {
+    let (x0, x1, y0, y1) = ranges(series);
+    let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
+    let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"22\" font-size=\"16\" text-anchor=\"middle\">{}</text>",
+        (L + W - R) / 2.0,
+        esc(&chart.title)
+    );
+    for t in ticks(x0, x1) {
+        let x = px(t);
+        let _ = writeln!(s, "<line x1=\"{x:.1}\" y1=\"{T}\" x2=\"{x:.1}\" y2=\"{}\" stroke=\"#e0e0e0\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", H - B, H - B + 18.0, fmt_tick(t));
+    }
+    for t in ticks(y0, y1) {
+        let y = py(t);
+        let _ = writeln!(s, "<line x1=\"{L}\" y1=\"{y:.1}\" x2=\"{}\" y2=\"{y:.1}\" stroke=\"#e0e0e0\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", W - R, L - 6.0, y + 4.0, fmt_tick(t));
+    }
+    let _ = writeln!(
+        s,
+        "<rect x=\"{L}\" y=\"{T}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>",
+        W - L - R,
+        H - T - B
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+        (L + W - R) / 2.0,
+        H - 15.0,
+        esc(&chart.x_label)
+    );
+    let _ = writeln!(
+        s,
+        "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>",
+        (T + H - B) / 2.0,
+        esc(&chart.y_label)
+    );
+    for (i, ser) in series.iter().enumerate() {
+        let c = hex(COLORS[i % COLORS.len()]);
+        let pts: Vec<(f64, f64)> =
+            ser.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        let _ = write!(s, "<g class=\"series\" data-name=\"{}\">", esc(&ser.name));
+        if chart.lines && pts.len() > 1 {
+            let d: Vec<String> = pts.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect();
+            let _ = write!(
+                s,
+                "<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>",
+                d.join(" ")
+            );
+        }
+        for &(x, y) in &pts {
+            let _ = write!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>", px(x), py(y));
+        }
+        let ly = T + 10.0 + i as f64 * 20.0;
+        let _ = writeln!(
+            s,
+            "</g>\n<rect x=\"{}\" y=\"{}\" width=\"14\" height=\"10\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>",
+            W - R + 12.0,
+            ly - 9.0,
+            W - R + 32.0,
+            ly,
+            esc(&ser.name)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+fn fmt_tick(v: f64) -> String {
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
+}
+
+struct Canvas {
+    w: usize,
+    h: usize,
+    px: Vec<u8>,
+}
+
+impl Canvas {
+    fn new(w: usize, h: usize) -> Self {
+        Canvas { w, h, px: vec![255; w * h * 3] }
+    }
+    fn dot(&mut self, x: i64, y: i64, r: i64, c: [u8; 3]) {
+        for yy in y - r..=y + r {
+            for xx in x - r..=x + r {
+                if xx >= 0 && yy >= 0 && (xx as usize) < self.w && (yy as usize) < self.h {
+                    let i = (yy as usize * self.w + xx as usize) * 3;
+                    self.px[i..i + 3].copy_from_slice(&c);
+                }
+            }
+        }
+    }
+    fn line(&mut self, a: (f64, f64), b: (f64, f64), r: i64, c: [u8; 3]) {
+        let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            self.dot((a.0 + (b.0 - a.0) * t).round() as i64, (a.1 + (b.1 - a.1) * t).round() as i64, r, c);
+        }
+    }
+}
+
+/// The chart as PNG bytes (same geometry as the SVG; legend as colour swatches, no text).
+pub fn png(chart: &Chart, series: &[Series]) -> Vec<u8> {
+    let (x0, x1, y0, y1) = ranges(series);
+    let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
+    let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
+    let mut c = Canvas::new(W as usize, H as usize);
+    let grey = [224, 224, 224];
+    for t in ticks(x0, x1) {
+        c.line((px(t), T), (px(t), H - B), 0, grey);
+    }
+    for t in ticks(y0, y1) {
+        c.line((L, py(t)), (W - R, py(t)), 0, grey);
+    }
+    let k = [0, 0, 0];
+    for (a, b) in [
+        ((L, T), (W - R, T)),
+        ((W - R, T), (W - R, H - B)),
+        ((W - R, H - B), (L, H - B)),
+        ((L, H - B), (L, T)),
+    ] {
+        c.line(a, b, 0, k);
+    }
+    for (i, ser) in series.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        let pts: Vec<(f64, f64)> = ser
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .map(|(x, y)| (px(x), py(y)))
+            .collect();
+        if chart.lines {
+            for w in pts.windows(2) {
+                c.line(w[0], w[1], 1, col);
+            }
+        }
+        for &(x, y) in &pts {
+            c.dot(x.round() as i64, y.round() as i64, 3, col);
+        }
+        let ly = (T + 5.0 + i as f64 * 20.0) as i64;
+        for dy in 0..10 {
+            c.line(((W - R + 12.0), (ly + dy) as f64), ((W - R + 26.0), (ly + dy) as f64), 0, col);
+        }
+    }
+    let _ = chart;
+    let mut out = Vec::new();
+    let img = image::RgbImage::from_raw(c.w as u32, c.h as u32, c.px).unwrap_or_default();
+    let _ = img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png);
+    out
+}
+
+/// A heat map (rows × columns of values in [0, 1]) with row/column labels and the cell texts.
+pub fn heatmap_svg(
+    title: &str,
+    rows: &[String],
+    cols: &[String],
+    values: &[Vec<f64>],
+    texts: &[Vec<String>],
+) -> String {
+    let cell = 46.0;
+    let (l, t) = (130.0, 110.0);
+    let w = l + cell * cols.len() as f64 + 20.0;
+    let h = t + cell * rows.len() as f64 + 20.0;
+    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"10\" y=\"20\" font-size=\"15\">{}</text>\n", esc(title));
+    for (j, c) in cols.iter().enumerate() {
+        let x = l + cell * j as f64 + cell / 2.0;
+        let _ =
+            writeln!(s, "<text transform=\"translate({x:.1},{}) rotate(-50)\">{}</text>", t - 6.0, esc(c));
+    }
+    for (i, r) in rows.iter().enumerate() {
+        let y = t + cell * i as f64;
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+            l - 6.0,
+            y + cell / 2.0 + 4.0,
+            esc(r)
+        );
+        for (j, v) in values[i].iter().enumerate() {
+            let v = v.clamp(0.0, 1.0);
+            let shade = (255.0 * (1.0 - v)) as u8;
+            let fill = format!("#{shade:02x}{:02x}ff", shade);
+            let x = l + cell * j as f64;
+            let txt = texts.get(i).and_then(|r| r.get(j)).map(String::as_str).unwrap_or("");
+            let fg = if v > 0.5 { "white" } else { "black" };
+            let _ = writeln!(s, "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"{cell}\" height=\"{cell}\" fill=\"{fill}\" stroke=\"#ccc\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"{fg}\">{}</text>", x + cell / 2.0, y + cell / 2.0 + 4.0, esc(txt));
+        }
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn demo() -> (Chart, Vec<Series>) {
+        let c = Chart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), lines: true };
+        let s = vec![
+            Series { name: "up".into(), points: (0..5).map(|i| (i as f64, i as f64 / 4.0)).collect() },
+            Series {
+                name: "down & <odd>".into(),
+                points: (0..5).map(|i| (i as f64, 1.0 - i as f64 / 4.0)).collect(),
+            },
+        ];
+        (c, s)
+    }
+
+    #[test]
+    fn svg_has_one_group_per_series_and_escapes_names() {
+        let (c, s) = demo();
+        let svg = svg(&c, &s);
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert_eq!(svg.matches("<g class=\"series\"").count(), 2);
+        assert!(svg.contains("down &amp; &lt;odd&gt;"));
+        assert_eq!(svg.matches("<circle").count(), 10);
+    }
+
+    #[test]
+    fn png_decodes_and_shows_each_series_colour() {
+        let (c, s) = demo();
+        let bytes = png(&c, &s);
+        let img = image::load_from_memory(&bytes).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (800, 500));
+        for col in &COLORS[..2] {
+            assert!(img.pixels().filter(|p| p.0 == *col).count() > 100, "{col:?} drawn");
+        }
+        assert!(!img.pixels().any(|p| p.0 == COLORS[2]), "no third series");
+    }
+}
