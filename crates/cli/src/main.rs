@@ -1,5 +1,6 @@
 //! The `diversign` binary: subcommands wire the library crates together; no logic lives here.
 
+mod analyze;
 mod bench;
 mod demo;
 mod hands;
@@ -33,6 +34,10 @@ enum Cmd {
     Models(hands::ModelsCmd),
     /// Find hands (21 landmarks each) in images or a sequence of frames.
     Hands(hands::HandsArgs),
+    /// Recognition analysis over labelled instances (confusion, P/R/F1, V–C, Spearman, PCA, …).
+    Analyze(analyze::AnalyzeArgs),
+    /// One self-contained HTML page from result folders.
+    Report(analyze::ReportArgs),
     /// Vary one interaction parameter over a grid and measure every value.
     Sweep(sweep::SweepArgs),
     /// Assemble evaluation sessions from real landmark clips.
@@ -77,6 +82,8 @@ fn main() {
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
         Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
         Cmd::Sweep(a) => sweep::run(a),
+        Cmd::Analyze(a) => analyze::analyze_cmd(a),
+        Cmd::Report(a) => analyze::report_cmd(a),
         Cmd::Refset(c) => refset::run(c),
     };
     if let Err(e) = result {

@@ -2,12 +2,15 @@
 //! interaction logic, and the trial metrics of SPEC.md §6 (MTR, IFTR, incorrect output, per-gesture
 //! trigger rates, response delay, Tracking premature interruption).
 
+pub mod analysis;
 pub mod log;
 pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod replay;
+pub mod report;
 pub mod sessions;
+pub mod stats;
 pub mod sweep;
 pub mod trials;
 

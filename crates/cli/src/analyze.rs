@@ -1,0 +1,109 @@
+//! `diversign analyze` and `diversign report`.
+
+use crate::refset::load_refset;
+use anyhow::{Context, Result};
+use clap::Args;
+use diversign_core::Vocabulary;
+use diversign_eval::analysis::{analyze, Options};
+use diversign_eval::LogOptions;
+use diversign_recognize::read_samples;
+use std::path::PathBuf;
+
+/// Arguments of `diversign analyze`.
+#[derive(Args, Debug)]
+pub struct AnalyzeArgs {
+    /// Labelled landmark files (CSV/JSONL): the ground truth is their `label`.
+    #[arg(long = "instances", required = true, num_args = 1..)]
+    pub instances: Vec<PathBuf>,
+    /// Reference set that classifies them (default: the bundled one).
+    #[arg(long)]
+    pub refset: Option<PathBuf>,
+    /// Labels to leave out.
+    #[arg(long)]
+    pub ignore: Vec<String>,
+    /// Rename labels, FROM=TO (repeatable).
+    #[arg(long = "map", value_name = "FROM=TO")]
+    pub maps: Vec<String>,
+    /// References per class for the sample-efficiency curve (comma-separated; empty skips).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![10, 25, 50, 100, 200])]
+    pub sample_efficiency: Vec<usize>,
+    /// Draws per sample-efficiency point.
+    #[arg(long, default_value_t = 5)]
+    pub draws: usize,
+    /// Seed of the draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// A recognition log + trials: adds the first recognition output per gesture input.
+    #[arg(long, requires = "trials")]
+    pub log: Option<PathBuf>,
+    /// Trials of --log.
+    #[arg(long)]
+    pub trials: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `diversign analyze`.
+pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
+    let vocab = Vocabulary::default_set();
+    let r = load_refset(a.refset.as_deref(), &vocab)?;
+    let maps: Vec<(String, String)> = a
+        .maps
+        .iter()
+        .map(|m| {
+            m.split_once('=')
+                .map(|(x, y)| (x.to_string(), y.to_string()))
+                .with_context(|| format!("--map {m:?}: expected FROM=TO"))
+        })
+        .collect::<Result<_>>()?;
+    let mut inst = Vec::new();
+    for f in &a.instances {
+        for mut s in read_samples(f)? {
+            let Some(l) = s.label.clone() else { continue };
+            let l = maps.iter().find(|(x, _)| *x == l).map(|(_, y)| y.clone()).unwrap_or(l);
+            if a.ignore.contains(&l) || s.obs.hands.is_empty() {
+                continue;
+            }
+            s.label = Some(l);
+            inst.push(s);
+        }
+    }
+    anyhow::ensure!(!inst.is_empty(), "no labelled instances with a hand in {:?}", a.instances);
+    let session = match (&a.log, &a.trials) {
+        (Some(l), Some(t)) => {
+            let log = diversign_eval::read_log(l, &vocab, LogOptions::default())?;
+            let tr = diversign_eval::read_trials(t, &vocab)?;
+            let per = diversign_eval::assign_trials(&log, &tr, &t.display().to_string())?;
+            Some((log, per))
+        }
+        _ => None,
+    };
+    let opts = Options { sample_sizes: a.sample_efficiency.clone(), draws: a.draws, seed: a.seed };
+    let md = analyze(&vocab, &r, &inst, session.as_ref().map(|(l, p)| (l, p.as_slice())), &opts, &a.out)?;
+    print!("{md}");
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+/// Arguments of `diversign report`.
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// Result folders (from replay, sweep, analyze, refset evaluate, bench …).
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output HTML file.
+    #[arg(long, default_value = "report.html")]
+    pub out: PathBuf,
+    /// Page title.
+    #[arg(long, default_value = "diversign report")]
+    pub title: String,
+}
+
+/// Runs `diversign report`.
+pub fn report_cmd(a: ReportArgs) -> Result<()> {
+    let h = diversign_eval::report::html(&a.dirs, &a.title)?;
+    std::fs::write(&a.out, h).with_context(|| format!("writing {}", a.out.display()))?;
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}

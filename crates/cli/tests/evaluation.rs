@@ -1,0 +1,146 @@
+//! End-to-end tests of `diversign sweep`, `diversign analyze` and `diversign report` on the bundled
+//! real-clip sessions and landmark fixtures.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn data(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p).display().to_string()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-etest-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn col(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == name).unwrap();
+    lines.map(|l| l.split(',').nth(k).unwrap().parse::<f64>().unwrap_or(f64::NAN)).collect()
+}
+
+#[test]
+fn surfacing_confirmation_sweep_has_the_papers_shape() {
+    let out = tmp("sweep");
+    let csv = ok(&[
+        "sweep",
+        "--log",
+        &data("sessions/real/recognitions.jsonl"),
+        "--trials",
+        &data("sessions/real/trials.csv"),
+        "--param",
+        "confirm.Surfacing",
+        "--grid",
+        "0:3:0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let values = col(&csv, "value");
+    assert_eq!(values.len(), 31);
+    let ft = col(&csv, "false_trigger");
+    let tt = col(&csv, "true_trigger");
+    // False triggers of `ascend` (the one-thumb-first SurfacingTop trials) fall as T_s grows…
+    assert!(ft[0] > 0.1 && ft[10] < ft[0], "{ft:?}");
+    // …and the true-trigger success falls once T_s outlasts real Surfacing gestures.
+    assert!(tt[0] > 0.95 && tt[30] < 0.5, "{tt:?}");
+    assert!(col(&csv, "added_delay_s")[5] > 0.0);
+    let svg = std::fs::read_to_string(out.join("sweep.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.matches("class=\"series\"").count() == 6);
+    let png = std::fs::read(out.join("sweep.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // Bad parameters are clear errors.
+    let o = run(&[
+        "sweep",
+        "--log",
+        &data("sessions/real/recognitions.jsonl"),
+        "--trials",
+        &data("sessions/real/trials.csv"),
+        "--param",
+        "confirm.Jump",
+        "--grid",
+        "0:1:0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("Jump"));
+    let o = run(&[
+        "sweep",
+        "--log",
+        &data("sessions/example/recognitions.jsonl"),
+        "--trials",
+        &data("sessions/example/trials.csv"),
+        "--param",
+        "gate",
+        "--grid",
+        "0.5:1:0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("candidate"));
+}
+
+#[test]
+fn analysis_and_report_are_written() {
+    let out = tmp("analysis");
+    let a = out.join("a");
+    let md = ok(&[
+        "analyze",
+        "--instances",
+        &data("landmarks/mediapipe_samples/landmarks.csv"),
+        &data("landmarks/sparrow/landmarks.csv"),
+        "--sample-efficiency",
+        "10,40",
+        "--draws",
+        "2",
+        "--log",
+        &data("sessions/real/recognitions.jsonl"),
+        "--trials",
+        &data("sessions/real/trials.csv"),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(md.contains("Spearman"), "{md}");
+    for f in [
+        "confusion.csv",
+        "confusion.svg",
+        "per_class.csv",
+        "pairs.csv",
+        "spearman.json",
+        "vc.svg",
+        "pca.csv",
+        "pca.svg",
+        "sample_efficiency.csv",
+        "first_recognition.csv",
+        "scores.json",
+    ] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("scores.json")).unwrap()).unwrap();
+    assert!(s["scores"]["n_known"].as_u64().unwrap() > 300);
+    let pairs = std::fs::read_to_string(a.join("pairs.csv")).unwrap();
+    assert_eq!(pairs.lines().count(), 1 + 6, "4 single-hand classes in these instances: 6 pairs");
+    let first = std::fs::read_to_string(a.join("first_recognition.csv")).unwrap();
+    assert!(
+        first.contains("SurfacingTop,Surfacing,"),
+        "one thumb comes first in some SurfacingTop trials: {first}"
+    );
+    let html = out.join("r.html");
+    ok(&["report", a.to_str().unwrap(), "--out", html.to_str().unwrap()]);
+    let h = std::fs::read_to_string(&html).unwrap();
+    assert!(h.starts_with("<!doctype html>") && h.contains("<svg") && h.contains("data:image/png;base64,"));
+    assert!(h.contains("<th>class</th>"));
+}
