@@ -197,6 +197,7 @@ impl Pca {
 }
 
 /// PCA of `rows` (all the same length) by cyclic Jacobi rotations of the covariance matrix.
+#[allow(clippy::needless_range_loop)] // matrix code reads best with indices
 pub fn pca(rows: &[Vec<f64>]) -> Pca {
     let d = rows.first().map_or(0, |r| r.len());
     let n = rows.len().max(1) as f64;
