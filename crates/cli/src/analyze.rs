@@ -58,8 +58,10 @@ pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
         })
         .collect::<Result<_>>()?;
     let mut inst = Vec::new();
+    let mut predicted: Vec<Option<String>> = Vec::new();
     for f in &a.instances {
-        for mut s in read_samples(f)? {
+        let preds = predicted_column(f)?;
+        for (k, mut s) in read_samples(f)?.into_iter().enumerate() {
             let Some(l) = s.label.clone() else { continue };
             let l = maps.iter().find(|(x, _)| *x == l).map(|(_, y)| y.clone()).unwrap_or(l);
             if a.ignore.contains(&l) || s.obs.hands.is_empty() {
@@ -67,8 +69,11 @@ pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
             }
             s.label = Some(l);
             inst.push(s);
+            predicted.push(preds.as_ref().and_then(|p| p.get(k).cloned()));
         }
     }
+    // Use given predictions only when every instance has one.
+    let predicted: Option<Vec<String>> = predicted.into_iter().collect();
     anyhow::ensure!(!inst.is_empty(), "no labelled instances with a hand in {:?}", a.instances);
     let session = match (&a.log, &a.trials) {
         (Some(l), Some(t)) => {
@@ -79,11 +84,26 @@ pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
         }
         _ => None,
     };
-    let opts = Options { sample_sizes: a.sample_efficiency.clone(), draws: a.draws, seed: a.seed };
+    if predicted.is_some() {
+        eprintln!("using the `predicted` column of the instances");
+    }
+    let opts = Options { predicted, sample_sizes: a.sample_efficiency.clone(), draws: a.draws, seed: a.seed };
     let md = analyze(&vocab, &r, &inst, session.as_ref().map(|(l, p)| (l, p.as_slice())), &opts, &a.out)?;
     print!("{md}");
     eprintln!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// The `predicted` column of a landmark CSV (one entry per data row), if it has one.
+fn predicted_column(f: &std::path::Path) -> Result<Option<Vec<String>>> {
+    if f.extension().and_then(|e| e.to_str()) != Some("csv") {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let Some(header) = lines.next() else { return Ok(None) };
+    let Some(k) = header.split(',').position(|c| c.trim() == "predicted") else { return Ok(None) };
+    Ok(Some(lines.map(|l| l.split(',').nth(k).unwrap_or("").trim().to_string()).collect()))
 }
 
 /// Arguments of `diversign report`.

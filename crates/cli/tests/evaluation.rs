@@ -144,3 +144,32 @@ fn analysis_and_report_are_written() {
     assert!(h.starts_with("<!doctype html>") && h.contains("<svg") && h.contains("data:image/png;base64,"));
     assert!(h.contains("<th>class</th>"));
 }
+
+#[test]
+fn analysis_uses_a_predicted_column_when_given() {
+    let out = tmp("predicted");
+    let src = std::fs::read_to_string(data("landmarks/sparrow/landmarks.csv")).unwrap();
+    let mut lines = src.lines();
+    let mut csv = format!("{},predicted\n", lines.next().unwrap());
+    // Every row predicted as Hold: only the 60 open palms are right.
+    for l in lines {
+        csv.push_str(&format!("{l},Hold\n"));
+    }
+    let f = out.join("inst.csv");
+    std::fs::write(&f, csv).unwrap();
+    ok(&[
+        "analyze",
+        "--instances",
+        f.to_str().unwrap(),
+        "--sample-efficiency",
+        "10",
+        "--draws",
+        "1",
+        "--out",
+        out.join("a").to_str().unwrap(),
+    ]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("a/scores.json")).unwrap()).unwrap();
+    assert_eq!(s["scores"]["known_accuracy"], 0.25, "60 of 240 known rows");
+    assert_eq!(s["scores"]["unknown_accepted"], 1.0, "the horns were 'predicted' Hold");
+}

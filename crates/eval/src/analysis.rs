@@ -19,8 +19,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// What to compute beyond the always-computed scores.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Options {
+    /// Predicted labels given with the instances (else the reference set classifies them).
+    pub predicted: Option<Vec<String>>,
     /// References per class for the sample-efficiency curve (empty: skip).
     pub sample_sizes: Vec<usize>,
     /// Draws per size.
@@ -64,7 +66,17 @@ pub fn analyze(
     std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
     let classes: Vec<String> = refset.classes.iter().map(|c| c.name.clone()).collect();
     let truth: Vec<String> = instances.iter().map(|s| s.label.clone().unwrap_or_default()).collect();
-    let pred = predict_names(refset.classifier(), instances);
+    let pred = match &opts.predicted {
+        Some(p) if p.len() == instances.len() => p.clone(),
+        Some(p) => {
+            return Err(EvalError::Line {
+                file: "instances".into(),
+                line: 0,
+                msg: format!("{} predicted labels for {} instances", p.len(), instances.len()),
+            })
+        }
+        None => predict_names(refset.classifier(), instances),
+    };
     let sc: Scores = score(&classes, &truth, &pred);
     let mut md = String::new();
     let _ = writeln!(
