@@ -36,6 +36,12 @@ pub struct SessionsArgs {
     /// Seed of the plan.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Simulate re-detection every N frames for hands beyond those tracked (1 = every frame).
+    #[arg(long, default_value_t = 1)]
+    pub redetect_every: u32,
+    /// Labels whose recognition triggers detection on the next frame (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    pub detect_on: Vec<String>,
     /// Output folder (recognitions.jsonl, trials.csv).
     #[arg(long)]
     pub out: PathBuf,
@@ -59,6 +65,8 @@ pub fn build(a: SessionsArgs) -> Result<()> {
         hold: "Hold".into(),
         distractors: a.distractors.clone(),
         seed: a.seed,
+        redetect_every: a.redetect_every,
+        detect_on: a.detect_on.clone(),
     };
     let out = assemble(&clips, &plan, r.classifier()).map_err(anyhow::Error::msg)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;

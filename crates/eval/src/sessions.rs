@@ -58,6 +58,35 @@ pub struct Plan {
     pub distractors: Vec<String>,
     /// Seed of the generator.
     pub seed: u64,
+    /// Simulate the tracker's re-detection cadence: with fewer hands tracked than are in view,
+    /// an extra hand is found only on every n-th frame (1 = every frame, MediaPipe's behaviour).
+    pub redetect_every: u32,
+    /// Labels whose recognition requests detection on the next frame (the trigger of
+    /// `HandTracker::request_detection`, e.g. a single thumbs-up that may become two).
+    pub detect_on: Vec<String>,
+}
+
+/// The simulated perception state behind [`Plan::redetect_every`].
+struct Cadence {
+    tracked: usize,
+    since: u32,
+    requested: bool,
+}
+
+impl Cadence {
+    /// How many of the `visible` hands perception reports this frame.
+    fn step(&mut self, visible: usize, every: u32) -> usize {
+        let due = self.tracked == 0 || self.requested || self.since + 1 >= every.max(1);
+        if visible > self.tracked && due {
+            self.tracked = visible.min(2);
+            self.since = 0;
+            self.requested = false;
+        } else {
+            self.since = self.since.saturating_add(1);
+            self.tracked = self.tracked.min(visible);
+        }
+        self.tracked.min(visible)
+    }
 }
 
 /// The assembled log (JSONL text) and trials (CSV text), and a per-session summary.
@@ -93,31 +122,40 @@ pub fn assemble(clips: &[Clip], plan: &Plan, cls: &Classifier) -> Result<Assembl
     for session in &plan.sessions {
         let mut k: u64 = 0;
         let mut n_frames = 0;
-        let emit = |s: Option<(usize, &Sample)>, truth: &str, clip: &str, k: &mut u64, log: &mut String| {
-            let t = *k as f64 * plan.frame_period;
-            *k += 1;
-            let mut line = json!({"t": (t * 1e6).round() / 1e6, "session": session, "label": NONE});
-            if let Some((idx, s)) = s {
-                let p = cls.classify(&s.obs);
-                let label = match p.outcome {
-                    Outcome::Class(c) => cls.classes[c as usize].as_str(),
-                    Outcome::Reject => REJECT,
-                    Outcome::None => NONE,
-                };
-                line["label"] = json!(label);
-                if let Some(d) = p.decision {
-                    line["distance"] = json!((d.distance as f64 * 1e4).round() / 1e4);
-                    line["margin"] = json!(d.margin);
-                    line["candidate"] = json!(cls.classes[d.class as usize]);
-                    line["gate_ratio"] = json!((d.gate_ratio as f64 * 1e4).round() / 1e4);
+        let mut cadence = Cadence { tracked: 0, since: 0, requested: false };
+        let mut emit =
+            |s: Option<(usize, &Sample)>, truth: &str, clip: &str, k: &mut u64, log: &mut String| {
+                let t = *k as f64 * plan.frame_period;
+                *k += 1;
+                let mut line = json!({"t": (t * 1e6).round() / 1e6, "session": session, "label": NONE});
+                let visible = s.map_or(0, |(_, s)| s.obs.hands.len());
+                let seen = cadence.step(visible, plan.redetect_every);
+                if let Some((idx, s)) = s.filter(|_| seen > 0) {
+                    let mut obs = s.obs.clone();
+                    obs.hands.truncate(seen);
+                    let p = cls.classify(&obs);
+                    let label = match p.outcome {
+                        Outcome::Class(c) => cls.classes[c as usize].as_str(),
+                        Outcome::Reject => REJECT,
+                        Outcome::None => NONE,
+                    };
+                    line["label"] = json!(label);
+                    if plan.detect_on.iter().any(|d| d == label) {
+                        cadence.requested = true;
+                    }
+                    if let Some(d) = p.decision {
+                        line["distance"] = json!((d.distance as f64 * 1e4).round() / 1e4);
+                        line["margin"] = json!(d.margin);
+                        line["candidate"] = json!(cls.classes[d.class as usize]);
+                        line["gate_ratio"] = json!((d.gate_ratio as f64 * 1e4).round() / 1e4);
+                    }
+                    line["hands"] = json!(seen);
+                    line["clip_frame"] = json!(idx);
                 }
-                line["hands"] = json!(s.obs.hands.len());
-                line["clip_frame"] = json!(idx);
-            }
-            line["truth"] = json!(truth);
-            line["clip"] = json!(clip);
-            let _ = writeln!(log, "{line}");
-        };
+                line["truth"] = json!(truth);
+                line["clip"] = json!(clip);
+                let _ = writeln!(log, "{line}");
+            };
         let seconds = |rng: &mut SplitMix64, lo: f64, hi: f64| -> usize {
             let f = lo + (hi - lo) * (rng.next_u64() % 1000) as f64 / 1000.0;
             (f / plan.frame_period).round().max(1.0) as usize
