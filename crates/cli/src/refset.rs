@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use diversign_core::{Vocabulary, NONE, REJECT};
 use diversign_recognize::audit::separability;
-use diversign_recognize::evaluate::{draw_per_class, predict_names, score, Scores, SplitMix64};
+use diversign_recognize::evaluate::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
 use diversign_recognize::refset::DEFAULT_QUANTILE;
 use diversign_recognize::{read_samples, CalibrateBy, Calibration, Outcome, RefSet, Sample};
 use std::collections::BTreeMap;
@@ -135,6 +135,15 @@ pub struct BuildArgs {
     /// Output reference set.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
+    #[command(flatten)]
+    pub select: SelectArgs,
+}
+
+/// Calibration flags shared by `build` and `evaluate`.
+#[derive(Args, Debug, Clone)]
+pub struct CalibrationArgs {
     /// Fixed k (default: cross-validated).
     #[arg(long)]
     pub k: Option<usize>,
@@ -145,8 +154,13 @@ pub struct BuildArgs {
     /// references) or `session` (wide; for divers the set has never seen).
     #[arg(long, default_value = "group", value_parser = parse_by)]
     pub calibrate_by: CalibrateBy,
-    #[command(flatten)]
-    pub select: SelectArgs,
+}
+
+impl CalibrationArgs {
+    /// The calibration these flags ask for.
+    pub fn get(&self) -> Calibration {
+        Calibration { k: self.k, quantile: self.quantile, by: self.calibrate_by }
+    }
 }
 
 fn parse_by(s: &str) -> Result<CalibrateBy, String> {
@@ -230,15 +244,8 @@ pub struct EvaluateArgs {
     /// Seed of the draws.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Fixed k (default: cross-validated).
-    #[arg(long)]
-    pub k: Option<usize>,
-    /// Gate quantile of the main result.
-    #[arg(long, default_value_t = DEFAULT_QUANTILE)]
-    pub quantile: f64,
-    /// Leave-out unit of the gate calibration (group or session).
-    #[arg(long, default_value = "group", value_parser = parse_by)]
-    pub calibrate_by: CalibrateBy,
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
     /// Write scores.json here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -481,14 +488,10 @@ fn run_splits(
     Ok((score(&classes, &truth, &pred), ks))
 }
 
-fn pct(x: Option<f64>) -> String {
-    x.map(|v| format!("{:.2}%", v * 100.0)).unwrap_or_else(|| "–".into())
-}
-
 fn evaluate(a: EvaluateArgs) -> Result<()> {
     let vocab = load_vocab(&a.select.vocabulary)?;
     let splits = make_splits(&a, &vocab)?;
-    let cal = Calibration { k: a.k, quantile: a.quantile, by: a.calibrate_by };
+    let cal = a.calibration.get();
     let (sc, ks) = run_splits(&splits, &vocab, cal, 1.0)?;
     let mut out = String::new();
     let n_train: Vec<usize> = splits.iter().map(|s| s.train.len()).collect();
@@ -498,7 +501,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         splits.len(),
         n_train,
         ks,
-        a.quantile
+        cal.quantile
     );
     let _ = writeln!(
         out,
@@ -517,21 +520,12 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         pct(sc.macro_recall),
         pct(sc.macro_f1)
     );
-    out.push_str("\n| class | support | precision | recall | F1 |\n|---|---|---|---|---|\n");
-    for c in sc.per_class.iter().filter(|c| c.support > 0) {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            c.class,
-            c.support,
-            pct(c.precision),
-            pct(c.recall),
-            pct(c.f1)
-        );
-    }
+    out.push('\n');
+    out.push_str(&sc.per_class_markdown());
     out.push('\n');
     out.push_str(&sc.confusion.to_markdown());
-    let mut json = serde_json::json!({"main": &sc, "k": ks, "quantile": a.quantile, "splits": splits.len()});
+    let mut json =
+        serde_json::json!({"main": &sc, "k": ks, "quantile": cal.quantile, "splits": splits.len()});
     out.push_str("\nGate trade-off:\n\n| gate | known accuracy | known rejected | unknown accepted |\n|---|---|---|---|\n");
     let mut trade = Vec::new();
     let mut row = |label: String, q: f64, scale: f32, out: &mut String| -> Result<()> {
@@ -574,13 +568,8 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
                     Err(e) => eprintln!("sample efficiency n={n}: {e}"),
                 }
             }
-            if accs.is_empty() {
-                continue;
-            }
-            let m = accs.iter().sum::<f64>() / accs.len() as f64;
-            let sd = (accs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / accs.len() as f64).sqrt();
-            let (lo, hi) =
-                accs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let Some(sp) = spread(&accs) else { continue };
+            let (m, sd, lo, hi) = (sp.mean, sp.sd, sp.min, sp.max);
             let _ = writeln!(
                 out,
                 "| {n} | {} | {:.2} pp | {} | {} |",
@@ -610,11 +599,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
         RefsetCmd::Build(a) => {
             let vocab = load_vocab(&a.select.vocabulary)?;
             let rows = read_references(&a.from, &a.select, &vocab, None)?;
-            let r = RefSet::build(
-                rows,
-                &hands_fn(&vocab),
-                Calibration { k: a.k, quantile: a.quantile, by: a.calibrate_by },
-            )?;
+            let r = RefSet::build(rows, &hands_fn(&vocab), a.calibration.get())?;
             save(&r, &a.out)?;
             print!("{}", stats_text(&r));
         }

@@ -9,7 +9,7 @@ use crate::stats::{pca, spearman, Spearman};
 use crate::{EvalError, RecognitionLog, Trial};
 use diversign_core::{Label, Vocabulary, NONE, REJECT};
 use diversign_recognize::audit::separability;
-use diversign_recognize::evaluate::{draw_per_class, predict_names, score, Scores, SplitMix64};
+use diversign_recognize::evaluate::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
 use diversign_recognize::features::hand_feature;
 use diversign_recognize::knn::Table;
 use diversign_recognize::{Calibration, RefSet, Sample};
@@ -34,10 +34,6 @@ pub struct Options {
 fn write(dir: &Path, name: &str, text: impl AsRef<[u8]>) -> Result<(), EvalError> {
     let p = dir.join(name);
     std::fs::write(&p, text).map_err(|e| EvalError::io(&p, e))
-}
-
-fn pct(x: Option<f64>) -> String {
-    x.map(|v| format!("{:.2}%", v * 100.0)).unwrap_or_else(|| "–".into())
 }
 
 /// One class pair's separability and confusion.
@@ -258,13 +254,8 @@ pub fn analyze(
                     }
                 }
             }
-            if accs.is_empty() {
-                continue;
-            }
-            let m = accs.iter().sum::<f64>() / accs.len() as f64;
-            let sd = (accs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / accs.len() as f64).sqrt();
-            let (lo, hi) =
-                accs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let Some(sp) = spread(&accs) else { continue };
+            let (m, sd, lo, hi) = (sp.mean, sp.sd, sp.min, sp.max);
             let _ = writeln!(csv, "{n},{m:.6},{sd:.6},{lo:.6},{hi:.6},{}", accs.len());
             m_s.push((n as f64, m));
             lo_s.push((n as f64, lo));

@@ -166,6 +166,53 @@ pub fn score(classes: &[String], truth: &[String], pred: &[String]) -> Scores {
     }
 }
 
+/// A fraction as a percentage with two decimals, `–` when undefined.
+pub fn pct(x: Option<f64>) -> String {
+    x.map(|v| format!("{:.2}%", v * 100.0)).unwrap_or_else(|| "–".into())
+}
+
+impl Scores {
+    /// The per-class table (classes with support) in Markdown.
+    pub fn per_class_markdown(&self) -> String {
+        let mut s = String::from("| class | support | precision | recall | F1 |\n|---|---|---|---|---|\n");
+        for c in self.per_class.iter().filter(|c| c.support > 0) {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} |\n",
+                c.class,
+                c.support,
+                pct(c.precision),
+                pct(c.recall),
+                pct(c.f1)
+            ));
+        }
+        s
+    }
+}
+
+/// Mean, standard deviation, minimum and maximum of repeated measurements.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Spread {
+    /// Mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub sd: f64,
+    /// Smallest.
+    pub min: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// The spread of `v` (`None` when empty).
+pub fn spread(v: &[f64]) -> Option<Spread> {
+    if v.is_empty() {
+        return None;
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+    let (min, max) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    Some(Spread { mean, sd, min, max })
+}
+
 /// Predicted label names (class, `REJECT` or `NONE`) for each sample.
 pub fn predict_names(cls: &Classifier, samples: &[Sample]) -> Vec<String> {
     samples
