@@ -34,7 +34,11 @@ fn hands_writes_the_reference_shape() {
     let b = fixture("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
     let o = run(&["hands", &a, &b, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("backend: tract"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("backend: litert") || err.contains("backend: tract"),
+        "auto says which backend: {err}"
+    );
     let text = std::fs::read_to_string(&out).unwrap();
     let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 2);
