@@ -7,6 +7,7 @@ mod hands;
 mod refset;
 mod replay;
 mod sessions;
+mod sim;
 mod sweep;
 
 use anyhow::Result;
@@ -40,6 +41,8 @@ enum Cmd {
     Report(analyze::ReportArgs),
     /// Vary one interaction parameter over a grid and measure every value.
     Sweep(sweep::SweepArgs),
+    /// A scripted diver through noise, the interaction logic and the simulated vehicle.
+    Sim(sim::SimArgs),
     /// Assemble evaluation sessions from real landmark clips.
     #[command(subcommand)]
     Sessions(SessionsCmd),
@@ -82,6 +85,7 @@ fn main() {
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
         Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
         Cmd::Sweep(a) => sweep::run(a),
+        Cmd::Sim(a) => sim::run_cmd(a),
         Cmd::Analyze(a) => analyze::analyze_cmd(a),
         Cmd::Report(a) => analyze::report_cmd(a),
         Cmd::Refset(c) => refset::run(c),

@@ -1,0 +1,58 @@
+//! End-to-end test of `diversign sim` on the bundled script.
+
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn bundled_script_completes_every_task_in_the_right_direction() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sim/demo.json");
+    let out = std::env::temp_dir().join(format!("diversign-sim-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_diversign"))
+        .args(["sim", "--script", script.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let tasks = report.as_array().unwrap();
+    assert_eq!(tasks.len(), 6);
+    for t in tasks {
+        assert_eq!(t["success"], true, "{t}");
+    }
+    let track = tasks.iter().find(|t| t["command"] == "track").unwrap();
+    assert!(track["mean_tracking_error_px"].as_f64().unwrap() < 40.0, "{track}");
+    let cmds = std::fs::read_to_string(out.join("commands.jsonl")).unwrap();
+    let names: Vec<String> = cmds
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["command"].as_str().unwrap().to_string()
+        })
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "hold",
+            "descend",
+            "hold",
+            "ascend",
+            "hold",
+            "left",
+            "hold",
+            "right",
+            "hold",
+            "track",
+            "track_end",
+            "hold",
+            "surface"
+        ]
+    );
+    assert!(out.join("tracking_error.svg").exists() && out.join("tracking_error.png").exists());
+    // A bad script is a clear error.
+    let bad = out.join("bad.json");
+    std::fs::write(&bad, r#"{"duration_s": 5, "diver": {"x": 3, "y": 0, "depth": 5}, "gestures": [{"at": 1, "gesture": "Wave", "for": 1}]}"#).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_diversign"))
+        .args(["sim", "--script", bad.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("Wave"));
+}

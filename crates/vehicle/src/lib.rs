@@ -1,0 +1,16 @@
+//! The vehicle side: what commands do. Motion profiles turn each command into a setpoint over time
+//! (in the diver's frame for Left/Right), the Tracking controller keeps the diver centred in the
+//! image, and a 4-DOF simulator with a pinhole camera closes the loop without hardware.
+//!
+//! Conventions: setpoints are normalised to [-1, 1] per axis — surge + forward, sway + to the
+//! vehicle's right, heave + up, yaw + clockwise seen from above (turn right). The camera looks
+//! forward along the vehicle's surge axis, facing the diver.
+
+pub mod pilot;
+pub mod scenario;
+pub mod sim;
+pub mod tracking;
+
+pub use pilot::{Pilot, Profile, Setpoint};
+pub use sim::{Diver, SimConfig, Simulator, VehicleState};
+pub use tracking::{TrackingController, TrackingGains};
