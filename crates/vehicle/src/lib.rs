@@ -6,11 +6,14 @@
 //! vehicle's right, heave + up, yaw + clockwise seen from above (turn right). The camera looks
 //! forward along the vehicle's surge axis, facing the diver.
 
+pub mod mavlink;
 pub mod pilot;
 pub mod scenario;
 pub mod sim;
+pub mod sink;
 pub mod tracking;
 
 pub use pilot::{Pilot, Profile, Setpoint};
 pub use sim::{Diver, SimConfig, Simulator, VehicleState};
+pub use sink::{open_sink, CommandSink};
 pub use tracking::{TrackingController, TrackingGains};
