@@ -1,5 +1,6 @@
 //! MAVLink to ArduSub (BlueROV2-class vehicles), acting as a ground station.
 //!
+//! - Reads the vehicle's HEARTBEAT (armed flag, mode, link liveness) and SYS_STATUS (battery).
 //! - Heartbeat as a GCS (system 255 / component 190 by default) at 1 Hz, always.
 //! - MANUAL_CONTROL streamed at a steady rate (20 Hz default) while the vehicle is heard from:
 //!   x = surge, y = sway, r = yaw in [-1000, 1000], **z = heave in [0, 1000] with 500 neutral**;
@@ -106,6 +107,8 @@ pub struct MavlinkStatus {
     pub refused: Option<String>,
     /// The last sticks sent `[x, y, z, r]`.
     pub last_sticks: [i16; 4],
+    /// Battery voltage (V) and remaining charge (%) from the vehicle's SYS_STATUS, when sent.
+    pub battery: Option<(f32, i8)>,
 }
 
 #[derive(Default)]
@@ -182,6 +185,11 @@ impl MavlinkVehicle {
                             s.status.armed =
                                 hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                             s.status.mode = Some(hb.custom_mode);
+                        }
+                        Ok((h, MavMessage::SYS_STATUS(ss))) if h.system_id == cfg.target_system as u32 => {
+                            let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+                            s.status.battery =
+                                Some((ss.voltage_battery as f32 / 1000.0, ss.battery_remaining));
                         }
                         Ok(_) => {}
                         Err(_) => {
