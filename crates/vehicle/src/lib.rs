@@ -13,7 +13,7 @@ pub mod sim;
 pub mod sink;
 pub mod tracking;
 
-pub use pilot::{Pilot, Profile, Setpoint};
+pub use pilot::{HoldMode, Pilot, Profile, Setpoint};
 pub use sim::{Diver, SimConfig, Simulator, VehicleState};
 pub use sink::{open_sink, CommandSink};
 pub use tracking::{TrackingController, TrackingGains};

@@ -51,6 +51,17 @@ pub struct Profile {
     pub diver_left_is_vehicle_right: bool,
     /// Tracking controller gains.
     pub tracking: TrackingGains,
+    /// Station-keeping mode: `ALT_HOLD` (depth sensor), or `POSHOLD` where the vehicle has position.
+    pub hold_mode: HoldMode,
+}
+
+/// The autopilot mode used to keep station.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HoldMode {
+    /// ArduSub ALT_HOLD (needs a depth sensor).
+    AltHold,
+    /// ArduSub POSHOLD (needs a position estimate).
+    PosHold,
 }
 
 impl Default for Profile {
@@ -63,6 +74,7 @@ impl Default for Profile {
             surface_speed: 1.0,
             diver_left_is_vehicle_right: true,
             tracking: TrackingGains::default(),
+            hold_mode: HoldMode::AltHold,
         }
     }
 }
@@ -108,10 +120,10 @@ impl Pilot {
 
     /// The autopilot mode this activity needs (ArduSub names).
     pub fn mode(&self) -> &'static str {
-        match self.activity {
-            Activity::Hold | Activity::Tracking => "ALT_HOLD",
-            Activity::Timed { .. } => "ALT_HOLD",
-            Activity::Surface => "SURFACE",
+        match (self.activity, self.profile.hold_mode) {
+            (Activity::Surface, _) => "SURFACE",
+            (_, HoldMode::AltHold) => "ALT_HOLD",
+            (_, HoldMode::PosHold) => "POSHOLD",
         }
     }
 
@@ -189,8 +201,11 @@ mod tests {
         assert!(p.setpoint(Timestamp(2_900_000), None, 0.1).heave < 0.0);
         assert_eq!(p.setpoint(Timestamp(3_000_000), None, 0.1), Setpoint::default());
         assert_eq!(p.activity(), Activity::Hold);
+        assert_eq!(p.mode(), "ALT_HOLD");
         p.command(Timestamp(4_000_000), Command::Surface);
         assert_eq!(p.mode(), "SURFACE");
+        let q = Pilot::new(Profile { hold_mode: HoldMode::PosHold, ..Profile::default() });
+        assert_eq!(q.mode(), "POSHOLD");
         assert_eq!(
             Setpoint { surge: f32::NAN, sway: 3.0, heave: -2.0, yaw: 0.5 }.clamped(),
             Setpoint { surge: 0.0, sway: 1.0, heave: -1.0, yaw: 0.5 }
