@@ -4,7 +4,7 @@
 
 use crate::backend::Backend;
 use crate::image::{crop_to_tensor, Border, PixelRect, RgbImage};
-use crate::roi::{rotation_to_vertical, NormRect};
+use crate::roi::{box_iou, rotation_to_vertical, NormRect};
 use crate::HandsError;
 
 /// Model input side.
@@ -70,20 +70,7 @@ pub struct PalmDetection {
 
 impl PalmDetection {
     fn iou(&self, o: &PalmDetection) -> f32 {
-        let (ax1, ay1, bx1, by1) =
-            (self.xmin + self.width, self.ymin + self.height, o.xmin + o.width, o.ymin + o.height);
-        let iw = ax1.min(bx1) - self.xmin.max(o.xmin);
-        let ih = ay1.min(by1) - self.ymin.max(o.ymin);
-        if iw < 0.0 || ih < 0.0 {
-            return 0.0;
-        }
-        let inter = iw * ih;
-        let norm = self.width * self.height + o.width * o.height - inter;
-        if norm > 0.0 {
-            inter / norm
-        } else {
-            0.0
-        }
+        box_iou([self.xmin, self.ymin, self.width, self.height], [o.xmin, o.ymin, o.width, o.height])
     }
 
     /// The hand ROI: rect from the box, rotated so wrist → middle MCP points up, shifted up by half

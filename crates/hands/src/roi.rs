@@ -73,27 +73,27 @@ impl NormRect {
     /// Intersection over union of the axis-aligned boxes (rotation ignored), as MediaPipe's
     /// association calculator computes it.
     pub fn iou(&self, o: &NormRect) -> f32 {
-        let (ax0, ay0, ax1, ay1) = (
-            self.x_center - self.width / 2.0,
-            self.y_center - self.height / 2.0,
-            self.x_center + self.width / 2.0,
-            self.y_center + self.height / 2.0,
-        );
-        let (bx0, by0, bx1, by1) = (
-            o.x_center - o.width / 2.0,
-            o.y_center - o.height / 2.0,
-            o.x_center + o.width / 2.0,
-            o.y_center + o.height / 2.0,
-        );
-        let iw = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
-        let ih = (ay1.min(by1) - ay0.max(by0)).max(0.0);
-        let inter = iw * ih;
-        let union = self.width * self.height + o.width * o.height - inter;
-        if union > 0.0 {
-            inter / union
-        } else {
-            0.0
-        }
+        box_iou(
+            [self.x_center - self.width / 2.0, self.y_center - self.height / 2.0, self.width, self.height],
+            [o.x_center - o.width / 2.0, o.y_center - o.height / 2.0, o.width, o.height],
+        )
+    }
+}
+
+/// Intersection over union of two boxes `[x_min, y_min, width, height]` (0 when they do not
+/// overlap or the union is empty), MediaPipe's `IntersectionOverUnion`.
+pub fn box_iou(a: [f32; 4], b: [f32; 4]) -> f32 {
+    let iw = (a[0] + a[2]).min(b[0] + b[2]) - a[0].max(b[0]);
+    let ih = (a[1] + a[3]).min(b[1] + b[3]) - a[1].max(b[1]);
+    if iw < 0.0 || ih < 0.0 {
+        return 0.0;
+    }
+    let inter = iw * ih;
+    let union = a[2] * a[3] + b[2] * b[3] - inter;
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
     }
 }
 
