@@ -1,7 +1,11 @@
-//! `diversign demo`: the main job on the bundled default input.
+//! `diversign demo`: the main job on the bundled default input — real photos arranged as a diver
+//! session run through the whole pipeline into the simulator (recorded), then the real-clip
+//! sessions replayed under the four conditions, and one HTML report.
 
+use crate::hands::PerceptionArgs;
 use crate::replay::{run_replay, ReplayArgs};
-use anyhow::Result;
+use crate::run::RunArgs;
+use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -13,10 +17,43 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
-/// Replays the bundled real-clip sessions under all four conditions and prints the comparison
-/// table (see `data/sessions/real/SOURCE.md`).
+/// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
-    let session = crate::data_dir().join("sessions/real");
+    let data = crate::data_dir();
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let rec = a.out.join("run");
+    if rec.exists() {
+        std::fs::remove_dir_all(&rec).with_context(|| format!("clearing {}", rec.display()))?;
+    }
+    println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", data.join("demo/session.txt").display());
+    let perception = PerceptionArgs {
+        max_hands: 2,
+        model: "full".into(),
+        backend: "auto".into(),
+        min_detection_confidence: 0.5,
+        min_tracking_confidence: 0.5,
+        models: None,
+        threads: std::thread::available_parallelism().map(|n| n.get().min(4)).unwrap_or(1),
+        redetect_every: 1,
+        parallel_hands: false,
+    };
+    let cmds = crate::run::run(RunArgs {
+        source: format!("playlist:{}", data.join("demo/session.txt").display()),
+        fps: 10.0,
+        refset: None,
+        vocabulary: None,
+        condition: "full".into(),
+        vehicle: "sim".into(),
+        record: Some(rec.clone()),
+        detect_on: "Surfacing".into(),
+        perception,
+    })?;
+    println!("\ncommands:");
+    for (t, c) in &cmds {
+        println!("  {t:>6.2} s  {c}");
+    }
+    let session = data.join("sessions/real");
+    let replay_out = a.out.join("real-sessions");
     let args = ReplayArgs {
         log: session.join("recognitions.jsonl"),
         condition: "all".into(),
@@ -27,15 +64,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
         vocabulary: None,
         unknown_label_as_reject: false,
         states: true,
-        out: a.out.clone(),
+        out: replay_out.clone(),
     };
-    println!(
-        "diversign demo: {} — recognizer output on real held-out landmark clips, replayed under all four conditions",
-        args.log.display()
-    );
+    println!("\ndiversign demo 2/2: recognizer output on real held-out landmark clips ({}), replayed under all four conditions", args.log.display());
     if let Some(md) = run_replay(&args)? {
         println!("\n{md}");
     }
-    println!("results in {}", a.out.display());
+    let html = a.out.join("report.html");
+    std::fs::write(&html, diversign_eval::report::html(&[rec, replay_out], "diversign demo")?)
+        .with_context(|| format!("writing {}", html.display()))?;
+    println!("results in {} (report: {})", a.out.display(), html.display());
     Ok(())
 }

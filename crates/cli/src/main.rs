@@ -6,6 +6,7 @@ mod demo;
 mod hands;
 mod refset;
 mod replay;
+mod run;
 mod sessions;
 mod sim;
 mod sweep;
@@ -24,6 +25,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run the pipeline: frames → hands → recognition → interaction → vehicle, recorded.
+    Run(run::RunArgs),
     /// Replay a recognition log through the interaction logic and measure it.
     Replay(replay::ReplayArgs),
     /// Run the main job on the bundled default input and print its results.
@@ -78,6 +81,11 @@ fn main() {
     let cli = Cli::parse();
     let result: Result<()> = match cli.command {
         Cmd::Replay(a) => replay::run(a),
+        Cmd::Run(a) => run::run(a).map(|c| {
+            for (t, c) in c {
+                println!("{t:.3} {c}");
+            }
+        }),
         Cmd::Demo(a) => demo::run(a),
         Cmd::Classify(a) => refset::classify(a),
         Cmd::Models(c) => hands::models_cmd(c),

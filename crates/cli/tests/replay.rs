@@ -244,7 +244,11 @@ fn demo_prints_the_table() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("| full |"), "{s}");
-    assert!(out.join("full/states.jsonl").exists());
+    assert!(s.contains("track_end"), "the pipeline run issued its commands: {s}");
+    assert!(out.join("run/recognitions.jsonl").exists() && out.join("run/commands.jsonl").exists());
+    assert!(out.join("real-sessions/full/states.jsonl").exists());
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<table>"));
 }
 
 #[test]

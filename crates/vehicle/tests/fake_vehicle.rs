@@ -18,10 +18,10 @@ fn armed_vehicle_receives_the_requested_sticks() {
         std::thread::spawn(move || {
             let start = Instant::now();
             let mut last_hb = None::<Instant>;
-            while start.elapsed() < Duration::from_secs(4) {
+            while start.elapsed() < Duration::from_secs(6) {
                 if let Ok((h, m)) = v.recv() {
                     if h.system_id == 255 {
-                        got.lock().unwrap().push(m);
+                        got.lock().unwrap_or_else(|e| e.into_inner()).push(m);
                     }
                 }
                 if last_hb.is_none_or(|t| t.elapsed() > Duration::from_millis(300)) {
@@ -58,7 +58,15 @@ fn armed_vehicle_receives_the_requested_sticks() {
     assert_eq!(st.mode, Some(2));
     assert_eq!(st.battery, Some((15.8, 87)));
     assert_eq!(st.last_sticks, [300, -200, 750, 100], "reached after rate limiting");
-    let msgs = got.lock().unwrap();
+    // Give the vehicle's receive loop time to drain the socket.
+    let want = |m: &MavMessage| matches!(m, MavMessage::MANUAL_CONTROL(d) if (d.x, d.y, d.z, d.r) == (300, -200, 750, 100));
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(3)
+        && !got.lock().unwrap_or_else(|e| e.into_inner()).iter().any(want)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let msgs = got.lock().unwrap_or_else(|e| e.into_inner());
     let manual: Vec<&apm::MANUAL_CONTROL_DATA> = msgs
         .iter()
         .filter_map(|m| match m {

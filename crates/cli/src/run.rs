@@ -1,0 +1,166 @@
+//! `diversign run`: frames → hands → recognition → interaction logic → vehicle sink, recorded.
+
+use crate::hands::PerceptionArgs;
+use crate::refset::load_refset;
+use anyhow::{Context, Result};
+use clap::Args;
+use diversign_core::{Label, Vocabulary};
+use diversign_interact::{Condition, Machine, Settings};
+use diversign_media::{open_source, Recorder};
+use diversign_recognize::{Hand, Observation, Outcome};
+use diversign_vehicle::{open_sink, Profile};
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Arguments of `diversign run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Frames: a folder, `playlist:FILE` (lines `IMAGE SECONDS`) or an image.
+    #[arg(long)]
+    pub source: String,
+    /// Frame rate of the source's clock (folders and playlists).
+    #[arg(long, default_value_t = 10.0)]
+    pub fps: f64,
+    /// Reference set (default: the bundled one).
+    #[arg(long)]
+    pub refset: Option<PathBuf>,
+    /// Vocabulary (default: the bundled one).
+    #[arg(long)]
+    pub vocabulary: Option<PathBuf>,
+    /// Interaction condition.
+    #[arg(long, default_value = "full")]
+    pub condition: String,
+    /// Vehicle sink: sim, log, log:FILE or mavlink:CONNECTION.
+    #[arg(long, default_value = "sim")]
+    pub vehicle: String,
+    /// Record the session into this folder (recognitions, commands, states, config).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Ask for palm detection at once when this gesture is recognised on one hand (the first half
+    /// of a two-hand gesture).
+    #[arg(long, default_value = "Surfacing")]
+    pub detect_on: String,
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+}
+
+fn r4(v: f32) -> f64 {
+    (v as f64 * 1e4).round() / 1e4
+}
+
+/// Runs `diversign run`; returns the commands issued.
+pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
+    let vocab = match &a.vocabulary {
+        Some(p) => Vocabulary::load(p)?,
+        None => Vocabulary::default_set(),
+    };
+    let refset = load_refset(a.refset.as_deref(), &vocab)?;
+    let cls = refset.classifier();
+    let condition: Condition = a.condition.parse().context("--condition")?;
+    let mut machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), condition);
+    let mut source = open_source(&a.source, a.fps)?;
+    let mut tracker = a.perception.open(false)?;
+    let mut sink = open_sink(&a.vehicle, Profile::default())?;
+    let mut rec = match &a.record {
+        Some(d) => Some(
+            Recorder::create(
+                d,
+                &json!({"source": a.source, "fps": a.fps, "condition": a.condition, "vehicle": a.vehicle,
+                        "refset": a.refset, "backend": tracker.backend_name(), "max_hands": a.perception.max_hands,
+                        "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on}),
+            )
+            .with_context(|| format!("recording into {}", d.display()))?,
+        ),
+        None => None,
+    };
+    eprintln!("run: {} → {} backend → {} → {}", a.source, tracker.backend_name(), condition, sink.describe());
+    let (mut out, mut commands) = (Vec::new(), Vec::new());
+    let (start, total) = (Instant::now(), source.len_hint());
+    let mut last_t = None;
+    let mut n = 0usize;
+    while let Some(frame) = source.next_frame() {
+        n += 1;
+        let s = Instant::now();
+        let (w, h, hands) = match &frame.image {
+            Some(img) => (img.width, img.height, tracker.process(img)?),
+            None => {
+                eprintln!(
+                    "warning: {}: {} — treated as a frame without hands",
+                    frame.name,
+                    frame.error.as_deref().unwrap_or("no image")
+                );
+                tracker.reset();
+                (1, 1, Vec::new())
+            }
+        };
+        let t_hands = s.elapsed();
+        let s = Instant::now();
+        let obs = Observation {
+            width: w,
+            height: h,
+            hands: hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
+        };
+        let pred = cls.classify(&obs);
+        let label = match pred.outcome {
+            Outcome::Class(c) => vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
+            Outcome::Reject => Label::Reject,
+            Outcome::None => Label::None,
+        };
+        if obs.hands.len() == 1 && vocab.label_name(label) == a.detect_on {
+            tracker.request_detection();
+        }
+        let t_rec = s.elapsed();
+        out.clear();
+        machine.step(frame.t, label, &mut out)?;
+        for c in &out {
+            sink.command(c.t, c.command)?;
+            commands.push((c.t.secs(), c.command.to_string()));
+            if let Some(r) = &mut rec {
+                r.command(&json!({"t": c.t.secs(), "command": c.command.as_str(), "session": null}))?;
+            }
+        }
+        let error = pred.bbox.map(|b| {
+            let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
+            [(cx - w as f32 / 2.0) / (w as f32 / 2.0), (cy - h as f32 / 2.0) / (h as f32 / 2.0)]
+        });
+        let dt = last_t.map_or(0.0, |l: diversign_core::Timestamp| (frame.t.0 - l.0) as f32 / 1e6);
+        last_t = Some(frame.t);
+        let sp = sink.update(frame.t, error, dt)?;
+        if let Some(r) = &mut rec {
+            let d = pred.decision;
+            r.recognition(&json!({
+                "t": frame.t.secs(),
+                "label": vocab.label_name(label),
+                "distance": d.map(|d| r4(d.distance)),
+                "margin": d.map(|d| d.margin),
+                "candidate": d.map(|d| cls.classes[d.class as usize].clone()),
+                "gate_ratio": d.map(|d| r4(d.gate_ratio)),
+                "frame": frame.name,
+                "width": w,
+                "height": h,
+                "hands": hands.iter().map(crate::hands::hand_json).collect::<Vec<_>>(),
+                "bbox": pred.bbox,
+                "timings_ms": {"hands": t_hands.as_secs_f64() * 1e3, "recognize": t_rec.as_secs_f64() * 1e3},
+            }))?;
+            r.state(&json!({"t": frame.t.secs(), "state": machine.state().view(&vocab), "setpoint": sp}))?;
+        }
+        if n.is_multiple_of(50) {
+            let fps = n as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            let eta = total
+                .map(|t| format!(", ETA {:.0} s", (t.saturating_sub(n)) as f64 / fps))
+                .unwrap_or_default();
+            eprintln!(
+                "  {n}{} frames, {fps:.1} fps{eta}",
+                total.map(|t| format!("/{t}")).unwrap_or_default()
+            );
+        }
+    }
+    eprintln!(
+        "run: {n} frames in {:.1} s; {}; vehicle: {}",
+        start.elapsed().as_secs_f64(),
+        commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" "),
+        sink.describe()
+    );
+    Ok(commands)
+}

@@ -1,0 +1,155 @@
+//! End-to-end tests of `diversign run` on the bundled demo session (real photos as stills):
+//! expected commands in order, the recording replays to the same commands, a truncated recording
+//! still replays up to the cut, and a corrupt frame is a frame without hands plus a warning.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-run-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn commands(p: &Path) -> Vec<(f64, String)> {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["t"].as_f64().unwrap(), v["command"].as_str().unwrap().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn demo_session_runs_end_to_end_and_replays_exactly() {
+    let dir = tmp("demo");
+    let rec = dir.join("rec");
+    let playlist = format!("playlist:{}", root().join("data/demo/session.txt").display());
+    let o = run(&["run", "--source", &playlist, "--vehicle", "sim", "--record", rec.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let live = commands(&rec.join("commands.jsonl"));
+    let names: Vec<&str> = live.iter().map(|c| c.1.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "hold",
+            "descend",
+            "hold",
+            "ascend",
+            "hold",
+            "left",
+            "hold",
+            "right",
+            "hold",
+            "track",
+            "track_end",
+            "hold"
+        ]
+    );
+    // The recording replays to exactly the live commands.
+    let rp = dir.join("replay");
+    let o = run(&[
+        "replay",
+        "--log",
+        rec.join("recognitions.jsonl").to_str().unwrap(),
+        "--condition",
+        "full",
+        "--out",
+        rp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(commands(&rp.join("commands.jsonl")), live);
+    // A recording cut in the middle of a line (a killed run) still replays up to the cut.
+    let text = std::fs::read_to_string(rec.join("recognitions.jsonl")).unwrap();
+    let cut = text.len() / 2;
+    let mut cut_text = text[..cut].to_string();
+    cut_text.truncate(cut_text.rfind('\n').map_or(0, |i| i + 1));
+    let part = dir.join("cut.jsonl");
+    std::fs::write(&part, &cut_text).unwrap();
+    let rp2 = dir.join("replay-cut");
+    let o = run(&[
+        "replay",
+        "--log",
+        part.to_str().unwrap(),
+        "--condition",
+        "full",
+        "--out",
+        rp2.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let partial = commands(&rp2.join("commands.jsonl"));
+    assert!(!partial.is_empty() && partial.len() < live.len());
+    assert_eq!(&live[..partial.len()], &partial[..]);
+    // Config and states are recorded.
+    assert!(rec.join("config.json").exists());
+    assert_eq!(
+        std::fs::read_to_string(rec.join("states.jsonl")).unwrap().lines().count(),
+        text.lines().count()
+    );
+    // A second run does not overwrite a recording.
+    let o = run(&["run", "--source", &playlist, "--record", rec.to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("already holds a recording"));
+}
+
+#[test]
+fn corrupt_frames_and_bad_sources() {
+    let dir = tmp("bad");
+    let good = root().join("crates/hands/tests/fixtures/sparrow/open_palm/0.jpg");
+    std::fs::write(dir.join("broken.jpg"), b"\xff\xd8\xff\xe0 not really").unwrap();
+    std::fs::write(
+        dir.join("list.txt"),
+        format!("{} 0.3\nbroken.jpg 0.2\n{} 0.3\n", good.display(), good.display()),
+    )
+    .unwrap();
+    let log = dir.join("cmds.jsonl");
+    let o = run(&[
+        "run",
+        "--source",
+        &format!("playlist:{}", dir.join("list.txt").display()),
+        "--vehicle",
+        &format!("log:{}", log.display()),
+        "--record",
+        dir.join("rec").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("broken.jpg"), "warning names the frame");
+    let labels: Vec<String> = std::fs::read_to_string(dir.join("rec/recognitions.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["label"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(labels.len(), 8);
+    assert!(labels[3..5].iter().all(|l| l == "NONE"), "{labels:?}");
+    assert_eq!(labels[0], "Hold");
+    assert!(std::fs::read_to_string(&log).unwrap().contains("\"command\":\"hold\""));
+    for (src, needle) in [
+        ("/nonexistent/frames", "no such file or folder"),
+        ("v4l2:///dev/video0", "GStreamer"),
+        ("rtp://0.0.0.0:5600", "GStreamer"),
+    ] {
+        let o = run(&["run", "--source", src, "--record", dir.join("x").to_str().unwrap()]);
+        assert!(
+            !o.status.success() && String::from_utf8_lossy(&o.stderr).contains(needle),
+            "{src}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    std::fs::write(dir.join("bad.txt"), "nothing.jpg 1\n").unwrap();
+    let o = run(&["run", "--source", &format!("playlist:{}", dir.join("bad.txt").display())]);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("bad.txt:1:"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -1,0 +1,70 @@
+//! Session recording: `recognitions.jsonl` (the replay format: t, label, distance, margin, hands,
+//! stage timings), `commands.jsonl`, `states.jsonl`, `config.json`. Every record is appended and
+//! flushed at once, so a killed process leaves valid files up to the last complete line.
+
+use serde_json::Value;
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// An open recording.
+pub struct Recorder {
+    dir: PathBuf,
+    recognitions: File,
+    commands: File,
+    states: File,
+}
+
+fn open(p: &Path) -> std::io::Result<File> {
+    OpenOptions::new().create(true).append(true).open(p)
+}
+
+impl Recorder {
+    /// Creates `dir` (it must not hold a recording already) and writes `config`.
+    pub fn create(dir: &Path, config: &Value) -> std::io::Result<Recorder> {
+        std::fs::create_dir_all(dir)?;
+        if dir.join("recognitions.jsonl").exists() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                format!("{} already holds a recording", dir.display()),
+            ));
+        }
+        std::fs::write(
+            dir.join("config.json"),
+            serde_json::to_string_pretty(config).unwrap_or_default() + "\n",
+        )?;
+        Ok(Recorder {
+            dir: dir.to_path_buf(),
+            recognitions: open(&dir.join("recognitions.jsonl"))?,
+            commands: open(&dir.join("commands.jsonl"))?,
+            states: open(&dir.join("states.jsonl"))?,
+        })
+    }
+
+    /// The recording's folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn line(f: &mut File, v: &Value) -> std::io::Result<()> {
+        let mut s = v.to_string();
+        s.push('\n');
+        f.write_all(s.as_bytes())?;
+        f.flush()
+    }
+
+    /// One frame's recognition.
+    pub fn recognition(&mut self, v: &Value) -> std::io::Result<()> {
+        Self::line(&mut self.recognitions, v)
+    }
+
+    /// One command.
+    pub fn command(&mut self, v: &Value) -> std::io::Result<()> {
+        Self::line(&mut self.commands, v)
+    }
+
+    /// The interaction state after a frame.
+    pub fn state(&mut self, v: &Value) -> std::io::Result<()> {
+        Self::line(&mut self.states, v)
+    }
+}

@@ -1,0 +1,160 @@
+//! Frame sources. The source string is URI-like: `frames/` (a folder, sorted, at `fps`),
+//! `playlist:FILE` (lines `IMAGE SECONDS`, each still shown for that long at `fps`), or image files.
+//! Timestamps come from the source (frame index / fps), never from processing time.
+
+use diversign_core::Timestamp;
+use diversign_hands::image::RgbImage;
+use std::path::{Path, PathBuf};
+
+/// Errors of the media stage.
+#[derive(Debug, thiserror::Error)]
+pub enum MediaError {
+    /// A source that does not exist or cannot be listed.
+    #[error("{source_name}: {msg}")]
+    Source {
+        /// The source as given.
+        source_name: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A playlist line is wrong.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The playlist.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+/// One frame.
+pub struct Frame {
+    /// Its time on the source's clock.
+    pub t: Timestamp,
+    /// The decoded image (`None` when the frame could not be decoded: a frame without hands).
+    pub image: Option<RgbImage>,
+    /// Where it came from.
+    pub name: String,
+    /// Why it could not be decoded.
+    pub error: Option<String>,
+}
+
+/// A source of frames.
+pub trait FrameSource {
+    /// The next frame, or `None` at the end.
+    fn next_frame(&mut self) -> Option<Frame>;
+    /// Frames in total, when known.
+    fn len_hint(&self) -> Option<usize>;
+}
+
+/// A list of image files shown in order, each for `repeat` frames.
+pub struct Stills {
+    items: Vec<(PathBuf, usize)>,
+    fps: f64,
+    item: usize,
+    rep: usize,
+    k: u64,
+    cache: Option<(usize, Result<RgbImage, String>)>,
+}
+
+impl FrameSource for Stills {
+    fn next_frame(&mut self) -> Option<Frame> {
+        while self.item < self.items.len() && self.rep >= self.items[self.item].1 {
+            self.item += 1;
+            self.rep = 0;
+        }
+        let (path, _) = self.items.get(self.item)?;
+        if self.cache.as_ref().is_none_or(|(i, _)| *i != self.item) {
+            self.cache = Some((self.item, RgbImage::open(path).map_err(|e| e.to_string())));
+        }
+        let t = Timestamp::from_secs(self.k as f64 / self.fps).unwrap_or_default();
+        self.k += 1;
+        self.rep += 1;
+        let (image, error) = match self.cache.as_ref().map(|c| &c.1) {
+            Some(Ok(img)) => (Some(img.clone()), None),
+            Some(Err(e)) => (None, Some(e.clone())),
+            None => (None, None),
+        };
+        Some(Frame { t, image, name: path.display().to_string(), error })
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.items.iter().map(|i| i.1).sum())
+    }
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+}
+
+fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| MediaError::Source { source_name: file.clone(), msg: e.to_string() })?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut items = Vec::new();
+    for (i, l) in text.lines().enumerate() {
+        let l = l.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let err = |msg: String| MediaError::Line { file: file.clone(), line: i + 1, msg };
+        let (img, secs) =
+            l.rsplit_once(char::is_whitespace).ok_or_else(|| err("expected `IMAGE SECONDS`".into()))?;
+        let secs: f64 = secs
+            .parse()
+            .ok()
+            .filter(|s: &f64| s.is_finite() && *s > 0.0)
+            .ok_or_else(|| err(format!("{secs:?} is not a positive number of seconds")))?;
+        let p = base.join(img.trim());
+        if !p.is_file() {
+            return Err(err(format!("{} does not exist", p.display())));
+        }
+        items.push((p, ((secs * fps).round() as usize).max(1)));
+    }
+    if items.is_empty() {
+        return Err(MediaError::Source { source_name: file, msg: "empty playlist".into() });
+    }
+    Ok(items)
+}
+
+/// Opens a source: a folder of frames, `playlist:FILE`, or a single image; `fps` sets the clock.
+pub fn open_source(spec: &str, fps: f64) -> Result<Box<dyn FrameSource>, MediaError> {
+    let bad = |msg: &str| MediaError::Source { source_name: spec.to_string(), msg: msg.to_string() };
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(bad("fps must be > 0"));
+    }
+    for scheme in ["v4l2://", "rtp://", "gst:", "rtsp://", "udp://"] {
+        if spec.starts_with(scheme) {
+            return Err(bad("cameras and network streams need the GStreamer media backend, which this build does not include yet"));
+        }
+    }
+    let items = if let Some(f) = spec.strip_prefix("playlist:") {
+        parse_playlist(Path::new(f), fps)?
+    } else {
+        let p = Path::new(spec);
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| bad(&e.to_string()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| is_image(p))
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                return Err(bad("no .jpg/.jpeg/.png frames in the folder"));
+            }
+            v.into_iter().map(|p| (p, 1)).collect()
+        } else if p.is_file() && is_image(p) {
+            vec![(p.to_path_buf(), 1)]
+        } else if p.is_file() {
+            return Err(bad("video files need the GStreamer media backend, which this build does not include yet; extract the frames to a folder"));
+        } else {
+            return Err(bad("no such file or folder"));
+        }
+    };
+    Ok(Box::new(Stills { items, fps, item: 0, rep: 0, k: 0, cache: None }))
+}
