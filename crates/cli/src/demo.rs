@@ -17,6 +17,66 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
+/// Writes the run's figures and tables for the report: the recognition timeline with the commands,
+/// the vehicle's track, and commands.csv.
+fn plot_run(rec: &std::path::Path) -> Result<()> {
+    use diversign_eval::plot::{svg, Chart, Series};
+    let read = |f: &str| -> Result<Vec<serde_json::Value>> {
+        let text = std::fs::read_to_string(rec.join(f)).with_context(|| format!("reading {f}"))?;
+        Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+    };
+    let recs = read("recognitions.jsonl")?;
+    let states = read("states.jsonl")?;
+    let cmds = read("commands.jsonl")?;
+    let labels =
+        ["NONE", "REJECT", "Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"];
+    let mut series: Vec<Series> = labels
+        .iter()
+        .enumerate()
+        .map(|(i, l)| Series {
+            name: format!("{i}: {l}"),
+            points: recs
+                .iter()
+                .filter(|r| r["label"] == *l)
+                .filter_map(|r| Some((r["t"].as_f64()?, i as f64)))
+                .collect(),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect();
+    series.push(Series {
+        name: "command issued".into(),
+        points: cmds.iter().filter_map(|c| Some((c["t"].as_f64()?, -1.0))).collect(),
+    });
+    let ch = Chart {
+        title: "Recognition per frame (label index) and commands (at −1)".into(),
+        x_label: "time (s)".into(),
+        y_label: "label".into(),
+        lines: false,
+    };
+    std::fs::write(rec.join("timeline.svg"), svg(&ch, &series))?;
+    let pose = |k: usize| -> Vec<(f64, f64)> {
+        states.iter().filter_map(|s| Some((s["t"].as_f64()?, s["pose"].get(k)?.as_f64()?))).collect()
+    };
+    let track = vec![
+        Series { name: "depth (m)".into(), points: pose(2) },
+        Series { name: "east / vehicle right (m)".into(), points: pose(1) },
+        Series { name: "heading (rad)".into(), points: pose(3) },
+    ];
+    let ch = Chart {
+        title: "Simulated vehicle track".into(),
+        x_label: "time (s)".into(),
+        y_label: "m / rad".into(),
+        lines: true,
+    };
+    std::fs::write(rec.join("vehicle_track.svg"), svg(&ch, &track))?;
+    let mut csv = String::from("t,command\n");
+    for c in &cmds {
+        csv.push_str(&format!("{},{}\n", c["t"], c["command"].as_str().unwrap_or("")));
+    }
+    std::fs::write(rec.join("commands.csv"), csv)?;
+    Ok(())
+}
+
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let data = crate::data_dir();
@@ -48,6 +108,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         detect_on: "Surfacing".into(),
         perception,
     })?;
+    plot_run(&rec)?;
     println!("\ncommands:");
     for (t, c) in &cmds {
         println!("  {t:>6.2} s  {c}");

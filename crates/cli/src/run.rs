@@ -143,7 +143,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
                 "bbox": pred.bbox,
                 "timings_ms": {"hands": t_hands.as_secs_f64() * 1e3, "recognize": t_rec.as_secs_f64() * 1e3},
             }))?;
-            r.state(&json!({"t": frame.t.secs(), "state": machine.state().view(&vocab), "setpoint": sp}))?;
+            r.state(&json!({"t": frame.t.secs(), "state": machine.state().view(&vocab), "setpoint": sp, "pose": sink.pose()}))?;
         }
         if n.is_multiple_of(50) {
             let fps = n as f64 / start.elapsed().as_secs_f64().max(1e-9);

@@ -247,8 +247,18 @@ fn demo_prints_the_table() {
     assert!(s.contains("track_end"), "the pipeline run issued its commands: {s}");
     assert!(out.join("run/recognitions.jsonl").exists() && out.join("run/commands.jsonl").exists());
     assert!(out.join("real-sessions/full/states.jsonl").exists());
+    // The simulated vehicle obeyed the diving command the photos issued: it went below its start depth.
+    let states = std::fs::read_to_string(out.join("run/states.jsonl")).unwrap();
+    let depths: Vec<f64> = states
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()?["pose"][2].as_f64())
+        .collect();
+    assert!(!depths.is_empty(), "states carry the simulated pose");
+    let max = depths.iter().cloned().fold(f64::MIN, f64::max);
+    assert!(max > depths[0] + 0.2, "vehicle dived: start {} max {max}", depths[0]);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<table>"));
+    assert!(html.contains("Simulated vehicle track"), "report embeds the vehicle track figure");
 }
 
 #[test]

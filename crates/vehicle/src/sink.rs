@@ -16,6 +16,10 @@ pub trait CommandSink: Send {
     fn update(&mut self, t: Timestamp, error: Option<[f32; 2]>, dt: f32) -> Result<Setpoint, VehicleError>;
     /// One line saying what this sink is and its state.
     fn describe(&self) -> String;
+    /// The vehicle's pose `[north m, east m, depth m, heading rad]`, when the sink knows it.
+    fn pose(&self) -> Option<[f32; 4]> {
+        None
+    }
 }
 
 /// JSONL of commands and setpoint changes.
@@ -85,6 +89,11 @@ impl CommandSink for SimSink {
         let sp = self.pilot.setpoint(t, e, dt);
         self.sim.step(sp, dt);
         Ok(sp)
+    }
+
+    fn pose(&self) -> Option<[f32; 4]> {
+        let s = self.sim.state;
+        Some([s.x, s.y, s.depth, s.yaw])
     }
 
     fn describe(&self) -> String {
