@@ -45,6 +45,56 @@ pub struct RunArgs {
     pub perception: PerceptionArgs,
 }
 
+/// Per-frame stage latencies of a run, in milliseconds.
+#[derive(Default)]
+struct Latency {
+    decode: Vec<f64>,
+    hands: Vec<f64>,
+    recognize: Vec<f64>,
+    logic: Vec<f64>,
+    total: Vec<f64>,
+}
+
+/// Median and 99th percentile (nearest rank) of `v`, in the same unit.
+fn median_p99(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let rank = |q: f64| s[((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+    (rank(0.5), rank(0.99))
+}
+
+impl Latency {
+    /// The end-of-run table: per-stage median and p99 after the first frame (whose model warm-up is
+    /// shown on its own), and arrival → command against a 30 fps frame.
+    fn report(&self) -> String {
+        let first = self.total.first().copied().unwrap_or(0.0);
+        let mut o = format!("latency (ms, frames after the first; first frame {first:.1} ms incl. warm-up)\n                   median     p99\n");
+        let rest = |v: &Vec<f64>| v.get(1..).unwrap_or(&[]).to_vec();
+        for (name, v) in [
+            ("decode", &self.decode),
+            ("hands", &self.hands),
+            ("recognize", &self.recognize),
+            ("logic+vehicle", &self.logic),
+            ("arrival→command", &self.total),
+        ] {
+            let (m, p) = median_p99(&rest(v));
+            o.push_str(&format!("  {name:<15} {m:>7.2} {p:>7.2}\n"));
+        }
+        let (m, p) = median_p99(&rest(&self.total));
+        let period = 1000.0 / 30.0;
+        o.push_str(&format!(
+            "  arrival→command vs a 30 fps frame period ({period:.1} ms): median {:.2}, p99 {:.2} periods ({} frames)",
+            m / period,
+            p / period,
+            self.total.len().saturating_sub(1)
+        ));
+        o
+    }
+}
+
 fn r4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
@@ -79,9 +129,14 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
     let (start, total) = (Instant::now(), source.len_hint());
     let mut last_t = None;
     let mut n = 0usize;
-    while let Some(frame) = source.next_frame() {
-        n += 1;
+    let mut lat = Latency::default();
+    loop {
         let s = Instant::now();
+        let Some(frame) = source.next_frame() else { break };
+        lat.decode.push(s.elapsed().as_secs_f64() * 1e3);
+        n += 1;
+        let arrival = Instant::now();
+        let s = arrival;
         let (w, h, hands) = match &frame.image {
             Some(img) => (img.width, img.height, tracker.process(img)?),
             None => {
@@ -111,6 +166,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
             tracker.request_detection();
         }
         let t_rec = s.elapsed();
+        let s = Instant::now();
         out.clear();
         machine.step(frame.t, label, &mut out)?;
         for c in &out {
@@ -127,6 +183,12 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         let dt = last_t.map_or(0.0, |l: diversign_core::Timestamp| (frame.t.0 - l.0) as f32 / 1e6);
         last_t = Some(frame.t);
         let sp = sink.update(frame.t, error, dt)?;
+        let t_logic = s.elapsed();
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        lat.hands.push(ms(t_hands));
+        lat.recognize.push(ms(t_rec));
+        lat.logic.push(ms(t_logic));
+        lat.total.push(ms(arrival.elapsed()));
         if let Some(r) = &mut rec {
             let d = pred.decision;
             r.recognition(&json!({
@@ -162,5 +224,19 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" "),
         sink.describe()
     );
+    eprintln!("{}", lat.report());
     Ok(commands)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median_p99;
+
+    #[test]
+    fn median_and_p99_by_nearest_rank() {
+        let v: Vec<f64> = (1..=200).map(f64::from).collect();
+        assert_eq!(median_p99(&v), (100.0, 198.0));
+        assert_eq!(median_p99(&[5.0]), (5.0, 5.0));
+        assert_eq!(median_p99(&[]), (0.0, 0.0));
+    }
 }
