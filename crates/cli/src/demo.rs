@@ -77,13 +77,36 @@ fn plot_run(rec: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// Copies the annotated frame at each command time into `to`, named by time and command(s), so the
+/// report shows what the camera saw when each command was issued.
+fn key_frames(annotated: &std::path::Path, to: &std::path::Path, cmds: &[(f64, String)]) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    let mut by_t: Vec<(f64, Vec<&str>)> = Vec::new();
+    for (t, c) in cmds {
+        match by_t.last_mut() {
+            Some((lt, v)) if (*lt - t).abs() < 1e-9 => v.push(c),
+            _ => by_t.push((*t, vec![c])),
+        }
+    }
+    for (k, (t, cs)) in by_t.iter().enumerate() {
+        let src = annotated.join(format!("{:08}.jpg", (t * 1e3).round() as i64));
+        let dst = to.join(format!("{k:02}-{t:06.2}s-{}.jpg", cs.join("+")));
+        std::fs::copy(&src, &dst)
+            .with_context(|| format!("copying {} to {}", src.display(), dst.display()))?;
+    }
+    Ok(())
+}
+
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let data = crate::data_dir();
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let rec = a.out.join("run");
-    if rec.exists() {
-        std::fs::remove_dir_all(&rec).with_context(|| format!("clearing {}", rec.display()))?;
+    let annotated = a.out.join("annotated");
+    for d in [&rec, &annotated] {
+        if d.exists() {
+            std::fs::remove_dir_all(d).with_context(|| format!("clearing {}", d.display()))?;
+        }
     }
     println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", data.join("demo/session.txt").display());
     let perception = PerceptionArgs {
@@ -106,9 +129,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         vehicle: "sim".into(),
         record: Some(rec.clone()),
         detect_on: "Surfacing".into(),
+        annotate: Some(annotated.clone()),
+        annotate_width: 480,
         perception,
     })?;
     plot_run(&rec)?;
+    key_frames(&annotated, &rec.join("frames-at-commands"), &cmds)?;
     println!("\ncommands:");
     for (t, c) in &cmds {
         println!("  {t:>6.2} s  {c}");

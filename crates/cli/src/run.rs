@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use diversign_core::{Label, Vocabulary};
 use diversign_interact::{Condition, Machine, Settings};
-use diversign_media::{open_source, Recorder};
+use diversign_media::{annotate, open_source, Recorder};
 use diversign_recognize::{Hand, Observation, Outcome};
 use diversign_vehicle::{open_sink, Profile};
 use serde_json::json;
@@ -41,8 +41,49 @@ pub struct RunArgs {
     /// of a two-hand gesture).
     #[arg(long, default_value = "Surfacing")]
     pub detect_on: String,
+    /// Write every frame, annotated (landmarks, hand box, label and distance, logic state with the
+    /// authorisation countdown, last command), as DIR/<milliseconds>.jpg.
+    #[arg(long)]
+    pub annotate: Option<PathBuf>,
+    /// Largest width of annotated frames, pixels (larger frames are shrunk).
+    #[arg(long, default_value_t = 960)]
+    pub annotate_width: u32,
     #[command(flatten)]
     pub perception: PerceptionArgs,
+}
+
+/// The text drawn on an annotated frame.
+fn overlay_lines(
+    t: f64,
+    label: &str,
+    d: Option<diversign_recognize::Decision>,
+    candidate: Option<&str>,
+    st: &diversign_interact::StateView,
+    last: Option<&(f64, String)>,
+) -> Vec<String> {
+    let mut v = vec![format!("T {t:.2} S  {label}")];
+    if let (Some(d), Some(c)) = (d, candidate) {
+        v[0].push_str(&format!("  NEAREST {c} D={:.3} VOTES {}", d.distance, d.margin));
+    }
+    let mut st_line = format!("STATE {}", st.phase);
+    if st.holding {
+        st_line.push_str(" HOLDING");
+    }
+    if let Some(g) = st.confirming {
+        st_line.push_str(&format!(" CONFIRMING {g}"));
+    }
+    if let Some(dl) = st.auth_deadline {
+        st_line.push_str(&format!(" AUTH {:.1} S LEFT", (dl - t).max(0.0)));
+    }
+    if let Some(tu) = st.tracking_until {
+        st_line.push_str(&format!(" TRACK {:.1} S LEFT", (tu - t).max(0.0)));
+    }
+    v.push(st_line);
+    v.push(match last {
+        Some((tc, c)) => format!("LAST {c} AT {tc:.2} S"),
+        None => "LAST -".into(),
+    });
+    v
 }
 
 /// Per-frame stage latencies of a run, in milliseconds.
@@ -124,6 +165,9 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         ),
         None => None,
     };
+    if let Some(d) = &a.annotate {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
     eprintln!("run: {} → {} backend → {} → {}", a.source, tracker.backend_name(), condition, sink.describe());
     let (mut out, mut commands) = (Vec::new(), Vec::new());
     let (start, total) = (Instant::now(), source.len_hint());
@@ -189,6 +233,25 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         lat.recognize.push(ms(t_rec));
         lat.logic.push(ms(t_logic));
         lat.total.push(ms(arrival.elapsed()));
+        if let (Some(dir), Some(img)) = (&a.annotate, &frame.image) {
+            let lines = overlay_lines(
+                frame.t.secs(),
+                vocab.label_name(label),
+                pred.decision,
+                pred.decision.map(|d| cls.classes[d.class as usize].as_str()),
+                &machine.state().view(&vocab),
+                commands.last(),
+            );
+            let hands_pts: Vec<[[f32; 3]; 21]> = hands.iter().map(|h| h.landmarks).collect();
+            // Shrink first so lines and text are drawn at the output's resolution.
+            let small = annotate::shrink(img, a.annotate_width);
+            let f = small.width as f32 / img.width as f32;
+            let bbox = pred.bbox.map(|b| b.map(|v| v * f));
+            let ann =
+                annotate::annotate(&small, &annotate::Annotation { hands: &hands_pts, bbox, lines: &lines });
+            let path = dir.join(format!("{:08}.jpg", (frame.t.secs() * 1e3).round() as i64));
+            annotate::write_jpeg(&ann, &path)?;
+        }
         if let Some(r) = &mut rec {
             let d = pred.decision;
             r.recognition(&json!({

@@ -259,6 +259,15 @@ fn demo_prints_the_table() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<table>"));
     assert!(html.contains("Simulated vehicle track"), "report embeds the vehicle track figure");
+    // Every decoded frame was annotated; the frame at each command time is in the report.
+    let frames = std::fs::read_to_string(out.join("run/recognitions.jsonl")).unwrap().lines().count();
+    assert_eq!(std::fs::read_dir(out.join("annotated")).unwrap().count(), frames);
+    let keys: Vec<String> = std::fs::read_dir(out.join("run/frames-at-commands"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(keys.iter().any(|k| k.ends_with("s-descend.jpg")), "{keys:?}");
+    assert!(html.contains("data:image/jpeg;base64,"));
 }
 
 #[test]

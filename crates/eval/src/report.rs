@@ -113,6 +113,9 @@ fn section(dir: &Path, title: &str, depth: usize, out: &mut String) -> Result<()
             "png" => {
                 let _ = write!(out, "<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"/><figcaption>{0}</figcaption></figure>", esc(&name), base64(&read(&p)?));
             }
+            "jpg" | "jpeg" => {
+                let _ = write!(out, "<figure style=\"display:inline-block\"><img alt=\"{0}\" src=\"data:image/jpeg;base64,{1}\"/><figcaption>{0}</figcaption></figure>", esc(&name), base64(&read(&p)?));
+            }
             "csv" => {
                 let _ = write!(
                     out,
