@@ -123,6 +123,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let cmds = crate::run::run(RunArgs {
         source: format!("playlist:{}", data.join("demo/session.txt").display()),
         fps: 10.0,
+        stall_timeout: 1.0,
+        max_frames: None,
         refset: None,
         vocabulary: None,
         condition: "full".into(),

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use diversign_core::{Label, Vocabulary};
 use diversign_interact::{Condition, Machine, Settings};
-use diversign_media::{annotate, open_source, Recorder};
+use diversign_media::{annotate, open_source_with, Recorder};
 use diversign_recognize::{Hand, Observation, Outcome};
 use diversign_vehicle::{open_sink, Profile};
 use serde_json::json;
@@ -16,9 +16,16 @@ use std::time::Instant;
 /// Arguments of `diversign run`.
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Frames: a folder, `playlist:FILE` (lines `IMAGE SECONDS`) or an image.
+    /// Frames: a folder, `playlist:FILE` (lines `IMAGE SECONDS`) or an image; with the `video`
+    /// feature also a video file, `v4l2:///dev/video0`, `rtp://0.0.0.0:5600` or `gst:PIPELINE`.
     #[arg(long)]
     pub source: String,
+    /// Stop after this many frames (live sources run until interrupted otherwise).
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// Live sources: after this many seconds without a frame the vehicle holds station (safety).
+    #[arg(long, default_value_t = 1.0)]
+    pub stall_timeout: f64,
     /// Frame rate of the source's clock (folders and playlists).
     #[arg(long, default_value_t = 10.0)]
     pub fps: f64,
@@ -150,7 +157,10 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
     let cls = refset.classifier();
     let condition: Condition = a.condition.parse().context("--condition")?;
     let mut machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), condition);
-    let mut source = open_source(&a.source, a.fps)?;
+    if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0) {
+        anyhow::bail!("--stall-timeout must be a positive number of seconds");
+    }
+    let mut source = open_source_with(&a.source, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
     let mut tracker = a.perception.open(false)?;
     let mut sink = open_sink(&a.vehicle, Profile::default())?;
     let mut rec = match &a.record {
@@ -174,8 +184,12 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
     let mut last_t = None;
     let mut n = 0usize;
     let mut lat = Latency::default();
+    let mut safety_held = false;
     loop {
         let s = Instant::now();
+        if a.max_frames.is_some_and(|m| n >= m) {
+            break;
+        }
         let Some(frame) = source.next_frame() else { break };
         lat.decode.push(s.elapsed().as_secs_f64() * 1e3);
         n += 1;
@@ -213,6 +227,21 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         let s = Instant::now();
         out.clear();
         machine.step(frame.t, label, &mut out)?;
+        if frame.stalled {
+            // SPEC.md §5 safety: the source went silent, so the vehicle holds station (once per
+            // silence; the logic itself sees frames without hands).
+            if !safety_held {
+                eprintln!("safety: no frame from the source — the vehicle holds station");
+                sink.command(frame.t, diversign_core::Command::Hold)?;
+                commands.push((frame.t.secs(), "hold".to_string()));
+                if let Some(r) = &mut rec {
+                    r.command(&json!({"t": frame.t.secs(), "command": "hold", "session": null, "safety": frame.error}))?;
+                }
+                safety_held = true;
+            }
+        } else if frame.image.is_some() {
+            safety_held = false;
+        }
         for c in &out {
             sink.command(c.t, c.command)?;
             commands.push((c.t.secs(), c.command.to_string()));
@@ -275,15 +304,20 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
             let eta = total
                 .map(|t| format!(", ETA {:.0} s", (t.saturating_sub(n)) as f64 / fps))
                 .unwrap_or_default();
+            let dropped = match source.dropped() {
+                0 => String::new(),
+                d => format!(", {d} dropped by the source (processing behind)"),
+            };
             eprintln!(
-                "  {n}{} frames, {fps:.1} fps{eta}",
+                "  {n}{} frames, {fps:.1} fps{eta}{dropped}",
                 total.map(|t| format!("/{t}")).unwrap_or_default()
             );
         }
     }
     eprintln!(
-        "run: {n} frames in {:.1} s; {}; vehicle: {}",
+        "run: {n} frames in {:.1} s ({} dropped by the source); {}; vehicle: {}",
         start.elapsed().as_secs_f64(),
+        source.dropped(),
         commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" "),
         sink.describe()
     );

@@ -133,11 +133,15 @@ fn corrupt_frames_and_bad_sources() {
     assert!(labels[3..5].iter().all(|l| l == "NONE"), "{labels:?}");
     assert_eq!(labels[0], "Hold");
     assert!(std::fs::read_to_string(&log).unwrap().contains("\"command\":\"hold\""));
-    for (src, needle) in [
-        ("/nonexistent/frames", "no such file or folder"),
-        ("v4l2:///dev/video0", "GStreamer"),
-        ("rtp://0.0.0.0:5600", "GStreamer"),
-    ] {
+    // Without the `video` feature, cameras and streams are a clear "build with GStreamer" error;
+    // with it, a camera that is not there is an error naming the device.
+    let camera = if cfg!(feature = "video") { "/dev/video-nonexistent" } else { "GStreamer" };
+    let mut cases =
+        vec![("/nonexistent/frames", "no such file or folder"), ("v4l2:///dev/video-nonexistent", camera)];
+    if !cfg!(feature = "video") {
+        cases.push(("rtp://0.0.0.0:5600", "GStreamer"));
+    }
+    for (src, needle) in cases {
         let o = run(&["run", "--source", src, "--record", dir.join("x").to_str().unwrap()]);
         assert!(
             !o.status.success() && String::from_utf8_lossy(&o.stderr).contains(needle),

@@ -1,6 +1,7 @@
 //! Frame sources. The source string is URI-like: `frames/` (a folder, sorted, at `fps`),
 //! `playlist:FILE` (lines `IMAGE SECONDS`, each still shown for that long at `fps`), or image files.
-//! Timestamps come from the source (frame index / fps), never from processing time.
+//! Timestamps come from the source (frame index / fps, or the stream's PTS), never from processing
+//! time. Video, cameras and streams go through GStreamer (`video` feature, [`crate::video`]).
 
 use diversign_core::Timestamp;
 use diversign_hands::image::RgbImage;
@@ -39,6 +40,8 @@ pub struct Frame {
     pub name: String,
     /// Why it could not be decoded.
     pub error: Option<String>,
+    /// A live source delivered nothing within its timeout (this frame stands for the silence).
+    pub stalled: bool,
 }
 
 /// A source of frames.
@@ -47,6 +50,10 @@ pub trait FrameSource {
     fn next_frame(&mut self) -> Option<Frame>;
     /// Frames in total, when known.
     fn len_hint(&self) -> Option<usize>;
+    /// Frames a live source dropped because processing fell behind (or the network lost them).
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// A list of image files shown in order, each for `repeat` frames.
@@ -77,7 +84,7 @@ impl FrameSource for Stills {
             Some(Err(e)) => (None, Some(e.clone())),
             None => (None, None),
         };
-        Some(Frame { t, image, name: path.display().to_string(), error })
+        Some(Frame { t, image, name: path.display().to_string(), error, stalled: false })
     }
 
     fn len_hint(&self) -> Option<usize> {
@@ -122,15 +129,48 @@ fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaE
     Ok(items)
 }
 
-/// Opens a source: a folder of frames, `playlist:FILE`, or a single image; `fps` sets the clock.
+/// Video file extensions handed to GStreamer.
+const VIDEO_EXT: [&str; 8] = ["mp4", "mkv", "mov", "avi", "webm", "h264", "ts", "m4v"];
+
+/// Whether `spec` names a GStreamer source (video file, camera, stream, pipeline).
+pub fn is_video(spec: &str) -> bool {
+    ["v4l2://", "rtp://", "gst:"].iter().any(|s| spec.starts_with(s))
+        || Path::new(spec)
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| VIDEO_EXT.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+/// Opens a source with a 1 s stall timeout for live sources; see [`open_source_with`].
 pub fn open_source(spec: &str, fps: f64) -> Result<Box<dyn FrameSource>, MediaError> {
+    open_source_with(spec, fps, std::time::Duration::from_secs(1))
+}
+
+/// Opens a source: a folder of frames, `playlist:FILE` or a single image (clocked at `fps`), or,
+/// with the `video` feature, a video file, `v4l2:///dev/videoN`, `rtp://HOST:PORT` or
+/// `gst:PIPELINE` (timestamps from the stream; `stall` is how long a live source may stay silent
+/// before a stall frame is delivered).
+pub fn open_source_with(
+    spec: &str,
+    fps: f64,
+    stall: std::time::Duration,
+) -> Result<Box<dyn FrameSource>, MediaError> {
     let bad = |msg: &str| MediaError::Source { source_name: spec.to_string(), msg: msg.to_string() };
     if !(fps.is_finite() && fps > 0.0) {
         return Err(bad("fps must be > 0"));
     }
-    for scheme in ["v4l2://", "rtp://", "gst:", "rtsp://", "udp://"] {
+    if is_video(spec) {
+        #[cfg(feature = "video")]
+        return Ok(Box::new(crate::video::GstSource::open(spec, stall)?));
+        #[cfg(not(feature = "video"))]
+        {
+            let _ = stall;
+            return Err(bad("video files, cameras and streams need the GStreamer backend: build with `--features video` (Debian: libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-good gstreamer1.0-libav); or extract the frames to a folder"));
+        }
+    }
+    for scheme in ["rtsp://", "udp://"] {
         if spec.starts_with(scheme) {
-            return Err(bad("cameras and network streams need the GStreamer media backend, which this build does not include yet"));
+            return Err(bad("unsupported scheme; use rtp://HOST:PORT for RTP H.264, or gst:PIPELINE"));
         }
     }
     let items = if let Some(f) = spec.strip_prefix("playlist:") {
@@ -151,7 +191,7 @@ pub fn open_source(spec: &str, fps: f64) -> Result<Box<dyn FrameSource>, MediaEr
         } else if p.is_file() && is_image(p) {
             vec![(p.to_path_buf(), 1)]
         } else if p.is_file() {
-            return Err(bad("video files need the GStreamer media backend, which this build does not include yet; extract the frames to a folder"));
+            return Err(bad("not an image (.jpg/.jpeg/.png) nor a known video file"));
         } else {
             return Err(bad("no such file or folder"));
         }

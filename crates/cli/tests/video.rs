@@ -1,0 +1,150 @@
+//! `diversign run` on GStreamer sources (feature `video`): a real H.264 file end to end with its
+//! recording replaying to the same commands, a corrupted copy processed past the damage with frames
+//! without hands and warnings, and an RTP stream (the BlueROV2 camera's format) that stops and comes
+//! back: the silence triggers the safety hold and frames resume without a restart.
+#![cfg(feature = "video")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
+}
+
+fn video() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../media/tests/fixtures/video/landmarker_test_video.mp4")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("diversign-video-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn lines(p: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(p).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn video_file_runs_end_to_end_and_replays() {
+    let dir = tmp("file");
+    let rec = dir.join("rec");
+    let o = run(&[
+        "run",
+        "--source",
+        video().to_str().unwrap(),
+        "--vehicle",
+        "log",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let recs = lines(&rec.join("recognitions.jsonl"));
+    assert_eq!(recs.len(), 202);
+    assert_eq!(recs[0]["t"].as_f64(), Some(0.08), "timestamps are the container's PTS");
+    let with_hands = recs.iter().filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty())).count();
+    assert!(with_hands >= 190, "the open hand is found in nearly every frame: {with_hands}/202");
+    let rp = dir.join("replay");
+    let o = run(&[
+        "replay",
+        "--log",
+        rec.join("recognitions.jsonl").to_str().unwrap(),
+        "--condition",
+        "full",
+        "--out",
+        rp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip = |v: Vec<serde_json::Value>| {
+        v.into_iter().map(|c| (c["t"].to_string(), c["command"].to_string())).collect::<Vec<_>>()
+    };
+    assert_eq!(strip(lines(&rp.join("commands.jsonl"))), strip(lines(&rec.join("commands.jsonl"))));
+}
+
+#[test]
+fn corrupt_video_is_processed_past_the_damage() {
+    let dir = tmp("corrupt");
+    let mut bytes = std::fs::read(video()).unwrap();
+    let m = bytes.len() / 2;
+    bytes[m..m + 4000].fill(0xaa);
+    let p = dir.join("corrupt.mp4");
+    std::fs::write(&p, &bytes).unwrap();
+    let rec = dir.join("rec");
+    let o =
+        run(&["run", "--source", p.to_str().unwrap(), "--vehicle", "log", "--record", rec.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("warning") && err.contains("frame missing"), "{err}");
+    let recs = lines(&rec.join("recognitions.jsonl"));
+    let none = recs.iter().filter(|r| r["label"] == "NONE").count();
+    assert!(none >= 1, "missing frames are frames without hands");
+    assert!(recs.last().unwrap()["t"].as_f64().unwrap() > 8.0, "processing reached the end of the clip");
+}
+
+#[test]
+fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
+    let dir = tmp("rtp");
+    let rec = dir.join("rec");
+    let port = 20_000 + (std::process::id() % 20_000) as u16;
+    let sender = {
+        let v = video();
+        move || {
+            // The H.264 of the clip as RTP, paced at its own clock, as the ROV's camera sends it.
+            Command::new("gst-launch-1.0")
+                .args([
+                    "-q",
+                    "filesrc",
+                    &format!("location={}", v.display()),
+                    "!",
+                    "qtdemux",
+                    "!",
+                    "rtph264pay",
+                    "config-interval=1",
+                    "pt=96",
+                    "!",
+                    "udpsink",
+                    "host=127.0.0.1",
+                    &format!("port={port}"),
+                ])
+                .status()
+                .expect("gst-launch-1.0 (Debian gstreamer1.0-tools) runs")
+        }
+    };
+    let t = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        assert!(sender().success());
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        assert!(sender().success());
+    });
+    let src = format!("rtp://127.0.0.1:{port}");
+    let o = run(&[
+        "run",
+        "--source",
+        &src,
+        "--vehicle",
+        "log",
+        "--stall-timeout",
+        "0.5",
+        "--max-frames",
+        "250",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    t.join().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("safety: no frame from the source"), "{err}");
+    let cmds = lines(&rec.join("commands.jsonl"));
+    assert!(cmds.iter().any(|c| c["command"] == "hold" && c["safety"].is_string()), "{cmds:?}");
+    let recs = lines(&rec.join("recognitions.jsonl"));
+    let with_hands: Vec<f64> = recs
+        .iter()
+        .filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty()))
+        .filter_map(|r| r["t"].as_f64())
+        .collect();
+    assert!(with_hands.len() >= 100, "frames from the stream were processed: {}", with_hands.len());
+    // Frames with hands both before and after the gap: the stream came back without a restart.
+    let gap = with_hands.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    assert!(gap >= 1.0, "the sender's pause shows as a gap in the frames: {gap} s");
+}

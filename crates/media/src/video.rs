@@ -1,0 +1,304 @@
+//! GStreamer sources (feature `video`): video files, V4L2 cameras, the BlueROV2 camera stream (RTP
+//! H.264 over UDP) and any pipeline ending in an appsink. Timestamps are the buffers' PTS. Files are
+//! decoded frame by frame with a bounded queue; a gap in the PTS (corrupt or lost data) becomes
+//! frames without an image at the expected times. Live sources keep only the newest frame (a slow
+//! consumer drops frames and counts them), report a stall when no frame arrives within the timeout,
+//! and restart the pipeline after an error so a stream that comes back is picked up again.
+
+use crate::source::{Frame, FrameSource, MediaError};
+use diversign_core::Timestamp;
+use diversign_hands::image::RgbImage;
+use gstreamer as gst;
+use gstreamer::prelude::*;
+use gstreamer_app as gst_app;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// The tail every pipeline ends with: RGB frames into a bounded appsink.
+fn tail(live: bool) -> &'static str {
+    if live {
+        "videoconvert ! video/x-raw,format=RGB ! appsink name=sink sync=false max-buffers=1 drop=true"
+    } else {
+        "videoconvert ! video/x-raw,format=RGB ! appsink name=sink sync=false max-buffers=4"
+    }
+}
+
+/// The GStreamer pipeline for a source string, and whether it is live.
+pub fn pipeline_for(spec: &str) -> Result<(String, bool), MediaError> {
+    let bad = |msg: String| MediaError::Source { source_name: spec.to_string(), msg };
+    if let Some(dev) = spec.strip_prefix("v4l2://") {
+        if dev.contains(['"', '!']) {
+            return Err(bad("device path must not contain '\"' or '!'".into()));
+        }
+        return Ok((format!("v4l2src device=\"{dev}\" ! {}", tail(true)), true));
+    }
+    if let Some(addr) = spec.strip_prefix("rtp://") {
+        let (host, port) = addr
+            .rsplit_once(':')
+            .ok_or_else(|| bad("expected rtp://HOST:PORT, e.g. rtp://0.0.0.0:5600".into()))?;
+        let port: u16 = port.parse().map_err(|_| bad(format!("{port:?} is not a UDP port")))?;
+        if host.is_empty() || host.contains(['"', '!', ' ']) {
+            return Err(bad(format!("{host:?} is not a host address")));
+        }
+        return Ok((
+            format!(
+                "udpsrc address={host} port={port} caps=\"application/x-rtp,media=video,clock-rate=90000,encoding-name=H264,payload=96\" \
+                 ! rtpjitterbuffer latency=50 ! rtph264depay ! avdec_h264 ! {}",
+                tail(true)
+            ),
+            true,
+        ));
+    }
+    if let Some(p) = spec.strip_prefix("gst:") {
+        let live = !p.contains("filesrc");
+        return Ok(if p.contains("appsink") {
+            (p.to_string(), live)
+        } else {
+            (format!("{p} ! {}", tail(live)), live)
+        });
+    }
+    let path = std::path::Path::new(spec);
+    if !path.is_file() {
+        return Err(bad("no such file".into()));
+    }
+    if spec.contains('"') {
+        return Err(bad("file name must not contain '\"'".into()));
+    }
+    Ok((format!("filesrc location=\"{spec}\" ! decodebin ! {}", tail(false)), false))
+}
+
+/// A GStreamer pipeline delivering RGB frames.
+pub struct GstSource {
+    spec: String,
+    pipeline: gst::Pipeline,
+    sink: gst_app::AppSink,
+    live: bool,
+    timeout: Duration,
+    frame_us: Option<i64>,
+    last_us: Option<i64>,
+    pending: VecDeque<Frame>,
+    dropped: u64,
+    ended: bool,
+    stalled_since: Option<Instant>,
+}
+
+fn bus_error(p: &gst::Pipeline) -> Option<String> {
+    let bus = p.bus()?;
+    while let Some(m) = bus.pop_filtered(&[gst::MessageType::Error]) {
+        if let gst::MessageView::Error(e) = m.view() {
+            return Some(format!(
+                "{}{}",
+                e.error(),
+                e.debug().map(|d| format!(" ({d})")).unwrap_or_default()
+            ));
+        }
+    }
+    None
+}
+
+impl GstSource {
+    /// Builds and starts the pipeline for `spec`; a file that cannot be decoded is an error here.
+    pub fn open(spec: &str, timeout: Duration) -> Result<GstSource, MediaError> {
+        let bad = |msg: String| MediaError::Source { source_name: spec.to_string(), msg };
+        gst::init().map_err(|e| bad(format!("GStreamer: {e}")))?;
+        let (desc, live) = pipeline_for(spec)?;
+        let pipeline = gst::parse::launch(&desc)
+            .map_err(|e| bad(format!("pipeline {desc:?}: {e}")))?
+            .downcast::<gst::Pipeline>()
+            .map_err(|_| bad("not a pipeline".into()))?;
+        let sink = pipeline
+            .by_name("sink")
+            .and_then(|e| e.downcast::<gst_app::AppSink>().ok())
+            .ok_or_else(|| bad("the pipeline needs an appsink named `sink`".into()))?;
+        let fail = |p: &gst::Pipeline, what: &str| {
+            let why = bus_error(p).unwrap_or_else(|| what.to_string());
+            let _ = p.set_state(gst::State::Null);
+            bad(why)
+        };
+        if pipeline.set_state(gst::State::Paused).is_err() {
+            return Err(fail(&pipeline, "cannot start the pipeline"));
+        }
+        if !live {
+            // Preroll: the first frame is decoded (or the error known) before we return.
+            let (r, _, _) = pipeline.state(gst::ClockTime::from_seconds(20));
+            if r.is_err() {
+                return Err(fail(&pipeline, "cannot be decoded"));
+            }
+        }
+        if pipeline.set_state(gst::State::Playing).is_err() {
+            return Err(fail(&pipeline, "cannot play"));
+        }
+        Ok(GstSource {
+            spec: spec.to_string(),
+            pipeline,
+            sink,
+            live,
+            timeout,
+            frame_us: None,
+            last_us: None,
+            pending: VecDeque::new(),
+            dropped: 0,
+            ended: false,
+            stalled_since: None,
+        })
+    }
+
+    fn frame(&self, us: i64, image: Option<RgbImage>, error: Option<String>) -> Frame {
+        Frame {
+            t: Timestamp(us),
+            image,
+            name: format!("{}@{:.3}s", self.spec, us as f64 / 1e6),
+            error,
+            stalled: false,
+        }
+    }
+
+    fn restart(&mut self) {
+        let _ = self.pipeline.set_state(gst::State::Null);
+        let _ = self.pipeline.set_state(gst::State::Playing);
+    }
+
+    fn convert(sample: &gst::Sample) -> Result<(RgbImage, Option<i64>, Option<i64>), String> {
+        let caps = sample.caps().ok_or("frame without caps")?;
+        let st = caps.structure(0).ok_or("frame caps without structure")?;
+        let w = st.get::<i32>("width").map_err(|e| e.to_string())? as usize;
+        let h = st.get::<i32>("height").map_err(|e| e.to_string())? as usize;
+        let rate = st.get::<gst::Fraction>("framerate").ok().filter(|f| f.numer() > 0 && f.denom() > 0);
+        let buf = sample.buffer().ok_or("sample without buffer")?;
+        let map = buf.map_readable().map_err(|e| e.to_string())?;
+        let stride = (w * 3 + 3) & !3;
+        if map.len() < stride * (h.saturating_sub(1)) + w * 3 {
+            return Err(format!("frame of {} bytes is too small for {w}×{h} RGB", map.len()));
+        }
+        let mut data = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            data.extend_from_slice(&map[y * stride..y * stride + w * 3]);
+        }
+        let pts = buf.pts().map(|p| (p.nseconds() / 1000) as i64);
+        let dur = buf
+            .duration()
+            .map(|d| (d.nseconds() / 1000) as i64)
+            .or_else(|| rate.map(|f| 1_000_000 * f.denom() as i64 / f.numer() as i64))
+            .filter(|d| *d > 0);
+        let img = RgbImage::new(w as u32, h as u32, data).map_err(|e| e.to_string())?;
+        Ok((img, pts, dur))
+    }
+}
+
+impl FrameSource for GstSource {
+    fn next_frame(&mut self) -> Option<Frame> {
+        loop {
+            if let Some(f) = self.pending.pop_front() {
+                return Some(f);
+            }
+            if self.ended {
+                return None;
+            }
+            if let Some(e) = bus_error(&self.pipeline) {
+                if self.live {
+                    // A camera unplugged or a stream gone: restart and keep waiting for it.
+                    self.restart();
+                    let us = self.last_us.unwrap_or(0) + self.timeout.as_micros() as i64;
+                    let mut f = self.frame(us, None, Some(format!("{e}; restarting the stream")));
+                    f.stalled = true;
+                    self.last_us = Some(us);
+                    return Some(f);
+                }
+                self.ended = true;
+                return Some(self.frame(
+                    self.last_us.unwrap_or(0),
+                    None,
+                    Some(format!("decoding stopped: {e}")),
+                ));
+            }
+            let Some(sample) =
+                self.sink.try_pull_sample(gst::ClockTime::from_nseconds(self.timeout.as_nanos() as u64))
+            else {
+                if self.sink.is_eos() {
+                    self.ended = true;
+                    continue;
+                }
+                if !self.live {
+                    self.ended = true;
+                    return Some(self.frame(
+                        self.last_us.unwrap_or(0),
+                        None,
+                        Some(format!(
+                            "no frame decoded within {:.1} s; stopping",
+                            self.timeout.as_secs_f64()
+                        )),
+                    ));
+                }
+                // Live source silent: a stall frame at the expected time, so the logic can hold.
+                let since = *self.stalled_since.get_or_insert_with(Instant::now);
+                let us = self.last_us.unwrap_or(0) + self.timeout.as_micros() as i64;
+                self.last_us = Some(us);
+                let mut f = self.frame(
+                    us,
+                    None,
+                    Some(format!(
+                        "no frame for {:.1} s",
+                        since.elapsed().as_secs_f64() + self.timeout.as_secs_f64()
+                    )),
+                );
+                f.stalled = true;
+                return Some(f);
+            };
+            self.stalled_since = None;
+            match Self::convert(&sample) {
+                Ok((img, pts, dur)) => {
+                    if dur.is_some() {
+                        self.frame_us = dur;
+                    }
+                    let us = pts.or_else(|| Some(self.last_us? + self.frame_us?)).unwrap_or(0);
+                    if let (Some(last), Some(d)) = (self.last_us, self.frame_us) {
+                        let missing = ((us - last) as f64 / d as f64).round() as i64 - 1;
+                        if missing > 0 {
+                            if self.live {
+                                self.dropped += missing as u64;
+                            } else {
+                                for k in 1..=missing {
+                                    let t = last + k * d;
+                                    self.pending.push_back(self.frame(
+                                        t,
+                                        None,
+                                        Some("frame missing from the stream (corrupt or lost data)".into()),
+                                    ));
+                                }
+                            }
+                        }
+                    }
+                    // Timestamps never go backwards in our output, whatever the stream says.
+                    let us = self.last_us.map_or(us, |l| us.max(l + 1));
+                    self.last_us = Some(us);
+                    let f = self.frame(us, Some(img), None);
+                    self.pending.push_back(f);
+                }
+                Err(e) => {
+                    let us = self.last_us.map_or(0, |l| l + self.frame_us.unwrap_or(0));
+                    self.last_us = Some(us);
+                    return Some(self.frame(us, None, Some(e)));
+                }
+            }
+        }
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        if self.live {
+            return None;
+        }
+        let dur = self.pipeline.query_duration::<gst::ClockTime>()?;
+        let d = self.frame_us?;
+        Some((dur.nseconds() / 1000) as usize / d as usize)
+    }
+
+    fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+impl Drop for GstSource {
+    fn drop(&mut self) {
+        let _ = self.pipeline.set_state(gst::State::Null);
+    }
+}
