@@ -89,7 +89,7 @@ fn key_frames(annotated: &std::path::Path, to: &std::path::Path, cmds: &[(f64, S
         }
     }
     for (k, (t, cs)) in by_t.iter().enumerate() {
-        let src = annotated.join(format!("{:08}.jpg", (t * 1e3).round() as i64));
+        let src = annotated.join(crate::run::annotated_file(*t));
         let dst = to.join(format!("{k:02}-{t:06.2}s-{}.jpg", cs.join("+")));
         std::fs::copy(&src, &dst)
             .with_context(|| format!("copying {} to {}", src.display(), dst.display()))?;

@@ -59,6 +59,11 @@ pub struct RunArgs {
     pub perception: PerceptionArgs,
 }
 
+/// File name of the annotated frame at `t` seconds (milliseconds, zero-padded so names sort by time).
+pub fn annotated_file(t: f64) -> String {
+    format!("{:08}.jpg", (t * 1e3).round() as i64)
+}
+
 /// The text drawn on an annotated frame.
 fn overlay_lines(
     t: f64,
@@ -278,7 +283,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
             let bbox = pred.bbox.map(|b| b.map(|v| v * f));
             let ann =
                 annotate::annotate(&small, &annotate::Annotation { hands: &hands_pts, bbox, lines: &lines });
-            let path = dir.join(format!("{:08}.jpg", (frame.t.secs() * 1e3).round() as i64));
+            let path = dir.join(annotated_file(frame.t.secs()));
             annotate::write_jpeg(&ann, &path)?;
         }
         if let Some(r) = &mut rec {

@@ -153,6 +153,19 @@ impl GstSource {
         }
     }
 
+    /// A frame standing for a live source's silence, one timeout after the last frame.
+    fn stall_frame(&mut self, msg: String) -> Frame {
+        let us = self.last_us.unwrap_or(0) + self.timeout.as_micros() as i64;
+        self.last_us = Some(us);
+        Frame { stalled: true, ..self.frame(us, None, Some(msg)) }
+    }
+
+    /// The last frame of a file that cannot go on: no image, `msg` as the error.
+    fn end_with(&mut self, msg: String) -> Frame {
+        self.ended = true;
+        self.frame(self.last_us.unwrap_or(0), None, Some(msg))
+    }
+
     fn restart(&mut self) {
         let _ = self.pipeline.set_state(gst::State::Null);
         let _ = self.pipeline.set_state(gst::State::Playing);
@@ -198,18 +211,9 @@ impl FrameSource for GstSource {
                 if self.live {
                     // A camera unplugged or a stream gone: restart and keep waiting for it.
                     self.restart();
-                    let us = self.last_us.unwrap_or(0) + self.timeout.as_micros() as i64;
-                    let mut f = self.frame(us, None, Some(format!("{e}; restarting the stream")));
-                    f.stalled = true;
-                    self.last_us = Some(us);
-                    return Some(f);
+                    return Some(self.stall_frame(format!("{e}; restarting the stream")));
                 }
-                self.ended = true;
-                return Some(self.frame(
-                    self.last_us.unwrap_or(0),
-                    None,
-                    Some(format!("decoding stopped: {e}")),
-                ));
+                return Some(self.end_with(format!("decoding stopped: {e}")));
             }
             let Some(sample) =
                 self.sink.try_pull_sample(gst::ClockTime::from_nseconds(self.timeout.as_nanos() as u64))
@@ -219,30 +223,14 @@ impl FrameSource for GstSource {
                     continue;
                 }
                 if !self.live {
-                    self.ended = true;
-                    return Some(self.frame(
-                        self.last_us.unwrap_or(0),
-                        None,
-                        Some(format!(
-                            "no frame decoded within {:.1} s; stopping",
-                            self.timeout.as_secs_f64()
-                        )),
-                    ));
+                    let msg =
+                        format!("no frame decoded within {:.1} s; stopping", self.timeout.as_secs_f64());
+                    return Some(self.end_with(msg));
                 }
                 // Live source silent: a stall frame at the expected time, so the logic can hold.
                 let since = *self.stalled_since.get_or_insert_with(Instant::now);
-                let us = self.last_us.unwrap_or(0) + self.timeout.as_micros() as i64;
-                self.last_us = Some(us);
-                let mut f = self.frame(
-                    us,
-                    None,
-                    Some(format!(
-                        "no frame for {:.1} s",
-                        since.elapsed().as_secs_f64() + self.timeout.as_secs_f64()
-                    )),
-                );
-                f.stalled = true;
-                return Some(f);
+                let silent = since.elapsed().as_secs_f64() + self.timeout.as_secs_f64();
+                return Some(self.stall_frame(format!("no frame for {silent:.1} s")));
             };
             self.stalled_since = None;
             match Self::convert(&sample) {
