@@ -21,9 +21,11 @@ pub struct BenchHandsArgs {
     /// A Python with mediapipe==0.10.14 to time MediaPipe on the same frames (skipped if absent).
     #[arg(long)]
     pub mediapipe_python: Option<String>,
-    /// Repeat each set this many times.
-    #[arg(long, default_value_t = 1)]
-    pub repeat: usize,
+    /// Rounds per scenario. Each round times one pass of diversign and then one pass of MediaPipe
+    /// on the same frames, so that both see the same machine load; the ratio is the median of the
+    /// rounds' ratios.
+    #[arg(long, default_value_t = 5)]
+    pub rounds: usize,
     #[command(flatten)]
     pub perception: PerceptionArgs,
 }
@@ -64,81 +66,128 @@ fn median(v: &mut [Duration]) -> f64 {
     v[v.len() / 2].as_secs_f64() * 1e3
 }
 
+/// Our timings of one scenario, pooled over rounds.
 struct Run {
-    total: f64,
-    p90: f64,
-    stages: Vec<(&'static str, f64)>,
+    /// Per-frame totals, ms, pooled over all rounds.
+    totals: Vec<f64>,
+    /// Median of each round, ms.
+    round_medians: Vec<f64>,
+    stages: Vec<Vec<Duration>>,
     decode: f64,
     palm_frames: usize,
-    frames: usize,
 }
 
-fn run_ours(p: &PerceptionArgs, files: &[PathBuf], static_mode: bool, repeat: usize) -> Result<Run> {
-    let mut tracker = p.open(static_mode)?;
-    let mut decode = Vec::new();
-    let imgs: Vec<RgbImage> = files
-        .iter()
-        .map(|f| {
+/// Decoded frames and a tracker, kept across rounds so that rounds time only `process()`.
+struct Ours {
+    tracker: diversign_hands::tracker::HandTracker,
+    imgs: Vec<RgbImage>,
+    decode: f64,
+}
+
+impl Ours {
+    fn open(p: &PerceptionArgs, files: &[PathBuf], static_mode: bool) -> Result<Ours> {
+        let mut tracker = p.open(static_mode)?;
+        let mut decode = Vec::new();
+        let imgs: Vec<RgbImage> = files
+            .iter()
+            .map(|f| {
+                let s = Instant::now();
+                let i = RgbImage::open(f);
+                decode.push(s.elapsed());
+                i
+            })
+            .collect::<Result<_, _>>()?;
+        tracker.process(&imgs[0])?; // warm-up
+        Ok(Ours { tracker, imgs, decode: median(&mut decode) })
+    }
+
+    /// One pass over the frames from a reset tracker; appends to `run`, returns the pass median.
+    fn pass(&mut self, run: &mut Run) -> Result<f64> {
+        self.tracker.reset();
+        let mut this = Vec::with_capacity(self.imgs.len());
+        for img in &self.imgs {
             let s = Instant::now();
-            let i = RgbImage::open(f);
-            decode.push(s.elapsed());
-            i
-        })
-        .collect::<Result<_, _>>()?;
-    tracker.process(&imgs[0])?; // warm-up
-    tracker.reset();
-    let mut total = Vec::new();
-    let mut st: Vec<Vec<Duration>> = vec![Vec::new(); 6];
-    let mut palm_frames = 0;
-    for _ in 0..repeat.max(1) {
-        tracker.reset();
-        for img in &imgs {
-            let s = Instant::now();
-            tracker.process(img)?;
-            total.push(s.elapsed());
-            let t = tracker.times;
-            palm_frames += t.palm_ran as usize;
+            self.tracker.process(img)?;
+            this.push(s.elapsed());
+            let t = self.tracker.times;
+            run.palm_frames += t.palm_ran as usize;
             for (k, d) in [t.palm_prep, t.palm_model, t.palm_post, t.crop, t.landmark_model, t.post]
                 .into_iter()
                 .enumerate()
             {
-                st[k].push(d);
+                run.stages[k].push(d);
             }
         }
+        run.totals.extend(this.iter().map(|d| d.as_secs_f64() * 1e3));
+        let m = median(&mut this);
+        run.round_medians.push(m);
+        Ok(m)
     }
-    let frames = total.len();
-    let mut sorted = total.clone();
-    sorted.sort();
-    let p90 = sorted[((frames - 1) as f64 * 0.9) as usize].as_secs_f64() * 1e3;
-    let names = [
-        "palm letterbox",
-        "palm model",
-        "palm decode+NMS",
-        "landmark crop",
-        "landmark model",
-        "post + tracking",
-    ];
-    let stages = names.iter().zip(st.iter_mut()).map(|(n, v)| (*n, median(v))).collect();
-    Ok(Run { total: median(&mut total), p90, stages, decode: median(&mut decode), palm_frames, frames })
 }
 
-fn run_mediapipe(python: &str, mode: &str, max_hands: usize, files: &[PathBuf]) -> Result<f64> {
-    let script = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/dev/time_mediapipe.py"));
-    let out = Command::new(python)
-        .arg(&script)
-        .arg(mode)
-        .arg(max_hands.to_string())
-        .args(files)
-        .output()
-        .with_context(|| format!("running {python} {}", script.display()))?;
-    if !out.status.success() {
-        bail!("MediaPipe timing failed: {}", String::from_utf8_lossy(&out.stderr));
+/// Median of `v` (ms values), 0 when empty.
+fn median_ms(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// 90th percentile of `v` (ms values), 0 when empty.
+fn p90_ms(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return 0.0;
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or("");
-    let v: serde_json::Value =
-        serde_json::from_str(line).with_context(|| format!("MediaPipe timing output {line:?}"))?;
-    v["median_ms"].as_f64().context("median_ms missing")
+    v[((v.len() - 1) as f64 * 0.9) as usize]
+}
+
+/// MediaPipe in a long-lived Python process (`time_mediapipe.py serve`): one timing pass per call.
+struct MediaPipe {
+    child: std::process::Child,
+    stdin: std::process::ChildStdin,
+    stdout: std::io::BufReader<std::process::ChildStdout>,
+}
+
+impl MediaPipe {
+    fn start(python: &str) -> Result<MediaPipe> {
+        let script =
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/dev/time_mediapipe.py"));
+        let mut child = Command::new(python)
+            .arg(&script)
+            .arg("serve")
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .with_context(|| format!("running {python} {}", script.display()))?;
+        let stdin = child.stdin.take().context("MediaPipe stdin")?;
+        let stdout = std::io::BufReader::new(child.stdout.take().context("MediaPipe stdout")?);
+        Ok(MediaPipe { child, stdin, stdout })
+    }
+
+    /// Times one pass; returns every frame's ms.
+    fn pass(&mut self, mode: &str, max_hands: usize, files: &[PathBuf]) -> Result<Vec<f64>> {
+        use std::io::{BufRead, Write};
+        let req = serde_json::json!({ "mode": mode, "max_hands": max_hands, "files": files });
+        writeln!(self.stdin, "{req}").context("writing to the MediaPipe timer")?;
+        self.stdin.flush()?;
+        let mut line = String::new();
+        self.stdout.read_line(&mut line).context("reading the MediaPipe timer")?;
+        if line.trim().is_empty() {
+            bail!("MediaPipe timer stopped (see its error above)");
+        }
+        let v: serde_json::Value =
+            serde_json::from_str(&line).with_context(|| format!("MediaPipe timing output {line:?}"))?;
+        let times = v["times_ms"].as_array().context("times_ms missing")?;
+        times.iter().map(|t| t.as_f64().context("times_ms: not a number")).collect()
+    }
+}
+
+impl Drop for MediaPipe {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
 
 /// One benchmark scenario: what runs, on which frames, and the ratio target against MediaPipe.
@@ -201,40 +250,91 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
         a.perception.model, a.perception.threads, a.perception.redetect_every
     );
-    println!("\n| scenario | frames | palm ran | diversign median ms | p90 | MediaPipe median ms | ratio | target |\n|---|---|---|---|---|---|---|---|");
+    println!(
+        "{} round(s) per scenario, each one pass of diversign then one of MediaPipe on the same decoded frames",
+        a.rounds.max(1)
+    );
+    println!("\n| scenario | frames × rounds | palm ran | diversign median ms | p90 | MediaPipe median ms | p90 | ratio (median of rounds) | rounds' range | models alone / MediaPipe | target |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut mp = match &a.mediapipe_python {
+        Some(py) => Some(MediaPipe::start(py)?),
+        None => None,
+    };
     let mut details = String::new();
+    let mut failed = Vec::new();
     for sc in &scenarios {
         let mut p = a.perception.clone();
         p.max_hands = sc.max_hands;
         p.redetect_every = sc.redetect_every;
-        let r = run_ours(&p, &sc.files, sc.static_mode, a.repeat)?;
         let mode = if sc.static_mode { "image" } else { "video" };
-        let mp = match &a.mediapipe_python {
-            Some(py) => Some(run_mediapipe(py, mode, sc.max_hands, &sc.files)?),
-            None => None,
+        let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
+        let mut r = Run {
+            totals: Vec::new(),
+            round_medians: Vec::new(),
+            stages: vec![Vec::new(); 6],
+            decode: ours.decode,
+            palm_frames: 0,
         };
-        let (mps, ratio) = match mp {
-            Some(m) => {
-                let q = r.total / m;
-                (format!("{m:.2}"), format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }))
+        let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
+        for _ in 0..a.rounds.max(1) {
+            let m_ours = ours.pass(&mut r)?;
+            if let Some(m) = mp.as_mut() {
+                let t = m.pass(mode, sc.max_hands, &sc.files)?;
+                ratios.push(m_ours / median_ms(&t));
+                mp_all.extend(t);
             }
-            None => ("–".into(), "–".into()),
+        }
+        let total = median_ms(&r.totals);
+        // The floor: the two models alone (median per frame), as a share of MediaPipe's time.
+        let models_ms = median(&mut r.stages[1].clone()) + median(&mut r.stages[4].clone());
+        let (mps, mp90, ratio, range, floor) = if ratios.is_empty() {
+            ("–".into(), "–".into(), "–".into(), "–".into(), "–".into())
+        } else {
+            let q = median_ms(&ratios);
+            let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ratios.iter().copied().fold(0.0, f64::max);
+            if q > sc.target {
+                failed.push(sc.name);
+            }
+            (
+                format!("{:.2}", median_ms(&mp_all)),
+                format!("{:.2}", p90_ms(&mp_all)),
+                format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }),
+                format!("{lo:.2}–{hi:.2}"),
+                format!("{:.2}", models_ms / median_ms(&mp_all)),
+            )
         };
         println!(
-            "| {} ({mode}) | {} | {} | {:.2} | {:.2} | {mps} | {ratio} | ≤ {} |",
-            sc.name, r.frames, r.palm_frames, r.total, r.p90, sc.target
+            "| {} ({mode}) | {} × {} | {} | {total:.2} | {:.2} | {mps} | {mp90} | {ratio} | {range} | {floor} | ≤ {} |",
+            sc.name,
+            sc.files.len(),
+            a.rounds.max(1),
+            r.palm_frames,
+            p90_ms(&r.totals),
+            sc.target
         );
         details.push_str(&format!(
             "\n{}: per-stage medians, ms (decode {:.2} ms per image, not in the total):\n",
             sc.name, r.decode
         ));
-        for (s, v) in &r.stages {
-            details.push_str(&format!("  {s:<18} {v:.3}\n"));
+        let names = [
+            "palm letterbox",
+            "palm model",
+            "palm decode+NMS",
+            "landmark crop",
+            "landmark model",
+            "post + tracking",
+        ];
+        for (n, v) in names.iter().zip(r.stages.iter_mut()) {
+            details.push_str(&format!("  {n:<18} {:.3}\n", median(v)));
         }
     }
     print!("{details}");
     if a.mediapipe_python.is_none() {
         println!("\n(MediaPipe not timed: pass --mediapipe-python PATH, a Python with mediapipe==0.10.14)");
+    } else if failed.is_empty() {
+        println!("\nall ratio targets met");
+    } else {
+        println!("\nratio targets missed: {}", failed.join(", "));
     }
     Ok(())
 }

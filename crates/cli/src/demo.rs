@@ -133,6 +133,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         detect_on: "Surfacing".into(),
         annotate: Some(annotated.clone()),
         annotate_width: 480,
+        diver: "largest-pair".into(),
         perception,
     })?;
     plot_run(&rec)?;

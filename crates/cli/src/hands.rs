@@ -124,6 +124,7 @@ impl PerceptionArgs {
             threads: self.threads,
             redetect_every: self.redetect_every,
             parallel_hands: self.parallel_hands,
+            selection: Default::default(),
         };
         Ok(diversign_hands::open(&dir, kind, backend, options)?)
     }

@@ -55,6 +55,11 @@ pub struct RunArgs {
     /// Largest width of annotated frames, pixels (larger frames are shrunk).
     #[arg(long, default_value_t = 960)]
     pub annotate_width: u32,
+    /// Which hands are the diver's when more people are in view: `largest-pair` (the largest
+    /// hand and a second hand of similar size within arm's reach of it: the closest person) or
+    /// `confidence` (MediaPipe's most confident palms).
+    #[arg(long, default_value = "largest-pair")]
+    pub diver: String,
     #[command(flatten)]
     pub perception: PerceptionArgs,
 }
@@ -166,7 +171,11 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         anyhow::bail!("--stall-timeout must be a positive number of seconds");
     }
     let mut source = open_source_with(&a.source, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
+    let Some(selection) = diversign_hands::tracker::Selection::parse(&a.diver) else {
+        anyhow::bail!("--diver {:?}: expected largest-pair or confidence", a.diver);
+    };
     let mut tracker = a.perception.open(false)?;
+    tracker.set_selection(selection);
     let mut sink = open_sink(&a.vehicle, Profile::default())?;
     let mut rec = match &a.record {
         Some(d) => Some(
@@ -174,7 +183,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
                 d,
                 &json!({"source": a.source, "fps": a.fps, "condition": a.condition, "vehicle": a.vehicle,
                         "refset": a.refset, "backend": tracker.backend_name(), "max_hands": a.perception.max_hands,
-                        "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on}),
+                        "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver}),
             )
             .with_context(|| format!("recording into {}", d.display()))?,
         ),

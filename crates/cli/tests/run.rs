@@ -156,4 +156,7 @@ fn corrupt_frames_and_bad_sources() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+    let o = run(&["run", "--source", good.to_str().unwrap(), "--diver", "tallest"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--diver \"tallest\""), "{err}");
 }

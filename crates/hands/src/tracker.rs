@@ -29,7 +29,44 @@ pub struct Options {
     /// With two hands tracked, run their landmark models side by side on two cores (two extra
     /// single-threaded LiteRT models). Off by default: on 2 cores a 2-thread model is as fast.
     pub parallel_hands: bool,
+    /// Which detected hands to track when more than `max_hands` are in view.
+    pub selection: Selection,
 }
+
+/// Which hands to track when palm detection finds more than `max_hands` (several people in view).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Selection {
+    /// The most confident palms, as MediaPipe does (the default of the library and of
+    /// `diversign hands`, for parity).
+    #[default]
+    Confidence,
+    /// The diver: the largest hand (the closest person) and, for a second hand, the largest one
+    /// that can belong to the same person — similar in size (ratio ≥ [`PAIR_SIZE_RATIO`]) and
+    /// within [`PAIR_REACH`] hand sizes. Hands tracked from earlier frames compete too: a tracked
+    /// hand that does not pair with the largest hand in view is dropped.
+    LargestPair,
+}
+
+impl Selection {
+    /// Parses `confidence` or `largest-pair`.
+    pub fn parse(s: &str) -> Option<Selection> {
+        match s {
+            "confidence" => Some(Selection::Confidence),
+            "largest-pair" | "largest" => Some(Selection::LargestPair),
+            _ => None,
+        }
+    }
+}
+
+/// Under [`Selection::LargestPair`], with every slot tracked, palm detection still runs every this
+/// many frames to see whether a closer person (the diver) has come into view (1 s at 30 fps).
+pub const FULL_RECHECK: u32 = 30;
+
+/// Two hands of one person differ in apparent size by at most this ratio (smaller / larger).
+pub const PAIR_SIZE_RATIO: f32 = 0.5;
+/// Two hands of one person are at most this many hand-ROI sizes apart (centre to centre; an ROI
+/// is ≈ 2.6 palm widths, so this is about an arm span).
+pub const PAIR_REACH: f32 = 6.0;
 
 impl Default for Options {
     fn default() -> Self {
@@ -41,6 +78,7 @@ impl Default for Options {
             threads: 1,
             redetect_every: 1,
             parallel_hands: false,
+            selection: Selection::Confidence,
         }
     }
 }
@@ -79,6 +117,58 @@ pub struct HandTracker {
     detect_now: bool,
     /// Stage timings of the last frame.
     pub times: StageTimes,
+}
+
+/// Size of a rect in pixels: the geometric mean of its sides.
+fn px_size(r: &NormRect, w: u32, h: u32) -> f32 {
+    (r.width * w as f32 * r.height * h as f32).max(0.0).sqrt()
+}
+
+/// Whether two hand rects can be one person's two hands (see [`Selection::LargestPair`]).
+fn pairs(a: &NormRect, b: &NormRect, w: u32, h: u32) -> bool {
+    let (sa, sb) = (px_size(a, w, h), px_size(b, w, h));
+    let (lo, hi) = (sa.min(sb), sa.max(sb));
+    let dx = (a.x_center - b.x_center) * w as f32;
+    let dy = (a.y_center - b.y_center) * h as f32;
+    hi > 0.0 && lo / hi >= PAIR_SIZE_RATIO && (dx * dx + dy * dy).sqrt() <= PAIR_REACH * hi
+}
+
+/// The diver's hands among freshly detected rects and rects tracked from the previous frame:
+/// returns the detected rects to use and the tracked rects to keep (see
+/// [`Selection::LargestPair`]). A detection overlapping a tracked hand is that hand.
+pub fn select_largest_pair(
+    detected: Vec<NormRect>,
+    tracked: Vec<NormRect>,
+    max_hands: usize,
+    w: u32,
+    h: u32,
+) -> (Vec<NormRect>, Vec<NormRect>) {
+    // Candidates: (rect, tracked?) — detections that are a tracked hand are folded into it.
+    let mut cands: Vec<(NormRect, bool)> = tracked.iter().map(|r| (*r, true)).collect();
+    for d in detected {
+        if !tracked.iter().any(|t| t.iou(&d) > ASSOCIATION_IOU) {
+            cands.push((d, false));
+        }
+    }
+    cands.sort_by(|a, b| px_size(&b.0, w, h).total_cmp(&px_size(&a.0, w, h)));
+    let mut chosen: Vec<(NormRect, bool)> = Vec::with_capacity(max_hands);
+    if let Some(&anchor) = cands.first() {
+        if max_hands > 0 {
+            chosen.push(anchor);
+        }
+        for c in cands.iter().skip(1) {
+            if chosen.len() >= max_hands {
+                break;
+            }
+            if pairs(&anchor.0, &c.0, w, h) && chosen.iter().all(|k| k.0.iou(&c.0) <= ASSOCIATION_IOU) {
+                chosen.push(*c);
+            }
+        }
+    }
+    // Keep the tracked hands that a chosen detection overlaps, so association can refresh them.
+    let keep_tracked = chosen.iter().filter(|c| c.1).map(|c| c.0).collect();
+    let new = chosen.iter().filter(|c| !c.1).map(|c| c.0).collect();
+    (new, keep_tracked)
 }
 
 /// Keeps `rects` free of overlaps above the threshold: each new rect replaces the ones it overlaps.
@@ -122,6 +212,11 @@ impl HandTracker {
         self
     }
 
+    /// Sets which hands to track when more are in view than `max_hands`.
+    pub fn set_selection(&mut self, selection: Selection) {
+        self.options.selection = selection;
+    }
+
     /// Forgets the tracked hands (next frame runs palm detection).
     pub fn reset(&mut self) {
         self.prev.clear();
@@ -137,14 +232,19 @@ impl HandTracker {
     /// Processes one image or frame.
     pub fn process(&mut self, img: &RgbImage) -> Result<Vec<HandLandmarks>, HandsError> {
         let mut t = StageTimes::default();
-        let prev: Vec<NormRect> =
+        let mut prev: Vec<NormRect> =
             if self.options.static_image_mode { Vec::new() } else { std::mem::take(&mut self.prev) };
         let mut palm_rects = Vec::new();
         // Re-detection cadence: with no hand tracked, or in image mode, always detect.
         let due = prev.is_empty()
             || self.detect_now
             || self.since_detection + 1 >= self.options.redetect_every.max(1);
-        if prev.len() < self.options.max_hands && due {
+        // Choosing the diver among several people needs a look at everyone in view, so under
+        // `LargestPair` detection also runs every `FULL_RECHECK` frames when all slots are tracked.
+        let recheck = self.options.selection == Selection::LargestPair
+            && !prev.is_empty()
+            && self.since_detection + 1 >= FULL_RECHECK.max(self.options.redetect_every);
+        if (prev.len() < self.options.max_hands && due) || recheck {
             self.since_detection = 0;
             self.detect_now = false;
             t.palm_ran = true;
@@ -155,8 +255,17 @@ impl HandTracker {
             let mut dets = self.palm.infer(pad, self.options.min_detection_confidence)?;
             t.palm_model = s.elapsed();
             let s = Instant::now();
-            dets.truncate(self.options.max_hands);
-            palm_rects = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
+            match self.options.selection {
+                Selection::Confidence => {
+                    dets.truncate(self.options.max_hands);
+                    palm_rects = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
+                }
+                Selection::LargestPair => {
+                    let all = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
+                    (palm_rects, prev) =
+                        select_largest_pair(all, prev, self.options.max_hands, img.width, img.height);
+                }
+            }
             t.palm_post = s.elapsed();
         } else {
             self.since_detection = self.since_detection.saturating_add(1);
@@ -207,5 +316,48 @@ impl HandTracker {
         t.post += s.elapsed();
         self.times = t;
         Ok(hands)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(x: f32, y: f32, size: f32) -> NormRect {
+        // On a 1000 × 1000 image, so normalised sizes × 1000 are pixels.
+        NormRect { x_center: x, y_center: y, width: size, height: size, rotation: 0.0 }
+    }
+
+    #[test]
+    fn largest_first_then_a_partner_of_similar_size_within_reach() {
+        let big = rect(0.3, 0.5, 0.2);
+        let partner = rect(0.7, 0.5, 0.15); // ratio 0.75, 400 px apart ≤ 6 × 200
+        let small = rect(0.9, 0.1, 0.08); // ratio 0.4: another, farther person
+        let (new, kept) = select_largest_pair(vec![small, partner, big], vec![], 2, 1000, 1000);
+        assert_eq!(new, vec![big, partner]);
+        assert!(kept.is_empty());
+        let (new, _) = select_largest_pair(vec![small, big], vec![], 2, 1000, 1000);
+        assert_eq!(new, vec![big], "a much smaller hand is not the diver's second hand");
+        let far = rect(0.3 + 1.3, 0.5, 0.2); // same size, 1300 px away > 6 × 200
+        let (new, _) = select_largest_pair(vec![far, big], vec![], 2, 1000, 1000);
+        assert_eq!(new.len(), 1, "out of reach");
+        let (new, _) = select_largest_pair(vec![partner, big], vec![], 1, 1000, 1000);
+        assert_eq!(new, vec![big]);
+        assert_eq!(select_largest_pair(vec![], vec![], 2, 1000, 1000), (vec![], vec![]));
+    }
+
+    #[test]
+    fn tracked_hands_compete_and_a_detection_on_a_tracked_hand_is_that_hand() {
+        let tracked = rect(0.3, 0.5, 0.2);
+        let redetected = rect(0.31, 0.5, 0.2); // IoU > 0.5 with `tracked`
+        let partner = rect(0.6, 0.5, 0.18);
+        let (new, kept) = select_largest_pair(vec![redetected, partner], vec![tracked], 2, 1000, 1000);
+        assert_eq!(kept, vec![tracked]);
+        assert_eq!(new, vec![partner]);
+        // A bystander being tracked is dropped when a much larger (closer) hand appears.
+        let bystander = rect(0.8, 0.2, 0.06);
+        let (new, kept) = select_largest_pair(vec![tracked], vec![bystander], 2, 1000, 1000);
+        assert_eq!(new, vec![tracked]);
+        assert!(kept.is_empty());
     }
 }
