@@ -134,6 +134,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         annotate: Some(annotated.clone()),
         annotate_width: 480,
         diver: "largest-pair".into(),
+        show: None,
         perception,
     })?;
     plot_run(&rec)?;

@@ -49,12 +49,17 @@ pub struct RunArgs {
     #[arg(long, default_value = "Surfacing")]
     pub detect_on: String,
     /// Write every frame, annotated (landmarks, hand box, label and distance, logic state with the
-    /// authorisation countdown, last command), as DIR/<milliseconds>.jpg.
+    /// authorisation countdown, last command): into a video file when the path ends in .mp4, .mkv,
+    /// .webm or .avi (feature `video`), otherwise as DIR/<milliseconds>.jpg.
     #[arg(long)]
     pub annotate: Option<PathBuf>,
     /// Largest width of annotated frames, pixels (larger frames are shrunk).
     #[arg(long, default_value_t = 960)]
     pub annotate_width: u32,
+    /// Show the annotated frames live in a window (feature `video`); the value is the GStreamer
+    /// sink (default autovideosink). A window that cannot keep up drops frames.
+    #[arg(long, num_args = 0..=1, default_missing_value = "autovideosink", value_name = "SINK")]
+    pub show: Option<String>,
     /// Which hands are the diver's when more people are in view: `largest-pair` (the largest
     /// hand and a second hand of similar size within arm's reach of it: the closest person) or
     /// `confidence` (MediaPipe's most confident palms).
@@ -189,9 +194,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         ),
         None => None,
     };
-    if let Some(d) = &a.annotate {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
+    let mut outputs = Outputs::open(&a)?;
     eprintln!("run: {} → {} backend → {} → {}", a.source, tracker.backend_name(), condition, sink.describe());
     let (mut out, mut commands) = (Vec::new(), Vec::new());
     let (start, total) = (Instant::now(), source.len_hint());
@@ -276,7 +279,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         lat.recognize.push(ms(t_rec));
         lat.logic.push(ms(t_logic));
         lat.total.push(ms(arrival.elapsed()));
-        if let (Some(dir), Some(img)) = (&a.annotate, &frame.image) {
+        if let (true, Some(img)) = (outputs.wanted(), &frame.image) {
             let lines = overlay_lines(
                 frame.t.secs(),
                 vocab.label_name(label),
@@ -292,8 +295,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
             let bbox = pred.bbox.map(|b| b.map(|v| v * f));
             let ann =
                 annotate::annotate(&small, &annotate::Annotation { hands: &hands_pts, bbox, lines: &lines });
-            let path = dir.join(annotated_file(frame.t.secs()));
-            annotate::write_jpeg(&ann, &path)?;
+            outputs.write(&ann, frame.t)?;
         }
         if let Some(r) = &mut rec {
             let d = pred.decision;
@@ -336,7 +338,87 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         sink.describe()
     );
     eprintln!("{}", lat.report());
+    outputs.finish()?;
     Ok(commands)
+}
+
+/// Where annotated frames go: a folder of JPEGs, a video file, a live window.
+struct Outputs {
+    dir: Option<PathBuf>,
+    #[cfg(feature = "video")]
+    file: Option<diversign_media::video_out::VideoWriter>,
+    #[cfg(feature = "video")]
+    show: Option<diversign_media::video_out::VideoWriter>,
+}
+
+impl Outputs {
+    fn open(a: &RunArgs) -> Result<Outputs> {
+        let video_file = a.annotate.as_deref().filter(|p| diversign_media::is_video_path(p));
+        #[cfg(not(feature = "video"))]
+        {
+            if let Some(p) = video_file {
+                anyhow::bail!(
+                    "--annotate {}: writing video needs GStreamer: build with `--features video` (or give a folder)",
+                    p.display()
+                );
+            }
+            if a.show.is_some() {
+                anyhow::bail!("--show needs GStreamer: build with `--features video`");
+            }
+        }
+        let dir = match &a.annotate {
+            Some(d) if video_file.is_none() => {
+                std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+                Some(d.clone())
+            }
+            _ => None,
+        };
+        Ok(Outputs {
+            dir,
+            #[cfg(feature = "video")]
+            file: video_file.map(diversign_media::video_out::VideoWriter::file).transpose()?,
+            #[cfg(feature = "video")]
+            show: a.show.as_deref().map(diversign_media::video_out::VideoWriter::display).transpose()?,
+        })
+    }
+
+    fn wanted(&self) -> bool {
+        #[cfg(feature = "video")]
+        if self.file.is_some() || self.show.is_some() {
+            return true;
+        }
+        self.dir.is_some()
+    }
+
+    fn write(&mut self, img: &diversign_hands::image::RgbImage, t: diversign_core::Timestamp) -> Result<()> {
+        if let Some(d) = &self.dir {
+            annotate::write_jpeg(img, &d.join(annotated_file(t.secs())))?;
+        }
+        #[cfg(feature = "video")]
+        {
+            if let Some(f) = &mut self.file {
+                f.push(img, t)?;
+            }
+            if let Some(s) = &mut self.show {
+                s.push(img, t)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Completes the video file (the window just closes).
+    fn finish(self) -> Result<()> {
+        #[cfg(feature = "video")]
+        {
+            if let Some(f) = self.file {
+                f.finish()?;
+            }
+            if let Some(s) = self.show {
+                s.finish()?;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

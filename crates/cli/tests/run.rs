@@ -156,6 +156,13 @@ fn corrupt_frames_and_bad_sources() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+    if !cfg!(feature = "video") {
+        for args in [["--annotate", "out.mp4"], ["--show", "autovideosink"]] {
+            let o = run(&["run", "--source", good.to_str().unwrap(), args[0], args[1]]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success() && err.contains("--features video"), "{err}");
+        }
+    }
     let o = run(&["run", "--source", good.to_str().unwrap(), "--diver", "tallest"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--diver \"tallest\""), "{err}");

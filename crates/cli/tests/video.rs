@@ -148,3 +148,52 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
     let gap = with_hands.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(gap >= 1.0, "the sender's pause shows as a gap in the frames: {gap} s");
 }
+
+#[test]
+fn annotated_video_files_and_the_live_window() {
+    let dir = tmp("annotated");
+    let (mp4, mkv) = (dir.join("annotated.mp4"), dir.join("annotated.mkv"));
+    for out in [&mp4, &mkv] {
+        // 50 frames of the 25 fps clip = 2 s; `fakesink` stands in for the window on a headless machine.
+        let o = run(&[
+            "run",
+            "--source",
+            video().to_str().unwrap(),
+            "--vehicle",
+            "log",
+            "--max-frames",
+            "50",
+            "--annotate",
+            out.to_str().unwrap(),
+            "--show",
+            "fakesink",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // Read it back through the same pipeline: 30 fps H.264, the source's size, 2 s long.
+        let rec = dir.join(format!("back-{}", out.extension().unwrap().to_str().unwrap()));
+        let o = run(&[
+            "run",
+            "--source",
+            out.to_str().unwrap(),
+            "--vehicle",
+            "log",
+            "--record",
+            rec.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let recs = lines(&rec.join("recognitions.jsonl"));
+        assert!((59..=61).contains(&recs.len()), "{}: {} frames", out.display(), recs.len());
+        assert_eq!((recs[0]["width"].as_u64(), recs[0]["height"].as_u64()), (Some(640), Some(360)));
+        let dt = recs[1]["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();
+        assert!((dt - 1.0 / 30.0).abs() < 0.002, "{}: frame step {dt}", out.display());
+        assert!(recs.iter().all(|r| r["frame"].as_str().is_some_and(|f| !f.is_empty())));
+    }
+    // An output that cannot be written, and a window sink that does not exist: errors naming them.
+    let bad = dir.join("no/such/folder/out.mp4");
+    let o = run(&["run", "--source", video().to_str().unwrap(), "--annotate", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no/such/folder/out.mp4"), "{err}");
+    let o = run(&["run", "--source", video().to_str().unwrap(), "--show", "nosuchsink"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("nosuchsink"), "{err}");
+}
