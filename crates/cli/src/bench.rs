@@ -1,5 +1,8 @@
 //! `diversign bench hands`: per-stage latency of the hands graph on real frames, side by side with
 //! MediaPipe itself (timed in the same run by `scripts/dev/time_mediapipe.py`) and the ratio.
+//! `diversign bench latency`: the whole pipeline's arrival → command time on a clip paced like a
+//! live camera, beside a fixed single-threaded workload of the same median run the same way (the
+//! machine's own jitter, measured in the same run).
 
 use crate::hands::PerceptionArgs;
 use anyhow::{bail, Context, Result};
@@ -236,7 +239,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
             files: frames,
             static_mode: false,
             max_hands: 2,
-            redetect_every: a.perception.redetect_every.max(1),
+            redetect_every: a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY).max(1),
             target: 0.3,
         },
     ];
@@ -248,7 +251,9 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     };
     println!(
         "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
-        a.perception.model, a.perception.threads, a.perception.redetect_every
+        a.perception.model,
+        a.perception.threads,
+        a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY)
     );
     println!(
         "{} round(s) per scenario, each one pass of diversign then one of MediaPipe on the same decoded frames",
@@ -264,7 +269,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     for sc in &scenarios {
         let mut p = a.perception.clone();
         p.max_hands = sc.max_hands;
-        p.redetect_every = sc.redetect_every;
+        p.redetect_every = Some(sc.redetect_every);
         let mode = if sc.static_mode { "image" } else { "video" };
         let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
         let mut r = Run {
@@ -336,5 +341,98 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     } else {
         println!("\nratio targets missed: {}", failed.join(", "));
     }
+    Ok(())
+}
+
+/// Arguments of `diversign bench latency`.
+#[derive(Args, Debug)]
+pub struct BenchLatencyArgs {
+    /// The clip (default: the bundled landmarker test video, 25 fps; needs the `video` feature),
+    /// or a folder of frames (with --fps).
+    #[arg(long)]
+    pub source: Option<String>,
+    /// Frame rate for folders of frames.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+}
+
+/// One fixed unit of single-threaded arithmetic; returns a value so that it is not optimised away.
+fn work_unit(seed: f64) -> f64 {
+    let mut s = seed;
+    for i in 0..20_000 {
+        s = s * 0.999_999 + (i as f64).sqrt();
+    }
+    s
+}
+
+/// Runs `diversign bench latency`.
+pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
+    let source = match a.source {
+        Some(s) => s,
+        None if cfg!(feature = "video") => {
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../media/tests/fixtures/video/landmarker_test_video.mp4")
+                .to_string()
+        }
+        None => fixtures().join("landmarker_test_video").display().to_string(),
+    };
+    let args = crate::run::RunArgs {
+        source: source.clone(),
+        fps: a.fps,
+        stall_timeout: 1.0,
+        max_frames: None,
+        pace: true,
+        refset: None,
+        vocabulary: None,
+        condition: "full".into(),
+        vehicle: "log:/dev/null".into(),
+        record: None,
+        detect_on: "Surfacing".into(),
+        annotate: None,
+        annotate_width: 960,
+        show: None,
+        diver: "largest-pair".into(),
+        perception: a.perception.clone(),
+    };
+    let (_, ours) = crate::run::run_measured(args)?;
+    if ours.is_empty() {
+        bail!("{source}: no frames");
+    }
+    let (m, p) = crate::run::median_p99(&ours);
+    // The reference: a fixed amount of work with the same median, on the same cadence.
+    let s = Instant::now();
+    let mut acc = 0.0;
+    for k in 0..50 {
+        acc += work_unit(k as f64);
+    }
+    let unit_ms = s.elapsed().as_secs_f64() * 1e3 / 50.0;
+    let units = ((m / unit_ms).round() as usize).max(1);
+    let period = std::time::Duration::from_secs_f64(1.0 / 30.0);
+    let mut reference = Vec::with_capacity(ours.len());
+    for _ in 0..ours.len() {
+        let start = Instant::now();
+        for k in 0..units {
+            acc += work_unit(k as f64);
+        }
+        reference.push(start.elapsed().as_secs_f64() * 1e3);
+        std::thread::sleep(period.saturating_sub(start.elapsed()));
+    }
+    let (rm, rp) = crate::run::median_p99(&reference);
+    let fp = 1000.0 / 30.0;
+    println!("diversign bench latency — {source}, paced like a live camera ({} frames)", ours.len());
+    println!("\n| | median ms | p99 ms | median / 30 fps period | p99 / period |\n|---|---|---|---|---|");
+    println!("| diversign arrival → command | {m:.2} | {p:.2} | {:.2} | {:.2} |", m / fp, p / fp);
+    println!(
+        "| fixed workload, same median, same machine ({units} units, checksum {:.0}) | {rm:.2} | {rp:.2} | {:.2} | {:.2} |",
+        acc % 1000.0,
+        rm / fp,
+        rp / fp
+    );
+    println!(
+        "\np99 / median: diversign {:.2}, fixed workload {:.2} (the machine's own tail for this much work)",
+        p / m,
+        rp / rm
+    );
     Ok(())
 }

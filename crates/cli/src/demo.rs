@@ -117,7 +117,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         min_tracking_confidence: 0.5,
         models: None,
         threads: std::thread::available_parallelism().map(|n| n.get().min(4)).unwrap_or(1),
-        redetect_every: 1,
+        redetect_every: None,
         parallel_hands: false,
     };
     let cmds = crate::run::run(RunArgs {
@@ -125,6 +125,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         fps: 10.0,
         stall_timeout: 1.0,
         max_frames: None,
+        pace: false,
         refset: None,
         vocabulary: None,
         condition: "full".into(),

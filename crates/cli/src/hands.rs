@@ -85,9 +85,11 @@ pub struct PerceptionArgs {
     /// CPU threads per model (LiteRT backend; default: the CPUs available, at most 4).
     #[arg(long, default_value_t = default_threads())]
     pub threads: usize,
-    /// Video mode: look for missing hands every N frames (1 = every frame, MediaPipe's behaviour).
-    #[arg(long, default_value_t = 1)]
-    pub redetect_every: u32,
+    /// Video mode: look for missing hands every N frames (1 = every frame, MediaPipe's behaviour;
+    /// the default for `hands` and `bench`). `run` defaults to 5 with the --detect-on trigger: on
+    /// the real-clip sessions nothing is missed or delayed up to 10 (docs/evaluation/redetection.md).
+    #[arg(long)]
+    pub redetect_every: Option<u32>,
     /// Run two hands' landmark models side by side (two extra single-threaded models).
     #[arg(long)]
     pub parallel_hands: bool,
@@ -122,7 +124,7 @@ impl PerceptionArgs {
             min_detection_confidence: self.min_detection_confidence,
             min_tracking_confidence: self.min_tracking_confidence,
             threads: self.threads,
-            redetect_every: self.redetect_every,
+            redetect_every: self.redetect_every.unwrap_or(1),
             parallel_hands: self.parallel_hands,
             selection: Default::default(),
         };

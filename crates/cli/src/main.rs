@@ -67,6 +67,9 @@ enum SessionsCmd {
 enum BenchCmd {
     /// Per-stage latency of the hands graph, side by side with MediaPipe.
     Hands(bench::BenchHandsArgs),
+    /// Live latency (arrival → command) on a paced clip, against the same machine's jitter on a
+    /// fixed workload of the same median.
+    Latency(bench::BenchLatencyArgs),
 }
 
 /// The repository's `data/` folder (bundled fixtures, vocabulary, reference set).
@@ -91,6 +94,7 @@ fn main() {
         Cmd::Models(c) => hands::models_cmd(c),
         Cmd::Hands(a) => hands::hands(a),
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
+        Cmd::Bench(BenchCmd::Latency(a)) => bench::bench_latency(a),
         Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
         Cmd::Sweep(a) => sweep::run(a),
         Cmd::Sim(a) => sim::run_cmd(a),

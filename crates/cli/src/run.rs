@@ -23,6 +23,10 @@ pub struct RunArgs {
     /// Stop after this many frames (live sources run until interrupted otherwise).
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Deliver a recorded source's frames no faster than their timestamps, as a live camera would
+    /// (for measuring live latency on a file).
+    #[arg(long)]
+    pub pace: bool,
     /// Live sources: after this many seconds without a frame the vehicle holds station (safety).
     #[arg(long, default_value_t = 1.0)]
     pub stall_timeout: f64,
@@ -119,7 +123,7 @@ struct Latency {
 }
 
 /// Median and 99th percentile (nearest rank) of `v`, in the same unit.
-fn median_p99(v: &[f64]) -> (f64, f64) {
+pub fn median_p99(v: &[f64]) -> (f64, f64) {
     if v.is_empty() {
         return (0.0, 0.0);
     }
@@ -162,8 +166,21 @@ fn r4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
 
+/// Commands issued: (seconds, command name).
+pub type Commands = Vec<(f64, String)>;
+
+/// `run`'s re-detection cadence unless `--redetect-every` says otherwise.
+pub const RUN_REDETECT_EVERY: u32 = 5;
+
 /// Runs `diversign run`; returns the commands issued.
 pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
+    Ok(run_measured(a)?.0)
+}
+
+/// Runs `diversign run`; returns the commands issued and every frame's arrival → command time
+/// in milliseconds (the first frame, with the models' warm-up, left out).
+pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
+    a.perception.redetect_every.get_or_insert(RUN_REDETECT_EVERY);
     let vocab = match &a.vocabulary {
         Some(p) => Vocabulary::load(p)?,
         None => Vocabulary::default_set(),
@@ -197,7 +214,8 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
     let mut outputs = Outputs::open(&a)?;
     eprintln!("run: {} → {} backend → {} → {}", a.source, tracker.backend_name(), condition, sink.describe());
     let (mut out, mut commands) = (Vec::new(), Vec::new());
-    let (start, total) = (Instant::now(), source.len_hint());
+    let start = Instant::now();
+    let mut paced: Option<(diversign_core::Timestamp, Instant)> = None;
     let mut last_t = None;
     let mut n = 0usize;
     let mut lat = Latency::default();
@@ -210,6 +228,11 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
         let Some(frame) = source.next_frame() else { break };
         lat.decode.push(s.elapsed().as_secs_f64() * 1e3);
         n += 1;
+        if a.pace {
+            let (t0, w0) = *paced.get_or_insert((frame.t, Instant::now()));
+            let due = w0 + std::time::Duration::from_micros((frame.t.0 - t0.0).max(0) as u64);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
         let arrival = Instant::now();
         let s = arrival;
         let (w, h, hands) = match &frame.image {
@@ -316,6 +339,8 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
             r.state(&json!({"t": frame.t.secs(), "state": machine.state().view(&vocab), "setpoint": sp, "pose": sink.pose()}))?;
         }
         if n.is_multiple_of(50) {
+            // Asked each time: a video file knows its length only once its first frames are decoded.
+            let total = source.len_hint();
             let fps = n as f64 / start.elapsed().as_secs_f64().max(1e-9);
             let eta = total
                 .map(|t| format!(", ETA {:.0} s", (t.saturating_sub(n)) as f64 / fps))
@@ -339,7 +364,7 @@ pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
     );
     eprintln!("{}", lat.report());
     outputs.finish()?;
-    Ok(commands)
+    Ok((commands, lat.total.get(1..).unwrap_or(&[]).to_vec()))
 }
 
 /// Where annotated frames go: a folder of JPEGs, a video file, a live window.
