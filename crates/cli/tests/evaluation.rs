@@ -1,28 +1,13 @@
 //! End-to-end tests of `diversign sweep`, `diversign analyze` and `diversign report` on the bundled
 //! real-clip sessions and landmark fixtures.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = run(args);
-    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use std::path::Path;
 
 fn data(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p).display().to_string()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-etest-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn col(csv: &str, name: &str) -> Vec<f64> {

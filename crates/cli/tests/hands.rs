@@ -1,29 +1,12 @@
 //! End-to-end tests of `diversign hands` and `diversign models` (needs `diversign models fetch`).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
-}
+use std::path::Path;
 
 fn fixture(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../hands/tests/fixtures").join(p).display().to_string()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-htest-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fail(args: &[&str], needle: &str) {
-    let o = run(args);
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "expected failure: {args:?}");
-    assert!(e.contains(needle), "stderr {e:?} lacks {needle:?}");
-    assert!(!e.contains("panicked"), "{e}");
 }
 
 #[test]

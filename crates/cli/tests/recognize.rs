@@ -1,38 +1,12 @@
 //! End-to-end tests of `diversign classify` and `diversign refset …` on the real landmark fixtures.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_diversign"))
-}
+use std::path::Path;
 
 fn data(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p).display().to_string()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-rtest-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = run(args);
-    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn fail(args: &[&str], needle: &str) {
-    let o = run(args);
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "expected failure: {args:?}");
-    assert!(e.contains(needle), "stderr {e:?} lacks {needle:?}");
 }
 
 const SOURCES: [&str; 3] =

@@ -1,36 +1,12 @@
 //! End-to-end tests of `diversign replay` and `diversign demo`, driving the real binary.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_diversign"))
-}
+use std::path::{Path, PathBuf};
 
 fn data(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn commands(path: &Path) -> Vec<(f64, String)> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap();
-            (v["t"].as_f64().unwrap(), v["command"].as_str().unwrap().to_string())
-        })
-        .collect()
 }
 
 fn names(c: &[(f64, String)]) -> Vec<&str> {
@@ -141,13 +117,6 @@ fn sessions_replay_from_fresh_machines_and_echo_their_ids() {
     );
 }
 
-fn expect_failure(args: &[&str], needle: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "expected failure for {args:?}");
-    assert!(err.contains(needle), "stderr {err:?} lacks {needle:?}");
-}
-
 #[test]
 fn bad_logs_and_trials_fail_with_file_and_line() {
     let dir = tmp("bad");
@@ -166,7 +135,7 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
     for (name, text, needle) in cases {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
-        expect_failure(&["replay", "--log", p.to_str().unwrap(), "--out", dir.to_str().unwrap()], needle);
+        fail(&["replay", "--log", p.to_str().unwrap(), "--out", dir.to_str().unwrap()], needle);
     }
     // The unknown label is accepted as REJECT only on request.
     let p = dir.join("unk.jsonl");
@@ -206,7 +175,7 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
     for (name, text, needle) in trials {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
-        expect_failure(
+        fail(
             &[
                 "replay",
                 "--log",
@@ -219,19 +188,19 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
             needle,
         );
     }
-    expect_failure(
+    fail(
         &["replay", "--log", good.to_str().unwrap(), "--condition", "fast", "--out", dir.to_str().unwrap()],
         "unknown condition",
     );
-    expect_failure(
+    fail(
         &["replay", "--log", good.to_str().unwrap(), "--confirm", "Jump=1", "--out", dir.to_str().unwrap()],
         "no gesture named",
     );
-    expect_failure(
+    fail(
         &["replay", "--log", good.to_str().unwrap(), "--auth-window", "-1", "--out", dir.to_str().unwrap()],
         "--auth-window",
     );
-    expect_failure(
+    fail(
         &["replay", "--log", "/nonexistent/log.jsonl", "--out", dir.to_str().unwrap()],
         "/nonexistent/log.jsonl",
     );

@@ -2,34 +2,8 @@
 //! expected commands in order, the recording replays to the same commands, a truncated recording
 //! still replays up to the cut, and a corrupt frame is a frame without hands plus a warning.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
-}
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-run-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn commands(p: &Path) -> Vec<(f64, String)> {
-    std::fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap();
-            (v["t"].as_f64().unwrap(), v["command"].as_str().unwrap().to_string())
-        })
-        .collect()
-}
+mod common;
+use common::*;
 
 #[test]
 fn demo_session_runs_end_to_end_and_replays_exactly() {
@@ -59,16 +33,7 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     );
     // The recording replays to exactly the live commands.
     let rp = dir.join("replay");
-    let o = run(&[
-        "replay",
-        "--log",
-        rec.join("recognitions.jsonl").to_str().unwrap(),
-        "--condition",
-        "full",
-        "--out",
-        rp.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    replay(&rec.join("recognitions.jsonl"), "full", &rp);
     assert_eq!(commands(&rp.join("commands.jsonl")), live);
     // A recording cut in the middle of a line (a killed run) still replays up to the cut.
     let text = std::fs::read_to_string(rec.join("recognitions.jsonl")).unwrap();
@@ -78,16 +43,7 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     let part = dir.join("cut.jsonl");
     std::fs::write(&part, &cut_text).unwrap();
     let rp2 = dir.join("replay-cut");
-    let o = run(&[
-        "replay",
-        "--log",
-        part.to_str().unwrap(),
-        "--condition",
-        "full",
-        "--out",
-        rp2.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    replay(&part, "full", &rp2);
     let partial = commands(&rp2.join("commands.jsonl"));
     assert!(!partial.is_empty() && partial.len() < live.len());
     assert_eq!(&live[..partial.len()], &partial[..]);

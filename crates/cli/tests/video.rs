@@ -4,26 +4,14 @@
 //! back: the silence triggers the safety hold and frames resume without a restart.
 #![cfg(feature = "video")]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
-}
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 fn video() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../media/tests/fixtures/video/landmarker_test_video.mp4")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("diversign-video-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn lines(p: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(p).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
 }
 
 #[test]
@@ -46,16 +34,7 @@ fn video_file_runs_end_to_end_and_replays() {
     let with_hands = recs.iter().filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty())).count();
     assert!(with_hands >= 190, "the open hand is found in nearly every frame: {with_hands}/202");
     let rp = dir.join("replay");
-    let o = run(&[
-        "replay",
-        "--log",
-        rec.join("recognitions.jsonl").to_str().unwrap(),
-        "--condition",
-        "full",
-        "--out",
-        rp.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    replay(&rec.join("recognitions.jsonl"), "full", &rp);
     let strip = |v: Vec<serde_json::Value>| {
         v.into_iter().map(|c| (c["t"].to_string(), c["command"].to_string())).collect::<Vec<_>>()
     };
