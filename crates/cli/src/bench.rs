@@ -108,9 +108,10 @@ impl Ours {
     fn pass(&mut self, run: &mut Run) -> Result<f64> {
         self.tracker.reset();
         let mut this = Vec::with_capacity(self.imgs.len());
+        let mut hands = Vec::new();
         for img in &self.imgs {
             let s = Instant::now();
-            self.tracker.process(img)?;
+            self.tracker.process_into(img, &mut hands)?;
             this.push(s.elapsed());
             let t = self.tracker.times;
             run.palm_frames += t.palm_ran as usize;

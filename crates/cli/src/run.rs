@@ -216,6 +216,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     let (mut out, mut commands) = (Vec::new(), Vec::new());
     let start = Instant::now();
     let mut paced: Option<(diversign_core::Timestamp, Instant)> = None;
+    let mut hands = Vec::new();
     let mut last_t = None;
     let mut n = 0usize;
     let mut lat = Latency::default();
@@ -235,8 +236,11 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         }
         let arrival = Instant::now();
         let s = arrival;
-        let (w, h, hands) = match &frame.image {
-            Some(img) => (img.width, img.height, tracker.process(img)?),
+        let (w, h) = match &frame.image {
+            Some(img) => {
+                tracker.process_into(img, &mut hands)?;
+                (img.width, img.height)
+            }
             None => {
                 eprintln!(
                     "warning: {}: {} — treated as a frame without hands",
@@ -244,7 +248,8 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
                     frame.error.as_deref().unwrap_or("no image")
                 );
                 tracker.reset();
-                (1, 1, Vec::new())
+                hands.clear();
+                (1, 1)
             }
         };
         let t_hands = s.elapsed();

@@ -5,9 +5,25 @@ use tract_tflite::prelude::*;
 
 /// A loaded model that maps one NHWC f32 input to its output tensors.
 pub trait Backend: Send {
-    /// Runs the model on `input` (length = product of [`Backend::input_shape`]) and writes each
-    /// output tensor, flattened, into `outputs` (resized as needed).
-    fn run(&mut self, input: &[f32], outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError>;
+    /// The input tensor, to be filled in place (length = product of [`Backend::input_shape`]):
+    /// the crops write straight into it.
+    fn input_mut(&mut self) -> &mut [f32];
+    /// Runs the model on the input tensor as it is and writes each output tensor, flattened, into
+    /// `outputs` (resized as needed; its buffers are reused).
+    fn invoke(&mut self, outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError>;
+    /// Copies `input` into the input tensor and runs the model.
+    fn run(&mut self, input: &[f32], outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
+        let dst = self.input_mut();
+        if input.len() != dst.len() {
+            return Err(HandsError::Inference(format!(
+                "input has {} values, model wants {}",
+                input.len(),
+                dst.len()
+            )));
+        }
+        dst.copy_from_slice(input);
+        self.invoke(outputs)
+    }
     /// The input shape (NHWC).
     fn input_shape(&self) -> &[usize];
     /// The backend's name.
@@ -18,6 +34,7 @@ pub trait Backend: Send {
 pub struct TractBackend {
     state: TypedSimpleState,
     shape: Vec<usize>,
+    input: Vec<f32>,
 }
 
 impl TractBackend {
@@ -35,17 +52,19 @@ impl TractBackend {
             .to_vec();
         let plan = model.into_optimized().map_err(err)?.into_runnable().map_err(err)?;
         let state = TypedSimpleState::new(&plan).map_err(err)?;
-        Ok(TractBackend { state, shape })
+        let input = vec![0.0; shape.iter().product()];
+        Ok(TractBackend { state, shape, input })
     }
 }
 
 impl Backend for TractBackend {
-    fn run(&mut self, input: &[f32], outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
-        let n: usize = self.shape.iter().product();
-        if input.len() != n {
-            return Err(HandsError::Inference(format!("input has {} values, model wants {n}", input.len())));
-        }
-        let t = tract_ndarray::ArrayD::from_shape_vec(self.shape.clone(), input.to_vec())
+    fn input_mut(&mut self) -> &mut [f32] {
+        &mut self.input
+    }
+
+    fn invoke(&mut self, outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
+        // tract takes ownership of an input tensor per run, so this backend copies.
+        let t = tract_ndarray::ArrayD::from_shape_vec(self.shape.clone(), self.input.clone())
             .map_err(|e| HandsError::Inference(e.to_string()))?;
         let res = self
             .state

@@ -31,7 +31,6 @@ pub struct HandLandmarks {
 /// The landmark model with reusable buffers.
 pub struct HandLandmarker {
     backend: Box<dyn Backend>,
-    input: Vec<f32>,
     outputs: Vec<Vec<f32>>,
 }
 
@@ -44,7 +43,7 @@ impl HandLandmarker {
                 backend.input_shape()
             )));
         }
-        Ok(HandLandmarker { backend, input: vec![0.0; INPUT * INPUT * 3], outputs: Vec::new() })
+        Ok(HandLandmarker { backend, outputs: Vec::new() })
     }
 
     /// Crops `roi` into the input tensor (letterboxing to square when the ROI is not square in
@@ -60,7 +59,7 @@ impl HandLandmarker {
             pad_x = (1.0 - 1.0 / roi_aspect) / 2.0;
             p.w = p.h;
         }
-        crop_to_tensor(img, &p, INPUT, INPUT, Border::Replicate, &mut self.input);
+        crop_to_tensor(img, &p, INPUT, INPUT, Border::Replicate, self.backend.input_mut());
         (pad_x, pad_y)
     }
 
@@ -71,7 +70,7 @@ impl HandLandmarker {
         pad: (f32, f32),
         min_presence: f32,
     ) -> Result<Option<HandLandmarks>, HandsError> {
-        self.backend.run(&self.input, &mut self.outputs)?;
+        self.backend.invoke(&mut self.outputs)?;
         let (lm, presence, hand, world) = match self.outputs.as_slice() {
             [l, p, h, w, ..] if l.len() == 63 && p.len() == 1 && h.len() == 1 && w.len() == 63 => {
                 (l, p[0], h[0], w)

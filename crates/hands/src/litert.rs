@@ -151,6 +151,9 @@ pub struct LiteRtBackend {
     compiled: Handle,
     inputs: Vec<Buffer>,
     outputs: Vec<Buffer>,
+    /// The buffers' handles, in signature order, as `run` takes them.
+    in_handles: Vec<Handle>,
+    out_handles: Vec<Handle>,
     /// Signature output index for each subgraph output position.
     order: Vec<usize>,
     shape: Vec<usize>,
@@ -210,6 +213,8 @@ impl LiteRtBackend {
             compiled: std::ptr::null_mut(),
             inputs: Vec::new(),
             outputs: Vec::new(),
+            in_handles: Vec::new(),
+            out_handles: Vec::new(),
             order: Vec::new(),
             shape: in_shape,
             _bytes: bytes.to_vec(),
@@ -308,6 +313,8 @@ impl LiteRtBackend {
         if b.inputs.len() != 1 || b.inputs[0].len != want {
             return Err(HandsError::Model("LiteRT input does not match the model's input shape".into()));
         }
+        b.in_handles = b.inputs.iter().map(|x| x.handle).collect();
+        b.out_handles = b.outputs.iter().map(|x| x.handle).collect();
         Ok(b)
     }
 }
@@ -365,20 +372,15 @@ fn io_of(bytes: &[u8]) -> Result<Io, HandsError> {
 }
 
 impl Backend for LiteRtBackend {
-    fn run(&mut self, input: &[f32], outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
+    fn input_mut(&mut self) -> &mut [f32] {
         let buf = &mut self.inputs[0];
-        if input.len() != buf.len {
-            return Err(HandsError::Inference(format!(
-                "input has {} values, model wants {}",
-                input.len(),
-                buf.len
-            )));
-        }
-        // SAFETY: `mem` holds at least `len` f32 values, contiguous and 64-byte aligned.
-        let dst = unsafe { std::slice::from_raw_parts_mut(buf.mem.as_mut_ptr() as *mut f32, buf.len) };
-        dst.copy_from_slice(input);
-        let mut ins: Vec<Handle> = self.inputs.iter().map(|b| b.handle).collect();
-        let mut outs: Vec<Handle> = self.outputs.iter().map(|b| b.handle).collect();
+        // SAFETY: `mem` holds at least `len` f32 values, contiguous and 64-byte aligned, and is
+        // the host memory LiteRT reads the input tensor from.
+        unsafe { std::slice::from_raw_parts_mut(buf.mem.as_mut_ptr() as *mut f32, buf.len) }
+    }
+
+    fn invoke(&mut self, outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
+        let (ins, outs) = (&mut self.in_handles, &mut self.out_handles);
         // SAFETY: the buffers were created for this compiled model's signature 0, in order.
         let s = unsafe {
             (self.api.run)(self.compiled, 0, ins.len(), ins.as_mut_ptr(), outs.len(), outs.as_mut_ptr())

@@ -137,7 +137,6 @@ pub fn weighted_nms(mut dets: Vec<PalmDetection>) -> Vec<PalmDetection> {
 pub struct PalmDetector {
     backend: Box<dyn Backend>,
     anchors: Vec<Anchor>,
-    input: Vec<f32>,
     outputs: Vec<Vec<f32>>,
 }
 
@@ -150,12 +149,7 @@ impl PalmDetector {
                 backend.input_shape()
             )));
         }
-        Ok(PalmDetector {
-            backend,
-            anchors: anchors(),
-            input: vec![0.0; INPUT * INPUT * 3],
-            outputs: Vec::new(),
-        })
+        Ok(PalmDetector { backend, anchors: anchors(), outputs: Vec::new() })
     }
 
     /// The backend's name.
@@ -178,13 +172,13 @@ impl PalmDetector {
             pad_x = (1.0 - 1.0 / roi_aspect) / 2.0;
         }
         let roi = PixelRect { cx: w / 2.0, cy: h / 2.0, w: rw, h: rh, rotation: 0.0 };
-        crop_to_tensor(img, &roi, INPUT, INPUT, Border::Zero, &mut self.input);
+        crop_to_tensor(img, &roi, INPUT, INPUT, Border::Zero, self.backend.input_mut());
         (pad_x, pad_y)
     }
 
     /// Runs the model on the prepared input and decodes the palms with score ≥ `min_score`.
     pub fn infer(&mut self, pad: (f32, f32), min_score: f32) -> Result<Vec<PalmDetection>, HandsError> {
-        self.backend.run(&self.input, &mut self.outputs)?;
+        self.backend.invoke(&mut self.outputs)?;
         let (boxes, scores) = match self.outputs.as_slice() {
             [b, s, ..] if b.len() == NUM_BOXES * NUM_COORDS && s.len() == NUM_BOXES => (b, s),
             _ => return Err(HandsError::Model("palm model outputs are not [2016×18, 2016]".into())),

@@ -110,7 +110,7 @@ pub const ROI_LANDMARKS: [usize; 12] = [0, 1, 2, 3, 5, 6, 9, 10, 13, 14, 17, 18]
 /// (scale 2.0, shift_y −0.1, square long side).
 pub fn rect_from_landmarks(lm: &[[f32; 3]; 21], img_w: u32, img_h: u32) -> NormRect {
     let (iw, ih) = (img_w as f32, img_h as f32);
-    let pts: Vec<[f32; 2]> = ROI_LANDMARKS.iter().map(|&i| [lm[i][0], lm[i][1]]).collect();
+    let pts: [[f32; 2]; ROI_LANDMARKS.len()] = ROI_LANDMARKS.map(|i| [lm[i][0], lm[i][1]]);
     // Rotation: wrist → mean of (index MCP + ring MCP)/2 and middle MCP (subset indices 4, 8, 6).
     let (x0, y0) = (pts[0][0] * iw, pts[0][1] * ih);
     let x1 = ((pts[4][0] + pts[8][0]) / 2.0 + pts[6][0]) / 2.0 * iw;

@@ -113,6 +113,9 @@ pub struct HandTracker {
     pair: Option<Box<[HandLandmarker; 2]>>,
     options: Options,
     prev: Vec<NormRect>,
+    /// Buffers kept between frames so that tracking allocates nothing.
+    palm_rects: Vec<NormRect>,
+    rects: Vec<NormRect>,
     since_detection: u32,
     detect_now: bool,
     /// Stage timings of the last frame.
@@ -173,12 +176,18 @@ pub fn select_largest_pair(
 
 /// Keeps `rects` free of overlaps above the threshold: each new rect replaces the ones it overlaps.
 pub fn associate(rects: impl IntoIterator<Item = NormRect>) -> Vec<NormRect> {
-    let mut out: Vec<NormRect> = Vec::new();
+    let mut out = Vec::new();
+    associate_into(&mut out, rects);
+    out
+}
+
+/// [`associate`] into `out` (cleared first), reusing its buffer.
+pub fn associate_into(out: &mut Vec<NormRect>, rects: impl IntoIterator<Item = NormRect>) {
+    out.clear();
     for r in rects {
         out.retain(|e| e.iou(&r) <= ASSOCIATION_IOU);
         out.push(r);
     }
-    out
 }
 
 impl HandTracker {
@@ -190,6 +199,8 @@ impl HandTracker {
             pair: None,
             options,
             prev: Vec::new(),
+            palm_rects: Vec::new(),
+            rects: Vec::new(),
             since_detection: 0,
             detect_now: false,
             times: StageTimes::default(),
@@ -231,10 +242,22 @@ impl HandTracker {
 
     /// Processes one image or frame.
     pub fn process(&mut self, img: &RgbImage) -> Result<Vec<HandLandmarks>, HandsError> {
+        let mut hands = Vec::new();
+        self.process_into(img, &mut hands)?;
+        Ok(hands)
+    }
+
+    /// Processes one image or frame into `hands` (cleared first). While hands are tracked (no
+    /// palm detection) this allocates nothing: every buffer is kept from frame to frame.
+    pub fn process_into(&mut self, img: &RgbImage, hands: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
+        hands.clear();
         let mut t = StageTimes::default();
-        let mut prev: Vec<NormRect> =
-            if self.options.static_image_mode { Vec::new() } else { std::mem::take(&mut self.prev) };
-        let mut palm_rects = Vec::new();
+        let mut prev = std::mem::take(&mut self.prev);
+        if self.options.static_image_mode {
+            prev.clear();
+        }
+        let mut palm_rects = std::mem::take(&mut self.palm_rects);
+        palm_rects.clear();
         // Re-detection cadence: with no hand tracked, or in image mode, always detect.
         let due = prev.is_empty()
             || self.detect_now
@@ -258,7 +281,7 @@ impl HandTracker {
             match self.options.selection {
                 Selection::Confidence => {
                     dets.truncate(self.options.max_hands);
-                    palm_rects = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
+                    palm_rects.extend(dets.iter().map(|d| d.to_roi(img.width, img.height)));
                 }
                 Selection::LargestPair => {
                     let all = dets.iter().map(|d| d.to_roi(img.width, img.height)).collect();
@@ -271,9 +294,9 @@ impl HandTracker {
             self.since_detection = self.since_detection.saturating_add(1);
         }
         let s = Instant::now();
-        let rects = associate(palm_rects.into_iter().chain(prev));
+        let mut rects = std::mem::take(&mut self.rects);
+        associate_into(&mut rects, palm_rects.drain(..).chain(prev.drain(..)));
         t.post += s.elapsed();
-        let mut hands = Vec::with_capacity(rects.len());
         let min_presence = self.options.min_tracking_confidence;
         match (&mut self.pair, rects.as_slice()) {
             (Some(pair), [r0, r1]) => {
@@ -310,12 +333,12 @@ impl HandTracker {
         }
         let s = Instant::now();
         if !self.options.static_image_mode {
-            self.prev =
-                hands.iter().map(|h| rect_from_landmarks(&h.landmarks, img.width, img.height)).collect();
+            prev.extend(hands.iter().map(|h| rect_from_landmarks(&h.landmarks, img.width, img.height)));
         }
+        (self.prev, self.palm_rects, self.rects) = (prev, palm_rects, rects);
         t.post += s.elapsed();
         self.times = t;
-        Ok(hands)
+        Ok(())
     }
 }
 

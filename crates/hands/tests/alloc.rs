@@ -1,0 +1,91 @@
+//! The hot path allocates nothing: a counting global allocator watches `process_into` while a
+//! real hand is tracked through real video frames, and while palm detection finds no hand in a
+//! real frame. LiteRT backend (its C++ side does not use Rust's allocator; what is counted is
+//! ours: crops, tensors, decoding, tracking). Needs the models and LiteRT (`diversign models fetch`).
+
+use diversign_hands::image::RgbImage;
+use diversign_hands::tracker::Options;
+use diversign_hands::{models, BackendKind, ModelKind};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static WATCHING: Cell<bool> = const { Cell::new(false) };
+}
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if WATCHING.with(|w| w.get()) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if WATCHING.with(|w| w.get()) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as ours.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made on this thread while `f` runs.
+fn count<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    WATCHING.with(|w| w.set(true));
+    let r = f();
+    WATCHING.with(|w| w.set(false));
+    (r, ALLOCATIONS.load(Ordering::Relaxed) - before)
+}
+
+fn fixtures() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+#[test]
+fn tracking_and_empty_frames_allocate_nothing() {
+    let mdir = models::default_dir();
+    models::verify(&mdir).unwrap_or_else(|e| panic!("{e}"));
+    let dir = fixtures().join("landmarker_test_video");
+    let frames: Vec<RgbImage> =
+        (0..30).map(|i| RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap()).collect();
+    let opts = Options { max_hands: 1, threads: 2, ..Options::default() };
+    let mut t = diversign_hands::open(&mdir, ModelKind::Full, BackendKind::LiteRt, opts).unwrap();
+    let mut hands = Vec::new();
+    // The first frames detect the palm and size the buffers; from then on the hand is tracked.
+    t.process_into(&frames[0], &mut hands).unwrap();
+    t.process_into(&frames[1], &mut hands).unwrap();
+    for (i, f) in frames.iter().enumerate().skip(2) {
+        let (r, n) = count(|| t.process_into(f, &mut hands));
+        r.unwrap();
+        assert_eq!(hands.len(), 1, "frame {i}");
+        assert!(!t.times.palm_ran, "frame {i} is tracked");
+        assert_eq!(n, 0, "frame {i}: {n} allocations while tracking");
+    }
+    // A real frame without a hand: palm detection runs every frame and finds nothing.
+    let empty =
+        RgbImage::open(&fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg")).unwrap();
+    t.reset();
+    t.process_into(&empty, &mut hands).unwrap();
+    for i in 0..5 {
+        let (r, n) = count(|| t.process_into(&empty, &mut hands));
+        r.unwrap();
+        assert!(hands.is_empty() && t.times.palm_ran, "frame {i}");
+        assert_eq!(n, 0, "empty frame {i}: {n} allocations");
+    }
+}
