@@ -143,6 +143,8 @@ fn round_even(v: f64) -> i32 {
 
 /// Samples `roi` of `img` into `out` (`out_w × out_h × 3` floats in [0, 1], NHWC), mapping the
 /// rectangle's corners onto the tensor's edges. One pass, straight into the tensor; no allocation.
+/// Pixels whose four source pixels lie inside the image go eight at a time through AVX2 gathers
+/// where the CPU has them (the same integer arithmetic, so the same values bit for bit).
 pub fn crop_to_tensor(
     img: &RgbImage,
     roi: &PixelRect,
@@ -150,6 +152,111 @@ pub fn crop_to_tensor(
     out_h: usize,
     border: Border,
     out: &mut [f32],
+) {
+    crop_impl(img, roi, out_w, out_h, border, out, simd_available());
+}
+
+/// Whether the AVX2 gather path can run on this CPU (checked once).
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::sync::OnceLock;
+        static HAS: OnceLock<bool> = OnceLock::new();
+        *HAS.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Eight output pixels from their 1/32-pixel source coordinates `xs`, `ys` (8 each) into `out`
+/// (24 floats), when all eight read inside the image (`x0 + 2 < w`, `y0 + 1 < h`, so every 4-byte
+/// gather stays in the buffer); returns false, writing nothing, otherwise.
+///
+/// # Safety
+/// The CPU must support AVX2; `data` must be the `w × h` RGB image with rows of `stride` bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gather8_avx2(
+    data: &[u8],
+    stride: usize,
+    w: i32,
+    h: i32,
+    table: &[[i32; 4]; 1024],
+    xs: &[i32],
+    ys: &[i32],
+    out: &mut [f32],
+) -> bool {
+    use std::arch::x86_64::*;
+    if xs.len() < 8 || ys.len() < 8 || out.len() < 24 || data.len() < stride * h.max(0) as usize {
+        return false;
+    }
+    let xi = _mm256_loadu_si256(xs.as_ptr() as *const __m256i);
+    let yi = _mm256_loadu_si256(ys.as_ptr() as *const __m256i);
+    let (x0, y0) = (_mm256_srai_epi32::<5>(xi), _mm256_srai_epi32::<5>(yi));
+    let minus1 = _mm256_set1_epi32(-1);
+    let inside = _mm256_and_si256(
+        _mm256_and_si256(_mm256_cmpgt_epi32(x0, minus1), _mm256_cmpgt_epi32(y0, minus1)),
+        _mm256_and_si256(
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(w - 2), x0),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(h - 1), y0),
+        ),
+    );
+    if _mm256_movemask_epi8(inside) != -1 {
+        return false;
+    }
+    let st = _mm256_set1_epi32(stride as i32);
+    let idx = _mm256_add_epi32(_mm256_mullo_epi32(y0, st), _mm256_mullo_epi32(x0, _mm256_set1_epi32(3)));
+    let three = _mm256_set1_epi32(3);
+    let base = data.as_ptr() as *const i32;
+    // SAFETY (all gathers): every lane is inside the image as checked above, and the furthest
+    // 4-byte read ends 2 bytes before the end of the buffer.
+    let p00 = _mm256_i32gather_epi32::<1>(base, idx);
+    let p01 = _mm256_i32gather_epi32::<1>(base, _mm256_add_epi32(idx, three));
+    let idx1 = _mm256_add_epi32(idx, st);
+    let p10 = _mm256_i32gather_epi32::<1>(base, idx1);
+    let p11 = _mm256_i32gather_epi32::<1>(base, _mm256_add_epi32(idx1, three));
+    let f31 = _mm256_set1_epi32(31);
+    let widx = _mm256_slli_epi32::<2>(_mm256_add_epi32(
+        _mm256_slli_epi32::<5>(_mm256_and_si256(yi, f31)),
+        _mm256_and_si256(xi, f31),
+    ));
+    let tb = table.as_ptr() as *const i32;
+    let one = _mm256_set1_epi32(1);
+    let w0 = _mm256_i32gather_epi32::<4>(tb, widx);
+    let w1 = _mm256_i32gather_epi32::<4>(tb, _mm256_add_epi32(widx, one));
+    let w2 = _mm256_i32gather_epi32::<4>(tb, _mm256_add_epi32(widx, _mm256_set1_epi32(2)));
+    let w3 = _mm256_i32gather_epi32::<4>(tb, _mm256_add_epi32(widx, three));
+    let (byte, half, s255) = (_mm256_set1_epi32(0xff), _mm256_set1_epi32(1 << 14), _mm256_set1_ps(255.0));
+    let mut ch = [[0f32; 8]; 3];
+    for (c, dst) in ch.iter_mut().enumerate() {
+        let sh = _mm256_set1_epi32(8 * c as i32);
+        let v = |p: __m256i| _mm256_and_si256(_mm256_srlv_epi32(p, sh), byte);
+        let sum = _mm256_add_epi32(
+            _mm256_add_epi32(_mm256_mullo_epi32(v(p00), w0), _mm256_mullo_epi32(v(p01), w1)),
+            _mm256_add_epi32(_mm256_mullo_epi32(v(p10), w2), _mm256_mullo_epi32(v(p11), w3)),
+        );
+        let r = _mm256_and_si256(_mm256_srai_epi32::<15>(_mm256_add_epi32(sum, half)), byte);
+        _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_div_ps(_mm256_cvtepi32_ps(r), s255));
+    }
+    for (k, o) in out.chunks_exact_mut(3).take(8).enumerate() {
+        o.copy_from_slice(&[ch[0][k], ch[1][k], ch[2][k]]);
+    }
+    true
+}
+
+/// [`crop_to_tensor`], with the AVX2 path on or off (`simd`; off is the reference).
+fn crop_impl(
+    img: &RgbImage,
+    roi: &PixelRect,
+    out_w: usize,
+    out_h: usize,
+    border: Border,
+    out: &mut [f32],
+    simd: bool,
 ) {
     let (c, s) = (roi.rotation.cos() as f64, roi.rotation.sin() as f64);
     // src = centre + R · ((x / W − ½)·w, (y / H − ½)·h), in 1/32 pixel units.
@@ -193,13 +300,15 @@ pub fn crop_to_tensor(
         let (rx, ry) = (ox + bx * yy as f64, oy + by * yy as f64);
         for start in (0..out_w).step_by(chunk) {
             let n = chunk.min(out_w - start);
-            for k in 0..n {
-                let xx = (start + k) as f64;
-                xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
-                ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+            if !(simd && coords_simd(rx, ry, ax, ay, lim, start, &mut xs[..n], &mut ys[..n])) {
+                for k in 0..n {
+                    let xx = (start + k) as f64;
+                    xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
+                    ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+                }
             }
             let row = &mut row[start * 3..(start + n) * 3];
-            for ((o, &xi), &yi) in row.chunks_exact_mut(3).zip(&xs[..n]).zip(&ys[..n]) {
+            let pixel = |o: &mut [f32], xi: i32, yi: i32| {
                 let (x0, y0) = (xi >> 5, yi >> 5);
                 let wt = &table[((yi & 31) * 32 + (xi & 31)) as usize];
                 if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
@@ -223,9 +332,143 @@ pub fn crop_to_tensor(
                         *o = finish(v);
                     }
                 }
+            };
+            // Groups of eight through the AVX2 gathers; a group they decline (near an edge) and
+            // the tail go pixel by pixel.
+            let done = if simd { gather_run(data, stride, w, h, table, &xs[..n], &ys[..n], row) } else { 0 };
+            for g in 0..n.div_ceil(8) {
+                let (k0, k1) = (g * 8, (g * 8 + 8).min(n));
+                let out8 = &mut row[k0 * 3..k1 * 3];
+                if done & (1u64 << g) != 0 {
+                    continue;
+                }
+                for ((o, &xi), &yi) in out8.chunks_exact_mut(3).zip(&xs[k0..k1]).zip(&ys[k0..k1]) {
+                    pixel(o, xi, yi);
+                }
             }
         }
     }
+}
+
+/// The source coordinates of one run of output pixels, four at a time with AVX2 (the same f64
+/// operations in the same order as the scalar loop, no fused multiply-add, so the same integers);
+/// false when the CPU lacks AVX2 and nothing was written.
+#[allow(clippy::too_many_arguments)]
+fn coords_simd(
+    rx: f64,
+    ry: f64,
+    ax: f64,
+    ay: f64,
+    lim: f64,
+    start: usize,
+    xs: &mut [i32],
+    ys: &mut [i32],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if simd_available() {
+            // SAFETY: AVX2 is present (checked above).
+            unsafe { coords_avx2(rx, ry, ax, ay, lim, start, xs, ys) };
+            return true;
+        }
+    }
+    let _ = (rx, ry, ax, ay, lim, start, xs, ys);
+    false
+}
+
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn coords_avx2(
+    rx: f64,
+    ry: f64,
+    ax: f64,
+    ay: f64,
+    lim: f64,
+    start: usize,
+    xs: &mut [i32],
+    ys: &mut [i32],
+) {
+    use std::arch::x86_64::*;
+    let n = xs.len().min(ys.len());
+    let magic = _mm256_set1_pd(6_755_399_441_055_744.0);
+    let (hi, lo) = (_mm256_set1_pd(lim), _mm256_set1_pd(-lim));
+    let (vrx, vry, vax, vay) =
+        (_mm256_set1_pd(rx), _mm256_set1_pd(ry), _mm256_set1_pd(ax), _mm256_set1_pd(ay));
+    let round = |v: __m256d| {
+        let c = _mm256_max_pd(_mm256_min_pd(v, hi), lo);
+        _mm256_cvtpd_epi32(_mm256_sub_pd(_mm256_add_pd(c, magic), magic))
+    };
+    let mut k = 0;
+    while k + 4 <= n {
+        let b = (start + k) as f64;
+        let xx = _mm256_set_pd(b + 3.0, b + 2.0, b + 1.0, b);
+        let x = round(_mm256_add_pd(vrx, _mm256_mul_pd(vax, xx)));
+        let y = round(_mm256_add_pd(vry, _mm256_mul_pd(vay, xx)));
+        _mm_storeu_si128(xs.as_mut_ptr().add(k) as *mut __m128i, x);
+        _mm_storeu_si128(ys.as_mut_ptr().add(k) as *mut __m128i, y);
+        k += 4;
+    }
+    for k in k..n {
+        let xx = (start + k) as f64;
+        xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
+        ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+    }
+}
+
+/// The full groups of eight pixels of a run (≤ 512 pixels) through [`gather8_avx2`] when the CPU
+/// has AVX2; returns a bit per group, set when the group was written.
+#[allow(clippy::too_many_arguments)]
+fn gather_run(
+    data: &[u8],
+    stride: usize,
+    w: i32,
+    h: i32,
+    table: &[[i32; 4]; 1024],
+    xs: &[i32],
+    ys: &[i32],
+    out: &mut [f32],
+) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if simd_available() {
+            // SAFETY: AVX2 is present; `data` is the `w × h` image with rows of `stride` bytes.
+            return unsafe { gather_run_avx2(data, stride, w, h, table, xs, ys, out) };
+        }
+    }
+    let _ = (data, stride, w, h, table, xs, ys, out);
+    0
+}
+
+/// # Safety
+/// As [`gather8_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gather_run_avx2(
+    data: &[u8],
+    stride: usize,
+    w: i32,
+    h: i32,
+    table: &[[i32; 4]; 1024],
+    xs: &[i32],
+    ys: &[i32],
+    out: &mut [f32],
+) -> u64 {
+    let n = xs.len().min(ys.len()).min(out.len() / 3).min(512);
+    let mut done = 0u64;
+    for g in 0..n / 8 {
+        let k = g * 8;
+        // SAFETY: as this function's contract.
+        if unsafe {
+            gather8_avx2(data, stride, w, h, table, &xs[k..k + 8], &ys[k..k + 8], &mut out[k * 3..k * 3 + 24])
+        } {
+            done |= 1 << g;
+        }
+    }
+    done
 }
 
 #[cfg(test)]
@@ -240,6 +483,44 @@ mod tests {
             }
         }
         RgbImage::new(w, h, d).unwrap()
+    }
+
+    #[test]
+    fn simd_crop_equals_the_scalar_crop_bit_for_bit() {
+        if !simd_available() {
+            return; // nothing to compare on this CPU
+        }
+        // Pseudo-random pixels (an LCG), so every channel and weight combination is exercised.
+        let mut state = 12345u32;
+        let mut rnd = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 8
+        };
+        for (iw, ih) in [(97u32, 61u32), (640, 480), (9, 9)] {
+            let data: Vec<u8> = (0..iw * ih * 3).map(|_| rnd() as u8).collect();
+            let img = RgbImage::new(iw, ih, data).unwrap();
+            let mut checked = 0;
+            for case in 0..60 {
+                let mut r = |n: u32| (rnd() % n) as f32;
+                let roi = PixelRect {
+                    cx: r(iw + 40) - 20.0 + r(100) / 100.0,
+                    cy: r(ih + 40) - 20.0 + r(100) / 100.0,
+                    w: 4.0 + r(iw * 2),
+                    h: 4.0 + r(ih * 2),
+                    rotation: (r(6284) / 1000.0) - std::f32::consts::PI,
+                };
+                let border = if case % 2 == 0 { Border::Zero } else { Border::Replicate };
+                let (ow, oh) = if case % 3 == 0 { (192, 192) } else { (224, 224) };
+                let mut a = vec![0.0; ow * oh * 3];
+                let mut b = vec![0.0; ow * oh * 3];
+                crop_impl(&img, &roi, ow, oh, border, &mut a, true);
+                crop_impl(&img, &roi, ow, oh, border, &mut b, false);
+                let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "{iw}×{ih} case {case}: {roi:?} {border:?}");
+                checked += a.iter().filter(|v| **v != 0.0).count();
+            }
+            assert!(checked > 0);
+        }
     }
 
     #[test]
