@@ -5,6 +5,7 @@
 //! machine's own jitter, measured in the same run).
 
 use crate::hands::PerceptionArgs;
+use crate::stats::{median_ms, median_p99, quantile};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use diversign_hands::image::RgbImage;
@@ -61,14 +62,6 @@ fn images_under(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn median(v: &mut [Duration]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort();
-    v[v.len() / 2].as_secs_f64() * 1e3
-}
-
 /// Our timings of one scenario, pooled over rounds.
 struct Run {
     /// Per-frame totals, ms, pooled over all rounds.
@@ -101,7 +94,7 @@ impl Ours {
             })
             .collect::<Result<_, _>>()?;
         tracker.process(&imgs[0])?; // warm-up
-        Ok(Ours { tracker, imgs, decode: median(&mut decode) })
+        Ok(Ours { tracker, imgs, decode: median_ms(&decode) })
     }
 
     /// One pass over the frames from a reset tracker; appends to `run`, returns the pass median.
@@ -123,27 +116,10 @@ impl Ours {
             }
         }
         run.totals.extend(this.iter().map(|d| d.as_secs_f64() * 1e3));
-        let m = median(&mut this);
+        let m = median_ms(&this);
         run.round_medians.push(m);
         Ok(m)
     }
-}
-
-/// Median of `v` (ms values), 0 when empty.
-fn median_ms(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
-}
-
-/// 90th percentile of `v` (ms values), 0 when empty.
-fn p90_ms(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return 0.0;
-    }
-    v[((v.len() - 1) as f64 * 0.9) as usize]
 }
 
 /// MediaPipe in a long-lived Python process (`time_mediapipe.py serve`): one timing pass per call.
@@ -285,28 +261,28 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
             let m_ours = ours.pass(&mut r)?;
             if let Some(m) = mp.as_mut() {
                 let t = m.pass(mode, sc.max_hands, &sc.files)?;
-                ratios.push(m_ours / median_ms(&t));
+                ratios.push(m_ours / quantile(&t, 0.5));
                 mp_all.extend(t);
             }
         }
-        let total = median_ms(&r.totals);
+        let total = quantile(&r.totals, 0.5);
         // The floor: the two models alone (median per frame), as a share of MediaPipe's time.
-        let models_ms = median(&mut r.stages[1].clone()) + median(&mut r.stages[4].clone());
+        let models_ms = median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
         let (mps, mp90, ratio, range, floor) = if ratios.is_empty() {
             ("–".into(), "–".into(), "–".into(), "–".into(), "–".into())
         } else {
-            let q = median_ms(&ratios);
+            let q = quantile(&ratios, 0.5);
             let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = ratios.iter().copied().fold(0.0, f64::max);
             if q > sc.target {
                 failed.push(sc.name);
             }
             (
-                format!("{:.2}", median_ms(&mp_all)),
-                format!("{:.2}", p90_ms(&mp_all)),
+                format!("{:.2}", quantile(&mp_all, 0.5)),
+                format!("{:.2}", quantile(&mp_all, 0.9)),
                 format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }),
                 format!("{lo:.2}–{hi:.2}"),
-                format!("{:.2}", models_ms / median_ms(&mp_all)),
+                format!("{:.2}", models_ms / quantile(&mp_all, 0.5)),
             )
         };
         println!(
@@ -315,7 +291,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
             sc.files.len(),
             a.rounds.max(1),
             r.palm_frames,
-            p90_ms(&r.totals),
+            quantile(&r.totals, 0.9),
             sc.target
         );
         details.push_str(&format!(
@@ -330,8 +306,8 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
             "landmark model",
             "post + tracking",
         ];
-        for (n, v) in names.iter().zip(r.stages.iter_mut()) {
-            details.push_str(&format!("  {n:<18} {:.3}\n", median(v)));
+        for (n, v) in names.iter().zip(r.stages.iter()) {
+            details.push_str(&format!("  {n:<18} {:.3}\n", median_ms(v)));
         }
     }
     print!("{details}");
@@ -400,7 +376,7 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
     if ours.is_empty() {
         bail!("{source}: no frames");
     }
-    let (m, p) = crate::run::median_p99(&ours);
+    let (m, p) = median_p99(&ours);
     // The reference: a fixed amount of work with the same median, on the same cadence.
     let s = Instant::now();
     let mut acc = 0.0;
@@ -419,7 +395,7 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         reference.push(start.elapsed().as_secs_f64() * 1e3);
         std::thread::sleep(period.saturating_sub(start.elapsed()));
     }
-    let (rm, rp) = crate::run::median_p99(&reference);
+    let (rm, rp) = median_p99(&reference);
     let fp = 1000.0 / 30.0;
     println!("diversign bench latency — {source}, paced like a live camera ({} frames)", ours.len());
     println!("\n| | median ms | p99 ms | median / 30 fps period | p99 / period |\n|---|---|---|---|---|");

@@ -9,6 +9,7 @@ mod replay;
 mod run;
 mod sessions;
 mod sim;
+mod stats;
 mod sweep;
 
 use anyhow::Result;

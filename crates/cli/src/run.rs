@@ -122,17 +122,6 @@ struct Latency {
     total: Vec<f64>,
 }
 
-/// Median and 99th percentile (nearest rank) of `v`, in the same unit.
-pub fn median_p99(v: &[f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (0.0, 0.0);
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let rank = |q: f64| s[((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
-    (rank(0.5), rank(0.99))
-}
-
 impl Latency {
     /// The end-of-run table: per-stage median and p99 after the first frame (whose model warm-up is
     /// shown on its own), and arrival → command against a 30 fps frame.
@@ -147,10 +136,10 @@ impl Latency {
             ("logic+vehicle", &self.logic),
             ("arrival→command", &self.total),
         ] {
-            let (m, p) = median_p99(&rest(v));
+            let (m, p) = crate::stats::median_p99(&rest(v));
             o.push_str(&format!("  {name:<15} {m:>7.2} {p:>7.2}\n"));
         }
-        let (m, p) = median_p99(&rest(&self.total));
+        let (m, p) = crate::stats::median_p99(&rest(&self.total));
         let period = 1000.0 / 30.0;
         o.push_str(&format!(
             "  arrival→command vs a 30 fps frame period ({period:.1} ms): median {:.2}, p99 {:.2} periods ({} frames)",
@@ -448,18 +437,5 @@ impl Outputs {
             }
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::median_p99;
-
-    #[test]
-    fn median_and_p99_by_nearest_rank() {
-        let v: Vec<f64> = (1..=200).map(f64::from).collect();
-        assert_eq!(median_p99(&v), (100.0, 198.0));
-        assert_eq!(median_p99(&[5.0]), (5.0, 5.0));
-        assert_eq!(median_p99(&[]), (0.0, 0.0));
     }
 }
