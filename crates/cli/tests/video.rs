@@ -18,17 +18,7 @@ fn video() -> PathBuf {
 fn video_file_runs_end_to_end_and_replays() {
     let dir = tmp("file");
     let rec = dir.join("rec");
-    let o = run(&[
-        "run",
-        "--source",
-        video().to_str().unwrap(),
-        "--vehicle",
-        "log",
-        "--record",
-        rec.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let recs = lines(&rec.join("recognitions.jsonl"));
+    let recs = record(&video(), &rec);
     assert_eq!(recs.len(), 202);
     assert_eq!(recs[0]["t"].as_f64(), Some(0.08), "timestamps are the container's PTS");
     let with_hands = recs.iter().filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty())).count();
@@ -150,17 +140,7 @@ fn annotated_video_files_and_the_live_window() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         // Read it back through the same pipeline: 30 fps H.264, the source's size, 2 s long.
         let rec = dir.join(format!("back-{}", out.extension().unwrap().to_str().unwrap()));
-        let o = run(&[
-            "run",
-            "--source",
-            out.to_str().unwrap(),
-            "--vehicle",
-            "log",
-            "--record",
-            rec.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let recs = lines(&rec.join("recognitions.jsonl"));
+        let recs = record(out, &rec);
         assert!((59..=61).contains(&recs.len()), "{}: {} frames", out.display(), recs.len());
         assert_eq!((recs[0]["width"].as_u64(), recs[0]["height"].as_u64()), (Some(640), Some(360)));
         let dt = recs[1]["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();

@@ -170,6 +170,16 @@ fn simd_available() -> bool {
     }
 }
 
+/// The source image as the gathers see it: pixels, row stride in bytes, size, bilinear weights.
+#[derive(Clone, Copy)]
+struct Src<'a> {
+    data: &'a [u8],
+    stride: usize,
+    w: i32,
+    h: i32,
+    table: &'a [[i32; 4]; 1024],
+}
+
 /// Eight output pixels from their 1/32-pixel source coordinates `xs`, `ys` (8 each) into `out`
 /// (24 floats), when all eight read inside the image (`x0 + 2 < w`, `y0 + 1 < h`, so every 4-byte
 /// gather stays in the buffer); returns false, writing nothing, otherwise.
@@ -179,18 +189,9 @@ fn simd_available() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-#[allow(clippy::too_many_arguments)]
-unsafe fn gather8_avx2(
-    data: &[u8],
-    stride: usize,
-    w: i32,
-    h: i32,
-    table: &[[i32; 4]; 1024],
-    xs: &[i32],
-    ys: &[i32],
-    out: &mut [f32],
-) -> bool {
+unsafe fn gather8_avx2(src: Src, xs: &[i32], ys: &[i32], out: &mut [f32]) -> bool {
     use std::arch::x86_64::*;
+    let Src { data, stride, w, h, table } = src;
     if xs.len() < 8 || ys.len() < 8 || out.len() < 24 || data.len() < stride * h.max(0) as usize {
         return false;
     }
@@ -300,11 +301,10 @@ fn crop_impl(
         let (rx, ry) = (ox + bx * yy as f64, oy + by * yy as f64);
         for start in (0..out_w).step_by(chunk) {
             let n = chunk.min(out_w - start);
-            if !(simd && coords_simd(rx, ry, ax, ay, lim, start, &mut xs[..n], &mut ys[..n])) {
+            let line = Line { rx, ry, ax, ay, lim };
+            if !(simd && coords_simd(line, start, &mut xs[..n], &mut ys[..n])) {
                 for k in 0..n {
-                    let xx = (start + k) as f64;
-                    xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
-                    ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+                    (xs[k], ys[k]) = line.at((start + k) as f64);
                 }
             }
             let row = &mut row[start * 3..(start + n) * 3];
@@ -335,7 +335,8 @@ fn crop_impl(
             };
             // Groups of eight through the AVX2 gathers; a group they decline (near an edge) and
             // the tail go pixel by pixel.
-            let done = if simd { gather_run(data, stride, w, h, table, &xs[..n], &ys[..n], row) } else { 0 };
+            let src = Src { data, stride, w, h, table };
+            let done = if simd { gather_run(src, &xs[..n], &ys[..n], row) } else { 0 };
             for g in 0..n.div_ceil(8) {
                 let (k0, k1) = (g * 8, (g * 8 + 8).min(n));
                 let out8 = &mut row[k0 * 3..k1 * 3];
@@ -350,29 +351,41 @@ fn crop_impl(
     }
 }
 
-/// The source coordinates of one run of output pixels, four at a time with AVX2 (the same f64
-/// operations in the same order as the scalar loop, no fused multiply-add, so the same integers);
-/// false when the CPU lacks AVX2 and nothing was written.
-#[allow(clippy::too_many_arguments)]
-fn coords_simd(
+/// One output row's source coordinates, in 1/32 pixels: `(rx + ax·x, ry + ay·x)` for output
+/// column x, clamped to ±`lim`.
+#[derive(Clone, Copy)]
+struct Line {
     rx: f64,
     ry: f64,
     ax: f64,
     ay: f64,
     lim: f64,
-    start: usize,
-    xs: &mut [i32],
-    ys: &mut [i32],
-) -> bool {
+}
+
+impl Line {
+    /// Integer source coordinates of output column `xx`, rounded half to even.
+    #[inline(always)]
+    fn at(&self, xx: f64) -> (i32, i32) {
+        (
+            round_even((self.rx + self.ax * xx).clamp(-self.lim, self.lim)),
+            round_even((self.ry + self.ay * xx).clamp(-self.lim, self.lim)),
+        )
+    }
+}
+
+/// The source coordinates of one run of output pixels, four at a time with AVX2 (the same f64
+/// operations in the same order as the scalar loop, no fused multiply-add, so the same integers);
+/// false when the CPU lacks AVX2 and nothing was written.
+fn coords_simd(line: Line, start: usize, xs: &mut [i32], ys: &mut [i32]) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         if simd_available() {
             // SAFETY: AVX2 is present (checked above).
-            unsafe { coords_avx2(rx, ry, ax, ay, lim, start, xs, ys) };
+            unsafe { coords_avx2(line, start, xs, ys) };
             return true;
         }
     }
-    let _ = (rx, ry, ax, ay, lim, start, xs, ys);
+    let _ = (line, start, xs, ys);
     false
 }
 
@@ -380,18 +393,9 @@ fn coords_simd(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn coords_avx2(
-    rx: f64,
-    ry: f64,
-    ax: f64,
-    ay: f64,
-    lim: f64,
-    start: usize,
-    xs: &mut [i32],
-    ys: &mut [i32],
-) {
+unsafe fn coords_avx2(line: Line, start: usize, xs: &mut [i32], ys: &mut [i32]) {
     use std::arch::x86_64::*;
+    let Line { rx, ry, ax, ay, lim } = line;
     let n = xs.len().min(ys.len());
     let magic = _mm256_set1_pd(6_755_399_441_055_744.0);
     let (hi, lo) = (_mm256_set1_pd(lim), _mm256_set1_pd(-lim));
@@ -412,33 +416,21 @@ unsafe fn coords_avx2(
         k += 4;
     }
     for k in k..n {
-        let xx = (start + k) as f64;
-        xs[k] = round_even((rx + ax * xx).clamp(-lim, lim));
-        ys[k] = round_even((ry + ay * xx).clamp(-lim, lim));
+        (xs[k], ys[k]) = line.at((start + k) as f64);
     }
 }
 
 /// The full groups of eight pixels of a run (≤ 512 pixels) through [`gather8_avx2`] when the CPU
 /// has AVX2; returns a bit per group, set when the group was written.
-#[allow(clippy::too_many_arguments)]
-fn gather_run(
-    data: &[u8],
-    stride: usize,
-    w: i32,
-    h: i32,
-    table: &[[i32; 4]; 1024],
-    xs: &[i32],
-    ys: &[i32],
-    out: &mut [f32],
-) -> u64 {
+fn gather_run(src: Src, xs: &[i32], ys: &[i32], out: &mut [f32]) -> u64 {
     #[cfg(target_arch = "x86_64")]
     {
         if simd_available() {
             // SAFETY: AVX2 is present; `data` is the `w × h` image with rows of `stride` bytes.
-            return unsafe { gather_run_avx2(data, stride, w, h, table, xs, ys, out) };
+            return unsafe { gather_run_avx2(src, xs, ys, out) };
         }
     }
-    let _ = (data, stride, w, h, table, xs, ys, out);
+    let _ = (src, xs, ys, out);
     0
 }
 
@@ -446,25 +438,13 @@ fn gather_run(
 /// As [`gather8_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn gather_run_avx2(
-    data: &[u8],
-    stride: usize,
-    w: i32,
-    h: i32,
-    table: &[[i32; 4]; 1024],
-    xs: &[i32],
-    ys: &[i32],
-    out: &mut [f32],
-) -> u64 {
+unsafe fn gather_run_avx2(src: Src, xs: &[i32], ys: &[i32], out: &mut [f32]) -> u64 {
     let n = xs.len().min(ys.len()).min(out.len() / 3).min(512);
     let mut done = 0u64;
     for g in 0..n / 8 {
         let k = g * 8;
         // SAFETY: as this function's contract.
-        if unsafe {
-            gather8_avx2(data, stride, w, h, table, &xs[k..k + 8], &ys[k..k + 8], &mut out[k * 3..k * 3 + 24])
-        } {
+        if unsafe { gather8_avx2(src, &xs[k..k + 8], &ys[k..k + 8], &mut out[k * 3..k * 3 + 24]) } {
             done |= 1 << g;
         }
     }

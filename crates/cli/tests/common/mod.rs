@@ -60,3 +60,10 @@ pub fn commands(p: &Path) -> Vec<(f64, String)> {
 pub fn replay(log: &Path, condition: &str, out: &Path) {
     ok(&["replay", "--log", log.to_str().unwrap(), "--condition", condition, "--out", out.to_str().unwrap()]);
 }
+
+/// `diversign run --source SOURCE --vehicle log --record REC`, asserted to succeed; returns the
+/// recorded recognitions.
+pub fn record(source: &Path, rec: &Path) -> Vec<serde_json::Value> {
+    ok(&["run", "--source", source.to_str().unwrap(), "--vehicle", "log", "--record", rec.to_str().unwrap()]);
+    lines(&rec.join("recognitions.jsonl"))
+}
