@@ -155,6 +155,46 @@ fn r4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
 
+/// Set by the first SIGINT/SIGTERM during a run: the loop stops after the current frame, so the
+/// recording, the annotated video and the latency report are completed.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(sig: libc::c_int) {
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+    // A second signal ends the process the usual way.
+    // SAFETY: resetting a signal's disposition is async-signal-safe.
+    unsafe {
+        libc::signal(sig, libc::SIG_DFL);
+    }
+}
+
+/// While alive, Ctrl-C (SIGINT) and SIGTERM end the run cleanly after the current frame; dropping
+/// it restores the default (terminate).
+struct StopOnSignals;
+
+impl StopOnSignals {
+    fn install() -> StopOnSignals {
+        STOP.store(false, std::sync::atomic::Ordering::SeqCst);
+        let handler = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        // SAFETY: the handler only stores to an atomic and resets the disposition.
+        unsafe {
+            libc::signal(libc::SIGINT, handler);
+            libc::signal(libc::SIGTERM, handler);
+        }
+        StopOnSignals
+    }
+}
+
+impl Drop for StopOnSignals {
+    fn drop(&mut self) {
+        // SAFETY: restoring the default disposition.
+        unsafe {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+        }
+    }
+}
+
 /// Commands issued: (seconds, command name).
 pub type Commands = Vec<(f64, String)>;
 
@@ -210,9 +250,14 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     let mut n = 0usize;
     let mut lat = Latency::default();
     let mut safety_held = false;
+    let _signals = StopOnSignals::install();
     loop {
         let s = Instant::now();
         if a.max_frames.is_some_and(|m| n >= m) {
+            break;
+        }
+        if STOP.load(std::sync::atomic::Ordering::SeqCst) {
+            eprintln!("run: stopped by a signal after {n} frames; finishing the outputs");
             break;
         }
         let Some(frame) = source.next_frame() else { break };

@@ -156,3 +156,29 @@ fn annotated_video_files_and_the_live_window() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("nosuchsink"), "{err}");
 }
+
+#[test]
+fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
+    let dir = tmp("sigint");
+    let (rec, mp4) = (dir.join("rec"), dir.join("out.mp4"));
+    // Paced like a live camera (25 fps), so the 8 s clip is still running when the signal comes.
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_diversign"))
+        .args(["run", "--pace", "--vehicle", "log", "--source", video().to_str().unwrap()])
+        .args(["--record", rec.to_str().unwrap(), "--annotate", mp4.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let killed = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("stopped by a signal") && err.contains("latency"), "{err}");
+    let recs = lines(&rec.join("recognitions.jsonl"));
+    assert!((10..202).contains(&recs.len()), "{} frames recorded", recs.len());
+    // The video was finalised: it reads back, as long as what was processed (30 fps output).
+    let back = record(&mp4, &dir.join("back"));
+    let secs = recs.last().unwrap()["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();
+    assert!((back.len() as f64 - secs * 30.0).abs() <= 3.0, "{} frames for {secs:.2} s", back.len());
+}
