@@ -7,7 +7,7 @@ use diversign_hands::tracker::Options;
 use diversign_hands::{image::RgbImage, models, BackendKind, ModelKind};
 use serde_json::{json, Value};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// `diversign models` subcommands.
 #[derive(Subcommand, Debug)]
@@ -137,9 +137,16 @@ impl PerceptionArgs {
 pub struct HandsArgs {
     /// Images, each processed independently (image mode).
     pub images: Vec<PathBuf>,
-    /// A video: for now a folder of frames, processed in name order in video mode (tracking).
+    /// A video, processed in video mode (tracking): a folder of frames (name order), a playlist,
+    /// or with the `video` feature a video file, `v4l2:///dev/video0`, `rtp://…` or `gst:…`.
     #[arg(long)]
-    pub video: Option<PathBuf>,
+    pub video: Option<String>,
+    /// Frame rate of the clock for folders of frames (their `t`).
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Stop after this many frames (live sources run until interrupted otherwise).
+    #[arg(long)]
+    pub max_frames: Option<usize>,
     /// Output JSONL (the shape of MediaPipe's reference files).
     #[arg(long)]
     pub out: PathBuf,
@@ -169,67 +176,57 @@ pub fn hand_json(h: &HandLandmarks) -> Value {
     })
 }
 
-fn frames_in(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| ["jpg", "jpeg", "png"].contains(&e.to_ascii_lowercase().as_str()))
-        })
-        .collect();
-    v.sort();
-    if v.is_empty() {
-        bail!("{}: no .jpg/.jpeg/.png frames", dir.display());
-    }
-    Ok(v)
-}
-
 /// Runs `diversign hands`.
 pub fn hands(a: HandsArgs) -> Result<()> {
-    let (files, video) = match (&a.video, a.images.is_empty()) {
-        (Some(v), true) => {
-            if !v.is_dir() {
-                bail!("--video {}: video files need the media stage (not built yet); extract the frames to a folder and pass the folder", v.display());
-            }
-            (frames_in(v)?, true)
-        }
-        (None, false) => (a.images.clone(), false),
+    match (&a.video, a.images.is_empty()) {
         (Some(_), false) => bail!("give images or --video, not both"),
-        (None, true) => bail!("give one or more images, or --video FRAMES_DIR"),
-    };
-    let mut tracker = a.perception.open(!video)?;
+        (None, true) => bail!("give one or more images, or --video SOURCE"),
+        _ => {}
+    }
+    let mut tracker = a.perception.open(a.video.is_some())?;
     eprintln!("backend: {}", tracker.backend_name());
     let f = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = std::io::BufWriter::new(f);
-    let mut failures = 0;
-    for (i, p) in files.iter().enumerate() {
-        let (width, height, hands) = match RgbImage::open(p) {
-            Ok(img) => {
-                let hands = tracker.process(&img)?;
-                (img.width, img.height, hands.iter().map(hand_json).collect::<Vec<_>>())
+    let mut hands = Vec::new();
+    let Some(spec) = &a.video else {
+        for p in &a.images {
+            let img = RgbImage::open(p)?;
+            tracker.process_into(&img, &mut hands)?;
+            let line = json!({"file": p.display().to_string(), "width": img.width, "height": img.height,
+                              "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
+            writeln!(w, "{line}")?;
+            w.flush()?;
+        }
+        eprintln!("wrote {} ({} images)", a.out.display(), a.images.len());
+        return Ok(());
+    };
+    let mut source = diversign_media::open_source_with(spec, a.fps, std::time::Duration::from_secs(1))?;
+    let (mut n, mut failures) = (0usize, 0usize);
+    while a.max_frames.is_none_or(|m| n < m) {
+        let Some(frame) = source.next_frame() else { break };
+        let (width, height) = match &frame.image {
+            Some(img) => {
+                tracker.process_into(img, &mut hands)?;
+                (img.width, img.height)
             }
-            Err(e) if video => {
+            None => {
                 // A bad frame is a frame without hands; tracking restarts after it.
-                eprintln!("warning: frame {i}: {e}");
+                eprintln!("warning: frame {n}: {}", frame.error.as_deref().unwrap_or("no image"));
                 tracker.reset();
+                hands.clear();
                 failures += 1;
-                (0, 0, Vec::new())
+                (0, 0)
             }
-            Err(e) => return Err(e.into()),
         };
-        let line = if video {
-            json!({"frame": i, "file": p.display().to_string(), "width": width, "height": height, "hands": hands})
-        } else {
-            json!({"file": p.display().to_string(), "width": width, "height": height, "hands": hands})
-        };
+        let line = json!({"frame": n, "file": frame.name, "t": frame.t.secs(), "width": width, "height": height,
+                          "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
         writeln!(w, "{line}")?;
         w.flush()?;
+        n += 1;
     }
     if failures > 0 {
         eprintln!("{failures} frame(s) could not be decoded");
     }
-    eprintln!("wrote {} ({} {})", a.out.display(), files.len(), if video { "frames" } else { "images" });
+    eprintln!("wrote {} ({n} frames)", a.out.display());
     Ok(())
 }

@@ -63,6 +63,7 @@ fn video_mode_over_a_frame_folder() {
         std::fs::read_to_string(&out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 5);
     assert_eq!(lines[3]["frame"], 3);
+    assert_eq!(lines[3]["t"].as_f64(), Some(0.1), "frame 3 of a folder at the default 30 fps");
     let counts: Vec<usize> = lines.iter().map(|l| l["hands"].as_array().unwrap().len()).collect();
     assert_eq!(counts, [1, 1, 0, 1, 1]);
 }
@@ -88,7 +89,10 @@ fn bad_images_and_models_give_clear_errors() {
     );
     fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--model", "huge", "--out", o], "--model");
     fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--max-hands", "0", "--out", o], "--max-hands");
-    fail(&["hands", "--video", &fixture("sparrow/peace/0.jpg"), "--out", o], "media stage");
+    fail(&["hands", "--video", "/nonexistent/clip", "--out", o], "no such file or folder");
+    if !cfg!(feature = "video") {
+        fail(&["hands", "--video", "clip.mp4", "--out", o], "GStreamer");
+    }
     fail(&["models", "verify", "--dir", empty.to_str().unwrap()], "diversign models fetch");
 }
 

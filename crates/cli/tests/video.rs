@@ -182,3 +182,24 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
     let secs = recs.last().unwrap()["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();
     assert!((back.len() as f64 - secs * 30.0).abs() <= 3.0, "{} frames for {secs:.2} s", back.len());
 }
+
+#[test]
+fn hands_on_a_video_file_tracks_with_the_containers_timestamps() {
+    let dir = tmp("hands");
+    let out = dir.join("h.jsonl");
+    ok(&[
+        "hands",
+        "--video",
+        video().to_str().unwrap(),
+        "--max-frames",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let l = lines(&out);
+    assert_eq!(l.len(), 30);
+    assert_eq!(l[0]["t"].as_f64(), Some(0.08), "PTS of the first frame");
+    assert_eq!((l[0]["width"].as_u64(), l[0]["height"].as_u64()), (Some(640), Some(360)));
+    let with_hand = l.iter().filter(|r| r["hands"].as_array().is_some_and(|h| h.len() == 1)).count();
+    assert!(with_hand >= 28, "{with_hand}/30 frames with the hand");
+}
