@@ -249,6 +249,34 @@ unsafe fn gather8_avx2(src: Src, xs: &[i32], ys: &[i32], out: &mut [f32]) -> boo
     true
 }
 
+/// Reads one byte per cache line of the image rows and columns the crop will sample (the bounding
+/// box of `corners`, in 1/32 pixels), front to back: after a model run the frame is out of the
+/// caches, and a sequential sweep the hardware prefetches is much cheaper than the same lines
+/// fetched one miss at a time by the crop's scattered reads.
+fn warm_rows(img: &RgbImage, corners: [(f64, f64); 4]) {
+    let t = TAB as f64;
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for (x, y) in corners {
+        (x0, y0, x1, y1) = (x0.min(x / t), y0.min(y / t), x1.max(x / t), y1.max(y / t));
+    }
+    let (w, h) = (img.width as f64, img.height as f64);
+    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+        return;
+    }
+    let (cx0, cx1) = ((x0 - 1.0).clamp(0.0, w) as usize, (x1 + 2.0).clamp(0.0, w) as usize);
+    let (cy0, cy1) = ((y0 - 1.0).clamp(0.0, h) as usize, (y1 + 2.0).clamp(0.0, h) as usize);
+    let stride = img.width as usize * 3;
+    let mut acc = 0u8;
+    for y in cy0..cy1 {
+        if let Some(row) = img.data.get(y * stride + cx0 * 3..y * stride + cx1 * 3) {
+            for b in row.iter().step_by(64) {
+                acc ^= *b;
+            }
+        }
+    }
+    std::hint::black_box(acc);
+}
+
 /// [`crop_to_tensor`], with the AVX2 path on or off (`simd`; off is the reference).
 fn crop_impl(
     img: &RgbImage,
@@ -274,6 +302,15 @@ fn crop_impl(
     let data = &img.data;
     // Coordinates far outside are clamped so that the integer maths cannot overflow.
     let lim = (16.0 * (w.max(h) as f64 + out_w as f64 + out_h as f64)) * t;
+    warm_rows(
+        img,
+        [
+            (ox, oy),
+            (ox + ax * out_w as f64, oy + ay * out_w as f64),
+            (ox + bx * out_h as f64, oy + by * out_h as f64),
+            (ox + ax * out_w as f64 + bx * out_h as f64, oy + ay * out_w as f64 + by * out_h as f64),
+        ],
+    );
     let px = |x: i32, y: i32, ch: usize| -> i32 {
         match border {
             Border::Zero => {
