@@ -229,7 +229,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     println!(
         "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
         a.perception.model,
-        a.perception.threads,
+        if backend == "tract" { 1 } else { a.perception.threads },
         a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY)
     );
     println!(
