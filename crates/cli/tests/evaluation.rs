@@ -47,34 +47,38 @@ fn surfacing_confirmation_sweep_has_the_papers_shape() {
     let png = std::fs::read(out.join("sweep.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // Bad parameters are clear errors.
-    let o = run(&[
-        "sweep",
-        "--log",
-        &data("sessions/real/recognitions.jsonl"),
-        "--trials",
-        &data("sessions/real/trials.csv"),
-        "--param",
-        "confirm.Jump",
-        "--grid",
-        "0:1:0.1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("Jump"));
-    let o = run(&[
-        "sweep",
-        "--log",
-        &data("sessions/example/recognitions.jsonl"),
-        "--trials",
-        &data("sessions/example/trials.csv"),
-        "--param",
-        "gate",
-        "--grid",
-        "0.5:1:0.1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("candidate"));
+    fail(
+        &[
+            "sweep",
+            "--log",
+            &data("sessions/real/recognitions.jsonl"),
+            "--trials",
+            &data("sessions/real/trials.csv"),
+            "--param",
+            "confirm.Jump",
+            "--grid",
+            "0:1:0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "Jump",
+    );
+    fail(
+        &[
+            "sweep",
+            "--log",
+            &data("sessions/example/recognitions.jsonl"),
+            "--trials",
+            &data("sessions/example/trials.csv"),
+            "--param",
+            "gate",
+            "--grid",
+            "0.5:1:0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "candidate",
+    );
 }
 
 #[test]

@@ -54,8 +54,7 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
         text.lines().count()
     );
     // A second run does not overwrite a recording.
-    let o = run(&["run", "--source", &playlist, "--record", rec.to_str().unwrap()]);
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("already holds a recording"));
+    fail(&["run", "--source", &playlist, "--record", rec.to_str().unwrap()], "already holds a recording");
 }
 
 #[test]
@@ -114,12 +113,8 @@ fn corrupt_frames_and_bad_sources() {
     );
     if !cfg!(feature = "video") {
         for args in [["--annotate", "out.mp4"], ["--show", "autovideosink"]] {
-            let o = run(&["run", "--source", good.to_str().unwrap(), args[0], args[1]]);
-            let err = String::from_utf8_lossy(&o.stderr);
-            assert!(!o.status.success() && err.contains("--features video"), "{err}");
+            fail(&["run", "--source", good.to_str().unwrap(), args[0], args[1]], "--features video");
         }
     }
-    let o = run(&["run", "--source", good.to_str().unwrap(), "--diver", "tallest"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("--diver \"tallest\""), "{err}");
+    fail(&["run", "--source", good.to_str().unwrap(), "--diver", "tallest"], "--diver \"tallest\"");
 }

@@ -1,17 +1,13 @@
 //! End-to-end test of `diversign sim` on the bundled script.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
+use common::*;
 
 #[test]
 fn bundled_script_completes_every_task_in_the_right_direction() {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sim/demo.json");
-    let out = std::env::temp_dir().join(format!("diversign-sim-{}", std::process::id()));
-    let o = Command::new(env!("CARGO_BIN_EXE_diversign"))
-        .args(["sim", "--script", script.to_str().unwrap(), "--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = root().join("data/sim/demo.json");
+    let out = tmp("sim");
+    ok(&["sim", "--script", script.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let tasks = report.as_array().unwrap();
@@ -21,13 +17,7 @@ fn bundled_script_completes_every_task_in_the_right_direction() {
     }
     let track = tasks.iter().find(|t| t["command"] == "track").unwrap();
     assert!(track["mean_tracking_error_px"].as_f64().unwrap() < 40.0, "{track}");
-    let cmds = std::fs::read_to_string(out.join("commands.jsonl")).unwrap();
-    let names: Vec<String> = cmds
-        .lines()
-        .map(|l| {
-            serde_json::from_str::<serde_json::Value>(l).unwrap()["command"].as_str().unwrap().to_string()
-        })
-        .collect();
+    let names: Vec<String> = commands(&out.join("commands.jsonl")).into_iter().map(|c| c.1).collect();
     assert_eq!(
         names,
         [
@@ -50,9 +40,5 @@ fn bundled_script_completes_every_task_in_the_right_direction() {
     // A bad script is a clear error.
     let bad = out.join("bad.json");
     std::fs::write(&bad, r#"{"duration_s": 5, "diver": {"x": 3, "y": 0, "depth": 5}, "gestures": [{"at": 1, "gesture": "Wave", "for": 1}]}"#).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_diversign"))
-        .args(["sim", "--script", bad.to_str().unwrap(), "--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("Wave"));
+    fail(&["sim", "--script", bad.to_str().unwrap(), "--out", out.to_str().unwrap()], "Wave");
 }

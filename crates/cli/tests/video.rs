@@ -149,12 +149,11 @@ fn annotated_video_files_and_the_live_window() {
     }
     // An output that cannot be written, and a window sink that does not exist: errors naming them.
     let bad = dir.join("no/such/folder/out.mp4");
-    let o = run(&["run", "--source", video().to_str().unwrap(), "--annotate", bad.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("no/such/folder/out.mp4"), "{err}");
-    let o = run(&["run", "--source", video().to_str().unwrap(), "--show", "nosuchsink"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("nosuchsink"), "{err}");
+    fail(
+        &["run", "--source", video().to_str().unwrap(), "--annotate", bad.to_str().unwrap()],
+        "no/such/folder/out.mp4",
+    );
+    fail(&["run", "--source", video().to_str().unwrap(), "--show", "nosuchsink"], "nosuchsink");
 }
 
 #[test]

@@ -6,6 +6,25 @@ use diversign_hands::backend::{Backend, TractBackend};
 use diversign_hands::models;
 use std::path::Path;
 
+/// The four models and how many outputs each has.
+const MODELS: [(&str, usize); 4] = [
+    ("palm_detection_full", 2),
+    ("palm_detection_lite", 2),
+    ("hand_landmark_full", 4),
+    ("hand_landmark_lite", 4),
+];
+
+/// The fixed input the reference script used, `n` values.
+fn reference_input(n: usize) -> Vec<f32> {
+    (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect()
+}
+
+/// (largest |ours − LiteRT's|, the reference's largest magnitude, at least 1).
+fn worst_and_scale(ours: &[f32], want: &[f32]) -> (f32, f32) {
+    let worst = ours.iter().zip(want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    (worst, want.iter().fold(1f32, |m, v| m.max(v.abs())))
+}
+
 fn litert(name: &str, k: usize) -> Vec<f32> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/litert/{name}.out{k}.f32"));
     std::fs::read(&p).unwrap().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
@@ -15,25 +34,18 @@ fn litert(name: &str, k: usize) -> Vec<f32> {
 fn tract_matches_litert_on_all_four_models() {
     let dir = models::default_dir();
     models::verify(&dir).unwrap_or_else(|e| panic!("{e}"));
-    for (name, n_out) in [
-        ("palm_detection_full", 2),
-        ("palm_detection_lite", 2),
-        ("hand_landmark_full", 4),
-        ("hand_landmark_lite", 4),
-    ] {
+    for (name, n_out) in MODELS {
         let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
         let mut b = TractBackend::from_bytes(&bytes).unwrap();
         let n: usize = b.input_shape().iter().product();
-        // The same input pattern as the reference script.
-        let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
+        let input = reference_input(n);
         let mut out = Vec::new();
         b.run(&input, &mut out).unwrap();
         assert_eq!(out.len(), n_out, "{name}: outputs");
         for (k, o) in out.iter().enumerate() {
             let want = litert(name, k);
             assert_eq!(o.len(), want.len(), "{name} output {k}: length");
-            let scale = want.iter().fold(1f32, |m, v| m.max(v.abs()));
-            let worst = o.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+            let (worst, scale) = worst_and_scale(o, &want);
             eprintln!(
                 "{name} output {k}: {} values, max |tract − LiteRT| = {worst:.3e} (scale {scale:.1})",
                 o.len()
@@ -50,25 +62,19 @@ fn litert_backend_reproduces_litert_exactly() {
     // The LiteRT runtime is part of the set-up (`diversign models fetch`); this test needs it.
     let lib = models::litert_library(&dir).unwrap_or_else(|e| panic!("{e}"));
     let rt = diversign_hands::litert::LiteRt::load(&lib).unwrap();
-    for (name, n_out) in [
-        ("palm_detection_full", 2),
-        ("palm_detection_lite", 2),
-        ("hand_landmark_full", 4),
-        ("hand_landmark_lite", 4),
-    ] {
+    for (name, n_out) in MODELS {
         let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
         for threads in [1, 2] {
             let mut b = diversign_hands::litert::LiteRtBackend::new(&rt, &bytes, threads).unwrap();
             assert_eq!(b.name(), "litert");
             let n: usize = b.input_shape().iter().product();
-            let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
+            let input = reference_input(n);
             let mut out = Vec::new();
             b.run(&input, &mut out).unwrap();
             assert_eq!(out.len(), n_out, "{name}");
             for (k, o) in out.iter().enumerate() {
                 let want = litert(name, k);
-                let worst = o.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-                let scale = want.iter().fold(1f32, |m, v| m.max(v.abs()));
+                let (worst, scale) = worst_and_scale(o, &want);
                 // The Python reference ran LiteRT 2.3.0; ours is 2.2.0 with the same XNNPACK path.
                 assert!(
                     worst <= 1e-5 * scale,
