@@ -66,8 +66,6 @@ fn images_under(dir: &Path) -> Result<Vec<PathBuf>> {
 struct Run {
     /// Per-frame totals, ms, pooled over all rounds.
     totals: Vec<f64>,
-    /// Median of each round, ms.
-    round_medians: Vec<f64>,
     stages: Vec<Vec<Duration>>,
     decode: f64,
     palm_frames: usize,
@@ -117,7 +115,6 @@ impl Ours {
         }
         run.totals.extend(this.iter().map(|d| d.as_secs_f64() * 1e3));
         let m = median_ms(&this);
-        run.round_medians.push(m);
         Ok(m)
     }
 }
@@ -249,13 +246,8 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         p.redetect_every = Some(sc.redetect_every);
         let mode = if sc.static_mode { "image" } else { "video" };
         let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
-        let mut r = Run {
-            totals: Vec::new(),
-            round_medians: Vec::new(),
-            stages: vec![Vec::new(); 6],
-            decode: ours.decode,
-            palm_frames: 0,
-        };
+        let mut r =
+            Run { totals: Vec::new(), stages: vec![Vec::new(); 6], decode: ours.decode, palm_frames: 0 };
         let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
         for _ in 0..a.rounds.max(1) {
             let m_ours = ours.pass(&mut r)?;
@@ -354,24 +346,11 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         }
         None => fixtures().join("landmarker_test_video").display().to_string(),
     };
-    let args = crate::run::RunArgs {
-        source: source.clone(),
-        fps: a.fps,
-        stall_timeout: 1.0,
-        max_frames: None,
-        pace: true,
-        refset: None,
-        vocabulary: None,
-        condition: "full".into(),
-        vehicle: "log:/dev/null".into(),
-        record: None,
-        detect_on: "Surfacing".into(),
-        annotate: None,
-        annotate_width: 960,
-        show: None,
-        diver: "largest-pair".into(),
-        perception: a.perception.clone(),
-    };
+    let mut args = crate::run::RunArgs::defaults(&source)?;
+    args.fps = a.fps;
+    args.pace = true;
+    args.vehicle = "log:/dev/null".into();
+    args.perception = a.perception.clone();
     let (_, ours) = crate::run::run_measured(args)?;
     if ours.is_empty() {
         bail!("{source}: no frames");

@@ -2,7 +2,6 @@
 //! session run through the whole pipeline into the simulator (recorded), then the real-clip
 //! sessions replayed under the four conditions, and one HTML report.
 
-use crate::hands::PerceptionArgs;
 use crate::replay::{run_replay, ReplayArgs};
 use crate::run::RunArgs;
 use anyhow::{Context, Result};
@@ -109,35 +108,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
     }
     println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", data.join("demo/session.txt").display());
-    let perception = PerceptionArgs {
-        max_hands: 2,
-        model: "full".into(),
-        backend: "auto".into(),
-        min_detection_confidence: 0.5,
-        min_tracking_confidence: 0.5,
-        models: None,
-        threads: std::thread::available_parallelism().map(|n| n.get().min(4)).unwrap_or(1),
-        redetect_every: None,
-        parallel_hands: false,
-    };
-    let cmds = crate::run::run(RunArgs {
-        source: format!("playlist:{}", data.join("demo/session.txt").display()),
-        fps: 10.0,
-        stall_timeout: 1.0,
-        max_frames: None,
-        pace: false,
-        refset: None,
-        vocabulary: None,
-        condition: "full".into(),
-        vehicle: "sim".into(),
-        record: Some(rec.clone()),
-        detect_on: "Surfacing".into(),
-        annotate: Some(annotated.clone()),
-        annotate_width: 480,
-        diver: "largest-pair".into(),
-        show: None,
-        perception,
-    })?;
+    let mut args = RunArgs::defaults(&format!("playlist:{}", data.join("demo/session.txt").display()))?;
+    args.fps = 10.0;
+    args.vehicle = "sim".into();
+    args.record = Some(rec.clone());
+    args.annotate = Some(annotated.clone());
+    args.annotate_width = 480;
+    let cmds = crate::run::run(args)?;
     plot_run(&rec)?;
     key_frames(&annotated, &rec.join("frames-at-commands"), &cmds)?;
     println!("\ncommands:");

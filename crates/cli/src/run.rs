@@ -73,6 +73,19 @@ pub struct RunArgs {
     pub perception: PerceptionArgs,
 }
 
+impl RunArgs {
+    /// `diversign run --source SOURCE` with every other flag at its command-line default (one
+    /// place for the defaults: clap's).
+    pub fn defaults(source: &str) -> Result<RunArgs> {
+        #[derive(clap::Parser)]
+        struct Cmd {
+            #[command(flatten)]
+            args: RunArgs,
+        }
+        Ok(<Cmd as clap::Parser>::try_parse_from(["run", "--source", source])?.args)
+    }
+}
+
 /// File name of the annotated frame at `t` seconds (milliseconds, zero-padded so names sort by time).
 pub fn annotated_file(t: f64) -> String {
     format!("{:08}.jpg", (t * 1e3).round() as i64)
@@ -202,7 +215,7 @@ pub type Commands = Vec<(f64, String)>;
 pub const RUN_REDETECT_EVERY: u32 = 5;
 
 /// Runs `diversign run`; returns the commands issued.
-pub fn run(a: RunArgs) -> Result<Vec<(f64, String)>> {
+pub fn run(a: RunArgs) -> Result<Commands> {
     Ok(run_measured(a)?.0)
 }
 
@@ -406,13 +419,12 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     Ok((commands, lat.total.get(1..).unwrap_or(&[]).to_vec()))
 }
 
-/// Where annotated frames go: a folder of JPEGs, a video file, a live window.
+/// Where annotated frames go: a folder of JPEGs, and GStreamer writers (a video file, a live
+/// window).
 struct Outputs {
     dir: Option<PathBuf>,
     #[cfg(feature = "video")]
-    file: Option<diversign_media::video_out::VideoWriter>,
-    #[cfg(feature = "video")]
-    show: Option<diversign_media::video_out::VideoWriter>,
+    videos: Vec<diversign_media::video_out::VideoWriter>,
 }
 
 impl Outputs {
@@ -437,18 +449,23 @@ impl Outputs {
             }
             _ => None,
         };
+        #[cfg(feature = "video")]
+        let videos = {
+            use diversign_media::video_out::VideoWriter;
+            let file = video_file.map(VideoWriter::file).transpose()?;
+            let show = a.show.as_deref().map(VideoWriter::display).transpose()?;
+            file.into_iter().chain(show).collect()
+        };
         Ok(Outputs {
             dir,
             #[cfg(feature = "video")]
-            file: video_file.map(diversign_media::video_out::VideoWriter::file).transpose()?,
-            #[cfg(feature = "video")]
-            show: a.show.as_deref().map(diversign_media::video_out::VideoWriter::display).transpose()?,
+            videos,
         })
     }
 
     fn wanted(&self) -> bool {
         #[cfg(feature = "video")]
-        if self.file.is_some() || self.show.is_some() {
+        if !self.videos.is_empty() {
             return true;
         }
         self.dir.is_some()
@@ -459,13 +476,8 @@ impl Outputs {
             annotate::write_jpeg(img, &d.join(annotated_file(t.secs())))?;
         }
         #[cfg(feature = "video")]
-        {
-            if let Some(f) = &mut self.file {
-                f.push(img, t)?;
-            }
-            if let Some(s) = &mut self.show {
-                s.push(img, t)?;
-            }
+        for v in &mut self.videos {
+            v.push(img, t)?;
         }
         Ok(())
     }
@@ -473,13 +485,8 @@ impl Outputs {
     /// Completes the video file (the window just closes).
     fn finish(self) -> Result<()> {
         #[cfg(feature = "video")]
-        {
-            if let Some(f) = self.file {
-                f.finish()?;
-            }
-            if let Some(s) = self.show {
-                s.finish()?;
-            }
+        for v in self.videos {
+            v.finish()?;
         }
         Ok(())
     }

@@ -48,7 +48,7 @@ pub enum Selection {
 }
 
 impl Selection {
-    /// Parses `confidence` or `largest-pair`.
+    /// Parses `confidence` or `largest-pair` (also `largest`).
     pub fn parse(s: &str) -> Option<Selection> {
         match s {
             "confidence" => Some(Selection::Confidence),
@@ -174,15 +174,9 @@ pub fn select_largest_pair(
     (new, keep_tracked)
 }
 
-/// Keeps `rects` free of overlaps above the threshold: each new rect replaces the ones it overlaps.
-pub fn associate(rects: impl IntoIterator<Item = NormRect>) -> Vec<NormRect> {
-    let mut out = Vec::new();
-    associate_into(&mut out, rects);
-    out
-}
-
-/// [`associate`] into `out` (cleared first), reusing its buffer.
-pub fn associate_into(out: &mut Vec<NormRect>, rects: impl IntoIterator<Item = NormRect>) {
+/// Fills `out` (cleared first, its buffer reused) with `rects` kept free of overlaps above the
+/// threshold: each new rect replaces the ones it overlaps.
+pub fn associate(out: &mut Vec<NormRect>, rects: impl IntoIterator<Item = NormRect>) {
     out.clear();
     for r in rects {
         out.retain(|e| e.iou(&r) <= ASSOCIATION_IOU);
@@ -295,7 +289,7 @@ impl HandTracker {
         }
         let s = Instant::now();
         let mut rects = std::mem::take(&mut self.rects);
-        associate_into(&mut rects, palm_rects.drain(..).chain(prev.drain(..)));
+        associate(&mut rects, palm_rects.drain(..).chain(prev.drain(..)));
         t.post += s.elapsed();
         let min_presence = self.options.min_tracking_confidence;
         match (&mut self.pair, rects.as_slice()) {

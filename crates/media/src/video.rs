@@ -82,7 +82,8 @@ pub struct GstSource {
     stalled_since: Option<Instant>,
 }
 
-fn bus_error(p: &gst::Pipeline) -> Option<String> {
+/// The first error message waiting on the pipeline's bus, with its debug details.
+pub(crate) fn bus_error(p: &gst::Pipeline) -> Option<String> {
     let bus = p.bus()?;
     while let Some(m) = bus.pop_filtered(&[gst::MessageType::Error]) {
         if let gst::MessageView::Error(e) = m.view() {

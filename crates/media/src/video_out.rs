@@ -6,6 +6,7 @@
 //! holding up the pipeline; a file applies back-pressure so that no frame is lost.
 
 use crate::source::MediaError;
+use crate::video::bus_error;
 use crate::VIDEO_EXTENSIONS;
 use diversign_core::Timestamp;
 use diversign_hands::image::RgbImage;
@@ -19,9 +20,9 @@ pub struct VideoWriter {
     name: String,
     pipeline: gst::Pipeline,
     src: gst_app::AppSrc,
-    /// Output size, fixed by the first frame (rounded up to even).
-    size: Option<(u32, u32)>,
-    first_us: Option<i64>,
+    /// Set by the first frame: its time (time 0 of the output, µs) and the output size (the
+    /// first frame's, rounded up to even).
+    first: Option<(i64, u32, u32)>,
     last_pts: Option<u64>,
     finished: bool,
 }
@@ -71,7 +72,7 @@ impl VideoWriter {
             let _ = pipeline.set_state(gst::State::Null);
             return Err(bad(why));
         }
-        Ok(VideoWriter { name, pipeline, src, size: None, first_us: None, last_pts: None, finished: false })
+        Ok(VideoWriter { name, pipeline, src, first: None, last_pts: None, finished: false })
     }
 
     /// Sends one frame shown at `t` (source time; the first frame is time 0 of the output).
@@ -80,17 +81,18 @@ impl VideoWriter {
         if let Some(e) = bus_error(&self.pipeline) {
             return Err(bad(e));
         }
-        let (w, h) = *self.size.get_or_insert(((img.width + 1) & !1, (img.height + 1) & !1));
-        if self.first_us.is_none() {
+        let src = &self.src;
+        let (first, w, h) = *self.first.get_or_insert_with(|| {
+            let (w, h) = ((img.width + 1) & !1, (img.height + 1) & !1);
             let caps = gst::Caps::builder("video/x-raw")
                 .field("format", "RGB")
                 .field("width", w as i32)
                 .field("height", h as i32)
                 .field("framerate", gst::Fraction::new(0, 1))
                 .build();
-            self.src.set_caps(Some(&caps));
-        }
-        let first = *self.first_us.get_or_insert(t.0);
+            src.set_caps(Some(&caps));
+            (t.0, w, h)
+        });
         let mut pts = ((t.0 - first).max(0) as u64) * 1000;
         // Timestamps must increase; a repeated or earlier time is nudged one microsecond on.
         if let Some(last) = self.last_pts {
@@ -137,15 +139,6 @@ impl VideoWriter {
 impl Drop for VideoWriter {
     fn drop(&mut self) {
         let _ = self.close();
-    }
-}
-
-fn bus_error(p: &gst::Pipeline) -> Option<String> {
-    let bus = p.bus()?;
-    let m = bus.pop_filtered(&[gst::MessageType::Error])?;
-    match m.view() {
-        gst::MessageView::Error(e) => Some(e.error().to_string()),
-        _ => None,
     }
 }
 
