@@ -17,22 +17,30 @@ fn col(csv: &str, name: &str) -> Vec<f64> {
     lines.map(|l| l.split(',').nth(k).unwrap().parse::<f64>().unwrap_or(f64::NAN)).collect()
 }
 
+/// `diversign sweep` over the bundled session `session` (its recognitions and trials).
+fn sweep_args(session: &str, param: &str, grid: &str, out: &Path) -> Vec<String> {
+    let f = |name: &str| data(&format!("sessions/{session}/{name}"));
+    [
+        "sweep",
+        "--log",
+        &f("recognitions.jsonl"),
+        "--trials",
+        &f("trials.csv"),
+        "--param",
+        param,
+        "--grid",
+        grid,
+    ]
+    .into_iter()
+    .map(String::from)
+    .chain(["--out".to_string(), out.display().to_string()])
+    .collect()
+}
+
 #[test]
 fn surfacing_confirmation_sweep_has_the_papers_shape() {
     let out = tmp("sweep");
-    let csv = ok(&[
-        "sweep",
-        "--log",
-        &data("sessions/real/recognitions.jsonl"),
-        "--trials",
-        &data("sessions/real/trials.csv"),
-        "--param",
-        "confirm.Surfacing",
-        "--grid",
-        "0:3:0.1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let csv = ok(&strs(&sweep_args("real", "confirm.Surfacing", "0:3:0.1", &out)));
     let values = col(&csv, "value");
     assert_eq!(values.len(), 31);
     let ft = col(&csv, "false_trigger");
@@ -47,38 +55,8 @@ fn surfacing_confirmation_sweep_has_the_papers_shape() {
     let png = std::fs::read(out.join("sweep.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // Bad parameters are clear errors.
-    fail(
-        &[
-            "sweep",
-            "--log",
-            &data("sessions/real/recognitions.jsonl"),
-            "--trials",
-            &data("sessions/real/trials.csv"),
-            "--param",
-            "confirm.Jump",
-            "--grid",
-            "0:1:0.1",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        "Jump",
-    );
-    fail(
-        &[
-            "sweep",
-            "--log",
-            &data("sessions/example/recognitions.jsonl"),
-            "--trials",
-            &data("sessions/example/trials.csv"),
-            "--param",
-            "gate",
-            "--grid",
-            "0.5:1:0.1",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        "candidate",
-    );
+    fail(&strs(&sweep_args("real", "confirm.Jump", "0:1:0.1", &out)), "Jump");
+    fail(&strs(&sweep_args("example", "gate", "0.5:1:0.1", &out)), "candidate");
 }
 
 #[test]

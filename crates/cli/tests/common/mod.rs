@@ -10,6 +10,11 @@ pub fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_diversign")).args(args).output().unwrap()
 }
 
+/// Borrowed views of owned arguments, for [`run`], [`ok`] and [`fail`].
+pub fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
 /// Runs `args`, asserts success, returns stdout.
 pub fn ok(args: &[&str]) -> String {
     let o = run(args);
