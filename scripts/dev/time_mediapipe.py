@@ -6,7 +6,8 @@ Usage:
   python time_mediapipe.py {video|image} MAX_HANDS FILE...   -> prints one JSON object
   python time_mediapipe.py serve                             -> one JSON request per stdin line,
       {"mode": "video"|"image", "max_hands": N, "files": [...]}, one JSON answer per stdout line,
-      {"frames", "times_ms": [...], "median_ms", "hands"}. `diversign bench hands` uses this to
+      {"frames", "times_ms": [...], "median_ms", "hands"}, after a first line {"ready": true} once
+      the imports are done. `diversign bench hands` uses this to
       alternate rounds of MediaPipe and diversign on the same frames in the same run.
 Each timing pass builds a fresh graph (like diversign's tracker reset), warms it on the first frame
 with a throw-away graph, then times every frame. Needs a Python with mediapipe==0.10.14 and opencv.
@@ -46,6 +47,8 @@ def time_pass(mode, max_hands, files):
 
 
 if sys.argv[1] == "serve":
+    # Say when the imports are done, so that the caller's timing never overlaps our start-up.
+    print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         if not line.strip():
             continue

@@ -28,7 +28,7 @@ pub struct BenchHandsArgs {
     /// Rounds per scenario. Each round times one pass of diversign and then one pass of MediaPipe
     /// on the same frames, so that both see the same machine load; the ratio is the median of the
     /// rounds' ratios.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 9)]
     pub rounds: usize,
     #[command(flatten)]
     pub perception: PerceptionArgs,
@@ -69,6 +69,8 @@ struct Run {
     stages: Vec<Vec<Duration>>,
     decode: f64,
     palm_frames: usize,
+    /// Per frame, the total minus the stages' sum: time no stage accounts for.
+    gap: Vec<Duration>,
 }
 
 /// Decoded frames and a tracker, kept across rounds so that rounds time only `process()`.
@@ -97,19 +99,23 @@ impl Ours {
 
     /// One pass over the frames from a reset tracker; appends to `run`, returns the pass median.
     fn pass(&mut self, run: &mut Run) -> Result<f64> {
-        self.tracker.reset();
         let mut this = Vec::with_capacity(self.imgs.len());
         let mut hands = Vec::new();
+        // Warm-up on the first frame, not counted, then a fresh start: what the MediaPipe timer
+        // does with its throw-away graph, so both sides start a pass from the same state.
+        self.tracker.reset();
+        self.tracker.process_into(&self.imgs[0], &mut hands)?;
+        self.tracker.reset();
         for img in &self.imgs {
             let s = Instant::now();
             self.tracker.process_into(img, &mut hands)?;
-            this.push(s.elapsed());
+            let total = s.elapsed();
+            this.push(total);
             let t = self.tracker.times;
             run.palm_frames += t.palm_ran as usize;
-            for (k, d) in [t.palm_prep, t.palm_model, t.palm_post, t.crop, t.landmark_model, t.post]
-                .into_iter()
-                .enumerate()
-            {
+            let stages = [t.palm_prep, t.palm_model, t.palm_post, t.crop, t.landmark_model, t.post];
+            run.gap.push(total.saturating_sub(stages.iter().sum()));
+            for (k, d) in stages.into_iter().enumerate() {
                 run.stages[k].push(d);
             }
         }
@@ -138,7 +144,13 @@ impl MediaPipe {
             .spawn()
             .with_context(|| format!("running {python} {}", script.display()))?;
         let stdin = child.stdin.take().context("MediaPipe stdin")?;
-        let stdout = std::io::BufReader::new(child.stdout.take().context("MediaPipe stdout")?);
+        let mut stdout = std::io::BufReader::new(child.stdout.take().context("MediaPipe stdout")?);
+        // Wait for its imports (seconds of CPU) to finish before timing anything.
+        let mut line = String::new();
+        std::io::BufRead::read_line(&mut stdout, &mut line).context("reading the MediaPipe timer")?;
+        if !line.contains("\"ready\"") {
+            bail!("MediaPipe timer did not start (see its error above): {:?}", line.trim());
+        }
         Ok(MediaPipe { child, stdin, stdout })
     }
 
@@ -246,8 +258,13 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         p.redetect_every = Some(sc.redetect_every);
         let mode = if sc.static_mode { "image" } else { "video" };
         let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
-        let mut r =
-            Run { totals: Vec::new(), stages: vec![Vec::new(); 6], decode: ours.decode, palm_frames: 0 };
+        let mut r = Run {
+            totals: Vec::new(),
+            stages: vec![Vec::new(); 6],
+            decode: ours.decode,
+            palm_frames: 0,
+            gap: Vec::new(),
+        };
         let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
         for _ in 0..a.rounds.max(1) {
             let m_ours = ours.pass(&mut r)?;
@@ -301,6 +318,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         for (n, v) in names.iter().zip(r.stages.iter()) {
             details.push_str(&format!("  {n:<18} {:.3}\n", median_ms(v)));
         }
+        details.push_str(&format!("  {:<18} {:.3}\n", "outside the stages", median_ms(&r.gap)));
     }
     print!("{details}");
     if a.mediapipe_python.is_none() {
