@@ -408,10 +408,14 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         }
     }
     eprintln!(
-        "run: {n} frames in {:.1} s ({} dropped by the source); {}; vehicle: {}",
+        "run: {n} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
         start.elapsed().as_secs_f64(),
         source.dropped(),
-        commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" "),
+        if commands.is_empty() {
+            "none".to_string()
+        } else {
+            commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" ")
+        },
         sink.describe()
     );
     eprintln!("{}", lat.report());
