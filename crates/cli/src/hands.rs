@@ -93,6 +93,11 @@ pub struct PerceptionArgs {
     /// Run two hands' landmark models side by side (two extra single-threaded models).
     #[arg(long)]
     pub parallel_hands: bool,
+    /// Leave the inference threads to the OS scheduler. By default the thread that runs the
+    /// graph and LiteRT's worker threads are pinned to separate CPUs: between a live camera's
+    /// frames the scheduler otherwise stacks them on one CPU (2× slower frames, README **Speed**).
+    #[arg(long)]
+    pub no_pin: bool,
 }
 
 impl PerceptionArgs {
@@ -128,7 +133,13 @@ impl PerceptionArgs {
             parallel_hands: self.parallel_hands,
             selection: Default::default(),
         };
-        Ok(diversign_hands::open(&dir, kind, backend, options)?)
+        let mut tracker = diversign_hands::open(&dir, kind, backend, options)?;
+        if !self.no_pin {
+            if let Err(e) = tracker.pin_threads() {
+                eprintln!("warning: {e}; the inference threads are left to the scheduler");
+            }
+        }
+        Ok(tracker)
     }
 }
 

@@ -246,7 +246,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
             Recorder::create(
                 d,
                 &json!({"source": a.source, "fps": a.fps, "condition": a.condition, "vehicle": a.vehicle,
-                        "refset": a.refset, "backend": tracker.backend_name(), "max_hands": a.perception.max_hands,
+                        "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
                         "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver}),
             )
             .with_context(|| format!("recording into {}", d.display()))?,
@@ -254,7 +254,14 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         None => None,
     };
     let mut outputs = Outputs::open(&a)?;
-    eprintln!("run: {} → {} backend → {} → {}", a.source, tracker.backend_name(), condition, sink.describe());
+    let pinned = tracker.pinned().map(|p| format!(" ({p})")).unwrap_or_default();
+    eprintln!(
+        "run: {} → {} backend{pinned} → {} → {}",
+        a.source,
+        tracker.backend_name(),
+        condition,
+        sink.describe()
+    );
     let (mut out, mut commands) = (Vec::new(), Vec::new());
     let start = Instant::now();
     let mut paced: Option<(diversign_core::Timestamp, Instant)> = None;

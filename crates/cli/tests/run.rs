@@ -48,7 +48,14 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     assert!(!partial.is_empty() && partial.len() < live.len());
     assert_eq!(&live[..partial.len()], &partial[..]);
     // Config and states are recorded.
-    assert!(rec.join("config.json").exists());
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("config.json")).unwrap()).unwrap();
+    // With LiteRT on two or more CPUs, each model's worker thread is pinned apart from the graph.
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    if config["backend"] == "litert" && cpus >= 2 {
+        let pinned = config["pinned"].as_str().unwrap_or_default();
+        assert!(pinned.starts_with("graph thread on CPU") && pinned.contains("2 worker(s)"), "{config}");
+    }
     assert_eq!(
         std::fs::read_to_string(rec.join("states.jsonl")).unwrap().lines().count(),
         text.lines().count()

@@ -2,6 +2,7 @@
 //! Rust on the original model files — palm detection, rotated hand ROI, 21 landmarks, world
 //! landmarks, handedness and ROI-from-landmarks tracking, for up to two hands.
 
+pub mod affinity;
 pub mod backend;
 pub mod image;
 pub mod landmark;
@@ -109,10 +110,22 @@ pub fn open(
     };
     let kind = resolve_backend(dir, backend);
     let threads = options.threads.max(1);
+    // The worker threads each model's runtime starts, so that `HandTracker::pin_threads` can
+    // keep them on CPUs of their own.
+    let t0 = affinity::threads();
     let p = load_backend(dir, palm, kind, threads)?;
+    let t1 = affinity::threads();
     let l = load_backend(dir, lm, kind, threads)?;
+    let t2 = affinity::threads();
+    let workers = match kind {
+        BackendKind::LiteRt if threads > 1 => {
+            vec![affinity::new_workers(&t0, &t1), affinity::new_workers(&t1, &t2)]
+        }
+        _ => Vec::new(),
+    };
     let mut t =
-        tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options);
+        tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options)
+            .with_workers(workers);
     if options.parallel_hands && options.max_hands >= 2 && kind == BackendKind::LiteRt {
         let a = landmark::HandLandmarker::new(load_backend(dir, lm, kind, 1)?)?;
         let b = landmark::HandLandmarker::new(load_backend(dir, lm, kind, 1)?)?;

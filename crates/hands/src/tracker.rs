@@ -120,6 +120,10 @@ pub struct HandTracker {
     detect_now: bool,
     /// Stage timings of the last frame.
     pub times: StageTimes,
+    /// The runtime's worker threads, one list per model (palm, landmark), for `pin_threads`.
+    workers: Vec<Vec<i32>>,
+    /// What `pin_threads` did.
+    pinned: Option<crate::affinity::Pinned>,
 }
 
 /// Size of a rect in pixels: the geometric mean of its sides.
@@ -198,7 +202,29 @@ impl HandTracker {
             since_detection: 0,
             detect_now: false,
             times: StageTimes::default(),
+            workers: Vec::new(),
+            pinned: None,
         }
+    }
+
+    /// Records the runtime's worker threads, one list per model (see [`crate::affinity`]).
+    pub fn with_workers(mut self, workers: Vec<Vec<i32>>) -> Self {
+        self.workers = workers;
+        self
+    }
+
+    /// Pins the models' worker threads to CPUs of their own and, from then on, holds the thread
+    /// that calls `process` on the remaining CPU while a frame is processed (see
+    /// [`crate::affinity`]); `None` when there is nothing to pin (tract, one thread per model, or a
+    /// single CPU).
+    pub fn pin_threads(&mut self) -> Result<Option<&crate::affinity::Pinned>, HandsError> {
+        self.pinned = crate::affinity::pin(&self.workers)?;
+        Ok(self.pinned.as_ref())
+    }
+
+    /// What [`HandTracker::pin_threads`] did, if it pinned anything.
+    pub fn pinned(&self) -> Option<&crate::affinity::Pinned> {
+        self.pinned.as_ref()
     }
 
     /// The options.
@@ -245,6 +271,8 @@ impl HandTracker {
     /// palm detection) this allocates nothing: every buffer is kept from frame to frame.
     pub fn process_into(&mut self, img: &RgbImage, hands: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
         hands.clear();
+        let _hold = self.pinned.as_ref().map(|p| p.hold());
+        let spare = self.pinned.as_ref().map(|p| p.spare);
         let mut t = StageTimes::default();
         let mut prev = std::mem::take(&mut self.prev);
         if self.options.static_image_mode {
@@ -299,6 +327,9 @@ impl HandTracker {
                 let [a, b] = &mut **pair;
                 let (ha, hb) = std::thread::scope(|sc| {
                     let other = sc.spawn(|| {
+                        if let Some(cpu) = spare {
+                            crate::affinity::run_on(cpu);
+                        }
                         let pad = b.prepare(img, r1);
                         b.infer(r1, pad, min_presence)
                     });

@@ -66,6 +66,13 @@ fn tracking_and_empty_frames_allocate_nothing() {
         (0..30).map(|i| RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap()).collect();
     let opts = Options { max_hands: 1, threads: 2, ..Options::default() };
     let mut t = diversign_hands::open(&mdir, ModelKind::Full, BackendKind::LiteRt, opts).unwrap();
+    // Pinned as `diversign` runs it: holding the graph thread on its CPU allocates nothing either.
+    let cpus = diversign_hands::affinity::allowed_cpus().unwrap();
+    match t.pin_threads().unwrap() {
+        // Two threads per model: LiteRT starts one worker per model, each found and pinned.
+        Some(p) => assert_eq!((p.workers.len(), cpus.len() >= 2), (2, true), "{p:?}"),
+        None => assert_eq!(cpus.len(), 1, "with two CPUs the two workers are pinned"),
+    }
     let mut hands = Vec::new();
     // The first frames detect the palm and size the buffers; from then on the hand is tracked.
     t.process_into(&frames[0], &mut hands).unwrap();
