@@ -93,11 +93,12 @@ pub struct PerceptionArgs {
     /// Run two hands' landmark models side by side (two extra single-threaded models).
     #[arg(long)]
     pub parallel_hands: bool,
-    /// Leave the inference threads to the OS scheduler. By default the thread that runs the
-    /// graph and LiteRT's worker threads are pinned to separate CPUs: between a live camera's
-    /// frames the scheduler otherwise stacks them on one CPU (2× slower frames, README **Speed**).
-    #[arg(long)]
-    pub no_pin: bool,
+    /// Pin LiteRT's worker threads and the graph thread to separate CPUs: on, off, or auto — when
+    /// frames arrive paced (a live source, `--pace`), where unpinned the scheduler stacks the
+    /// threads on one CPU between frames and frames take twice as long (README, Thread pinning);
+    /// frames processed back to back gain nothing from it.
+    #[arg(long, default_value = "auto")]
+    pub pin: String,
 }
 
 impl PerceptionArgs {
@@ -133,8 +134,24 @@ impl PerceptionArgs {
             parallel_hands: self.parallel_hands,
             selection: Default::default(),
         };
-        let mut tracker = diversign_hands::open(&dir, kind, backend, options)?;
-        if !self.no_pin {
+        Ok(diversign_hands::open(&dir, kind, backend, options)?)
+    }
+
+    /// Opens the hands graph as [`PerceptionArgs::open`] does, then pins its threads as `--pin`
+    /// says; `paced`: whether frames will arrive paced (what `auto` decides on).
+    pub fn open_pinned(
+        &self,
+        static_mode: bool,
+        paced: bool,
+    ) -> Result<diversign_hands::tracker::HandTracker> {
+        let pin = match self.pin.as_str() {
+            "on" => true,
+            "off" => false,
+            "auto" => paced,
+            p => bail!("--pin {p:?}: expected auto, on or off"),
+        };
+        let mut tracker = self.open(static_mode)?;
+        if pin {
             if let Err(e) = tracker.pin_threads() {
                 eprintln!("warning: {e}; the inference threads are left to the scheduler");
             }
@@ -194,7 +211,8 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         (None, true) => bail!("give one or more images, or --video SOURCE"),
         _ => {}
     }
-    let mut tracker = a.perception.open(a.video.is_some())?;
+    let paced = a.video.as_deref().is_some_and(diversign_media::is_live);
+    let mut tracker = a.perception.open_pinned(a.video.is_some(), paced)?;
     eprintln!("backend: {}", tracker.backend_name());
     let f = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = std::io::BufWriter::new(f);

@@ -10,7 +10,17 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     let dir = tmp("demo");
     let rec = dir.join("rec");
     let playlist = format!("playlist:{}", root().join("data/demo/session.txt").display());
-    let o = run(&["run", "--source", &playlist, "--vehicle", "sim", "--record", rec.to_str().unwrap()]);
+    let o = run(&[
+        "run",
+        "--source",
+        &playlist,
+        "--vehicle",
+        "sim",
+        "--pin",
+        "on",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let live = commands(&rec.join("commands.jsonl"));
     let names: Vec<&str> = live.iter().map(|c| c.1.as_str()).collect();
@@ -50,7 +60,7 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     // Config and states are recorded.
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(rec.join("config.json")).unwrap()).unwrap();
-    // With LiteRT on two or more CPUs, each model's worker thread is pinned apart from the graph.
+    // `--pin on` with LiteRT on two or more CPUs: each model's worker is pinned apart from the graph.
     let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     if config["backend"] == "litert" && cpus >= 2 {
         let pinned = config["pinned"].as_str().unwrap_or_default();
@@ -95,6 +105,13 @@ fn corrupt_frames_and_bad_sources() {
     assert!(labels[3..5].iter().all(|l| l == "NONE"), "{labels:?}");
     assert_eq!(labels[0], "Hold");
     assert!(std::fs::read_to_string(&log).unwrap().contains("\"command\":\"hold\""));
+    // Stills back to back: `--pin auto` (the default) leaves the threads to the scheduler.
+    let config = std::fs::read_to_string(dir.join("rec/config.json")).unwrap();
+    assert!(config.contains("\"pinned\": null"), "{config}");
+    fail(
+        &["run", "--source", good.to_str().unwrap(), "--pin", "sometimes"],
+        "--pin \"sometimes\": expected auto, on or off",
+    );
     // Without the `video` feature, cameras and streams are a clear "build with GStreamer" error;
     // with it, a camera that is not there is an error naming the device.
     let camera = if cfg!(feature = "video") { "/dev/video-nonexistent" } else { "GStreamer" };

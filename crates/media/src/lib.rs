@@ -15,7 +15,7 @@ pub mod video;
 pub mod video_out;
 
 pub use record::Recorder;
-pub use source::{is_video, open_source, open_source_with, Frame, FrameSource, MediaError};
+pub use source::{is_live, is_video, open_source, open_source_with, Frame, FrameSource, MediaError};
 
 /// The video file extensions `--annotate` writes through GStreamer.
 pub const VIDEO_EXTENSIONS: [&str; 4] = ["mp4", "mkv", "webm", "avi"];

@@ -132,9 +132,15 @@ fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaE
 /// Video file extensions handed to GStreamer.
 const VIDEO_EXT: [&str; 8] = ["mp4", "mkv", "mov", "avi", "webm", "h264", "ts", "m4v"];
 
+/// Whether `spec` names a live source (a camera, a stream or a GStreamer pipeline): frames
+/// arrive at the source's pace rather than as fast as they can be read.
+pub fn is_live(spec: &str) -> bool {
+    ["v4l2://", "rtp://", "gst:"].iter().any(|s| spec.starts_with(s))
+}
+
 /// Whether `spec` names a GStreamer source (video file, camera, stream, pipeline).
 pub fn is_video(spec: &str) -> bool {
-    ["v4l2://", "rtp://", "gst:"].iter().any(|s| spec.starts_with(s))
+    is_live(spec)
         || Path::new(spec)
             .extension()
             .and_then(|e| e.to_str())
