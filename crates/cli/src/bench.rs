@@ -83,7 +83,7 @@ struct Ours {
 impl Ours {
     fn open(p: &PerceptionArgs, files: &[PathBuf], static_mode: bool) -> Result<Ours> {
         // Back to back, as MediaPipe is timed: `--pin auto` leaves the threads alone here.
-        let mut tracker = p.open_pinned(static_mode, false)?;
+        let mut tracker = p.open(static_mode, false)?;
         let mut decode = Vec::new();
         let imgs: Vec<RgbImage> = files
             .iter()

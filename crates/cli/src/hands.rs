@@ -102,8 +102,15 @@ pub struct PerceptionArgs {
 }
 
 impl PerceptionArgs {
-    /// Opens the hands graph in image mode (`static_mode`) or video mode.
-    pub fn open(&self, static_mode: bool) -> Result<diversign_hands::tracker::HandTracker> {
+    /// Opens the hands graph in image mode (`static_mode`) or video mode and pins its threads as
+    /// `--pin` says; `paced`: whether frames will arrive paced (what `auto` decides on).
+    pub fn open(&self, static_mode: bool, paced: bool) -> Result<diversign_hands::tracker::HandTracker> {
+        let pin = match self.pin.as_str() {
+            "on" => true,
+            "off" => false,
+            "auto" => paced,
+            p => bail!("--pin {p:?}: expected auto, on or off"),
+        };
         let kind = match self.model.as_str() {
             "full" => ModelKind::Full,
             "lite" => ModelKind::Lite,
@@ -134,23 +141,7 @@ impl PerceptionArgs {
             parallel_hands: self.parallel_hands,
             selection: Default::default(),
         };
-        Ok(diversign_hands::open(&dir, kind, backend, options)?)
-    }
-
-    /// Opens the hands graph as [`PerceptionArgs::open`] does, then pins its threads as `--pin`
-    /// says; `paced`: whether frames will arrive paced (what `auto` decides on).
-    pub fn open_pinned(
-        &self,
-        static_mode: bool,
-        paced: bool,
-    ) -> Result<diversign_hands::tracker::HandTracker> {
-        let pin = match self.pin.as_str() {
-            "on" => true,
-            "off" => false,
-            "auto" => paced,
-            p => bail!("--pin {p:?}: expected auto, on or off"),
-        };
-        let mut tracker = self.open(static_mode)?;
+        let mut tracker = diversign_hands::open(&dir, kind, backend, options)?;
         if pin {
             if let Err(e) = tracker.pin_threads() {
                 eprintln!("warning: {e}; the inference threads are left to the scheduler");
@@ -212,7 +203,7 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         _ => {}
     }
     let paced = a.video.as_deref().is_some_and(diversign_media::is_live);
-    let mut tracker = a.perception.open_pinned(a.video.is_some(), paced)?;
+    let mut tracker = a.perception.open(a.video.is_some(), paced)?;
     eprintln!("backend: {}", tracker.backend_name());
     let f = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = std::io::BufWriter::new(f);

@@ -238,7 +238,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     let Some(selection) = diversign_hands::tracker::Selection::parse(&a.diver) else {
         anyhow::bail!("--diver {:?}: expected largest-pair or confidence", a.diver);
     };
-    let mut tracker = a.perception.open_pinned(false, a.pace || diversign_media::is_live(&a.source))?;
+    let mut tracker = a.perception.open(false, a.pace || diversign_media::is_live(&a.source))?;
     tracker.set_selection(selection);
     let mut sink = open_sink(&a.vehicle, Profile::default())?;
     let mut rec = match &a.record {

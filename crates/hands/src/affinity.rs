@@ -79,8 +79,6 @@ pub fn run_on(cpu: usize) {
 pub struct Pinned {
     /// The CPU of the thread that runs the graph, while it runs it.
     pub main: usize,
-    /// A CPU other than `main`, for a helper thread.
-    pub spare: usize,
     /// Each worker's thread id and CPU.
     pub workers: Vec<(i32, usize)>,
     /// The CPUs the graph thread may use outside the graph (its affinity when [`pin`] ran).
@@ -118,6 +116,11 @@ impl Drop for Hold {
 }
 
 impl Pinned {
+    /// A CPU other than `main`, for a helper thread (the first of the workers' CPUs).
+    pub fn spare(&self) -> usize {
+        self.allowed[1]
+    }
+
     /// Holds the calling thread on `main` until the returned guard is dropped. Allocates nothing
     /// (it runs for every frame).
     pub fn hold(&self) -> Hold {
@@ -147,7 +150,7 @@ pub fn pin(models: &[Vec<i32>]) -> Result<Option<Pinned>, HandsError> {
             workers.push((tid, cpu));
         }
     }
-    Ok(Some(Pinned { main, spare: rest[0], workers, allowed: cpus }))
+    Ok(Some(Pinned { main, workers, allowed: cpus }))
 }
 
 #[cfg(test)]
@@ -178,13 +181,9 @@ mod tests {
                 assert!(cpus.len() >= 2);
                 assert_eq!(
                     p,
-                    &Pinned {
-                        main: cpus[0],
-                        spare: cpus[1],
-                        workers: vec![(tid, cpus[1])],
-                        allowed: cpus.clone()
-                    }
+                    &Pinned { main: cpus[0], workers: vec![(tid, cpus[1])], allowed: cpus.clone() }
                 );
+                assert_eq!(p.spare(), cpus[1]);
                 assert_eq!(allowed_cpus().unwrap(), cpus, "pin leaves the calling thread alone");
                 {
                     let _hold = p.hold();

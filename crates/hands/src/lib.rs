@@ -110,19 +110,18 @@ pub fn open(
     };
     let kind = resolve_backend(dir, backend);
     let threads = options.threads.max(1);
-    // The worker threads each model's runtime starts, so that `HandTracker::pin_threads` can
-    // keep them on CPUs of their own.
-    let t0 = affinity::threads();
-    let p = load_backend(dir, palm, kind, threads)?;
-    let t1 = affinity::threads();
-    let l = load_backend(dir, lm, kind, threads)?;
-    let t2 = affinity::threads();
-    let workers = match kind {
-        BackendKind::LiteRt if threads > 1 => {
-            vec![affinity::new_workers(&t0, &t1), affinity::new_workers(&t1, &t2)]
-        }
+    // The worker threads each model's runtime starts (only LiteRT with several threads starts
+    // any), so that `HandTracker::pin_threads` can keep them on CPUs of their own.
+    let snapshot = || match kind {
+        BackendKind::LiteRt if threads > 1 => affinity::threads(),
         _ => Vec::new(),
     };
+    let t0 = snapshot();
+    let p = load_backend(dir, palm, kind, threads)?;
+    let t1 = snapshot();
+    let l = load_backend(dir, lm, kind, threads)?;
+    let t2 = snapshot();
+    let workers = vec![affinity::new_workers(&t0, &t1), affinity::new_workers(&t1, &t2)];
     let mut t =
         tracker::HandTracker::new(palm::PalmDetector::new(p)?, landmark::HandLandmarker::new(l)?, options)
             .with_workers(workers);

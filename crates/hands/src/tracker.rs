@@ -272,7 +272,7 @@ impl HandTracker {
     pub fn process_into(&mut self, img: &RgbImage, hands: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
         hands.clear();
         let _hold = self.pinned.as_ref().map(|p| p.hold());
-        let spare = self.pinned.as_ref().map(|p| p.spare);
+        let spare = self.pinned.as_ref().map(|p| p.spare());
         let mut t = StageTimes::default();
         let mut prev = std::mem::take(&mut self.prev);
         if self.options.static_image_mode {
