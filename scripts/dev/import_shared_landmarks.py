@@ -11,7 +11,7 @@ src = sys.argv[1] if len(sys.argv) > 1 else "../shared/data"
 dst = "data/landmarks"
 COLS = [f"{c}{i}" for i in range(21) for c in "xyz"]
 COLS_B = [c + "_b" for c in COLS]
-HEADER = ["label", "group", "session", "source", "file", "width", "height"] + COLS + COLS_B
+HEADER = ["label", "group", "session", "pose", "source", "file", "width", "height"] + COLS + COLS_B
 
 
 def fmt(v):
@@ -26,7 +26,7 @@ def write(name, rows, licence_dir):
         for r in rows:
             a = [fmt(v) for v in r["a"]] if r["a"] else [""] * 63
             b = [fmt(v) for v in r["b"]] if r.get("b") else [""] * 63
-            w.writerow([r["label"], r["group"], r.get("session", name), name, r["file"], r["w"], r["h"]] + a + b)
+            w.writerow([r["label"], r["group"], r.get("session", name), r.get("pose", ""), name, r["file"], r["w"], r["h"]] + a + b)
     shutil.copy(f"{licence_dir}/LICENSE", f"{dst}/{name}/LICENSE")
     shutil.copy(f"{licence_dir}/SOURCE.md", f"{dst}/{name}/UPSTREAM_SOURCE.md")
     print(name, len(rows))
@@ -80,8 +80,12 @@ for (lab, seq, frame), hands in sorted(frames.items()):
         label = "ok"
     else:
         label = "not_ok"
+    # Pose groups: the sequences were recorded in three runs whose wrist roll differs by up to 90°
+    # (wrist -> middle MCP angle of sequences 0-4, 5-14 and 15-19); the leave-pose-out evaluation
+    # holds one run out at a time.
+    pose = "p0" if seq <= 4 else ("p1" if seq <= 14 else "p2")
     rows.append(dict(label=label, group=f"scuba/{lab}/{seq}", file=f"{lab}/{seq}/{frame}", w=640, h=480,
-                     a=hands.get(0), b=hands.get(1)))
+                     a=hands.get(0), b=hands.get(1), pose=pose))
 write("scuba", rows, f"{src}/sequences/scuba")
 
 # mediapipe_samples: MediaPipe 0.10.14 reference outputs. Thumbs-up stills and gesture_test_video

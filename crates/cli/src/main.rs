@@ -3,6 +3,7 @@
 mod analyze;
 mod bench;
 mod demo;
+mod files;
 mod hands;
 mod refset;
 mod replay;

@@ -1,41 +1,58 @@
-//! `diversign refset …` and `diversign classify`: reference sets and the recognizer at the edge.
+//! `diversign refset …` and `diversign classify`: reference sets and the recognizer at the edge
+//! (flags, reading files, printing); building, calibration and the evaluation protocols live in
+//! the library crates.
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueEnum};
 use diversign_core::{Vocabulary, NONE, REJECT};
+use diversign_eval::recognition::{self, Protocol, ProtocolResult, Setup, Split, TestRow};
+use diversign_eval::scoring::{draw_per_class, pct, spread, SplitMix64};
 use diversign_recognize::audit::separability;
-use diversign_recognize::evaluate::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
+use diversign_recognize::augment::{DEFAULT_CONDENSE, DEFAULT_COPIES, MAX_COPIES};
 use diversign_recognize::refset::DEFAULT_QUANTILE;
-use diversign_recognize::{read_samples, CalibrateBy, Calibration, Outcome, RefSet, Sample};
+use diversign_recognize::{
+    read_samples, Augmentation, CalibrateBy, Calibration, ClassSpec, Outcome, RefSet, Sample,
+};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The bundled default reference set.
-pub fn default_refset_path() -> PathBuf {
-    crate::data_dir().join("refset/default.csv")
-}
+/// The bundled default reference set, compiled into the binary so that an installed `diversign`
+/// needs no source tree.
+const DEFAULT_REFSET: &str = include_str!("../../../data/refset/default.csv");
+/// How the bundled set is named in messages.
+pub const DEFAULT_REFSET_NAME: &str = "the bundled reference set (data/refset/default.csv)";
 
-fn load_vocab(p: &Option<PathBuf>) -> Result<Vocabulary> {
+/// Loads a vocabulary file, or the bundled vocabulary.
+pub fn load_vocab(p: &Option<PathBuf>) -> Result<Vocabulary> {
     Ok(match p {
         Some(p) => Vocabulary::load(p)?,
         None => Vocabulary::default_set(),
     })
 }
 
-/// Loads a reference set and checks its classes against the vocabulary.
+/// Loads a reference set file (or the bundled one) without checking it against a vocabulary.
+pub fn load_refset_file(path: Option<&Path>) -> Result<RefSet> {
+    match path {
+        Some(p) => RefSet::load(p).with_context(|| format!("loading reference set {}", p.display())),
+        None => {
+            RefSet::parse(DEFAULT_REFSET, DEFAULT_REFSET_NAME).context("loading the bundled reference set")
+        }
+    }
+}
+
+/// Loads a reference set (default: the bundled one) and checks its classes against the vocabulary.
 pub fn load_refset(path: Option<&Path>, vocab: &Vocabulary) -> Result<RefSet> {
-    let p = path.map(Path::to_path_buf).unwrap_or_else(default_refset_path);
-    let r = RefSet::load(&p).with_context(|| format!("loading reference set {}", p.display()))?;
+    let r = load_refset_file(path)?;
+    let name = path.map(|p| p.display().to_string()).unwrap_or_else(|| DEFAULT_REFSET_NAME.into());
     for c in &r.classes {
         let Some(id) = vocab.id(&c.name) else {
-            bail!("{}: class {:?} is not a gesture of the vocabulary", p.display(), c.name);
+            bail!("{name}: class {:?} is not a gesture of the vocabulary", c.name);
         };
         if vocab.get(id).hands != c.hands {
             bail!(
-                "{}: class {:?} has hands={} but the vocabulary says {}",
-                p.display(),
+                "{name}: class {:?} has hands={} but the vocabulary says {}",
                 c.name,
                 c.hands,
                 vocab.get(id).hands
@@ -60,6 +77,9 @@ pub struct ClassifyArgs {
     /// Vocabulary file (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign classify`.
@@ -83,7 +103,7 @@ pub fn classify(a: ClassifyArgs) -> Result<()> {
             None => writeln!(w, "{i},{label},,")?,
         }
     }
-    std::fs::write(&a.out, w).with_context(|| format!("writing {}", a.out.display()))?;
+    crate::files::write_new(&a.out, w.as_bytes(), a.force)?;
     let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     eprintln!("classified {} rows → {} ({})", samples.len(), a.out.display(), summary.join(", "));
     Ok(())
@@ -94,36 +114,68 @@ pub fn classify(a: ClassifyArgs) -> Result<()> {
 pub enum RefsetCmd {
     /// Build and calibrate a reference set from labelled landmark files.
     Build(BuildArgs),
-    /// Add labelled rows to a reference set (recalibrates).
+    /// Add labelled rows to a reference set (rebuilds and recalibrates).
     Add(AddArgs),
-    /// Remove a class from a reference set (recalibrates).
+    /// Remove a class from a reference set (rebuilds and recalibrates).
     Remove(RemoveArgs),
-    /// Merge reference sets into one (recalibrates).
+    /// Merge reference sets into one (rebuilds and recalibrates).
     Merge(MergeArgs),
     /// Per-class counts, gates and k.
     Stats(StatsArgs),
-    /// Counts, separability matrix, least separable pairs, Hold warning.
+    /// Counts, gates and where they were calibrated, separability matrix, least separable pairs.
     Audit(StatsArgs),
-    /// Held-out accuracy, unknown-shape acceptance, gate trade-off and sample efficiency.
+    /// Held-out accuracy and unknown-shape acceptance under the evaluation protocols, gate
+    /// trade-off and sample efficiency.
     Evaluate(EvaluateArgs),
 }
 
-/// Shared selection and calibration flags.
+/// Shared selection flags.
 #[derive(Args, Debug, Clone)]
 pub struct SelectArgs {
     /// Rename labels while reading, `FROM=TO` (repeatable).
     #[arg(long = "map", value_name = "FROM=TO")]
     pub maps: Vec<String>,
-    /// Also add every row mirrored left–right (the other hand); `A=B` swaps classes A and B
-    /// under mirroring (e.g. `Left=Right`), other classes keep their label (repeatable).
+    /// Mirror partners `A=B` for this build, overriding the vocabulary's `mirror` column: a
+    /// mirrored A is a B and a mirrored B an A (repeatable).
     #[arg(long, value_name = "A=B")]
     pub mirror: Vec<String>,
-    /// Add mirrored rows even without a swap pair.
-    #[arg(long)]
-    pub mirror_all: bool,
     /// Vocabulary file (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
+}
+
+/// Augmentation flags shared by `build` and `evaluate`.
+#[derive(Args, Debug, Clone)]
+pub struct AugmentArgs {
+    /// Rotated copies of every reference image, within the vocabulary's ranges (0 ..= 7).
+    #[arg(long, default_value_t = DEFAULT_COPIES, value_parser = clap::value_parser!(u8).range(0..=MAX_COPIES as i64))]
+    pub copies: u8,
+    /// Do not add mirrored references (the other hand).
+    #[arg(long)]
+    pub no_mirror: bool,
+    /// Keep references that their neighbours from other groups outvote (mislabelled or
+    /// transitional frames).
+    #[arg(long)]
+    pub no_edit: bool,
+    /// Condensation radius in feature units: within a clip and class, a recorded row this close to
+    /// one already kept is dropped with its variants (0 keeps every row).
+    #[arg(long, default_value_t = DEFAULT_CONDENSE)]
+    pub condense: f32,
+}
+
+impl AugmentArgs {
+    /// The augmentation these flags ask for.
+    pub fn get(&self) -> Result<Augmentation> {
+        if !(self.condense.is_finite() && (0.0..=10.0).contains(&self.condense)) {
+            bail!("--condense {}: expected a radius in [0, 10]", self.condense);
+        }
+        Ok(Augmentation {
+            copies: self.copies,
+            mirror: !self.no_mirror,
+            edit: !self.no_edit,
+            condense: self.condense,
+        })
+    }
 }
 
 /// Arguments of `refset build`.
@@ -135,36 +187,53 @@ pub struct BuildArgs {
     /// Output reference set.
     #[arg(long)]
     pub out: PathBuf,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub calibration: CalibrationArgs,
     #[command(flatten)]
+    pub augment: AugmentArgs,
+    #[command(flatten)]
     pub select: SelectArgs,
+}
+
+/// Leave-out unit of the gate calibration.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ByArg {
+    /// Tight: the set holds the diver's own references only.
+    Group,
+    /// Across sessions where a class has several (the default): gates for divers the set has
+    /// never seen.
+    Session,
 }
 
 /// Calibration flags shared by `build` and `evaluate`.
 #[derive(Args, Debug, Clone)]
 pub struct CalibrationArgs {
     /// Fixed k (default: cross-validated).
-    #[arg(long)]
-    pub k: Option<usize>,
-    /// Gate quantile of the leave-one-out distances.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=31))]
+    pub k: Option<u8>,
+    /// Gate quantile of the leave-out distances.
     #[arg(long, default_value_t = DEFAULT_QUANTILE)]
     pub quantile: f64,
-    /// Leave-out unit of the gate calibration: `group` (tight; the set holds the diver's own
-    /// references) or `session` (wide; for divers the set has never seen).
-    #[arg(long, default_value = "group", value_parser = parse_by)]
-    pub calibrate_by: CalibrateBy,
+    /// Leave-out unit of the gate calibration.
+    #[arg(long, value_enum, default_value_t = ByArg::Session)]
+    pub calibrate_by: ByArg,
 }
 
 impl CalibrationArgs {
     /// The calibration these flags ask for.
-    pub fn get(&self) -> Calibration {
-        Calibration { k: self.k, quantile: self.quantile, by: self.calibrate_by }
+    pub fn get(&self) -> Result<Calibration> {
+        if !(0.0..=1.0).contains(&self.quantile) {
+            bail!("--quantile {}: expected a number in [0, 1]", self.quantile);
+        }
+        let by = match self.calibrate_by {
+            ByArg::Group => CalibrateBy::Group,
+            ByArg::Session => CalibrateBy::Session,
+        };
+        Ok(Calibration { k: self.k.map(usize::from), quantile: self.quantile, by })
     }
-}
-
-fn parse_by(s: &str) -> Result<CalibrateBy, String> {
-    CalibrateBy::parse(s).ok_or_else(|| format!("{s:?}: expected group or session"))
 }
 
 /// Arguments of `refset add`.
@@ -181,6 +250,9 @@ pub struct AddArgs {
     /// Write here instead of in place.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub select: SelectArgs,
 }
@@ -196,6 +268,12 @@ pub struct RemoveArgs {
     /// Write here instead of in place.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Overwrite --out if it exists; also needed to remove the authorisation gesture.
+    #[arg(long)]
+    pub force: bool,
+    /// Vocabulary file (default: the bundled one).
+    #[arg(long)]
+    pub vocabulary: Option<PathBuf>,
 }
 
 /// Arguments of `refset merge`.
@@ -207,6 +285,9 @@ pub struct MergeArgs {
     /// Output reference set.
     #[arg(long)]
     pub out: PathBuf,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Arguments of `refset stats` / `refset audit`.
@@ -216,19 +297,35 @@ pub struct StatsArgs {
     pub refset: Option<PathBuf>,
 }
 
+/// Evaluation protocols.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ProtocolArg {
+    /// (a) k-fold cross-validation by group (--cv folds).
+    GroupCv,
+    /// (b) each pose group (`pose` column) of each session held out.
+    PoseOut,
+    /// (c) each session (source) held out.
+    SourceOut,
+    /// (a), (b) and (c) side by side, with (d) unknown shapes accepted under each.
+    All,
+}
+
 /// Arguments of `refset evaluate`.
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
     /// Reference files to build the classifier from (labelled landmarks).
     #[arg(long = "train", required = true, num_args = 1..)]
     pub train: Vec<PathBuf>,
-    /// Test files (labelled landmarks); labels outside the vocabulary are unknown shapes.
+    /// Test files (labelled landmarks); labels outside the vocabulary are unknown shapes. Without
+    /// --test, the protocols split the --train files.
     #[arg(long = "test", num_args = 1..)]
     pub test: Vec<PathBuf>,
-    /// Instead of --test: N-fold cross-validation by group over the --train files (a group —
-    /// a sequence, photo or person — is never split across folds).
-    #[arg(long, default_value_t = 0)]
-    pub cv: usize,
+    /// Protocol(s) over the --train files (ignored with --test).
+    #[arg(long, value_enum, default_value_t = ProtocolArg::GroupCv)]
+    pub protocol: ProtocolArg,
+    /// Folds of the group cross-validation.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(2..=100))]
+    pub cv: u16,
     /// Test labels to leave out (e.g. ambiguous `no_class`).
     #[arg(long)]
     pub ignore: Vec<String>,
@@ -238,17 +335,22 @@ pub struct EvaluateArgs {
     /// Samples per class for the sample-efficiency curve (comma-separated; empty to skip).
     #[arg(long, value_delimiter = ',')]
     pub sample_efficiency: Vec<usize>,
-    /// Random draws per sample-efficiency point.
-    #[arg(long, default_value_t = 10)]
-    pub draws: usize,
+    /// Random draws per sample-efficiency point (1 ..= 1000).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    pub draws: u16,
     /// Seed of the draws.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     #[command(flatten)]
     pub calibration: CalibrationArgs,
-    /// Write scores.json here.
+    #[command(flatten)]
+    pub augment: AugmentArgs,
+    /// Write scores.json and report.md here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Overwrite scores.json and report.md in --out if they exist.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub select: SelectArgs,
 }
@@ -259,9 +361,23 @@ fn pairs(list: &[String], flag: &str) -> Result<Vec<(String, String)>> {
             m.split_once('=')
                 .map(|(a, b)| (a.trim().to_string(), b.trim().to_string()))
                 .filter(|(a, b)| !a.is_empty() && !b.is_empty())
-                .with_context(|| format!("{flag} {m:?}: expected A=B"))
+                .with_context(|| format!("{flag} {}: expected A=B", crate::files::shorten(m)))
         })
         .collect()
+}
+
+/// The vocabulary with the `--mirror A=B` overrides applied.
+fn vocab_with_mirrors(sel: &SelectArgs) -> Result<Vocabulary> {
+    let mut vocab = load_vocab(&sel.vocabulary)?;
+    for (a, b) in pairs(&sel.mirror, "--mirror")? {
+        for (x, y) in [(&a, &b), (&b, &a)] {
+            let id = vocab
+                .id(x)
+                .with_context(|| format!("--mirror {a}={b}: {x:?} is not a gesture of the vocabulary"))?;
+            vocab.set_mirror(id, Some(y.clone()));
+        }
+    }
+    Ok(vocab)
 }
 
 /// Reads labelled samples, applies maps, and keeps rows usable as references of the vocabulary;
@@ -273,10 +389,9 @@ fn read_references(
     force_label: Option<&str>,
 ) -> Result<Vec<Sample>> {
     let maps = pairs(&sel.maps, "--map")?;
-    let swaps = pairs(&sel.mirror, "--mirror")?;
     if let Some(l) = force_label {
         if vocab.id(l).is_none() {
-            bail!("--label {l:?} is not a gesture of the vocabulary");
+            bail!("--label {}: not a gesture of the vocabulary", crate::files::shorten(l));
         }
     }
     let mut out = Vec::new();
@@ -311,23 +426,6 @@ fn read_references(
             out.push(s);
         }
     }
-    if !swaps.is_empty() || sel.mirror_all {
-        let n = out.len();
-        for i in 0..n {
-            let mut m = out[i].clone();
-            m.obs.hands = m.obs.hands.iter().map(|h| h.mirrored()).collect();
-            let l = m.label.clone().unwrap_or_default();
-            for (a, b) in &swaps {
-                if &l == a {
-                    m.label = Some(b.clone());
-                } else if &l == b {
-                    m.label = Some(a.clone());
-                }
-            }
-            m.origin = format!("{} (mirrored)", m.origin);
-            out.push(m);
-        }
-    }
     if !skipped.is_empty() {
         let s: Vec<String> = skipped.iter().map(|(k, v)| format!("{k}: {v}")).collect();
         eprintln!("skipped rows — {}", s.join("; "));
@@ -335,42 +433,84 @@ fn read_references(
     Ok(out)
 }
 
-fn hands_fn(vocab: &Vocabulary) -> impl Fn(&str) -> u8 + '_ {
-    move |n: &str| vocab.id(n).map(|id| vocab.get(id).hands).unwrap_or(1)
-}
-
-fn save(r: &RefSet, path: &Path) -> Result<()> {
-    // Write beside the target and rename, so an interrupted write never leaves half a file.
-    let tmp = path.with_extension("csv.tmp");
-    r.save(&tmp)?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+/// Writes a reference set (to a temporary name, then renamed), refusing to replace a file unless
+/// `replace` (the user asked for it, or edits in place).
+fn save(r: &RefSet, path: &Path, replace: bool) -> Result<()> {
+    crate::files::write_new(path, r.to_text().as_bytes(), replace)?;
+    let refs: usize = r.classes.iter().map(|c| c.rows).sum();
     eprintln!(
-        "wrote {} ({} rows, {} classes, k = {})",
+        "wrote {} ({} recorded rows, {} references, {} classes, k = {})",
         path.display(),
         r.samples.len(),
+        refs,
         r.classes.len(),
         r.k
     );
     Ok(())
 }
 
+/// Warnings about a set a user would not want: a class the gate never lets through, no
+/// authorisation gesture.
+fn warnings(r: &RefSet, vocab: &Vocabulary) -> Vec<String> {
+    let mut w = Vec::new();
+    for c in &r.classes {
+        if c.gate.shape == 0.0 || c.gate.pose == 0.0 {
+            w.push(format!(
+                "class {} has a zero gate (its references are identical in the {} block): it accepts only exact copies of them",
+                c.name,
+                if c.gate.shape == 0.0 { "shape" } else { "pose" }
+            ));
+        }
+    }
+    let hold =
+        vocab.iter().find(|(_, g)| g.command == diversign_core::Command::Hold).map(|(_, g)| g.name.clone());
+    if let Some(h) = hold {
+        if r.class_index(&h).is_none() {
+            w.push(format!(
+                "the set has no {h} references: the authorisation gesture can never be recognised, so no task command can be issued"
+            ));
+        }
+    }
+    w
+}
+
 fn stats_text(r: &RefSet) -> String {
+    let a = &r.augmentation;
     let mut s = format!(
-        "k = {}{}, gate quantile {}, calibrated by {}\n",
+        "k = {}{}, gate quantile {}, calibrated by {}; references augmented: {} rotated copies, mirror {}, editing {}, condensation {}\n",
         r.k,
         if r.calibration.k.is_none() { " (cross-validated)" } else { "" },
         r.calibration.quantile,
-        r.calibration.by.as_str()
+        r.calibration.by.as_str(),
+        a.copies,
+        if a.mirror { "on" } else { "off" },
+        if a.edit { "on" } else { "off" },
+        a.condense
     );
-    s.push_str("| class | hands | rows | groups | gate |\n|---|---|---|---|---|\n");
+    s.push_str("| class | hands | rows | groups | sessions | references | gate shape | gate pose | calibrated across |\n|---|---|---|---|---|---|---|---|---|\n");
     for c in &r.classes {
-        let groups: std::collections::HashSet<&str> = r
-            .samples
-            .iter()
-            .filter(|x| x.label.as_deref() == Some(&c.name))
-            .map(|x| x.group.as_str())
-            .collect();
-        let _ = writeln!(s, "| {} | {} | {} | {} | {:.4} |", c.name, c.hands, c.n, groups.len(), c.gate);
+        let rows: Vec<&Sample> = r.samples.iter().filter(|x| x.label.as_deref() == Some(&c.name)).collect();
+        let groups: std::collections::HashSet<&str> = rows.iter().map(|x| x.group.as_str()).collect();
+        let sessions: std::collections::HashSet<&str> = rows.iter().map(|x| x.session.as_str()).collect();
+        let unit = match (c.unit, c.borrowed) {
+            (Some(u), true) => {
+                format!("{}s (widened to the median of the session-calibrated classes)", u.as_str())
+            }
+            (Some(u), false) => format!("{}s", u.as_str()),
+            (None, _) => "–".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {unit} |",
+            c.name,
+            c.hands,
+            c.n,
+            groups.len(),
+            sessions.len(),
+            c.rows,
+            c.gate.shape,
+            c.gate.pose
+        );
     }
     s
 }
@@ -378,6 +518,13 @@ fn stats_text(r: &RefSet) -> String {
 /// The audit report text (also used by tests).
 pub fn audit_text(r: &RefSet) -> String {
     let mut s = stats_text(r);
+    s.push_str(
+        "\nGates: a frame is accepted as class c when its distance to c's nearest reference is within both of c's \
+         gates, over the shape block (finger curls, thumb out) and the pose block (thumb and hand direction, palm \
+         normal). Each gate is the quantile above of the distances from c's references to their nearest \
+         same-class reference in another session (or group, for a class recorded in one session): how far a new \
+         diver's genuine gesture is expected to lie.\n",
+    );
     let cls = r.classifier();
     let sep = separability(cls.single_table());
     let names: Vec<&str> = sep.classes.iter().map(|&c| cls.classes[c as usize].as_str()).collect();
@@ -410,19 +557,8 @@ pub fn audit_text(r: &RefSet) -> String {
     s
 }
 
-/// One train/test split of an evaluation.
-struct Split {
-    train: Vec<Sample>,
-    test: Vec<Sample>,
-    truth: Vec<String>,
-}
-
-fn fnv1a(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
-}
-
-/// Test rows of `files`: labelled, not ignored, labels mapped.
-fn read_tests(files: &[PathBuf], a: &EvaluateArgs) -> Result<Vec<(Sample, String)>> {
+/// Test rows of `files`: labelled, not ignored, labels mapped, with at least one hand.
+fn read_tests(files: &[PathBuf], a: &EvaluateArgs) -> Result<Vec<TestRow>> {
     let maps = pairs(&a.select.maps, "--map")?;
     let mut out = Vec::new();
     for f in files {
@@ -434,78 +570,33 @@ fn read_tests(files: &[PathBuf], a: &EvaluateArgs) -> Result<Vec<(Sample, String
                 continue;
             }
             let group = if s.group.is_empty() { s.origin.clone() } else { s.group.clone() };
-            out.push((Sample { group, ..s }, l));
+            out.push(TestRow { sample: Sample { group, ..s }, truth: l });
         }
     }
     Ok(out)
 }
 
-fn make_splits(a: &EvaluateArgs, vocab: &Vocabulary) -> Result<Vec<Split>> {
-    let refs = read_references(&a.train, &a.select, vocab, None)?;
-    if a.cv == 0 {
-        if a.test.is_empty() {
-            bail!("give --test FILES, or --cv N for a cross-validation by group over the --train files");
+/// Progress of long work on stderr: a rewritten line on a terminal, the last count otherwise.
+fn progress(title: &str) -> impl FnMut(usize, usize) + '_ {
+    use std::io::IsTerminal;
+    let tty = std::io::stderr().is_terminal();
+    move |done, total| {
+        if tty {
+            eprint!("\r{title}: {done}/{total}{}", if done == total { "\n" } else { "" });
+        } else if done == total {
+            eprintln!("{title}: {done}/{total} done");
         }
-        let (test, truth) = read_tests(&a.test, a)?.into_iter().unzip();
-        return Ok(vec![Split { train: refs, test, truth }]);
     }
-    if a.cv < 2 {
-        bail!("--cv needs at least 2 folds");
-    }
-    let tests = read_tests(&a.train, a)?;
-    let fold = |g: &str| (fnv1a(g) % a.cv as u64) as usize;
-    Ok((0..a.cv)
-        .map(|f| {
-            let train = refs.iter().filter(|s| fold(&s.group) != f).cloned().collect();
-            let (test, truth) = tests.iter().filter(|(s, _)| fold(&s.group) == f).cloned().unzip();
-            Split { train, test, truth }
-        })
-        .collect())
 }
 
-/// Builds each split's reference set, classifies its test rows, and scores all predictions
-/// together; returns the scores and the k of each split.
-fn run_splits(
-    splits: &[Split],
-    vocab: &Vocabulary,
-    cal: Calibration,
-    gate_scale: f32,
-) -> Result<(Scores, Vec<usize>)> {
-    let (mut truth, mut pred, mut ks) = (Vec::new(), Vec::new(), Vec::new());
-    let mut classes: Vec<String> = Vec::new();
-    for sp in splits {
-        let mut r = RefSet::build(sp.train.clone(), &hands_fn(vocab), cal)?;
-        r.scale_gates(gate_scale);
-        for c in &r.classes {
-            if !classes.contains(&c.name) {
-                classes.push(c.name.clone());
-            }
-        }
-        ks.push(r.k);
-        pred.extend(predict_names(r.classifier(), &sp.test));
-        truth.extend(sp.truth.iter().cloned());
-    }
-    Ok((score(&classes, &truth, &pred), ks))
-}
-
-fn evaluate(a: EvaluateArgs) -> Result<()> {
-    let vocab = load_vocab(&a.select.vocabulary)?;
-    let splits = make_splits(&a, &vocab)?;
-    let cal = a.calibration.get();
-    let (sc, ks) = run_splits(&splits, &vocab, cal, 1.0)?;
-    let mut out = String::new();
-    let n_train: Vec<usize> = splits.iter().map(|s| s.train.len()).collect();
+/// One protocol's section of the report.
+fn protocol_text(title: &str, r: &ProtocolResult) -> String {
+    let sc = &r.pooled;
+    let mut out = format!("### {title}\n\n");
     let _ = writeln!(
         out,
-        "{} split(s); reference rows {:?}; k {:?}; gate quantile {}",
-        splits.len(),
-        n_train,
-        ks,
-        cal.quantile
-    );
-    let _ = writeln!(
-        out,
-        "known gestures: {} test rows, accuracy {} (rejected {}, accuracy among accepted {}); unknown shapes: {} rows, accepted {}",
+        "balanced accuracy (single-hand gestures) {}; known gestures: {} test rows, accuracy {} (rejected {}, accuracy among accepted {}); unknown shapes: {} rows, accepted {}\n",
+        pct(r.balanced_accuracy),
         sc.n_known,
         pct(sc.known_accuracy),
         pct(sc.known_rejected),
@@ -513,82 +604,184 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         sc.n_unknown,
         pct(sc.unknown_accepted)
     );
-    let _ = writeln!(
-        out,
-        "macro precision {}, recall {}, F1 {}",
-        pct(sc.macro_precision),
-        pct(sc.macro_recall),
-        pct(sc.macro_f1)
-    );
+    out.push_str("| held out | reference rows | references | k | known rows | balanced accuracy | unknown rows | unknown accepted |\n|---|---|---|---|---|---|---|---|\n");
+    for s in &r.splits {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            s.name,
+            s.train_rows,
+            s.references,
+            s.k,
+            s.scores.n_known,
+            pct(s.balanced_accuracy),
+            s.scores.n_unknown,
+            pct(s.scores.unknown_accepted)
+        );
+    }
     out.push('\n');
     out.push_str(&sc.per_class_markdown());
     out.push('\n');
     out.push_str(&sc.confusion.to_markdown());
-    let mut json =
-        serde_json::json!({"main": &sc, "k": ks, "quantile": cal.quantile, "splits": splits.len()});
-    out.push_str("\nGate trade-off:\n\n| gate | known accuracy | known rejected | unknown accepted |\n|---|---|---|---|\n");
-    let mut trade = Vec::new();
-    let mut row = |label: String, q: f64, scale: f32, out: &mut String| -> Result<()> {
-        let (s, _) = run_splits(&splits, &vocab, Calibration { quantile: q, ..cal }, scale)?;
+    out.push('\n');
+    out
+}
+
+fn evaluate(a: EvaluateArgs) -> Result<()> {
+    let vocab = vocab_with_mirrors(&a.select)?;
+    let refs = read_references(&a.train, &a.select, &vocab, None)?;
+    let cal = a.calibration.get()?;
+    let aug = a.augment.get()?;
+    for &q in &a.quantiles {
+        if !(0.0..=1.0).contains(&q) {
+            bail!("--quantiles: {q} is not in [0, 1]");
+        }
+    }
+    if let Some(n) = a.sample_efficiency.iter().find(|&&n| n == 0 || n > 100_000) {
+        bail!("--sample-efficiency: {n} references per class is out of range (1 ..= 100000)");
+    }
+    let setup = Setup { vocab: &vocab, calibration: cal, augmentation: aug, gate_scale: 1.0 };
+    // The protocols to run, each with its splits.
+    let mut runs: Vec<(String, Vec<Split>)> = Vec::new();
+    if !a.test.is_empty() {
+        let test = read_tests(&a.test, &a)?;
+        runs.push((
+            "given test files".into(),
+            vec![Split { name: "test files".into(), train: refs.clone(), test }],
+        ));
+    } else {
+        let tests = read_tests(&a.train, &a)?;
+        let protocols: Vec<Protocol> = match a.protocol {
+            ProtocolArg::GroupCv => vec![Protocol::GroupCv(a.cv as usize)],
+            ProtocolArg::PoseOut => vec![Protocol::PoseOut],
+            ProtocolArg::SourceOut => vec![Protocol::SourceOut],
+            ProtocolArg::All => {
+                vec![Protocol::GroupCv(a.cv as usize), Protocol::PoseOut, Protocol::SourceOut]
+            }
+        };
+        for p in protocols {
+            let sp = recognition::splits(p, &refs, &tests, &vocab);
+            if sp.is_empty() {
+                bail!(
+                    "{}: the --train files give no split (pose-out needs a `pose` column, source-out a `session` column with two or more values)",
+                    p.title()
+                );
+            }
+            runs.push((p.title(), sp));
+        }
+    }
+    let mut results = Vec::new();
+    for (title, sp) in &runs {
+        let r = recognition::run(sp, &setup, &mut progress(title))?;
+        results.push(r);
+    }
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Reference sets: gate quantile {}, calibrated by {}, {} rotated copies, mirror {}, editing {}, condensation {}.\n",
+        cal.quantile,
+        cal.by.as_str(),
+        aug.copies,
+        if aug.mirror { "on" } else { "off" },
+        if aug.edit { "on" } else { "off" },
+        aug.condense
+    );
+    out.push_str("| protocol | splits | known rows | balanced accuracy | known accuracy | known rejected | unknown rows | (d) unknown accepted |\n|---|---|---|---|---|---|---|---|\n");
+    for ((title, sp), r) in runs.iter().zip(&results) {
         let _ = writeln!(
             out,
-            "| {label} | {} | {} | {} |",
-            pct(s.known_accuracy),
-            pct(s.known_rejected),
-            pct(s.unknown_accepted)
+            "| {title} | {} | {} | {} | {} | {} | {} | {} |",
+            sp.len(),
+            r.pooled.n_known,
+            pct(r.balanced_accuracy),
+            pct(r.pooled.known_accuracy),
+            pct(r.pooled.known_rejected),
+            r.pooled.n_unknown,
+            pct(r.pooled.unknown_accepted)
         );
-        trade.push(serde_json::json!({"quantile": q, "gate_scale": scale.is_finite().then_some(scale), "known_accuracy": s.known_accuracy, "known_rejected": s.known_rejected, "unknown_accepted": s.unknown_accepted}));
-        Ok(())
-    };
-    for &q in &a.quantiles {
-        row(format!("q = {q}"), q, 1.0, &mut out)?;
     }
-    for scale in [1.25f32, 1.5, 2.0] {
-        row(format!("q = 1, × {scale}"), 1.0, scale, &mut out)?;
+    out.push('\n');
+    for ((title, _), r) in runs.iter().zip(&results) {
+        out.push_str(&protocol_text(title, r));
     }
-    row("no gate".into(), 1.0, f32::INFINITY, &mut out)?;
+    let mut json = serde_json::json!({
+        "calibration": {"quantile": cal.quantile, "by": cal.by.as_str(), "k": cal.k},
+        "augmentation": {"copies": aug.copies, "mirror": aug.mirror, "edit": aug.edit, "condense": aug.condense},
+        "protocols": runs.iter().zip(&results).map(|((t, _), r)| serde_json::json!({"protocol": t, "result": r})).collect::<Vec<_>>(),
+        "main": &results[0].pooled,
+        "balanced_accuracy": results[0].balanced_accuracy,
+    });
+    // Gate trade-off and sample efficiency on the first protocol.
+    let (title0, splits0) = &runs[0];
+    let _ = writeln!(
+        out,
+        "Gate trade-off ({title0}):\n\n| gate | balanced accuracy | known accuracy | known rejected | unknown accepted |\n|---|---|---|---|---|"
+    );
+    let mut trade = Vec::new();
+    let mut rows: Vec<(String, f64, f32)> =
+        a.quantiles.iter().map(|&q| (format!("q = {q}"), q, 1.0)).collect();
+    rows.extend([1.25f32, 1.5, 2.0].map(|s| (format!("q = 1, × {s}"), 1.0, s)));
+    rows.push(("no gate".into(), 1.0, f32::INFINITY));
+    for (i, (label, q, scale)) in rows.iter().enumerate() {
+        progress("gate trade-off")(i + 1, rows.len());
+        let s = Setup { calibration: Calibration { quantile: *q, ..cal }, gate_scale: *scale, ..setup };
+        let r = recognition::run(splits0, &s, &mut |_, _| {})?;
+        let _ = writeln!(
+            out,
+            "| {label} | {} | {} | {} | {} |",
+            pct(r.balanced_accuracy),
+            pct(r.pooled.known_accuracy),
+            pct(r.pooled.known_rejected),
+            pct(r.pooled.unknown_accepted)
+        );
+        trade.push(serde_json::json!({"quantile": q, "gate_scale": scale.is_finite().then_some(scale), "balanced_accuracy": r.balanced_accuracy, "known_accuracy": r.pooled.known_accuracy, "known_rejected": r.pooled.known_rejected, "unknown_accepted": r.pooled.unknown_accepted}));
+    }
     json["gate_tradeoff"] = trade.into();
     if !a.sample_efficiency.is_empty() {
-        out.push_str("\nSample efficiency (known accuracy; mean ± sd over draws):\n\n| per class | mean | sd | min | max |\n|---|---|---|---|---|\n");
+        let _ = writeln!(
+            out,
+            "\nSample efficiency ({title0}; known accuracy, mean ± sd over draws):\n\n| per class | mean | sd | min | max |\n|---|---|---|---|---|"
+        );
         let mut rng = SplitMix64(a.seed);
         let mut curve = Vec::new();
+        let total = a.sample_efficiency.len() * a.draws as usize;
+        let mut done = 0;
         for &n in &a.sample_efficiency {
             let mut accs = Vec::new();
-            for _ in 0..a.draws.max(1) {
-                let sub: Vec<Split> = splits
+            for _ in 0..a.draws {
+                done += 1;
+                progress("sample efficiency draws")(done, total);
+                let sub: Vec<Split> = splits0
                     .iter()
-                    .map(|sp| Split {
-                        train: draw_per_class(&sp.train, n, &mut rng),
-                        test: sp.test.clone(),
-                        truth: sp.truth.clone(),
-                    })
+                    .map(|sp| Split { train: draw_per_class(&sp.train, n, &mut rng), ..sp.clone() })
                     .collect();
-                match run_splits(&sub, &vocab, cal, 1.0) {
-                    Ok((s, _)) => accs.push(s.known_accuracy.unwrap_or(0.0)),
-                    Err(e) => eprintln!("sample efficiency n={n}: {e}"),
+                match recognition::run(&sub, &setup, &mut |_, _| {}) {
+                    Ok(r) => accs.push(r.pooled.known_accuracy.unwrap_or(0.0)),
+                    Err(e) => eprintln!("\nsample efficiency n={n}: {e}"),
                 }
             }
             let Some(sp) = spread(&accs) else { continue };
-            let (m, sd, lo, hi) = (sp.mean, sp.sd, sp.min, sp.max);
             let _ = writeln!(
                 out,
                 "| {n} | {} | {:.2} pp | {} | {} |",
-                pct(Some(m)),
-                sd * 100.0,
-                pct(Some(lo)),
-                pct(Some(hi))
+                pct(Some(sp.mean)),
+                sp.sd * 100.0,
+                pct(Some(sp.min)),
+                pct(Some(sp.max))
             );
-            curve.push(
-                serde_json::json!({"per_class": n, "mean": m, "sd": sd, "min": lo, "max": hi, "draws": accs}),
-            );
+            curve.push(serde_json::json!({"per_class": n, "mean": sp.mean, "sd": sp.sd, "min": sp.min, "max": sp.max, "draws": accs}));
         }
         json["sample_efficiency"] = curve.into();
     }
     print!("{out}");
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::write(dir.join("scores.json"), serde_json::to_string_pretty(&json)? + "\n")?;
-        std::fs::write(dir.join("report.md"), &out)?;
+        crate::files::write_new(
+            &dir.join("scores.json"),
+            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+            a.force,
+        )?;
+        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
     }
     Ok(())
 }
@@ -597,57 +790,78 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
 pub fn run(cmd: RefsetCmd) -> Result<()> {
     match cmd {
         RefsetCmd::Build(a) => {
-            let vocab = load_vocab(&a.select.vocabulary)?;
+            let vocab = vocab_with_mirrors(&a.select)?;
             let rows = read_references(&a.from, &a.select, &vocab, None)?;
-            let r = RefSet::build(rows, &hands_fn(&vocab), a.calibration.get())?;
-            save(&r, &a.out)?;
+            let spec = |n: &str| ClassSpec::of(&vocab, n);
+            let r = RefSet::build(rows, &spec, a.calibration.get()?, a.augment.get()?)?;
+            for w in warnings(&r, &vocab) {
+                eprintln!("warning: {w}");
+            }
+            save(&r, &a.out, a.force)?;
             print!("{}", stats_text(&r));
         }
         RefsetCmd::Add(a) => {
-            let vocab = load_vocab(&a.select.vocabulary)?;
+            let vocab = vocab_with_mirrors(&a.select)?;
             let r = load_refset(Some(&a.refset), &vocab)?;
             let rows = read_references(&a.from, &a.select, &vocab, a.label.as_deref())?;
             let n = rows.len();
-            let r = r.with_added(rows)?;
-            save(&r, a.out.as_deref().unwrap_or(&a.refset))?;
+            let spec = |n: &str| ClassSpec::of(&vocab, n);
+            let r = r.with_added(rows, &spec)?;
+            save(&r, a.out.as_deref().unwrap_or(&a.refset), a.out.is_none() || a.force)?;
             eprintln!("added {n} rows");
             print!("{}", stats_text(&r));
         }
         RefsetCmd::Remove(a) => {
-            let r = RefSet::load(&a.refset)?.without_class(&a.class)?;
-            save(&r, a.out.as_deref().unwrap_or(&a.refset))?;
+            let vocab = load_vocab(&a.vocabulary)?;
+            let r = load_refset_file(Some(&a.refset))?.without_class(&a.class)?;
+            let w = warnings(&r, &vocab);
+            for w in &w {
+                eprintln!("warning: {w}");
+            }
+            if !a.force && w.iter().any(|w| w.contains("authorisation gesture")) {
+                bail!(
+                    "removing {} leaves {} without the authorisation gesture; add --force to do it anyway",
+                    a.class,
+                    a.refset.display()
+                );
+            }
+            save(&r, a.out.as_deref().unwrap_or(&a.refset), a.out.is_none() || a.force)?;
             print!("{}", stats_text(&r));
         }
         RefsetCmd::Merge(a) => {
-            let mut sets = a.refsets.iter().map(|p| RefSet::load(p).map_err(anyhow::Error::from));
+            let mut sets = a.refsets.iter().map(|p| load_refset_file(Some(p)));
             let first = sets.next().context("no reference sets")??;
             let mut rows = Vec::new();
-            for s in sets {
+            for (s, path) in sets.zip(&a.refsets[1..]) {
                 let s = s?;
                 for c in &s.classes {
                     if let Some(f) = first.classes.iter().find(|f| f.name == c.name) {
                         if f.hands != c.hands {
                             bail!(
-                                "class {} has hands={} in one set and {} in another",
+                                "{}: class {} has hands={} there and {} in {}",
+                                path.display(),
                                 c.name,
+                                c.hands,
                                 f.hands,
-                                c.hands
+                                a.refsets[0].display()
                             );
                         }
                     }
                 }
                 rows.extend(s.samples);
             }
-            let r = first.with_added(rows)?;
-            save(&r, &a.out)?;
+            let vocab = Vocabulary::default_set();
+            let spec = |n: &str| ClassSpec::of(&vocab, n);
+            let r = first.with_added(rows, &spec)?;
+            save(&r, &a.out, a.force)?;
             print!("{}", stats_text(&r));
         }
         RefsetCmd::Stats(a) => {
-            let r = RefSet::load(&a.refset.unwrap_or_else(default_refset_path))?;
+            let r = load_refset_file(a.refset.as_deref())?;
             print!("{}", stats_text(&r));
         }
         RefsetCmd::Audit(a) => {
-            let r = RefSet::load(&a.refset.unwrap_or_else(default_refset_path))?;
+            let r = load_refset_file(a.refset.as_deref())?;
             print!("{}", audit_text(&r));
         }
         RefsetCmd::Evaluate(a) => evaluate(a)?,

@@ -9,15 +9,19 @@ fn data(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p).display().to_string()
 }
 
-const SOURCES: [&str; 3] =
-    ["landmarks/sparrow/landmarks.csv", "landmarks/drone/landmarks.csv", "landmarks/scuba/landmarks.csv"];
+const SOURCES: [&str; 4] = [
+    "landmarks/sparrow/landmarks.csv",
+    "landmarks/drone/landmarks.csv",
+    "landmarks/scuba/landmarks.csv",
+    "landmarks/mediapipe_samples/landmarks.csv",
+];
 
 #[test]
 fn bundled_reference_set_is_reproducible_from_the_fixtures() {
     let out = tmp("repro").join("default.csv");
     let mut args = vec!["refset".to_string(), "build".into(), "--from".into()];
     args.extend(SOURCES.iter().map(|s| data(s)));
-    args.extend(["--mirror".into(), "Left=Right".into(), "--out".into(), out.display().to_string()]);
+    args.extend(["--out".into(), out.display().to_string()]);
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     ok(&a);
     let built = std::fs::read_to_string(&out).unwrap();
@@ -35,46 +39,67 @@ fn classify_writes_one_line_per_row_in_order() {
     assert_eq!(lines[0], "row,label,distance,margin");
     assert_eq!(lines.len(), 361, "360 rows + header");
     let input = std::fs::read_to_string(data("landmarks/drone/landmarks.csv")).unwrap();
+    let x0 = input.lines().next().unwrap().split(',').position(|c| c == "x0").unwrap();
+    let (mut known, mut own) = (0, 0);
     for (i, (p, row)) in lines[1..].iter().zip(input.lines().skip(1)).enumerate() {
         let f: Vec<&str> = p.split(',').collect();
         assert_eq!(f[0], i.to_string());
-        let no_hand = row.split(',').nth(7) == Some("");
+        let no_hand = row.split(',').nth(x0) == Some("");
         if no_hand {
             assert_eq!(&f[1..], ["NONE", "", ""], "row {i}");
         } else {
             assert!(f[2].parse::<f32>().unwrap() >= 0.0);
-            // These rows are in the reference set: their own class is the nearest, at distance 0.
+            assert_ne!(f[1], "NONE");
+            // These rows are in the reference set (a few were edited out or condensed away as
+            // near duplicates): nearly all come back as their own class.
             let truth = row.split(',').next().unwrap();
             if ["Hold", "Surfacing", "Diving", "Tracking", "Left", "Right"].contains(&truth) {
-                assert_eq!(f[1], truth, "row {i}");
-            } else {
-                assert_ne!(f[1], "NONE");
+                known += 1;
+                own += (f[1] == truth) as usize;
             }
         }
     }
+    assert!(own as f64 >= 0.97 * known as f64, "{own} of {known} in-set rows recognised as themselves");
 }
 
 #[test]
 fn held_out_accuracy_and_unknown_rejection_on_real_data() {
-    // Two-fold cross-validation by group (scuba sequences, photos): the reference set never holds
-    // the test rows' group; unknown shapes (horns, fist, index up, OK, not-OK) must be refused.
+    // The four protocols at the bundled settings: (a) two folds by group (a scuba sequence or a
+    // photo is never split), (b) each scuba pose run held out, (c) each source held out, and under
+    // each (d) the real unknown shapes of the held-out part (horns, fists, index up, OK, not-OK,
+    // palm up) must be refused.
     let mut args = vec!["refset".to_string(), "evaluate".into(), "--train".into()];
     args.extend(SOURCES.iter().map(|s| data(s)));
     let dir = tmp("eval");
     args.extend(
-        ["--cv", "2", "--ignore", "no_class", "--mirror", "Left=Right", "--quantiles", "0.98", "--out"]
-            .map(String::from),
+        ["--protocol", "all", "--ignore", "no_class", "--quantiles", "0.98", "--out"].map(String::from),
     );
     args.push(dir.display().to_string());
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    ok(&a);
+    let report = ok(&a);
+    assert!(report.contains("| (b) leave-pose-out | 3 |"), "{report}");
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("scores.json")).unwrap()).unwrap();
-    let known = s["main"]["known_accuracy"].as_f64().unwrap();
-    let unknown = s["main"]["unknown_accepted"].as_f64().unwrap();
-    assert!(known >= 0.97, "known-gesture accuracy {known}");
-    assert!(unknown <= 0.05, "unknown shapes accepted {unknown}");
-    assert!(s["main"]["n_unknown"].as_u64().unwrap() > 1000);
+    let protocols = s["protocols"].as_array().unwrap();
+    assert_eq!(protocols.len(), 3);
+    for (p, target) in protocols.iter().zip([0.98, 0.95, 0.95]) {
+        let name = p["protocol"].as_str().unwrap();
+        let balanced = p["result"]["balanced_accuracy"].as_f64().unwrap();
+        let unknown = p["result"]["pooled"]["unknown_accepted"].as_f64().unwrap();
+        assert!(balanced >= target, "{name}: balanced accuracy {balanced} < {target}");
+        assert!(unknown <= 0.05, "{name}: unknown shapes accepted {unknown}");
+        assert!(p["result"]["pooled"]["n_unknown"].as_u64().unwrap() > 1000, "{name}");
+    }
+    // Splits really hold their part out: leave-source-out has one split per source.
+    let names: Vec<&str> = protocols[2]["result"]["splits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["drone", "mediapipe_samples", "scuba", "sparrow"]);
+    // An existing report is not overwritten without --force.
+    fail(&a, "already exists; add --force");
 }
 
 #[test]
@@ -132,6 +157,7 @@ fn bad_landmarks_and_reference_sets_fail_with_file_and_line() {
     for (name, text, needle) in &cases {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
+        let _ = std::fs::remove_file(&out);
         fail(&["classify", "--landmarks", p.to_str().unwrap(), "--out", out.to_str().unwrap()], needle);
     }
     // Reference-set files: a feature definition mismatch, an empty class, a duplicate class.
@@ -139,33 +165,62 @@ fn bad_landmarks_and_reference_sets_fail_with_file_and_line() {
     let refsets = [
         (
             "feat.csv",
-            good.replacen("# feature diversign-hand-v1", "# feature other-v9", 1),
+            good.replacen("# feature diversign-hand-v2", "# feature other-v9", 1),
             "feat.csv:2: feature definition \"other-v9\" differs",
         ),
         (
             "empty.csv",
-            good.replacen("# class Left", "# class Extra hands=1 n=0 gate=0.5\n# class Left", 1),
+            good.replacen(
+                "# class Left",
+                "# class Extra hands=1 n=0 gate-shape=0.5 gate-pose=0.5\n# class Left",
+                1,
+            ),
             "class Extra is empty",
         ),
         (
             "dup.csv",
-            good.replacen("# class Left", "# class hold hands=1 n=1 gate=0.5\n# class Left", 1),
+            good.replacen(
+                "# class Left",
+                "# class hold hands=1 n=1 gate-shape=0.5 gate-pose=0.5\n# class Left",
+                1,
+            ),
             "duplicate class name \"hold\"",
         ),
         (
             "n.csv",
-            good.replacen("# class Left hands=1 n=70", "# class Left hands=1 n=71", 1),
-            "declares n=71 but has 70 rows",
+            good.replacen("# class Left hands=1 n=36", "# class Left hands=1 n=37", 1),
+            "declares n=37 but has 36 rows",
         ),
         (
             "ver.csv",
-            good.replacen("# diversign-refset 1", "# diversign-refset 7", 1),
+            good.replacen("# diversign-refset 2", "# diversign-refset 7", 1),
             "ver.csv:1: format version 7",
         ),
+        (
+            "v1.csv",
+            good.replacen("# diversign-refset 2", "# diversign-refset 1", 1),
+            "v1.csv:1: a version-1 reference set",
+        ),
+        ("mask.csv", good.replacen(",sparrow,", ",sparrow,zz", 1), "bad variants mask"),
+        ("bom.csv", format!("\u{feff}{good}"), ""),
     ];
     for (name, text, needle) in &refsets {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
+        let _ = std::fs::remove_file(&out);
+        if needle.is_empty() {
+            // A byte-order mark (written by some editors) is not an error.
+            ok(&[
+                "classify",
+                "--refset",
+                p.to_str().unwrap(),
+                "--landmarks",
+                &data(SOURCES[0]),
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            continue;
+        }
         fail(
             &[
                 "classify",
@@ -200,9 +255,10 @@ fn bad_landmarks_and_reference_sets_fail_with_file_and_line() {
 /// A real hand from the sparrow fixture, shifted by `dx`.
 fn real_hand(dx: f32) -> String {
     let text = std::fs::read_to_string(data(SOURCES[0])).unwrap();
+    let x0 = text.lines().next().unwrap().split(',').position(|c| c == "x0").unwrap();
     let row = text.lines().nth(1).unwrap();
     row.split(',')
-        .skip(7)
+        .skip(x0)
         .take(63)
         .enumerate()
         .map(|(i, v)| {

@@ -1,7 +1,11 @@
 //! The gesture vocabulary: gesture names, their hand count, command binding and confirmation time.
 //!
 //! The file format is a small CSV (see `data/vocabulary.csv`): `#` lines are comments, then the header
-//! `gesture,command,hands,confirm_s,shape`, then one row per gesture.
+//! `gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape`, then one row per
+//! gesture. The four augmentation columns say which rotations of a reference hand keep the
+//! gesture's meaning and what a mirrored hand makes; files with the older header
+//! `gesture,command,hands,confirm_s,shape` are read with the defaults (±15° each, mirrored to
+//! itself).
 
 use crate::{secs_to_micros, Command};
 use std::fmt;
@@ -40,7 +44,16 @@ pub struct GestureDef {
     pub confirm_us: i64,
     /// Free-text description of the hand shape.
     pub shape: String,
+    /// Largest rotations (degrees: roll in the image plane, pitch, yaw) of a reference hand that
+    /// keep the gesture's meaning; reference augmentation draws within them.
+    pub rotation_deg: [f32; 3],
+    /// The gesture a mirrored hand makes (often the gesture itself), `None` if a mirrored hand
+    /// means nothing.
+    pub mirror: Option<String>,
 }
+
+/// Default augmentation ranges (degrees) for vocabularies that give none.
+pub const DEFAULT_ROTATION_DEG: [f32; 3] = [15.0, 15.0, 15.0];
 
 /// Error reading a vocabulary file.
 #[derive(Debug, thiserror::Error)]
@@ -72,7 +85,9 @@ pub struct Vocabulary {
 }
 
 const DEFAULT_VOCABULARY: &str = include_str!("../../../data/vocabulary.csv");
-const HEADER: [&str; 5] = ["gesture", "command", "hands", "confirm_s", "shape"];
+const HEADER: [&str; 9] =
+    ["gesture", "command", "hands", "confirm_s", "roll_deg", "pitch_deg", "yaw_deg", "mirror", "shape"];
+const OLD_HEADER: [&str; 5] = ["gesture", "command", "hands", "confirm_s", "shape"];
 
 impl Vocabulary {
     /// The bundled default vocabulary (SPEC.md §2).
@@ -92,29 +107,38 @@ impl Vocabulary {
     /// Parses vocabulary text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, VocabularyError> {
         let err = |line: usize, msg: String| VocabularyError::Line { file: file.to_string(), line, msg };
-        let mut header_seen = false;
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut columns: Option<usize> = None;
         let mut gestures: Vec<GestureDef> = Vec::new();
+        let mut mirrors: Vec<(usize, String)> = Vec::new();
         for (i, raw) in text.lines().enumerate() {
             let line_no = i + 1;
             let line = raw.trim();
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
-            let fields: Vec<&str> = line.splitn(5, ',').map(str::trim).collect();
-            if !header_seen {
-                if fields != HEADER {
+            let Some(ncol) = columns else {
+                let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+                columns = if fields == HEADER {
+                    Some(HEADER.len())
+                } else if fields == OLD_HEADER {
+                    Some(OLD_HEADER.len())
+                } else {
+                    let shown: String = line.chars().take(200).collect();
                     return Err(err(
                         line_no,
-                        format!("expected header `{}`, found `{line}`", HEADER.join(",")),
+                        format!("expected header `{}`, found `{shown}`", HEADER.join(",")),
                     ));
-                }
-                header_seen = true;
+                };
                 continue;
-            }
-            if fields.len() < 4 {
+            };
+            // The shape is free text and may hold commas: it takes the rest of the line.
+            let fields: Vec<&str> = line.splitn(ncol, ',').map(str::trim).collect();
+            if fields.len() < ncol - 1 {
+                let names = if ncol == HEADER.len() { HEADER.join(",") } else { OLD_HEADER.join(",") };
                 return Err(err(
                     line_no,
-                    format!("expected 5 fields ({}), found {}", HEADER.join(","), fields.len()),
+                    format!("expected {ncol} fields ({names}), found {}", fields.len()),
                 ));
             }
             let name = fields[0].to_string();
@@ -143,11 +167,42 @@ impl Vocabulary {
                 return Err(err(line_no, format!("confirm_s must be >= 0, found {}", fields[3])));
             }
             let confirm_us = secs_to_micros(confirm_s).map_err(|e| err(line_no, e.to_string()))?;
-            let shape = fields.get(4).copied().unwrap_or("").to_string();
-            gestures.push(GestureDef { name, command, hands, confirm_us, shape });
+            let (rotation_deg, mirror, shape) = if ncol == HEADER.len() {
+                let mut r = [0f32; 3];
+                for (k, v) in r.iter_mut().enumerate() {
+                    let f = fields[4 + k];
+                    *v = f.parse::<f32>().ok().filter(|a| (0.0..=180.0).contains(a)).ok_or_else(|| {
+                        err(
+                            line_no,
+                            format!("{} {f:?} must be a number of degrees in [0, 180]", HEADER[4 + k]),
+                        )
+                    })?;
+                }
+                let m = fields[7];
+                let mirror = match m {
+                    "-" => None,
+                    "" => Some(name.clone()),
+                    other => {
+                        mirrors.push((line_no, other.to_string()));
+                        Some(other.to_string())
+                    }
+                };
+                (r, mirror, fields.get(8).copied().unwrap_or("").to_string())
+            } else {
+                (DEFAULT_ROTATION_DEG, Some(name.clone()), fields.get(4).copied().unwrap_or("").to_string())
+            };
+            gestures.push(GestureDef { name, command, hands, confirm_us, shape, rotation_deg, mirror });
         }
-        if !header_seen {
+        if columns.is_none() {
             return Err(err(0, "empty vocabulary (no header)".into()));
+        }
+        for (line_no, m) in mirrors {
+            if !gestures.iter().any(|g| g.name == m) {
+                return Err(err(
+                    line_no,
+                    format!("mirror {m:?} is not a gesture of this vocabulary (use - for none)"),
+                ));
+            }
         }
         if !gestures.iter().any(|g| g.command == Command::Hold) {
             return Err(err(
@@ -214,6 +269,11 @@ impl Vocabulary {
         self.gestures.iter().enumerate().map(|(i, g)| (GestureId(i as u16), g))
     }
 
+    /// Sets the gesture a mirrored hand of `id` makes (`None`: not mirrored).
+    pub fn set_mirror(&mut self, id: GestureId, mirror: Option<String>) {
+        self.gestures[id.0 as usize].mirror = mirror;
+    }
+
     /// Sets a gesture's confirmation time.
     pub fn set_confirm(&mut self, id: GestureId, confirm_us: i64) {
         self.gestures[id.0 as usize].confirm_us = confirm_us.max(0);
@@ -224,7 +284,17 @@ impl fmt::Display for Vocabulary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "{}", HEADER.join(","))?;
         for g in &self.gestures {
-            writeln!(f, "{},{},{},{},{}", g.name, g.command, g.hands, g.confirm_us as f64 / 1e6, g.shape)?;
+            let [r, p, y] = g.rotation_deg;
+            let m = g.mirror.as_deref().unwrap_or("-");
+            writeln!(
+                f,
+                "{},{},{},{},{r},{p},{y},{m},{}",
+                g.name,
+                g.command,
+                g.hands,
+                g.confirm_us as f64 / 1e6,
+                g.shape
+            )?;
         }
         Ok(())
     }
@@ -246,6 +316,27 @@ mod tests {
         assert_eq!(v.label("REJECT"), Some(Label::Reject));
         assert_eq!(v.label("NONE"), Some(Label::None));
         assert_eq!(v.label("hold"), None);
+        let left = v.get(v.id("Left").unwrap());
+        assert_eq!(left.mirror.as_deref(), Some("Right"));
+        assert_eq!(left.rotation_deg, [30.0, 90.0, 30.0]);
+    }
+
+    #[test]
+    fn old_header_and_byte_order_mark_are_accepted() {
+        let v = Vocabulary::parse(
+            "\u{feff}gesture,command,hands,confirm_s,shape\nHold,hold,1,0,palm, fingers up\n",
+            "v",
+        )
+        .unwrap();
+        let h = v.get(GestureId(0));
+        assert_eq!(
+            (h.rotation_deg, h.mirror.as_deref(), h.shape.as_str()),
+            (DEFAULT_ROTATION_DEG, Some("Hold"), "palm, fingers up")
+        );
+        let bad = "gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape\nHold,hold,1,0,15,15,15,Nope,x\n";
+        assert!(Vocabulary::parse(bad, "v").unwrap_err().to_string().contains("mirror \"Nope\""));
+        let bad = "gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape\nHold,hold,1,0,200,15,15,,x\n";
+        assert!(Vocabulary::parse(bad, "v").unwrap_err().to_string().contains("roll_deg"));
     }
 
     #[test]

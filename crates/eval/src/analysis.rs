@@ -5,14 +5,14 @@
 //! several seeded draws), and, given a session, the first recognition output per gesture input.
 
 use crate::plot::{heatmap_svg, png, svg, Chart, Series};
+use crate::scoring::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
 use crate::stats::{pca, spearman, Spearman};
 use crate::{EvalError, RecognitionLog, Trial};
 use diversign_core::{Label, Vocabulary, NONE, REJECT};
 use diversign_recognize::audit::separability;
-use diversign_recognize::evaluate::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
-use diversign_recognize::features::hand_feature;
+use diversign_recognize::features::{hand_feature, HAND_DIM, HAND_FEATURES};
 use diversign_recognize::knn::Table;
-use diversign_recognize::{Calibration, RefSet, Sample};
+use diversign_recognize::{Calibration, ClassSpec, RefSet, Sample};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -146,7 +146,7 @@ pub fn analyze(
     // Separability and bidirectional confusion over single-hand classes.
     let single: Vec<&String> =
         classes.iter().filter(|c| vocab.id(c).is_some_and(|id| vocab.get(id).hands == 1)).collect();
-    let mut table = Table::new(64);
+    let mut table = Table::new(HAND_DIM);
     let mut feats: Vec<(Vec<f64>, String)> = Vec::new();
     for s in instances {
         let Some(l) = &s.label else { continue };
@@ -154,7 +154,7 @@ pub fn analyze(
         let Some(h) = s.obs.hands.first() else { continue };
         if let Ok(f) = hand_feature(h, s.obs.width, s.obs.height) {
             table.push(&f, k as u16);
-            feats.push((f[..63].iter().map(|&v| v as f64).collect(), l.clone()));
+            feats.push((f[..HAND_FEATURES].iter().map(|&v| v as f64).collect(), l.clone()));
         }
     }
     let sep = separability(&table);
@@ -239,7 +239,7 @@ pub fn analyze(
     // Sample efficiency.
     if !opts.sample_sizes.is_empty() {
         let mut rng = SplitMix64(opts.seed);
-        let hands = |n: &str| vocab.id(n).map(|id| vocab.get(id).hands).unwrap_or(1);
+        let spec = |n: &str| ClassSpec::of(vocab, n);
         let mut csv = String::from("per_class,mean,sd,min,max,draws\n");
         let (mut m_s, mut lo_s, mut hi_s) = (Vec::new(), Vec::new(), Vec::new());
         for &n in &opts.sample_sizes {
@@ -247,7 +247,7 @@ pub fn analyze(
             for _ in 0..opts.draws.max(1) {
                 let sub = draw_per_class(&refset.samples, n, &mut rng);
                 let cal = Calibration { k: Some(refset.k), ..refset.calibration };
-                if let Ok(r) = RefSet::build(sub, &hands, cal) {
+                if let Ok(r) = RefSet::build(sub, &spec, cal, refset.augmentation) {
                     let p = predict_names(r.classifier(), instances);
                     if let Some(a) = score(&classes, &truth, &p).known_accuracy {
                         accs.push(a);

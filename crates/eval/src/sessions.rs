@@ -8,8 +8,8 @@
 //! label is the recognizer's output on real landmarks; the plan only decides which clips follow
 //! which, and the trial windows follow from it.
 
+use crate::scoring::SplitMix64;
 use diversign_core::{NONE, REJECT};
-use diversign_recognize::evaluate::SplitMix64;
 use diversign_recognize::{Classifier, Outcome, Sample};
 use serde_json::json;
 use std::collections::BTreeMap;

@@ -1,42 +1,132 @@
-//! The KNN classifier with a per-class, distance-based rejection gate, and its calibration.
+//! The KNN classifier with a per-class, two-part rejection gate, and its calibration.
 //!
 //! - Vote: the k nearest references vote; most votes wins; a tie goes to the tied class with the
 //!   nearest single reference. The vote margin is winner votes − runner-up votes.
-//! - Gate: the prediction's distance is the distance to the nearest reference *of the winning
-//!   class*. It is accepted when that distance is ≤ the class's gate, else the output is `REJECT`.
+//! - Gate: the prediction is measured against the nearest reference *of the winning class*, once
+//!   over the feature's shape block (finger curls, thumb out) and once over its pose block
+//!   (directions, palm normal). It is accepted when both distances are within the class's gates:
+//!   `gate_ratio = max(d_shape / g_shape, d_pose / g_pose) ≤ 1`, else the output is `REJECT`. Two
+//!   gates, because a class's genuine variation and an impostor's difference lie in different
+//!   blocks: thumbs-up of different people differ in pose; a fist differs from a thumbs-up in
+//!   shape only.
 //! - Calibration: for every reference of class c, its nearest same-class reference from another
-//!   *session* (person / recording) when c has references from several sessions, else from another
-//!   *group* (video sequence, photo), else any other reference: near-duplicate frames of one
-//!   sequence must not vouch for each other, and the gate should reflect how far a new diver's
-//!   genuine gesture lies from the references of other people. The gate of c is the `q`-quantile of
-//!   those distances: a new genuine sample of c is then accepted with probability ≈ q if the reference
-//!   set represents it, while a shape that is not in the vocabulary, lying farther from every
-//!   class than class-mates lie from each other, is refused. q trades known-gesture recall against
-//!   unknown-shape acceptance; the README reports the measured trade-off.
+//!   *session* (person, recording) when c has several sessions, else from another *group* (video
+//!   sequence, photo), else any other reference: near-duplicate frames of one clip must not vouch
+//!   for each other, and the gate should reflect how far a new diver's genuine gesture lies from
+//!   other people's. Each gate of c is the `q`-quantile of those neighbours' block distances. A
+//!   class seen in one session only cannot measure that spread; with `--calibrate-by session` it
+//!   borrows the median gates of the classes that were (never tighter than its own).
 //! - k: chosen by leave-one-group-out accuracy over the reference set among 1, 3, 5, 7, 9, 11
 //!   (smallest best), unless fixed.
+//! - Editing: references outvoted by their k = 3 nearest neighbours from other groups can be
+//!   dropped before calibration (Wilson editing), so mislabelled or transitional frames neither
+//!   vote nor widen a gate.
 
-use crate::features::{hand_feature, pair_feature, HAND_DIM, PAIR_DIM};
+use crate::features::{hand_feature, is_pair_shape_dim, is_shape_dim, pair_feature, HAND_DIM, PAIR_DIM};
 use crate::knn::{Neighbours, Table, K_MAX};
-use crate::landmarks::{Hand, Observation};
-use crate::RecognizeError;
+use crate::landmarks::Observation;
+use crate::refset::CalibrateBy;
 
 /// Candidate values of k for the cross-validated choice.
 pub const K_CANDIDATES: [usize; 6] = [1, 3, 5, 7, 9, 11];
+/// Neighbours consulted by the editing step.
+pub const EDIT_K: usize = 3;
+
+/// A class's two gates (Euclidean feature distance over each block).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gate {
+    /// Gate over the shape block.
+    pub shape: f32,
+    /// Gate over the pose block.
+    pub pose: f32,
+}
+
+impl Gate {
+    /// `max(shape / gate.shape, pose / gate.pose)`: ≤ 1 inside the gate.
+    pub fn ratio(&self, shape: f32, pose: f32) -> f32 {
+        let r = |d: f32, g: f32| {
+            if g > 0.0 {
+                d / g
+            } else if d == 0.0 {
+                0.0
+            } else {
+                f32::INFINITY
+            }
+        };
+        r(shape, self.shape).max(r(pose, self.pose))
+    }
+}
+
+/// Where a class's gate distances were measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GateUnit {
+    /// Against references of other sessions.
+    Session,
+    /// Against references of other groups (the class has one session).
+    Group,
+    /// Against any other reference (the class has one group).
+    Row,
+}
+
+impl GateUnit {
+    /// The name used in files and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GateUnit::Session => "session",
+            GateUnit::Group => "group",
+            GateUnit::Row => "row",
+        }
+    }
+
+    /// Parses a name written by [`GateUnit::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "session" => Some(GateUnit::Session),
+            "group" => Some(GateUnit::Group),
+            "row" => Some(GateUnit::Row),
+            _ => None,
+        }
+    }
+}
+
+/// A calibrated gate with where it came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibratedGate {
+    /// The gates.
+    pub gate: Gate,
+    /// Unit of the leave-out.
+    pub unit: GateUnit,
+    /// Whether the gate was widened to the median of the session-calibrated classes.
+    pub borrowed: bool,
+    /// Median of the calibration distances (shape, pose): how tight the class is.
+    pub median: (f32, f32),
+}
 
 /// One classification decision within one table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Decision {
     /// Winning class index.
     pub class: u16,
-    /// Distance to the nearest reference of the winning class.
+    /// Distance to the nearest reference of the winning class (whole feature).
     pub distance: f32,
     /// Winner votes minus runner-up votes.
     pub margin: u32,
     /// Whether the gate accepted it.
     pub accepted: bool,
-    /// `distance / gate` (≤ 1 when accepted).
+    /// `max(d_shape / g_shape, d_pose / g_pose)` (≤ 1 when accepted).
     pub gate_ratio: f32,
+}
+
+impl Decision {
+    /// The distance at which this decision would sit exactly on its class's gate
+    /// (`distance / gate_ratio`): accepted ⟺ `distance ≤ gate`.
+    pub fn gate(&self) -> f32 {
+        if self.gate_ratio > 0.0 {
+            self.distance / self.gate_ratio
+        } else {
+            f32::INFINITY
+        }
+    }
 }
 
 /// What a frame was recognised as.
@@ -70,98 +160,154 @@ pub struct Classifier {
     pub classes: Vec<String>,
     /// Hands per class (1 or 2).
     pub class_hands: Vec<u8>,
-    /// Gate per class (Euclidean feature distance).
-    pub gates: Vec<f32>,
+    /// Gates per class.
+    pub gates: Vec<Gate>,
     /// k.
     pub k: usize,
     single: Table,
     pair: Table,
 }
 
-/// Per-reference leave-one-group-out statistics from which k and the gates are calibrated.
+/// Shape and pose distances between `q` and row `row` of `t` (`pair`: a two-hand table).
+pub fn block_distances(t: &Table, row: usize, q: &[f32], pair: bool) -> (f32, f32) {
+    let (mut s, mut p) = (0f32, 0f32);
+    for (d, (a, b)) in t.row(row).iter().zip(q).enumerate() {
+        let x = (a - b) * (a - b);
+        let shape = if pair { is_pair_shape_dim(d) } else { is_shape_dim(d) };
+        if shape {
+            s += x;
+        } else {
+            p += x;
+        }
+    }
+    (s.sqrt(), p.sqrt())
+}
+
+/// Per-reference leave-out statistics from which k and the gates are calibrated.
 #[derive(Clone, Debug)]
 pub struct LogoStats {
-    /// Per row: nearest same-class distance from another group (`None` if the class has no other
-    /// row to compare with).
-    pub same_class_nn: Vec<Option<f32>>,
+    /// Per row: the nearest same-class row from another unit (see [`LogoStats::unit`]).
+    pub same_class_nn: Vec<Option<u32>>,
+    /// Per class index: the unit its rows were compared across (`None`: the class has one row).
+    pub unit: Vec<Option<GateUnit>>,
     /// Per row: the K_MAX nearest rows from other groups.
     pub neighbours: Vec<Neighbours>,
 }
 
-/// Computes leave-one-out statistics for a table; `groups[i]` and `sessions[i]` are row i's
-/// group and session ids.
-pub fn logo_stats(t: &Table, groups: &[u32], sessions: &[u32]) -> LogoStats {
+/// Computes leave-out statistics for a table; `groups[i]` and `sessions[i]` are row i's group and
+/// session ids; `by` chooses whether classes with several sessions are compared across sessions.
+pub fn logo_stats(
+    t: &Table,
+    groups: &[u32],
+    sessions: &[u32],
+    by: CalibrateBy,
+    n_classes: usize,
+) -> LogoStats {
     let n = t.len();
     let mut dists = vec![0f32; n];
     let mut same = Vec::with_capacity(n);
     let mut neigh = Vec::with_capacity(n);
-    // Per class: does it span several sessions / several groups?
-    let mut span = std::collections::HashMap::<u16, (u32, bool, u32, bool)>::new();
+    // Per class: first session / group seen, and whether another one appears.
+    let mut first: Vec<Option<(u32, u32, usize)>> = vec![None; n_classes];
+    let (mut multi_session, mut multi_group) = (vec![false; n_classes], vec![false; n_classes]);
     for i in 0..n {
-        let e = span.entry(t.class(i)).or_insert((sessions[i], false, groups[i], false));
-        e.1 |= e.0 != sessions[i];
-        e.3 |= e.2 != groups[i];
+        let c = t.class(i) as usize;
+        match first[c] {
+            None => first[c] = Some((sessions[i], groups[i], 1)),
+            Some((s, g, k)) => {
+                multi_session[c] |= s != sessions[i];
+                multi_group[c] |= g != groups[i];
+                first[c] = Some((s, g, k + 1));
+            }
+        }
     }
+    let unit: Vec<Option<GateUnit>> = (0..n_classes)
+        .map(|c| match first[c] {
+            None | Some((_, _, 1)) => None,
+            _ if by == CalibrateBy::Session && multi_session[c] => Some(GateUnit::Session),
+            _ if multi_group[c] => Some(GateUnit::Group),
+            _ => Some(GateUnit::Row),
+        })
+        .collect();
     for i in 0..n {
         t.distances(t.row(i), &mut dists);
         let c = t.class(i);
-        let (_, by_session, _, by_group) = span.get(&c).copied().unwrap_or((0, false, 0, false));
-        let mut best = f32::INFINITY;
-        for j in 0..n {
-            let excluded = if by_session {
-                sessions[j] == sessions[i]
-            } else if by_group {
-                groups[j] == groups[i]
-            } else {
-                j == i
-            };
-            if j == i || t.class(j) != c || excluded {
+        let mut best = (f32::INFINITY, None);
+        for (j, &d) in dists.iter().enumerate() {
+            if j == i || t.class(j) != c || d >= best.0 {
                 continue;
             }
-            best = best.min(dists[j]);
+            let excluded = match unit[c as usize] {
+                Some(GateUnit::Session) => sessions[j] == sessions[i],
+                Some(GateUnit::Group) => groups[j] == groups[i],
+                _ => false,
+            };
+            if !excluded {
+                best = (d, Some(j as u32));
+            }
         }
-        same.push(best.is_finite().then(|| best.sqrt()));
+        same.push(best.1);
         neigh.push(Table::nearest_from(&dists, K_MAX, |j| j == i || groups[j] == groups[i]));
     }
-    LogoStats { same_class_nn: same, neighbours: neigh }
+    LogoStats { same_class_nn: same, unit, neighbours: neigh }
 }
 
-/// The vote among the first `k` neighbours: `(class, margin, nearest distance² of the class)`.
+/// Rows to keep after Wilson editing: a row whose [`EDIT_K`] nearest rows from other groups
+/// vote for another class is dropped (rows with no such neighbours are kept).
+pub fn edit_keep(t: &Table, groups: &[u32], n_classes: usize) -> Vec<bool> {
+    let n = t.len();
+    let mut dists = vec![0f32; n];
+    let mut counts = Vec::new();
+    (0..n)
+        .map(|i| {
+            t.distances(t.row(i), &mut dists);
+            let nb = Table::nearest_from(&dists, EDIT_K, |j| groups[j] == groups[i]);
+            match vote(t, &nb, EDIT_K, n_classes, &mut counts) {
+                Some((c, _, _, _)) => c == t.class(i),
+                None => true,
+            }
+        })
+        .collect()
+}
+
+/// The vote among the first `k` neighbours: `(class, margin, nearest distance² of the class,
+/// that nearest row)`.
 fn vote(
     t: &Table,
     n: &Neighbours,
     k: usize,
     n_classes: usize,
     counts: &mut Vec<u32>,
-) -> Option<(u16, u32, f32)> {
+) -> Option<(u16, u32, f32, u32)> {
     counts.clear();
     counts.resize(n_classes, 0);
-    let mut nearest = [f32::INFINITY; 64];
-    let mut near_big: Vec<f32> = Vec::new();
-    if n_classes > 64 {
-        near_big.resize(n_classes, f32::INFINITY);
-    }
+    // Neighbours come nearest first, so a class's first neighbour is its nearest.
+    let mut nearest: [Option<(f32, u32)>; K_MAX] = [None; K_MAX];
+    let mut order: [u16; K_MAX] = [0; K_MAX];
+    let mut seen = 0usize;
     for (row, d2) in n.iter().take(k) {
-        let c = t.class(row as usize) as usize;
-        counts[c] += 1;
-        let slot = if n_classes > 64 { &mut near_big[c] } else { &mut nearest[c] };
-        *slot = slot.min(d2);
-    }
-    let near = |c: usize| if n_classes > 64 { near_big[c] } else { nearest[c] };
-    let mut best: Option<usize> = None;
-    for c in 0..n_classes {
-        if counts[c] == 0 {
-            continue;
+        let c = t.class(row as usize);
+        if counts[c as usize] == 0 {
+            order[seen] = c;
+            nearest[seen] = Some((d2, row));
+            seen += 1;
         }
-        best = match best {
-            None => Some(c),
-            Some(b) if counts[c] > counts[b] || (counts[c] == counts[b] && near(c) < near(b)) => Some(c),
-            keep => keep,
-        };
+        counts[c as usize] += 1;
+    }
+    // Candidates in order of their nearest neighbour: the first with the most votes wins, which
+    // breaks ties towards the nearest reference.
+    let mut best: Option<usize> = None;
+    for s in 0..seen {
+        let c = order[s] as usize;
+        if best.is_none_or(|b| counts[c] > counts[order[b] as usize]) {
+            best = Some(s);
+        }
     }
     let b = best?;
-    let runner = (0..n_classes).filter(|&c| c != b).map(|c| counts[c]).max().unwrap_or(0);
-    Some((b as u16, counts[b] - runner, near(b)))
+    let bc = order[b] as usize;
+    let runner = (0..seen).filter(|&s| s != b).map(|s| counts[order[s] as usize]).max().unwrap_or(0);
+    let (d2, row) = nearest[b]?;
+    Some((bc as u16, counts[bc] - runner, d2, row))
 }
 
 /// The `q`-quantile (linear interpolation between order statistics) of `v`.
@@ -176,21 +322,30 @@ pub fn quantile(v: &mut [f32], q: f64) -> Option<f32> {
     Some(v[lo] + (v[hi] - v[lo]) * frac)
 }
 
-/// Reference rows as feature tables.
+/// Reference rows as feature tables, with each row's group, session and origin.
 #[derive(Clone, Debug, Default)]
 pub struct Tables {
     /// Single-hand rows.
     pub single: Table,
-    /// Group id per single-hand row.
-    pub single_groups: Vec<u32>,
-    /// Session id per single-hand row.
-    pub single_sessions: Vec<u32>,
     /// Two-hand rows.
     pub pair: Table,
-    /// Group id per two-hand row.
-    pub pair_groups: Vec<u32>,
-    /// Session id per two-hand row.
-    pub pair_sessions: Vec<u32>,
+    /// Per single-hand row: (group, session, sample index, variant).
+    pub single_rows: Vec<RowInfo>,
+    /// Per two-hand row: (group, session, sample index, variant).
+    pub pair_rows: Vec<RowInfo>,
+}
+
+/// Where a table row came from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RowInfo {
+    /// Group id.
+    pub group: u32,
+    /// Session id.
+    pub session: u32,
+    /// Index of the recorded reference row.
+    pub sample: u32,
+    /// Variant of that row (see [`crate::augment`]).
+    pub variant: u8,
 }
 
 impl Tables {
@@ -199,34 +354,86 @@ impl Tables {
         Tables { single: Table::new(HAND_DIM), pair: Table::new(PAIR_DIM), ..Default::default() }
     }
 
-    /// Adds one reference: a single hand, or two hands for a two-hand class.
-    #[allow(clippy::too_many_arguments)]
-    pub fn add(
-        &mut self,
-        hands: &[Hand],
-        width: u32,
-        height: u32,
-        class: u16,
-        two: bool,
-        group: u32,
-        session: u32,
-    ) -> Result<(), RecognizeError> {
-        if two {
-            let [a, b, ..] = hands else {
-                return Err(RecognizeError::Invalid("two-hand class row with fewer than two hands".into()));
-            };
-            self.pair.push(&pair_feature(a, b, width, height)?, class);
-            self.pair_groups.push(group);
-            self.pair_sessions.push(session);
-        } else {
-            let h =
-                hands.first().ok_or_else(|| RecognizeError::Invalid("reference row with no hand".into()))?;
-            self.single.push(&hand_feature(h, width, height)?, class);
-            self.single_groups.push(group);
-            self.single_sessions.push(session);
-        }
-        Ok(())
+    /// Group ids of the single-hand rows.
+    pub fn groups(&self, pair: bool) -> Vec<u32> {
+        self.rows(pair).iter().map(|r| r.group).collect()
     }
+
+    /// Session ids of the single-hand (or two-hand) rows.
+    pub fn sessions(&self, pair: bool) -> Vec<u32> {
+        self.rows(pair).iter().map(|r| r.session).collect()
+    }
+
+    /// Row infos of one table.
+    pub fn rows(&self, pair: bool) -> &[RowInfo] {
+        if pair {
+            &self.pair_rows
+        } else {
+            &self.single_rows
+        }
+    }
+
+    /// The table itself.
+    pub fn table(&self, pair: bool) -> &Table {
+        if pair {
+            &self.pair
+        } else {
+            &self.single
+        }
+    }
+
+    /// Appends a single-hand row.
+    pub fn push_single(&mut self, f: &[f32; HAND_DIM], class: u16, info: RowInfo) {
+        self.single.push(f, class);
+        self.single_rows.push(info);
+    }
+
+    /// Appends a two-hand row.
+    pub fn push_pair(&mut self, f: &[f32; PAIR_DIM], class: u16, info: RowInfo) {
+        self.pair.push(f, class);
+        self.pair_rows.push(info);
+    }
+
+    /// The tables with only the rows where `keep_single` / `keep_pair` are true.
+    pub fn filtered(&self, keep_single: &[bool], keep_pair: &[bool]) -> Tables {
+        let mut t = Tables::new();
+        for (i, info) in self.single_rows.iter().enumerate() {
+            if keep_single[i] {
+                t.single.push(self.single.row(i), self.single.class(i));
+                t.single_rows.push(*info);
+            }
+        }
+        for (i, info) in self.pair_rows.iter().enumerate() {
+            if keep_pair[i] {
+                t.pair.push(self.pair.row(i), self.pair.class(i));
+                t.pair_rows.push(*info);
+            }
+        }
+        t
+    }
+}
+
+/// Rows to keep after condensation: within each (class, group), in order, a row closer than
+/// `eps` to a row already kept is dropped.
+pub fn condense_keep(t: &Table, rows: &[RowInfo], eps: f32) -> Vec<bool> {
+    let n = t.len();
+    if eps <= 0.0 {
+        return vec![true; n];
+    }
+    let mut keep = vec![false; n];
+    let mut by: std::collections::HashMap<(u16, u32), Vec<usize>> = std::collections::HashMap::new();
+    let eps2 = eps * eps;
+    for i in 0..n {
+        let kept = by.entry((t.class(i), rows[i].group)).or_default();
+        let r = t.row(i);
+        let near =
+            kept.iter().any(|&j| t.row(j).iter().zip(r).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() < eps2);
+        if !near {
+            kept.push(i);
+            keep[i] = true;
+        }
+    }
+    keep
 }
 
 /// Chooses k by leave-one-group-out accuracy (ties: the smaller k).
@@ -246,18 +453,55 @@ pub fn choose_k(t: &Table, stats: &LogoStats, n_classes: usize) -> usize {
     best.0
 }
 
-/// Gate per class: the `q`-quantile of the leave-one-group-out same-class distances.
-pub fn gates_from(t: &Table, stats: &LogoStats, n_classes: usize, q: f64, gates: &mut [Option<f32>]) {
-    let mut per: Vec<Vec<f32>> = vec![Vec::new(); n_classes];
-    for (i, d) in stats.same_class_nn.iter().enumerate() {
-        if let Some(d) = d {
-            per[t.class(i) as usize].push(*d);
+/// Gates per class from the leave-out neighbours: the `q`-quantile of the shape and of the pose
+/// distances. With `borrow`, a class not calibrated across sessions takes, per block, the larger
+/// of its own gate and the median gate of the classes that were.
+pub fn calibrate_gates(
+    t: &Table,
+    stats: &LogoStats,
+    pair: bool,
+    n_classes: usize,
+    q: f64,
+    borrow: bool,
+    out: &mut [Option<CalibratedGate>],
+) {
+    let mut shape: Vec<Vec<f32>> = vec![Vec::new(); n_classes];
+    let mut pose: Vec<Vec<f32>> = vec![Vec::new(); n_classes];
+    for (i, j) in stats.same_class_nn.iter().enumerate() {
+        if let Some(j) = j {
+            let (s, p) = block_distances(t, *j as usize, t.row(i), pair);
+            shape[t.class(i) as usize].push(s);
+            pose[t.class(i) as usize].push(p);
         }
     }
-    for (c, v) in per.iter_mut().enumerate() {
-        if let Some(g) = quantile(v, q) {
-            gates[c] = Some(g);
+    let mut computed: Vec<(usize, CalibratedGate)> = Vec::new();
+    for c in 0..n_classes {
+        let Some(unit) = stats.unit[c] else { continue };
+        let (Some(ms), Some(mp)) = (quantile(&mut shape[c], 0.5), quantile(&mut pose[c], 0.5)) else {
+            continue;
+        };
+        let (Some(gs), Some(gp)) = (quantile(&mut shape[c], q), quantile(&mut pose[c], q)) else { continue };
+        computed.push((
+            c,
+            CalibratedGate { gate: Gate { shape: gs, pose: gp }, unit, borrowed: false, median: (ms, mp) },
+        ));
+    }
+    if borrow {
+        let mut s: Vec<f32> =
+            computed.iter().filter(|(_, g)| g.unit == GateUnit::Session).map(|(_, g)| g.gate.shape).collect();
+        let mut p: Vec<f32> =
+            computed.iter().filter(|(_, g)| g.unit == GateUnit::Session).map(|(_, g)| g.gate.pose).collect();
+        if let (Some(ms), Some(mp)) = (quantile(&mut s, 0.5), quantile(&mut p, 0.5)) {
+            for (_, g) in computed.iter_mut().filter(|(_, g)| g.unit != GateUnit::Session) {
+                if g.gate.shape < ms || g.gate.pose < mp {
+                    g.gate = Gate { shape: g.gate.shape.max(ms), pose: g.gate.pose.max(mp) };
+                    g.borrowed = true;
+                }
+            }
         }
+    }
+    for (c, g) in computed {
+        out[c] = Some(g);
     }
 }
 
@@ -266,7 +510,7 @@ impl Classifier {
     pub fn new(
         classes: Vec<String>,
         class_hands: Vec<u8>,
-        gates: Vec<f32>,
+        gates: Vec<Gate>,
         k: usize,
         tables: Tables,
     ) -> Self {
@@ -297,43 +541,37 @@ impl Classifier {
 
     fn decide(
         &self,
-        t: &Table,
+        pair: bool,
         q: &[f32],
         scratch: &mut Vec<f32>,
         counts: &mut Vec<u32>,
     ) -> Option<Decision> {
+        let t = if pair { &self.pair } else { &self.single };
         if t.is_empty() {
             return None;
         }
         let n = t.nearest(q, self.k, scratch);
-        let (class, margin, d2) = vote(t, &n, self.k, self.classes.len(), counts)?;
-        let distance = d2.sqrt();
-        let gate = self.gates[class as usize];
-        let gate_ratio = if gate > 0.0 {
-            distance / gate
-        } else if distance == 0.0 {
-            0.0
-        } else {
-            f32::INFINITY
-        };
-        Some(Decision { class, distance, margin, accepted: distance <= gate, gate_ratio })
+        let (class, margin, d2, row) = vote(t, &n, self.k, self.classes.len(), counts)?;
+        let (ds, dp) = block_distances(t, row as usize, q, pair);
+        let gate_ratio = self.gates[class as usize].ratio(ds, dp);
+        Some(Decision { class, distance: d2.sqrt(), margin, accepted: gate_ratio <= 1.0, gate_ratio })
     }
 
     /// Classifies one single-hand feature.
     pub fn classify_feature(&self, f: &[f32; HAND_DIM]) -> Option<Decision> {
-        self.decide(&self.single, f, &mut Vec::new(), &mut Vec::new())
+        self.decide(false, f, &mut Vec::new(), &mut Vec::new())
     }
 
     /// Classifies one two-hand feature.
     pub fn classify_pair_feature(&self, f: &[f32; PAIR_DIM]) -> Option<Decision> {
-        self.decide(&self.pair, f, &mut Vec::new(), &mut Vec::new())
+        self.decide(true, f, &mut Vec::new(), &mut Vec::new())
     }
 
     /// Classifies a frame.
     ///
     /// With two or more hands and two-hand references, the two largest hands are first tried as a
     /// two-hand gesture; if that is not accepted, each of the two largest hands is classified alone
-    /// and the accepted one with the smallest `distance / gate` wins. Nothing accepted: `REJECT`
+    /// and the accepted one with the smallest `gate_ratio` wins. Nothing accepted: `REJECT`
     /// (with the best candidate's decision); no hand: `NONE`.
     pub fn classify(&self, obs: &Observation) -> Prediction {
         let mut scratch = Vec::new();
@@ -356,7 +594,7 @@ impl Classifier {
         };
         if order.len() == 2 && !self.pair.is_empty() {
             if let Ok(f) = pair_feature(&obs.hands[order[0]], &obs.hands[order[1]], w, h) {
-                if let Some(d) = self.decide(&self.pair, &f, &mut scratch, &mut counts) {
+                if let Some(d) = self.decide(true, &f, &mut scratch, &mut counts) {
                     if d.accepted {
                         return Prediction {
                             outcome: Outcome::Class(d.class),
@@ -371,7 +609,7 @@ impl Classifier {
         let mut best: Option<(Decision, usize)> = None;
         for &i in &order {
             let Ok(f) = hand_feature(&obs.hands[i], w, h) else { continue };
-            if let Some(d) = self.decide(&self.single, &f, &mut scratch, &mut counts) {
+            if let Some(d) = self.decide(false, &f, &mut scratch, &mut counts) {
                 let better = match &best {
                     None => true,
                     Some((b, _)) => {
@@ -422,9 +660,51 @@ mod tests {
         t.push(&[5.0; 8], 0);
         t.push(&[5.1; 8], 1);
         let n = t.nearest(&[0.0; 8], 4, &mut Vec::new());
-        let (c, margin, _) = vote(&t, &n, 4, 2, &mut Vec::new()).unwrap();
-        assert_eq!((c, margin), (1, 0), "2–2 tie goes to the class with the nearest reference");
-        let (c, margin, _) = vote(&t, &n, 3, 2, &mut Vec::new()).unwrap();
-        assert_eq!((c, margin), (0, 1), "2–1 majority");
+        let (c, margin, _, row) = vote(&t, &n, 4, 2, &mut Vec::new()).unwrap();
+        assert_eq!((c, margin, row), (1, 0, 1), "2–2 tie goes to the class with the nearest reference");
+        let (c, margin, _, row) = vote(&t, &n, 3, 2, &mut Vec::new()).unwrap();
+        assert_eq!((c, margin, row), (0, 1, 0), "2–1 majority");
+    }
+
+    #[test]
+    fn gate_ratio_is_the_worse_block() {
+        let g = Gate { shape: 0.5, pose: 2.0 };
+        assert_eq!(g.ratio(0.25, 1.0), 0.5);
+        assert_eq!(g.ratio(0.25, 3.0), 1.5);
+        assert_eq!(Gate { shape: 0.0, pose: 1.0 }.ratio(0.0, 0.5), 0.5);
+        assert!(Gate { shape: 0.0, pose: 1.0 }.ratio(0.1, 0.5).is_infinite());
+    }
+
+    #[test]
+    fn editing_drops_a_mislabelled_row() {
+        // Class 0 near the origin in three groups, class 1 far away; one class-1 row sits among
+        // the class-0 rows.
+        let mut t = Table::new(8);
+        let mut groups = Vec::new();
+        for (i, x) in [0.0f32, 0.1, 0.2, 0.05].iter().enumerate() {
+            t.push(&[*x; 8], 0);
+            groups.push(i as u32);
+        }
+        for (i, x) in [5.0f32, 5.1, 5.2].iter().enumerate() {
+            t.push(&[*x; 8], 1);
+            groups.push(10 + i as u32);
+        }
+        t.push(&[0.12; 8], 1);
+        groups.push(20);
+        let keep = edit_keep(&t, &groups, 2);
+        assert_eq!(keep, [true, true, true, true, true, true, true, false]);
+    }
+
+    #[test]
+    fn condensing_keeps_distinct_rows_per_group() {
+        let mut t = Table::new(8);
+        let info = |g| RowInfo { group: g, ..RowInfo::default() };
+        let rows = [info(0), info(0), info(0), info(1)];
+        t.push(&[0.0; 8], 0);
+        t.push(&[0.01; 8], 0);
+        t.push(&[1.0; 8], 0);
+        t.push(&[0.01; 8], 0);
+        assert_eq!(condense_keep(&t, &rows, 0.1), [true, false, true, true]);
+        assert_eq!(condense_keep(&t, &rows, 0.0), [true; 4]);
     }
 }

@@ -160,12 +160,23 @@ unsafe fn nearest_avx512(blocks: &[f32], dim: usize, q: &[f32], n_rows: usize, k
             continue;
         }
         let sum = _mm512_add_ps(_mm512_add_ps(a[0], a[1]), _mm512_add_ps(a[2], a[3]));
+        let start = b * BW;
+        let valid = n_rows.saturating_sub(start).min(BW);
+        // Only rows nearer than the current k-th can enter: test all 16 at once.
+        let mut candidates: u32 = if valid == BW { 0xffff } else { (1u32 << valid) - 1 };
+        if n.len == k {
+            candidates &= _mm512_cmp_ps_mask::<_CMP_LT_OQ>(sum, _mm512_set1_ps(n.dist2[k - 1])) as u32;
+        }
+        if candidates == 0 {
+            continue;
+        }
         let mut tmp = [0f32; BW];
         // SAFETY: `tmp` holds 16 floats.
         unsafe { _mm512_storeu_ps(tmp.as_mut_ptr(), sum) };
-        let start = b * BW;
-        for (j, &d2) in tmp.iter().enumerate().take(n_rows.saturating_sub(start).min(BW)) {
-            n.offer(k, (start + j) as u32, d2);
+        while candidates != 0 {
+            let j = candidates.trailing_zeros() as usize;
+            candidates &= candidates - 1;
+            n.offer(k, (start + j) as u32, tmp[j]);
         }
     }
     n

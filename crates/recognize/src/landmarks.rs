@@ -70,6 +70,9 @@ pub struct Sample {
     /// Recording session or person (coarser than `group`); may be empty. Gate calibration
     /// measures how far a genuine sample lies from references of *other* sessions.
     pub session: String,
+    /// Pose group within a session (rows recorded with the hand held alike, e.g. the same wrist
+    /// roll); may be empty. The leave-pose-out evaluation holds one pose group out at a time.
+    pub pose: String,
     /// The hands.
     pub obs: Observation,
     /// Where it came from: `file:line`.
@@ -85,9 +88,10 @@ pub fn read_samples(path: &Path) -> Result<Vec<Sample>, RecognizeError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|source| RecognizeError::Io { file: file.clone(), err: source })?;
+    let text = strip_bom(&text);
     match path.extension().and_then(|e| e.to_str()) {
-        Some("csv") => parse_csv(&text, &file),
-        Some("jsonl") | Some("json") => parse_jsonl(&text, &file),
+        Some("csv") => parse_csv(text, &file),
+        Some("jsonl") | Some("json") => parse_jsonl(text, &file),
         _ => Err(RecognizeError::Invalid(format!("{file}: expected a .csv or .jsonl landmark file"))),
     }
 }
@@ -102,9 +106,44 @@ fn parse_coord(v: &str, file: &str, line: usize, col: &str) -> Result<f32, Recog
     Ok(x)
 }
 
+/// `text` without a leading UTF-8 byte-order mark (editors on Windows write one).
+pub fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// The data lines of landmark-CSV text: `(1-based line number, line)`, header first.
+fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    strip_bom(text)
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'))
+        .map(|(i, l)| (i + 1, l))
+}
+
+/// The values of column `name` for every data row of landmark-CSV text, with their line numbers
+/// (`None` when the header has no such column).
+pub fn column_values(
+    text: &str,
+    file: &str,
+    name: &str,
+) -> Result<Option<Vec<(usize, String)>>, RecognizeError> {
+    let mut lines = data_lines(text);
+    let Some((_, header)) = lines.next() else { return Ok(None) };
+    let Some(c) = header.split(',').map(str::trim).position(|h| h == name) else { return Ok(None) };
+    lines
+        .map(|(line, raw)| {
+            raw.split(',')
+                .nth(c)
+                .map(|v| (line, v.trim().to_string()))
+                .ok_or_else(|| RecognizeError::line(file, line, format!("no `{name}` value")))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
 /// Parses landmark-CSV text; `file` names it in errors.
 pub fn parse_csv(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let mut lines = data_lines(text).map(|(n, l)| (n - 1, l));
     let Some((hl, header)) = lines.next() else {
         return Err(RecognizeError::line(
             file,
@@ -113,6 +152,17 @@ pub fn parse_csv(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> 
         ));
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    if let Some((i, dup)) = cols.iter().enumerate().find(|(i, c)| !c.is_empty() && cols[..*i].contains(c)) {
+        return Err(RecognizeError::line(
+            file,
+            hl + 1,
+            format!(
+                "column `{dup}` appears twice (columns {} and {})",
+                cols[..i].iter().position(|c| c == dup).unwrap_or(0) + 1,
+                i + 1
+            ),
+        ));
+    }
     let find = |name: &str| cols.iter().position(|c| *c == name);
     let need = |name: &str| {
         find(name).ok_or_else(|| RecognizeError::line(file, hl + 1, format!("missing column `{name}`")))
@@ -121,6 +171,7 @@ pub fn parse_csv(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> 
     let (c_w, c_h) = (need("width")?, need("height")?);
     let c_group = find("group");
     let c_session = find("session");
+    let c_pose = find("pose");
     let a: Vec<usize> = coord_names("").iter().map(|n| need(n)).collect::<Result<_, _>>()?;
     let b_names = coord_names("_b");
     let b: Option<Vec<usize>> = if find("x0_b").is_some() {
@@ -179,10 +230,12 @@ pub fn parse_csv(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> 
         let label = (!f[c_label].is_empty()).then(|| f[c_label].to_string());
         let group = c_group.map(|c| f[c].to_string()).unwrap_or_default();
         let session = c_session.map(|c| f[c].to_string()).unwrap_or_default();
+        let pose = c_pose.map(|c| f[c].to_string()).unwrap_or_default();
         out.push(Sample {
             label,
             group,
             session,
+            pose,
             obs: Observation { width, height, hands },
             origin: format!("{file}:{line}"),
         });
@@ -211,12 +264,14 @@ struct RawLine {
     group: Option<String>,
     #[serde(default)]
     session: Option<String>,
+    #[serde(default)]
+    pose: Option<String>,
 }
 
 /// Parses hands-JSONL text (one `{width, height, hands:[{landmarks}]}` object per line).
 pub fn parse_jsonl(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> {
     let mut out = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
+    for (i, raw) in strip_bom(text).lines().enumerate() {
         let line = i + 1;
         if raw.trim().is_empty() {
             continue;
@@ -260,6 +315,7 @@ pub fn parse_jsonl(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError
             label: r.label.filter(|l| !l.is_empty()),
             group: r.group.unwrap_or_default(),
             session: r.session.unwrap_or_default(),
+            pose: r.pose.unwrap_or_default(),
             obs: Observation { width, height, hands },
             origin: format!("{file}:{line}"),
         });
@@ -269,8 +325,14 @@ pub fn parse_jsonl(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError
 
 /// The CSV header for samples with up to two hands.
 pub fn csv_header(two_hands: bool) -> String {
-    let mut cols =
-        vec!["label".to_string(), "group".into(), "session".into(), "width".into(), "height".into()];
+    csv_header_with(two_hands, &[])
+}
+
+/// The CSV header with `extra` columns after `session`.
+pub fn csv_header_with(two_hands: bool, extra: &[&str]) -> String {
+    let mut cols = vec!["label".to_string(), "group".into(), "session".into()];
+    cols.extend(extra.iter().map(|s| s.to_string()));
+    cols.extend(["width".to_string(), "height".into()]);
     cols.extend(coord_names(""));
     if two_hands {
         cols.extend(coord_names("_b"));
@@ -280,17 +342,18 @@ pub fn csv_header(two_hands: bool) -> String {
 
 /// One sample as a CSV line matching [`csv_header`].
 pub fn csv_line(s: &Sample, two_hands: bool) -> String {
+    csv_line_with(s, two_hands, &[])
+}
+
+/// One sample as a CSV line matching [`csv_header_with`] with the `extra` values.
+pub fn csv_line_with(s: &Sample, two_hands: bool, extra: &[&str]) -> String {
     use std::fmt::Write;
     let mut l = String::with_capacity(1200);
-    let _ = write!(
-        l,
-        "{},{},{},{},{}",
-        s.label.as_deref().unwrap_or(""),
-        s.group,
-        s.session,
-        s.obs.width,
-        s.obs.height
-    );
+    let _ = write!(l, "{},{},{}", s.label.as_deref().unwrap_or(""), s.group, s.session);
+    for e in extra {
+        let _ = write!(l, ",{e}");
+    }
+    let _ = write!(l, ",{},{}", s.obs.width, s.obs.height);
     let n = if two_hands { 2 } else { 1 };
     for k in 0..n {
         match s.obs.hands.get(k) {

@@ -1,17 +1,19 @@
 //! Gesture recognition from hand landmarks: features, reference sets (file format, build, edit,
-//! audit), and a brute-force KNN classifier with a calibrated distance-based rejection gate.
+//! audit, augmentation), and a brute-force KNN classifier with a calibrated rejection gate. Scoring
+//! and the evaluation protocols live in `diversign-eval`.
 
 pub mod audit;
+pub mod augment;
 pub mod classifier;
-pub mod evaluate;
 pub mod features;
 pub mod knn;
 pub mod landmarks;
 pub mod refset;
 
-pub use classifier::{Classifier, Decision, Outcome, Prediction};
+pub use augment::{Augmentation, ClassAugment};
+pub use classifier::{Classifier, Decision, Gate, Outcome, Prediction};
 pub use landmarks::{read_samples, Hand, Observation, Sample};
-pub use refset::{CalibrateBy, Calibration, RefSet};
+pub use refset::{CalibrateBy, Calibration, ClassSpec, RefSet};
 
 /// Errors of the recognizer; every variant names the file and, where it can, the line.
 #[derive(Debug, thiserror::Error)]

@@ -21,12 +21,11 @@ fn python() -> String {
 
 /// A port below the ephemeral range (so no other socket takes it between our check and the
 /// bind), derived from the process id, free when checked.
-fn free_port(offset: u16) -> u16 {
-    let base = 20_000 + (std::process::id() % 5_000) as u16 * 2 + offset;
-    (base..base + 2_000)
-        .step_by(7)
-        .find(|p| std::net::UdpSocket::bind(("127.0.0.1", *p)).is_ok())
-        .unwrap_or(base)
+/// A UDP port on loopback that the OS just handed out (so no other test of this run picked it by
+/// arithmetic), for `_tag` of the calling test.
+fn free_port(_tag: u16) -> u16 {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind an ephemeral loopback port");
+    s.local_addr().expect("local address").port()
 }
 
 fn now() -> f64 {

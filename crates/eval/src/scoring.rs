@@ -2,8 +2,8 @@
 //! and the open-set figures the rejection gate is judged by (accuracy on known gestures, rate of
 //! unknown hand shapes wrongly accepted). Also seeded sub-sampling for sample-efficiency curves.
 
-use crate::{Classifier, Outcome, Sample};
 use diversign_core::{NONE, REJECT};
+use diversign_recognize::{Classifier, Outcome, Sample};
 use serde::Serialize;
 
 /// Per-class figures.
@@ -300,7 +300,8 @@ mod tests {
             label: Some(l.into()),
             group: format!("{i}"),
             session: String::new(),
-            obs: crate::Observation { width: 1, height: 1, hands: vec![] },
+            pose: String::new(),
+            obs: diversign_recognize::Observation { width: 1, height: 1, hands: vec![] },
             origin: format!("x:{i}"),
         };
         let all: Vec<Sample> = (0..20).map(|i| mk(if i % 2 == 0 { "A" } else { "B" }, i)).collect();
