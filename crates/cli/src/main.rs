@@ -3,6 +3,7 @@
 mod analyze;
 mod bench;
 mod demo;
+mod enroll;
 mod files;
 mod hands;
 mod refset;
@@ -54,6 +55,8 @@ enum Cmd {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
+    /// Guided enrollment: capture each gesture of a diver and write a personal reference set.
+    Enroll(enroll::EnrollArgs),
     /// Build, edit, inspect and evaluate reference sets.
     #[command(subcommand)]
     Refset(refset::RefsetCmd),
@@ -103,6 +106,7 @@ fn main() {
         Cmd::Analyze(a) => analyze::analyze_cmd(a),
         Cmd::Report(a) => analyze::report_cmd(a),
         Cmd::Refset(c) => refset::run(c),
+        Cmd::Enroll(a) => enroll::enroll(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -314,8 +314,12 @@ pub enum ProtocolArg {
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
     /// Reference files to build the classifier from (labelled landmarks).
-    #[arg(long = "train", required = true, num_args = 1..)]
+    #[arg(long = "train", num_args = 1.., required_unless_present = "refset")]
     pub train: Vec<PathBuf>,
+    /// Instead of --train: a reference set as built (a personal set, the bundled one), scored on
+    /// --test as it is.
+    #[arg(long, conflicts_with = "train", requires = "test")]
+    pub refset: Option<PathBuf>,
     /// Test files (labelled landmarks); labels outside the vocabulary are unknown shapes. Without
     /// --test, the protocols split the --train files.
     #[arg(long = "test", num_args = 1..)]
@@ -627,7 +631,46 @@ fn protocol_text(title: &str, r: &ProtocolResult) -> String {
     out
 }
 
+/// `refset evaluate --refset SET --test FILES`: a built set scored as it is.
+fn evaluate_set(a: &EvaluateArgs, path: &Path) -> Result<()> {
+    let vocab = load_vocab(&a.select.vocabulary)?;
+    let r = load_refset(Some(path), &vocab)?;
+    let names: Vec<String> = r.classes.iter().map(|c| c.name.clone()).collect();
+    let all = read_tests(&a.test, a)?;
+    // A gesture the set does not have can be neither right nor an unknown shape: left out.
+    let test = recognition::judgeable_by(&names, all.iter(), &vocab);
+    if test.len() < all.len() {
+        eprintln!("left out {} test rows of gestures the set does not have", all.len() - test.len());
+    }
+    let samples: Vec<Sample> = test.iter().map(|t| t.sample.clone()).collect();
+    let truth: Vec<String> = test.iter().map(|t| t.truth.clone()).collect();
+    let pred = diversign_eval::scoring::predict_names(r.classifier(), &samples);
+    let sc = diversign_eval::scoring::score(&names, &truth, &pred);
+    let result = ProtocolResult {
+        balanced_accuracy: recognition::balanced_accuracy(&sc, &vocab),
+        splits: Vec::new(),
+        pooled: sc,
+    };
+    let title = format!("{} on the test files", path.display());
+    let out = protocol_text(&title, &result);
+    print!("{out}");
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let json = serde_json::json!({"refset": path, "result": &result, "main": &result.pooled, "balanced_accuracy": result.balanced_accuracy});
+        crate::files::write_new(
+            &dir.join("scores.json"),
+            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+            a.force,
+        )?;
+        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
+    }
+    Ok(())
+}
+
 fn evaluate(a: EvaluateArgs) -> Result<()> {
+    if let Some(p) = &a.refset {
+        return evaluate_set(&a, p);
+    }
     let vocab = vocab_with_mirrors(&a.select)?;
     let refs = read_references(&a.train, &a.select, &vocab, None)?;
     let cal = a.calibration.get()?;

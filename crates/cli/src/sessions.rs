@@ -21,9 +21,9 @@ pub struct SessionsArgs {
     /// Session names, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = vec!["real-a".to_string(), "real-b".to_string()])]
     pub sessions: Vec<String>,
-    /// Trials per session.
-    #[arg(long, default_value_t = 30)]
-    pub trials: usize,
+    /// Trials per session (1 ..= 10000).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(1..=10_000))]
+    pub trials: u16,
     /// Task gestures, taken in turn.
     #[arg(long, value_delimiter = ',', default_values_t = vec!["Diving".to_string(), "Surfacing".to_string(), "SurfacingTop".to_string()])]
     pub intents: Vec<String>,
@@ -45,11 +45,26 @@ pub struct SessionsArgs {
     /// Output folder (recognitions.jsonl, trials.csv).
     #[arg(long)]
     pub out: PathBuf,
+    /// Overwrite recognitions.jsonl and trials.csv in --out if they exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign sessions build`.
 pub fn build(a: SessionsArgs) -> Result<()> {
-    anyhow::ensure!(a.frame_period > 0.0 && a.frame_period.is_finite(), "--frame-period must be > 0");
+    anyhow::ensure!(
+        a.frame_period.is_finite() && (1e-4..=60.0).contains(&a.frame_period),
+        "--frame-period {}: expected seconds per frame in [0.0001, 60]",
+        a.frame_period
+    );
+    for (i, s) in a.sessions.iter().enumerate() {
+        anyhow::ensure!(!s.trim().is_empty(), "--sessions: session {} has an empty name", i + 1);
+        anyhow::ensure!(
+            !a.sessions[..i].contains(s),
+            "--sessions: {} is given twice (each session needs its own name)",
+            crate::files::shorten(s)
+        );
+    }
     let vocab = Vocabulary::default_set();
     let r = load_refset(a.refset.as_deref(), &vocab)?;
     let mut samples = Vec::new();
@@ -59,7 +74,7 @@ pub fn build(a: SessionsArgs) -> Result<()> {
     let clips = clips_from(samples);
     let plan = Plan {
         sessions: a.sessions.clone(),
-        trials: a.trials,
+        trials: a.trials as usize,
         frame_period: a.frame_period,
         intents: a.intents.clone(),
         hold: "Hold".into(),
@@ -68,10 +83,13 @@ pub fn build(a: SessionsArgs) -> Result<()> {
         redetect_every: a.redetect_every,
         detect_on: a.detect_on.clone(),
     };
+    let (log, trials) = (a.out.join("recognitions.jsonl"), a.out.join("trials.csv"));
+    crate::files::check_new(&log, a.force)?;
+    crate::files::check_new(&trials, a.force)?;
     let out = assemble(&clips, &plan, r.classifier()).map_err(anyhow::Error::msg)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    std::fs::write(a.out.join("recognitions.jsonl"), &out.log)?;
-    std::fs::write(a.out.join("trials.csv"), &out.trials)?;
+    crate::files::write_new(&log, out.log.as_bytes(), a.force)?;
+    crate::files::write_new(&trials, out.trials.as_bytes(), a.force)?;
     for (s, n) in &out.frames {
         eprintln!("session {s}: {n} frames, {} trials", a.trials);
     }

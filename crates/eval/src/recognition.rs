@@ -92,7 +92,15 @@ fn judgeable<'a>(
     tests: impl Iterator<Item = &'a TestRow>,
     vocab: &Vocabulary,
 ) -> Vec<TestRow> {
-    let has = trained_gestures(train, vocab);
+    judgeable_by(&trained_gestures(train, vocab), tests, vocab)
+}
+
+/// Test rows a set with classes `has` can be judged on (see [`judgeable`]).
+pub fn judgeable_by<'a>(
+    has: &[String],
+    tests: impl Iterator<Item = &'a TestRow>,
+    vocab: &Vocabulary,
+) -> Vec<TestRow> {
     tests.filter(|t| has.contains(&t.truth) || vocab.id(&t.truth).is_none()).cloned().collect()
 }
 

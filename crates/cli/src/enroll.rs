@@ -1,0 +1,534 @@
+//! `diversign enroll`: guided enrollment. For each gesture it asks the diver to show it, waits for
+//! one steady hand (or two, for a two-hand gesture), captures a few seconds, refuses bad captures
+//! and says why, and writes a personal reference set: the base set (default: the bundled one)
+//! plus the captures, rebuilt and recalibrated, ready for `run --refset`.
+//!
+//! A non-interactive form reads a script of `START END GESTURE` lines (seconds on the source's
+//! clock) for recorded clips and tests.
+
+use crate::hands::PerceptionArgs;
+use crate::refset::{load_refset, load_vocab};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use diversign_core::Vocabulary;
+use diversign_recognize::{read_samples, ClassSpec, Hand, Observation, Outcome, RefSet, Sample};
+use std::path::PathBuf;
+
+/// Arguments of `diversign enroll`.
+#[derive(Args, Debug)]
+pub struct EnrollArgs {
+    /// Frames to enroll from (any `run` source: a camera, a stream, a video file, a folder, a
+    /// playlist).
+    #[arg(long, conflicts_with = "landmarks", required_unless_present = "landmarks")]
+    pub source: Option<String>,
+    /// Instead of --source: hands already found, one row per frame at --fps (a landmark CSV or
+    /// the hands JSONL of `diversign hands --video`).
+    #[arg(long)]
+    pub landmarks: Option<PathBuf>,
+    /// The personal reference set to write (the base set plus the captures).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Gestures to enroll, in this order (default: every gesture of the vocabulary).
+    #[arg(long, value_delimiter = ',')]
+    pub gestures: Vec<String>,
+    /// Seconds captured per gesture.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    /// Seconds of a steady hand before a capture starts.
+    #[arg(long, default_value_t = 0.5)]
+    pub steady: f64,
+    /// Tries per gesture before enrollment gives up.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
+    pub attempts: u8,
+    /// Non-interactive: lines `START END GESTURE` (seconds on the source's clock); each range is
+    /// one capture.
+    #[arg(long)]
+    pub script: Option<PathBuf>,
+    /// Name of the enrolled person (the `session` of their rows).
+    #[arg(long, default_value = "personal")]
+    pub name: String,
+    /// Base reference set (default: the bundled one).
+    #[arg(long)]
+    pub refset: Option<PathBuf>,
+    /// Vocabulary (default: the bundled one).
+    #[arg(long)]
+    pub vocabulary: Option<PathBuf>,
+    /// Frame rate of folders, playlists and --landmarks rows.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Show the prompts on the annotated frames in a window (feature `video`); the value is the
+    /// GStreamer sink.
+    #[arg(long, num_args = 0..=1, default_missing_value = "autovideosink", value_name = "SINK")]
+    pub show: Option<String>,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+}
+
+/// One frame of the enrollment feed.
+struct FeedFrame {
+    t: f64,
+    obs: Observation,
+    image: Option<diversign_hands::image::RgbImage>,
+}
+
+/// Where frames come from: a live or recorded source through perception, or hands already found.
+enum Feed {
+    Source {
+        source: Box<dyn diversign_media::FrameSource>,
+        tracker: diversign_hands::tracker::HandTracker,
+        hands: Vec<diversign_hands::landmark::HandLandmarks>,
+    },
+    Landmarks {
+        rows: std::vec::IntoIter<Sample>,
+        fps: f64,
+        i: usize,
+    },
+}
+
+impl Feed {
+    fn next(&mut self) -> Result<Option<FeedFrame>> {
+        match self {
+            Feed::Source { source, tracker, hands } => {
+                let Some(frame) = source.next_frame() else { return Ok(None) };
+                let t = frame.t.secs();
+                let Some(img) = frame.image else {
+                    tracker.reset();
+                    return Ok(Some(FeedFrame {
+                        t,
+                        obs: Observation { width: 1, height: 1, hands: vec![] },
+                        image: None,
+                    }));
+                };
+                tracker.process_into(&img, hands)?;
+                let obs = Observation {
+                    width: img.width,
+                    height: img.height,
+                    hands: hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
+                };
+                Ok(Some(FeedFrame { t, obs, image: Some(img) }))
+            }
+            Feed::Landmarks { rows, fps, i } => {
+                let Some(s) = rows.next() else { return Ok(None) };
+                let t = *i as f64 / *fps;
+                *i += 1;
+                Ok(Some(FeedFrame { t, obs: s.obs, image: None }))
+            }
+        }
+    }
+}
+
+/// A script line: capture `gesture` from `start` to `end` seconds.
+#[derive(Clone, Debug, PartialEq)]
+struct ScriptLine {
+    start: f64,
+    end: f64,
+    gesture: String,
+    line: usize,
+}
+
+fn parse_script(text: &str, file: &str, vocab: &Vocabulary) -> Result<Vec<ScriptLine>> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut out: Vec<ScriptLine> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let l = raw.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = l.split_whitespace().collect();
+        let [start, end, gesture] = f.as_slice() else {
+            bail!("{file}:{line}: expected `START END GESTURE` (seconds, seconds, a gesture name)");
+        };
+        let num = |v: &str, what: &str| -> Result<f64> {
+            v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0 && *x < 1e7).with_context(|| {
+                format!("{file}:{line}: {what} {} is not a time in seconds", crate::files::shorten(v))
+            })
+        };
+        let (start, end) = (num(start, "START")?, num(end, "END")?);
+        if end <= start {
+            bail!("{file}:{line}: END {end} must come after START {start}");
+        }
+        if vocab.id(gesture).is_none() {
+            bail!("{file}:{line}: {} is not a gesture of the vocabulary", crate::files::shorten(gesture));
+        }
+        if let Some(p) = out.last() {
+            if start < p.end {
+                bail!("{file}:{line}: this range starts before the one on line {} ends (ranges in time order, not overlapping)", p.line);
+            }
+        }
+        out.push(ScriptLine { start, end, gesture: gesture.to_string(), line });
+    }
+    if out.is_empty() {
+        bail!("{file}: no `START END GESTURE` lines");
+    }
+    Ok(out)
+}
+
+/// Why a capture was refused, or its usable frames.
+fn check_capture(
+    vocab: &Vocabulary,
+    gesture: &str,
+    need: usize,
+    frames: &[FeedFrame],
+    base: &RefSet,
+) -> std::result::Result<Vec<(f64, Observation)>, String> {
+    let n = frames.len();
+    if n == 0 {
+        return Err("no frames in the capture".into());
+    }
+    let with_hands = frames.iter().filter(|f| !f.obs.hands.is_empty()).count();
+    if (with_hands as f64) < 0.6 * n as f64 {
+        return Err(format!("no hand in {} of {n} frames", n - with_hands));
+    }
+    let good: Vec<&FeedFrame> = frames.iter().filter(|f| f.obs.hands.len() == need).collect();
+    if (good.len() as f64) < 0.6 * n as f64 {
+        let other = n - good.len();
+        return Err(format!(
+            "{gesture} is shown with {need} hand{}, but {other} of {n} frames had {}",
+            if need == 1 { "" } else { "s" },
+            if need == 1 { "none or two" } else { "fewer or more" }
+        ));
+    }
+    // Nearest class (regardless of the gate) of each good frame under the base set. A gesture the
+    // set knows keeps only the frames nearest to it (a capture that caught the end of another
+    // gesture loses those frames); one it does not know must not be recognised as another.
+    let cls = base.classifier();
+    let own = base.class_index(gesture);
+    let mut votes = vec![0usize; cls.classes.len()];
+    let mut kept = Vec::new();
+    for f in &good {
+        let p = cls.classify(&f.obs);
+        let nearest = p.decision.map(|d| d.class as usize);
+        let keep = match own {
+            Some(o) => nearest == Some(o),
+            None => !matches!(p.outcome, Outcome::Class(_)),
+        };
+        if keep {
+            kept.push((f.t, f.obs.clone()));
+        } else if let Some(c) = nearest {
+            votes[c] += 1;
+        }
+    }
+    let m = good.len();
+    if (kept.len() as f64) < 0.6 * m as f64 {
+        let (b, c) =
+            votes.iter().enumerate().max_by_key(|(_, v)| **v).map(|(i, v)| (i, *v)).unwrap_or((0, 0));
+        let hint = vocab.id(gesture).map(|id| vocab.get(id).shape.as_str()).unwrap_or("");
+        return Err(match own {
+            Some(_) => format!("it is nearer {} than {gesture} in {c} of {m} frames: show {gesture} again ({hint})", cls.classes[b]),
+            None => format!(
+                "the reference set recognises it as {} in {c} of {m} frames: a new gesture must look different from the existing ones",
+                cls.classes[b]
+            ),
+        });
+    }
+    Ok(kept)
+}
+
+/// The largest motion of a wrist between two frames, over the hand's size (image-normalised).
+fn motion(a: &Observation, b: &Observation) -> f32 {
+    a.hands
+        .iter()
+        .zip(&b.hands)
+        .map(|(x, y)| {
+            let bx = x.bbox_px(a.width, a.height);
+            let size = ((bx[2] - bx[0]).max(bx[3] - bx[1])).max(1.0);
+            let dx = (x.points[0][0] - y.points[0][0]) * a.width as f32;
+            let dy = (x.points[0][1] - y.points[0][1]) * a.height as f32;
+            (dx * dx + dy * dy).sqrt() / size
+        })
+        .fold(0.0, f32::max)
+}
+
+/// Largest wrist motion between consecutive frames (per hand size) that still counts as steady.
+const STEADY_MOTION: f32 = 0.15;
+
+/// The window showing the prompts (feature `video`).
+struct Window {
+    #[cfg(feature = "video")]
+    w: Option<diversign_media::video_out::VideoWriter>,
+}
+
+impl Window {
+    fn open(show: &Option<String>) -> Result<Window> {
+        #[cfg(feature = "video")]
+        {
+            let w = show.as_deref().map(diversign_media::video_out::VideoWriter::display).transpose()?;
+            Ok(Window { w })
+        }
+        #[cfg(not(feature = "video"))]
+        {
+            if show.is_some() {
+                bail!("--show needs GStreamer: build with `--features video`");
+            }
+            Ok(Window {})
+        }
+    }
+
+    fn show(&mut self, f: &FeedFrame, lines: &[String]) -> Result<()> {
+        #[cfg(feature = "video")]
+        if let (Some(w), Some(img)) = (&mut self.w, &f.image) {
+            use diversign_media::annotate;
+            let small = annotate::shrink(img, 960);
+            let pts: Vec<[[f32; 3]; 21]> = f.obs.hands.iter().map(|h| h.points).collect();
+            let ann = annotate::annotate(&small, &annotate::Annotation { hands: &pts, bbox: None, lines });
+            w.push(&ann, diversign_core::Timestamp((f.t * 1e6) as i64))?;
+        }
+        #[cfg(not(feature = "video"))]
+        let _ = (f, lines);
+        Ok(())
+    }
+}
+
+/// A prompt on the terminal and in the window.
+fn say(win: &mut Window, f: Option<&FeedFrame>, lines: &[String]) -> Result<()> {
+    if let Some(f) = f {
+        win.show(f, lines)
+    } else {
+        Ok(())
+    }
+}
+
+/// Runs `diversign enroll`.
+pub fn enroll(a: EnrollArgs) -> Result<()> {
+    let vocab = load_vocab(&a.vocabulary)?;
+    if !(a.seconds.is_finite() && (0.2..=600.0).contains(&a.seconds)) {
+        bail!("--seconds {}: expected a capture length in [0.2, 600] seconds", a.seconds);
+    }
+    if !(a.steady.is_finite() && (0.0..=60.0).contains(&a.steady)) {
+        bail!("--steady {}: expected seconds in [0, 60]", a.steady);
+    }
+    if !(a.fps.is_finite() && (0.1..=1000.0).contains(&a.fps)) {
+        bail!("--fps {}: expected frames per second in [0.1, 1000]", a.fps);
+    }
+    if a.name.trim().is_empty() || a.name.contains([',', '/']) {
+        bail!(
+            "--name {}: expected a non-empty name without commas or slashes",
+            crate::files::shorten(&a.name)
+        );
+    }
+    crate::files::check_new(&a.out, a.force)?;
+    let gestures: Vec<String> = if a.gestures.is_empty() {
+        vocab.gestures().iter().map(|g| g.name.clone()).collect()
+    } else {
+        a.gestures.clone()
+    };
+    for g in &gestures {
+        if vocab.id(g).is_none() {
+            let known: Vec<&str> = vocab.gestures().iter().map(|g| g.name.as_str()).collect();
+            bail!(
+                "--gestures: {} is not a gesture of the vocabulary ({})",
+                crate::files::shorten(g),
+                known.join(", ")
+            );
+        }
+    }
+    let base = load_refset(a.refset.as_deref(), &vocab)?;
+    let script = match &a.script {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(parse_script(&text, &p.display().to_string(), &vocab)?)
+        }
+        None => None,
+    };
+    let source_name = a
+        .source
+        .clone()
+        .unwrap_or_else(|| a.landmarks.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
+    let mut feed = match (&a.source, &a.landmarks) {
+        (Some(src), _) => {
+            let source = diversign_media::open_source_with(src, a.fps, std::time::Duration::from_secs(2))?;
+            let tracker = a.perception.open(false, diversign_media::is_live(src))?;
+            Feed::Source { source, tracker, hands: Vec::new() }
+        }
+        (None, Some(p)) => {
+            let rows = read_samples(p)?;
+            if rows.is_empty() {
+                bail!("{}: no rows", p.display());
+            }
+            Feed::Landmarks { rows: rows.into_iter(), fps: a.fps, i: 0 }
+        }
+        (None, None) => bail!("give --source or --landmarks"),
+    };
+    let mut win = Window::open(&a.show)?;
+    let mut captured: Vec<Sample> = Vec::new();
+    let mut summary: Vec<String> = Vec::new();
+    let origin = |g: &str, k: usize, t: f64| format!("{source_name}@{t:.3}s ({g} capture {k})");
+    let row = |g: &str, k: usize, t: f64, obs: Observation| Sample {
+        label: Some(g.to_string()),
+        group: format!("{}/{g}/{k}", a.name),
+        session: a.name.clone(),
+        pose: String::new(),
+        obs,
+        origin: origin(g, k, t),
+    };
+    match &script {
+        Some(lines) => {
+            let mut pending: Option<FeedFrame> = None;
+            for (k, l) in lines.iter().enumerate() {
+                if !gestures.contains(&l.gesture) {
+                    continue;
+                }
+                let mut frames = Vec::new();
+                loop {
+                    let f = match pending.take() {
+                        Some(f) => f,
+                        None => match feed.next()? {
+                            Some(f) => f,
+                            None => break,
+                        },
+                    };
+                    if f.t < l.start {
+                        continue;
+                    }
+                    if f.t > l.end {
+                        pending = Some(f);
+                        break;
+                    }
+                    frames.push(f);
+                }
+                let file = a.script.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+                let need = vocab.get(vocab.id(&l.gesture).context("gesture")?).hands as usize;
+                let good = check_capture(&vocab, &l.gesture, need, &frames, &base).map_err(|why| {
+                    anyhow::anyhow!(
+                        "{file}:{}: the {} capture ({}–{} s) is refused: {why}",
+                        l.line,
+                        l.gesture,
+                        l.start,
+                        l.end
+                    )
+                })?;
+                summary.push(format!("{}: {} frames ({}–{} s)", l.gesture, good.len(), l.start, l.end));
+                captured.extend(good.into_iter().map(|(t, obs)| row(&l.gesture, k, t, obs)));
+            }
+        }
+        None => {
+            for (gi, g) in gestures.iter().enumerate() {
+                let def = vocab.get(vocab.id(g).context("gesture")?);
+                let need = def.hands as usize;
+                let mut attempt = 0;
+                loop {
+                    attempt += 1;
+                    let prompt = format!(
+                        "[{}/{}] {g} — {}: show it with {need} hand{} and hold it steady",
+                        gi + 1,
+                        gestures.len(),
+                        def.shape,
+                        if need == 1 { "" } else { "s" }
+                    );
+                    eprintln!("{prompt}");
+                    // Wait for `steady` seconds of the right number of hands, barely moving.
+                    let mut since: Option<f64> = None;
+                    let mut prev: Option<Observation> = None;
+                    let (mut seen, mut with_hands) = (0usize, 0usize);
+                    loop {
+                        let Some(f) = feed.next()? else {
+                            bail!(
+                                "{source_name}: the source ended before {g} was captured ({})",
+                                if with_hands == 0 {
+                                    format!("no hand in any of its {seen} frames")
+                                } else {
+                                    format!("{with_hands} of {seen} frames had hands, never {need} held steady for {} s", a.steady)
+                                }
+                            );
+                        };
+                        seen += 1;
+                        with_hands += !f.obs.hands.is_empty() as usize;
+                        let ok = f.obs.hands.len() == need
+                            && prev
+                                .as_ref()
+                                .is_none_or(|p| p.hands.len() == need && motion(p, &f.obs) < STEADY_MOTION);
+                        since = if ok { Some(since.unwrap_or(f.t)) } else { None };
+                        let status = match since {
+                            Some(s) => format!("STEADY {:.1} S", f.t - s),
+                            None => {
+                                format!("WAITING FOR {need} STEADY HAND{}", if need == 1 { "" } else { "S" })
+                            }
+                        };
+                        say(&mut win, Some(&f), &[prompt.clone(), status])?;
+                        prev = Some(f.obs.clone());
+                        if since.is_some_and(|s| f.t - s >= a.steady) {
+                            break;
+                        }
+                    }
+                    eprintln!("  capturing {} s…", a.seconds);
+                    let mut frames: Vec<FeedFrame> = Vec::new();
+                    let mut t0 = None;
+                    while let Some(f) = feed.next()? {
+                        let start = *t0.get_or_insert(f.t);
+                        let done = f.t - start >= a.seconds;
+                        say(
+                            &mut win,
+                            Some(&f),
+                            &[prompt.clone(), format!("CAPTURING {:.1} / {:.1} S", f.t - start, a.seconds)],
+                        )?;
+                        frames.push(f);
+                        if done {
+                            break;
+                        }
+                    }
+                    match check_capture(&vocab, g, need, &frames, &base) {
+                        Ok(good) => {
+                            eprintln!("  {g}: {} frames captured", good.len());
+                            summary.push(format!("{g}: {} frames (attempt {attempt})", good.len()));
+                            captured
+                                .extend(good.into_iter().map(|(t, obs)| row(g, gi * 100 + attempt, t, obs)));
+                            break;
+                        }
+                        Err(why) => {
+                            eprintln!("  refused: {why}");
+                            if let Some(f) = frames.last() {
+                                say(&mut win, Some(f), &[prompt.clone(), format!("REFUSED: {why}")])?;
+                            }
+                            if attempt >= a.attempts as usize {
+                                bail!("{g}: {attempt} capture(s) refused, the last because {why}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if captured.is_empty() {
+        bail!("nothing was captured (no script line names one of --gestures)");
+    }
+    let n = captured.len();
+    let spec = |g: &str| ClassSpec::of(&vocab, g);
+    let set = base.with_added(captured, &spec)?;
+    crate::files::write_new(&a.out, set.to_text().as_bytes(), a.force)?;
+    eprintln!("enrolled {} — {}", a.name, summary.join("; "));
+    eprintln!(
+        "wrote {} ({n} new rows on {} base rows; use it with `diversign run --refset {}`)",
+        a.out.display(),
+        base.samples.len(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn script_lines_are_checked() {
+        let v = Vocabulary::default_set();
+        let s = parse_script("# comment\n0 1.5 Hold\n2 3 Surfacing\n", "s.txt", &v).unwrap();
+        assert_eq!(s.len(), 2);
+        assert_eq!(s[1], ScriptLine { start: 2.0, end: 3.0, gesture: "Surfacing".into(), line: 3 });
+        for (text, needle) in [
+            ("0 1 Swim\n", "s.txt:1: \"Swim\" is not a gesture"),
+            ("1 0 Hold\n", "s.txt:1: END 0 must come after START 1"),
+            ("0 2 Hold\n1 3 Diving\n", "s.txt:2: this range starts before"),
+            ("0 x Hold\n", "s.txt:1: END \"x\" is not a time"),
+            ("0 1\n", "s.txt:1: expected `START END GESTURE`"),
+            ("\n# nothing\n", "no `START END GESTURE` lines"),
+        ] {
+            let e = parse_script(text, "s.txt", &v).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
+    }
+}
