@@ -78,7 +78,7 @@ struct FeedFrame {
 enum Feed {
     Source {
         source: Box<dyn diversign_media::FrameSource>,
-        tracker: diversign_hands::tracker::HandTracker,
+        tracker: Box<diversign_hands::tracker::HandTracker>,
         hands: Vec<diversign_hands::landmark::HandLandmarks>,
     },
     Landmarks {
@@ -342,7 +342,7 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
         (Some(src), _) => {
             let source = diversign_media::open_source_with(src, a.fps, std::time::Duration::from_secs(2))?;
             let tracker = a.perception.open(false, diversign_media::is_live(src))?;
-            Feed::Source { source, tracker, hands: Vec::new() }
+            Feed::Source { source, tracker: Box::new(tracker), hands: Vec::new() }
         }
         (None, Some(p)) => {
             let rows = read_samples(p)?;
