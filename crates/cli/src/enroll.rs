@@ -278,7 +278,7 @@ impl Window {
             w.push(&ann, diversign_core::Timestamp((f.t * 1e6) as i64))?;
         }
         #[cfg(not(feature = "video"))]
-        let _ = (f, lines);
+        let _ = (&f.image, lines);
         Ok(())
     }
 }

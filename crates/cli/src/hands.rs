@@ -169,6 +169,9 @@ pub struct HandsArgs {
     /// Output JSONL (the shape of MediaPipe's reference files).
     #[arg(long)]
     pub out: PathBuf,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub perception: PerceptionArgs,
 }
@@ -202,25 +205,42 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         (None, true) => bail!("give one or more images, or --video SOURCE"),
         _ => {}
     }
+    crate::files::check_new(&a.out, a.force)?;
     let paced = a.video.as_deref().is_some_and(diversign_media::is_live);
-    let mut tracker = a.perception.open(a.video.is_some(), paced)?;
+    // Images are independent (MediaPipe's static_image_mode); a video is tracked.
+    let mut tracker = a.perception.open(a.video.is_none(), paced)?;
     eprintln!("backend: {}", tracker.backend_name());
-    let f = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let mut w = std::io::BufWriter::new(f);
     let mut hands = Vec::new();
     let Some(spec) = &a.video else {
+        // Not streamed: written whole once every image is done, so a failure leaves --out as it was.
+        let mut text = String::new();
         for p in &a.images {
             let img = RgbImage::open(p)?;
             tracker.process_into(&img, &mut hands)?;
             let line = json!({"file": p.display().to_string(), "width": img.width, "height": img.height,
                               "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
-            writeln!(w, "{line}")?;
-            w.flush()?;
+            text.push_str(&line.to_string());
+            text.push('\n');
         }
+        crate::files::write_new(&a.out, text.as_bytes(), a.force)?;
         eprintln!("wrote {} ({} images)", a.out.display(), a.images.len());
         return Ok(());
     };
     let mut source = diversign_media::open_source_with(spec, a.fps, std::time::Duration::from_secs(1))?;
+    // Streamed, one line per frame (a camera runs until interrupted): a new file only, or with
+    // --force a temporary one renamed when the source ends.
+    let tmp = a.out.with_file_name(format!(
+        ".{}.{}.tmp",
+        a.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        std::process::id()
+    ));
+    let target = if a.out.exists() { &tmp } else { &a.out };
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(target)
+        .with_context(|| format!("creating {}", target.display()))?;
+    let mut w = std::io::BufWriter::new(f);
     let (mut n, mut failures) = (0usize, 0usize);
     while a.max_frames.is_none_or(|m| n < m) {
         let Some(frame) = source.next_frame() else { break };
@@ -243,6 +263,11 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         writeln!(w, "{line}")?;
         w.flush()?;
         n += 1;
+    }
+    w.flush()?;
+    drop(w);
+    if target == &tmp {
+        std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
     }
     if failures > 0 {
         eprintln!("{failures} frame(s) could not be decoded");

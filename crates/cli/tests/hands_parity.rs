@@ -1,0 +1,125 @@
+//! Parity of the `diversign hands` binary (not only the library) with MediaPipe 0.10.14's own
+//! outputs: many images in one call must each be processed on their own (image mode: no tracking
+//! state carried from one image to the next), and `--video` over a folder of frames must track
+//! like MediaPipe's video mode. Tolerances: `crates/hands/tests/parity/mod.rs`, shared with the
+//! library's conformance test. Needs `diversign models fetch`.
+
+mod common;
+use common::*;
+
+#[path = "../../hands/tests/parity/mod.rs"]
+mod parity;
+
+use parity::{compare, Stats};
+use serde_json::Value;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+fn fixtures() -> PathBuf {
+    root().join("crates/hands/tests/fixtures")
+}
+
+fn reference(set: &str) -> Vec<Value> {
+    let text = std::fs::read_to_string(fixtures().join(set).join("reference.jsonl")).unwrap();
+    text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+fn ours(line: &Value) -> Vec<parity::OurHand> {
+    line["hands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| (h["handedness"].as_str().unwrap().to_string(), parity::landmarks(h)))
+        .collect()
+}
+
+/// Many images in one call: each must match MediaPipe's image-mode output for that image.
+fn images_in_one_call() -> Stats {
+    let sets = ["sparrow", "drone", "stills"];
+    let mut files = Vec::new();
+    let mut refs: HashMap<String, (String, Value)> = HashMap::new();
+    for set in sets {
+        for r in reference(set) {
+            let f = fixtures().join(set).join(r["file"].as_str().unwrap()).display().to_string();
+            refs.insert(f.clone(), (set.to_string(), r));
+            files.push(f);
+        }
+    }
+    let out = tmp("images").join("h.jsonl");
+    let mut args = vec!["hands".to_string()];
+    args.extend(files.iter().cloned());
+    args.extend(["--out".into(), out.display().to_string()]);
+    ok(&strs(&args));
+    let mut per: HashMap<String, Stats> = HashMap::new();
+    let lines = lines(&out);
+    assert_eq!(lines.len(), files.len(), "one line per image, in order");
+    for (l, f) in lines.iter().zip(&files) {
+        assert_eq!(l["file"].as_str(), Some(f.as_str()));
+        let (set, r) = &refs[f];
+        let (w, h) = (r["width"].as_f64().unwrap(), r["height"].as_f64().unwrap());
+        assert_eq!((l["width"].as_f64(), l["height"].as_f64()), (Some(w), Some(h)), "{f}");
+        assert!(l["hands"].as_array().unwrap().len() <= 2, "{f}: at most max_hands (2) hands");
+        per.entry(set.clone()).or_default().add(compare(w, h, &ours(l), r["hands"].as_array().unwrap()));
+    }
+    let mut all = Stats::default();
+    for set in sets {
+        let s = per.remove(set).unwrap();
+        eprintln!("{}", s.report(set));
+        s.check(set);
+        all.add(s);
+    }
+    eprintln!("{}", all.report("all images, one call"));
+    all
+}
+
+/// `--video` over each frame folder: MediaPipe's video-mode output frame by frame.
+fn video_folders() -> Stats {
+    let mut all = Stats::default();
+    for set in ["landmarker_test_video", "gesture_test_video"] {
+        let refs = reference(set);
+        let out = tmp(set).join("v.jsonl");
+        let dir = fixtures().join(set);
+        let o = run(&["hands", "--video", dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let lines = lines(&out);
+        assert_eq!(lines.len(), refs.len(), "{set}: one line per frame");
+        let mut s = Stats::default();
+        for (l, r) in lines.iter().zip(&refs) {
+            let name =
+                Path::new(l["file"].as_str().unwrap()).file_name().unwrap().to_string_lossy().into_owned();
+            assert_eq!(Some(name.as_str()), r["file"].as_str(), "{set}: frames in name order");
+            let (w, h) = (r["width"].as_f64().unwrap(), r["height"].as_f64().unwrap());
+            s.add(compare(w, h, &ours(l), r["hands"].as_array().unwrap()));
+        }
+        eprintln!("{}", s.report(set));
+        s.check(set);
+        all.add(s);
+    }
+    all
+}
+
+#[test]
+fn the_binary_matches_mediapipe_on_many_images_and_on_video() {
+    // Pooled as the library's conformance test pools the same fixtures.
+    let mut all = images_in_one_call();
+    all.add(video_folders());
+    eprintln!("{}", all.report("all"));
+    all.check_pooled();
+}
+
+#[test]
+fn an_existing_output_is_kept_unless_forced() {
+    let dir = tmp("keep");
+    let out = dir.join("mine.jsonl");
+    std::fs::write(&out, "my own notes\n").unwrap();
+    let img = fixtures().join("sparrow/open_palm/0.jpg");
+    fail(&["hands", img.to_str().unwrap(), "--out", out.to_str().unwrap()], "already exists; add --force");
+    // A failing run leaves it as it was, even with --force.
+    fail(
+        &["hands", img.to_str().unwrap(), "/nonexistent.jpg", "--out", out.to_str().unwrap(), "--force"],
+        "/nonexistent.jpg",
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "my own notes\n");
+    ok(&["hands", img.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"]);
+    assert!(std::fs::read_to_string(&out).unwrap().starts_with("{\"file\""));
+}
