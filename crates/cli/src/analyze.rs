@@ -39,9 +39,13 @@ pub struct AnalyzeArgs {
     /// Trials of --log.
     #[arg(long)]
     pub trials: Option<PathBuf>,
-    /// Output folder.
+    /// Output folder (new or empty; with --force an existing one, whose files of the same
+    /// names are replaced).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into a non-empty --out folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign analyze`.
@@ -88,6 +92,7 @@ pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
         eprintln!("using the `predicted` column of the instances");
     }
     let opts = Options { predicted, sample_sizes: a.sample_efficiency.clone(), draws: a.draws, seed: a.seed };
+    crate::files::out_dir(&a.out, a.force)?;
     let md = analyze(&vocab, &r, &inst, session.as_ref().map(|(l, p)| (l, p.as_slice())), &opts, &a.out)?;
     print!("{md}");
     eprintln!("wrote {}", a.out.display());
@@ -118,12 +123,15 @@ pub struct ReportArgs {
     /// Page title.
     #[arg(long, default_value = "diversign report")]
     pub title: String,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign report`.
 pub fn report_cmd(a: ReportArgs) -> Result<()> {
     let h = diversign_eval::report::html(&a.dirs, &a.title)?;
-    std::fs::write(&a.out, h).with_context(|| format!("writing {}", a.out.display()))?;
+    crate::files::write_new(&a.out, h.as_bytes(), a.force)?;
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }

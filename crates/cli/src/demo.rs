@@ -14,7 +14,14 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
+    /// Replace the outputs of an earlier demo in --out (run/, annotated/, real-sessions/,
+    /// report.html); nothing else in the folder is touched.
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// What the demo writes into its output folder.
+const OUTPUTS: [&str; 4] = ["run", "annotated", "real-sessions", "report.html"];
 
 /// Writes the run's figures and tables for the report: the recognition timeline with the commands,
 /// the vehicle's track, and commands.csv.
@@ -99,14 +106,23 @@ fn key_frames(annotated: &std::path::Path, to: &std::path::Path, cmds: &[(f64, S
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let data = crate::data_dir();
+    let existing: Vec<PathBuf> = OUTPUTS.iter().map(|o| a.out.join(o)).filter(|p| p.exists()).collect();
+    if !existing.is_empty() {
+        let list: Vec<String> = existing.iter().map(|p| p.display().to_string()).collect();
+        if !a.force {
+            anyhow::bail!(
+                "{} already exist(s) (an earlier demo?); add --force to replace the demo's outputs, or give another --out",
+                list.join(", ")
+            );
+        }
+        for p in &existing {
+            let r = if p.is_dir() { std::fs::remove_dir_all(p) } else { std::fs::remove_file(p) };
+            r.with_context(|| format!("replacing {}", p.display()))?;
+        }
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let rec = a.out.join("run");
     let annotated = a.out.join("annotated");
-    for d in [&rec, &annotated] {
-        if d.exists() {
-            std::fs::remove_dir_all(d).with_context(|| format!("clearing {}", d.display()))?;
-        }
-    }
     println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", data.join("demo/session.txt").display());
     let mut args = RunArgs::defaults(&format!("playlist:{}", data.join("demo/session.txt").display()))?;
     args.fps = 10.0;
@@ -134,14 +150,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
         unknown_label_as_reject: false,
         states: true,
         out: replay_out.clone(),
+        force: false,
     };
     println!("\ndiversign demo 2/2: recognizer output on real held-out landmark clips ({}), replayed under all four conditions", args.log.display());
     if let Some(md) = run_replay(&args)? {
         println!("\n{md}");
     }
     let html = a.out.join("report.html");
-    std::fs::write(&html, diversign_eval::report::html(&[rec, replay_out], "diversign demo")?)
-        .with_context(|| format!("writing {}", html.display()))?;
+    let page = diversign_eval::report::html(&[rec, replay_out], "diversign demo")?;
+    crate::files::write_new(&html, page.as_bytes(), false)?;
     println!("results in {} (report: {})", a.out.display(), html.display());
     Ok(())
 }

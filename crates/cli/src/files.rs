@@ -33,6 +33,26 @@ pub fn check_new(path: &Path, replace: bool) -> Result<()> {
     Ok(())
 }
 
+/// Makes `dir` ready to receive a command's output files: created if missing; an existing folder
+/// must be empty unless `replace` (then the files the command writes replace theirs, nothing else
+/// is touched).
+pub fn out_dir(dir: &Path, replace: bool) -> Result<()> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            bail!("{} is a file, not a folder", dir.display());
+        }
+        let first = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?.next();
+        if let (Some(e), false) = (first, replace) {
+            let name = e.map(|e| e.file_name().to_string_lossy().into_owned()).unwrap_or_default();
+            bail!(
+                "{} is not empty (it holds {name}); give a new folder, or add --force to replace the files this command writes",
+                dir.display()
+            );
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
 /// Writes `bytes` to `path` through a temporary file and a rename; refuses to replace an existing
 /// file unless `replace`.
 pub fn write_new(path: &Path, bytes: &[u8], replace: bool) -> Result<()> {

@@ -39,9 +39,13 @@ pub struct ReplayArgs {
     /// Also write states.jsonl (the machine's state after every frame).
     #[arg(long)]
     pub states: bool,
-    /// Output folder.
+    /// Output folder (new or empty; with --force an existing one, whose files of the same
+    /// names are replaced).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into a non-empty --out folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn seconds(flag: &str, v: f64) -> Result<i64> {
@@ -115,7 +119,7 @@ pub fn run_replay(a: &ReplayArgs) -> Result<Option<String>> {
         }
         None => None,
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::files::out_dir(&a.out, a.force)?;
     let mut rows = Vec::new();
     for &c in &conditions {
         let dir = if a.condition == "all" { a.out.join(c.as_str()) } else { a.out.clone() };

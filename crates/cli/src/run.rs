@@ -64,6 +64,10 @@ pub struct RunArgs {
     /// sink (default autovideosink). A window that cannot keep up drops frames.
     #[arg(long, num_args = 0..=1, default_missing_value = "autovideosink", value_name = "SINK")]
     pub show: Option<String>,
+    /// Write annotated frames into a non-empty --annotate folder (frames of the same names are
+    /// replaced), or over an existing --annotate video file.
+    #[arg(long)]
+    pub force: bool,
     /// Which hands are the diver's when more people are in view: `largest-pair` (the largest
     /// hand and a second hand of similar size within arm's reach of it: the closest person) or
     /// `confidence` (MediaPipe's most confident palms).
@@ -455,11 +459,14 @@ impl Outputs {
         }
         let dir = match &a.annotate {
             Some(d) if video_file.is_none() => {
-                std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+                crate::files::out_dir(d, a.force)?;
                 Some(d.clone())
             }
             _ => None,
         };
+        if let Some(p) = video_file {
+            crate::files::check_new(p, a.force)?;
+        }
         #[cfg(feature = "video")]
         let videos = {
             use diversign_media::video_out::VideoWriter;

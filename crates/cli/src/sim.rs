@@ -16,9 +16,13 @@ pub struct SimArgs {
     /// Script (JSON: duration_s, fps, start_depth, diver, gestures[{at, gesture, for}], noise).
     #[arg(long)]
     pub script: PathBuf,
-    /// Output folder.
+    /// Output folder (new or empty; with --force an existing one, whose files of the same
+    /// names are replaced).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into a non-empty --out folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign sim`.
@@ -32,7 +36,7 @@ pub fn run_cmd(a: SimArgs) -> Result<()> {
     let r = run(&script, &vocab, Profile::default(), cfg)
         .map_err(anyhow::Error::msg)
         .with_context(|| a.script.display().to_string())?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::files::out_dir(&a.out, a.force)?;
     let mut frames = String::new();
     for f in &r.frames {
         frames.push_str(&serde_json::to_string(f)?);

@@ -33,9 +33,13 @@ pub struct SweepArgs {
     /// Vocabulary file (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
-    /// Output folder.
+    /// Output folder (new or empty; with --force an existing one, whose files of the same
+    /// names are replaced).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into a non-empty --out folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `diversign sweep`.
@@ -51,6 +55,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         unknown_label_as_reject: false,
         states: false,
         out: a.out.clone(),
+        force: a.force,
     };
     let (vocab, settings) = settings_from_args(&base)?;
     let condition: Condition = a.condition.parse().context("--condition")?;
@@ -67,7 +72,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let t = diversign_eval::read_trials(&a.trials, &vocab)?;
     let per = diversign_eval::assign_trials(&log, &t, &a.trials.display().to_string())?;
     let rows = sweep(&vocab, &settings, condition, &log, &per, param, &values, gesture)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::files::out_dir(&a.out, a.force)?;
     std::fs::write(a.out.join("sweep.csv"), to_csv(&rows))?;
     std::fs::write(a.out.join("sweep.json"), serde_json::to_string_pretty(&rows)? + "\n")?;
     let chart = Chart {

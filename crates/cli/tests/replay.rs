@@ -101,10 +101,10 @@ fn sessions_replay_from_fresh_machines_and_echo_their_ids() {
         "--condition",
         "hold",
         "--out",
-        dir.to_str().unwrap(),
+        dir.join("out").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(dir.join("commands.jsonl")).unwrap();
+    let text = std::fs::read_to_string(dir.join("out/commands.jsonl")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines,
@@ -120,6 +120,8 @@ fn sessions_replay_from_fresh_machines_and_echo_their_ids() {
 #[test]
 fn bad_logs_and_trials_fail_with_file_and_line() {
     let dir = tmp("bad");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
     let cases = [
         ("nojson.jsonl", "{\"t\":0,\"label\":\"Hold\"}\n{oops\n", "nojson.jsonl:2: bad JSON"),
         ("not.jsonl", "{\"label\":\"Hold\"}\n", "not.jsonl:1: missing field `t`"),
@@ -135,7 +137,7 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
     for (name, text, needle) in cases {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
-        fail(&["replay", "--log", p.to_str().unwrap(), "--out", dir.to_str().unwrap()], needle);
+        fail(&["replay", "--log", p.to_str().unwrap(), "--out", out, "--force"], needle);
     }
     // The unknown label is accepted as REJECT only on request.
     let p = dir.join("unk.jsonl");
@@ -145,7 +147,8 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
         p.to_str().unwrap(),
         "--unknown-label-as-reject",
         "--out",
-        dir.to_str().unwrap(),
+        out,
+        "--force",
     ]);
     assert!(o.status.success());
     let good = data("sessions/example/recognitions.jsonl");
@@ -189,19 +192,19 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
         );
     }
     fail(
-        &["replay", "--log", good.to_str().unwrap(), "--condition", "fast", "--out", dir.to_str().unwrap()],
+        &["replay", "--log", good.to_str().unwrap(), "--condition", "fast", "--out", out, "--force"],
         "unknown condition",
     );
     fail(
-        &["replay", "--log", good.to_str().unwrap(), "--confirm", "Jump=1", "--out", dir.to_str().unwrap()],
+        &["replay", "--log", good.to_str().unwrap(), "--confirm", "Jump=1", "--out", out, "--force"],
         "no gesture named",
     );
     fail(
-        &["replay", "--log", good.to_str().unwrap(), "--auth-window", "-1", "--out", dir.to_str().unwrap()],
+        &["replay", "--log", good.to_str().unwrap(), "--auth-window", "-1", "--out", out, "--force"],
         "--auth-window",
     );
     fail(
-        &["replay", "--log", "/nonexistent/log.jsonl", "--out", dir.to_str().unwrap()],
+        &["replay", "--log", "/nonexistent/log.jsonl", "--out", out, "--force"],
         "/nonexistent/log.jsonl",
     );
 }

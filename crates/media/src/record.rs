@@ -15,24 +15,31 @@ pub struct Recorder {
     states: File,
 }
 
+/// A new file for appending (never an existing one).
 fn open(p: &Path) -> std::io::Result<File> {
-    OpenOptions::new().create(true).append(true).open(p)
+    OpenOptions::new().create_new(true).append(true).open(p)
 }
 
 impl Recorder {
-    /// Creates `dir` (it must not hold a recording already) and writes `config`.
+    /// Creates `dir`, which must not exist or be empty (a recording never mixes with other files
+    /// or overwrites them), and writes `config`.
     pub fn create(dir: &Path, config: &Value) -> std::io::Result<Recorder> {
         std::fs::create_dir_all(dir)?;
-        if dir.join("recognitions.jsonl").exists() {
+        if let Some(first) = std::fs::read_dir(dir)?.next() {
+            let name = first?.file_name().to_string_lossy().into_owned();
+            let what = if dir.join("recognitions.jsonl").exists() {
+                "already holds a recording".to_string()
+            } else {
+                format!("is not empty (it holds {name})")
+            };
             return Err(std::io::Error::new(
                 std::io::ErrorKind::AlreadyExists,
-                format!("{} already holds a recording", dir.display()),
+                format!("{} {what}; record into a new or empty folder", dir.display()),
             ));
         }
-        std::fs::write(
-            dir.join("config.json"),
-            serde_json::to_string_pretty(config).unwrap_or_default() + "\n",
-        )?;
+        let mut c = open(&dir.join("config.json"))?;
+        c.write_all((serde_json::to_string_pretty(config).unwrap_or_default() + "\n").as_bytes())?;
+        c.flush()?;
         Ok(Recorder {
             dir: dir.to_path_buf(),
             recognitions: open(&dir.join("recognitions.jsonl"))?,

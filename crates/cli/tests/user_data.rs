@@ -1,0 +1,110 @@
+//! Nothing a user made is deleted or overwritten without `--force` (issue: never lose a user's
+//! data): the demo's output folder, a recording folder, the annotated-frames folder, result
+//! folders and single output files. (`hands --out` is covered in hands_parity.rs.)
+
+mod common;
+use common::*;
+
+fn playlist() -> String {
+    format!("playlist:{}", root().join("data/demo/session.txt").display())
+}
+
+#[test]
+fn demo_keeps_what_is_in_its_output_folder() {
+    let out = tmp("demo-keep");
+    std::fs::create_dir_all(out.join("run")).unwrap();
+    std::fs::write(out.join("run/my-notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("other.txt"), "also mine").unwrap();
+    fail(&["demo", "--out", out.to_str().unwrap()], "already exist(s) (an earlier demo?); add --force");
+    assert_eq!(std::fs::read_to_string(out.join("run/my-notes.txt")).unwrap(), "mine");
+    // --force replaces the demo's own outputs only.
+    ok(&["demo", "--out", out.to_str().unwrap(), "--force"]);
+    assert!(out.join("run/recognitions.jsonl").exists());
+    assert_eq!(std::fs::read_to_string(out.join("other.txt")).unwrap(), "also mine");
+}
+
+#[test]
+fn a_recording_never_goes_into_a_folder_that_holds_anything() {
+    let dir = tmp("rec-keep");
+    let rec = dir.join("rec");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("config.json"), "{\"mine\": true}").unwrap();
+    std::fs::write(rec.join("commands.jsonl"), "{\"t\":0,\"command\":\"hold\"}\n").unwrap();
+    fail(
+        &[
+            "run",
+            "--source",
+            &playlist(),
+            "--vehicle",
+            "log",
+            "--max-frames",
+            "3",
+            "--record",
+            rec.to_str().unwrap(),
+        ],
+        "is not empty (it holds",
+    );
+    assert_eq!(std::fs::read_to_string(rec.join("config.json")).unwrap(), "{\"mine\": true}");
+    assert_eq!(std::fs::read_to_string(rec.join("commands.jsonl")).unwrap().lines().count(), 1);
+    // The annotated-frames folder too.
+    let ann = dir.join("ann");
+    std::fs::create_dir_all(&ann).unwrap();
+    std::fs::write(ann.join("00000000.jpg"), "not a frame").unwrap();
+    fail(
+        &[
+            "run",
+            "--source",
+            &playlist(),
+            "--vehicle",
+            "log",
+            "--max-frames",
+            "3",
+            "--annotate",
+            ann.to_str().unwrap(),
+        ],
+        "is not empty",
+    );
+    assert_eq!(std::fs::read(ann.join("00000000.jpg")).unwrap(), b"not a frame");
+}
+
+#[test]
+fn result_folders_and_files_are_kept_without_force() {
+    let dir = tmp("results");
+    let log = root().join("data/sessions/example/recognitions.jsonl");
+    let trials = root().join("data/sessions/example/trials.csv");
+    let out = dir.join("replay");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("metrics.json"), "mine").unwrap();
+    let args = |extra: &[&str]| {
+        let mut v = vec![
+            "replay",
+            "--log",
+            log.to_str().unwrap(),
+            "--trials",
+            trials.to_str().unwrap(),
+            "--condition",
+            "full",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        v.extend_from_slice(extra);
+        v.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    fail(&strs(&args(&[])), "is not empty");
+    assert_eq!(std::fs::read_to_string(out.join("metrics.json")).unwrap(), "mine");
+    ok(&strs(&args(&["--force"])));
+    assert_ne!(std::fs::read_to_string(out.join("metrics.json")).unwrap(), "mine");
+    // A single output file.
+    let pred = dir.join("pred.csv");
+    std::fs::write(&pred, "mine").unwrap();
+    let lm = root().join("data/landmarks/sparrow/landmarks.csv");
+    fail(
+        &["classify", "--landmarks", lm.to_str().unwrap(), "--out", pred.to_str().unwrap()],
+        "already exists; add --force",
+    );
+    assert_eq!(std::fs::read_to_string(&pred).unwrap(), "mine");
+    let html = dir.join("r.html");
+    std::fs::write(&html, "mine").unwrap();
+    fail(&["report", out.to_str().unwrap(), "--out", html.to_str().unwrap()], "already exists; add --force");
+    assert_eq!(std::fs::read_to_string(&html).unwrap(), "mine");
+}
