@@ -82,6 +82,9 @@ pub fn analyze_cmd(a: AnalyzeArgs) -> Result<()> {
     let session = match (&a.log, &a.trials) {
         (Some(l), Some(t)) => {
             let log = diversign_eval::read_log(l, &vocab, LogOptions::default())?;
+            for w in &log.warnings {
+                eprintln!("warning: {w}");
+            }
             let tr = diversign_eval::read_trials(t, &vocab)?;
             let per = diversign_eval::assign_trials(&log, &tr, &t.display().to_string())?;
             Some((log, per))

@@ -215,10 +215,16 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         // Not streamed: written whole once every image is done, so a failure leaves --out as it was.
         let mut text = String::new();
         for p in &a.images {
-            let img = RgbImage::open(p)?;
+            let (img, damaged) = RgbImage::open_checked(p)?;
+            if let Some(d) = &damaged {
+                eprintln!("warning: {}: {d}", p.display());
+            }
             tracker.process_into(&img, &mut hands)?;
-            let line = json!({"file": p.display().to_string(), "width": img.width, "height": img.height,
+            let mut line = json!({"file": p.display().to_string(), "width": img.width, "height": img.height,
                               "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
+            if let Some(d) = damaged {
+                line["damaged"] = d.into();
+            }
             text.push_str(&line.to_string());
             text.push('\n');
         }
@@ -246,6 +252,9 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         let Some(frame) = source.next_frame() else { break };
         let (width, height) = match &frame.image {
             Some(img) => {
+                if let Some(note) = &frame.error {
+                    eprintln!("warning: frame {n}: {note}");
+                }
                 tracker.process_into(img, &mut hands)?;
                 (img.width, img.height)
             }
@@ -258,8 +267,11 @@ pub fn hands(a: HandsArgs) -> Result<()> {
                 (0, 0)
             }
         };
-        let line = json!({"frame": n, "file": frame.name, "t": frame.t.secs(), "width": width, "height": height,
+        let mut line = json!({"frame": n, "file": frame.name, "t": frame.t.secs(), "width": width, "height": height,
                           "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
+        if let (Some(_), Some(d)) = (&frame.image, &frame.error) {
+            line["damaged"] = d.as_str().into();
+        }
         writeln!(w, "{line}")?;
         w.flush()?;
         n += 1;

@@ -112,6 +112,9 @@ pub fn run_replay(a: &ReplayArgs) -> Result<Option<String>> {
     let (vocab, settings) = settings_from_args(a)?;
     let opts = LogOptions { unknown_label_as_reject: a.unknown_label_as_reject };
     let log = diversign_eval::read_log(&a.log, &vocab, opts)?;
+    for w in &log.warnings {
+        eprintln!("warning: {w}");
+    }
     let trials = match &a.trials {
         Some(p) => {
             let t = diversign_eval::read_trials(p, &vocab)?;

@@ -49,7 +49,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Ask for palm detection at once when this gesture is recognised on one hand (the first half
-    /// of a two-hand gesture).
+    /// of a two-hand gesture); `none` to switch it off.
     #[arg(long, default_value = "Surfacing")]
     pub detect_on: String,
     /// Write every frame, annotated (landmarks, hand box, label and distance, logic state with the
@@ -235,8 +235,14 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     let cls = refset.classifier();
     let condition: Condition = a.condition.parse().context("--condition")?;
     let mut machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), condition);
-    if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0) {
-        anyhow::bail!("--stall-timeout must be a positive number of seconds");
+    if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0 && a.stall_timeout <= 3600.0) {
+        anyhow::bail!("--stall-timeout {}: expected seconds in (0, 3600]", a.stall_timeout);
+    }
+    if vocab.id(&a.detect_on).is_none() && a.detect_on != "none" {
+        anyhow::bail!(
+            "--detect-on {}: not a gesture of the vocabulary (or `none`)",
+            crate::files::shorten(&a.detect_on)
+        );
     }
     let mut source = open_source_with(&a.source, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
     let Some(selection) = diversign_hands::tracker::Selection::parse(&a.diver) else {
@@ -296,6 +302,9 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         let s = arrival;
         let (w, h) = match &frame.image {
             Some(img) => {
+                if let Some(note) = &frame.error {
+                    eprintln!("warning: {}: {note}", frame.name);
+                }
                 tracker.process_into(img, &mut hands)?;
                 (img.width, img.height)
             }
@@ -393,6 +402,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
                 "candidate": d.map(|d| cls.classes[d.class as usize].clone()),
                 "gate_ratio": d.map(|d| r4(d.gate_ratio)),
                 "frame": frame.name,
+                "damaged": frame.image.as_ref().and(frame.error.as_deref()),
                 "width": w,
                 "height": h,
                 "hands": hands.iter().map(crate::hands::hand_json).collect::<Vec<_>>(),

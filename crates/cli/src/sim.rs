@@ -29,8 +29,8 @@ pub struct SimArgs {
 pub fn run_cmd(a: SimArgs) -> Result<()> {
     let text =
         std::fs::read_to_string(&a.script).with_context(|| format!("reading {}", a.script.display()))?;
-    let script: Script =
-        serde_json::from_str(&text).with_context(|| format!("{}: bad script", a.script.display()))?;
+    let script: Script = serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
+        .with_context(|| format!("{}: bad script", a.script.display()))?;
     let vocab = Vocabulary::default_set();
     let cfg = SimConfig::default();
     let r = run(&script, &vocab, Profile::default(), cfg)

@@ -61,11 +61,23 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let condition: Condition = a.condition.parse().context("--condition")?;
     let param = Param::parse(&a.param, &vocab).map_err(anyhow::Error::msg).context("--param")?;
     let values = parse_grid(&a.grid).map_err(anyhow::Error::msg).context("--grid")?;
+    // Times are seconds of the interaction logic; the gate is a factor on every class's gate.
+    let (lo, hi, unit) = if param == Param::Gate { (0.0, 100.0, "") } else { (0.0, 3600.0, " s") };
+    if let Some(v) = values.iter().find(|v| !(lo..=hi).contains(*v)) {
+        anyhow::bail!(
+            "--grid {}: {v}{unit} is out of range for --param {} ([{lo}, {hi}]{unit})",
+            crate::files::shorten(&a.grid),
+            a.param
+        );
+    }
     let gesture = match &a.gesture {
         Some(g) => Some(vocab.id(g).with_context(|| format!("--gesture {g:?}: not in the vocabulary"))?),
         None => None,
     };
     let log = diversign_eval::read_log(&a.log, &vocab, LogOptions::default())?;
+    for w in &log.warnings {
+        eprintln!("warning: {w}");
+    }
     if param == Param::Gate && !log.sessions.iter().flat_map(|s| &s.frames).any(|f| f.candidate.is_some()) {
         anyhow::bail!("{}: no frame has `candidate` and `gate_ratio`; a gate sweep needs the recognizer's decisions in the log", a.log.display());
     }

@@ -69,14 +69,50 @@ fn video_mode_over_a_frame_folder() {
 }
 
 #[test]
+fn damaged_jpegs_are_decoded_and_reported_trailing_bytes_are_not_damage() {
+    let dir = tmp("damaged");
+    let bytes = std::fs::read(fixture("sparrow/peace/0.jpg")).unwrap();
+    let mut trailing = bytes.clone();
+    trailing.extend_from_slice(b"\x00\x00 bytes a phone wrote after the end-of-image marker");
+    let mut cut = bytes[..bytes.len() / 2].to_vec();
+    cut.extend_from_slice(&[0xFF, 0xD9]);
+    let mut hit = bytes.clone();
+    let mid = hit.len() / 2;
+    for (i, b) in hit[mid..mid + 2048].iter_mut().enumerate() {
+        *b = (i * 37 % 251) as u8;
+    }
+    let files = [
+        ("trailing.jpg", trailing),
+        ("cut.jpg", cut),
+        ("hit.jpg", hit),
+        ("third.jpg", bytes[..bytes.len() / 3].to_vec()),
+    ];
+    let mut args = vec!["hands".to_string()];
+    for (name, b) in &files {
+        std::fs::write(dir.join(name), b).unwrap();
+        args.push(dir.join(name).display().to_string());
+    }
+    let out = dir.join("h.jsonl");
+    args.extend(["--out".into(), out.display().to_string()]);
+    let o = run(&strs(&args));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let lines = lines(&out);
+    assert!(lines[0].get("damaged").is_none(), "trailing bytes are no damage: {}", lines[0]);
+    assert_eq!(lines[0]["hands"].as_array().unwrap().len(), 1);
+    for (l, (name, _)) in lines.iter().zip(&files).skip(1) {
+        let d = l["damaged"].as_str().unwrap_or_else(|| panic!("{name}: no `damaged` field"));
+        assert!(d.contains("damaged JPEG"), "{name}: {d}");
+        assert!(err.contains(&format!("{name}: damaged JPEG")), "{name}: warning on stderr: {err}");
+    }
+    assert!(!err.contains("trailing.jpg"), "{err}");
+}
+
+#[test]
 fn bad_images_and_models_give_clear_errors() {
     let dir = tmp("bad");
     let out = dir.join("o.jsonl");
     let o = out.to_str().unwrap();
-    let trunc = dir.join("truncated.jpg");
-    let bytes = std::fs::read(fixture("sparrow/peace/0.jpg")).unwrap();
-    std::fs::write(&trunc, &bytes[..bytes.len() / 3]).unwrap();
-    fail(&["hands", trunc.to_str().unwrap(), "--out", o], "truncated.jpg");
     let text = dir.join("text.png");
     std::fs::write(&text, "hello").unwrap();
     fail(&["hands", text.to_str().unwrap(), "--out", o], "text.png: cannot");

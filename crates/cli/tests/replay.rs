@@ -141,15 +141,8 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
     }
     // The unknown label is accepted as REJECT only on request.
     let p = dir.join("unk.jsonl");
-    let o = run(&[
-        "replay",
-        "--log",
-        p.to_str().unwrap(),
-        "--unknown-label-as-reject",
-        "--out",
-        out,
-        "--force",
-    ]);
+    let o =
+        run(&["replay", "--log", p.to_str().unwrap(), "--unknown-label-as-reject", "--out", out, "--force"]);
     assert!(o.status.success());
     let good = data("sessions/example/recognitions.jsonl");
     let trials = [
@@ -203,10 +196,7 @@ fn bad_logs_and_trials_fail_with_file_and_line() {
         &["replay", "--log", good.to_str().unwrap(), "--auth-window", "-1", "--out", out, "--force"],
         "--auth-window",
     );
-    fail(
-        &["replay", "--log", "/nonexistent/log.jsonl", "--out", out, "--force"],
-        "/nonexistent/log.jsonl",
-    );
+    fail(&["replay", "--log", "/nonexistent/log.jsonl", "--out", out, "--force"], "/nonexistent/log.jsonl");
 }
 
 #[test]

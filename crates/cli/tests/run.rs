@@ -45,18 +45,47 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     let rp = dir.join("replay");
     replay(&rec.join("recognitions.jsonl"), "full", &rp);
     assert_eq!(commands(&rp.join("commands.jsonl")), live);
-    // A recording cut in the middle of a line (a killed run) still replays up to the cut.
+    // A recording cut in the middle of a line (a killed run) replays up to the cut, with a
+    // warning naming the cut line; the file is replayed as it is, not trimmed first.
     let text = std::fs::read_to_string(rec.join("recognitions.jsonl")).unwrap();
-    let cut = text.len() / 2;
-    let mut cut_text = text[..cut].to_string();
-    cut_text.truncate(cut_text.rfind('\n').map_or(0, |i| i + 1));
+    let cut_text = &text[..text.len() / 2];
+    assert!(!cut_text.ends_with('\n'));
     let part = dir.join("cut.jsonl");
-    std::fs::write(&part, &cut_text).unwrap();
+    std::fs::write(&part, cut_text).unwrap();
     let rp2 = dir.join("replay-cut");
-    replay(&part, "full", &rp2);
+    let o = run(&[
+        "replay",
+        "--log",
+        part.to_str().unwrap(),
+        "--condition",
+        "full",
+        "--out",
+        rp2.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let cut_line = cut_text.lines().count();
+    assert!(err.contains(&format!("cut.jsonl:{cut_line}: the last line is cut short")), "{err}");
     let partial = commands(&rp2.join("commands.jsonl"));
     assert!(!partial.is_empty() && partial.len() < live.len());
     assert_eq!(&live[..partial.len()], &partial[..]);
+    // A bad line anywhere else is corruption, not a cut.
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[3] = "{\"t\": 0.3, \"label\": \"Ho";
+    let bad = dir.join("bad.jsonl");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    fail(
+        &[
+            "replay",
+            "--log",
+            bad.to_str().unwrap(),
+            "--condition",
+            "full",
+            "--out",
+            dir.join("rp3").to_str().unwrap(),
+        ],
+        "bad.jsonl:4: bad JSON",
+    );
     // Config and states are recorded.
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(rec.join("config.json")).unwrap()).unwrap();

@@ -46,6 +46,8 @@ pub struct RecognitionLog {
     pub sessions: Vec<Session>,
     /// True if any frame carried a `session` field.
     pub has_sessions: bool,
+    /// What was read past (a last line cut by a crash), for the user.
+    pub warnings: Vec<String>,
 }
 
 /// How to treat questionable input.
@@ -82,16 +84,31 @@ pub fn parse_log(
     vocab: &Vocabulary,
     opts: LogOptions,
 ) -> Result<RecognitionLog, EvalError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut sessions: Vec<Session> = Vec::new();
     let mut has_sessions = false;
     let mut current: usize = usize::MAX;
+    let mut warnings = Vec::new();
+    // A recording is appended line by line: a last line without its newline that does not parse
+    // is where a crash cut the file. Anything else that does not parse is corruption.
+    let unterminated = !text.is_empty() && !text.ends_with('\n');
+    let n_lines = text.lines().count();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         if raw.trim().is_empty() {
             continue;
         }
-        let rec: RawFrame =
-            serde_json::from_str(raw).map_err(|e| EvalError::line(file, line, format!("bad JSON: {e}")))?;
+        let rec: RawFrame = match serde_json::from_str(raw) {
+            Ok(r) => r,
+            Err(_) if unterminated && line == n_lines => {
+                warnings.push(format!(
+                    "{file}:{line}: the last line is cut short (the recording stopped mid-write); replayed up to line {}",
+                    line - 1
+                ));
+                break;
+            }
+            Err(e) => return Err(EvalError::line(file, line, format!("bad JSON: {e}"))),
+        };
         let t = match rec.t {
             None | Some(Value::Null) => return Err(EvalError::line(file, line, "missing field `t`")),
             Some(Value::Number(n)) => n
@@ -177,7 +194,7 @@ pub fn parse_log(
         };
         s.frames.push(Frame { t, label, line, candidate, gate_ratio });
     }
-    Ok(RecognitionLog { file: file.to_string(), sessions, has_sessions })
+    Ok(RecognitionLog { file: file.to_string(), sessions, has_sessions, warnings })
 }
 
 #[cfg(test)]

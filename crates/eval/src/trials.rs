@@ -28,11 +28,15 @@ pub fn read_trials(path: &Path, vocab: &Vocabulary) -> Result<Vec<Trial>, EvalEr
 
 /// Parses trials CSV text; `file` names it in errors.
 pub fn parse_trials(text: &str, file: &str, vocab: &Vocabulary) -> Result<Vec<Trial>, EvalError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
         return Err(EvalError::line(file, 1, "empty file: expected header `session,start,end,intent`"));
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    if let Some((i, dup)) = cols.iter().enumerate().find(|(i, c)| !c.is_empty() && cols[..*i].contains(c)) {
+        return Err(EvalError::line(file, 1, format!("column `{dup}` appears twice (column {})", i + 1)));
+    }
     let col = |name: &str| {
         cols.iter().position(|c| *c == name).ok_or_else(|| {
             EvalError::line(

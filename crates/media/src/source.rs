@@ -38,7 +38,8 @@ pub struct Frame {
     pub image: Option<RgbImage>,
     /// Where it came from.
     pub name: String,
-    /// Why it could not be decoded.
+    /// Why it could not be decoded, or, with an image, what is wrong with it (a damaged JPEG
+    /// decoded as far as it goes).
     pub error: Option<String>,
     /// A live source delivered nothing within its timeout (this frame stands for the silence).
     pub stalled: bool,
@@ -63,7 +64,7 @@ pub struct Stills {
     item: usize,
     rep: usize,
     k: u64,
-    cache: Option<(usize, Result<RgbImage, String>)>,
+    cache: Option<(usize, Result<(RgbImage, Option<String>), String>)>,
 }
 
 impl FrameSource for Stills {
@@ -74,13 +75,13 @@ impl FrameSource for Stills {
         }
         let (path, _) = self.items.get(self.item)?;
         if self.cache.as_ref().is_none_or(|(i, _)| *i != self.item) {
-            self.cache = Some((self.item, RgbImage::open(path).map_err(|e| e.to_string())));
+            self.cache = Some((self.item, RgbImage::open_checked(path).map_err(|e| e.to_string())));
         }
         let t = Timestamp::from_secs(self.k as f64 / self.fps).unwrap_or_default();
         self.k += 1;
         self.rep += 1;
         let (image, error) = match self.cache.as_ref().map(|c| &c.1) {
-            Some(Ok(img)) => (Some(img.clone()), None),
+            Some(Ok((img, note))) => (Some(img.clone()), note.clone()),
             Some(Err(e)) => (None, Some(e.clone())),
             None => (None, None),
         };
@@ -98,12 +99,19 @@ fn is_image(p: &Path) -> bool {
         .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
 }
 
+/// Most frames a playlist or folder may produce (over a year at 30 fps).
+pub const MAX_FRAMES: u64 = 1_000_000_000;
+/// Frame rates a folder or playlist clock may run at.
+pub const FPS_RANGE: (f64, f64) = (0.01, 1000.0);
+
 fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| MediaError::Source { source_name: file.clone(), msg: e.to_string() })?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let base = path.parent().unwrap_or(Path::new("."));
     let mut items = Vec::new();
+    let mut total: u64 = 0;
     for (i, l) in text.lines().enumerate() {
         let l = l.trim();
         if l.is_empty() || l.starts_with('#') {
@@ -112,16 +120,27 @@ fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaE
         let err = |msg: String| MediaError::Line { file: file.clone(), line: i + 1, msg };
         let (img, secs) =
             l.rsplit_once(char::is_whitespace).ok_or_else(|| err("expected `IMAGE SECONDS`".into()))?;
+        let shown: String = secs.chars().take(40).collect();
         let secs: f64 = secs
             .parse()
             .ok()
-            .filter(|s: &f64| s.is_finite() && *s > 0.0)
-            .ok_or_else(|| err(format!("{secs:?} is not a positive number of seconds")))?;
+            .filter(|s: &f64| s.is_finite() && *s > 0.0 && *s <= 1e6)
+            .ok_or_else(|| err(format!("{shown:?} is not a number of seconds in (0, 1000000]")))?;
         let p = base.join(img.trim());
+        if p.is_dir() {
+            return Err(err(format!("{} is a folder, not an image", p.display())));
+        }
         if !p.is_file() {
             return Err(err(format!("{} does not exist", p.display())));
         }
-        items.push((p, ((secs * fps).round() as usize).max(1)));
+        let n = ((secs * fps).round() as u64).max(1);
+        total += n;
+        if total > MAX_FRAMES {
+            return Err(err(format!(
+                "the playlist reaches {total} frames at {fps} fps here; at most {MAX_FRAMES}"
+            )));
+        }
+        items.push((p, n as usize));
     }
     if items.is_empty() {
         return Err(MediaError::Source { source_name: file, msg: "empty playlist".into() });
@@ -162,8 +181,11 @@ pub fn open_source_with(
     stall: std::time::Duration,
 ) -> Result<Box<dyn FrameSource>, MediaError> {
     let bad = |msg: &str| MediaError::Source { source_name: spec.to_string(), msg: msg.to_string() };
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(bad("fps must be > 0"));
+    if !(fps.is_finite() && (FPS_RANGE.0..=FPS_RANGE.1).contains(&fps)) {
+        return Err(bad(&format!(
+            "fps {fps}: expected frames per second in [{}, {}]",
+            FPS_RANGE.0, FPS_RANGE.1
+        )));
     }
     if is_video(spec) {
         #[cfg(feature = "video")]

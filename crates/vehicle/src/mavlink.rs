@@ -26,6 +26,9 @@ pub enum VehicleError {
     /// The connection string is malformed.
     #[error("bad MAVLink connection {0:?}: expected udpin:HOST:PORT, udpout:HOST:PORT, udpbcast:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT or serial:DEVICE:BAUD")]
     Address(String),
+    /// The vehicle sink spec names no known sink.
+    #[error("unknown vehicle {0}: expected sim, log, log:FILE or mavlink:CONNECTION")]
+    Sink(String),
     /// The connection could not be opened.
     #[error("MAVLink connection {address:?}: {err}")]
     Connect {

@@ -70,6 +70,9 @@ pub struct DiverMove {
     pub vel: [f32; 3],
 }
 
+/// Most frames a scripted run simulates (one hour at 1000 fps; the frame log stays in memory).
+pub const MAX_FRAMES: usize = 3_600_000;
+
 fn default_fps() -> f64 {
     10.0
 }
@@ -146,8 +149,19 @@ pub fn run(
             return Err(format!("script gesture {:?} is not in the vocabulary", g.gesture));
         }
     }
-    if !(script.fps > 0.0 && script.duration_s > 0.0 && script.duration_s < 86_400.0) {
-        return Err("duration_s and fps must be positive".into());
+    if !(script.fps.is_finite() && (0.1..=1000.0).contains(&script.fps)) {
+        return Err(format!("fps {}: expected frames per second in [0.1, 1000]", script.fps));
+    }
+    if !(script.duration_s.is_finite() && script.duration_s > 0.0 && script.duration_s <= 86_400.0) {
+        return Err(format!("duration_s {}: expected seconds in (0, 86400]", script.duration_s));
+    }
+    if script.duration_s * script.fps > MAX_FRAMES as f64 {
+        return Err(format!(
+            "duration_s {} at fps {} is {:.0} frames; at most {MAX_FRAMES} (shorten the script or lower fps)",
+            script.duration_s,
+            script.fps,
+            script.duration_s * script.fps
+        ));
     }
     let settings = Settings::from_vocabulary(vocab);
     let mut fsm = Machine::new(vocab, &settings, Condition::Full);

@@ -156,7 +156,11 @@ pub fn open_sink(spec: &str, profile: Profile) -> Result<Box<dyn CommandSink>, V
             pilot: Pilot::new(profile),
             link: MavlinkVehicle::connect(conn, MavlinkConfig::default())?,
         })),
-        _ => Err(VehicleError::Address(format!("{spec} (sinks: log, log:FILE, sim, mavlink:CONNECTION)"))),
+        _ => {
+            let shown: String = spec.chars().take(80).collect();
+            let more = if spec.chars().count() > 80 { "…" } else { "" };
+            Err(VehicleError::Sink(format!("{shown:?}{more}")))
+        }
     }
 }
 
