@@ -240,7 +240,7 @@ pub fn check(bytes: &[u8]) -> ScanCheck {
                 while done < mcus {
                     if restart_interval > 0
                         && done > 0
-                        && done % restart_interval as usize == 0
+                        && done.is_multiple_of(restart_interval as usize)
                         && !bits.restart()
                     {
                         return ScanCheck::Damaged(format!(
