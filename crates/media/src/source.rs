@@ -57,6 +57,9 @@ pub trait FrameSource {
     }
 }
 
+/// A decoded still (with a note when it is damaged), or why it could not be decoded.
+type Decoded = Result<(RgbImage, Option<String>), String>;
+
 /// A list of image files shown in order, each for `repeat` frames.
 pub struct Stills {
     items: Vec<(PathBuf, usize)>,
@@ -64,7 +67,7 @@ pub struct Stills {
     item: usize,
     rep: usize,
     k: u64,
-    cache: Option<(usize, Result<(RgbImage, Option<String>), String>)>,
+    cache: Option<(usize, Decoded)>,
 }
 
 impl FrameSource for Stills {
