@@ -48,9 +48,15 @@ pub fn models_cmd(c: ModelsCmd) -> Result<()> {
             let dir = a.dir.unwrap_or_else(models::default_dir);
             models::verify(&dir)?;
             println!("all {} models present and verified in {}", models::MODELS.len(), dir.display());
-            match models::litert_library(&dir) {
-                Ok(p) => println!("LiteRT runtime present and verified: {}", p.display()),
-                Err(e) => println!("LiteRT runtime not available ({e}); the tract backend will be used"),
+            // The runtime library: absent is fine (tract is used); present but wrong is an error.
+            let lib = dir.join(diversign_hands::models::LITERT_LIB);
+            if !lib.exists() {
+                println!("LiteRT runtime not in {} (the tract backend will be used; `diversign models fetch` gets it)", dir.display());
+            } else {
+                let p = models::litert_library(&dir)?;
+                diversign_hands::litert::LiteRt::load(&p)
+                    .map_err(|e| anyhow::anyhow!("{}: the LiteRT runtime does not load: {e}", p.display()))?;
+                println!("LiteRT runtime present, verified and loadable: {}", p.display());
             }
         }
     }
@@ -146,6 +152,11 @@ impl PerceptionArgs {
             if let Err(e) = tracker.pin_threads() {
                 eprintln!("warning: {e}; the inference threads are left to the scheduler");
             }
+        }
+        if let Some(note) = &tracker.backend_note {
+            eprintln!(
+                "backend auto: {note}; using tract (about 4× slower; `diversign models fetch` gets LiteRT)"
+            );
         }
         Ok(tracker)
     }

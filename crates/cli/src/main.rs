@@ -93,6 +93,10 @@ fn main() {
             for (t, c) in c {
                 println!("{t:.3} {c}");
             }
+            // Stopped by Ctrl-C or SIGTERM: the exit status shells expect (130, 143).
+            if let Some(sig) = run::stop_signal() {
+                std::process::exit(128 + sig);
+            }
         }),
         Cmd::Demo(a) => demo::run(a),
         Cmd::Classify(a) => refset::classify(a),

@@ -172,12 +172,21 @@ fn r4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
 
-/// Set by the first SIGINT/SIGTERM during a run: the loop stops after the current frame, so the
-/// recording, the annotated video and the latency report are completed.
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// The signal (SIGINT, SIGTERM) that stopped the run, 0 while none: set by the first one during a
+/// run; the loop stops after the current frame, so the recording, the annotated video and the
+/// latency report are completed and the vehicle is sent neutral.
+static STOP: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+/// The signal that stopped the last run, if one did (the process then exits 128 + it).
+pub fn stop_signal() -> Option<i32> {
+    match STOP.load(std::sync::atomic::Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
 
 extern "C" fn on_stop_signal(sig: libc::c_int) {
-    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+    STOP.store(sig, std::sync::atomic::Ordering::SeqCst);
     // A second signal ends the process the usual way.
     // SAFETY: resetting a signal's disposition is async-signal-safe.
     unsafe {
@@ -191,7 +200,7 @@ struct StopOnSignals;
 
 impl StopOnSignals {
     fn install() -> StopOnSignals {
-        STOP.store(false, std::sync::atomic::Ordering::SeqCst);
+        STOP.store(0, std::sync::atomic::Ordering::SeqCst);
         let handler = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
         // SAFETY: the handler only stores to an atomic and resets the disposition.
         unsafe {
@@ -286,7 +295,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         if a.max_frames.is_some_and(|m| n >= m) {
             break;
         }
-        if STOP.load(std::sync::atomic::Ordering::SeqCst) {
+        if stop_signal().is_some() {
             eprintln!("run: stopped by a signal after {n} frames; finishing the outputs");
             break;
         }
@@ -427,6 +436,23 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
                 total.map(|t| format!("/{t}")).unwrap_or_default()
             );
         }
+    }
+    // Every stop leaves the vehicle holding station with neutral sticks, and the recording says
+    // why the run ended.
+    let why = match stop_signal() {
+        Some(libc::SIGINT) => "SIGINT".to_string(),
+        Some(libc::SIGTERM) => "SIGTERM".to_string(),
+        Some(s) => format!("signal {s}"),
+        None if a.max_frames.is_some_and(|m| n >= m) => "--max-frames reached".into(),
+        None => "end of the source".into(),
+    };
+    let t_end = last_t.unwrap_or_default();
+    let neutral = sink.stop(t_end, &why)?;
+    if let Some(r) = &mut rec {
+        if stop_signal().is_some() {
+            r.command(&json!({"t": t_end.secs(), "command": "hold", "session": null, "safety": format!("stopped by {why}")}))?;
+        }
+        r.end(&json!({"t": t_end.secs(), "reason": why, "frames": n, "setpoint": neutral, "commands": commands.len()}))?;
     }
     eprintln!(
         "run: {n} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",

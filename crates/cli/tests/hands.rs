@@ -133,6 +133,40 @@ fn bad_images_and_models_give_clear_errors() {
 }
 
 #[test]
+fn a_corrupt_litert_library_is_reported_not_silently_replaced() {
+    let dir = tmp("litert");
+    let cache = dir.join("models");
+    std::fs::create_dir_all(&cache).unwrap();
+    let real = std::path::PathBuf::from(
+        std::env::var("DIVERSIGN_MODELS")
+            .unwrap_or_else(|_| format!("{}/.cache/diversign/models", std::env::var("HOME").unwrap())),
+    );
+    for e in std::fs::read_dir(&real).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "tflite") {
+            std::fs::copy(&p, cache.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    std::fs::write(cache.join("libLiteRt.so"), b"\x7fELF not really a library").unwrap();
+    let out = dir.join("h.jsonl");
+    let o = run(&[
+        "hands",
+        &fixture("sparrow/peace/0.jpg"),
+        "--models",
+        cache.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("LiteRT not used") && err.contains("libLiteRt.so") && err.contains("backend: tract"),
+        "{err}"
+    );
+    fail(&["models", "verify", "--dir", cache.to_str().unwrap()], "libLiteRt.so");
+}
+
+#[test]
 fn models_verify_accepts_the_fetched_cache() {
     let o = run(&["models", "verify"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

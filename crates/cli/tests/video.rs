@@ -165,6 +165,7 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
         .args(["run", "--pace", "--vehicle", "log", "--source", video().to_str().unwrap()])
         .args(["--record", rec.to_str().unwrap(), "--annotate", mp4.to_str().unwrap()])
         .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_secs(3));
@@ -172,14 +173,58 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
     assert!(killed.success());
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    assert_eq!(o.status.code(), Some(130), "exit 128 + SIGINT: {err}");
     assert!(err.contains("stopped by a signal") && err.contains("latency"), "{err}");
+    // The log sink's last line: the stop, with neutral sticks.
+    let out = String::from_utf8_lossy(&o.stdout);
+    let last: serde_json::Value =
+        out.lines().filter(|l| l.starts_with('{')).last().map(|l| serde_json::from_str(l).unwrap()).unwrap();
+    assert_eq!(last["stop"], "SIGINT", "{out}");
+    assert_eq!(last["setpoint"], serde_json::json!({"surge": 0.0, "sway": 0.0, "heave": 0.0, "yaw": 0.0}));
+    // The recording says so.
+    let end: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("end.json")).unwrap()).unwrap();
+    assert_eq!(end["reason"], "SIGINT");
+    let cmds = lines(&rec.join("commands.jsonl"));
+    assert_eq!(cmds.last().unwrap()["safety"], "stopped by SIGINT");
     let recs = lines(&rec.join("recognitions.jsonl"));
     assert!((10..202).contains(&recs.len()), "{} frames recorded", recs.len());
     // The video was finalised: it reads back, as long as what was processed (30 fps output).
     let back = record(&mp4, &dir.join("back"));
     let secs = recs.last().unwrap()["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();
     assert!((back.len() as f64 - secs * 30.0).abs() <= 3.0, "{} frames for {secs:.2} s", back.len());
+}
+
+#[test]
+fn sigterm_exits_143_with_the_vehicle_neutral() {
+    let dir = tmp("sigterm");
+    let rec = dir.join("rec");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_diversign"))
+        .args([
+            "run",
+            "--pace",
+            "--vehicle",
+            "log",
+            "--source",
+            video().to_str().unwrap(),
+            "--record",
+            rec.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    assert!(std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(143), "{}", String::from_utf8_lossy(&o.stderr));
+    let end: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("end.json")).unwrap()).unwrap();
+    assert_eq!((end["reason"].as_str(), end["setpoint"]["heave"].as_f64()), (Some("SIGTERM"), Some(0.0)));
 }
 
 #[test]

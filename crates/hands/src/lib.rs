@@ -89,12 +89,17 @@ pub fn load_backend(
 
 /// Resolves `Auto`: LiteRT when its library is cached and loads, else tract.
 pub fn resolve_backend(dir: &Path, kind: BackendKind) -> BackendKind {
+    resolve_backend_why(dir, kind).0
+}
+
+/// Resolves `Auto` like [`resolve_backend`], and says why LiteRT was not taken when it was not.
+pub fn resolve_backend_why(dir: &Path, kind: BackendKind) -> (BackendKind, Option<String>) {
     match kind {
         BackendKind::Auto => match models::litert_library(dir).and_then(|p| litert::LiteRt::load(&p)) {
-            Ok(_) => BackendKind::LiteRt,
-            Err(_) => BackendKind::Tract,
+            Ok(_) => (BackendKind::LiteRt, None),
+            Err(e) => (BackendKind::Tract, Some(e.to_string())),
         },
-        k => k,
+        k => (k, None),
     }
 }
 
@@ -109,7 +114,7 @@ pub fn open(
         ModelKind::Full => ("palm_detection_full.tflite", "hand_landmark_full.tflite"),
         ModelKind::Lite => ("palm_detection_lite.tflite", "hand_landmark_lite.tflite"),
     };
-    let kind = resolve_backend(dir, backend);
+    let (kind, why) = resolve_backend_why(dir, backend);
     let threads = options.threads.max(1);
     // The worker threads each model's runtime starts (only LiteRT with several threads starts
     // any), so that `HandTracker::pin_threads` can keep them on CPUs of their own.
@@ -131,5 +136,6 @@ pub fn open(
         let b = landmark::HandLandmarker::new(load_backend(dir, lm, kind, 1)?)?;
         t = t.with_parallel_pair(a, b);
     }
+    t.backend_note = why.map(|w| format!("LiteRT not used: {w}"));
     Ok(t)
 }

@@ -124,6 +124,8 @@ pub struct HandTracker {
     workers: Vec<Vec<i32>>,
     /// What `pin_threads` did.
     pinned: Option<crate::affinity::Pinned>,
+    /// Why the backend is not the one asked for (`auto` fell back to tract), for the user.
+    pub backend_note: Option<String>,
 }
 
 /// Size of a rect in pixels: the geometric mean of its sides.
@@ -204,6 +206,7 @@ impl HandTracker {
             times: StageTimes::default(),
             workers: Vec::new(),
             pinned: None,
+            backend_note: None,
         }
     }
 

@@ -1,5 +1,6 @@
 //! Session recording: `recognitions.jsonl` (the replay format: t, label, distance, margin, hands,
-//! stage timings), `commands.jsonl`, `states.jsonl`, `config.json`. Every record is appended and
+//! stage timings), `commands.jsonl`, `states.jsonl`, `config.json`, and `end.json` (why and when
+//! the run ended). Every record is appended and
 //! flushed at once, so a killed process leaves valid files up to the last complete line.
 
 use serde_json::Value;
@@ -73,5 +74,12 @@ impl Recorder {
     /// The interaction state after a frame.
     pub fn state(&mut self, v: &Value) -> std::io::Result<()> {
         Self::line(&mut self.states, v)
+    }
+
+    /// How the run ended (`end.json`: time, reason, frames, the final neutral setpoint).
+    pub fn end(&mut self, v: &Value) -> std::io::Result<()> {
+        let mut f = open(&self.dir.join("end.json"))?;
+        f.write_all((serde_json::to_string_pretty(v).unwrap_or_default() + "\n").as_bytes())?;
+        f.flush()
     }
 }

@@ -20,6 +20,13 @@ pub trait CommandSink: Send {
     fn pose(&self) -> Option<[f32; 4]> {
         None
     }
+    /// The run ends at `t` (`why`: a signal, the end of the source…): the vehicle holds station
+    /// with neutral sticks. Returns that setpoint.
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+        let _ = why;
+        self.command(t, Command::Hold)?;
+        self.update(t, None, 0.0)
+    }
 }
 
 /// JSONL of commands and setpoint changes.
@@ -59,6 +66,15 @@ impl CommandSink for LogSink {
 
     fn describe(&self) -> String {
         format!("log sink, {:?}", self.pilot.activity())
+    }
+
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+        self.pilot.command(t, Command::Hold);
+        let sp = self.pilot.setpoint(t, None, 0.0);
+        let line = serde_json::json!({"t": t.secs(), "stop": why, "setpoint": sp, "mode": self.pilot.mode()});
+        writeln!(self.out, "{line}").and_then(|_| self.out.flush()).map_err(io)?;
+        self.last = Some(sp);
+        Ok(sp)
     }
 }
 
