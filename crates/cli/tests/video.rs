@@ -178,7 +178,7 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
     // The log sink's last line: the stop, with neutral sticks.
     let out = String::from_utf8_lossy(&o.stdout);
     let last: serde_json::Value =
-        out.lines().filter(|l| l.starts_with('{')).last().map(|l| serde_json::from_str(l).unwrap()).unwrap();
+        out.lines().rfind(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).unwrap();
     assert_eq!(last["stop"], "SIGINT", "{out}");
     assert_eq!(last["setpoint"], serde_json::json!({"surge": 0.0, "sway": 0.0, "heave": 0.0, "yaw": 0.0}));
     // The recording says so.
