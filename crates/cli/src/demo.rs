@@ -21,7 +21,7 @@ pub struct DemoArgs {
 }
 
 /// What the demo writes into its output folder.
-const OUTPUTS: [&str; 4] = ["run", "annotated", "real-sessions", "report.html"];
+const OUTPUTS: [&str; 5] = ["input", "run", "annotated", "real-sessions", "report.html"];
 
 /// Writes the run's figures and tables for the report: the recognition timeline with the commands,
 /// the vehicle's track, and commands.csv.
@@ -105,7 +105,6 @@ fn key_frames(annotated: &std::path::Path, to: &std::path::Path, cmds: &[(f64, S
 
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
-    let data = crate::data_dir();
     let existing: Vec<PathBuf> = OUTPUTS.iter().map(|o| a.out.join(o)).filter(|p| p.exists()).collect();
     if !existing.is_empty() {
         let list: Vec<String> = existing.iter().map(|p| p.display().to_string()).collect();
@@ -121,10 +120,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // The input is compiled in: the demo runs from any folder, without the source tree.
+    let (playlist, session) = crate::demo_input::write(&a.out.join("input"))?;
     let rec = a.out.join("run");
     let annotated = a.out.join("annotated");
-    println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", data.join("demo/session.txt").display());
-    let mut args = RunArgs::defaults(&format!("playlist:{}", data.join("demo/session.txt").display()))?;
+    println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", playlist.display());
+    let mut args = RunArgs::defaults(&format!("playlist:{}", playlist.display()))?;
     args.fps = 10.0;
     args.vehicle = "sim".into();
     args.record = Some(rec.clone());
@@ -137,7 +138,6 @@ pub fn run(a: DemoArgs) -> Result<()> {
     for (t, c) in &cmds {
         println!("  {t:>6.2} s  {c}");
     }
-    let session = data.join("sessions/real");
     let replay_out = a.out.join("real-sessions");
     let args = ReplayArgs {
         log: session.join("recognitions.jsonl"),

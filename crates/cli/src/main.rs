@@ -3,6 +3,7 @@
 mod analyze;
 mod bench;
 mod demo;
+mod demo_input;
 mod enroll;
 mod files;
 mod hands;
@@ -16,7 +17,6 @@ mod sweep;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 
 /// Command an underwater robot with hand gestures.
 #[derive(Parser)]
@@ -75,14 +75,6 @@ enum BenchCmd {
     /// Live latency (arrival → command) on a paced clip, against the same machine's jitter on a
     /// fixed workload of the same median.
     Latency(bench::BenchLatencyArgs),
-}
-
-/// The repository's `data/` folder (bundled fixtures, vocabulary, reference set).
-pub fn data_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("DIVERSIGN_DATA") {
-        return PathBuf::from(d);
-    }
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data"))
 }
 
 fn main() {

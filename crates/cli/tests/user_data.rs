@@ -108,3 +108,27 @@ fn result_folders_and_files_are_kept_without_force() {
     fail(&["report", out.to_str().unwrap(), "--out", html.to_str().unwrap()], "already exists; add --force");
     assert_eq!(std::fs::read_to_string(&html).unwrap(), "mine");
 }
+
+#[test]
+fn an_installed_binary_works_from_any_folder_without_the_source() {
+    // A copy of the binary outside the source tree, run from an unrelated folder.
+    let dir = tmp("installed");
+    let bin = dir.join("bin/diversign");
+    std::fs::create_dir_all(bin.parent().unwrap()).unwrap();
+    std::fs::copy(env!("CARGO_BIN_EXE_diversign"), &bin).unwrap();
+    let work = dir.join("elsewhere");
+    std::fs::create_dir_all(&work).unwrap();
+    let lm = work.join("lm.csv");
+    std::fs::copy(root().join("data/landmarks/sparrow/landmarks.csv"), &lm).unwrap();
+    let go = |args: &[&str]| {
+        let o = std::process::Command::new(&bin).args(args).current_dir(&work).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert!(go(&["refset", "stats"]).contains("| Hold |"), "the bundled reference set");
+    go(&["classify", "--landmarks", "lm.csv", "--out", "pred.csv"]);
+    assert_eq!(std::fs::read_to_string(work.join("pred.csv")).unwrap().lines().count(), 301);
+    let out = go(&["demo", "--out", "demo"]);
+    assert!(out.contains("| full |"), "{out}");
+    assert!(work.join("demo/report.html").exists() && work.join("demo/input/session.txt").exists());
+}

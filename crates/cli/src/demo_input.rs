@@ -1,0 +1,80 @@
+//! The demo's input compiled into the binary, so that an installed `diversign demo` needs no
+//! source tree: the real photos of the demo session (test fixtures, see
+//! `crates/hands/tests/fixtures/SOURCE.md`), the session playlist (`data/demo/session.txt`) and the
+//! real-clip sessions (`data/sessions/real`). They are written into the demo's output folder.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// The session playlist; its image paths are relative to `data/demo/`.
+const SESSION: &str = include_str!("../../../data/demo/session.txt");
+/// Where the playlist's images are, relative to `data/demo/`.
+const PHOTO_PREFIX: &str = "../../crates/hands/tests/fixtures/";
+/// The photos the playlist shows (paths under the fixtures folder).
+const PHOTOS: [(&str, &[u8]); 13] = [
+    (
+        "drone/left/027fe9fc-c935-430b-a003-ffe1425efeca_org.jpg",
+        include_bytes!("../../hands/tests/fixtures/drone/left/027fe9fc-c935-430b-a003-ffe1425efeca_org.jpg"),
+    ),
+    (
+        "drone/palm/01453c01-f0ca-4c41-b93b-541ed0c3aea3_org.jpg",
+        include_bytes!("../../hands/tests/fixtures/drone/palm/01453c01-f0ca-4c41-b93b-541ed0c3aea3_org.jpg"),
+    ),
+    (
+        "drone/right/00334ae5-731d-47a2-af55-1ce03744dede_org.jpg",
+        include_bytes!("../../hands/tests/fixtures/drone/right/00334ae5-731d-47a2-af55-1ce03744dede_org.jpg"),
+    ),
+    (
+        "drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg",
+        include_bytes!("../../hands/tests/fixtures/drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg"),
+    ),
+    ("sparrow/horns/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/horns/0.jpg")),
+    ("sparrow/open_palm/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/0.jpg")),
+    ("sparrow/open_palm/14.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/14.jpg")),
+    ("sparrow/open_palm/21.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/21.jpg")),
+    ("sparrow/open_palm/7.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/7.jpg")),
+    ("sparrow/peace/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/peace/0.jpg")),
+    ("sparrow/peace/7.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/peace/7.jpg")),
+    ("sparrow/thumbs_down/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/thumbs_down/0.jpg")),
+    ("sparrow/thumbs_up/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/thumbs_up/0.jpg")),
+];
+/// The real-clip sessions replayed in the demo's second part.
+const REAL_LOG: &str = include_str!("../../../data/sessions/real/recognitions.jsonl");
+/// Their trial annotations.
+const REAL_TRIALS: &str = include_str!("../../../data/sessions/real/trials.csv");
+
+/// The demo's input written under `dir` (created new): returns the playlist and the folder of the
+/// real-clip sessions.
+pub fn write(dir: &Path) -> Result<(PathBuf, PathBuf)> {
+    let photos = dir.join("photos");
+    for (name, bytes) in PHOTOS {
+        let p = photos.join(name);
+        if let Some(d) = p.parent() {
+            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+        }
+        std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let playlist = dir.join("session.txt");
+    let text = SESSION.replace(PHOTO_PREFIX, "photos/");
+    std::fs::write(&playlist, text).with_context(|| format!("writing {}", playlist.display()))?;
+    let real = dir.join("sessions-real");
+    std::fs::create_dir_all(&real).with_context(|| format!("creating {}", real.display()))?;
+    std::fs::write(real.join("recognitions.jsonl"), REAL_LOG)?;
+    std::fs::write(real.join("trials.csv"), REAL_TRIALS)?;
+    Ok((playlist, real))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_photo_of_the_playlist_is_bundled() {
+        for line in SESSION.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')) {
+            let path = line.rsplit_once(char::is_whitespace).map(|(p, _)| p.trim()).unwrap_or(line);
+            let name =
+                path.strip_prefix(PHOTO_PREFIX).unwrap_or_else(|| panic!("{path}: not under the fixtures"));
+            assert!(PHOTOS.iter().any(|(n, _)| *n == name), "{name} is in session.txt but not bundled");
+        }
+    }
+}
