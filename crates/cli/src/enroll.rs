@@ -340,8 +340,9 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
         .unwrap_or_else(|| a.landmarks.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
     let mut feed = match (&a.source, &a.landmarks) {
         (Some(src), _) => {
-            let source = diversign_media::open_source_with(src, a.fps, std::time::Duration::from_secs(2))?;
-            let tracker = a.perception.open(false, diversign_media::is_live(src))?;
+            let spec = diversign_media::SourceSpec::parse(src)?;
+            let source = diversign_media::open_spec(&spec, a.fps, std::time::Duration::from_secs(2))?;
+            let tracker = a.perception.open(false, spec.is_live())?;
             Feed::Source { source, tracker: Box::new(tracker), hands: Vec::new() }
         }
         (None, Some(p)) => {

@@ -217,12 +217,13 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         _ => {}
     }
     crate::files::check_new(&a.out, a.force)?;
-    let paced = a.video.as_deref().is_some_and(diversign_media::is_live);
+    let spec = a.video.as_deref().map(diversign_media::SourceSpec::parse).transpose()?;
+    let paced = spec.as_ref().is_some_and(|s| s.is_live());
     // Images are independent (MediaPipe's static_image_mode); a video is tracked.
     let mut tracker = a.perception.open(a.video.is_none(), paced)?;
     eprintln!("backend: {}", tracker.backend_name());
     let mut hands = Vec::new();
-    let Some(spec) = &a.video else {
+    let Some(spec) = &spec else {
         // Not streamed: written whole once every image is done, so a failure leaves --out as it was.
         let mut text = String::new();
         for p in &a.images {
@@ -243,7 +244,7 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         eprintln!("wrote {} ({} images)", a.out.display(), a.images.len());
         return Ok(());
     };
-    let mut source = diversign_media::open_source_with(spec, a.fps, std::time::Duration::from_secs(1))?;
+    let mut source = diversign_media::open_spec(spec, a.fps, std::time::Duration::from_secs(1))?;
     // Streamed, one line per frame (a camera runs until interrupted): a new file only, or with
     // --force a temporary one renamed when the source ends.
     let tmp = a.out.with_file_name(format!(

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use diversign_core::{Label, Vocabulary};
 use diversign_interact::{Condition, Machine, Settings};
-use diversign_media::{annotate, open_source_with, Recorder};
+use diversign_media::{annotate, Recorder};
 use diversign_recognize::{Hand, Observation, Outcome};
 use diversign_vehicle::{open_sink, Profile};
 use serde_json::json;
@@ -253,11 +253,13 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
             crate::files::shorten(&a.detect_on)
         );
     }
-    let mut source = open_source_with(&a.source, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
+    let spec = diversign_media::SourceSpec::parse(&a.source)?;
+    let mut source =
+        diversign_media::open_spec(&spec, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
     let Some(selection) = diversign_hands::tracker::Selection::parse(&a.diver) else {
         anyhow::bail!("--diver {:?}: expected largest-pair or confidence", a.diver);
     };
-    let mut tracker = a.perception.open(false, a.pace || diversign_media::is_live(&a.source))?;
+    let mut tracker = a.perception.open(false, a.pace || spec.is_live())?;
     tracker.set_selection(selection);
     let mut sink = open_sink(&a.vehicle, Profile::default())?;
     let mut rec = match &a.record {

@@ -196,6 +196,29 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
 }
 
 #[test]
+fn a_pipeline_that_reads_a_file_is_not_live_for_pinning() {
+    // `--pin auto` pins only sources that deliver frames paced; a gst: pipeline with a filesrc
+    // is read as fast as it decodes, as GStreamer itself treats it.
+    let dir = tmp("gstfile");
+    let rec = dir.join("rec");
+    let spec = format!("gst:filesrc location={} ! decodebin", video().display());
+    ok(&[
+        "run",
+        "--source",
+        &spec,
+        "--max-frames",
+        "5",
+        "--vehicle",
+        "log",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["pinned"], serde_json::Value::Null, "{config}");
+}
+
+#[test]
 fn sigterm_exits_143_with_the_vehicle_neutral() {
     let dir = tmp("sigterm");
     let rec = dir.join("rec");

@@ -9,13 +9,15 @@
 pub mod annotate;
 pub mod record;
 pub mod source;
+pub mod spec;
 #[cfg(feature = "video")]
 pub mod video;
 #[cfg(feature = "video")]
 pub mod video_out;
 
 pub use record::Recorder;
-pub use source::{is_live, is_video, open_source, open_source_with, Frame, FrameSource, MediaError};
+pub use source::{open_source, open_source_with, open_spec, Frame, FrameSource, MediaError};
+pub use spec::SourceSpec;
 
 /// The video file extensions `--annotate` writes through GStreamer.
 pub const VIDEO_EXTENSIONS: [&str; 4] = ["mp4", "mkv", "webm", "avi"];

@@ -3,6 +3,7 @@
 //! Timestamps come from the source (frame index / fps, or the stream's PTS), never from processing
 //! time. Video, cameras and streams go through GStreamer (`video` feature, [`crate::video`]).
 
+use crate::SourceSpec;
 use diversign_core::Timestamp;
 use diversign_hands::image::RgbImage;
 use std::path::{Path, PathBuf};
@@ -151,35 +152,25 @@ fn parse_playlist(path: &Path, fps: f64) -> Result<Vec<(PathBuf, usize)>, MediaE
     Ok(items)
 }
 
-/// Video file extensions handed to GStreamer.
-const VIDEO_EXT: [&str; 8] = ["mp4", "mkv", "mov", "avi", "webm", "h264", "ts", "m4v"];
-
-/// Whether `spec` names a live source (a camera, a stream or a GStreamer pipeline): frames
-/// arrive at the source's pace rather than as fast as they can be read.
-pub fn is_live(spec: &str) -> bool {
-    ["v4l2://", "rtp://", "gst:"].iter().any(|s| spec.starts_with(s))
-}
-
-/// Whether `spec` names a GStreamer source (video file, camera, stream, pipeline).
-pub fn is_video(spec: &str) -> bool {
-    is_live(spec)
-        || Path::new(spec)
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| VIDEO_EXT.contains(&e.to_ascii_lowercase().as_str()))
-}
-
 /// Opens a source with a 1 s stall timeout for live sources; see [`open_source_with`].
 pub fn open_source(spec: &str, fps: f64) -> Result<Box<dyn FrameSource>, MediaError> {
     open_source_with(spec, fps, std::time::Duration::from_secs(1))
 }
 
-/// Opens a source: a folder of frames, `playlist:FILE` or a single image (clocked at `fps`), or,
-/// with the `video` feature, a video file, `v4l2:///dev/videoN`, `rtp://HOST:PORT` or
-/// `gst:PIPELINE` (timestamps from the stream; `stall` is how long a live source may stay silent
-/// before a stall frame is delivered).
+/// Parses and opens a source string; see [`open_spec`].
 pub fn open_source_with(
     spec: &str,
+    fps: f64,
+    stall: std::time::Duration,
+) -> Result<Box<dyn FrameSource>, MediaError> {
+    open_spec(&SourceSpec::parse(spec)?, fps, stall)
+}
+
+/// Opens a source: a folder of frames, a playlist or a single image (clocked at `fps`), or, with
+/// the `video` feature, a video file, a camera, an RTP stream or a pipeline (timestamps from the
+/// stream; `stall` is how long a live source may stay silent before a stall frame is delivered).
+pub fn open_spec(
+    spec: &SourceSpec,
     fps: f64,
     stall: std::time::Duration,
 ) -> Result<Box<dyn FrameSource>, MediaError> {
@@ -190,7 +181,7 @@ pub fn open_source_with(
             FPS_RANGE.0, FPS_RANGE.1
         )));
     }
-    if is_video(spec) {
+    if spec.needs_gstreamer() {
         #[cfg(feature = "video")]
         return Ok(Box::new(crate::video::GstSource::open(spec, stall)?));
         #[cfg(not(feature = "video"))]
@@ -199,16 +190,9 @@ pub fn open_source_with(
             return Err(bad("video files, cameras and streams need the GStreamer backend: build with `--features video` (Debian: libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-good gstreamer1.0-libav); or extract the frames to a folder"));
         }
     }
-    for scheme in ["rtsp://", "udp://"] {
-        if spec.starts_with(scheme) {
-            return Err(bad("unsupported scheme; use rtp://HOST:PORT for RTP H.264, or gst:PIPELINE"));
-        }
-    }
-    let items = if let Some(f) = spec.strip_prefix("playlist:") {
-        parse_playlist(Path::new(f), fps)?
-    } else {
-        let p = Path::new(spec);
-        if p.is_dir() {
+    let items = match spec {
+        SourceSpec::Playlist(f) => parse_playlist(f, fps)?,
+        SourceSpec::Folder(p) => {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| bad(&e.to_string()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -219,13 +203,9 @@ pub fn open_source_with(
                 return Err(bad("no .jpg/.jpeg/.png frames in the folder"));
             }
             v.into_iter().map(|p| (p, 1)).collect()
-        } else if p.is_file() && is_image(p) {
-            vec![(p.to_path_buf(), 1)]
-        } else if p.is_file() {
-            return Err(bad("not an image (.jpg/.jpeg/.png) nor a known video file"));
-        } else {
-            return Err(bad("no such file or folder"));
         }
+        SourceSpec::Image(p) => vec![(p.clone(), 1)],
+        _ => return Err(bad("not a still-image source")),
     };
     Ok(Box::new(Stills { items, fps, item: 0, rep: 0, k: 0, cache: None }))
 }

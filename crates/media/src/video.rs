@@ -6,6 +6,7 @@
 //! and restart the pipeline after an error so a stream that comes back is picked up again.
 
 use crate::source::{Frame, FrameSource, MediaError};
+use crate::SourceSpec;
 use diversign_core::Timestamp;
 use diversign_hands::image::RgbImage;
 use gstreamer as gst;
@@ -23,48 +24,27 @@ fn tail(live: bool) -> &'static str {
     }
 }
 
-/// The GStreamer pipeline for a source string, and whether it is live.
-pub fn pipeline_for(spec: &str) -> Result<(String, bool), MediaError> {
+/// The GStreamer pipeline for a source, and whether it is live.
+pub fn pipeline_for(spec: &SourceSpec) -> Result<(String, bool), MediaError> {
     let bad = |msg: String| MediaError::Source { source_name: spec.to_string(), msg };
-    if let Some(dev) = spec.strip_prefix("v4l2://") {
-        if dev.contains(['"', '!']) {
-            return Err(bad("device path must not contain '\"' or '!'".into()));
-        }
-        return Ok((format!("v4l2src device=\"{dev}\" ! {}", tail(true)), true));
-    }
-    if let Some(addr) = spec.strip_prefix("rtp://") {
-        let (host, port) = addr
-            .rsplit_once(':')
-            .ok_or_else(|| bad("expected rtp://HOST:PORT, e.g. rtp://0.0.0.0:5600".into()))?;
-        let port: u16 = port.parse().map_err(|_| bad(format!("{port:?} is not a UDP port")))?;
-        if host.is_empty() || host.contains(['"', '!', ' ']) {
-            return Err(bad(format!("{host:?} is not a host address")));
-        }
-        return Ok((
+    let live = spec.is_live();
+    Ok(match spec {
+        SourceSpec::V4l2(dev) => (format!("v4l2src device=\"{dev}\" ! {}", tail(true)), live),
+        SourceSpec::Rtp { host, port } => (
             format!(
                 "udpsrc address={host} port={port} caps=\"application/x-rtp,media=video,clock-rate=90000,encoding-name=H264,payload=96\" \
                  ! rtpjitterbuffer latency=50 ! rtph264depay ! avdec_h264 ! {}",
                 tail(true)
             ),
-            true,
-        ));
-    }
-    if let Some(p) = spec.strip_prefix("gst:") {
-        let live = !p.contains("filesrc");
-        return Ok(if p.contains("appsink") {
-            (p.to_string(), live)
-        } else {
-            (format!("{p} ! {}", tail(live)), live)
-        });
-    }
-    let path = std::path::Path::new(spec);
-    if !path.is_file() {
-        return Err(bad("no such file".into()));
-    }
-    if spec.contains('"') {
-        return Err(bad("file name must not contain '\"'".into()));
-    }
-    Ok((format!("filesrc location=\"{spec}\" ! decodebin ! {}", tail(false)), false))
+            live,
+        ),
+        SourceSpec::Gst(p) if p.contains("appsink") => (p.to_string(), live),
+        SourceSpec::Gst(p) => (format!("{p} ! {}", tail(live)), live),
+        SourceSpec::VideoFile(path) => {
+            (format!("filesrc location=\"{}\" ! decodebin ! {}", path.display(), tail(false)), live)
+        }
+        other => return Err(bad(format!("{other} is not a GStreamer source"))),
+    })
 }
 
 /// A GStreamer pipeline delivering RGB frames.
@@ -99,7 +79,7 @@ pub(crate) fn bus_error(p: &gst::Pipeline) -> Option<String> {
 
 impl GstSource {
     /// Builds and starts the pipeline for `spec`; a file that cannot be decoded is an error here.
-    pub fn open(spec: &str, timeout: Duration) -> Result<GstSource, MediaError> {
+    pub fn open(spec: &SourceSpec, timeout: Duration) -> Result<GstSource, MediaError> {
         let bad = |msg: String| MediaError::Source { source_name: spec.to_string(), msg };
         gst::init().map_err(|e| bad(format!("GStreamer: {e}")))?;
         let (desc, live) = pipeline_for(spec)?;
