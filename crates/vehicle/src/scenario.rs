@@ -137,16 +137,15 @@ fn rand01(x: &mut u64) -> f64 {
     ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Runs `script` under the `full` condition with default settings.
-pub fn run(
-    script: &Script,
-    vocab: &Vocabulary,
-    profile: Profile,
-    cfg: SimConfig,
-) -> Result<RunResult, String> {
+/// Checks a script before it runs: known gestures, a frame rate and a length that can be
+/// simulated, finite times.
+pub fn check(script: &Script, vocab: &Vocabulary) -> Result<(), String> {
     for g in &script.gestures {
         if vocab.id(&g.gesture).is_none() {
             return Err(format!("script gesture {:?} is not in the vocabulary", g.gesture));
+        }
+        if !(g.at.is_finite() && g.duration.is_finite() && g.at >= 0.0 && g.duration >= 0.0) {
+            return Err(format!("gesture {:?}: `at` and `duration` must be seconds >= 0", g.gesture));
         }
     }
     if !(script.fps.is_finite() && (0.1..=1000.0).contains(&script.fps)) {
@@ -163,6 +162,17 @@ pub fn run(
             script.duration_s * script.fps
         ));
     }
+    Ok(())
+}
+
+/// Runs `script` under the `full` condition with default settings.
+pub fn run(
+    script: &Script,
+    vocab: &Vocabulary,
+    profile: Profile,
+    cfg: SimConfig,
+) -> Result<RunResult, String> {
+    check(script, vocab)?;
     let settings = Settings::from_vocabulary(vocab);
     let mut fsm = Machine::new(vocab, &settings, Condition::Full);
     let mut pilot = Pilot::new(profile);

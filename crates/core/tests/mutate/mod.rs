@@ -1,0 +1,167 @@
+//! A deterministic mutator for the parser fuzz tests: real fixture bytes changed the ways files
+//! go wrong (bits flipped, bytes overwritten, chunks cut, duplicated or moved, lines dropped or
+//! doubled, numbers replaced by extreme values, a byte-order mark, the file cut short). Each test
+//! feeds thousands of mutants to one parser and asserts that none panics. Shared by the crates'
+//! `tests/fuzz.rs` through `#[path]`; `DIVERSIGN_FUZZ_ITERS` sets the count for a longer campaign
+//! (`scripts/fuzz`).
+#![allow(dead_code)]
+
+/// SplitMix64: small, seeded, reproducible.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next 64 random bits.
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// A uniform index below `n` (0 when n = 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        if n == 0 {
+            0
+        } else {
+            (self.next() % n as u64) as usize
+        }
+    }
+}
+
+const EXTREMES: [&str; 14] = [
+    "NaN",
+    "inf",
+    "-inf",
+    "1e308",
+    "-1e308",
+    "1e-310",
+    "0",
+    "-0",
+    "-1",
+    "18446744073709551616",
+    "",
+    "x",
+    "1e20",
+    "0.0000001",
+];
+
+/// Iterations: `DIVERSIGN_FUZZ_ITERS`, else `default`.
+pub fn iterations(default: usize) -> usize {
+    std::env::var("DIVERSIGN_FUZZ_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// One mutant of `input`.
+pub fn mutate(input: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut v = input.to_vec();
+    let rounds = 1 + rng.below(4);
+    for _ in 0..rounds {
+        let n = v.len();
+        match rng.below(12) {
+            0 if n > 0 => {
+                let i = rng.below(n);
+                v[i] ^= 1 << rng.below(8);
+            }
+            1 if n > 0 => {
+                let i = rng.below(n);
+                v[i] = rng.next() as u8;
+            }
+            2 if n > 0 => v.truncate(rng.below(n)),
+            3 if n > 1 => {
+                let a = rng.below(n);
+                let b = (a + 1 + rng.below(256)).min(n);
+                v.drain(a..b);
+            }
+            4 if n > 1 => {
+                let a = rng.below(n);
+                let b = (a + 1 + rng.below(512)).min(n);
+                let chunk: Vec<u8> = v[a..b].to_vec();
+                let at = rng.below(v.len());
+                v.splice(at..at, chunk);
+            }
+            5 => {
+                let at = rng.below(n + 1);
+                let junk: Vec<u8> = (0..1 + rng.below(64)).map(|_| rng.next() as u8).collect();
+                v.splice(at..at, junk);
+            }
+            6 | 7 => {
+                // Replace a number-looking token with an extreme value.
+                let text = String::from_utf8_lossy(&v).into_owned();
+                let starts: Vec<usize> = text
+                    .char_indices()
+                    .filter(|(i, c)| {
+                        c.is_ascii_digit() && (*i == 0 || !text.as_bytes()[i - 1].is_ascii_alphanumeric())
+                    })
+                    .map(|(i, _)| i)
+                    .collect();
+                if !starts.is_empty() {
+                    let s = starts[rng.below(starts.len())];
+                    let e = text[s..]
+                        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+                        .map_or(text.len(), |k| s + k);
+                    let rep = EXTREMES[rng.below(EXTREMES.len())];
+                    v = format!("{}{rep}{}", &text[..s], &text[e..]).into_bytes();
+                }
+            }
+            8 => {
+                // Drop, double or swap lines.
+                let text = String::from_utf8_lossy(&v).into_owned();
+                let mut lines: Vec<&str> = text.split('\n').collect();
+                if lines.len() > 1 {
+                    let i = rng.below(lines.len());
+                    match rng.below(3) {
+                        0 => {
+                            lines.remove(i);
+                        }
+                        1 => lines.insert(i, lines[i]),
+                        _ => {
+                            let j = rng.below(lines.len());
+                            lines.swap(i, j);
+                        }
+                    }
+                    v = lines.join("\n").into_bytes();
+                }
+            }
+            9 => v.splice(0..0, "\u{feff}".bytes()).for_each(drop),
+            10 if n > 0 => {
+                // A field separator or quote where it does not belong.
+                let i = rng.below(n);
+                v[i] = [b',', b'"', b'\n', b'{', b'}', b':', b'#', b' ', 0][rng.below(9)];
+            }
+            _ => {
+                // A long run of one byte (an oversized value).
+                let at = rng.below(n + 1);
+                let b = [b'9', b'a', b',', b' '][rng.below(4)];
+                let run = vec![b; 1 + rng.below(100_000)];
+                v.splice(at..at, run);
+            }
+        }
+    }
+    v
+}
+
+/// Feeds `n` mutants of each input to `parse`; panics (with the mutant saved to a file) if one
+/// makes it panic. Returns how many mutants were accepted and how many refused.
+pub fn campaign(name: &str, inputs: &[Vec<u8>], n: usize, parse: impl Fn(&[u8]) -> bool) -> (usize, usize) {
+    let mut rng = Rng(0x5EED ^ name.bytes().fold(0u64, |h, b| h.wrapping_mul(131).wrapping_add(b as u64)));
+    let (mut ok, mut refused) = (0, 0);
+    for i in 0..n {
+        let input = &inputs[i % inputs.len()];
+        let m = mutate(input, &mut rng);
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| parse(&m))) {
+            Ok(true) => ok += 1,
+            Ok(false) => refused += 1,
+            Err(e) => {
+                let p = std::env::temp_dir().join(format!("diversign-fuzz-{name}-{i}.bin"));
+                let _ = std::fs::write(&p, &m);
+                let msg = e
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
+                panic!("{name}: mutant {i} panicked ({msg:?}); saved to {}", p.display());
+            }
+        }
+    }
+    eprintln!("{name}: {n} mutants, {ok} parsed, {refused} refused with an error, 0 panics");
+    (ok, refused)
+}

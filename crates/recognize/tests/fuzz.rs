@@ -1,0 +1,58 @@
+//! Fuzz: the reference-set, landmark-CSV and hands-JSONL parsers on thousands of mutants of real
+//! fixtures; none may panic (a refusal is an error naming the file and line).
+
+#[path = "../../core/tests/mutate/mod.rs"]
+mod mutate;
+
+use diversign_recognize::landmarks::{parse_csv, parse_jsonl};
+use diversign_recognize::{Augmentation, Calibration, ClassAugment, ClassSpec, RefSet};
+use std::path::Path;
+
+fn data(p: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)).unwrap()
+}
+
+/// The first `n` lines of a text file.
+fn head(text: &str, n: usize) -> Vec<u8> {
+    text.lines().take(n).collect::<Vec<_>>().join("\n").into_bytes()
+}
+
+#[test]
+fn landmark_csv_parser_never_panics() {
+    let inputs = vec![
+        head(&data("data/landmarks/sparrow/landmarks.csv"), 30),
+        head(&data("data/landmarks/scuba/landmarks.csv"), 30),
+    ];
+    mutate::campaign("landmark-csv", &inputs, mutate::iterations(3000), |b| {
+        parse_csv(&String::from_utf8_lossy(b), "l.csv").is_ok()
+    });
+}
+
+#[test]
+fn hands_jsonl_parser_never_panics() {
+    let inputs = vec![head(&data("crates/hands/tests/fixtures/sparrow/reference.jsonl"), 6)];
+    mutate::campaign("hands-jsonl", &inputs, mutate::iterations(3000), |b| {
+        parse_jsonl(&String::from_utf8_lossy(b), "h.jsonl").is_ok()
+    });
+}
+
+#[test]
+fn reference_set_parser_never_panics() {
+    // A small real set (two classes of the sparrow photos), built, then mutated as text.
+    let rows: Vec<_> = parse_csv(&data("data/landmarks/sparrow/landmarks.csv"), "s.csv")
+        .unwrap()
+        .into_iter()
+        .filter(|s| matches!(s.label.as_deref(), Some("Hold") | Some("Surfacing")))
+        .take(40)
+        .collect();
+    let spec = |_: &str| {
+        Some(ClassSpec { hands: 1, augment: ClassAugment { mirror: None, ..ClassAugment::default() } })
+    };
+    let aug = Augmentation { copies: 1, ..Augmentation::default() };
+    let set = RefSet::build(rows, &spec, Calibration::default(), aug).unwrap();
+    let inputs = vec![set.to_text().into_bytes()];
+    let (ok, _) = mutate::campaign("refset", &inputs, mutate::iterations(2000), |b| {
+        RefSet::parse(&String::from_utf8_lossy(b), "r.csv").is_ok()
+    });
+    assert!(ok > 0);
+}
