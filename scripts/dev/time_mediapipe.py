@@ -5,7 +5,8 @@ frames, the same way diversign's `bench hands` times itself: decode first, then 
 Usage:
   python time_mediapipe.py {video|image} MAX_HANDS FILE...   -> prints one JSON object
   python time_mediapipe.py serve                             -> one JSON request per stdin line,
-      {"mode": "video"|"image", "max_hands": N, "files": [...]}, one JSON answer per stdout line,
+      {"mode": "video"|"image", "max_hands": N, "files": [...], "whole": bool}, one JSON answer per
+      stdout line (with "whole", each frame's time includes reading and decoding its file),
       {"frames", "times_ms": [...], "median_ms", "hands"}, after a first line {"ready": true} once
       the imports are done. `diversign bench hands` uses this to
       alternate rounds of MediaPipe and diversign on the same frames in the same run.
@@ -28,7 +29,16 @@ def load(f):
     return _cache[f]
 
 
-def time_pass(mode, max_hands, files):
+def read_rgb(f):
+    im = cv2.imread(f)
+    if im is None:
+        raise SystemExit(f"{f}: cannot read image")
+    return cv2.cvtColor(im, cv2.COLOR_BGR2RGB)
+
+
+def time_pass(mode, max_hands, files, whole=False):
+    """`whole`: each frame's time includes reading its file and decoding it (cv2.imread, BGR->RGB),
+    as a program processing files sees it; otherwise frames are decoded first."""
     imgs = [load(f) for f in files]
     opts = dict(static_image_mode=(mode == "image"), max_num_hands=max_hands, model_complexity=1,
                 min_detection_confidence=0.5, min_tracking_confidence=0.5)
@@ -36,8 +46,10 @@ def time_pass(mode, max_hands, files):
         warm.process(imgs[0])  # warm-up, not counted
     times, found = [], 0
     with mp.solutions.hands.Hands(**opts) as h:
-        for im in imgs:
+        for f, im in zip(files, imgs):
             t = time.perf_counter()
+            if whole:
+                im = read_rgb(f)
             r = h.process(im)
             times.append((time.perf_counter() - t) * 1000)
             found += len(r.multi_hand_landmarks or [])
@@ -53,6 +65,6 @@ if sys.argv[1] == "serve":
         if not line.strip():
             continue
         req = json.loads(line)
-        print(json.dumps(time_pass(req["mode"], int(req["max_hands"]), req["files"])), flush=True)
+        print(json.dumps(time_pass(req["mode"], int(req["max_hands"]), req["files"], bool(req.get("whole")))), flush=True)
 else:
     print(json.dumps(time_pass(sys.argv[1], int(sys.argv[2]), sys.argv[3:])))

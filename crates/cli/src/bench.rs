@@ -77,6 +77,7 @@ struct Run {
 struct Ours {
     tracker: diversign_hands::tracker::HandTracker,
     imgs: Vec<RgbImage>,
+    files: Vec<PathBuf>,
     decode: f64,
 }
 
@@ -95,7 +96,32 @@ impl Ours {
             })
             .collect::<Result<_, _>>()?;
         tracker.process(&imgs[0])?; // warm-up
-        Ok(Ours { tracker, imgs, decode: median_ms(&decode) })
+        Ok(Ours { tracker, imgs, files: files.to_vec(), decode: median_ms(&decode) })
+    }
+
+    /// One pass as a program processing files sees it: each frame's time includes reading its
+    /// file and decoding it. Appends to `run` (its stage times too), returns the pass median.
+    fn pass_whole(&mut self, run: &mut Run) -> Result<f64> {
+        let mut this = Vec::with_capacity(self.files.len());
+        let mut hands = Vec::new();
+        self.tracker.reset();
+        self.tracker.process_into(&self.imgs[0], &mut hands)?;
+        self.tracker.reset();
+        for f in &self.files {
+            let s = Instant::now();
+            let img = RgbImage::open(f)?;
+            self.tracker.process_into(&img, &mut hands)?;
+            let total = s.elapsed();
+            this.push(total);
+            let t = self.tracker.times;
+            let stages = [t.palm_prep, t.palm_model, t.palm_post, t.crop, t.landmark_model, t.post];
+            run.gap.push(total.saturating_sub(stages.iter().sum()));
+            for (k, d) in stages.into_iter().enumerate() {
+                run.stages[k].push(d);
+            }
+        }
+        run.totals.extend(this.iter().map(|d| d.as_secs_f64() * 1e3));
+        Ok(median_ms(&this))
     }
 
     /// One pass over the frames from a reset tracker; appends to `run`, returns the pass median.
@@ -155,10 +181,10 @@ impl MediaPipe {
         Ok(MediaPipe { child, stdin, stdout })
     }
 
-    /// Times one pass; returns every frame's ms.
-    fn pass(&mut self, mode: &str, max_hands: usize, files: &[PathBuf]) -> Result<Vec<f64>> {
+    /// Times one pass (`whole`: reading and decoding each file included); returns every frame's ms.
+    fn pass(&mut self, mode: &str, max_hands: usize, files: &[PathBuf], whole: bool) -> Result<Vec<f64>> {
         use std::io::{BufRead, Write};
-        let req = serde_json::json!({ "mode": mode, "max_hands": max_hands, "files": files });
+        let req = serde_json::json!({ "mode": mode, "max_hands": max_hands, "files": files, "whole": whole });
         writeln!(self.stdin, "{req}").context("writing to the MediaPipe timer")?;
         self.stdin.flush()?;
         let mut line = String::new();
@@ -270,7 +296,7 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         for _ in 0..a.rounds.max(1) {
             let m_ours = ours.pass(&mut r)?;
             if let Some(m) = mp.as_mut() {
-                let t = m.pass(mode, sc.max_hands, &sc.files)?;
+                let t = m.pass(mode, sc.max_hands, &sc.files, false)?;
                 ratios.push(m_ours / quantile(&t, 0.5));
                 mp_all.extend(t);
             }
@@ -322,6 +348,56 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         details.push_str(&format!("  {:<18} {:.3}\n", "outside the stages", median_ms(&r.gap)));
     }
     print!("{details}");
+    // The whole process: files read from disk and decoded inside each frame's time, both sides.
+    println!(
+        "\nWhole process: each frame's time includes reading its file and decoding it (diversign: its JPEG/PNG decoder; MediaPipe: cv2.imread + BGR→RGB)\n\n| scenario | diversign median ms | MediaPipe median ms | ratio (median of rounds) | rounds' range | models here / models in process()-only | decode share of ours |\n|---|---|---|---|---|---|---|"
+    );
+    for sc in &scenarios {
+        let mut p = a.perception.clone();
+        p.max_hands = sc.max_hands;
+        p.redetect_every = Some(sc.redetect_every);
+        let mode = if sc.static_mode { "image" } else { "video" };
+        let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
+        let mk = || Run {
+            totals: Vec::new(),
+            stages: vec![Vec::new(); 6],
+            decode: 0.0,
+            palm_frames: 0,
+            gap: Vec::new(),
+        };
+        let (mut whole, mut only) = (mk(), mk());
+        let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
+        for _ in 0..a.rounds.max(1) {
+            ours.pass(&mut only)?;
+            let m_ours = ours.pass_whole(&mut whole)?;
+            if let Some(m) = mp.as_mut() {
+                let t = m.pass(mode, sc.max_hands, &sc.files, true)?;
+                ratios.push(m_ours / quantile(&t, 0.5));
+                mp_all.extend(t);
+            }
+        }
+        let models = |r: &Run| median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
+        let total = quantile(&whole.totals, 0.5);
+        let (mps, ratio, range) = if ratios.is_empty() {
+            ("–".into(), "–".into(), "–".into())
+        } else {
+            let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ratios.iter().copied().fold(0.0, f64::max);
+            (
+                format!("{:.2}", quantile(&mp_all, 0.5)),
+                format!("{:.2}", quantile(&ratios, 0.5)),
+                format!("{lo:.2}–{hi:.2}"),
+            )
+        };
+        println!(
+            "| {} ({mode}) | {total:.2} | {mps} | {ratio} | {range} | {:.2} ({:.2} / {:.2} ms) | {:.0} % |",
+            sc.name,
+            models(&whole) / models(&only).max(1e-9),
+            models(&whole),
+            models(&only),
+            100.0 * ours.decode / total.max(1e-9)
+        );
+    }
     if a.mediapipe_python.is_none() {
         println!("\n(MediaPipe not timed: pass --mediapipe-python PATH, a Python with mediapipe==0.10.14)");
     } else if failed.is_empty() {

@@ -146,7 +146,13 @@ fn decode_jpeg(bytes: &[u8]) -> Result<(RgbImage, Option<String>), HandsError> {
     // Decoders fill a scan cut short (or damaged) with made-up blocks without a word: the scan is
     // walked first. Progressive files are not walked; for them an end-of-image marker after the
     // last start-of-scan is the test.
-    let damage = match crate::jpeg_check::check(bytes) {
+    // The walk runs beside the strict decode, on the core the decode leaves idle.
+    let (scan, strict) = std::thread::scope(|sc| {
+        let walk = sc.spawn(|| crate::jpeg_check::check(bytes));
+        let strict = run(true);
+        (walk.join().unwrap_or(crate::jpeg_check::ScanCheck::Unknown), strict)
+    });
+    let damage = match scan {
         crate::jpeg_check::ScanCheck::Complete => None,
         crate::jpeg_check::ScanCheck::Damaged(m) => Some(m),
         crate::jpeg_check::ScanCheck::Unknown => {
@@ -155,7 +161,7 @@ fn decode_jpeg(bytes: &[u8]) -> Result<(RgbImage, Option<String>), HandsError> {
             (!complete).then(|| "no end-of-image marker".to_string())
         }
     };
-    match (run(true), damage) {
+    match (strict, damage) {
         (Ok(img), None) => Ok((img, None)),
         (strict, damage) => {
             let why = damage.unwrap_or_else(|| strict.err().unwrap_or_default());

@@ -14,109 +14,179 @@ pub enum ScanCheck {
     Unknown,
 }
 
-#[derive(Clone, Default)]
+/// A Huffman table for decoding: a 9-bit lookup for the common short codes, the canonical
+/// (mincode, maxcode, valptr) arrays of the JPEG standard for the rest.
+#[derive(Clone)]
 struct Huffman {
-    /// (code length, code, symbol) sorted by length then code.
-    codes: Vec<(u8, u16, u8)>,
+    /// Per 9-bit prefix: `len << 8 | symbol`, or 0 when the code is longer than 9 bits.
+    lookup: Vec<u16>,
+    mincode: [i32; 17],
+    maxcode: [i32; 17],
+    valptr: [usize; 17],
+    vals: Vec<u8>,
 }
 
-impl Huffman {
-    fn new(counts: &[u8; 16], symbols: &[u8]) -> Huffman {
-        let mut codes = Vec::with_capacity(symbols.len());
-        let (mut code, mut k) = (0u16, 0usize);
-        for (len, &n) in counts.iter().enumerate() {
-            for _ in 0..n {
-                if let Some(&s) = symbols.get(k) {
-                    codes.push((len as u8 + 1, code, s));
-                }
-                code = code.wrapping_add(1);
-                k += 1;
-            }
-            code = code.wrapping_shl(1);
-        }
-        Huffman { codes }
+impl Default for Huffman {
+    fn default() -> Self {
+        Huffman::new(&[0; 16], &[])
     }
 }
 
+const LOOKUP_BITS: u32 = 9;
+
+impl Huffman {
+    fn new(counts: &[u8; 16], symbols: &[u8]) -> Huffman {
+        let mut h = Huffman {
+            lookup: vec![0; 1 << LOOKUP_BITS],
+            mincode: [0; 17],
+            maxcode: [-1; 17],
+            valptr: [0; 17],
+            vals: symbols.to_vec(),
+        };
+        let (mut code, mut k) = (0i32, 0usize);
+        for len in 1..=16usize {
+            let n = counts[len - 1] as usize;
+            if n > 0 {
+                h.valptr[len] = k;
+                h.mincode[len] = code;
+                for i in 0..n {
+                    if let (Some(&sym), true) = (symbols.get(k + i), len as u32 <= LOOKUP_BITS) {
+                        let c = (code + i as i32) as usize;
+                        let shift = LOOKUP_BITS - len as u32;
+                        for fill in 0..(1usize << shift) {
+                            if let Some(slot) = h.lookup.get_mut((c << shift) | fill) {
+                                *slot = ((len as u16) << 8) | sym as u16;
+                            }
+                        }
+                    }
+                }
+                code += n as i32;
+                k += n;
+                h.maxcode[len] = code - 1;
+            }
+            code <<= 1;
+        }
+        h
+    }
+}
+
+/// Bits of the entropy-coded data: byte stuffing undone, stopping at the first marker (then
+/// zero-padded, but padding is never taken for data).
 struct Bits<'a> {
     data: &'a [u8],
     pos: usize,
-    acc: u32,
+    acc: u64,
+    /// Bits in `acc` (data and padding).
     n: u32,
-    /// A marker (other than a restart marker handled by the caller) ended the data.
+    /// Of those, bits that are data.
+    real: u32,
+    /// The marker that ended the data, when reached.
     marker: Option<u8>,
 }
 
 impl Bits<'_> {
-    fn bit(&mut self) -> Option<u32> {
-        if self.n == 0 {
-            if self.marker.is_some() {
-                return None;
-            }
-            let b = *self.data.get(self.pos)?;
-            if b == 0xFF {
-                match self.data.get(self.pos + 1) {
-                    Some(0x00) => self.pos += 2,
-                    Some(&m) => {
-                        self.marker = Some(m);
-                        return None;
-                    }
-                    None => return None,
+    fn refill(&mut self) {
+        // Fast path: four data bytes at once when none of them is 0xFF.
+        if self.n <= 32 && self.marker.is_none() {
+            if let Some(b) = self.data.get(self.pos..self.pos + 4) {
+                let w = u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+                let x = !w;
+                if x.wrapping_sub(0x0101_0101) & !x & 0x8080_8080 == 0 {
+                    self.acc |= (w as u64) << (32 - self.n);
+                    self.n += 32;
+                    self.real += 32;
+                    self.pos += 4;
                 }
-            } else {
-                self.pos += 1;
             }
-            self.acc = b as u32;
-            self.n = 8;
         }
-        self.n -= 1;
-        Some((self.acc >> self.n) & 1)
+        while self.n <= 56 {
+            let mut byte = 0u8;
+            let mut real = false;
+            if self.marker.is_none() {
+                match self.data.get(self.pos) {
+                    Some(&0xFF) => match self.data.get(self.pos + 1) {
+                        Some(0x00) => {
+                            self.pos += 2;
+                            (byte, real) = (0xFF, true);
+                        }
+                        Some(&m) => self.marker = Some(m),
+                        None => self.marker = Some(0),
+                    },
+                    Some(&b) => {
+                        self.pos += 1;
+                        (byte, real) = (b, true);
+                    }
+                    None => self.marker = Some(0),
+                }
+            }
+            self.acc |= (byte as u64) << (56 - self.n);
+            self.n += 8;
+            if real {
+                self.real += 8;
+            }
+        }
     }
 
-    fn skip(&mut self, k: u32) -> Option<()> {
-        for _ in 0..k {
-            self.bit()?;
+    fn peek(&mut self, k: u32) -> u32 {
+        self.refill();
+        (self.acc >> (64 - k)) as u32
+    }
+
+    /// Takes `k` bits; `None` past the end of the data.
+    fn consume(&mut self, k: u32) -> Option<()> {
+        if k > self.real {
+            return None;
         }
+        self.acc <<= k;
+        self.n -= k;
+        self.real -= k;
         Some(())
     }
 
+    fn skip(&mut self, k: u32) -> Option<()> {
+        if k > 0 {
+            self.refill();
+        }
+        self.consume(k)
+    }
+
     fn symbol(&mut self, h: &Huffman) -> Result<u8, String> {
-        let (mut code, mut len) = (0u16, 0u8);
-        let mut i = 0;
-        while len < 16 {
-            code = (code << 1) | self.bit().ok_or_else(|| "end".to_string())? as u16;
-            len += 1;
-            while i < h.codes.len() && h.codes[i].0 < len {
-                i += 1;
+        let e = h.lookup[self.peek(LOOKUP_BITS) as usize];
+        if e != 0 {
+            self.consume((e >> 8) as u32).ok_or_else(|| "end".to_string())?;
+            return Ok(e as u8);
+        }
+        let code = self.peek(16) as i32;
+        for len in (LOOKUP_BITS as usize + 1)..=16 {
+            let c = code >> (16 - len);
+            if c <= h.maxcode[len] {
+                self.consume(len as u32).ok_or_else(|| "end".to_string())?;
+                let i = h.valptr[len] + (c - h.mincode[len]) as usize;
+                return h.vals.get(i).copied().ok_or_else(|| "an invalid Huffman code".to_string());
             }
-            let mut j = i;
-            while j < h.codes.len() && h.codes[j].0 == len {
-                if h.codes[j].1 == code {
-                    return Ok(h.codes[j].2);
-                }
-                j += 1;
-            }
+        }
+        if self.real < 16 {
+            return Err("end".into());
         }
         Err("an invalid Huffman code".into())
     }
 
-    /// Skips to the byte after a restart marker; true if one was there.
+    /// Drops the bits left before a restart marker and steps over it; true if one was there.
     fn restart(&mut self) -> bool {
+        self.acc = 0;
         self.n = 0;
+        self.real = 0;
         match self.marker {
             Some(m) if (0xD0..=0xD7).contains(&m) => {
                 self.pos += 2;
                 self.marker = None;
                 true
             }
-            None => {
-                if self.data.get(self.pos) == Some(&0xFF)
-                    && self.data.get(self.pos + 1).is_some_and(|m| (0xD0..=0xD7).contains(m))
-                {
-                    self.pos += 2;
-                    return true;
-                }
-                false
+            None if self.data.get(self.pos) == Some(&0xFF)
+                && self.data.get(self.pos + 1).is_some_and(|m| (0xD0..=0xD7).contains(m)) =>
+            {
+                self.pos += 2;
+                true
             }
             _ => false,
         }
@@ -235,7 +305,7 @@ pub fn check(bytes: &[u8]) -> ScanCheck {
                     let m = w.div_ceil(8 * hmax) * h.div_ceil(8 * vmax);
                     (m, scan.iter().map(|(c, d, a)| (c.h as usize * c.v as usize, *d, *a)).collect())
                 };
-                let mut bits = Bits { data: bytes, pos: seg.end, acc: 0, n: 0, marker: None };
+                let mut bits = Bits { data: bytes, pos: seg.end, acc: 0, n: 0, real: 0, marker: None };
                 let mut done = 0usize;
                 while done < mcus {
                     if restart_interval > 0
@@ -286,6 +356,9 @@ pub fn check(bytes: &[u8]) -> ScanCheck {
                 scans += 1;
                 // Continue after the scan data: the next marker that is not a restart.
                 pos = bits.pos;
+                if bits.marker == Some(0) {
+                    return ScanCheck::Damaged("no end-of-image marker".into());
+                }
                 continue;
             }
             _ => {}
