@@ -101,7 +101,7 @@ pub struct PerceptionArgs {
     pub parallel_hands: bool,
     /// Pin LiteRT's worker threads and the graph thread to separate CPUs: on, off, or auto — when
     /// frames arrive paced (a live source, `--pace`), where unpinned the scheduler stacks the
-    /// threads on one CPU between frames and frames take twice as long (README, Thread pinning);
+    /// threads on one CPU between frames and frames take twice as long (docs/performance.md, "Thread pinning");
     /// frames processed back to back gain nothing from it.
     #[arg(long, default_value = "auto")]
     pub pin: String,

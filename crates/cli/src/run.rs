@@ -351,7 +351,7 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
         out.clear();
         machine.step(frame.t, label, &mut out)?;
         if frame.stalled {
-            // SPEC.md §5 safety: the source went silent, so the vehicle holds station (once per
+            // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once per
             // silence; the logic itself sees frames without hands).
             if !safety_held {
                 eprintln!("safety: no frame from the source — the vehicle holds station");

@@ -90,7 +90,7 @@ const HEADER: [&str; 9] =
 const OLD_HEADER: [&str; 5] = ["gesture", "command", "hands", "confirm_s", "shape"];
 
 impl Vocabulary {
-    /// The bundled default vocabulary (SPEC.md §2).
+    /// The bundled default vocabulary (docs/design.md §2).
     pub fn default_set() -> Self {
         // The bundled file is checked by a unit test; a failure here is a build defect.
         Self::parse(DEFAULT_VOCABULARY, "<bundled vocabulary.csv>").expect("bundled vocabulary is valid")

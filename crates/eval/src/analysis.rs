@@ -1,4 +1,4 @@
-//! Recognition analysis over labelled instances (SPEC.md §6): confusion (counts, row-normalised,
+//! Recognition analysis over labelled instances (docs/design.md §4): confusion (counts, row-normalised,
 //! heat map), per-class P/R/F1, macro averages and accuracy, separability V_ij and bidirectional
 //! confusion C_ij for every single-hand class pair with Spearman's ρ between them, PCA (explained
 //! variance and a 2-D scatter by class), sample efficiency (accuracy against references per class,

@@ -1,5 +1,5 @@
 //! Offline evaluation: reading recognition logs and trial annotations, replaying them through the
-//! interaction logic, and the trial metrics of SPEC.md §6 (MTR, IFTR, incorrect output, per-gesture
+//! interaction logic, and the trial metrics of docs/design.md §4 (MTR, IFTR, incorrect output, per-gesture
 //! trigger rates, response delay, Tracking premature interruption).
 
 pub mod analysis;

@@ -1,4 +1,4 @@
-//! Trial metrics (SPEC.md §6) from commands, trial annotations and the recognition frames.
+//! Trial metrics (docs/design.md §4) from commands, trial annotations and the recognition frames.
 //!
 //! - A trial's window is closed, `[start, end]`; an inter-trial interval is open, `(end, next start)`,
 //!   between consecutive trials of one session.

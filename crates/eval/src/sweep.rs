@@ -1,4 +1,4 @@
-//! Parameter sweeps (SPEC.md §6): one parameter varied over a grid, everything else fixed, the
+//! Parameter sweeps (docs/design.md §4): one parameter varied over a grid, everything else fixed, the
 //! trial metrics per value.
 //!
 //! - `confirm.GESTURE`: that gesture's confirmation time (s);

@@ -4,7 +4,7 @@
 //! Why: with a live source the graph idles between frames; when it wakes the workers, the scheduler
 //! evidently runs them on the waking thread's CPU, and on a 2-CPU machine the 2-thread models then run at
 //! 1-thread speed: a clip paced at 25 fps took 9.5–10 ms per frame unpinned, 5.6–5.9 ms pinned
-//! (README, **Speed**). Pinning keeps the threads on separate CPUs. Linux (`/proc`, `sched_setaffinity`).
+//! (docs/performance.md, "Thread pinning"). Pinning keeps the threads on separate CPUs. Linux (`/proc`, `sched_setaffinity`).
 
 use crate::HandsError;
 

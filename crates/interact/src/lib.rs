@@ -1,4 +1,4 @@
-//! The gesture-to-command interaction logic (SPEC.md §5): one parameterised state machine.
+//! The gesture-to-command interaction logic (docs/design.md §3): one parameterised state machine.
 //!
 //! Input is a time-ordered stream of per-frame labels; output is timestamped [`Command`]s and the
 //! [`State`] after every event. The machine never reads a clock: time is the events' own timestamps,
@@ -25,7 +25,7 @@ use serde::Serialize;
 use std::fmt;
 use std::str::FromStr;
 
-/// The evaluation presets of the one machine (SPEC.md §5 "Conditions").
+/// The evaluation presets of the one machine (docs/design.md §3 "Conditions").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Condition {
     /// Every onset is issued at once; no authorisation.
@@ -84,7 +84,7 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// Defaults of SPEC.md §5, with confirmation times taken from the vocabulary.
+    /// Defaults of docs/design.md §3, with confirmation times taken from the vocabulary.
     pub fn from_vocabulary(vocab: &Vocabulary) -> Self {
         Settings {
             auth_window_us: 5_000_000,

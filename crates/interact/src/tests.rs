@@ -1,4 +1,4 @@
-//! Unit tests: one small timeline per rule of SPEC.md §5.
+//! Unit tests: one small timeline per rule of docs/design.md §3.
 
 use super::*;
 

@@ -1,7 +1,7 @@
 //! Recognition speed on one core: one hand classified with the bundled reference set (feature,
 //! KNN over the augmented references, gate; target ≤ 20 µs), loading the bundled set (parse the
 //! file, regenerate its augmented references; target ≤ 50 ms), the KNN scan alone over the
-//! bundled single-hand table, and the paper-sized scan (4,900 × 63, k = 5: SPEC's scikit-learn
+//! bundled single-hand table, and the paper-sized scan (4,900 × 63, k = 5: the scikit-learn
 //! anchor, 0.69 ms) on real wrist-relative landmark coordinates.
 
 use divan::Bencher;

@@ -1,5 +1,5 @@
 //! Reference-set audit: per-class counts and spread, the separability matrix
-//! `V_ij = (S_i + S_j) / D_ij` (SPEC.md §6: `S_i` the mean squared distance of class i's features to
+//! `V_ij = (S_i + S_j) / D_ij` (docs/design.md §4: `S_i` the mean squared distance of class i's features to
 //! their centre, `D_ij` the squared distance between the centres; larger V = harder to separate),
 //! and the least separable pairs.
 

@@ -1,5 +1,5 @@
 //! Landmark inputs: the landmark CSV (`label,width,height,x0,y0,z0,…,x20,y20,z20[,x0_b,…,z20_b]`)
-//! and the hands JSONL of SPEC.md §3 (the shape of `mediapipe-0.10.14-reference.jsonl`).
+//! and the hands JSONL of docs/design.md §5 (the shape of `mediapipe-0.10.14-reference.jsonl`).
 //!
 //! Coordinates are MediaPipe's image-normalised ones: x = column / width, y = row / height, z the
 //! relative depth on the scale of x. Extra CSV columns (`group`, `file`, …) are kept by name.
