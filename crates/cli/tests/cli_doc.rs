@@ -1,5 +1,6 @@
 //! docs/cli.md is the binary's own help: regenerated here and compared, so the reference never
 //! drifts from the flags.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

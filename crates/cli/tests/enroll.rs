@@ -1,5 +1,6 @@
 //! `diversign enroll` driven as a user calls it, on real photos played as a session: scripted
 //! and guided captures, the personal set it writes, and each refusal with its reason.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

@@ -1,5 +1,6 @@
 //! End-to-end tests of `diversign sweep`, `diversign analyze` and `diversign report` on the bundled
 //! real-clip sessions and landmark fixtures.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! End-to-end tests of `diversign hands` and `diversign models` (needs `diversign models fetch`).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

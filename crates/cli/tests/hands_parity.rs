@@ -3,6 +3,7 @@
 //! state carried from one image to the next), and `--video` over a folder of frames must track
 //! like MediaPipe's video mode. Tolerances: `crates/hands/tests/parity/mod.rs`, shared with the
 //! library's conformance test. Needs `diversign models fetch`.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! End-to-end tests of `diversign classify` and `diversign refset …` on the real landmark fixtures.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! End-to-end tests of `diversign replay` and `diversign demo`, driving the real binary.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

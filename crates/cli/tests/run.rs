@@ -1,6 +1,7 @@
 //! End-to-end tests of `diversign run` on the bundled demo session (real photos as stills):
 //! expected commands in order, the recording replays to the same commands, a truncated recording
 //! still replays up to the cut, and a corrupt frame is a frame without hands plus a warning.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

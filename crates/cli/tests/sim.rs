@@ -1,4 +1,5 @@
 //! End-to-end test of `diversign sim` on the bundled script.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

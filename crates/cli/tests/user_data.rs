@@ -1,6 +1,7 @@
 //! Nothing a user made is deleted or overwritten without `--force` (issue: never lose a user's
 //! data): the demo's output folder, a recording folder, the annotated-frames folder, result
 //! folders and single output files. (`hands --out` is covered in hands_parity.rs.)
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

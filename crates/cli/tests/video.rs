@@ -3,6 +3,7 @@
 //! without hands and warnings, and an RTP stream (the BlueROV2 camera's format) that stops and comes
 //! back: the silence triggers the safety hold and frames resume without a restart.
 #![cfg(feature = "video")]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
 use common::*;

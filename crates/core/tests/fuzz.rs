@@ -1,4 +1,5 @@
 //! Fuzz: the vocabulary parser on thousands of mutants of the bundled vocabulary; none may panic.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod mutate;
 

@@ -1,5 +1,6 @@
 //! End-to-end replay: a one-hour 30 fps log (108,000 frames) parsed from JSONL text, replayed under
 //! all four conditions, with trial metrics (target < 100 ms).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use divan::Bencher;
 use diversign_core::Vocabulary;

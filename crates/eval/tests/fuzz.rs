@@ -1,5 +1,6 @@
 //! Fuzz: the recognition-log and trials parsers on thousands of mutants of the example and
 //! real-clip sessions; none may panic.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 #[path = "../../core/tests/mutate/mod.rs"]
 mod mutate;

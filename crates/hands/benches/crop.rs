@@ -1,4 +1,5 @@
 //! The affine crop into model tensors (palm letterbox 192², rotated landmark crop 224²).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use divan::Bencher;
 use diversign_hands::image::{crop_to_tensor, Border, PixelRect, RgbImage};

@@ -2,6 +2,7 @@
 //! real hand is tracked through real video frames, and while palm detection finds no hand in a
 //! real frame. LiteRT backend (its C++ side does not use Rust's allocator; what is counted is
 //! ours: crops, tensors, decoding, tracking). Needs the models and LiteRT (`diversign models fetch`).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_hands::image::RgbImage;
 use diversign_hands::tracker::Options;

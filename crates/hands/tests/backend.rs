@@ -1,6 +1,7 @@
 //! The tract backend (on the rewritten flatbuffer) against Google's LiteRT runtime: every output
 //! of the four models on a fixed input, compared with LiteRT's outputs stored in
 //! `tests/fixtures/litert/` (made by `scripts/dev/litert_reference_outputs.py`).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_hands::backend::{Backend, TractBackend};
 use diversign_hands::models;

@@ -1,6 +1,7 @@
 //! Conformance: our landmarks against MediaPipe 0.10.14's own outputs on real photos and video
 //! frames (fixtures in `tests/fixtures/`, see `tests/fixtures/SOURCE.md`). Needs the models:
 //! `diversign models fetch` (the README's test command runs it).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_hands::tracker::Options;
 use diversign_hands::{image::RgbImage, models, BackendKind, ModelKind};

@@ -1,5 +1,6 @@
 //! Fuzz: the load-time TFLite rewrite (flatbuffer verify, DEQUANTIZE folding, PRELU and MEAN
 //! rewrites) on mutants of the real model files; none may panic. Needs `diversign models fetch`.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 #[path = "../../core/tests/mutate/mod.rs"]
 mod mutate;

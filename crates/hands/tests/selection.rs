@@ -1,5 +1,6 @@
 //! Choosing the diver among several people: real photos composed side by side at different
 //! scales (a near diver and a farther bystander), through the real graph. Needs the models.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_hands::image::RgbImage;
 use diversign_hands::tracker::{Options, Selection};

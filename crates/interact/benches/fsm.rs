@@ -1,4 +1,5 @@
 //! FSM throughput: events per second on one core (target ≥ 20 M/s), per condition.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use divan::{counter::ItemsCount, Bencher};
 use diversign_core::{GestureId, Label, Timestamp, Vocabulary};

@@ -1,5 +1,6 @@
 //! Fuzz: the playlist parser on thousands of mutants of the demo playlist (with absolute paths,
 //! so that its images exist); none may panic.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 #[path = "../../core/tests/mutate/mod.rs"]
 mod mutate;

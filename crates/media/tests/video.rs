@@ -2,6 +2,7 @@
 //! decoding past a corrupted middle with the missing frames marked, and clear errors for files that
 //! are not video.
 #![cfg(feature = "video")]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_media::open_source;
 use std::path::PathBuf;

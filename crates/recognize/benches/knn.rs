@@ -3,6 +3,7 @@
 //! file, regenerate its augmented references; target ≤ 50 ms), the KNN scan alone over the
 //! bundled single-hand table, and the paper-sized scan (4,900 × 63, k = 5: the scikit-learn
 //! anchor, 0.69 ms) on real wrist-relative landmark coordinates.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use divan::Bencher;
 use diversign_recognize::features::hand_feature;

@@ -1,5 +1,6 @@
 //! Fuzz: the reference-set, landmark-CSV and hands-JSONL parsers on thousands of mutants of real
 //! fixtures; none may panic (a refusal is an error naming the file and line).
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 #[path = "../../core/tests/mutate/mod.rs"]
 mod mutate;

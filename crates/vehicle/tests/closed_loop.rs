@@ -1,5 +1,6 @@
 //! Closed loop in the simulator: every command moves the vehicle the way it names, Left/Right in
 //! the diver's frame, and Tracking holds a moving diver near the image centre.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_core::{Command, Timestamp};
 use diversign_vehicle::{Diver, Pilot, Profile, SimConfig, Simulator};

@@ -1,5 +1,6 @@
 //! A fast Rust fake vehicle (the `mavlink` crate on loopback): an armed ArduSub that heartbeats and
 //! collects what diversign sends.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use ::mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use ::mavlink::{MavConnection, MavHeader};

@@ -1,6 +1,7 @@
 //! Fuzz: the simulator script (JSON) on thousands of mutants of the bundled one, parsed and
 //! checked as `diversign sim` does; none may panic, and a script that passes the check stays
 //! small enough to run.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 #[path = "../../core/tests/mutate/mod.rs"]
 mod mutate;

@@ -1,6 +1,7 @@
 //! diversign's MAVLink link against a real MAVLink peer: pymavlink playing ArduSub on loopback
 //! (`tests/fake_ardusub.py`). Needs a Python with pymavlink: `$DIVERSIGN_PYMAVLINK_PYTHON`, else
 //! `python3` (the README's test command installs it). Also a garbage-bytes peer, no Python needed.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_vehicle::mavlink::{MavlinkConfig, MavlinkVehicle};
 use diversign_vehicle::Setpoint;

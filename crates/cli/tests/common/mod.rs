@@ -1,6 +1,7 @@
 //! Helpers shared by the CLI integration tests: run the built binary, expect success or a clear
 //! failure, scratch folders, and the JSONL files a run or replay writes.
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -5,6 +5,7 @@
 //! `tests/fuzz.rs` through `#[path]`; `DIVERSIGN_FUZZ_ITERS` sets the count for a longer campaign
 //! (`scripts/fuzz`).
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 /// SplitMix64: small, seeded, reproducible.
 pub struct Rng(pub u64);

@@ -1,6 +1,7 @@
 //! Parity with MediaPipe 0.10.14's reference outputs, in one place for the library's conformance
 //! test and the CLI's: the tolerances, and the comparison of one image's hands with its reference.
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use serde_json::Value;
 
