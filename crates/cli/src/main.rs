@@ -78,7 +78,16 @@ enum BenchCmd {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        // Help and version go out as clap prints them; a bad flag's message is bounded too.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            eprint!("{}", bounded(&e.render().to_string()));
+            eprintln!();
+            std::process::exit(2);
+        }
+    };
     let result: Result<()> = match cli.command {
         Cmd::Replay(a) => replay::run(a),
         Cmd::Run(a) => run::run(a).map(|c| {
@@ -105,7 +114,18 @@ fn main() {
         Cmd::Enroll(a) => enroll::enroll(a),
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", bounded(&format!("{e:#}")));
         std::process::exit(1);
     }
+}
+
+/// An error message fit for a terminal: a value echoed into it (a 10 MB flag, a binary line) is
+/// cut, with its length said.
+fn bounded(msg: &str) -> String {
+    const MAX: usize = 600;
+    if msg.chars().count() <= MAX {
+        return msg.to_string();
+    }
+    let head: String = msg.chars().take(MAX).collect();
+    format!("{head}… (message cut: {} characters)", msg.chars().count())
 }

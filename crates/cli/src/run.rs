@@ -245,7 +245,10 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     let condition: Condition = a.condition.parse().context("--condition")?;
     let mut machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), condition);
     if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0 && a.stall_timeout <= 3600.0) {
-        anyhow::bail!("--stall-timeout {}: expected seconds in (0, 3600]", a.stall_timeout);
+        anyhow::bail!(
+            "--stall-timeout {}: expected seconds in (0, 3600]",
+            diversign_core::fmt_num(a.stall_timeout)
+        );
     }
     if vocab.id(&a.detect_on).is_none() && a.detect_on != "none" {
         anyhow::bail!(

@@ -65,8 +65,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let (lo, hi, unit) = if param == Param::Gate { (0.0, 100.0, "") } else { (0.0, 3600.0, " s") };
     if let Some(v) = values.iter().find(|v| !(lo..=hi).contains(*v)) {
         anyhow::bail!(
-            "--grid {}: {v}{unit} is out of range for --param {} ([{lo}, {hi}]{unit})",
+            "--grid {}: {}{unit} is out of range for --param {} ([{lo}, {hi}]{unit})",
             crate::files::shorten(&a.grid),
+            diversign_core::fmt_num(*v),
             a.param
         );
     }

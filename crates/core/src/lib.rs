@@ -6,6 +6,16 @@ mod time;
 mod vocabulary;
 
 pub use time::{secs_to_micros, TimeError, Timestamp};
+
+/// A number as a message shows it: plain when ordinary, in exponent form when tiny or huge (a
+/// `1e300` from the command line is not printed as 301 digits).
+pub fn fmt_num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-3..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
 pub use vocabulary::{GestureDef, GestureId, Label, Vocabulary, VocabularyError, NONE, REJECT};
 
 use std::fmt;

@@ -177,8 +177,10 @@ pub fn open_spec(
     let bad = |msg: &str| MediaError::Source { source_name: spec.to_string(), msg: msg.to_string() };
     if !(fps.is_finite() && (FPS_RANGE.0..=FPS_RANGE.1).contains(&fps)) {
         return Err(bad(&format!(
-            "fps {fps}: expected frames per second in [{}, {}]",
-            FPS_RANGE.0, FPS_RANGE.1
+            "fps {}: expected frames per second in [{}, {}]",
+            diversign_core::fmt_num(fps),
+            FPS_RANGE.0,
+            FPS_RANGE.1
         )));
     }
     if spec.needs_gstreamer() {

@@ -149,10 +149,16 @@ pub fn check(script: &Script, vocab: &Vocabulary) -> Result<(), String> {
         }
     }
     if !(script.fps.is_finite() && (0.1..=1000.0).contains(&script.fps)) {
-        return Err(format!("fps {}: expected frames per second in [0.1, 1000]", script.fps));
+        return Err(format!(
+            "fps {}: expected frames per second in [0.1, 1000]",
+            diversign_core::fmt_num(script.fps)
+        ));
     }
     if !(script.duration_s.is_finite() && script.duration_s > 0.0 && script.duration_s <= 86_400.0) {
-        return Err(format!("duration_s {}: expected seconds in (0, 86400]", script.duration_s));
+        return Err(format!(
+            "duration_s {}: expected seconds in (0, 86400]",
+            diversign_core::fmt_num(script.duration_s)
+        ));
     }
     if script.duration_s * script.fps > MAX_FRAMES as f64 {
         return Err(format!(

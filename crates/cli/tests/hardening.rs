@@ -1,0 +1,235 @@
+//! Hardening, driven through the binary: values that cannot be represented are refused where they
+//! are parsed, naming the flag or field (no panic, no runaway allocation); a UTF-8 byte-order mark
+//! is accepted in every text input; messages name the real problem and never echo a huge value.
+
+mod common;
+use common::*;
+
+fn data(p: &str) -> String {
+    root().join("data").join(p).display().to_string()
+}
+
+fn playlist() -> String {
+    format!("playlist:{}", data("demo/session.txt"))
+}
+
+#[test]
+fn out_of_range_values_are_refused_where_they_are_parsed() {
+    let dir = tmp("ranges");
+    let pl = playlist();
+    fail(
+        &["run", "--source", &pl, "--stall-timeout", "1e300"],
+        "--stall-timeout 1e300: expected seconds in (0, 3600]",
+    );
+    fail(&["run", "--source", &pl, "--fps", "1e-300"], "fps 1e-300: expected frames per second");
+    fail(&["run", "--source", &pl, "--fps", "1e300"], "expected frames per second in [0.01, 1000]");
+    // A playlist item of 1e20 s.
+    let huge = dir.join("huge.txt");
+    let img = root().join("crates/hands/tests/fixtures/sparrow/open_palm/0.jpg");
+    std::fs::write(&huge, format!("{} 1e20\n{} 1e20\n", img.display(), img.display())).unwrap();
+    fail(
+        &["run", "--source", &format!("playlist:{}", huge.display())],
+        "huge.txt:1: \"1e20\" is not a number of seconds in (0, 1000000]",
+    );
+    let many = dir.join("many.txt");
+    std::fs::write(&many, format!("{} 999999\n", img.display()).repeat(200)).unwrap();
+    fail(
+        &["run", "--source", &format!("playlist:{}", many.display()), "--fps", "1000"],
+        "at most 1000000000",
+    );
+    // The simulator's script.
+    let script = std::fs::read_to_string(data("sim/demo.json")).unwrap();
+    for (name, from, to, needle) in [
+        ("fps.json", "\"fps\": 10", "\"fps\": 1e300", "fps 1e300: expected frames per second"),
+        ("long.json", "\"fps\": 10", "\"fps\": 1000000", "fps 1000000: expected"),
+        ("dur.json", "\"duration_s\": 70", "\"duration_s\": 86000", "86000000 frames; at most"),
+    ] {
+        let p = dir.join(name);
+        let text = script.replace(from, to);
+        let text = if name == "dur.json" { text.replace("\"fps\": 10", "\"fps\": 1000") } else { text };
+        std::fs::write(&p, text).unwrap();
+        fail(
+            &[
+                "sim",
+                "--script",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join(format!("o-{name}")).to_str().unwrap(),
+            ],
+            needle,
+        );
+    }
+    // Long work is bounded.
+    let lm = data("landmarks/sparrow/landmarks.csv");
+    fail(
+        &[
+            "refset",
+            "evaluate",
+            "--train",
+            &lm,
+            "--cv",
+            "2",
+            "--sample-efficiency",
+            "10",
+            "--draws",
+            "100000000",
+        ],
+        "--draws",
+    );
+    fail(
+        &[
+            "sessions",
+            "build",
+            "--clips",
+            &lm,
+            "--trials",
+            "100000000",
+            "--out",
+            dir.join("s").to_str().unwrap(),
+        ],
+        "--trials",
+    );
+    fail(
+        &[
+            "sweep",
+            "--log",
+            &data("sessions/real/recognitions.jsonl"),
+            "--trials",
+            &data("sessions/real/trials.csv"),
+            "--param",
+            "track-persistence",
+            "--grid",
+            "1e10:1e10:1",
+            "--out",
+            dir.join("sw").to_str().unwrap(),
+        ],
+        "--grid \"1e10:1e10:1\": 1e10 s is out of range for --param track-persistence",
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_accepted_in_every_text_input() {
+    let dir = tmp("bom");
+    let bom = |name: &str, src: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, format!("\u{feff}{}", std::fs::read_to_string(src).unwrap())).unwrap();
+        p.display().to_string()
+    };
+    let log = bom("log.jsonl", &data("sessions/example/recognitions.jsonl"));
+    let trials = bom("trials.csv", &data("sessions/example/trials.csv"));
+    let vocab = bom("vocab.csv", &data("vocabulary.csv"));
+    ok(&[
+        "replay",
+        "--log",
+        &log,
+        "--trials",
+        &trials,
+        "--vocabulary",
+        &vocab,
+        "--condition",
+        "full",
+        "--out",
+        dir.join("r").to_str().unwrap(),
+    ]);
+    let lm = bom("lm.csv", &data("landmarks/sparrow/landmarks.csv"));
+    ok(&["classify", "--landmarks", &lm, "--out", dir.join("p.csv").to_str().unwrap()]);
+    let set = bom("set.csv", &data("refset/default.csv"));
+    ok(&["refset", "stats", &set]);
+    let sim = bom("sim.json", &data("sim/demo.json"));
+    ok(&["sim", "--script", &sim, "--out", dir.join("sim").to_str().unwrap()]);
+    let text = std::fs::read_to_string(data("demo/session.txt"))
+        .unwrap()
+        .replace("../../", &format!("{}/", root().display()));
+    let pl = dir.join("pl.txt");
+    std::fs::write(&pl, format!("\u{feff}{text}")).unwrap();
+    ok(&["run", "--source", &format!("playlist:{}", pl.display()), "--max-frames", "3", "--vehicle", "log"]);
+}
+
+#[test]
+fn messages_name_the_real_problem() {
+    let dir = tmp("messages");
+    let pl = playlist();
+    fail(
+        &["run", "--source", &pl, "--vehicle", "bogus"],
+        "unknown vehicle \"bogus\": expected sim, log, log:FILE or mavlink:CONNECTION",
+    );
+    fail(&["run", "--source", &pl, "--vehicle", "mavlink:nonsense"], "bad MAVLink connection");
+    fail(
+        &["run", "--source", &pl, "--detect-on", "Swim"],
+        "--detect-on \"Swim\": not a gesture of the vocabulary",
+    );
+    // A playlist entry that is a folder.
+    let p = dir.join("folder.txt");
+    std::fs::write(&p, format!("{} 1.0\n", dir.display())).unwrap();
+    fail(&["run", "--source", &format!("playlist:{}", p.display())], "is a folder, not an image");
+    // A duplicated column.
+    let lm = std::fs::read_to_string(data("landmarks/sparrow/landmarks.csv")).unwrap();
+    let dup = dir.join("dup.csv");
+    std::fs::write(&dup, lm.replacen("label,group,session", "label,group,label", 1)).unwrap();
+    fail(
+        &["classify", "--landmarks", dup.to_str().unwrap(), "--out", dir.join("o.csv").to_str().unwrap()],
+        "column `label` appears twice",
+    );
+    // Removing the authorisation gesture needs --force, with a warning that says why.
+    let set = dir.join("set.csv");
+    std::fs::copy(data("refset/default.csv"), &set).unwrap();
+    fail(
+        &["refset", "remove", set.to_str().unwrap(), "--class", "Hold"],
+        "without the authorisation gesture; add --force",
+    );
+    // A set whose class gate is zero (identical references) says so.
+    let one = lm.lines().nth(1).unwrap();
+    let same = dir.join("same.csv");
+    std::fs::write(
+        &same,
+        format!(
+            "{}\n{one}\n{}\n",
+            lm.lines().next().unwrap(),
+            one.replacen("sparrow/open_palm/0.jpg", "sparrow/open_palm/0b.jpg", 1)
+        ),
+    )
+    .unwrap();
+    let o = run(&[
+        "refset",
+        "build",
+        "--from",
+        same.to_str().unwrap(),
+        "--no-mirror",
+        "--copies",
+        "0",
+        "--out",
+        dir.join("z.csv").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("zero gate") || !o.status.success(), "{err}");
+    // Duplicate session names.
+    fail(
+        &[
+            "sessions",
+            "build",
+            "--clips",
+            &data("landmarks/scuba/landmarks.csv"),
+            "--sessions",
+            "a,a",
+            "--out",
+            dir.join("s").to_str().unwrap(),
+        ],
+        "--sessions: \"a\" is given twice",
+    );
+    // A huge value (100 kB, near the largest argument Linux passes) is not echoed in full.
+    let huge = "x".repeat(100_000);
+    let o = run(&["run", "--source", &huge]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.len() < 2000, "{} bytes of message", err.len());
+    let o = run(&[
+        "replay",
+        "--log",
+        &data("sessions/example/recognitions.jsonl"),
+        "--condition",
+        &huge,
+        "--out",
+        dir.join("r").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.len() < 2000, "{} bytes of message", err.len());
+}
