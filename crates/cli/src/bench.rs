@@ -90,7 +90,7 @@ impl Ours {
             .iter()
             .map(|f| {
                 let s = Instant::now();
-                let i = RgbImage::open(f);
+                let i = diversign_media::image::open(f);
                 decode.push(s.elapsed());
                 i
             })
@@ -109,7 +109,7 @@ impl Ours {
         self.tracker.reset();
         for f in &self.files {
             let s = Instant::now();
-            let img = RgbImage::open(f)?;
+            let img = diversign_media::image::open(f)?;
             self.tracker.process_into(&img, &mut hands)?;
             let total = s.elapsed();
             this.push(total);

@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::tracker::Options;
-use diversign_hands::{image::RgbImage, models, BackendKind, ModelKind};
+use diversign_hands::{models, BackendKind, ModelKind};
 use serde_json::{json, Value};
 use std::io::Write;
 use std::path::PathBuf;
@@ -227,7 +227,7 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         // Not streamed: written whole once every image is done, so a failure leaves --out as it was.
         let mut text = String::new();
         for p in &a.images {
-            let (img, damaged) = RgbImage::open_checked(p)?;
+            let (img, damaged) = diversign_media::image::open_checked(p)?;
             if let Some(d) = &damaged {
                 eprintln!("warning: {}: {d}", p.display());
             }

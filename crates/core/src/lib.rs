@@ -5,6 +5,7 @@
 mod time;
 mod vocabulary;
 
+pub mod image;
 pub use time::{secs_to_micros, TimeError, Timestamp};
 
 /// A number as a message shows it: plain when ordinary, in exponent form when tiny or huge (a

@@ -11,7 +11,7 @@ fn main() {
 fn frame() -> RgbImage {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/drone/palm");
     let f = std::fs::read_dir(&p).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).min().unwrap();
-    RgbImage::open(&f).unwrap()
+    diversign_media::image::open(&f).unwrap()
 }
 
 #[divan::bench]

@@ -5,7 +5,6 @@
 pub mod affinity;
 pub mod backend;
 pub mod image;
-pub mod jpeg_check;
 pub mod landmark;
 pub mod litert;
 pub mod models;

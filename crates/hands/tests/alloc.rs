@@ -64,7 +64,7 @@ fn tracking_and_empty_frames_allocate_nothing() {
     models::verify(&mdir).unwrap_or_else(|e| panic!("{e}"));
     let dir = fixtures().join("landmarker_test_video");
     let frames: Vec<RgbImage> =
-        (0..30).map(|i| RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap()).collect();
+        (0..30).map(|i| diversign_media::image::open(&dir.join(format!("{i:04}.jpg"))).unwrap()).collect();
     let opts = Options { max_hands: 1, threads: 2, ..Options::default() };
     let mut t = diversign_hands::open(&mdir, ModelKind::Full, BackendKind::LiteRt, opts).unwrap();
     // Pinned as `diversign` runs it: holding the graph thread on its CPU allocates nothing either.
@@ -86,8 +86,10 @@ fn tracking_and_empty_frames_allocate_nothing() {
         assert_eq!(n, 0, "frame {i}: {n} allocations while tracking");
     }
     // A real frame without a hand: palm detection runs every frame and finds nothing.
-    let empty =
-        RgbImage::open(&fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg")).unwrap();
+    let empty = diversign_media::image::open(
+        &fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg"),
+    )
+    .unwrap();
     t.reset();
     t.process_into(&empty, &mut hands).unwrap();
     for i in 0..5 {

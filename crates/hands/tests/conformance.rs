@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 use diversign_hands::tracker::Options;
-use diversign_hands::{image::RgbImage, models, BackendKind, ModelKind};
+use diversign_hands::{models, BackendKind, ModelKind};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -26,7 +26,7 @@ fn run_set(name: &str, static_mode: bool, backend: BackendKind) -> Stats {
     let mut s = Stats::default();
     for line in text.lines() {
         let r: Value = serde_json::from_str(line).unwrap();
-        let img = RgbImage::open(&dir.join(r["file"].as_str().unwrap())).unwrap();
+        let img = diversign_media::image::open(&dir.join(r["file"].as_str().unwrap())).unwrap();
         let (w, h) = (img.width as f64, img.height as f64);
         assert_eq!(
             (img.width as u64, img.height as u64),
@@ -84,7 +84,7 @@ fn video_mode_tracks_without_redetecting_every_frame() {
     let dir = fixtures().join("landmarker_test_video");
     let mut palm_runs = 0;
     for i in 0..30 {
-        let img = RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap();
+        let img = diversign_media::image::open(&dir.join(format!("{i:04}.jpg"))).unwrap();
         let hands = t.process(&img).unwrap();
         assert_eq!(hands.len(), 1, "frame {i}");
         palm_runs += t.times.palm_ran as usize;
@@ -104,7 +104,7 @@ fn redetection_cadence_bounds_palm_runs_and_keeps_the_hand() {
         if i == 12 {
             t.request_detection();
         }
-        let img = RgbImage::open(&dir.join(format!("{i:04}.jpg"))).unwrap();
+        let img = diversign_media::image::open(&dir.join(format!("{i:04}.jpg"))).unwrap();
         assert_eq!(t.process(&img).unwrap().len(), 1, "frame {i}");
         if t.times.palm_ran {
             runs.push(i);

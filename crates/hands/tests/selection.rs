@@ -9,7 +9,7 @@ use std::path::Path;
 
 fn photo(rel: &str) -> RgbImage {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/sparrow").join(rel);
-    RgbImage::open(&p).unwrap()
+    diversign_media::image::open(&p).unwrap()
 }
 
 /// `img` shrunk to `scale` (0 < scale ≤ 1) by averaging the source pixels under each output pixel.

@@ -2,7 +2,7 @@
 //! last command) drawn onto a copy of a frame, written as JPEG. Text uses a built-in 5×7 font so
 //! nothing is needed beyond the image encoder.
 
-use diversign_hands::image::RgbImage;
+use diversign_core::image::RgbImage;
 use std::path::Path;
 
 /// MediaPipe's hand skeleton (HAND_CONNECTIONS): palm, then thumb to little finger.
@@ -267,7 +267,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("f.jpg");
         write_jpeg(&grey(32, 16), &p).unwrap();
-        let back = RgbImage::open(&p).unwrap();
+        let back = crate::image::open(&p).unwrap();
         assert_eq!((back.width, back.height), (32, 16));
         let e = write_jpeg(&grey(4, 4), Path::new("/nonexistent/dir/f.jpg")).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/dir/f.jpg"));

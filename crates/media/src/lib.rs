@@ -7,6 +7,8 @@
 //! so do annotated video files and the live window; without it, asking for them is a clear error.
 
 pub mod annotate;
+pub mod image;
+pub mod jpeg_check;
 pub mod record;
 pub mod source;
 pub mod spec;

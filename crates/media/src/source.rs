@@ -4,8 +4,8 @@
 //! time. Video, cameras and streams go through GStreamer (`video` feature, [`crate::video`]).
 
 use crate::SourceSpec;
+use diversign_core::image::RgbImage;
 use diversign_core::Timestamp;
-use diversign_hands::image::RgbImage;
 use std::path::{Path, PathBuf};
 
 /// Errors of the media stage.
@@ -19,6 +19,9 @@ pub enum MediaError {
         /// What is wrong.
         msg: String,
     },
+    /// An image file cannot be read or decoded (the message names it).
+    #[error("{0}")]
+    Image(String),
     /// A playlist line is wrong.
     #[error("{file}:{line}: {msg}")]
     Line {
@@ -79,7 +82,7 @@ impl FrameSource for Stills {
         }
         let (path, _) = self.items.get(self.item)?;
         if self.cache.as_ref().is_none_or(|(i, _)| *i != self.item) {
-            self.cache = Some((self.item, RgbImage::open_checked(path).map_err(|e| e.to_string())));
+            self.cache = Some((self.item, crate::image::open_checked(path).map_err(|e| e.to_string())));
         }
         let t = Timestamp::from_secs(self.k as f64 / self.fps).unwrap_or_default();
         self.k += 1;

@@ -7,8 +7,8 @@
 
 use crate::source::{Frame, FrameSource, MediaError};
 use crate::SourceSpec;
+use diversign_core::image::RgbImage;
 use diversign_core::Timestamp;
-use diversign_hands::image::RgbImage;
 use gstreamer as gst;
 use gstreamer::prelude::*;
 use gstreamer_app as gst_app;

@@ -8,8 +8,8 @@
 use crate::source::MediaError;
 use crate::video::bus_error;
 use crate::VIDEO_EXTENSIONS;
+use diversign_core::image::RgbImage;
 use diversign_core::Timestamp;
-use diversign_hands::image::RgbImage;
 use gstreamer as gst;
 use gstreamer::prelude::*;
 use gstreamer_app as gst_app;

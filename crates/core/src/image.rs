@@ -1,0 +1,50 @@
+//! Decoded 8-bit RGB images: the plain type every stage passes around (sources decode into it,
+//! perception reads it, annotation draws on it).
+
+/// Largest accepted image side, in pixels.
+pub const MAX_SIDE: u32 = 16_384;
+
+/// An image that does not hold together (zero or oversized sides, a byte count that does not match).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ImageError(pub String);
+
+/// An 8-bit RGB image, rows top to bottom, never mirrored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RgbImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height * 3` bytes, RGB interleaved.
+    pub data: Vec<u8>,
+}
+
+impl RgbImage {
+    /// Wraps RGB bytes, checking the size.
+    pub fn new(width: u32, height: u32, data: Vec<u8>) -> Result<Self, ImageError> {
+        if width == 0 || height == 0 {
+            return Err(ImageError(format!("image is {width}×{height}: zero-size")));
+        }
+        if width > MAX_SIDE || height > MAX_SIDE {
+            return Err(ImageError(format!("image is {width}×{height}: larger than {MAX_SIDE} px a side")));
+        }
+        if data.len() != width as usize * height as usize * 3 {
+            return Err(ImageError(format!("{} bytes for a {width}×{height} RGB image", data.len())));
+        }
+        Ok(RgbImage { width, height, data })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_images_are_errors() {
+        assert!(RgbImage::new(0, 10, vec![]).is_err());
+        assert!(RgbImage::new(20_000, 1, vec![0; 60_000]).is_err());
+        assert!(RgbImage::new(2, 2, vec![0; 5]).is_err());
+        assert!(RgbImage::new(2, 2, vec![0; 12]).is_ok());
+    }
+}
