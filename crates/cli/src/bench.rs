@@ -441,12 +441,20 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         }
         None => fixtures().join("landmarker_test_video").display().to_string(),
     };
-    let mut args = crate::run::RunArgs::defaults(&source)?;
-    args.fps = a.fps;
-    args.pace = true;
-    args.vehicle = "log:/dev/null".into();
-    args.perception = a.perception.clone();
-    let (_, ours) = crate::run::run_measured(args)?;
+    // The pipeline as a library, paced like a live camera, commands to /dev/null.
+    let vocab = diversign_core::Vocabulary::default_set();
+    let refset = crate::refset::load_refset(None, &vocab)?;
+    let mut perception = a.perception.clone();
+    perception.redetect_every.get_or_insert(crate::run::RUN_REDETECT_EVERY);
+    let mut tracker = perception.open(false, true)?;
+    tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
+    let sink = diversign_vehicle::open_sink("log:/dev/null", diversign_vehicle::Profile::default())?;
+    let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::parse(&source)?);
+    config.fps = a.fps;
+    config.pace = true;
+    let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
+    let (_, ours) =
+        crate::run::drive(pipeline, None, diversign_pipeline::annotate::Annotator::new(None, 960))?;
     if ours.is_empty() {
         bail!("{source}: no frames");
     }

@@ -3,7 +3,6 @@
 //! sessions replayed under the four conditions, and one HTML report.
 
 use crate::replay::{run_replay, ReplayArgs};
-use crate::run::RunArgs;
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
@@ -125,13 +124,27 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let rec = a.out.join("run");
     let annotated = a.out.join("annotated");
     println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", playlist.display());
-    let mut args = RunArgs::defaults(&format!("playlist:{}", playlist.display()))?;
-    args.fps = 10.0;
-    args.vehicle = "sim".into();
-    args.record = Some(rec.clone());
-    args.annotate = Some(annotated.clone());
-    args.annotate_width = 480;
-    let cmds = crate::run::run(args)?;
+    // The pipeline as a library: the bundled vocabulary and reference set, default perception,
+    // the simulator, recorded and annotated.
+    let vocab = diversign_core::Vocabulary::default_set();
+    let refset = crate::refset::load_refset(None, &vocab)?;
+    let perception = crate::hands::PerceptionArgs {
+        redetect_every: Some(crate::run::RUN_REDETECT_EVERY),
+        ..crate::hands::PerceptionArgs::default()
+    };
+    let mut tracker = perception.open(false, false)?;
+    tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
+    let sink = diversign_vehicle::open_sink("sim", diversign_vehicle::Profile::default())?;
+    let config = diversign_pipeline::Config::new(diversign_media::SourceSpec::Playlist(playlist.clone()));
+    let recorder = diversign_pipeline::record::Recorder::create(
+        &rec,
+        &serde_json::json!({"source": format!("playlist:{}", playlist.display()), "fps": config.fps, "condition": "full", "vehicle": "sim", "demo": true, "backend": tracker.backend_name()}),
+        Box::new(crate::hands::hand_json),
+    )?;
+    crate::files::out_dir(&annotated, false)?;
+    let annotator = diversign_pipeline::annotate::Annotator::new(Some(annotated.clone()), 480);
+    let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
+    let (cmds, _) = crate::run::drive(pipeline, Some(recorder), annotator)?;
     plot_run(&rec)?;
     key_frames(&annotated, &rec.join("frames-at-commands"), &cmds)?;
     println!("\ncommands:");

@@ -162,6 +162,21 @@ impl PerceptionArgs {
     }
 }
 
+impl Default for PerceptionArgs {
+    /// The flags' defaults (one place for them: the flag definitions).
+    fn default() -> Self {
+        #[derive(clap::Parser)]
+        struct Cmd {
+            #[command(flatten)]
+            p: PerceptionArgs,
+        }
+        <Cmd as clap::Parser>::try_parse_from(["perception"]).map(|c| c.p).unwrap_or_else(|e| {
+            // The defaults are constants of this file; a failure here is a build defect.
+            panic!("perception flag defaults do not parse: {e}")
+        })
+    }
+}
+
 /// Arguments of `diversign hands` (a fixed interface).
 #[derive(Args, Debug)]
 pub struct HandsArgs {

@@ -2,15 +2,20 @@
 
 use crate::hands::PerceptionArgs;
 use crate::refset::load_refset;
-use anyhow::{Context, Result};
-use clap::Args;
-use diversign_core::{Label, Vocabulary};
-use diversign_interact::{Condition, Machine, Settings};
-use diversign_media::{annotate, Recorder};
-use diversign_recognize::{Hand, Observation, Outcome};
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use diversign_core::Vocabulary;
+use diversign_interact::Condition;
+use diversign_media::SourceSpec;
+use diversign_pipeline::annotate::Annotator;
+use diversign_pipeline::record::Recorder;
+use diversign_pipeline::{Config, FrameEvent, Observer, Pipeline, PipelineError};
 use diversign_vehicle::{open_sink, Profile};
 use serde_json::json;
+use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Arguments of `diversign run`.
@@ -28,10 +33,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub pace: bool,
     /// Live sources: after this many seconds without a frame the vehicle holds station (safety).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = diversign_pipeline::DEFAULT_STALL_S)]
     pub stall_timeout: f64,
     /// Frame rate of the source's clock (folders and playlists).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = diversign_pipeline::DEFAULT_FPS)]
     pub fps: f64,
     /// Reference set (default: the bundled one).
     #[arg(long)]
@@ -39,9 +44,9 @@ pub struct RunArgs {
     /// Vocabulary (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
-    /// Interaction condition.
+    /// Interaction condition: direct, hold, hold_confirm or full.
     #[arg(long, default_value = "full")]
-    pub condition: String,
+    pub condition: Condition,
     /// Vehicle sink: sim, log, log:FILE or mavlink:CONNECTION.
     #[arg(long, default_value = "sim")]
     pub vehicle: String,
@@ -50,7 +55,7 @@ pub struct RunArgs {
     pub record: Option<PathBuf>,
     /// Ask for palm detection at once when this gesture is recognised on one hand (the first half
     /// of a two-hand gesture); `none` to switch it off.
-    #[arg(long, default_value = "Surfacing")]
+    #[arg(long, default_value = diversign_pipeline::DEFAULT_DETECT_ON)]
     pub detect_on: String,
     /// Write every frame, annotated (landmarks, hand box, label and distance, logic state with the
     /// authorisation countdown, last command): into a video file when the path ends in .mp4, .mkv,
@@ -71,155 +76,41 @@ pub struct RunArgs {
     /// Which hands are the diver's when more people are in view: `largest-pair` (the largest
     /// hand and a second hand of similar size within arm's reach of it: the closest person) or
     /// `confidence` (MediaPipe's most confident palms).
-    #[arg(long, default_value = "largest-pair")]
-    pub diver: String,
+    #[arg(long, value_enum, default_value_t = Diver::LargestPair)]
+    pub diver: Diver,
     #[command(flatten)]
     pub perception: PerceptionArgs,
 }
 
-impl RunArgs {
-    /// `diversign run --source SOURCE` with every other flag at its command-line default (one
-    /// place for the defaults: clap's).
-    pub fn defaults(source: &str) -> Result<RunArgs> {
-        #[derive(clap::Parser)]
-        struct Cmd {
-            #[command(flatten)]
-            args: RunArgs,
+/// Which hands are the diver's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Diver {
+    /// The largest hand and a partner of similar size within reach (the closest person).
+    LargestPair,
+    /// MediaPipe's rule: the most confident palms.
+    Confidence,
+}
+
+impl Diver {
+    /// The tracker's selection rule.
+    pub fn selection(self) -> diversign_hands::tracker::Selection {
+        match self {
+            Diver::LargestPair => diversign_hands::tracker::Selection::LargestPair,
+            Diver::Confidence => diversign_hands::tracker::Selection::Confidence,
         }
-        Ok(<Cmd as clap::Parser>::try_parse_from(["run", "--source", source])?.args)
     }
-}
 
-/// File name of the annotated frame at `t` seconds (milliseconds, zero-padded so names sort by time).
-pub fn annotated_file(t: f64) -> String {
-    format!("{:08}.jpg", (t * 1e3).round() as i64)
-}
-
-/// The text drawn on an annotated frame.
-fn overlay_lines(
-    t: f64,
-    label: &str,
-    d: Option<diversign_recognize::Decision>,
-    candidate: Option<&str>,
-    st: &diversign_interact::StateView,
-    last: Option<&(f64, String)>,
-) -> Vec<String> {
-    let mut v = vec![format!("T {t:.2} S  {label}")];
-    if let (Some(d), Some(c)) = (d, candidate) {
-        v[0].push_str(&format!("  NEAREST {c} D={:.3} VOTES {}", d.distance, d.margin));
-    }
-    let mut st_line = format!("STATE {}", st.phase);
-    if st.holding {
-        st_line.push_str(" HOLDING");
-    }
-    if let Some(g) = st.confirming {
-        st_line.push_str(&format!(" CONFIRMING {g}"));
-    }
-    if let Some(dl) = st.auth_deadline {
-        st_line.push_str(&format!(" AUTH {:.1} S LEFT", (dl - t).max(0.0)));
-    }
-    if let Some(tu) = st.tracking_until {
-        st_line.push_str(&format!(" TRACK {:.1} S LEFT", (tu - t).max(0.0)));
-    }
-    v.push(st_line);
-    v.push(match last {
-        Some((tc, c)) => format!("LAST {c} AT {tc:.2} S"),
-        None => "LAST -".into(),
-    });
-    v
-}
-
-/// Per-frame stage latencies of a run, in milliseconds.
-#[derive(Default)]
-struct Latency {
-    decode: Vec<f64>,
-    hands: Vec<f64>,
-    recognize: Vec<f64>,
-    logic: Vec<f64>,
-    total: Vec<f64>,
-}
-
-impl Latency {
-    /// The end-of-run table: per-stage median and p99 after the first frame (whose model warm-up is
-    /// shown on its own), and arrival → command against a 30 fps frame.
-    fn report(&self) -> String {
-        let first = self.total.first().copied().unwrap_or(0.0);
-        let mut o = format!("latency (ms, frames after the first; first frame {first:.1} ms incl. warm-up)\n                   median     p99\n");
-        let rest = |v: &Vec<f64>| v.get(1..).unwrap_or(&[]).to_vec();
-        for (name, v) in [
-            ("decode", &self.decode),
-            ("hands", &self.hands),
-            ("recognize", &self.recognize),
-            ("logic+vehicle", &self.logic),
-            ("arrival→command", &self.total),
-        ] {
-            let (m, p) = crate::stats::median_p99(&rest(v));
-            o.push_str(&format!("  {name:<15} {m:>7.2} {p:>7.2}\n"));
-        }
-        let (m, p) = crate::stats::median_p99(&rest(&self.total));
-        let period = 1000.0 / 30.0;
-        o.push_str(&format!(
-            "  arrival→command vs a 30 fps frame period ({period:.1} ms): median {:.2}, p99 {:.2} periods ({} frames)",
-            m / period,
-            p / period,
-            self.total.len().saturating_sub(1)
-        ));
-        o
-    }
-}
-
-fn r4(v: f32) -> f64 {
-    (v as f64 * 1e4).round() / 1e4
-}
-
-/// The signal (SIGINT, SIGTERM) that stopped the run, 0 while none: set by the first one during a
-/// run; the loop stops after the current frame, so the recording, the annotated video and the
-/// latency report are completed and the vehicle is sent neutral.
-static STOP: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
-
-/// The signal that stopped the last run, if one did (the process then exits 128 + it).
-pub fn stop_signal() -> Option<i32> {
-    match STOP.load(std::sync::atomic::Ordering::SeqCst) {
-        0 => None,
-        s => Some(s),
-    }
-}
-
-extern "C" fn on_stop_signal(sig: libc::c_int) {
-    STOP.store(sig, std::sync::atomic::Ordering::SeqCst);
-    // A second signal ends the process the usual way.
-    // SAFETY: resetting a signal's disposition is async-signal-safe.
-    unsafe {
-        libc::signal(sig, libc::SIG_DFL);
-    }
-}
-
-/// While alive, Ctrl-C (SIGINT) and SIGTERM end the run cleanly after the current frame; dropping
-/// it restores the default (terminate).
-struct StopOnSignals;
-
-impl StopOnSignals {
-    fn install() -> StopOnSignals {
-        STOP.store(0, std::sync::atomic::Ordering::SeqCst);
-        let handler = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-        // SAFETY: the handler only stores to an atomic and resets the disposition.
-        unsafe {
-            libc::signal(libc::SIGINT, handler);
-            libc::signal(libc::SIGTERM, handler);
-        }
-        StopOnSignals
-    }
-}
-
-impl Drop for StopOnSignals {
-    fn drop(&mut self) {
-        // SAFETY: restoring the default disposition.
-        unsafe {
-            libc::signal(libc::SIGINT, libc::SIG_DFL);
-            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+    /// The flag's value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Diver::LargestPair => "largest-pair",
+            Diver::Confidence => "confidence",
         }
     }
 }
+
+/// File name of the annotated frame at `t` seconds (see [`diversign_pipeline::annotate`]).
+pub use diversign_pipeline::annotate::annotated_file;
 
 /// Commands issued: (seconds, command name).
 pub type Commands = Vec<(f64, String)>;
@@ -227,23 +118,119 @@ pub type Commands = Vec<(f64, String)>;
 /// `run`'s re-detection cadence unless `--redetect-every` says otherwise.
 pub const RUN_REDETECT_EVERY: u32 = 5;
 
+/// SIGINT and SIGTERM during a run: the first stops the loop after the current frame (so that
+/// the recording, the annotated video and the latency report are completed and the vehicle is
+/// sent neutral); a second one ends the process the usual way.
+struct Signals {
+    int: Arc<AtomicBool>,
+    term: Arc<AtomicBool>,
+    ids: Vec<signal_hook::SigId>,
+}
+
+impl Signals {
+    fn install() -> Result<Signals> {
+        let (int, term) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+        let mut ids = Vec::new();
+        for (sig, flag) in [(SIGINT, &int), (SIGTERM, &term)] {
+            // A second signal, with the flag already set, takes the default action (terminate).
+            ids.push(signal_hook::flag::register_conditional_default(sig, Arc::clone(flag))?);
+            ids.push(signal_hook::flag::register(sig, Arc::clone(flag))?);
+        }
+        Ok(Signals { int, term, ids })
+    }
+
+    fn caught(&self) -> Option<i32> {
+        if self.int.load(Ordering::SeqCst) {
+            Some(SIGINT)
+        } else if self.term.load(Ordering::SeqCst) {
+            Some(SIGTERM)
+        } else {
+            None
+        }
+    }
+}
+
+impl Drop for Signals {
+    fn drop(&mut self) {
+        for id in self.ids.drain(..) {
+            signal_hook::low_level::unregister(id);
+        }
+    }
+}
+
+/// The signal that stopped the last run, if one did (the process then exits 128 + it).
+static STOPPED_BY: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+/// The signal that stopped the last run, if one did.
+pub fn stop_signal() -> Option<i32> {
+    match STOPPED_BY.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+fn signal_name(sig: i32) -> String {
+    match sig {
+        SIGINT => "SIGINT".into(),
+        SIGTERM => "SIGTERM".into(),
+        s => format!("signal {s}"),
+    }
+}
+
+/// Prints what a user watching a run needs: warnings about frames, the safety hold, progress
+/// every 50 frames (with the ETA of a file and the frames a live source dropped).
+struct Progress {
+    start: Instant,
+}
+
+impl Observer for Progress {
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
+        match (f.image, f.problem) {
+            (Some(_), Some(note)) => eprintln!("warning: {}: {note}", f.name),
+            (None, p) if !f.stalled => {
+                eprintln!(
+                    "warning: {}: {} — treated as a frame without hands",
+                    f.name,
+                    p.unwrap_or("no image")
+                )
+            }
+            _ => {}
+        }
+        if f.commands.iter().any(|c| c.safety.is_some()) {
+            eprintln!("safety: no frame from the source — the vehicle holds station");
+        }
+        let n = f.index + 1;
+        if n.is_multiple_of(50) {
+            let fps = n as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+            let total = f.frames_total;
+            let eta = total
+                .map(|t| format!(", ETA {:.0} s", (t.saturating_sub(n)) as f64 / fps))
+                .unwrap_or_default();
+            let dropped = match f.dropped {
+                0 => String::new(),
+                d => format!(", {d} dropped by the source (processing behind)"),
+            };
+            eprintln!(
+                "  {n}{} frames, {fps:.1} fps{eta}{dropped}",
+                total.map(|t| format!("/{t}")).unwrap_or_default()
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Runs `diversign run`; returns the commands issued.
 pub fn run(a: RunArgs) -> Result<Commands> {
     Ok(run_measured(a)?.0)
 }
 
-/// Runs `diversign run`; returns the commands issued and every frame's arrival → command time
-/// in milliseconds (the first frame, with the models' warm-up, left out).
-pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
-    a.perception.redetect_every.get_or_insert(RUN_REDETECT_EVERY);
+/// The run's parts from its flags: the pipeline, the recorder, the annotator.
+fn build(a: &RunArgs) -> Result<(Pipeline, Option<Recorder>, Annotator)> {
     let vocab = match &a.vocabulary {
         Some(p) => Vocabulary::load(p)?,
         None => Vocabulary::default_set(),
     };
     let refset = load_refset(a.refset.as_deref(), &vocab)?;
-    let cls = refset.classifier();
-    let condition: Condition = a.condition.parse().context("--condition")?;
-    let mut machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), condition);
     if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0 && a.stall_timeout <= 3600.0) {
         anyhow::bail!(
             "--stall-timeout {}: expected seconds in (0, 3600]",
@@ -256,297 +243,127 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
             crate::files::shorten(&a.detect_on)
         );
     }
-    let spec = diversign_media::SourceSpec::parse(&a.source)?;
-    let mut source =
-        diversign_media::open_spec(&spec, a.fps, std::time::Duration::from_secs_f64(a.stall_timeout))?;
-    let Some(selection) = diversign_hands::tracker::Selection::parse(&a.diver) else {
-        anyhow::bail!("--diver {:?}: expected largest-pair or confidence", a.diver);
-    };
+    let spec = SourceSpec::parse(&a.source)?;
     let mut tracker = a.perception.open(false, a.pace || spec.is_live())?;
-    tracker.set_selection(selection);
-    let mut sink = open_sink(&a.vehicle, Profile::default())?;
-    let mut rec = match &a.record {
-        Some(d) => Some(
-            Recorder::create(
-                d,
-                &json!({"source": a.source, "fps": a.fps, "condition": a.condition, "vehicle": a.vehicle,
-                        "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
-                        "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver}),
-            )
-            .with_context(|| format!("recording into {}", d.display()))?,
-        ),
+    tracker.set_selection(a.diver.selection());
+    let sink = open_sink(&a.vehicle, Profile::default())?;
+    let config = Config {
+        source: spec,
+        fps: a.fps,
+        stall_timeout: std::time::Duration::from_secs_f64(a.stall_timeout),
+        max_frames: a.max_frames,
+        pace: a.pace,
+        condition: a.condition,
+        detect_on: (a.detect_on != "none").then(|| a.detect_on.clone()),
+    };
+    let annotator = annotator(a)?;
+    let rec = match &a.record {
+        Some(d) => Some(Recorder::create(
+            d,
+            &json!({"source": a.source, "fps": a.fps, "condition": a.condition.as_str(), "vehicle": a.vehicle,
+                    "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
+                    "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver.as_str()}),
+            Box::new(crate::hands::hand_json),
+        )?),
         None => None,
     };
-    let mut outputs = Outputs::open(&a)?;
-    let pinned = tracker.pinned().map(|p| format!(" ({p})")).unwrap_or_default();
+    let p = Pipeline::new(config, vocab, refset, tracker, sink)?;
+    Ok((p, rec, annotator))
+}
+
+/// Runs `diversign run`; returns the commands issued and every frame's arrival → command time
+/// in milliseconds (the first frame, with the models' warm-up, left out).
+pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
+    a.perception.redetect_every.get_or_insert(RUN_REDETECT_EVERY);
+    let (p, rec, ann) = build(&a)?;
+    drive(p, rec, ann)
+}
+
+/// Drives a built pipeline to its end with the run's observers (progress, annotator, recorder),
+/// stopping cleanly on SIGINT/SIGTERM; prints the header, the summary and the latency table.
+pub fn drive(mut p: Pipeline, mut rec: Option<Recorder>, mut ann: Annotator) -> Result<(Commands, Vec<f64>)> {
+    let pinned = p.tracker().pinned().map(|p| format!(" ({p})")).unwrap_or_default();
     eprintln!(
         "run: {} → {} backend{pinned} → {} → {}",
-        a.source,
-        tracker.backend_name(),
-        condition,
-        sink.describe()
+        p.config().source,
+        p.tracker().backend_name(),
+        p.config().condition,
+        p.describe_sink()
     );
-    let (mut out, mut commands) = (Vec::new(), Vec::new());
     let start = Instant::now();
-    let mut paced: Option<(diversign_core::Timestamp, Instant)> = None;
-    let mut hands = Vec::new();
-    let mut last_t = None;
-    let mut n = 0usize;
-    let mut lat = Latency::default();
-    let mut safety_held = false;
-    let _signals = StopOnSignals::install();
+    let mut progress = Progress { start };
+    STOPPED_BY.store(0, Ordering::SeqCst);
+    let signals = Signals::install()?;
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut progress, &mut ann];
+    if let Some(r) = rec.as_mut() {
+        observers.push(r);
+    }
     loop {
-        let s = Instant::now();
-        if a.max_frames.is_some_and(|m| n >= m) {
+        if let Some(sig) = signals.caught() {
+            eprintln!("run: stopped by a signal after {} frames; finishing the outputs", p.frames());
+            STOPPED_BY.store(sig, Ordering::SeqCst);
             break;
         }
-        if stop_signal().is_some() {
-            eprintln!("run: stopped by a signal after {n} frames; finishing the outputs");
+        if !p.step(&mut observers)? {
             break;
         }
-        let Some(frame) = source.next_frame() else { break };
-        lat.decode.push(s.elapsed().as_secs_f64() * 1e3);
-        n += 1;
-        if a.pace {
-            let (t0, w0) = *paced.get_or_insert((frame.t, Instant::now()));
-            let due = w0 + std::time::Duration::from_micros((frame.t.0 - t0.0).max(0) as u64);
-            std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        }
-        let arrival = Instant::now();
-        let s = arrival;
-        let (w, h) = match &frame.image {
-            Some(img) => {
-                if let Some(note) = &frame.error {
-                    eprintln!("warning: {}: {note}", frame.name);
-                }
-                tracker.process_into(img, &mut hands)?;
-                (img.width, img.height)
-            }
-            None => {
-                eprintln!(
-                    "warning: {}: {} — treated as a frame without hands",
-                    frame.name,
-                    frame.error.as_deref().unwrap_or("no image")
-                );
-                tracker.reset();
-                hands.clear();
-                (1, 1)
-            }
-        };
-        let t_hands = s.elapsed();
-        let s = Instant::now();
-        let obs = Observation {
-            width: w,
-            height: h,
-            hands: hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
-        };
-        let pred = cls.classify(&obs);
-        let label = match pred.outcome {
-            Outcome::Class(c) => vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
-            Outcome::Reject => Label::Reject,
-            Outcome::None => Label::None,
-        };
-        if obs.hands.len() == 1 && vocab.label_name(label) == a.detect_on {
-            tracker.request_detection();
-        }
-        let t_rec = s.elapsed();
-        let s = Instant::now();
-        out.clear();
-        machine.step(frame.t, label, &mut out)?;
-        if frame.stalled {
-            // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once per
-            // silence; the logic itself sees frames without hands).
-            if !safety_held {
-                eprintln!("safety: no frame from the source — the vehicle holds station");
-                sink.command(frame.t, diversign_core::Command::Hold)?;
-                commands.push((frame.t.secs(), "hold".to_string()));
-                if let Some(r) = &mut rec {
-                    r.command(&json!({"t": frame.t.secs(), "command": "hold", "session": null, "safety": frame.error}))?;
-                }
-                safety_held = true;
-            }
-        } else if frame.image.is_some() {
-            safety_held = false;
-        }
-        for c in &out {
-            sink.command(c.t, c.command)?;
-            commands.push((c.t.secs(), c.command.to_string()));
-            if let Some(r) = &mut rec {
-                r.command(&json!({"t": c.t.secs(), "command": c.command.as_str(), "session": null}))?;
-            }
-        }
-        let error = pred.bbox.map(|b| {
-            let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
-            [(cx - w as f32 / 2.0) / (w as f32 / 2.0), (cy - h as f32 / 2.0) / (h as f32 / 2.0)]
-        });
-        let dt = last_t.map_or(0.0, |l: diversign_core::Timestamp| (frame.t.0 - l.0) as f32 / 1e6);
-        last_t = Some(frame.t);
-        let sp = sink.update(frame.t, error, dt)?;
-        let t_logic = s.elapsed();
-        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-        lat.hands.push(ms(t_hands));
-        lat.recognize.push(ms(t_rec));
-        lat.logic.push(ms(t_logic));
-        lat.total.push(ms(arrival.elapsed()));
-        if let (true, Some(img)) = (outputs.wanted(), &frame.image) {
-            let lines = overlay_lines(
-                frame.t.secs(),
-                vocab.label_name(label),
-                pred.decision,
-                pred.decision.map(|d| cls.classes[d.class as usize].as_str()),
-                &machine.state().view(&vocab),
-                commands.last(),
-            );
-            let hands_pts: Vec<[[f32; 3]; 21]> = hands.iter().map(|h| h.landmarks).collect();
-            // Shrink first so lines and text are drawn at the output's resolution.
-            let small = annotate::shrink(img, a.annotate_width);
-            let f = small.width as f32 / img.width as f32;
-            let bbox = pred.bbox.map(|b| b.map(|v| v * f));
-            let ann =
-                annotate::annotate(&small, &annotate::Annotation { hands: &hands_pts, bbox, lines: &lines });
-            outputs.write(&ann, frame.t)?;
-        }
-        if let Some(r) = &mut rec {
-            let d = pred.decision;
-            r.recognition(&json!({
-                "t": frame.t.secs(),
-                "label": vocab.label_name(label),
-                "distance": d.map(|d| r4(d.distance)),
-                "margin": d.map(|d| d.margin),
-                "candidate": d.map(|d| cls.classes[d.class as usize].clone()),
-                "gate_ratio": d.map(|d| r4(d.gate_ratio)),
-                "frame": frame.name,
-                "damaged": frame.image.as_ref().and(frame.error.as_deref()),
-                "width": w,
-                "height": h,
-                "hands": hands.iter().map(crate::hands::hand_json).collect::<Vec<_>>(),
-                "bbox": pred.bbox,
-                "timings_ms": {"hands": t_hands.as_secs_f64() * 1e3, "recognize": t_rec.as_secs_f64() * 1e3},
-            }))?;
-            r.state(&json!({"t": frame.t.secs(), "state": machine.state().view(&vocab), "setpoint": sp, "pose": sink.pose()}))?;
-        }
-        if n.is_multiple_of(50) {
-            // Asked each time: a video file knows its length only once its first frames are decoded.
-            let total = source.len_hint();
-            let fps = n as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            let eta = total
-                .map(|t| format!(", ETA {:.0} s", (t.saturating_sub(n)) as f64 / fps))
-                .unwrap_or_default();
-            let dropped = match source.dropped() {
-                0 => String::new(),
-                d => format!(", {d} dropped by the source (processing behind)"),
-            };
-            eprintln!(
-                "  {n}{} frames, {fps:.1} fps{eta}{dropped}",
-                total.map(|t| format!("/{t}")).unwrap_or_default()
-            );
-        }
     }
-    // Every stop leaves the vehicle holding station with neutral sticks, and the recording says
-    // why the run ended.
-    let why = match stop_signal() {
-        Some(libc::SIGINT) => "SIGINT".to_string(),
-        Some(libc::SIGTERM) => "SIGTERM".to_string(),
-        Some(s) => format!("signal {s}"),
-        None if a.max_frames.is_some_and(|m| n >= m) => "--max-frames reached".into(),
-        None => "end of the source".into(),
-    };
-    let t_end = last_t.unwrap_or_default();
-    let neutral = sink.stop(t_end, &why)?;
-    if let Some(r) = &mut rec {
-        if stop_signal().is_some() {
-            r.command(&json!({"t": t_end.secs(), "command": "hold", "session": null, "safety": format!("stopped by {why}")}))?;
-        }
-        r.end(&json!({"t": t_end.secs(), "reason": why, "frames": n, "setpoint": neutral, "commands": commands.len()}))?;
-    }
+    let why = stop_signal().map(signal_name);
+    p.finish(why.as_deref(), &mut observers)?;
+    drop(signals);
+    let commands = p.commands().to_vec();
     eprintln!(
-        "run: {n} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
+        "run: {} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
+        p.frames(),
         start.elapsed().as_secs_f64(),
-        source.dropped(),
+        p.dropped(),
         if commands.is_empty() {
             "none".to_string()
         } else {
             commands.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(" ")
         },
-        sink.describe()
+        p.describe_sink()
     );
-    eprintln!("{}", lat.report());
-    outputs.finish()?;
-    Ok((commands, lat.total.get(1..).unwrap_or(&[]).to_vec()))
+    eprintln!("{}", p.latency.report());
+    Ok((commands, p.latency.after_first()))
 }
 
-/// Where annotated frames go: a folder of JPEGs, and GStreamer writers (a video file, a live
-/// window).
-struct Outputs {
-    dir: Option<PathBuf>,
-    #[cfg(feature = "video")]
-    videos: Vec<diversign_media::video_out::VideoWriter>,
-}
-
-impl Outputs {
-    fn open(a: &RunArgs) -> Result<Outputs> {
-        let video_file = a.annotate.as_deref().filter(|p| diversign_media::is_video_path(p));
-        #[cfg(not(feature = "video"))]
-        {
-            if let Some(p) = video_file {
-                anyhow::bail!(
-                    "--annotate {}: writing video needs GStreamer: build with `--features video` (or give a folder)",
-                    p.display()
-                );
-            }
-            if a.show.is_some() {
-                anyhow::bail!("--show needs GStreamer: build with `--features video`");
-            }
-        }
-        let dir = match &a.annotate {
-            Some(d) if video_file.is_none() => {
-                crate::files::out_dir(d, a.force)?;
-                Some(d.clone())
-            }
-            _ => None,
-        };
+/// The annotator for `--annotate` (a folder of JPEGs, or a video file) and `--show` (a window).
+fn annotator(a: &RunArgs) -> Result<Annotator> {
+    let video_file = a.annotate.as_deref().filter(|p| diversign_media::is_video_path(p));
+    #[cfg(not(feature = "video"))]
+    {
         if let Some(p) = video_file {
-            crate::files::check_new(p, a.force)?;
+            anyhow::bail!(
+                "--annotate {}: writing video needs GStreamer: build with `--features video` (or give a folder)",
+                p.display()
+            );
         }
-        #[cfg(feature = "video")]
-        let videos = {
-            use diversign_media::video_out::VideoWriter;
-            let file = video_file.map(VideoWriter::file).transpose()?;
-            let show = a.show.as_deref().map(VideoWriter::display).transpose()?;
-            file.into_iter().chain(show).collect()
-        };
-        Ok(Outputs {
-            dir,
-            #[cfg(feature = "video")]
-            videos,
-        })
+        if a.show.is_some() {
+            anyhow::bail!("--show needs GStreamer: build with `--features video`");
+        }
     }
-
-    fn wanted(&self) -> bool {
-        #[cfg(feature = "video")]
-        if !self.videos.is_empty() {
-            return true;
+    let dir = match &a.annotate {
+        Some(d) if video_file.is_none() => {
+            crate::files::out_dir(d, a.force)?;
+            Some(d.clone())
         }
-        self.dir.is_some()
+        _ => None,
+    };
+    if let Some(p) = video_file {
+        crate::files::check_new(p, a.force)?;
     }
-
-    fn write(&mut self, img: &diversign_hands::image::RgbImage, t: diversign_core::Timestamp) -> Result<()> {
-        if let Some(d) = &self.dir {
-            annotate::write_jpeg(img, &d.join(annotated_file(t.secs())))?;
+    #[allow(unused_mut)]
+    let mut ann = Annotator::new(dir, a.annotate_width);
+    #[cfg(feature = "video")]
+    {
+        use diversign_media::video_out::VideoWriter;
+        if let Some(p) = video_file {
+            ann = ann.with_video(VideoWriter::file(p)?);
         }
-        #[cfg(feature = "video")]
-        for v in &mut self.videos {
-            v.push(img, t)?;
+        if let Some(s) = a.show.as_deref() {
+            ann = ann.with_video(VideoWriter::display(s)?);
         }
-        Ok(())
     }
-
-    /// Completes the video file (the window just closes).
-    fn finish(self) -> Result<()> {
-        #[cfg(feature = "video")]
-        for v in self.videos {
-            v.finish()?;
-        }
-        Ok(())
-    }
+    Ok(ann)
 }

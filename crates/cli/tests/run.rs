@@ -170,5 +170,8 @@ fn corrupt_frames_and_bad_sources() {
             fail(&["run", "--source", good.to_str().unwrap(), args[0], args[1]], "--features video");
         }
     }
-    fail(&["run", "--source", good.to_str().unwrap(), "--diver", "tallest"], "--diver \"tallest\"");
+    fail(
+        &["run", "--source", good.to_str().unwrap(), "--diver", "tallest"],
+        "invalid value 'tallest' for '--diver",
+    );
 }

@@ -6,6 +6,7 @@ mod time;
 mod vocabulary;
 
 pub mod image;
+pub mod stats;
 pub use time::{secs_to_micros, TimeError, Timestamp};
 
 /// A number as a message shows it: plain when ordinary, in exponent form when tiny or huge (a

@@ -14,6 +14,7 @@
 //!   before that `hold`.
 
 use crate::{Frame, Trial};
+use diversign_core::stats::median;
 use diversign_core::{Command, CommandEvent, Label, Timestamp, Vocabulary};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -134,15 +135,6 @@ fn ratio(n: usize, d: usize) -> Option<f64> {
 
 fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 })
 }
 
 /// Commands with `lo <= t <= hi`.

@@ -1,6 +1,7 @@
 //! Writing replay results: `commands.jsonl`, `metrics.json`, `trials.csv`, `states.jsonl`, and the
 //! condition comparison table (the paper's Table III) as CSV and Markdown.
 
+use crate::scoring::pct;
 use crate::{compute_metrics, EvalError, Metrics, RecognitionLog, ReplayResult, SessionRun, Trial};
 use diversign_core::Vocabulary;
 use diversign_interact::Condition;
@@ -87,10 +88,6 @@ pub fn write_metrics(
         .map_err(io)?;
     }
     w.flush().map_err(io)
-}
-
-fn pct(x: Option<f64>) -> String {
-    x.map(|v| format!("{:.2}%", v * 100.0)).unwrap_or_else(|| "–".into())
 }
 
 fn frac(n: usize, d: usize) -> String {

@@ -178,7 +178,7 @@ impl State {
 }
 
 /// JSON shape of a [`State`].
-#[derive(Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct StateView<'a> {
     /// Phase name.
     pub phase: &'static str,

@@ -372,7 +372,8 @@ mod tests {
     use super::*;
 
     fn real() -> Vec<u8> {
-        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../hands/tests/fixtures/sparrow/peace/0.jpg");
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../hands/tests/fixtures/sparrow/peace/0.jpg");
         std::fs::read(p).unwrap()
     }
 

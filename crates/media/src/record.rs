@@ -76,6 +76,13 @@ impl Recorder {
         Self::line(&mut self.states, v)
     }
 
+    /// An operator's marker, appended to `marks.jsonl` (created on the first one).
+    pub fn mark(&mut self, v: &Value) -> std::io::Result<()> {
+        let p = self.dir.join("marks.jsonl");
+        let mut f = OpenOptions::new().create(true).append(true).open(p)?;
+        Self::line(&mut f, v)
+    }
+
     /// How the run ended (`end.json`: time, reason, frames, the final neutral setpoint).
     pub fn end(&mut self, v: &Value) -> std::io::Result<()> {
         let mut f = open(&self.dir.join("end.json"))?;

@@ -26,6 +26,7 @@ use crate::features::{hand_feature, is_pair_shape_dim, is_shape_dim, pair_featur
 use crate::knn::{Neighbours, Table, K_MAX};
 use crate::landmarks::Observation;
 use crate::refset::CalibrateBy;
+use diversign_core::stats::quantile_f32 as quantile;
 
 /// Candidate values of k for the cross-validated choice.
 pub const K_CANDIDATES: [usize; 6] = [1, 3, 5, 7, 9, 11];
@@ -308,18 +309,6 @@ fn vote(
     let runner = (0..seen).filter(|&s| s != b).map(|s| counts[order[s] as usize]).max().unwrap_or(0);
     let (d2, row) = nearest[b]?;
     Some((bc as u16, counts[bc] - runner, d2, row))
-}
-
-/// The `q`-quantile (linear interpolation between order statistics) of `v`.
-pub fn quantile(v: &mut [f32], q: f64) -> Option<f32> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f32::total_cmp);
-    let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    let frac = (pos - lo as f64) as f32;
-    Some(v[lo] + (v[hi] - v[lo]) * frac)
 }
 
 /// Reference rows as feature tables, with each row's group, session and origin.
@@ -642,15 +631,6 @@ impl Classifier {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quantile_interpolates() {
-        let mut v = vec![4.0, 1.0, 3.0, 2.0];
-        assert_eq!(quantile(&mut v, 0.0), Some(1.0));
-        assert_eq!(quantile(&mut v, 1.0), Some(4.0));
-        assert_eq!(quantile(&mut v, 0.5), Some(2.5));
-        assert_eq!(quantile(&mut [], 0.5), None);
-    }
 
     #[test]
     fn vote_breaks_ties_by_distance() {

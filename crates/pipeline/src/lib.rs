@@ -1,0 +1,475 @@
+//! The live pipeline as a library: frames from a source → hands → recognition → interaction
+//! logic → vehicle sink, one frame per [`Pipeline::step`], with the stall safety hold, pause,
+//! latency accounting and every end of a run leaving the vehicle neutral. Each processed frame
+//! is one typed [`FrameEvent`] (the frame, its hands and recognition, the commands it caused, the
+//! logic's state, the vehicle's setpoint) handed to [`Observer`]s: the recorder
+//! ([`record::Recorder`]), the annotator ([`annotate::Annotator`]), and the console and
+//! publishers of other crates. Nothing here reads the wall clock for a decision: time is the
+//! frames' own; the clock only measures latency and paces `--pace` runs.
+
+pub mod annotate;
+pub mod latency;
+pub mod record;
+
+use diversign_core::image::RgbImage;
+use diversign_core::{Command, Label, Timestamp, Vocabulary};
+use diversign_hands::landmark::HandLandmarks;
+use diversign_hands::tracker::HandTracker;
+use diversign_interact::{Condition, Machine, Settings, StateView};
+use diversign_media::{FrameSource, SourceSpec};
+use diversign_recognize::{Decision, Hand, Observation, Outcome, Prediction, RefSet};
+use diversign_vehicle::{CommandSink, Setpoint};
+use std::time::{Duration, Instant};
+
+/// Errors of a run; each names what failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The source.
+    #[error(transparent)]
+    Media(#[from] diversign_media::MediaError),
+    /// Perception.
+    #[error(transparent)]
+    Hands(#[from] diversign_hands::HandsError),
+    /// The vehicle sink.
+    #[error(transparent)]
+    Vehicle(#[from] diversign_vehicle::mavlink::VehicleError),
+    /// The interaction logic (time going backwards).
+    #[error(transparent)]
+    Interact(#[from] diversign_interact::InteractError),
+    /// Writing an output (a recording, annotated frames).
+    #[error("{0}")]
+    Output(String),
+}
+
+/// What a run does, besides its parts (source, tracker, sink, reference set).
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// The source.
+    pub source: SourceSpec,
+    /// Clock of folders and playlists, frames per second.
+    pub fps: f64,
+    /// A live source silent this long makes the vehicle hold station.
+    pub stall_timeout: Duration,
+    /// Stop after this many frames.
+    pub max_frames: Option<usize>,
+    /// Deliver a recorded source's frames no faster than their timestamps.
+    pub pace: bool,
+    /// Interaction condition.
+    pub condition: Condition,
+    /// A gesture that, recognised on one hand, asks for palm detection at once (the first half
+    /// of a two-hand gesture).
+    pub detect_on: Option<String>,
+}
+
+/// Default clock of folders and playlists, frames per second.
+pub const DEFAULT_FPS: f64 = 10.0;
+/// Default stall timeout of live sources, seconds.
+pub const DEFAULT_STALL_S: f64 = 1.0;
+/// The gesture that asks for palm detection by default (the first half of SurfacingTop).
+pub const DEFAULT_DETECT_ON: &str = "Surfacing";
+
+impl Config {
+    /// A run of `source` with the defaults: 10 fps for stills, a 1 s stall timeout, the `full`
+    /// logic, palm detection on a single Surfacing, not paced, no frame limit.
+    pub fn new(source: SourceSpec) -> Config {
+        Config {
+            source,
+            fps: DEFAULT_FPS,
+            stall_timeout: Duration::from_secs_f64(DEFAULT_STALL_S),
+            max_frames: None,
+            pace: false,
+            condition: Condition::Full,
+            detect_on: Some(DEFAULT_DETECT_ON.to_string()),
+        }
+    }
+}
+
+/// A command the pipeline issued.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommandEvent {
+    /// When (the frame's or a deadline's time).
+    pub t: Timestamp,
+    /// What.
+    pub command: Command,
+    /// Set for a safety command (the stall hold, a stop): why.
+    pub safety: Option<String>,
+    /// False while gesture control is paused: logged, not sent to the vehicle.
+    pub sent: bool,
+}
+
+/// Stage times of one frame, milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timings {
+    /// Getting the frame from the source (decoding it).
+    pub decode: f64,
+    /// Hands (palm detection, landmarks, tracking).
+    pub hands: f64,
+    /// Recognition.
+    pub recognize: f64,
+    /// Interaction logic and the vehicle sink.
+    pub logic: f64,
+    /// Arrival → commands issued.
+    pub total: f64,
+}
+
+/// Everything about one processed frame.
+pub struct FrameEvent<'a> {
+    /// The frame's time on the source's clock.
+    pub t: Timestamp,
+    /// Index of the frame in the run (0-based).
+    pub index: usize,
+    /// Where it came from.
+    pub name: &'a str,
+    /// The image (absent when it could not be decoded: a frame without hands).
+    pub image: Option<&'a RgbImage>,
+    /// Width and height in pixels (1×1 without an image).
+    pub size: (u32, u32),
+    /// What is wrong with the frame (damaged, or why it has no image).
+    pub problem: Option<&'a str>,
+    /// The source delivered nothing within the stall timeout: this frame stands for the silence.
+    pub stalled: bool,
+    /// The hands found.
+    pub hands: &'a [HandLandmarks],
+    /// The recognizer's prediction.
+    pub prediction: Prediction,
+    /// The label handed to the logic.
+    pub label: Label,
+    /// Its name (a gesture, `REJECT`, `NONE`).
+    pub label_name: &'a str,
+    /// The class the recognizer's decision was about (accepted or not).
+    pub candidate: Option<&'a str>,
+    /// Commands issued on this frame, in order.
+    pub commands: &'a [CommandEvent],
+    /// The logic's state after the frame.
+    pub state: StateView<'a>,
+    /// The vehicle's setpoint after the frame.
+    pub setpoint: Setpoint,
+    /// The vehicle's pose, when the sink knows it (the simulator).
+    pub pose: Option<[f32; 4]>,
+    /// The diver's normalised image error (x right, y down) from the hand box.
+    pub error: Option<[f32; 2]>,
+    /// The last command of the run so far.
+    pub last_command: Option<&'a (f64, String)>,
+    /// Stage times.
+    pub timings: Timings,
+    /// Frames the source dropped so far (processing behind a live source).
+    pub dropped: u64,
+    /// Frames in the source, when it knows (a file; asked on every frame: a video file knows its
+    /// length only once its first frames are decoded).
+    pub frames_total: Option<usize>,
+    /// Whether gesture control is paused.
+    pub paused: bool,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EndEvent {
+    /// The last frame's time.
+    pub t: Timestamp,
+    /// Why: the end of the source, `--max-frames`, a signal…
+    pub reason: String,
+    /// Frames processed.
+    pub frames: usize,
+    /// The neutral setpoint the vehicle was left with.
+    pub setpoint: Setpoint,
+    /// Commands issued in the run.
+    pub commands: usize,
+}
+
+/// Something that follows a run frame by frame: a recorder, an annotator, a console, a
+/// publisher. An observer must not block: a slow consumer drops, the pipeline does not wait.
+pub trait Observer {
+    /// One processed frame.
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError>;
+    /// A command issued outside a frame (the safety hold when a signal stops the run).
+    fn command(&mut self, _c: &CommandEvent) -> Result<(), PipelineError> {
+        Ok(())
+    }
+    /// The run ended (the vehicle is neutral).
+    fn end(&mut self, _e: &EndEvent) -> Result<(), PipelineError> {
+        Ok(())
+    }
+}
+
+/// The running pipeline.
+pub struct Pipeline {
+    config: Config,
+    vocab: Vocabulary,
+    refset: RefSet,
+    machine: Machine,
+    tracker: HandTracker,
+    sink: Box<dyn CommandSink>,
+    source: Box<dyn FrameSource>,
+    hands: Vec<HandLandmarks>,
+    out: Vec<diversign_core::CommandEvent>,
+    issued: Vec<CommandEvent>,
+    commands: Vec<(f64, String)>,
+    n: usize,
+    last_t: Option<Timestamp>,
+    paced: Option<(Timestamp, Instant)>,
+    safety_held: bool,
+    paused: bool,
+    /// Stage times of every frame.
+    pub latency: latency::Latency,
+}
+
+impl Pipeline {
+    /// Opens the source and sets the logic up; the caller built the tracker (perception options)
+    /// and the sink (vehicle).
+    pub fn new(
+        config: Config,
+        vocab: Vocabulary,
+        refset: RefSet,
+        tracker: HandTracker,
+        sink: Box<dyn CommandSink>,
+    ) -> Result<Pipeline, PipelineError> {
+        let source = diversign_media::open_spec(&config.source, config.fps, config.stall_timeout)?;
+        let machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), config.condition);
+        Ok(Pipeline {
+            config,
+            vocab,
+            refset,
+            machine,
+            tracker,
+            sink,
+            source,
+            hands: Vec::new(),
+            out: Vec::new(),
+            issued: Vec::new(),
+            commands: Vec::new(),
+            n: 0,
+            last_t: None,
+            paced: None,
+            safety_held: false,
+            paused: false,
+            latency: latency::Latency::default(),
+        })
+    }
+
+    /// The tracker (backend name, pinning).
+    pub fn tracker(&self) -> &HandTracker {
+        &self.tracker
+    }
+
+    /// The sink's one-line description.
+    pub fn describe_sink(&self) -> String {
+        self.sink.describe()
+    }
+
+    /// The vocabulary.
+    pub fn vocabulary(&self) -> &Vocabulary {
+        &self.vocab
+    }
+
+    /// The reference set.
+    pub fn refset(&self) -> &RefSet {
+        &self.refset
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Commands issued so far: (seconds, name).
+    pub fn commands(&self) -> &[(f64, String)] {
+        &self.commands
+    }
+
+    /// Frames processed so far.
+    pub fn frames(&self) -> usize {
+        self.n
+    }
+
+    /// Frames in total, when the source knows.
+    pub fn len_hint(&self) -> Option<usize> {
+        self.source.len_hint()
+    }
+
+    /// Frames the source dropped.
+    pub fn dropped(&self) -> u64 {
+        self.source.dropped()
+    }
+
+    /// Pauses or resumes gesture control. Paused, the logic still runs and its commands are
+    /// logged, but the vehicle is held at neutral and sent none of them.
+    pub fn set_paused(&mut self, paused: bool) -> Result<(), PipelineError> {
+        if paused && !self.paused {
+            let t = self.last_t.unwrap_or_default();
+            self.sink.stop(t, "gesture control paused")?;
+        }
+        self.paused = paused;
+        Ok(())
+    }
+
+    /// Whether gesture control is paused.
+    pub fn paused(&self) -> bool {
+        self.paused
+    }
+
+    fn issue(&mut self, c: CommandEvent) -> Result<(), PipelineError> {
+        if c.sent {
+            self.sink.command(c.t, c.command)?;
+        }
+        self.commands.push((c.t.secs(), c.command.to_string()));
+        self.issued.push(c);
+        Ok(())
+    }
+
+    /// Processes the next frame and hands it to the observers; `false` at the end of the source.
+    pub fn step(&mut self, observers: &mut [&mut dyn Observer]) -> Result<bool, PipelineError> {
+        if self.config.max_frames.is_some_and(|m| self.n >= m) {
+            return Ok(false);
+        }
+        let s = Instant::now();
+        let Some(frame) = self.source.next_frame() else { return Ok(false) };
+        let decode = s.elapsed();
+        let index = self.n;
+        self.n += 1;
+        if self.config.pace {
+            let (t0, w0) = *self.paced.get_or_insert((frame.t, Instant::now()));
+            let due = w0 + Duration::from_micros((frame.t.0 - t0.0).max(0) as u64);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
+        let arrival = Instant::now();
+        let (w, h) = match &frame.image {
+            Some(img) => {
+                self.tracker.process_into(img, &mut self.hands)?;
+                (img.width, img.height)
+            }
+            None => {
+                self.tracker.reset();
+                self.hands.clear();
+                (1, 1)
+            }
+        };
+        let t_hands = arrival.elapsed();
+        let s = Instant::now();
+        let obs = Observation {
+            width: w,
+            height: h,
+            hands: self.hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
+        };
+        let cls = self.refset.classifier();
+        let pred = cls.classify(&obs);
+        let label = match pred.outcome {
+            Outcome::Class(c) => self.vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
+            Outcome::Reject => Label::Reject,
+            Outcome::None => Label::None,
+        };
+        if obs.hands.len() == 1 && self.config.detect_on.as_deref() == Some(self.vocab.label_name(label)) {
+            self.tracker.request_detection();
+        }
+        let t_rec = s.elapsed();
+        let s = Instant::now();
+        self.issued.clear();
+        self.out.clear();
+        self.machine.step(frame.t, label, &mut self.out)?;
+        if frame.stalled {
+            // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once
+            // per silence; the logic itself sees frames without hands).
+            if !self.safety_held {
+                let why = frame.error.clone().unwrap_or_else(|| "the source stalled".into());
+                self.issue(CommandEvent {
+                    t: frame.t,
+                    command: Command::Hold,
+                    safety: Some(why),
+                    sent: true,
+                })?;
+                self.safety_held = true;
+            }
+        } else if frame.image.is_some() {
+            self.safety_held = false;
+        }
+        let logic_out = std::mem::take(&mut self.out);
+        for c in &logic_out {
+            self.issue(CommandEvent { t: c.t, command: c.command, safety: None, sent: !self.paused })?;
+        }
+        self.out = logic_out;
+        let error = pred.bbox.map(|b| {
+            let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
+            [(cx - w as f32 / 2.0) / (w as f32 / 2.0), (cy - h as f32 / 2.0) / (h as f32 / 2.0)]
+        });
+        let dt = self.last_t.map_or(0.0, |l| (frame.t.0 - l.0) as f32 / 1e6);
+        self.last_t = Some(frame.t);
+        let setpoint = if self.paused {
+            self.sink.update(frame.t, None, dt).map(|_| Setpoint::default())?
+        } else {
+            self.sink.update(frame.t, error, dt)?
+        };
+        let t_logic = s.elapsed();
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let timings = Timings {
+            decode: ms(decode),
+            hands: ms(t_hands),
+            recognize: ms(t_rec),
+            logic: ms(t_logic),
+            total: ms(arrival.elapsed()),
+        };
+        self.latency.push(&timings);
+        let cls = self.refset.classifier();
+        let candidate = pred.decision.map(|d: Decision| cls.classes[d.class as usize].as_str());
+        let ev = FrameEvent {
+            t: frame.t,
+            index,
+            name: &frame.name,
+            image: frame.image.as_ref(),
+            size: (w, h),
+            problem: frame.error.as_deref(),
+            stalled: frame.stalled,
+            hands: &self.hands,
+            prediction: pred,
+            label,
+            label_name: self.vocab.label_name(label),
+            candidate,
+            commands: &self.issued,
+            state: self.machine.state().view(&self.vocab),
+            setpoint,
+            pose: self.sink.pose(),
+            error,
+            last_command: self.commands.last(),
+            timings,
+            dropped: self.source.dropped(),
+            frames_total: self.source.len_hint(),
+            paused: self.paused,
+        };
+        for o in observers.iter_mut() {
+            o.frame(&ev)?;
+        }
+        Ok(true)
+    }
+
+    /// Ends the run: the vehicle holds station with neutral sticks, a stop by a signal is a safety
+    /// hold in the commands, and the observers hear why. `signal`: the reason when a signal (or
+    /// the operator) stopped the run.
+    pub fn finish(
+        &mut self,
+        signal: Option<&str>,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<EndEvent, PipelineError> {
+        let reason = match signal {
+            Some(s) => s.to_string(),
+            None if self.config.max_frames.is_some_and(|m| self.n >= m) => "--max-frames reached".into(),
+            None => "end of the source".into(),
+        };
+        let t = self.last_t.unwrap_or_default();
+        let setpoint = self.sink.stop(t, &reason)?;
+        let e =
+            EndEvent { t, reason: reason.clone(), frames: self.n, setpoint, commands: self.commands.len() };
+        if signal.is_some() {
+            let c = CommandEvent {
+                t,
+                command: Command::Hold,
+                safety: Some(format!("stopped by {reason}")),
+                sent: true,
+            };
+            for o in observers.iter_mut() {
+                o.command(&c)?;
+            }
+        }
+        for o in observers.iter_mut() {
+            o.end(&e)?;
+        }
+        Ok(e)
+    }
+}
