@@ -448,13 +448,18 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
     perception.redetect_every.get_or_insert(crate::run::RUN_REDETECT_EVERY);
     let mut tracker = perception.open(false, true)?;
     tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
-    let sink = diversign_vehicle::open_sink("log:/dev/null", diversign_vehicle::Profile::default())?;
+    let sink = diversign_vehicle::open_sink(
+        &diversign_vehicle::VehicleSpec::Log(Some("/dev/null".into())),
+        diversign_vehicle::Profile::default(),
+    )?;
     let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::parse(&source)?);
     config.fps = a.fps;
     config.pace = true;
     let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
-    let (_, ours) =
-        crate::run::drive(pipeline, None, diversign_pipeline::annotate::Annotator::new(None, 960))?;
+    let (_, ours) = crate::run::drive(
+        pipeline,
+        crate::run::Outputs::annotated(diversign_pipeline::annotate::Annotator::new(None, 960)),
+    )?;
     if ours.is_empty() {
         bail!("{source}: no frames");
     }

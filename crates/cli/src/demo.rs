@@ -17,6 +17,10 @@ pub struct DemoArgs {
     /// report.html); nothing else in the folder is touched.
     #[arg(long)]
     pub force: bool,
+    /// With --serve, the photo session is played at its own pace (about 25 s) while the console
+    /// shows it.
+    #[command(flatten)]
+    pub console: crate::console::ServeArgs,
 }
 
 /// What the demo writes into its output folder.
@@ -134,8 +138,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
     };
     let mut tracker = perception.open(false, false)?;
     tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
-    let sink = diversign_vehicle::open_sink("sim", diversign_vehicle::Profile::default())?;
-    let config = diversign_pipeline::Config::new(diversign_media::SourceSpec::Playlist(playlist.clone()));
+    let sink = diversign_vehicle::open_sink(
+        &diversign_vehicle::VehicleSpec::Sim,
+        diversign_vehicle::Profile::default(),
+    )?;
+    let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::Playlist(playlist.clone()));
+    config.pace = a.console.serve.is_some();
     let recorder = diversign_pipeline::record::Recorder::create(
         &rec,
         &serde_json::json!({"source": format!("playlist:{}", playlist.display()), "fps": config.fps, "condition": "full", "vehicle": "sim", "demo": true, "backend": tracker.backend_name()}),
@@ -144,7 +152,22 @@ pub fn run(a: DemoArgs) -> Result<()> {
     crate::files::out_dir(&annotated, false)?;
     let annotator = diversign_pipeline::annotate::Annotator::new(Some(annotated.clone()), 480);
     let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
-    let (cmds, _) = crate::run::drive(pipeline, Some(recorder), annotator)?;
+    let rec_dir = Some(rec.display().to_string());
+    let console = crate::console::start(&a.console, &pipeline, "sim", rec_dir)?;
+    let starter = console.as_ref().map(|_| {
+        crate::console::RecordStarter::new(
+            a.console.record_root.clone(),
+            serde_json::json!({"demo": true, "vehicle": "sim"}),
+        )
+    });
+    let out = crate::run::Outputs {
+        recorder: Some(recorder),
+        annotator,
+        console,
+        starter,
+        linger: a.console.linger,
+    };
+    let (cmds, _) = crate::run::drive(pipeline, out)?;
     plot_run(&rec)?;
     key_frames(&annotated, &rec.join("frames-at-commands"), &cmds)?;
     println!("\ncommands:");

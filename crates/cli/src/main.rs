@@ -2,6 +2,7 @@
 
 mod analyze;
 mod bench;
+mod console;
 mod demo;
 mod demo_input;
 mod enroll;
@@ -57,6 +58,8 @@ enum Cmd {
     Bench(BenchCmd),
     /// Guided enrollment: capture each gesture of a diver and write a personal reference set.
     Enroll(enroll::EnrollArgs),
+    /// Browse recordings and reports in the browser, offline.
+    Serve(console::ServeDirArgs),
     /// Build, edit, inspect and evaluate reference sets.
     #[command(subcommand)]
     Refset(refset::RefsetCmd),
@@ -112,6 +115,7 @@ fn main() {
         Cmd::Report(a) => analyze::report_cmd(a),
         Cmd::Refset(c) => refset::run(c),
         Cmd::Enroll(a) => enroll::enroll(a),
+        Cmd::Serve(a) => console::serve_dir(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", bounded(&format!("{e:#}")));

@@ -1,16 +1,18 @@
 //! `diversign run`: frames → hands → recognition → interaction logic → vehicle sink, recorded.
 
+use crate::console::{RecordStarter, ServeArgs};
 use crate::hands::PerceptionArgs;
 use crate::refset::load_refset;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
+use diversign_console::live::LiveConsole;
 use diversign_core::Vocabulary;
 use diversign_interact::Condition;
 use diversign_media::SourceSpec;
 use diversign_pipeline::annotate::Annotator;
 use diversign_pipeline::record::Recorder;
 use diversign_pipeline::{Config, FrameEvent, Observer, Pipeline, PipelineError};
-use diversign_vehicle::{open_sink, Profile};
+use diversign_vehicle::{open_sink, Profile, VehicleSpec};
 use serde_json::json;
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::PathBuf;
@@ -49,7 +51,7 @@ pub struct RunArgs {
     pub condition: Condition,
     /// Vehicle sink: sim, log, log:FILE or mavlink:CONNECTION.
     #[arg(long, default_value = "sim")]
-    pub vehicle: String,
+    pub vehicle: VehicleSpec,
     /// Record the session into this folder (recognitions, commands, states, config).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -80,6 +82,8 @@ pub struct RunArgs {
     pub diver: Diver,
     #[command(flatten)]
     pub perception: PerceptionArgs,
+    #[command(flatten)]
+    pub console: ServeArgs,
 }
 
 /// Which hands are the diver's.
@@ -224,8 +228,29 @@ pub fn run(a: RunArgs) -> Result<Commands> {
     Ok(run_measured(a)?.0)
 }
 
-/// The run's parts from its flags: the pipeline, the recorder, the annotator.
-fn build(a: &RunArgs) -> Result<(Pipeline, Option<Recorder>, Annotator)> {
+/// What a run writes and serves besides driving the vehicle.
+pub struct Outputs {
+    /// The recording (`--record`, or started from the console).
+    pub recorder: Option<Recorder>,
+    /// Annotated frames, video files, the live window.
+    pub annotator: Annotator,
+    /// The live console (`--serve`).
+    pub console: Option<LiveConsole>,
+    /// Starts recordings asked for from the console.
+    pub starter: Option<RecordStarter>,
+    /// Seconds the console keeps serving after the run.
+    pub linger: f64,
+}
+
+impl Outputs {
+    /// Only annotated frames (or nothing), no recording, no console.
+    pub fn annotated(annotator: Annotator) -> Outputs {
+        Outputs { recorder: None, annotator, console: None, starter: None, linger: 0.0 }
+    }
+}
+
+/// The run's parts from its flags: the pipeline and what it writes and serves.
+fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
     let vocab = match &a.vocabulary {
         Some(p) => Vocabulary::load(p)?,
         None => Vocabulary::default_set(),
@@ -243,6 +268,9 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Option<Recorder>, Annotator)> {
             crate::files::shorten(&a.detect_on)
         );
     }
+    if let Some(t) = &a.console.token {
+        diversign_console::live::check_token(t)?;
+    }
     let spec = SourceSpec::parse(&a.source)?;
     let mut tracker = a.perception.open(false, a.pace || spec.is_live())?;
     tracker.set_selection(a.diver.selection());
@@ -257,31 +285,32 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Option<Recorder>, Annotator)> {
         detect_on: (a.detect_on != "none").then(|| a.detect_on.clone()),
     };
     let annotator = annotator(a)?;
-    let rec = match &a.record {
-        Some(d) => Some(Recorder::create(
-            d,
-            &json!({"source": a.source, "fps": a.fps, "condition": a.condition.as_str(), "vehicle": a.vehicle,
-                    "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
-                    "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver.as_str()}),
-            Box::new(crate::hands::hand_json),
-        )?),
+    let record_config = json!({"source": a.source, "fps": a.fps, "condition": a.condition.as_str(), "vehicle": a.vehicle.to_string(),
+            "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
+            "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver.as_str(),
+            "annotate": a.annotate, "name": a.console.name});
+    let recorder = match &a.record {
+        Some(d) => Some(Recorder::create(d, &record_config, Box::new(crate::hands::hand_json))?),
         None => None,
     };
     let p = Pipeline::new(config, vocab, refset, tracker, sink)?;
-    Ok((p, rec, annotator))
+    let recording = recorder.as_ref().map(|r| r.dir().display().to_string());
+    let console = crate::console::start(&a.console, &p, &a.vehicle.to_string(), recording)?;
+    let starter = console.as_ref().map(|_| RecordStarter::new(a.console.record_root.clone(), record_config));
+    Ok((p, Outputs { recorder, annotator, console, starter, linger: a.console.linger }))
 }
 
 /// Runs `diversign run`; returns the commands issued and every frame's arrival → command time
 /// in milliseconds (the first frame, with the models' warm-up, left out).
 pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
     a.perception.redetect_every.get_or_insert(RUN_REDETECT_EVERY);
-    let (p, rec, ann) = build(&a)?;
-    drive(p, rec, ann)
+    let (p, out) = build(&a)?;
+    drive(p, out)
 }
 
 /// Drives a built pipeline to its end with the run's observers (progress, annotator, recorder),
 /// stopping cleanly on SIGINT/SIGTERM; prints the header, the summary and the latency table.
-pub fn drive(mut p: Pipeline, mut rec: Option<Recorder>, mut ann: Annotator) -> Result<(Commands, Vec<f64>)> {
+pub fn drive(mut p: Pipeline, mut out: Outputs) -> Result<(Commands, Vec<f64>)> {
     let pinned = p.tracker().pinned().map(|p| format!(" ({p})")).unwrap_or_default();
     eprintln!(
         "run: {} → {} backend{pinned} → {} → {}",
@@ -294,22 +323,28 @@ pub fn drive(mut p: Pipeline, mut rec: Option<Recorder>, mut ann: Annotator) -> 
     let mut progress = Progress { start };
     STOPPED_BY.store(0, Ordering::SeqCst);
     let signals = Signals::install()?;
-    let mut observers: Vec<&mut dyn Observer> = vec![&mut progress, &mut ann];
-    if let Some(r) = rec.as_mut() {
-        observers.push(r);
-    }
     loop {
         if let Some(sig) = signals.caught() {
             eprintln!("run: stopped by a signal after {} frames; finishing the outputs", p.frames());
             STOPPED_BY.store(sig, Ordering::SeqCst);
             break;
         }
-        if !p.step(&mut observers)? {
+        if let (Some(c), Some(st)) = (&out.console, &out.starter) {
+            crate::console::apply(c, &mut p, &mut out.recorder, st)?;
+        }
+        if !p.step(&mut observers(&mut progress, &mut out))? {
             break;
         }
     }
     let why = stop_signal().map(signal_name);
-    p.finish(why.as_deref(), &mut observers)?;
+    p.finish(why.as_deref(), &mut observers(&mut progress, &mut out))?;
+    if out.console.is_some() && out.linger > 0.0 && why.is_none() {
+        eprintln!("console: the run ended; serving its final state for {} s (Ctrl-C ends)", out.linger);
+        let until = Instant::now() + std::time::Duration::from_secs_f64(out.linger);
+        while Instant::now() < until && signals.caught().is_none() {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
     drop(signals);
     let commands = p.commands().to_vec();
     eprintln!(
@@ -326,6 +361,18 @@ pub fn drive(mut p: Pipeline, mut rec: Option<Recorder>, mut ann: Annotator) -> 
     );
     eprintln!("{}", p.latency.report());
     Ok((commands, p.latency.after_first()))
+}
+
+/// The observers of one step: progress, annotator, recorder, console.
+fn observers<'a>(progress: &'a mut Progress, out: &'a mut Outputs) -> Vec<&'a mut dyn Observer> {
+    let mut v: Vec<&mut dyn Observer> = vec![progress, &mut out.annotator];
+    if let Some(r) = out.recorder.as_mut() {
+        v.push(r);
+    }
+    if let Some(c) = out.console.as_mut() {
+        v.push(c);
+    }
+    v
 }
 
 /// The annotator for `--annotate` (a folder of JPEGs, or a video file) and `--show` (a window).

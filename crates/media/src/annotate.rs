@@ -211,10 +211,17 @@ pub fn shrink(img: &RgbImage, max_width: u32) -> RgbImage {
 /// Writes `img` as a JPEG (quality 85).
 pub fn write_jpeg(img: &RgbImage, path: &Path) -> Result<(), AnnotateError> {
     let err = |msg: String| AnnotateError { path: path.display().to_string(), msg };
-    let f = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
-    let mut enc = image::codecs::jpeg::JpegEncoder::new_with_quality(std::io::BufWriter::new(f), 85);
+    let bytes = encode_jpeg(img, 85).map_err(err)?;
+    std::fs::write(path, bytes).map_err(|e| err(e.to_string()))
+}
+
+/// `img` as JPEG bytes of `quality` (1–100).
+pub fn encode_jpeg(img: &RgbImage, quality: u8) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(img.data.len() / 8);
+    let mut enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality.clamp(1, 100));
     enc.encode(&img.data, img.width, img.height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| err(e.to_string()))
+        .map_err(|e| e.to_string())?;
+    Ok(out)
 }
 
 #[cfg(test)]

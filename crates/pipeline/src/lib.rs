@@ -18,7 +18,7 @@ use diversign_hands::tracker::HandTracker;
 use diversign_interact::{Condition, Machine, Settings, StateView};
 use diversign_media::{FrameSource, SourceSpec};
 use diversign_recognize::{Decision, Hand, Observation, Outcome, Prediction, RefSet};
-use diversign_vehicle::{CommandSink, Setpoint};
+use diversign_vehicle::{CommandSink, Setpoint, VehicleStatus};
 use std::time::{Duration, Instant};
 
 /// Errors of a run; each names what failed.
@@ -146,6 +146,8 @@ pub struct FrameEvent<'a> {
     pub setpoint: Setpoint,
     /// The vehicle's pose, when the sink knows it (the simulator).
     pub pose: Option<[f32; 4]>,
+    /// The vehicle's status (mode; a real vehicle's armed state, link, sticks).
+    pub vehicle: VehicleStatus,
     /// The diver's normalised image error (x right, y down) from the hand box.
     pub error: Option<[f32; 2]>,
     /// The last command of the run so far.
@@ -209,6 +211,8 @@ pub struct Pipeline {
     paced: Option<(Timestamp, Instant)>,
     safety_held: bool,
     paused: bool,
+    setpoint: Setpoint,
+    settings: Settings,
     /// Stage times of every frame.
     pub latency: latency::Latency,
 }
@@ -224,7 +228,8 @@ impl Pipeline {
         sink: Box<dyn CommandSink>,
     ) -> Result<Pipeline, PipelineError> {
         let source = diversign_media::open_spec(&config.source, config.fps, config.stall_timeout)?;
-        let machine = Machine::new(&vocab, &Settings::from_vocabulary(&vocab), config.condition);
+        let settings = Settings::from_vocabulary(&vocab);
+        let machine = Machine::new(&vocab, &settings, config.condition);
         Ok(Pipeline {
             config,
             vocab,
@@ -242,6 +247,8 @@ impl Pipeline {
             paced: None,
             safety_held: false,
             paused: false,
+            setpoint: Setpoint::default(),
+            settings,
             latency: latency::Latency::default(),
         })
     }
@@ -305,6 +312,21 @@ impl Pipeline {
     /// Whether gesture control is paused.
     pub fn paused(&self) -> bool {
         self.paused
+    }
+
+    /// The last frame's time (zero before the first frame).
+    pub fn last_time(&self) -> Timestamp {
+        self.last_t.unwrap_or_default()
+    }
+
+    /// The setpoint in force after the last frame.
+    pub fn setpoint(&self) -> Setpoint {
+        self.setpoint
+    }
+
+    /// The logic's settings (its windows and confirmation times).
+    pub fn settings(&self) -> &Settings {
+        &self.settings
     }
 
     fn issue(&mut self, c: CommandEvent) -> Result<(), PipelineError> {
@@ -397,6 +419,7 @@ impl Pipeline {
         } else {
             self.sink.update(frame.t, error, dt)?
         };
+        self.setpoint = setpoint;
         let t_logic = s.elapsed();
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         let timings = Timings {
@@ -426,6 +449,7 @@ impl Pipeline {
             state: self.machine.state().view(&self.vocab),
             setpoint,
             pose: self.sink.pose(),
+            vehicle: self.sink.status(),
             error,
             last_command: self.commands.last(),
             timings,
@@ -454,6 +478,7 @@ impl Pipeline {
         };
         let t = self.last_t.unwrap_or_default();
         let setpoint = self.sink.stop(t, &reason)?;
+        self.setpoint = setpoint;
         let e =
             EndEvent { t, reason: reason.clone(), frames: self.n, setpoint, commands: self.commands.len() };
         if signal.is_some() {

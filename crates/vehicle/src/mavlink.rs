@@ -55,6 +55,13 @@ pub fn ardusub_mode(name: &str) -> Option<u32> {
     })
 }
 
+/// The name of an ArduSub flight-mode number (`MODE_n` for one not listed).
+pub fn ardusub_mode_name(n: u32) -> String {
+    const NAMES: [&str; 9] =
+        ["STABILIZE", "ACRO", "ALT_HOLD", "AUTO", "GUIDED", "CIRCLE", "SURFACE", "POSHOLD", "MANUAL"];
+    NAMES.iter().find(|m| ardusub_mode(m) == Some(n)).map_or_else(|| format!("MODE_{n}"), |m| m.to_string())
+}
+
 /// Link settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MavlinkConfig {
@@ -129,7 +136,7 @@ pub struct MavlinkVehicle {
     sender: Option<JoinHandle<()>>,
 }
 
-fn valid_address(a: &str) -> bool {
+pub(crate) fn valid_address(a: &str) -> bool {
     let Some((kind, rest)) = a.split_once(':') else { return false };
     match kind {
         "udpin" | "udpout" | "udpbcast" | "tcpin" | "tcpout" => {

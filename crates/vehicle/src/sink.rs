@@ -5,7 +5,85 @@ use crate::mavlink::{MavlinkConfig, MavlinkVehicle, VehicleError};
 use crate::pilot::{Pilot, Profile, Setpoint};
 use crate::sim::{Diver, SimConfig, Simulator};
 use diversign_core::{Command, Timestamp};
+use serde::Serialize;
 use std::io::Write;
+use std::path::PathBuf;
+
+/// Which sink a run drives, parsed once from `--vehicle`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum VehicleSpec {
+    /// The simulator.
+    Sim,
+    /// JSONL of commands and setpoints, to stdout (`None`) or appended to a file.
+    Log(Option<PathBuf>),
+    /// ArduSub over MAVLink (`udpout:HOST:PORT`, …).
+    Mavlink(String),
+}
+
+impl std::str::FromStr for VehicleSpec {
+    type Err = VehicleError;
+
+    /// `sim`, `log`, `log:FILE` or `mavlink:CONNECTION` (the connection checked here).
+    fn from_str(spec: &str) -> Result<VehicleSpec, VehicleError> {
+        match spec.split_once(':') {
+            None if spec == "sim" => Ok(VehicleSpec::Sim),
+            None if spec == "log" => Ok(VehicleSpec::Log(None)),
+            Some(("log", file)) if !file.is_empty() => Ok(VehicleSpec::Log(Some(PathBuf::from(file)))),
+            Some(("mavlink", conn)) if crate::mavlink::valid_address(conn) => {
+                Ok(VehicleSpec::Mavlink(conn.to_string()))
+            }
+            Some(("mavlink", conn)) => Err(VehicleError::Address(shorten(conn))),
+            _ => Err(VehicleError::Sink(format!("{:?}", shorten(spec)))),
+        }
+    }
+}
+
+impl std::fmt::Display for VehicleSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            VehicleSpec::Sim => write!(f, "sim"),
+            VehicleSpec::Log(None) => write!(f, "log"),
+            VehicleSpec::Log(Some(p)) => write!(f, "log:{}", p.display()),
+            VehicleSpec::Mavlink(c) => write!(f, "mavlink:{c}"),
+        }
+    }
+}
+
+fn shorten(s: &str) -> String {
+    let shown: String = s.chars().take(80).collect();
+    if s.chars().count() > 80 {
+        format!("{shown}…")
+    } else {
+        shown
+    }
+}
+
+/// What a sink can say about the vehicle, for a console or a publisher.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct VehicleStatus {
+    /// `sim`, `log` or `mavlink`.
+    pub kind: &'static str,
+    /// The flight mode diversign asks for (`ALT_HOLD`, `POSHOLD`, `SURFACE`).
+    pub mode: &'static str,
+    /// MAVLink: the vehicle was heard within the link timeout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heard: Option<bool>,
+    /// MAVLink: it reports itself armed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub armed: Option<bool>,
+    /// MAVLink: the mode it reports.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reported_mode: Option<String>,
+    /// MAVLink: the last MANUAL_CONTROL sticks sent `[x, y, z, r]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sticks: Option<[i16; 4]>,
+    /// MAVLink: battery voltage, V.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub battery_v: Option<f32>,
+    /// MAVLink: why motion is refused right now.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refused: Option<String>,
+}
 
 /// Where commands go.
 pub trait CommandSink: Send {
@@ -20,6 +98,8 @@ pub trait CommandSink: Send {
     fn pose(&self) -> Option<[f32; 4]> {
         None
     }
+    /// The vehicle's status (mode asked for, and what a real vehicle reports).
+    fn status(&self) -> VehicleStatus;
     /// The run ends at `t` (`why`: a signal, the end of the source…): the vehicle holds station
     /// with neutral sticks. Returns that setpoint.
     fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
@@ -68,6 +148,10 @@ impl CommandSink for LogSink {
         format!("log sink, {:?}", self.pilot.activity())
     }
 
+    fn status(&self) -> VehicleStatus {
+        VehicleStatus { kind: "log", mode: self.pilot.mode(), ..VehicleStatus::default() }
+    }
+
     fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
         self.pilot.command(t, Command::Hold);
         let sp = self.pilot.setpoint(t, None, 0.0);
@@ -112,6 +196,10 @@ impl CommandSink for SimSink {
         Some([s.x, s.y, s.depth, s.yaw])
     }
 
+    fn status(&self) -> VehicleStatus {
+        VehicleStatus { kind: "sim", mode: self.pilot.mode(), ..VehicleStatus::default() }
+    }
+
     fn describe(&self) -> String {
         let s = self.sim.state;
         format!(
@@ -153,31 +241,40 @@ impl CommandSink for MavlinkSink {
             s.refused.map(|r| format!(" — {r}")).unwrap_or_default()
         )
     }
+
+    fn status(&self) -> VehicleStatus {
+        let s = self.link.status();
+        VehicleStatus {
+            kind: "mavlink",
+            mode: self.pilot.mode(),
+            heard: Some(s.heard),
+            armed: Some(s.armed),
+            reported_mode: s.mode.map(crate::mavlink::ardusub_mode_name),
+            sticks: Some(s.last_sticks),
+            battery_v: s.battery.map(|b| b.0),
+            refused: s.refused,
+        }
+    }
 }
 
-/// Opens a sink from its spec: `log` (stdout), `log:FILE`, `sim`, or `mavlink:CONNECTION`.
-pub fn open_sink(spec: &str, profile: Profile) -> Result<Box<dyn CommandSink>, VehicleError> {
-    match spec.split_once(':') {
-        None if spec == "log" => Ok(Box::new(LogSink::new(Box::new(std::io::stdout()), profile))),
-        None if spec == "sim" => Ok(Box::new(SimSink::new(profile, SimConfig::default()))),
-        Some(("log", file)) => {
+/// Opens the sink `spec` names.
+pub fn open_sink(spec: &VehicleSpec, profile: Profile) -> Result<Box<dyn CommandSink>, VehicleError> {
+    Ok(match spec {
+        VehicleSpec::Log(None) => Box::new(LogSink::new(Box::new(std::io::stdout()), profile)),
+        VehicleSpec::Sim => Box::new(SimSink::new(profile, SimConfig::default())),
+        VehicleSpec::Log(Some(file)) => {
             let f = std::fs::OpenOptions::new()
                 .create(true)
                 .append(true)
                 .open(file)
                 .map_err(|err| VehicleError::Connect { address: spec.to_string(), err })?;
-            Ok(Box::new(LogSink::new(Box::new(f), profile)))
+            Box::new(LogSink::new(Box::new(f), profile))
         }
-        Some(("mavlink", conn)) => Ok(Box::new(MavlinkSink {
+        VehicleSpec::Mavlink(conn) => Box::new(MavlinkSink {
             pilot: Pilot::new(profile),
             link: MavlinkVehicle::connect(conn, MavlinkConfig::default())?,
-        })),
-        _ => {
-            let shown: String = spec.chars().take(80).collect();
-            let more = if spec.chars().count() > 80 { "…" } else { "" };
-            Err(VehicleError::Sink(format!("{shown:?}{more}")))
-        }
-    }
+        }),
+    })
 }
 
 #[cfg(test)]
@@ -189,18 +286,25 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("diversign-sink-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("cmds.jsonl");
-        let mut log = open_sink(&format!("log:{}", f.display()), Profile::default()).unwrap();
+        let spec = |s: &str| s.parse::<VehicleSpec>().unwrap();
+        let mut log = open_sink(&spec(&format!("log:{}", f.display())), Profile::default()).unwrap();
         log.command(Timestamp(0), Command::Descend).unwrap();
         assert!(log.update(Timestamp(100_000), None, 0.1).unwrap().heave < 0.0);
         let text = std::fs::read_to_string(&f).unwrap();
         assert!(text.lines().next().unwrap().contains(r#""command":"descend""#), "{text}");
-        let mut sim = open_sink("sim", Profile::default()).unwrap();
+        let mut sim = open_sink(&spec("sim"), Profile::default()).unwrap();
         sim.command(Timestamp(0), Command::Ascend).unwrap();
         for k in 1..40 {
             sim.update(Timestamp(k * 100_000), None, 0.1).unwrap();
         }
         assert!(sim.describe().starts_with("simulator: depth 4."), "{}", sim.describe());
-        assert!(open_sink("radio", Profile::default()).is_err());
-        assert!(open_sink("mavlink:nonsense", Profile::default()).is_err());
+        assert_eq!(spec("sim").to_string(), "sim");
+        assert_eq!(
+            spec("mavlink:udpout:127.0.0.1:14550"),
+            VehicleSpec::Mavlink("udpout:127.0.0.1:14550".into())
+        );
+        for bad in ["radio", "log:", "mavlink:nonsense", ""] {
+            assert!(bad.parse::<VehicleSpec>().is_err(), "{bad}");
+        }
     }
 }

@@ -73,3 +73,107 @@ pub fn record(source: &Path, rec: &Path) -> Vec<serde_json::Value> {
     ok(&["run", "--source", source.to_str().unwrap(), "--vehicle", "log", "--record", rec.to_str().unwrap()]);
     lines(&rec.join("recognitions.jsonl"))
 }
+
+/// One HTTP request to a console on `addr` (`HOST:PORT`); returns the status and the body.
+pub fn http(addr: &str, method: &str, path: &str, headers: &[(&str, &str)], body: &str) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(20))).unwrap();
+    let mut req = format!("{method} {path} HTTP/1.1\r\nContent-Length: {}\r\n", body.len());
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        req.push_str(&format!("Host: {addr}\r\n"));
+    }
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    s.write_all(req.as_bytes()).unwrap();
+    s.write_all(body.as_bytes()).unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).unwrap();
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = text.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    (status, body)
+}
+
+/// GET `path` as JSON.
+pub fn get_json(addr: &str, path: &str) -> serde_json::Value {
+    let (st, body) = http(addr, "GET", path, &[], "");
+    assert_eq!(st, 200, "GET {path}: {body}");
+    serde_json::from_str(&body).unwrap()
+}
+
+/// A running `diversign` child: its stderr is collected by a thread; killed when dropped.
+pub struct Child {
+    /// The process.
+    pub child: std::process::Child,
+    /// Its stderr so far.
+    pub stderr: std::sync::Arc<std::sync::Mutex<String>>,
+}
+
+impl Child {
+    /// Starts `diversign args`.
+    pub fn spawn(args: &[&str]) -> Child {
+        use std::io::BufRead;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_diversign"))
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let err = child.stderr.take().unwrap();
+        let stderr = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let s2 = stderr.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let mut s = s2.lock().unwrap();
+                s.push_str(&line);
+                s.push('\n');
+            }
+        });
+        Child { child, stderr }
+    }
+
+    /// Waits (at most `secs`) for a stderr line containing `needle`; returns the line.
+    pub fn wait_line(&self, needle: &str, secs: u64) -> String {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        while std::time::Instant::now() < until {
+            if let Some(l) = self.stderr.lock().unwrap().lines().find(|l| l.contains(needle)) {
+                return l.to_string();
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        panic!("no {needle:?} on stderr within {secs} s: {}", self.stderr.lock().unwrap());
+    }
+
+    /// The console's `HOST:PORT`, from its `console: http://HOST:PORT/` line.
+    pub fn console_addr(&self) -> String {
+        let l = self.wait_line("console: http://", 120);
+        l.split("http://").nth(1).unwrap().split('/').next().unwrap().to_string()
+    }
+
+    /// Waits (at most `secs`) for the exit; returns its status and the whole stderr.
+    pub fn wait(&mut self, secs: u64) -> (std::process::ExitStatus, String) {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                return (st, self.stderr.lock().unwrap().clone());
+            }
+            assert!(
+                std::time::Instant::now() < until,
+                "still running after {secs} s: {}",
+                self.stderr.lock().unwrap()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -1,0 +1,244 @@
+//! The console's flags (`run --serve`, `demo --serve`), the controls a run applies between frames
+//! (pause, recording started and stopped, markers), and `diversign serve DIR`.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use diversign_console::live::{Control, ControlRequest, LiveConsole, LiveOptions, RunInfo, Windows};
+use diversign_pipeline::record::Recorder;
+use diversign_pipeline::{EndEvent, Pipeline};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+/// The console's flags.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ServeArgs {
+    /// Serve the live console (annotated video, recognition, the logic's phase and countdowns,
+    /// commands, vehicle, controls) and its JSON interface on ADDR (`PORT`, `HOST:PORT`; default
+    /// 127.0.0.1:8080). Any address but loopback needs --token.
+    #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8080", value_name = "ADDR")]
+    pub serve: Option<String>,
+    /// The token every control request must carry (`Authorization: Bearer TOKEN`); 8 to 256
+    /// visible ASCII characters. Without it the console's controls are open to this machine only.
+    #[arg(long, value_name = "TOKEN")]
+    pub token: Option<String>,
+    /// Where recordings started from the console go: a new folder rec-001, rec-002, … inside.
+    #[arg(long, default_value = "recordings", value_name = "DIR")]
+    pub record_root: PathBuf,
+    /// Keep the console serving this many seconds after the run ends (its final state stays
+    /// readable; Ctrl-C ends it sooner).
+    #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+    pub linger: f64,
+    /// This vehicle's name (shown by the console).
+    #[arg(long, default_value = "rov")]
+    pub name: String,
+}
+
+/// Starts recordings from the console: each in a new folder under the root, with the run's
+/// configuration.
+pub struct RecordStarter {
+    root: PathBuf,
+    config: Value,
+}
+
+impl RecordStarter {
+    /// Recordings into new folders under `root`, each with `config`.
+    pub fn new(root: PathBuf, config: Value) -> RecordStarter {
+        RecordStarter { root, config }
+    }
+
+    /// A new recording in the first free `rec-NNN` under the root, started at `t` seconds.
+    pub fn start(&self, t: f64) -> Result<Recorder> {
+        std::fs::create_dir_all(&self.root).with_context(|| format!("creating {}", self.root.display()))?;
+        for k in 1..10_000 {
+            let dir = self.root.join(format!("rec-{k:03}"));
+            // A folder that exists (ours from before, or the user's) is never touched.
+            match std::fs::create_dir(&dir) {
+                Ok(()) => {
+                    let mut cfg = self.config.clone();
+                    if let Value::Object(m) = &mut cfg {
+                        m.insert("started_at_s".into(), json!(t));
+                        m.insert("started_by".into(), json!("console"));
+                    }
+                    return Ok(Recorder::create(&dir, &cfg, Box::new(crate::hands::hand_json))?);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+            }
+        }
+        anyhow::bail!("{}: no free rec-NNN folder left", self.root.display())
+    }
+}
+
+/// Starts the live console for a pipeline when `--serve` was given.
+pub fn start(
+    a: &ServeArgs,
+    p: &Pipeline,
+    vehicle: &str,
+    recording: Option<String>,
+) -> Result<Option<LiveConsole>> {
+    let Some(addr) = &a.serve else { return Ok(None) };
+    if !(a.linger.is_finite() && (0.0..=86_400.0).contains(&a.linger)) {
+        anyhow::bail!("--linger {}: expected seconds in [0, 86400]", diversign_core::fmt_num(a.linger));
+    }
+    let addr = diversign_console::http::resolve(addr)?;
+    let vocab = p.vocabulary();
+    let s = p.settings();
+    let windows = Windows {
+        authorisation_s: s.auth_window_us as f64 / 1e6,
+        tracking_s: s.track_persistence_us as f64 / 1e6,
+        confirm_s: vocab
+            .gestures()
+            .iter()
+            .zip(&s.confirm_us)
+            .map(|(g, c)| (g.name.clone(), *c as f64 / 1e6))
+            .collect(),
+    };
+    let info = RunInfo {
+        source: p.config().source.to_string(),
+        vehicle: vehicle.to_string(),
+        condition: p.config().condition.to_string(),
+        backend: p.tracker().backend_name().to_string(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        name: a.name.clone(),
+    };
+    let opts = LiveOptions { token: a.token.clone(), video_width: 640, info, windows, recording };
+    let c = LiveConsole::start(addr, opts)?;
+    let bound = c.addr().unwrap_or(addr);
+    let shown = if bound.ip().is_unspecified() {
+        format!("port {} on every interface of this machine", bound.port())
+    } else {
+        format!("http://{bound}/")
+    };
+    eprintln!(
+        "console: {shown}{}",
+        if a.token.is_some() { " (controls need the token)" } else { " (controls open to this machine)" }
+    );
+    Ok(Some(c))
+}
+
+/// Applies the console's controls between frames and answers each.
+pub fn apply(
+    console: &LiveConsole,
+    p: &mut Pipeline,
+    rec: &mut Option<Recorder>,
+    starter: &RecordStarter,
+) -> Result<()> {
+    for req in console.take_controls() {
+        let r = apply_one(console, p, rec, starter, &req);
+        let t = p.last_time().secs();
+        req.answer(r.map(|done| json!({ "done": done, "t": t })).map_err(|e| format!("{e:#}")));
+    }
+    Ok(())
+}
+
+fn apply_one(
+    console: &LiveConsole,
+    p: &mut Pipeline,
+    rec: &mut Option<Recorder>,
+    starter: &RecordStarter,
+    req: &ControlRequest,
+) -> Result<Vec<String>> {
+    let mut done = Vec::new();
+    let t = p.last_time().secs();
+    for c in &req.controls {
+        match c {
+            Control::Pause(b) => {
+                p.set_paused(*b)?;
+                console.set_paused(*b);
+                eprintln!(
+                    "console: gesture control {} at {t:.2} s",
+                    if *b { "paused (vehicle neutral)" } else { "resumed" }
+                );
+                done.push(
+                    if *b {
+                        "gesture control paused: the vehicle is neutral"
+                    } else {
+                        "gesture control resumed"
+                    }
+                    .into(),
+                );
+            }
+            Control::Record(true) => match rec {
+                Some(r) => done.push(format!("already recording into {}", r.dir().display())),
+                None => {
+                    let r = starter.start(t)?;
+                    let dir = r.dir().display().to_string();
+                    eprintln!("console: recording into {dir} from {t:.2} s");
+                    console.set_recording(true, Some(dir.clone()));
+                    done.push(format!("recording into {dir}"));
+                    *rec = Some(r);
+                }
+            },
+            Control::Record(false) => match rec.take() {
+                Some(mut r) => {
+                    let e = EndEvent {
+                        t: p.last_time(),
+                        reason: "recording stopped from the console".into(),
+                        frames: p.frames(),
+                        setpoint: p.setpoint(),
+                        commands: p.commands().len(),
+                    };
+                    diversign_pipeline::Observer::end(&mut r, &e)?;
+                    let dir = r.dir().display().to_string();
+                    eprintln!("console: recording into {dir} stopped at {t:.2} s");
+                    console.set_recording(false, None);
+                    done.push(format!("recording stopped ({dir})"));
+                }
+                None => done.push("not recording".into()),
+            },
+            Control::Mark(text) => match rec {
+                Some(r) => {
+                    r.mark(t, text)?;
+                    console.marked(text, t);
+                    done.push(format!("marker at {t:.2} s"));
+                }
+                None => anyhow::bail!("not recording: start a recording to write a marker"),
+            },
+        }
+    }
+    Ok(done)
+}
+
+/// Arguments of `diversign serve`.
+#[derive(Args, Debug)]
+pub struct ServeDirArgs {
+    /// The folder of recordings and reports (for example the demo's output, out/demo).
+    pub dir: PathBuf,
+    /// Address to serve on (`PORT` or `HOST:PORT`).
+    #[arg(long, default_value = "127.0.0.1:8090")]
+    pub addr: String,
+    /// Serve beyond this machine (any address but loopback): anyone who can reach it can read
+    /// the recordings.
+    #[arg(long)]
+    pub public: bool,
+}
+
+/// Runs `diversign serve DIR` until interrupted.
+pub fn serve_dir(a: ServeDirArgs) -> Result<()> {
+    let addr = diversign_console::http::resolve(&a.addr)?;
+    if !addr.ip().is_loopback() && !a.public {
+        anyhow::bail!(
+            "--addr {addr}: serving recordings beyond this machine lets anyone who can reach it read them; add --public to do so"
+        );
+    }
+    let b = diversign_console::offline::Browser::new(&a.dir)?;
+    let (sessions, reports) = b.scan();
+    let server = b.serve(addr)?;
+    eprintln!(
+        "serve: {} — {} recording(s), {} report(s) at http://{}/ (Ctrl-C stops)",
+        a.dir.display(),
+        sessions.len(),
+        reports.len(),
+        server.addr()
+    );
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))?;
+    }
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    drop(server);
+    eprintln!("serve: stopped");
+    Ok(())
+}

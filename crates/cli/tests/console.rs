@@ -1,0 +1,422 @@
+//! The live console through the binary: `run --serve` during paced runs of the bundled demo
+//! session (the JSON interface, Server-Sent Events, pause sending the vehicle neutral, recording
+//! markers, tokens, bad requests, stalled clients), the page in headless Chromium, and
+//! `serve DIR` over a recording.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
+
+mod common;
+use common::*;
+use serde_json::Value;
+use std::io::{BufRead, Read, Write};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+fn playlist() -> String {
+    format!("playlist:{}", root().join("data/demo/session.txt").display())
+}
+
+const JSON: (&str, &str) = ("Content-Type", "application/json");
+
+/// A client that asks for a stream and then never reads a byte.
+fn stalled(addr: &str, path: &str) -> TcpStream {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes()).unwrap();
+    s
+}
+
+/// Reads Server-Sent Events until the `end` event (or 120 s): (event, data) pairs.
+fn read_events(addr: String) -> std::thread::JoinHandle<Vec<(String, Value)>> {
+    std::thread::spawn(move || {
+        let mut s = TcpStream::connect(&addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        s.write_all(format!("GET /api/events HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes()).unwrap();
+        let mut r = std::io::BufReader::new(s);
+        let (mut out, mut event) = (Vec::new(), String::new());
+        let until = Instant::now() + Duration::from_secs(120);
+        let mut line = String::new();
+        while Instant::now() < until {
+            line.clear();
+            if r.read_line(&mut line).unwrap_or(0) == 0 {
+                break;
+            }
+            let l = line.trim_end();
+            if let Some(e) = l.strip_prefix("event: ") {
+                event = e.to_string();
+            } else if let Some(d) = l.strip_prefix("data: ") {
+                out.push((event.clone(), serde_json::from_str(d).unwrap()));
+                if event == "end" {
+                    break;
+                }
+            }
+        }
+        out
+    })
+}
+
+fn commands_of(v: &Value) -> Vec<(f64, String, bool)> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["t"].as_f64().unwrap(),
+                c["command"].as_str().unwrap().to_string(),
+                c["sent"].as_bool().unwrap_or(true),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_console_follows_a_paced_run_and_its_controls_act() {
+    let dir = tmp("paced");
+    let (rec, vlog) = (dir.join("rec"), dir.join("vehicle.jsonl"));
+    let mut run = Child::spawn(&[
+        "run",
+        "--source",
+        &playlist(),
+        "--pace",
+        "--serve",
+        "127.0.0.1:0",
+        "--record",
+        rec.to_str().unwrap(),
+        "--vehicle",
+        &format!("log:{}", vlog.display()),
+        "--linger",
+        "15",
+    ]);
+    let addr = run.console_addr();
+    // Two clients that ask for the video and the events and never read: the run must not wait.
+    let _stalled =
+        [stalled(&addr, "/video.mjpeg"), stalled(&addr, "/api/events"), stalled(&addr, "/video.mjpeg")];
+    let events = read_events(addr.clone());
+    let mut phases = std::collections::BTreeSet::new();
+    let (mut paused_at, mut resumed_at) = (None::<f64>, None::<f64>);
+    let mut last = Value::Null;
+    let until = Instant::now() + Duration::from_secs(120);
+    while Instant::now() < until {
+        let st = get_json(&addr, "/api/state");
+        phases.insert(st["phase"].as_str().unwrap().to_string());
+        let t = st["t"].as_f64().unwrap();
+        if paused_at.is_none() && st["commands_total"].as_u64().unwrap() >= 2 {
+            let (code, body) = http(&addr, "POST", "/api/control", &[JSON], r#"{"paused": true}"#);
+            assert_eq!(code, 200, "{body}");
+            let v: Value = serde_json::from_str(&body).unwrap();
+            assert_eq!(v["paused"], true, "{body}");
+            paused_at = Some(v["t"].as_f64().unwrap());
+        } else if let (Some(p), None) = (paused_at, resumed_at) {
+            if t > p + 0.5 && t < p + 4.0 && st["running"] == true {
+                // Paused: the vehicle is held neutral.
+                assert_eq!(st["paused"], true);
+                let sp = &st["vehicle"]["setpoint"];
+                for axis in ["surge", "sway", "heave", "yaw"] {
+                    assert_eq!(sp[axis].as_f64(), Some(0.0), "paused at {t}: {sp}");
+                }
+            }
+            if t > p + 4.0 {
+                let (code, body) = http(
+                    &addr,
+                    "POST",
+                    "/api/control",
+                    &[JSON],
+                    r#"{"paused": false, "mark": "buddy check"}"#,
+                );
+                assert_eq!(code, 200, "{body}");
+                resumed_at = Some(serde_json::from_str::<Value>(&body).unwrap()["t"].as_f64().unwrap());
+                // Bad requests are answered and change nothing.
+                let bad = [
+                    ("POST", "/api/control", vec![JSON], "{".to_string(), 400),
+                    ("POST", "/api/control", vec![JSON], r#"{"speed": 3}"#.to_string(), 400),
+                    (
+                        "POST",
+                        "/api/control",
+                        vec![("Content-Type", "text/plain")],
+                        r#"{"paused": true}"#.to_string(),
+                        415,
+                    ),
+                    ("GET", "/api/control", vec![], String::new(), 405),
+                    ("GET", "/no/such/page", vec![], String::new(), 404),
+                    (
+                        "POST",
+                        "/api/control",
+                        vec![JSON],
+                        format!("{{\"mark\": \"{}\"}}", "x".repeat(70_000)),
+                        413,
+                    ),
+                ];
+                for (m, path, h, body, want) in bad {
+                    let (code, text) = http(&addr, m, path, &h, &body);
+                    assert_eq!(code, want, "{m} {path}: {text}");
+                }
+                let (code, _) = http(&addr, "GET", "/api/state", &[("Host", "evil.example:8080")], "");
+                assert_eq!(code, 403, "a foreign Host is refused (DNS rebinding)");
+            }
+        }
+        if st["running"] == false {
+            last = st;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_eq!(last["end"]["reason"], "end of the source", "{last}");
+    let (paused_at, resumed_at) = (paused_at.unwrap(), resumed_at.expect("resumed"));
+    assert!(phases.len() >= 2, "the phase changed during the run: {phases:?}");
+    // The console's commands are the recording's, including which were held back while paused.
+    let recorded: Vec<(f64, String, bool)> = lines(&rec.join("commands.jsonl"))
+        .iter()
+        .map(|c| {
+            (
+                c["t"].as_f64().unwrap(),
+                c["command"].as_str().unwrap().to_string(),
+                c["sent"].as_bool().unwrap_or(true),
+            )
+        })
+        .collect();
+    assert_eq!(commands_of(&last["commands"]), recorded);
+    assert!(recorded.len() >= 5, "{recorded:?}");
+    for (t, c, sent) in &recorded {
+        let in_pause = *t > paused_at && *t <= resumed_at;
+        assert_eq!(*sent, !in_pause, "{c} at {t} (paused {paused_at}..{resumed_at})");
+    }
+    assert!(recorded.iter().any(|c| !c.2), "a command fell in the pause: {recorded:?}");
+    // The vehicle heard the pause as a stop with neutral sticks, and no command during it.
+    let vehicle = lines(&vlog);
+    let stop = vehicle.iter().find(|l| l["stop"] == "gesture control paused").expect("pause stop");
+    for axis in ["surge", "sway", "heave", "yaw"] {
+        assert_eq!(stop["setpoint"][axis].as_f64(), Some(0.0));
+    }
+    for l in vehicle.iter().filter(|l| l.get("command").is_some()) {
+        let t = l["t"].as_f64().unwrap();
+        assert!(!(t > paused_at && t <= resumed_at), "command sent while paused: {l}");
+    }
+    let marks = lines(&rec.join("marks.jsonl"));
+    assert_eq!(marks.len(), 1);
+    assert_eq!(marks[0]["mark"], "buddy check");
+    // The event stream saw every frame and every command.
+    let ev = events.join().unwrap();
+    assert_eq!(ev.first().map(|e| e.0.as_str()), Some("state"));
+    let from_events: Vec<(f64, String, bool)> = commands_of(&ev[0].1["commands"])
+        .into_iter()
+        .chain(
+            ev.iter()
+                .filter(|e| e.0 == "command")
+                .map(|e| commands_of(&Value::Array(vec![e.1.clone()])).remove(0)),
+        )
+        .collect();
+    assert_eq!(from_events, recorded);
+    let frames = ev.iter().filter(|e| e.0 == "frame").count();
+    let recorded_frames = lines(&rec.join("recognitions.jsonl")).len();
+    assert!(
+        frames + ev[0].1["frame"].as_u64().unwrap() as usize >= recorded_frames,
+        "{frames} of {recorded_frames}"
+    );
+    assert_eq!(ev.last().unwrap().0, "end");
+    let (status, err) = run.wait(60);
+    assert!(status.success(), "{err}");
+}
+
+/// Text of the element with `id` in a dumped DOM.
+fn element_text(dom: &str, id: &str) -> Option<String> {
+    let i = dom.find(&format!("id=\"{id}\""))?;
+    let rest = &dom[i..];
+    let start = rest.find('>')? + 1;
+    let end = rest[start..].find('<')?;
+    Some(rest[start..start + end].to_string())
+}
+
+fn chromium() -> String {
+    for c in ["chromium", "chromium-browser", "google-chrome"] {
+        if std::process::Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success()) {
+            return c.to_string();
+        }
+    }
+    panic!("headless Chromium is needed for the page test: scripts/test installs Debian's chromium package");
+}
+
+fn headless(browser: &str, profile: &std::path::Path, extra: &[&str], url: &str) -> std::process::Output {
+    let mut cmd = std::process::Command::new(browser);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--virtual-time-budget=5000",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()))
+    .args(extra)
+    .arg(url);
+    cmd.output().unwrap()
+}
+
+#[test]
+fn the_page_plays_along_in_headless_chromium() {
+    let browser = chromium();
+    let dir = tmp("chromium");
+    let run =
+        Child::spawn(&["run", "--source", &playlist(), "--pace", "--serve", "127.0.0.1:0", "--linger", "30"]);
+    let addr = run.console_addr();
+    let mut seen: Vec<(f64, String, usize)> = Vec::new();
+    let until = Instant::now() + Duration::from_secs(120);
+    // Load the page at moments of the run and read what it shows.
+    for want_t in [1.5, 4.0, 8.0, 12.0, 17.0] {
+        while get_json(&addr, "/api/state")["t"].as_f64().unwrap() < want_t && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let o = headless(
+            &browser,
+            &dir.join("profile"),
+            &["--dump-dom"],
+            &format!("http://{addr}/?video=off&maxEvents=3"),
+        );
+        let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+        let phase = element_text(&dom, "phase").unwrap_or_else(|| panic!("no phase in the page: {dom}"));
+        let commands = dom.matches("<li data-t=").count();
+        assert!(["idle", "authorised", "confirming", "tracking"].contains(&phase.as_str()), "{phase}");
+        let label = element_text(&dom, "label").unwrap();
+        assert!(!label.is_empty() && label != "–", "a label is shown: {label:?}");
+        seen.push((want_t, phase, commands));
+    }
+    let phases: std::collections::BTreeSet<&str> = seen.iter().map(|s| s.1.as_str()).collect();
+    assert!(phases.len() >= 2, "the phase shown changes as the demo plays: {seen:?}");
+    assert!(seen[0].2 >= 1 && seen.last().unwrap().2 > seen[0].2, "the command list grows: {seen:?}");
+    // A screenshot of the whole console with a video frame, for people to look at.
+    let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-screenshot.png");
+    let _ = std::fs::remove_file(&shot);
+    let o = headless(
+        &browser,
+        &dir.join("profile2"),
+        &[&format!("--screenshot={}", shot.display()), "--window-size=1280,900"],
+        &format!("http://{addr}/?video=snapshot&maxEvents=12"),
+    );
+    let png = std::fs::read(&shot)
+        .unwrap_or_else(|_| panic!("no screenshot: {}", String::from_utf8_lossy(&o.stderr)));
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000, "{} bytes", png.len());
+    drop(run);
+}
+
+#[test]
+fn tokens_addresses_and_ports_are_checked() {
+    let pl = playlist();
+    let base = ["run", "--source", pl.as_str(), "--max-frames", "2", "--serve"];
+    let with = |extra: &[&str]| -> Vec<String> { base.iter().chain(extra).map(|s| s.to_string()).collect() };
+    fail(&strs(&with(&["127.0.0.1:99999"])), "--serve 127.0.0.1:99999: the port must be a number");
+    fail(&strs(&with(&["not an address"])), "--serve not an address");
+    fail(&strs(&with(&["0.0.0.0:0"])), "serving beyond this machine needs --token");
+    fail(&strs(&with(&["127.0.0.1:0", "--token", "short"])), "--token: 5 characters");
+    fail(&strs(&with(&["127.0.0.1:0", "--token", "with space"])), "--token: ' ' is not allowed");
+    let busy = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = busy.local_addr().unwrap().to_string();
+    fail(&strs(&with(&[&taken])), "the port is in use");
+    // With a token: reading is open, controls need it.
+    let mut run = Child::spawn(&[
+        "run",
+        "--source",
+        &pl,
+        "--pace",
+        "--max-frames",
+        "60",
+        "--serve",
+        "127.0.0.1:0",
+        "--token",
+        "s3cret-token-1",
+        "--linger",
+        "5",
+    ]);
+    let addr = run.console_addr();
+    let st = get_json(&addr, "/api/state");
+    assert_eq!(st["token_required"], true);
+    let body = r#"{"paused": true}"#;
+    assert_eq!(http(&addr, "POST", "/api/control", &[JSON], body).0, 401);
+    assert_eq!(
+        http(&addr, "POST", "/api/control", &[JSON, ("Authorization", "Bearer wrong-token")], body).0,
+        403
+    );
+    let (code, text) =
+        http(&addr, "POST", "/api/control", &[JSON, ("Authorization", "Bearer s3cret-token-1")], body);
+    assert_eq!(code, 200, "{text}");
+    let (code, text) = http(
+        &addr,
+        "POST",
+        "/api/control",
+        &[JSON, ("X-Diversign-Token", "s3cret-token-1")],
+        r#"{"mark": "x"}"#,
+    );
+    assert_eq!(code, 409, "no recording to mark: {text}");
+    assert!(text.contains("not recording"), "{text}");
+    let (status, err) = run.wait(60);
+    assert!(status.success(), "{err}");
+    // Controls after the end are refused; reading still works while it lingers.
+    assert!(err.contains("gesture control paused"), "{err}");
+}
+
+#[test]
+fn recordings_are_browsed_offline() {
+    let dir = tmp("browse");
+    let rec = dir.join("rec");
+    ok(&[
+        "run",
+        "--source",
+        &playlist(),
+        "--max-frames",
+        "40",
+        "--vehicle",
+        "log:/dev/null",
+        "--record",
+        rec.to_str().unwrap(),
+        "--annotate",
+        dir.join("annotated").to_str().unwrap(),
+    ]);
+    std::fs::write(dir.join("notes.html"), "<p>dive notes</p>").unwrap();
+    let serve = Child::spawn(&["serve", dir.to_str().unwrap(), "--addr", "127.0.0.1:0"]);
+    let line = serve.wait_line("at http://", 60);
+    let addr = line.split("http://").nth(1).unwrap().split('/').next().unwrap().to_string();
+    let list = get_json(&addr, "/api/sessions");
+    assert_eq!(list["sessions"][0]["id"], "rec", "{list}");
+    assert_eq!(list["sessions"][0]["frames"], 40);
+    assert_eq!(list["sessions"][0]["end"], "--max-frames reached");
+    assert_eq!(list["reports"][0], "notes.html");
+    let s = get_json(&addr, "/api/session?id=rec");
+    assert_eq!(s["timeline"].as_array().unwrap().len(), 40);
+    assert_eq!(s["phases"].as_array().unwrap().len(), 40);
+    let recorded = commands(&rec.join("commands.jsonl"));
+    let shown: Vec<(f64, String)> = s["commands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| (c["t"].as_f64().unwrap(), c["command"].as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(shown, recorded);
+    let frames = s["frames"].as_array().unwrap();
+    assert!(frames.len() >= 30, "{}", frames.len());
+    let name = frames[0].as_str().unwrap();
+    let mut c = TcpStream::connect(&addr).unwrap();
+    c.write_all(format!("GET /api/frame?id=rec&name={name} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes()).unwrap();
+    let mut bytes = Vec::new();
+    c.read_to_end(&mut bytes).unwrap();
+    let at = bytes.windows(4).position(|w| w == b"\r\n\r\n").unwrap() + 4;
+    assert!(bytes.starts_with(b"HTTP/1.1 200") && bytes[at..].starts_with(&[0xFF, 0xD8]), "a JPEG");
+    assert!(http(&addr, "GET", "/", &[], "").1.contains("diversign recordings"));
+    assert_eq!(http(&addr, "GET", "/files/notes.html", &[], "").0, 200);
+    assert_eq!(http(&addr, "GET", "/files/rec/config.json", &[], "").0, 200);
+    // Nothing outside the folder, nothing but what the browser serves.
+    for bad in [
+        "/files/../../../../etc/passwd",
+        "/files/%2e%2e/%2e%2e/etc/passwd",
+        "/files/rec/../../x",
+        "/api/session?id=..",
+        "/api/session?id=/etc",
+        "/api/frame?id=rec&name=../config.json",
+    ] {
+        let (code, _) = http(&addr, "GET", bad, &[], "");
+        assert!(code == 404 || code == 400, "{bad}: {code}");
+    }
+    assert_eq!(http(&addr, "POST", "/api/sessions", &[], "").0, 405);
+    drop(serve);
+    // A folder that is not there is named.
+    fail(&["serve", dir.join("nope").to_str().unwrap()], "nope");
+    fail(&["serve", dir.to_str().unwrap(), "--addr", "0.0.0.0:0"], "add --public");
+}

@@ -1,0 +1,912 @@
+//! The live console of a run: an [`Observer`] of the pipeline that keeps the latest state for
+//! `GET /api/state`, pushes one Server-Sent Event per frame and per command to `GET /api/events`,
+//! hands frames to its own encoder thread for the annotated MJPEG stream (`GET /video.mjpeg`,
+//! `GET /video.jpg`), and turns `POST /api/control` into [`ControlRequest`]s that the run's loop
+//! takes between frames.
+//!
+//! The pipeline's thread only ever copies: the state under a short lock, events into per-client
+//! bounded queues with `try_send` (a full queue loses the event for that client), a frame into a
+//! latest-value slot (the encoder takes the newest, skipped frames are never encoded). A slow or
+//! stalled browser loses frames; the pipeline does not wait for it.
+
+use crate::http::{same_secret, Handler, Reply, Request, Response, Server};
+use crate::ConsoleError;
+use diversign_core::image::RgbImage;
+use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
+use diversign_vehicle::{Setpoint, VehicleStatus};
+use serde::Serialize;
+use serde_json::{json, Value};
+use std::collections::{BTreeMap, VecDeque};
+use std::io::Write;
+use std::net::{SocketAddr, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// Commands kept for `/api/state` (older ones are counted, not listed).
+pub const MAX_COMMANDS: usize = 1000;
+/// Events queued per `/api/events` client before it loses events.
+pub const EVENT_QUEUE: usize = 64;
+/// `/api/events` clients at once.
+pub const MAX_EVENT_CLIENTS: usize = 16;
+/// `/video.mjpeg` clients at once.
+pub const MAX_VIDEO_CLIENTS: usize = 8;
+/// How long a control waits for the run's loop to take it.
+pub const CONTROL_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// What the page shows about the run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RunInfo {
+    /// The source.
+    pub source: String,
+    /// The vehicle sink.
+    pub vehicle: String,
+    /// The interaction condition.
+    pub condition: String,
+    /// The hands backend.
+    pub backend: String,
+    /// diversign's version.
+    pub version: String,
+    /// The vehicle's name (`--name`).
+    pub name: String,
+}
+
+/// The logic's time windows, seconds (for the countdown bars).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Windows {
+    /// Authorisation window after Hold.
+    pub authorisation_s: f64,
+    /// Tracking persistence without the diver in view.
+    pub tracking_s: f64,
+    /// Confirmation time per gesture.
+    pub confirm_s: BTreeMap<String, f64>,
+}
+
+/// How the console is set up.
+#[derive(Clone, Debug)]
+pub struct LiveOptions {
+    /// Controls need this token (`Authorization: Bearer T`); without one, only a loopback console
+    /// may be started, and its controls are open to this machine.
+    pub token: Option<String>,
+    /// Width of the annotated video, pixels.
+    pub video_width: u32,
+    /// About the run.
+    pub info: RunInfo,
+    /// The logic's windows.
+    pub windows: Windows,
+    /// The recording in progress at the start, if any.
+    pub recording: Option<String>,
+}
+
+/// A command, as `/api/state` lists it (the same fields as a `commands.jsonl` line).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CommandItem {
+    /// Seconds on the run's clock.
+    pub t: f64,
+    /// The command.
+    pub command: String,
+    /// Why, for a safety command.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safety: Option<String>,
+    /// False while gesture control was paused (logged, not sent).
+    pub sent: bool,
+}
+
+impl From<&CommandEvent> for CommandItem {
+    fn from(c: &CommandEvent) -> CommandItem {
+        CommandItem { t: c.t.secs(), command: c.command.to_string(), safety: c.safety.clone(), sent: c.sent }
+    }
+}
+
+/// A running countdown of the logic.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Countdown {
+    /// `authorisation`, `confirmation` or `tracking`.
+    pub what: &'static str,
+    /// Seconds left.
+    pub left_s: f64,
+    /// The whole window, seconds.
+    pub window_s: f64,
+}
+
+/// The vehicle as the console shows it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct VehicleView {
+    /// The setpoint in force.
+    pub setpoint: Setpoint,
+    /// The simulator's pose `[north m, east m, depth m, heading rad]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose: Option<[f32; 4]>,
+    /// The sink's status.
+    #[serde(flatten)]
+    pub status: VehicleStatus,
+}
+
+/// Recent arrival → command times, ms.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LatencyView {
+    /// The last frame's.
+    pub last: f64,
+    /// Median of the last 100 frames.
+    pub p50: f64,
+    /// 95th percentile of the last 100 frames.
+    pub p95: f64,
+}
+
+/// The recording, as the console shows it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RecordingView {
+    /// Frames are being recorded.
+    pub active: bool,
+    /// Into this folder.
+    pub dir: Option<String>,
+    /// Markers written.
+    pub marks: usize,
+}
+
+/// How the run ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EndView {
+    /// Why.
+    pub reason: String,
+    /// Frames processed.
+    pub frames: usize,
+    /// Commands issued.
+    pub commands: usize,
+}
+
+/// The state after a frame: one `frame` event, and `/api/state` without the command list.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct FrameState {
+    /// The frame's time on the run's clock, seconds.
+    pub t: f64,
+    /// Frames processed.
+    pub frame: usize,
+    /// Frames in the source, when it knows.
+    pub frames_total: Option<usize>,
+    /// The label handed to the logic (a gesture, `REJECT`, `NONE`).
+    pub label: String,
+    /// The class the recognizer's decision was about (accepted or not).
+    pub nearest: Option<String>,
+    /// Distance to the nearest reference of that class.
+    pub distance: Option<f64>,
+    /// That class's gate (the distance it accepts).
+    pub gate: Option<f64>,
+    /// Distance over gate (≤ 1 accepted).
+    pub gate_ratio: Option<f64>,
+    /// Hands found.
+    pub hands: usize,
+    /// The logic's phase: `idle`, `authorised`, `confirming`, `tracking`.
+    pub phase: String,
+    /// Holding station.
+    pub holding: bool,
+    /// The gesture being confirmed.
+    pub confirming: Option<String>,
+    /// When the phase ends unless something happens (authorisation or tracking deadline), seconds
+    /// on the run's clock.
+    pub deadline_s: Option<f64>,
+    /// The running countdowns.
+    pub countdowns: Vec<Countdown>,
+    /// The last command.
+    pub last_command: Option<CommandItem>,
+    /// The vehicle.
+    pub vehicle: VehicleView,
+    /// Frames per second processed (last 30 frames, wall clock).
+    pub fps: f64,
+    /// Frames the source dropped (processing behind a live source).
+    pub dropped: u64,
+    /// Latency.
+    pub latency_ms: LatencyView,
+    /// The recording.
+    pub recording: RecordingView,
+    /// Gesture control is paused (the vehicle neutral, commands logged, not sent).
+    pub paused: bool,
+    /// The run is going on.
+    pub running: bool,
+    /// How it ended.
+    pub end: Option<EndView>,
+    /// What is wrong with the frame, if something is.
+    pub problem: Option<String>,
+}
+
+/// `GET /api/state`.
+#[derive(Clone, Debug, Serialize)]
+pub struct LiveState {
+    /// The latest frame's state.
+    #[serde(flatten)]
+    pub frame: FrameState,
+    /// The commands of the run, oldest first (the last [`MAX_COMMANDS`]).
+    pub commands: VecDeque<CommandItem>,
+    /// Commands issued in all (more than listed when over [`MAX_COMMANDS`]).
+    pub commands_total: usize,
+    /// About the run.
+    pub info: RunInfo,
+    /// The logic's windows.
+    pub windows: Windows,
+    /// Controls need a token.
+    pub token_required: bool,
+}
+
+/// One control from `POST /api/control`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Control {
+    /// Pause (`true`) or resume gesture control.
+    Pause(bool),
+    /// Start (`true`) or stop recording.
+    Record(bool),
+    /// Write a marker into the recording.
+    Mark(String),
+}
+
+/// Longest marker text, characters.
+pub const MAX_MARK: usize = 500;
+
+/// Parses a control body: a JSON object with any of `paused` (bool), `record` (bool), `mark`
+/// (non-empty text); applied in that order.
+pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
+    let v: Value = serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+    let Value::Object(m) = v else {
+        return Err("expected a JSON object such as {\"paused\": true}".into());
+    };
+    let mut out = Vec::new();
+    for (k, v) in &m {
+        if !["paused", "record", "mark"].contains(&k.as_str()) {
+            return Err(format!("unknown control {:?}: expected paused, record or mark", crate::shorten(k)));
+        }
+        let _ = v;
+    }
+    if let Some(v) = m.get("paused") {
+        out.push(Control::Pause(v.as_bool().ok_or("\"paused\" must be true or false")?));
+    }
+    if let Some(v) = m.get("record") {
+        out.push(Control::Record(v.as_bool().ok_or("\"record\" must be true or false")?));
+    }
+    if let Some(v) = m.get("mark") {
+        let s = v.as_str().ok_or("\"mark\" must be a text")?.trim();
+        if s.is_empty() {
+            return Err("\"mark\" is empty".into());
+        }
+        if s.chars().count() > MAX_MARK {
+            return Err(format!("\"mark\" is longer than {MAX_MARK} characters"));
+        }
+        out.push(Control::Mark(s.to_string()));
+    }
+    if out.is_empty() {
+        return Err("no control given: expected paused, record or mark".into());
+    }
+    Ok(out)
+}
+
+/// Controls waiting for the run's loop, with the channel their answer goes back on.
+pub struct ControlRequest {
+    /// What to do, in order.
+    pub controls: Vec<Control>,
+    reply: SyncSender<Result<Value, String>>,
+}
+
+impl ControlRequest {
+    /// Answers the client: what was done (merged into the reply), or why it was refused (409).
+    pub fn answer(self, r: Result<Value, String>) {
+        let _ = self.reply.try_send(r);
+    }
+}
+
+/// A frame waiting for the encoder.
+struct VideoJob {
+    image: RgbImage,
+    hands: Vec<[[f32; 3]; 21]>,
+    bbox: Option<[f32; 4]>,
+    lines: Vec<String>,
+}
+
+#[derive(Default)]
+struct Video {
+    job: Mutex<Option<VideoJob>>,
+    job_ready: Condvar,
+    latest: Mutex<(u64, Option<Arc<Vec<u8>>>)>,
+    encoded: Condvar,
+    clients: AtomicUsize,
+    /// Milliseconds since the console started of the last `/video.jpg`, plus one (0: never).
+    snapshot_asked: AtomicU64,
+    encoded_frames: AtomicU64,
+}
+
+struct Shared {
+    state: Mutex<LiveState>,
+    events: Mutex<Vec<SyncSender<Arc<str>>>>,
+    events_lost: AtomicU64,
+    video: Video,
+    controls: Mutex<Sender<ControlRequest>>,
+    token: Option<String>,
+    loopback: bool,
+    closed: AtomicBool,
+    started: Instant,
+    video_width: u32,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Shared {
+    fn broadcast(&self, event: &str, data: &impl Serialize) {
+        let mut clients = lock(&self.events);
+        if clients.is_empty() {
+            return;
+        }
+        let Ok(text) = serde_json::to_string(data) else { return };
+        let msg: Arc<str> = Arc::from(format!("event: {event}\ndata: {text}\n\n"));
+        clients.retain(|c| match c.try_send(Arc::clone(&msg)) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) => {
+                self.events_lost.fetch_add(1, Ordering::Relaxed);
+                true
+            }
+            Err(TrySendError::Disconnected(_)) => false,
+        });
+    }
+
+    fn wants_video(&self) -> bool {
+        if self.video.clients.load(Ordering::Relaxed) > 0 {
+            return true;
+        }
+        let asked = self.video.snapshot_asked.load(Ordering::Relaxed);
+        asked > 0 && (self.started.elapsed().as_millis() as u64 + 1).saturating_sub(asked) < 10_000
+    }
+}
+
+/// The live console: its server, its encoder, and the controls it received.
+pub struct LiveConsole {
+    shared: Arc<Shared>,
+    server: Option<Server>,
+    encoder: Option<std::thread::JoinHandle<()>>,
+    controls: Receiver<ControlRequest>,
+    recent: VecDeque<Instant>,
+    latencies: VecDeque<f64>,
+    windows: Windows,
+}
+
+/// Checks a `--token`: 8 to 256 visible ASCII characters (it travels in an HTTP header).
+pub fn check_token(t: &str) -> Result<(), ConsoleError> {
+    let n = t.chars().count();
+    if !(8..=256).contains(&n) {
+        return Err(ConsoleError::Token(format!("{n} characters: use 8 to 256")));
+    }
+    if let Some(c) = t.chars().find(|c| !c.is_ascii_graphic()) {
+        return Err(ConsoleError::Token(format!(
+            "{c:?} is not allowed: use visible ASCII characters (no spaces)"
+        )));
+    }
+    Ok(())
+}
+
+impl LiveConsole {
+    /// Starts the console on `addr`. A non-loopback address needs a token.
+    pub fn start(addr: SocketAddr, opts: LiveOptions) -> Result<LiveConsole, ConsoleError> {
+        if let Some(t) = &opts.token {
+            check_token(t)?;
+        }
+        if !addr.ip().is_loopback() && opts.token.is_none() {
+            return Err(ConsoleError::NeedsToken(addr.to_string()));
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let state = LiveState {
+            frame: FrameState {
+                running: true,
+                phase: "idle".into(),
+                label: "NONE".into(),
+                recording: RecordingView {
+                    active: opts.recording.is_some(),
+                    dir: opts.recording.clone(),
+                    marks: 0,
+                },
+                ..FrameState::default()
+            },
+            commands: VecDeque::new(),
+            commands_total: 0,
+            info: opts.info.clone(),
+            windows: opts.windows.clone(),
+            token_required: opts.token.is_some(),
+        };
+        let shared = Arc::new(Shared {
+            state: Mutex::new(state),
+            events: Mutex::new(Vec::new()),
+            events_lost: AtomicU64::new(0),
+            video: Video::default(),
+            controls: Mutex::new(tx),
+            token: opts.token.clone(),
+            loopback: addr.ip().is_loopback(),
+            closed: AtomicBool::new(false),
+            started: Instant::now(),
+            video_width: opts.video_width.clamp(16, 4096),
+        });
+        let server = Server::start(addr, Arc::new(LiveHandler { shared: Arc::clone(&shared) }))?;
+        let s2 = Arc::clone(&shared);
+        let encoder = std::thread::Builder::new()
+            .name("console-video".into())
+            .spawn(move || encode_loop(&s2))
+            .map_err(|e| ConsoleError::Bind { addr: addr.to_string(), why: e.to_string() })?;
+        Ok(LiveConsole {
+            shared,
+            server: Some(server),
+            encoder: Some(encoder),
+            controls: rx,
+            recent: VecDeque::new(),
+            latencies: VecDeque::new(),
+            windows: opts.windows,
+        })
+    }
+
+    /// The address the console listens on.
+    pub fn addr(&self) -> Option<SocketAddr> {
+        self.server.as_ref().map(Server::addr)
+    }
+
+    /// The controls received since the last call (the run's loop applies and answers them).
+    pub fn take_controls(&self) -> Vec<ControlRequest> {
+        let mut v = Vec::new();
+        loop {
+            match self.controls.try_recv() {
+                Ok(c) => v.push(c),
+                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return v,
+            }
+        }
+    }
+
+    /// The run's loop says how recording stands (after a control, or at the start).
+    pub fn set_recording(&self, active: bool, dir: Option<String>) {
+        let mut s = lock(&self.shared.state);
+        s.frame.recording.active = active;
+        s.frame.recording.dir = dir;
+    }
+
+    /// A marker was written.
+    pub fn marked(&self, text: &str, t: f64) {
+        lock(&self.shared.state).frame.recording.marks += 1;
+        self.shared.broadcast("mark", &json!({"t": t, "mark": text}));
+    }
+
+    /// The run's loop says whether gesture control is paused.
+    pub fn set_paused(&self, paused: bool) {
+        lock(&self.shared.state).frame.paused = paused;
+    }
+
+    /// Events lost by slow clients, and frames encoded, so far.
+    pub fn counters(&self) -> (u64, u64) {
+        (
+            self.shared.events_lost.load(Ordering::Relaxed),
+            self.shared.video.encoded_frames.load(Ordering::Relaxed),
+        )
+    }
+
+    fn countdowns(&self, f: &FrameEvent) -> Vec<Countdown> {
+        let t = f.t.secs();
+        let st = &f.state;
+        let ms = |s: f64| (s.max(0.0) * 1e3).round() / 1e3;
+        let mut v = Vec::new();
+        if let Some(dl) = st.auth_deadline {
+            v.push(Countdown {
+                what: "authorisation",
+                left_s: ms(dl - t),
+                window_s: self.windows.authorisation_s,
+            });
+        }
+        if let (Some(g), Some(since)) = (st.confirming, st.confirming_since) {
+            let w = self.windows.confirm_s.get(g).copied().unwrap_or(0.0);
+            v.push(Countdown { what: "confirmation", left_s: ms(since + w - t), window_s: w });
+        }
+        if let Some(tu) = st.tracking_until {
+            v.push(Countdown { what: "tracking", left_s: ms(tu - t), window_s: self.windows.tracking_s });
+        }
+        v
+    }
+
+    fn frame_state(&mut self, f: &FrameEvent) -> FrameState {
+        let now = Instant::now();
+        self.recent.push_back(now);
+        while self.recent.len() > 30 {
+            self.recent.pop_front();
+        }
+        let fps = match (self.recent.front(), self.recent.len()) {
+            (Some(first), n) if n > 1 => (n - 1) as f64 / now.duration_since(*first).as_secs_f64().max(1e-9),
+            _ => 0.0,
+        };
+        self.latencies.push_back(f.timings.total);
+        while self.latencies.len() > 100 {
+            self.latencies.pop_front();
+        }
+        let lat: Vec<f64> = self.latencies.iter().copied().collect();
+        let q = |p| diversign_core::stats::quantile(&lat, p).unwrap_or(0.0);
+        let d = f.prediction.decision;
+        let r4 = |v: f64| (v * 1e4).round() / 1e4;
+        let distance = d.map(|d| r4(d.distance as f64));
+        let gate_ratio = d.map(|d| r4(d.gate_ratio as f64));
+        let gate = d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate() as f64));
+        let st = &f.state;
+        FrameState {
+            t: f.t.secs(),
+            frame: f.index + 1,
+            frames_total: f.frames_total,
+            label: f.label_name.to_string(),
+            nearest: f.candidate.map(str::to_string),
+            distance,
+            gate,
+            gate_ratio,
+            hands: f.hands.len(),
+            phase: st.phase.to_string(),
+            holding: st.holding,
+            confirming: st.confirming.map(str::to_string),
+            deadline_s: st.auth_deadline.or(st.tracking_until),
+            countdowns: self.countdowns(f),
+            last_command: None,
+            vehicle: VehicleView { setpoint: f.setpoint, pose: f.pose, status: f.vehicle.clone() },
+            fps: (fps * 100.0).round() / 100.0,
+            dropped: f.dropped,
+            latency_ms: LatencyView { last: r4(f.timings.total), p50: r4(q(0.5)), p95: r4(q(0.95)) },
+            recording: RecordingView::default(),
+            paused: f.paused,
+            running: true,
+            end: None,
+            problem: f.problem.map(str::to_string),
+        }
+    }
+
+    fn offer_video(&self, f: &FrameEvent) {
+        let Some(img) = f.image else { return };
+        if !self.shared.wants_video() {
+            return;
+        }
+        let job = VideoJob {
+            image: img.clone(),
+            hands: f.hands.iter().map(|h| h.landmarks).collect(),
+            bbox: f.prediction.bbox,
+            lines: diversign_pipeline::annotate::overlay_lines(f),
+        };
+        *lock(&self.shared.video.job) = Some(job);
+        self.shared.video.job_ready.notify_one();
+    }
+
+    fn push_commands<'a>(&self, cmds: impl Iterator<Item = &'a CommandEvent>) {
+        for c in cmds {
+            let item = CommandItem::from(c);
+            {
+                let mut s = lock(&self.shared.state);
+                s.commands.push_back(item.clone());
+                s.commands_total += 1;
+                while s.commands.len() > MAX_COMMANDS {
+                    s.commands.pop_front();
+                }
+                s.frame.last_command = Some(item.clone());
+            }
+            self.shared.broadcast("command", &item);
+        }
+    }
+
+    /// Stops serving (the port is freed).
+    pub fn shutdown(&mut self) {
+        self.shared.closed.store(true, Ordering::SeqCst);
+        lock(&self.shared.events).clear();
+        self.shared.video.job_ready.notify_all();
+        self.shared.video.encoded.notify_all();
+        self.server = None;
+        if let Some(t) = self.encoder.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for LiveConsole {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+impl Observer for LiveConsole {
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
+        let mut st = self.frame_state(f);
+        self.push_commands(f.commands.iter());
+        {
+            let mut s = lock(&self.shared.state);
+            st.recording = s.frame.recording.clone();
+            st.last_command = s.frame.last_command.clone();
+            s.frame = st.clone();
+        }
+        self.shared.broadcast("frame", &st);
+        self.offer_video(f);
+        Ok(())
+    }
+
+    fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
+        self.push_commands(std::iter::once(c));
+        Ok(())
+    }
+
+    fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
+        let end = EndView { reason: e.reason.clone(), frames: e.frames, commands: e.commands };
+        {
+            let mut s = lock(&self.shared.state);
+            s.frame.running = false;
+            s.frame.end = Some(end.clone());
+            s.frame.vehicle.setpoint = e.setpoint;
+        }
+        self.shared.broadcast("end", &end);
+        Ok(())
+    }
+}
+
+fn encode_loop(shared: &Shared) {
+    let v = &shared.video;
+    loop {
+        let job = {
+            let mut slot = lock(&v.job);
+            loop {
+                if shared.closed.load(Ordering::SeqCst) {
+                    return;
+                }
+                if let Some(j) = slot.take() {
+                    break j;
+                }
+                slot = v
+                    .job_ready
+                    .wait_timeout(slot, Duration::from_millis(500))
+                    .map_or_else(|e| e.into_inner().0, |r| r.0);
+            }
+        };
+        let small = diversign_media::annotate::shrink(&job.image, shared.video_width);
+        let k = small.width as f32 / job.image.width.max(1) as f32;
+        let a = diversign_media::annotate::Annotation {
+            hands: &job.hands,
+            bbox: job.bbox.map(|b| b.map(|x| x * k)),
+            lines: &job.lines,
+        };
+        let img = diversign_media::annotate::annotate(&small, &a);
+        if let Ok(bytes) = diversign_media::annotate::encode_jpeg(&img, 75) {
+            let mut l = lock(&v.latest);
+            l.0 += 1;
+            l.1 = Some(Arc::new(bytes));
+            v.encoded_frames.fetch_add(1, Ordering::Relaxed);
+            v.encoded.notify_all();
+        }
+    }
+}
+
+/// Answers the live console's routes.
+struct LiveHandler {
+    shared: Arc<Shared>,
+}
+
+/// Whether a `Host` header names this machine's loopback (a page from elsewhere that was made to
+/// resolve to 127.0.0.1, "DNS rebinding", sends its own name).
+pub fn loopback_host(host: &str) -> bool {
+    let name = match host.strip_prefix('[') {
+        Some(rest) => rest.split(']').next().unwrap_or(""),
+        None => {
+            host.rsplit_once(':')
+                .map_or(host, |(h, p)| if p.bytes().all(|c| c.is_ascii_digit()) { h } else { host })
+        }
+    };
+    name.eq_ignore_ascii_case("localhost")
+        || name.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+impl Handler for LiveHandler {
+    fn handle(&self, req: &Request) -> Reply {
+        if self.shared.loopback && req.header("host").is_some_and(|h| !loopback_host(h)) {
+            return Response::error(403, "this console answers only to localhost (Host header)").into();
+        }
+        let get = req.method == "GET";
+        match (req.path.as_str(), get) {
+            ("/" | "/index.html", true) => {
+                Response::new(200, "text/html; charset=utf-8", crate::assets::CONSOLE).into()
+            }
+            ("/icon.svg", true) => Response::new(200, "image/svg+xml", crate::assets::ICON).into(),
+            ("/api/state", true) => {
+                let s = lock(&self.shared.state);
+                Response::new(200, "application/json", serde_json::to_string(&*s).unwrap_or_default()).into()
+            }
+            ("/api/events", true) => self.events(),
+            ("/video.mjpeg", true) => self.mjpeg(),
+            ("/video.jpg", true) => self.snapshot(),
+            ("/register_service", true) => Response::json(200, &crate::assets::register_service()).into(),
+            ("/cockpit_extras.json", true) => Response::json(200, &crate::assets::cockpit_extras()).into(),
+            ("/api/control", false) if req.method == "POST" => self.control(req).into(),
+            ("/api/control", _) => {
+                Response::error(405, "POST a JSON object to /api/control").with("Allow", "POST").into()
+            }
+            (_, false) => Response::error(405, "this console answers GET (and POST /api/control)")
+                .with("Allow", "GET")
+                .into(),
+            _ => Response::error(404, "no such page").into(),
+        }
+    }
+}
+
+impl LiveHandler {
+    fn control(&self, req: &Request) -> Response {
+        if let Some(tok) = &self.shared.token {
+            let given = req
+                .header("authorization")
+                .and_then(|a| a.strip_prefix("Bearer "))
+                .or_else(|| req.header("x-diversign-token"));
+            match given {
+                None => {
+                    return Response::error(
+                        401,
+                        "controls need the console's token (Authorization: Bearer TOKEN)",
+                    )
+                    .with("WWW-Authenticate", "Bearer")
+                }
+                Some(g) if !same_secret(g.trim(), tok) => return Response::error(403, "wrong token"),
+                Some(_) => {}
+            }
+        }
+        // A page elsewhere can post text/plain to a loopback port without asking; JSON needs a
+        // preflight this console never grants.
+        let ct = req.header("content-type").unwrap_or("");
+        if !ct.to_ascii_lowercase().starts_with("application/json") {
+            return Response::error(415, "send the control as Content-Type: application/json");
+        }
+        let controls = match parse_controls(&req.body) {
+            Ok(c) => c,
+            Err(e) => return Response::error(400, &e),
+        };
+        if self.shared.closed.load(Ordering::SeqCst) || !lock(&self.shared.state).frame.running {
+            return Response::error(409, "the run has ended");
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        if lock(&self.shared.controls).send(ControlRequest { controls, reply: tx }).is_err() {
+            return Response::error(409, "the run has ended");
+        }
+        match rx.recv_timeout(CONTROL_TIMEOUT) {
+            Ok(Ok(mut v)) => {
+                let s = lock(&self.shared.state);
+                if let Value::Object(m) = &mut v {
+                    m.insert("paused".into(), json!(s.frame.paused));
+                    m.insert("recording".into(), json!(s.frame.recording));
+                    m.insert("ok".into(), json!(true));
+                }
+                Response::json(200, &v)
+            }
+            Ok(Err(e)) => Response::error(409, &e),
+            Err(RecvTimeoutError::Timeout) => {
+                Response::error(503, "the run did not take the control within 5 s (is the source stalled?)")
+            }
+            Err(RecvTimeoutError::Disconnected) => Response::error(409, "the run has ended"),
+        }
+    }
+
+    fn events(&self) -> Reply {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Arc<str>>(EVENT_QUEUE);
+        {
+            let mut clients = lock(&self.shared.events);
+            if clients.len() >= MAX_EVENT_CLIENTS {
+                return Response::error(503, "too many event clients").into();
+            }
+            clients.push(tx);
+        }
+        let first = serde_json::to_string(&*lock(&self.shared.state)).unwrap_or_default();
+        let shared = Arc::clone(&self.shared);
+        Reply::Stream(Box::new(move |s: &mut TcpStream| {
+            s.write_all(b"HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\nConnection: close\r\n\r\nretry: 1000\n\n")?;
+            s.write_all(format!("event: state\ndata: {first}\n\n").as_bytes())?;
+            s.flush()?;
+            loop {
+                match rx.recv_timeout(Duration::from_secs(15)) {
+                    Ok(m) => s.write_all(m.as_bytes())?,
+                    Err(RecvTimeoutError::Timeout) => s.write_all(b": keep-alive\n\n")?,
+                    Err(RecvTimeoutError::Disconnected) => return s.flush(),
+                }
+                s.flush()?;
+                if shared.closed.load(Ordering::SeqCst) {
+                    return Ok(());
+                }
+            }
+        }))
+    }
+
+    fn mjpeg(&self) -> Reply {
+        let v = &self.shared.video;
+        if v.clients.fetch_add(1, Ordering::SeqCst) >= MAX_VIDEO_CLIENTS {
+            v.clients.fetch_sub(1, Ordering::SeqCst);
+            return Response::error(503, "too many video clients").into();
+        }
+        let shared = Arc::clone(&self.shared);
+        Reply::Stream(Box::new(move |s: &mut TcpStream| {
+            let r = stream_mjpeg(&shared, s);
+            shared.video.clients.fetch_sub(1, Ordering::SeqCst);
+            r
+        }))
+    }
+
+    fn snapshot(&self) -> Reply {
+        let v = &self.shared.video;
+        v.snapshot_asked.store(self.shared.started.elapsed().as_millis() as u64 + 1, Ordering::Relaxed);
+        let mut l = lock(&v.latest);
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while l.1.is_none() && Instant::now() < deadline && !self.shared.closed.load(Ordering::SeqCst) {
+            l = v
+                .encoded
+                .wait_timeout(l, Duration::from_millis(200))
+                .map_or_else(|e| e.into_inner().0, |r| r.0);
+        }
+        match &l.1 {
+            Some(j) => Response::new(200, "image/jpeg", j.to_vec()).into(),
+            None => Response::error(503, "no frame yet").into(),
+        }
+    }
+}
+
+fn stream_mjpeg(shared: &Shared, s: &mut TcpStream) -> std::io::Result<()> {
+    s.write_all(b"HTTP/1.1 200 OK\r\nContent-Type: multipart/x-mixed-replace; boundary=frame\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n")?;
+    let v = &shared.video;
+    let mut seen = 0u64;
+    loop {
+        let jpeg = {
+            let mut l = lock(&v.latest);
+            while l.0 == seen {
+                if shared.closed.load(Ordering::SeqCst) {
+                    return Ok(());
+                }
+                l = v
+                    .encoded
+                    .wait_timeout(l, Duration::from_millis(500))
+                    .map_or_else(|e| e.into_inner().0, |r| r.0);
+            }
+            seen = l.0;
+            l.1.clone()
+        };
+        if let Some(j) = jpeg {
+            write!(s, "--frame\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\n\r\n", j.len())?;
+            s.write_all(&j)?;
+            s.write_all(b"\r\n")?;
+            s.flush()?;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn controls_parse_or_say_why() {
+        assert_eq!(parse_controls(br#"{"paused": true}"#), Ok(vec![Control::Pause(true)]));
+        assert_eq!(
+            parse_controls(br#"{"mark": " buddy check ", "record": false}"#),
+            Ok(vec![Control::Record(false), Control::Mark("buddy check".into())])
+        );
+        for (body, why) in [
+            (&b"{"[..], "not JSON"),
+            (b"[1]", "expected a JSON object"),
+            (b"{}", "no control given"),
+            (br#"{"pause": true}"#, "unknown control \"pause\""),
+            (br#"{"paused": "yes"}"#, "true or false"),
+            (br#"{"mark": ""}"#, "empty"),
+            (br#"{"mark": 3}"#, "a text"),
+        ] {
+            let e = parse_controls(body).err().unwrap_or_default();
+            assert!(e.contains(why), "{e}");
+        }
+        let long = format!("{{\"mark\": \"{}\"}}", "x".repeat(MAX_MARK + 1));
+        assert!(parse_controls(long.as_bytes()).is_err());
+    }
+
+    #[test]
+    fn tokens_are_checked() {
+        assert!(check_token("s3cret-token").is_ok());
+        assert!(check_token("short").is_err());
+        assert!(check_token("has a space").is_err());
+        assert!(check_token(&"x".repeat(300)).is_err());
+    }
+
+    #[test]
+    fn loopback_hosts() {
+        for h in ["localhost", "localhost:8080", "127.0.0.1:8080", "127.1.2.3", "[::1]:8080", "LOCALHOST"] {
+            assert!(loopback_host(h), "{h}");
+        }
+        for h in ["evil.example:8080", "192.168.2.2:8080", "[fe80::1]:80", "localhost.evil.example"] {
+            assert!(!loopback_host(h), "{h}");
+        }
+    }
+}

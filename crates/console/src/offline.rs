@@ -1,0 +1,463 @@
+//! `diversign serve DIR`: recordings and reports browsed offline. Lists the recordings under a
+//! folder (any folder holding a `recognitions.jsonl`, four levels deep at most), and for one
+//! recording its summary, its timeline (label, nearest class, gate ratio and the logic's phase per
+//! frame), its commands and markers, and its annotated frames; serves the reports and figures
+//! under the folder as files. Read-only: nothing under the folder is written.
+//!
+//! Memory stays bounded for any recording: files are read line by line, timelines are thinned to
+//! [`MAX_POINTS`] points, frame lists to [`MAX_FRAMES`] names.
+
+use crate::http::{Handler, Reply, Request, Response, Server};
+use crate::ConsoleError;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use std::io::BufRead;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+/// Points of a timeline at most (longer recordings are thinned evenly).
+pub const MAX_POINTS: usize = 20_000;
+/// Annotated frames listed at most.
+pub const MAX_FRAMES: usize = 100_000;
+/// Folder levels searched for recordings.
+pub const MAX_DEPTH: usize = 4;
+/// Folders visited at most when looking for recordings.
+pub const MAX_DIRS: usize = 10_000;
+/// Largest file served, bytes.
+pub const MAX_FILE: u64 = 256 * 1024 * 1024;
+
+/// A recording found under the folder.
+#[derive(Clone, Debug, Serialize)]
+pub struct SessionSummary {
+    /// Its path relative to the folder (`/`-separated): the id in URLs.
+    pub id: String,
+    /// The source it ran on.
+    pub source: Option<String>,
+    /// The interaction condition.
+    pub condition: Option<String>,
+    /// The vehicle sink.
+    pub vehicle: Option<String>,
+    /// Frames recorded.
+    pub frames: usize,
+    /// First and last frame times, seconds.
+    pub span_s: Option<[f64; 2]>,
+    /// Commands recorded.
+    pub commands: usize,
+    /// Why the run ended (absent: it did not end cleanly).
+    pub end: Option<String>,
+    /// Annotated frames found for it.
+    pub annotated: usize,
+}
+
+/// Thins a growing series to at most `max` points: every `stride`-th point is kept, and the
+/// stride doubles whenever the kept points reach `max`.
+struct Thinner<T> {
+    points: Vec<T>,
+    stride: usize,
+    seen: usize,
+    max: usize,
+}
+
+impl<T> Thinner<T> {
+    fn new(max: usize) -> Thinner<T> {
+        Thinner { points: Vec::new(), stride: 1, seen: 0, max: max.max(2) }
+    }
+
+    fn push(&mut self, p: T) {
+        if self.seen.is_multiple_of(self.stride) {
+            self.points.push(p);
+            if self.points.len() >= self.max {
+                let mut i = 0;
+                self.points.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.stride *= 2;
+            }
+        }
+        self.seen += 1;
+    }
+}
+
+/// One frame of a timeline.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TimelinePoint {
+    /// Seconds.
+    pub t: f64,
+    /// The label handed to the logic.
+    pub label: String,
+    /// The class decided about.
+    #[serde(default)]
+    pub candidate: Option<String>,
+    /// Distance over the class's gates.
+    #[serde(default)]
+    pub gate_ratio: Option<f64>,
+    /// The frame's name.
+    #[serde(default)]
+    pub frame: Option<String>,
+}
+
+/// The logic's state at a frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct PhasePoint {
+    /// Seconds.
+    pub t: f64,
+    /// Phase.
+    pub phase: String,
+    /// Holding station.
+    pub holding: bool,
+    /// Depth of the simulated vehicle, when known.
+    pub depth: Option<f64>,
+}
+
+fn read_lines(path: &Path, mut each: impl FnMut(&str)) -> (usize, usize) {
+    let Ok(f) = std::fs::File::open(path) else { return (0, 0) };
+    let (mut n, mut bad) = (0, 0);
+    let mut r = std::io::BufReader::new(f);
+    let mut line = String::new();
+    loop {
+        line.clear();
+        // Lines are bounded by what a recorder writes; a longer one (not ours) is skipped.
+        match std::io::Read::take(&mut r, 4 * 1024 * 1024).read_line(&mut line) {
+            Ok(0) | Err(_) => break,
+            Ok(_) if !line.ends_with('\n') && line.len() >= 4 * 1024 * 1024 => {
+                bad += 1;
+                // Skip the rest of the over-long line.
+                let mut sink = Vec::new();
+                if r.read_until(b'\n', &mut sink).is_err() {
+                    break;
+                }
+            }
+            Ok(_) => {
+                let l = line.trim();
+                if !l.is_empty() {
+                    n += 1;
+                    each(l);
+                }
+            }
+        }
+    }
+    (n, bad)
+}
+
+fn read_json(path: &Path) -> Option<Value> {
+    let meta = std::fs::metadata(path).ok()?;
+    if meta.len() > 1024 * 1024 {
+        return None;
+    }
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Serves a folder of recordings and reports.
+pub struct Browser {
+    root: PathBuf,
+}
+
+impl Browser {
+    /// Browses `root` (an existing folder).
+    pub fn new(root: &Path) -> Result<Browser, ConsoleError> {
+        let root = root
+            .canonicalize()
+            .map_err(|e| ConsoleError::Folder { path: root.display().to_string(), why: e.to_string() })?;
+        if !root.is_dir() {
+            return Err(ConsoleError::Folder {
+                path: root.display().to_string(),
+                why: "not a folder".into(),
+            });
+        }
+        Ok(Browser { root })
+    }
+
+    /// Starts serving on `addr`.
+    pub fn serve(self, addr: SocketAddr) -> Result<Server, ConsoleError> {
+        Server::start(addr, std::sync::Arc::new(self))
+    }
+
+    /// The recordings (folders with a `recognitions.jsonl`) and the reports (`.html` files) under
+    /// the folder, each as a path relative to it.
+    pub fn scan(&self) -> (Vec<String>, Vec<String>) {
+        let (mut sessions, mut reports) = (Vec::new(), Vec::new());
+        let mut stack = vec![(self.root.clone(), 0usize)];
+        let mut visited = 0;
+        while let Some((dir, depth)) = stack.pop() {
+            visited += 1;
+            if visited > MAX_DIRS {
+                break;
+            }
+            let Ok(rd) = std::fs::read_dir(&dir) else { continue };
+            let mut entries: Vec<_> = rd.flatten().collect();
+            entries.sort_by_key(|e| e.file_name());
+            for e in entries {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.starts_with('.') {
+                    continue;
+                }
+                let Ok(ft) = e.file_type() else { continue };
+                let p = e.path();
+                if ft.is_dir() && depth < MAX_DEPTH {
+                    stack.push((p, depth + 1));
+                } else if ft.is_file() && name == "recognitions.jsonl" {
+                    sessions.push(self.rel(&dir));
+                } else if ft.is_file() && name.ends_with(".html") {
+                    reports.push(self.rel(&p));
+                }
+            }
+        }
+        sessions.sort();
+        reports.sort();
+        (sessions, reports)
+    }
+
+    fn rel(&self, p: &Path) -> String {
+        let r = p.strip_prefix(&self.root).unwrap_or(p);
+        let s = r.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/");
+        if s.is_empty() {
+            ".".into()
+        } else {
+            s
+        }
+    }
+
+    /// The folder of a recording named by its id, if the id is one of the recordings found.
+    fn session_dir(&self, id: &str) -> Option<PathBuf> {
+        let (sessions, _) = self.scan();
+        sessions.iter().find(|s| *s == id)?;
+        Some(if id == "." { self.root.clone() } else { self.root.join(id) })
+    }
+
+    /// The folder of a recording's annotated frames: `annotated/` inside it or beside it (the
+    /// demo's layout), or the `annotate` folder its config names, when under the browsed folder.
+    fn annotated_dir(&self, dir: &Path) -> Option<PathBuf> {
+        let mut cands = vec![dir.join("annotated")];
+        if let Some(parent) = dir.parent() {
+            cands.push(parent.join("annotated"));
+        }
+        if let Some(a) =
+            read_json(&dir.join("config.json")).and_then(|c| c["annotate"].as_str().map(PathBuf::from))
+        {
+            cands.push(if a.is_absolute() { a } else { self.root.join(a) });
+        }
+        cands
+            .into_iter()
+            .filter_map(|c| c.canonicalize().ok())
+            .find(|c| c.is_dir() && c.starts_with(&self.root))
+    }
+
+    fn frames(&self, dir: &Path) -> Vec<String> {
+        let Some(a) = self.annotated_dir(dir) else { return Vec::new() };
+        let Ok(rd) = std::fs::read_dir(&a) else { return Vec::new() };
+        let mut v: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| frame_name_ok(n))
+            .take(MAX_FRAMES)
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// A recording's summary.
+    pub fn summary(&self, id: &str, dir: &Path) -> SessionSummary {
+        let config = read_json(&dir.join("config.json")).unwrap_or(Value::Null);
+        let end = read_json(&dir.join("end.json"));
+        let (mut first, mut last) = (None, None);
+        let (frames, _) = read_lines(&dir.join("recognitions.jsonl"), |l| {
+            if let Some(t) = serde_json::from_str::<Value>(l).ok().and_then(|v| v["t"].as_f64()) {
+                first.get_or_insert(t);
+                last = Some(t);
+            }
+        });
+        let (commands, _) = read_lines(&dir.join("commands.jsonl"), |_| {});
+        let s = |k: &str| config[k].as_str().map(str::to_string);
+        SessionSummary {
+            id: id.to_string(),
+            source: s("source"),
+            condition: s("condition"),
+            vehicle: s("vehicle"),
+            frames,
+            span_s: first.zip(last).map(|(a, b)| [a, b]),
+            commands,
+            end: end.and_then(|e| e["reason"].as_str().map(str::to_string)),
+            annotated: self.frames(dir).len(),
+        }
+    }
+
+    /// A recording in full: summary, config, timeline, phases, commands, markers, frames.
+    pub fn session(&self, id: &str, dir: &Path) -> Value {
+        let mut timeline = Thinner::new(MAX_POINTS);
+        let mut unparsed = 0;
+        let (_, too_long) = read_lines(&dir.join("recognitions.jsonl"), |l| {
+            match serde_json::from_str::<TimelinePoint>(l) {
+                Ok(p) => timeline.push(p),
+                Err(_) => unparsed += 1,
+            }
+        });
+        let mut phases = Thinner::new(MAX_POINTS);
+        read_lines(&dir.join("states.jsonl"), |l| {
+            if let Ok(v) = serde_json::from_str::<Value>(l) {
+                if let (Some(t), Some(ph)) = (v["t"].as_f64(), v["state"]["phase"].as_str()) {
+                    phases.push(PhasePoint {
+                        t,
+                        phase: ph.to_string(),
+                        holding: v["state"]["holding"].as_bool().unwrap_or(false),
+                        depth: v["pose"].get(2).and_then(Value::as_f64),
+                    });
+                }
+            }
+        });
+        let mut commands = Vec::new();
+        read_lines(&dir.join("commands.jsonl"), |l| {
+            if commands.len() < 10_000 {
+                if let Ok(v) = serde_json::from_str::<Value>(l) {
+                    commands.push(v);
+                }
+            }
+        });
+        let mut marks = Vec::new();
+        read_lines(&dir.join("marks.jsonl"), |l| {
+            if marks.len() < 10_000 {
+                if let Ok(v) = serde_json::from_str::<Value>(l) {
+                    marks.push(v);
+                }
+            }
+        });
+        json!({
+            "summary": self.summary(id, dir),
+            "config": read_json(&dir.join("config.json")),
+            "end": read_json(&dir.join("end.json")),
+            "timeline": timeline.points,
+            "thinned_every": timeline.stride,
+            "unreadable_lines": unparsed + too_long,
+            "phases": phases.points,
+            "commands": commands,
+            "marks": marks,
+            "frames": self.frames(dir),
+        })
+    }
+
+    fn file(&self, rel: &str) -> Response {
+        let bad = rel.split('/').any(|c| c.is_empty() || c == ".." || c.starts_with('.'));
+        if bad {
+            return Response::error(404, "no such file");
+        }
+        let Ok(p) = self.root.join(rel).canonicalize() else { return Response::error(404, "no such file") };
+        if !p.starts_with(&self.root) || !p.is_file() {
+            return Response::error(404, "no such file");
+        }
+        let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let Some(ct) = content_type(&ext) else {
+            return Response::error(404, "not a kind of file this browser serves");
+        };
+        serve_file(&p, ct)
+    }
+}
+
+/// Content type of the files the browser serves (others are not served).
+fn content_type(ext: &str) -> Option<&'static str> {
+    Some(match ext {
+        "html" => "text/html; charset=utf-8",
+        "svg" => "image/svg+xml",
+        "png" => "image/png",
+        "jpg" | "jpeg" => "image/jpeg",
+        "csv" => "text/csv; charset=utf-8",
+        "md" | "txt" => "text/plain; charset=utf-8",
+        "json" => "application/json",
+        "jsonl" => "application/x-ndjson",
+        _ => return None,
+    })
+}
+
+fn serve_file(p: &Path, ct: &'static str) -> Response {
+    match std::fs::metadata(p) {
+        Ok(m) if m.len() > MAX_FILE => Response::error(413, "file too large to serve"),
+        Ok(_) => match std::fs::read(p) {
+            Ok(b) => Response::new(200, ct, b),
+            Err(e) => Response::error(500, &format!("reading the file: {e}")),
+        },
+        Err(_) => Response::error(404, "no such file"),
+    }
+}
+
+/// An annotated frame's name: milliseconds, `.jpg`.
+fn frame_name_ok(n: &str) -> bool {
+    n.strip_suffix(".jpg")
+        .is_some_and(|d| !d.is_empty() && d.len() <= 12 && d.bytes().all(|c| c.is_ascii_digit()))
+}
+
+impl Handler for Browser {
+    fn handle(&self, req: &Request) -> Reply {
+        if req.method != "GET" {
+            return Response::error(405, "this browser is read-only: GET only").with("Allow", "GET").into();
+        }
+        let path = req.path.as_str();
+        match path {
+            "/" | "/index.html" => {
+                Response::new(200, "text/html; charset=utf-8", crate::assets::BROWSER).into()
+            }
+            "/icon.svg" => Response::new(200, "image/svg+xml", crate::assets::ICON).into(),
+            "/api/sessions" => {
+                let (sessions, reports) = self.scan();
+                let list: Vec<SessionSummary> = sessions
+                    .iter()
+                    .map(|id| {
+                        self.summary(id, &if id == "." { self.root.clone() } else { self.root.join(id) })
+                    })
+                    .collect();
+                Response::json(
+                    200,
+                    &json!({"root": self.root.display().to_string(), "sessions": list, "reports": reports}),
+                )
+                .into()
+            }
+            "/api/session" => {
+                let id = req.param("id").unwrap_or("");
+                match self.session_dir(id) {
+                    Some(d) => Response::json(200, &self.session(id, &d)).into(),
+                    None => Response::error(404, "no such recording").into(),
+                }
+            }
+            "/api/frame" => {
+                let (id, name) = (req.param("id").unwrap_or(""), req.param("name").unwrap_or(""));
+                if !frame_name_ok(name) {
+                    return Response::error(400, "a frame is named like 00012345.jpg").into();
+                }
+                match self.session_dir(id).and_then(|d| self.annotated_dir(&d)) {
+                    Some(a) => serve_file(&a.join(name), "image/jpeg").into(),
+                    None => Response::error(404, "no annotated frames for this recording").into(),
+                }
+            }
+            _ => match path.strip_prefix("/files/") {
+                Some(rel) => self.file(rel).into(),
+                None => Response::error(404, "no such page").into(),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_the_span_and_bounds_the_points() {
+        let mut t = Thinner::new(100);
+        for i in 0..100_000 {
+            t.push(i);
+        }
+        assert!(t.points.len() < 100 && t.points.len() >= 50, "{}", t.points.len());
+        assert_eq!(t.points[0], 0);
+        assert!(*t.points.last().unwrap_or(&0) > 90_000);
+        let gaps: Vec<i32> = t.points.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(gaps.iter().all(|g| *g == gaps[0]), "even spacing");
+    }
+
+    #[test]
+    fn only_frame_names_and_known_types() {
+        assert!(frame_name_ok("00012345.jpg"));
+        for n in ["../x.jpg", "a.jpg", ".jpg", "0001.png", "1234567890123.jpg"] {
+            assert!(!frame_name_ok(n), "{n}");
+        }
+        assert!(content_type("html").is_some());
+        assert!(content_type("sh").is_none());
+    }
+}
