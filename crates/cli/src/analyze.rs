@@ -117,7 +117,8 @@ fn predicted_column(f: &std::path::Path) -> Result<Option<Vec<String>>> {
 /// Arguments of `diversign report`.
 #[derive(Args, Debug)]
 pub struct ReportArgs {
-    /// Result folders (from replay, sweep, analyze, refset evaluate, bench …).
+    /// Result folders: recordings (run --record), replays (replay --trials), and any other
+    /// result folder (sweep, analyze, refset evaluate, bench …).
     #[arg(required = true)]
     pub dirs: Vec<PathBuf>,
     /// Output HTML file.
@@ -133,7 +134,11 @@ pub struct ReportArgs {
 
 /// Runs `diversign report`.
 pub fn report_cmd(a: ReportArgs) -> Result<()> {
-    let h = diversign_eval::report::html(&a.dirs, &a.title)?;
+    let out_dir = match a.out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let h = diversign_eval::report::html(&a.dirs, &a.title, &out_dir)?;
     crate::files::write_new(&a.out, h.as_bytes(), a.force)?;
     eprintln!("wrote {}", a.out.display());
     Ok(())

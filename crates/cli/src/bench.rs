@@ -418,8 +418,75 @@ pub struct BenchLatencyArgs {
     /// Frame rate for folders of frames.
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
+    /// Also run the clip with the live console serving this many clients on loopback (one reading
+    /// the event stream, one reading the MJPEG video, one that asks for the video and never reads,
+    /// more event readers beyond three), and compare with the run without console.
+    #[arg(long, default_value_t = 0)]
+    pub console_clients: usize,
     #[command(flatten)]
     pub perception: PerceptionArgs,
+}
+
+/// Clients of the console during `bench latency --console-clients`: readers that drop what they
+/// read, and one that never reads.
+fn console_clients(addr: std::net::SocketAddr, n: usize) -> Vec<std::net::TcpStream> {
+    use std::io::{Read, Write};
+    let mut kept = Vec::new();
+    for k in 0..n {
+        let path = match k {
+            1 | 2 => "/video.mjpeg",
+            _ => "/api/events",
+        };
+        let Ok(mut s) = std::net::TcpStream::connect(addr) else { continue };
+        let _ = s.write_all(format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes());
+        if k == 2 {
+            kept.push(s); // stalled: never reads
+        } else {
+            std::thread::spawn(move || {
+                let mut buf = vec![0u8; 64 * 1024];
+                while matches!(s.read(&mut buf), Ok(n) if n > 0) {}
+            });
+        }
+    }
+    kept
+}
+
+/// Events lost by slow console clients, and video frames the console encoded.
+type ConsoleCounters = (u64, u64);
+
+/// One paced pass over the clip; arrival → command times after the first frame, ms, and the
+/// console's counters (events lost by slow clients, frames encoded) when it served.
+fn latency_pass(
+    a: &BenchLatencyArgs,
+    source: &str,
+    clients: usize,
+) -> Result<(Vec<f64>, Option<ConsoleCounters>)> {
+    let vocab = diversign_core::Vocabulary::default_set();
+    let refset = crate::refset::load_refset(None, &vocab)?;
+    let mut perception = a.perception.clone();
+    perception.redetect_every.get_or_insert(crate::run::RUN_REDETECT_EVERY);
+    let mut tracker = perception.open(false, true)?;
+    tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
+    let sink = diversign_vehicle::open_sink(
+        &diversign_vehicle::VehicleSpec::Log(Some("/dev/null".into())),
+        diversign_vehicle::Profile::default(),
+    )?;
+    let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::parse(source)?);
+    config.fps = a.fps;
+    config.pace = true;
+    let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
+    let mut out = crate::run::Outputs::annotated(diversign_pipeline::annotate::Annotator::new(None, 960));
+    let mut _kept = Vec::new();
+    if clients > 0 {
+        let serve = crate::console::ServeArgs { serve: Some("127.0.0.1:0".into()), ..Default::default() };
+        out.console = crate::console::start(&serve, &pipeline, "log:/dev/null", None)?;
+        let addr = out.console.as_ref().and_then(|c| c.addr()).context("the console did not start")?;
+        _kept = console_clients(addr, clients);
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (_, ours) = crate::run::drive_with(pipeline, &mut out)?;
+    let c = out.console.as_ref().map(|c| c.counters());
+    Ok((ours, c))
 }
 
 /// One fixed unit of single-threaded arithmetic; returns a value so that it is not optimised away.
@@ -433,7 +500,7 @@ fn work_unit(seed: f64) -> f64 {
 
 /// Runs `diversign bench latency`.
 pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
-    let source = match a.source {
+    let source = match a.source.clone() {
         Some(s) => s,
         None if cfg!(feature = "video") => {
             concat!(env!("CARGO_MANIFEST_DIR"), "/../media/tests/fixtures/video/landmarker_test_video.mp4")
@@ -442,27 +509,14 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         None => fixtures().join("landmarker_test_video").display().to_string(),
     };
     // The pipeline as a library, paced like a live camera, commands to /dev/null.
-    let vocab = diversign_core::Vocabulary::default_set();
-    let refset = crate::refset::load_refset(None, &vocab)?;
-    let mut perception = a.perception.clone();
-    perception.redetect_every.get_or_insert(crate::run::RUN_REDETECT_EVERY);
-    let mut tracker = perception.open(false, true)?;
-    tracker.set_selection(diversign_hands::tracker::Selection::LargestPair);
-    let sink = diversign_vehicle::open_sink(
-        &diversign_vehicle::VehicleSpec::Log(Some("/dev/null".into())),
-        diversign_vehicle::Profile::default(),
-    )?;
-    let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::parse(&source)?);
-    config.fps = a.fps;
-    config.pace = true;
-    let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
-    let (_, ours) = crate::run::drive(
-        pipeline,
-        crate::run::Outputs::annotated(diversign_pipeline::annotate::Annotator::new(None, 960)),
-    )?;
+    let (ours, _) = latency_pass(&a, &source, 0)?;
     if ours.is_empty() {
         bail!("{source}: no frames");
     }
+    let with_console = match a.console_clients {
+        0 => None,
+        n => Some(latency_pass(&a, &source, n)?),
+    };
     let (m, p) = median_p99(&ours);
     // The reference: a fixed amount of work with the same median, on the same cadence.
     let s = Instant::now();
@@ -498,5 +552,21 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         p / m,
         rp / rm
     );
+    if let Some((v, counters)) = with_console {
+        let (cm, cp) = median_p99(&v);
+        let (lost, encoded) = counters.unwrap_or_default();
+        println!(
+            "\nwith the live console and {} clients on loopback (event reader, MJPEG reader, a stalled MJPEG client{}):",
+            a.console_clients,
+            if a.console_clients > 3 { ", more event readers" } else { "" }
+        );
+        println!("\n| | median ms | p99 ms | frames |\n|---|---|---|---|");
+        println!("| without console (first pass) | {m:.2} | {p:.2} | {} |", ours.len());
+        println!("| with console | {cm:.2} | {cp:.2} | {} |", v.len());
+        println!("| ratio with / without | {:.2} | {:.2} | |", cm / m.max(1e-9), cp / p.max(1e-9));
+        println!(
+            "\nthe console encoded {encoded} video frames on its own thread; slow clients lost {lost} events; the figures are arrival → commands issued, the console's copy of each frame included"
+        );
+    }
     Ok(())
 }

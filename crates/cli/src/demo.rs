@@ -26,86 +26,6 @@ pub struct DemoArgs {
 /// What the demo writes into its output folder.
 const OUTPUTS: [&str; 5] = ["input", "run", "annotated", "real-sessions", "report.html"];
 
-/// Writes the run's figures and tables for the report: the recognition timeline with the commands,
-/// the vehicle's track, and commands.csv.
-fn plot_run(rec: &std::path::Path) -> Result<()> {
-    use diversign_eval::plot::{svg, Chart, Series};
-    let read = |f: &str| -> Result<Vec<serde_json::Value>> {
-        let text = std::fs::read_to_string(rec.join(f)).with_context(|| format!("reading {f}"))?;
-        Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
-    };
-    let recs = read("recognitions.jsonl")?;
-    let states = read("states.jsonl")?;
-    let cmds = read("commands.jsonl")?;
-    let labels =
-        ["NONE", "REJECT", "Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"];
-    let mut series: Vec<Series> = labels
-        .iter()
-        .enumerate()
-        .map(|(i, l)| Series {
-            name: format!("{i}: {l}"),
-            points: recs
-                .iter()
-                .filter(|r| r["label"] == *l)
-                .filter_map(|r| Some((r["t"].as_f64()?, i as f64)))
-                .collect(),
-        })
-        .filter(|s| !s.points.is_empty())
-        .collect();
-    series.push(Series {
-        name: "command issued".into(),
-        points: cmds.iter().filter_map(|c| Some((c["t"].as_f64()?, -1.0))).collect(),
-    });
-    let ch = Chart {
-        title: "Recognition per frame (label index) and commands (at −1)".into(),
-        x_label: "time (s)".into(),
-        y_label: "label".into(),
-        lines: false,
-    };
-    std::fs::write(rec.join("timeline.svg"), svg(&ch, &series))?;
-    let pose = |k: usize| -> Vec<(f64, f64)> {
-        states.iter().filter_map(|s| Some((s["t"].as_f64()?, s["pose"].get(k)?.as_f64()?))).collect()
-    };
-    let track = vec![
-        Series { name: "depth (m)".into(), points: pose(2) },
-        Series { name: "east / vehicle right (m)".into(), points: pose(1) },
-        Series { name: "heading (rad)".into(), points: pose(3) },
-    ];
-    let ch = Chart {
-        title: "Simulated vehicle track".into(),
-        x_label: "time (s)".into(),
-        y_label: "m / rad".into(),
-        lines: true,
-    };
-    std::fs::write(rec.join("vehicle_track.svg"), svg(&ch, &track))?;
-    let mut csv = String::from("t,command\n");
-    for c in &cmds {
-        csv.push_str(&format!("{},{}\n", c["t"], c["command"].as_str().unwrap_or("")));
-    }
-    std::fs::write(rec.join("commands.csv"), csv)?;
-    Ok(())
-}
-
-/// Copies the annotated frame at each command time into `to`, named by time and command(s), so the
-/// report shows what the camera saw when each command was issued.
-fn key_frames(annotated: &std::path::Path, to: &std::path::Path, cmds: &[(f64, String)]) -> Result<()> {
-    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
-    let mut by_t: Vec<(f64, Vec<&str>)> = Vec::new();
-    for (t, c) in cmds {
-        match by_t.last_mut() {
-            Some((lt, v)) if (*lt - t).abs() < 1e-9 => v.push(c),
-            _ => by_t.push((*t, vec![c])),
-        }
-    }
-    for (k, (t, cs)) in by_t.iter().enumerate() {
-        let src = annotated.join(crate::run::annotated_file(*t));
-        let dst = to.join(format!("{k:02}-{t:06.2}s-{}.jpg", cs.join("+")));
-        std::fs::copy(&src, &dst)
-            .with_context(|| format!("copying {} to {}", src.display(), dst.display()))?;
-    }
-    Ok(())
-}
-
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let existing: Vec<PathBuf> = OUTPUTS.iter().map(|o| a.out.join(o)).filter(|p| p.exists()).collect();
@@ -168,8 +88,6 @@ pub fn run(a: DemoArgs) -> Result<()> {
         linger: a.console.linger,
     };
     let (cmds, _) = crate::run::drive(pipeline, out)?;
-    plot_run(&rec)?;
-    key_frames(&annotated, &rec.join("frames-at-commands"), &cmds)?;
     println!("\ncommands:");
     for (t, c) in &cmds {
         println!("  {t:>6.2} s  {c}");
@@ -193,7 +111,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         println!("\n{md}");
     }
     let html = a.out.join("report.html");
-    let page = diversign_eval::report::html(&[rec, replay_out], "diversign demo")?;
+    let page = diversign_eval::report::html(&[rec, replay_out], "diversign demo", &a.out)?;
     crate::files::write_new(&html, page.as_bytes(), false)?;
     println!("results in {} (report: {})", a.out.display(), html.display());
     Ok(())

@@ -142,6 +142,11 @@ pub fn run_replay(a: &ReplayArgs) -> Result<Option<String>> {
     if rows.is_empty() {
         return Ok(None);
     }
+    // What was replayed, for the report (it draws each trial's frames from the log).
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
+    let about = json!({"log": abs(&a.log), "trials": a.trials.as_deref().map(abs),
+                       "conditions": conditions.iter().map(|c| c.as_str()).collect::<Vec<_>>()});
+    write(&a.out.join("replay.json"), &format!("{about:#}\n"))?;
     let (csv, md) = output::comparison_table(&rows);
     if a.condition == "all" {
         write(&a.out.join("comparison.csv"), &csv)?;

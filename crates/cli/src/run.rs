@@ -113,9 +113,6 @@ impl Diver {
     }
 }
 
-/// File name of the annotated frame at `t` seconds (see [`diversign_pipeline::annotate`]).
-pub use diversign_pipeline::annotate::annotated_file;
-
 /// Commands issued: (seconds, command name).
 pub type Commands = Vec<(f64, String)>;
 
@@ -310,7 +307,12 @@ pub fn run_measured(mut a: RunArgs) -> Result<(Commands, Vec<f64>)> {
 
 /// Drives a built pipeline to its end with the run's observers (progress, annotator, recorder),
 /// stopping cleanly on SIGINT/SIGTERM; prints the header, the summary and the latency table.
-pub fn drive(mut p: Pipeline, mut out: Outputs) -> Result<(Commands, Vec<f64>)> {
+pub fn drive(p: Pipeline, mut out: Outputs) -> Result<(Commands, Vec<f64>)> {
+    drive_with(p, &mut out)
+}
+
+/// [`drive`], the outputs kept by the caller (to read the console's counters after the run).
+pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f64>)> {
     let pinned = p.tracker().pinned().map(|p| format!(" ({p})")).unwrap_or_default();
     eprintln!(
         "run: {} → {} backend{pinned} → {} → {}",
@@ -332,12 +334,12 @@ pub fn drive(mut p: Pipeline, mut out: Outputs) -> Result<(Commands, Vec<f64>)> 
         if let (Some(c), Some(st)) = (&out.console, &out.starter) {
             crate::console::apply(c, &mut p, &mut out.recorder, st)?;
         }
-        if !p.step(&mut observers(&mut progress, &mut out))? {
+        if !p.step(&mut observers(&mut progress, out))? {
             break;
         }
     }
     let why = stop_signal().map(signal_name);
-    p.finish(why.as_deref(), &mut observers(&mut progress, &mut out))?;
+    p.finish(why.as_deref(), &mut observers(&mut progress, out))?;
     if out.console.is_some() && out.linger > 0.0 && why.is_none() {
         eprintln!("console: the run ended; serving its final state for {} s (Ctrl-C ends)", out.linger);
         let until = Instant::now() + std::time::Duration::from_secs_f64(out.linger);

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use diversign_core::Vocabulary;
-use diversign_eval::plot::{png, svg, Chart, Series};
+use diversign_eval::plot::{svg, Chart, Series};
 use diversign_vehicle::scenario::{run, Script};
 use diversign_vehicle::{Profile, SimConfig};
 use std::fmt::Write as _;
@@ -71,7 +71,6 @@ pub fn run_cmd(a: SimArgs) -> Result<()> {
         lines: true,
     };
     std::fs::write(a.out.join("tracking_error.svg"), svg(&chart, &series))?;
-    std::fs::write(a.out.join("tracking_error.png"), png(&chart, &series))?;
     println!("| gesture | at (s) | command | issued (s) | success | time to complete (s) | mean tracking error (px) |\n|---|---|---|---|---|---|---|");
     for t in &r.tasks {
         let o = |x: Option<f64>| x.map(|v| format!("{v:.2}")).unwrap_or_else(|| "–".into());

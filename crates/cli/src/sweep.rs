@@ -3,7 +3,7 @@
 use crate::replay::{settings_from_args, ReplayArgs};
 use anyhow::{Context, Result};
 use clap::Args;
-use diversign_eval::plot::{png, svg, Chart};
+use diversign_eval::plot::{svg, Chart};
 use diversign_eval::sweep::{parse_grid, series, sweep, to_csv, Param};
 use diversign_eval::LogOptions;
 use diversign_interact::Condition;
@@ -96,8 +96,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     };
     let s = series(&rows);
     std::fs::write(a.out.join("sweep.svg"), svg(&chart, &s))?;
-    std::fs::write(a.out.join("sweep.png"), png(&chart, &s))?;
     print!("{}", to_csv(&rows));
-    eprintln!("wrote {}/sweep.{{csv,json,svg,png}} ({} values)", a.out.display(), rows.len());
+    eprintln!("wrote {}/sweep.{{csv,json,svg}} ({} values)", a.out.display(), rows.len());
     Ok(())
 }

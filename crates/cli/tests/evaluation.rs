@@ -53,8 +53,6 @@ fn surfacing_confirmation_sweep_has_the_papers_shape() {
     assert!(col(&csv, "added_delay_s")[5] > 0.0);
     let svg = std::fs::read_to_string(out.join("sweep.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.matches("class=\"series\"").count() == 6);
-    let png = std::fs::read(out.join("sweep.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // Bad parameters are clear errors.
     fail(&strs(&sweep_args("real", "confirm.Jump", "0:1:0.1", &out)), "Jump");
     fail(&strs(&sweep_args("example", "gate", "0.5:1:0.1", &out)), "candidate");
@@ -109,7 +107,7 @@ fn analysis_and_report_are_written() {
     let html = out.join("r.html");
     ok(&["report", a.to_str().unwrap(), "--out", html.to_str().unwrap()]);
     let h = std::fs::read_to_string(&html).unwrap();
-    assert!(h.starts_with("<!doctype html>") && h.contains("<svg") && h.contains("data:image/png;base64,"));
+    assert!(h.starts_with("<!doctype html>") && h.contains("<svg"));
     assert!(h.contains("<th>class</th>"));
 }
 

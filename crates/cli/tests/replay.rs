@@ -225,11 +225,19 @@ fn demo_prints_the_table() {
     // Every decoded frame was annotated; the frame at each command time is in the report.
     let frames = std::fs::read_to_string(out.join("run/recognitions.jsonl")).unwrap().lines().count();
     assert_eq!(std::fs::read_dir(out.join("annotated")).unwrap().count(), frames);
-    let keys: Vec<String> = std::fs::read_dir(out.join("run/frames-at-commands"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    assert!(keys.iter().any(|k| k.ends_with("s-descend.jpg")), "{keys:?}");
+    let commands = std::fs::read_to_string(out.join("run/commands.jsonl")).unwrap().lines().count();
+    assert_eq!(html.matches("<img class=\"frame\"").count(), commands, "one frame per command");
+    // Summary first, the paper's table beside ours, one row per trial with its frames, CSVs linked.
+    let summary = html.find("id=\"summary\"").unwrap();
+    assert!(summary < html.find("Interaction logic").unwrap());
+    assert!(html.contains("The paper's Table III") && html.contains("35.16% (32/91)"));
+    assert!(html.contains("task success"));
+    assert!(html.contains("<a href=\"real-sessions/full/trials.csv\">"), "CSVs linked relative to the page");
+    assert!(!html.contains("<td>session</td>"), "CSV rows are not dumped into the page");
+    let trials =
+        std::fs::read_to_string(out.join("real-sessions/full/trials.csv")).unwrap().lines().count() - 1;
+    assert!(html.contains("<span class=\"ok\">✓"), "successful trials are marked");
+    assert!(html.matches("<svg width=\"260\"").count() == trials, "a frame strip per trial");
     assert!(html.contains("data:image/jpeg;base64,"));
 }
 

@@ -37,7 +37,7 @@ fn bundled_script_completes_every_task_in_the_right_direction() {
             "surface"
         ]
     );
-    assert!(out.join("tracking_error.svg").exists() && out.join("tracking_error.png").exists());
+    assert!(out.join("tracking_error.svg").exists());
     // A bad script is a clear error.
     let bad = out.join("bad.json");
     std::fs::write(&bad, r#"{"duration_s": 5, "diver": {"x": 3, "y": 0, "depth": 5}, "gestures": [{"at": 1, "gesture": "Wave", "for": 1}]}"#).unwrap();

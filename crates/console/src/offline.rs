@@ -286,12 +286,11 @@ impl Browser {
     pub fn session(&self, id: &str, dir: &Path) -> Value {
         let mut timeline = Thinner::new(MAX_POINTS);
         let mut unparsed = 0;
-        let (_, too_long) = read_lines(&dir.join("recognitions.jsonl"), |l| {
-            match serde_json::from_str::<TimelinePoint>(l) {
+        let (_, too_long) =
+            read_lines(&dir.join("recognitions.jsonl"), |l| match serde_json::from_str::<TimelinePoint>(l) {
                 Ok(p) => timeline.push(p),
                 Err(_) => unparsed += 1,
-            }
-        });
+            });
         let mut phases = Thinner::new(MAX_POINTS);
         read_lines(&dir.join("states.jsonl"), |l| {
             if let Ok(v) = serde_json::from_str::<Value>(l) {

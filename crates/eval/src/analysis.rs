@@ -4,7 +4,7 @@
 //! variance and a 2-D scatter by class), sample efficiency (accuracy against references per class,
 //! several seeded draws), and, given a session, the first recognition output per gesture input.
 
-use crate::plot::{heatmap_svg, png, svg, Chart, Series};
+use crate::plot::{heatmap_svg, svg, Chart, Series};
 use crate::scoring::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
 use crate::stats::{pca, spearman, Spearman};
 use crate::{EvalError, RecognitionLog, Trial};
@@ -228,7 +228,6 @@ pub fn analyze(
             lines: false,
         };
         write(dir, "pca.svg", svg(&ch, &ser))?;
-        write(dir, "pca.png", png(&ch, &ser))?;
         let _ = writeln!(
             md,
             "\nPCA: the first 2 components explain {:.1}% and {:.1}% of the variance",

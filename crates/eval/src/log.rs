@@ -89,7 +89,7 @@ pub fn parse_log(
     let mut has_sessions = false;
     let mut current: usize = usize::MAX;
     let mut warnings = Vec::new();
-    // A recording is appended line by line: a last line without its newline that does not parse
+    // A recording is appended line by line: a last line without its newline whose JSON ends early
     // is where a crash cut the file. Anything else that does not parse is corruption.
     let unterminated = !text.is_empty() && !text.ends_with('\n');
     let n_lines = text.lines().count();
@@ -100,7 +100,7 @@ pub fn parse_log(
         }
         let rec: RawFrame = match serde_json::from_str(raw) {
             Ok(r) => r,
-            Err(_) if unterminated && line == n_lines => {
+            Err(e) if unterminated && line == n_lines && e.is_eof() => {
                 warnings.push(format!(
                     "{file}:{line}: the last line is cut short (the recording stopped mid-write); replayed up to line {}",
                     line - 1

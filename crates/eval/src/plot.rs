@@ -1,6 +1,7 @@
-//! Plots as files a person opens: SVG (with text) and PNG (the same chart rasterised, legend as
-//! colour swatches) line charts and scatter plots, and SVG heat maps. No plotting dependency: the
-//! SVG is written by hand, the PNG drawn into an RGB buffer and encoded with the `image` crate.
+//! Plots as files a person opens: SVG line charts and scatter plots (axes, ticks, legend, all text
+//! as text) and SVG heat maps, written by hand: a plotting crate would add some forty crates for
+//! charts this size. (The PNG copies of earlier versions had no text and are gone: every viewer
+//! and the report show the SVG.)
 
 use std::fmt::Write as _;
 
@@ -172,86 +173,6 @@ fn fmt_tick(v: f64) -> String {
     }
 }
 
-struct Canvas {
-    w: usize,
-    h: usize,
-    px: Vec<u8>,
-}
-
-impl Canvas {
-    fn new(w: usize, h: usize) -> Self {
-        Canvas { w, h, px: vec![255; w * h * 3] }
-    }
-    fn dot(&mut self, x: i64, y: i64, r: i64, c: [u8; 3]) {
-        for yy in y - r..=y + r {
-            for xx in x - r..=x + r {
-                if xx >= 0 && yy >= 0 && (xx as usize) < self.w && (yy as usize) < self.h {
-                    let i = (yy as usize * self.w + xx as usize) * 3;
-                    self.px[i..i + 3].copy_from_slice(&c);
-                }
-            }
-        }
-    }
-    fn line(&mut self, a: (f64, f64), b: (f64, f64), r: i64, c: [u8; 3]) {
-        let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
-        for k in 0..=n {
-            let t = k as f64 / n as f64;
-            self.dot((a.0 + (b.0 - a.0) * t).round() as i64, (a.1 + (b.1 - a.1) * t).round() as i64, r, c);
-        }
-    }
-}
-
-/// The chart as PNG bytes (same geometry as the SVG; legend as colour swatches, no text).
-pub fn png(chart: &Chart, series: &[Series]) -> Vec<u8> {
-    let (x0, x1, y0, y1) = ranges(series);
-    let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
-    let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
-    let mut c = Canvas::new(W as usize, H as usize);
-    let grey = [224, 224, 224];
-    for t in ticks(x0, x1) {
-        c.line((px(t), T), (px(t), H - B), 0, grey);
-    }
-    for t in ticks(y0, y1) {
-        c.line((L, py(t)), (W - R, py(t)), 0, grey);
-    }
-    let k = [0, 0, 0];
-    for (a, b) in [
-        ((L, T), (W - R, T)),
-        ((W - R, T), (W - R, H - B)),
-        ((W - R, H - B), (L, H - B)),
-        ((L, H - B), (L, T)),
-    ] {
-        c.line(a, b, 0, k);
-    }
-    for (i, ser) in series.iter().enumerate() {
-        let col = COLORS[i % COLORS.len()];
-        let pts: Vec<(f64, f64)> = ser
-            .points
-            .iter()
-            .copied()
-            .filter(|p| p.0.is_finite() && p.1.is_finite())
-            .map(|(x, y)| (px(x), py(y)))
-            .collect();
-        if chart.lines {
-            for w in pts.windows(2) {
-                c.line(w[0], w[1], 1, col);
-            }
-        }
-        for &(x, y) in &pts {
-            c.dot(x.round() as i64, y.round() as i64, 3, col);
-        }
-        let ly = (T + 5.0 + i as f64 * 20.0) as i64;
-        for dy in 0..10 {
-            c.line(((W - R + 12.0), (ly + dy) as f64), ((W - R + 26.0), (ly + dy) as f64), 0, col);
-        }
-    }
-    let _ = chart;
-    let mut out = Vec::new();
-    let img = image::RgbImage::from_raw(c.w as u32, c.h as u32, c.px).unwrap_or_default();
-    let _ = img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png);
-    out
-}
-
 /// A heat map (rows × columns of values in [0, 1]) with row/column labels and the cell texts.
 pub fn heatmap_svg(
     title: &str,
@@ -317,17 +238,5 @@ mod tests {
         assert_eq!(svg.matches("<g class=\"series\"").count(), 2);
         assert!(svg.contains("down &amp; &lt;odd&gt;"));
         assert_eq!(svg.matches("<circle").count(), 10);
-    }
-
-    #[test]
-    fn png_decodes_and_shows_each_series_colour() {
-        let (c, s) = demo();
-        let bytes = png(&c, &s);
-        let img = image::load_from_memory(&bytes).unwrap().to_rgb8();
-        assert_eq!(img.dimensions(), (800, 500));
-        for col in &COLORS[..2] {
-            assert!(img.pixels().filter(|p| p.0 == *col).count() > 100, "{col:?} drawn");
-        }
-        assert!(!img.pixels().any(|p| p.0 == COLORS[2]), "no third series");
     }
 }

@@ -1,0 +1,296 @@
+//! The report's section for a recorded run: what ran, the labels over time with the commands, the
+//! vehicle, and the camera's annotated frame at each command.
+
+use super::{esc, json_file, jsonl, link, Section};
+use crate::plot::{svg, Chart, Series};
+use crate::EvalError;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Lines read from a recording's files at most (a 10-hour run at 30 fps).
+const MAX_LINES: usize = 1_100_000;
+/// Points per plotted series at most.
+const MAX_POINTS: usize = 4000;
+
+/// The labels in plotting order (their index is the plot's y value).
+const LABELS: [&str; 9] =
+    ["NONE", "REJECT", "Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"];
+
+struct Frame {
+    t: f64,
+    label: String,
+    hands: usize,
+}
+
+struct Cmd {
+    t: f64,
+    command: String,
+    note: String,
+}
+
+/// Keeps every k-th of `v` so that at most `max` remain.
+fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
+    let k = v.len().div_ceil(max.max(1)).max(1);
+    v.iter().step_by(k).cloned().collect()
+}
+
+/// The folder of a recording's annotated frames: `annotated/` inside or beside it (the demo's
+/// layout), or the folder its config names.
+pub(crate) fn annotated_dir(dir: &Path, config: &Value) -> Option<PathBuf> {
+    let mut c = vec![dir.join("annotated")];
+    if let Some(p) = dir.parent() {
+        c.push(p.join("annotated"));
+    }
+    if let Some(a) = config["annotate"].as_str() {
+        c.push(PathBuf::from(a));
+    }
+    c.into_iter().find(|p| p.is_dir())
+}
+
+/// The annotated frame shown for a command at `t`: the frame of that time, else the last one
+/// before it (names are milliseconds).
+fn frame_at(frames: &[(i64, PathBuf)], t: f64) -> Option<&Path> {
+    let ms = (t * 1e3).round() as i64;
+    let i = frames.partition_point(|(m, _)| *m <= ms);
+    i.checked_sub(1).map(|i| frames[i].1.as_path())
+}
+
+fn annotated_frames(dir: &Path) -> Vec<(i64, PathBuf)> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut v: Vec<(i64, PathBuf)> = rd
+        .flatten()
+        .filter_map(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            let ms = n.strip_suffix(".jpg")?.parse().ok()?;
+            Some((ms, e.path()))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// The section for the recording in `dir`.
+pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, EvalError> {
+    let config = json_file(&dir.join("config.json")).unwrap_or(Value::Null);
+    let end = json_file(&dir.join("end.json"));
+    let mut frames = Vec::new();
+    let bad = jsonl(&dir.join("recognitions.jsonl"), MAX_LINES, |v| {
+        if let Some(t) = v["t"].as_f64() {
+            frames.push(Frame {
+                t,
+                label: v["label"].as_str().unwrap_or("?").to_string(),
+                hands: v["hands"].as_array().map_or(0, Vec::len),
+            });
+        }
+    })?;
+    let mut states: Vec<(f64, Value)> = Vec::new();
+    if dir.join("states.jsonl").is_file() {
+        jsonl(&dir.join("states.jsonl"), MAX_LINES, |v| {
+            if let Some(t) = v["t"].as_f64() {
+                states.push((t, v));
+            }
+        })?;
+    }
+    let mut cmds = Vec::new();
+    if dir.join("commands.jsonl").is_file() {
+        jsonl(&dir.join("commands.jsonl"), MAX_LINES, |v| {
+            let note = match (v["safety"].as_str(), v["sent"].as_bool()) {
+                (Some(s), _) => format!("safety: {s}"),
+                (None, Some(false)) => "gesture control paused: logged, not sent".into(),
+                _ => String::new(),
+            };
+            cmds.push(Cmd {
+                t: v["t"].as_f64().unwrap_or(0.0),
+                command: v["command"].as_str().unwrap_or("?").to_string(),
+                note,
+            });
+        })?;
+    }
+    let mut marks = Vec::new();
+    if dir.join("marks.jsonl").is_file() {
+        jsonl(&dir.join("marks.jsonl"), 10_000, |v| {
+            marks.push((v["t"].as_f64().unwrap_or(0.0), v["mark"].as_str().unwrap_or("").to_string()))
+        })?;
+    }
+    let s = |k: &str| config[k].as_str().map(str::to_string).unwrap_or_else(|| "–".into());
+    let (t0, t1) = (frames.first().map_or(0.0, |f| f.t), frames.last().map_or(0.0, |f| f.t));
+    let duration = t1 - t0;
+    let with_hands = frames.iter().filter(|f| f.hands > 0).count();
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for f in &frames {
+        *counts.entry(f.label.as_str()).or_default() += 1;
+    }
+    let ended = end
+        .as_ref()
+        .and_then(|e| e["reason"].as_str().map(str::to_string))
+        .unwrap_or_else(|| "not cleanly (no end.json: the run was cut)".into());
+    let cmd_names: Vec<&str> = cmds.iter().map(|c| c.command.as_str()).collect();
+    let summary = format!(
+        "ran <code>{}</code> for {duration:.1} s ({} frames, {} backend, <i>{}</i> logic → {}): {} command(s){}; ended: {}.",
+        esc(&s("source")),
+        frames.len(),
+        esc(&s("backend")),
+        esc(&s("condition")),
+        esc(&s("vehicle")),
+        cmds.len(),
+        if cmd_names.is_empty() { String::new() } else { format!(" — {}", esc(&cmd_names.join(", "))) },
+        esc(&ended)
+    );
+    let mut b = String::new();
+    let _ = write!(
+        b,
+        "<table><tr><th>source</th><td>{}</td></tr><tr><th>hands backend</th><td>{}</td></tr><tr><th>logic</th><td>{}</td></tr>\
+         <tr><th>vehicle</th><td>{}</td></tr><tr><th>time</th><td>{t0:.2} – {t1:.2} s ({duration:.1} s, {} frames)</td></tr>\
+         <tr><th>hands in view</th><td>{}</td></tr><tr><th>labels</th><td>{}</td></tr><tr><th>commands</th><td>{}</td></tr><tr><th>ended</th><td>{}</td></tr>{}</table>",
+        esc(&s("source")),
+        esc(&s("backend")),
+        esc(&s("condition")),
+        esc(&s("vehicle")),
+        frames.len(),
+        super::pct(with_hands, frames.len()),
+        esc(&counts.iter().map(|(l, n)| format!("{l} {n}")).collect::<Vec<_>>().join(", ")),
+        cmds.len(),
+        esc(&ended),
+        if bad > 0 { format!("<tr><th>unreadable lines</th><td>{bad}</td></tr>") } else { String::new() }
+    );
+    b.push_str(&timeline(&frames, &cmds));
+    b.push_str(&vehicle(&states));
+    b.push_str(&commands_table(dir, &config, &cmds, &marks, out_dir));
+    b.push_str("<p>Files: ");
+    for f in
+        ["recognitions.jsonl", "commands.jsonl", "states.jsonl", "marks.jsonl", "config.json", "end.json"]
+    {
+        let p = dir.join(f);
+        if p.is_file() {
+            let _ = write!(b, "<a href=\"{}\">{f}</a> ", esc(&link(out_dir, &p)));
+        }
+    }
+    b.push_str("</p>");
+    Ok(Section { id: id.to_string(), title: format!("Run: {}", dir.display()), summary, body: b })
+}
+
+fn timeline(frames: &[Frame], cmds: &[Cmd]) -> String {
+    let mut series: Vec<Series> = LABELS
+        .iter()
+        .enumerate()
+        .map(|(i, l)| Series {
+            name: format!("{i}: {l}"),
+            points: thin(
+                &frames.iter().filter(|f| f.label == *l).map(|f| (f.t, i as f64)).collect::<Vec<_>>(),
+                MAX_POINTS,
+            ),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect();
+    series.push(Series { name: "command issued".into(), points: cmds.iter().map(|c| (c.t, -1.0)).collect() });
+    let ch = Chart {
+        title: "Recognition per frame (label index) and commands (at −1)".into(),
+        x_label: "time (s)".into(),
+        y_label: "label".into(),
+        lines: false,
+    };
+    format!("<figure>{}<figcaption>The label handed to the logic on every frame; the commands it issued.</figcaption></figure>", svg(&ch, &series))
+}
+
+fn vehicle(states: &[(f64, Value)]) -> String {
+    if states.is_empty() {
+        return String::new();
+    }
+    let get = |f: &dyn Fn(&Value) -> Option<f64>| -> Vec<(f64, f64)> {
+        thin(&states.iter().filter_map(|(t, v)| Some((*t, f(v)?))).collect::<Vec<_>>(), MAX_POINTS)
+    };
+    let has_pose = states.iter().any(|(_, v)| v["pose"].is_array());
+    let (title, series) = if has_pose {
+        (
+            "Simulated vehicle track",
+            vec![
+                Series { name: "depth (m)".into(), points: get(&|v| v["pose"].get(2)?.as_f64()) },
+                Series {
+                    name: "east / vehicle right (m)".into(),
+                    points: get(&|v| v["pose"].get(1)?.as_f64()),
+                },
+                Series { name: "heading (rad)".into(), points: get(&|v| v["pose"].get(3)?.as_f64()) },
+            ],
+        )
+    } else {
+        let axis = |a: &'static str| Series {
+            name: a.to_string(),
+            points: get(&|v: &Value| v["setpoint"][a].as_f64()),
+        };
+        ("Setpoints sent to the vehicle", vec![axis("surge"), axis("sway"), axis("heave"), axis("yaw")])
+    };
+    let ch =
+        Chart { title: title.into(), x_label: "time (s)".into(), y_label: "m / rad".into(), lines: true };
+    format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg(&ch, &series))
+}
+
+fn commands_table(
+    dir: &Path,
+    config: &Value,
+    cmds: &[Cmd],
+    marks: &[(f64, String)],
+    out_dir: &Path,
+) -> String {
+    if cmds.is_empty() && marks.is_empty() {
+        return "<p>No command was issued.</p>".into();
+    }
+    let frames = annotated_dir(dir, config).map(|d| annotated_frames(&d)).unwrap_or_default();
+    let mut rows: Vec<(f64, String, String)> =
+        cmds.iter().map(|c| (c.t, c.command.clone(), c.note.clone())).collect();
+    rows.extend(marks.iter().map(|(t, m)| (*t, "marker".to_string(), m.clone())));
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut h = String::from("<h3>Commands and what the camera saw</h3>");
+    if frames.is_empty() {
+        h.push_str("<table><tr><th>t (s)</th><th>command</th><th></th></tr>");
+        for (t, c, note) in &rows {
+            let _ = write!(
+                h,
+                "<tr><td class=\"num\">{t:.2}</td><td><b>{}</b></td><td>{}</td></tr>",
+                esc(c),
+                esc(note)
+            );
+        }
+        h.push_str("</table><p class=\"dim\">(No annotated frames found for this recording: run with --annotate.)</p>");
+        return h;
+    }
+    h.push_str("<div class=\"cards\">");
+    // Embedded for the first 60 commands (the page stays small), linked beyond.
+    for (k, (t, c, note)) in rows.iter().enumerate() {
+        h.push_str("<figure class=\"card\">");
+        if let Some(p) = frame_at(&frames, *t) {
+            match std::fs::read(p) {
+                Ok(bytes) if k < 60 && bytes.len() < 1 << 20 => {
+                    let _ = write!(
+                        h,
+                        "<img class=\"frame\" alt=\"frame at {t:.2} s\" src=\"data:image/jpeg;base64,{}\">",
+                        super::base64(&bytes)
+                    );
+                }
+                _ => {
+                    let _ = write!(h, "<a href=\"{}\">frame</a>", esc(&link(out_dir, p)));
+                }
+            }
+        }
+        let _ = write!(h, "<figcaption><b>{t:.2} s {}</b> {}</figcaption></figure>", esc(c), esc(note));
+    }
+    h.push_str("</div>");
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_frame_at_a_command_is_that_time_or_the_one_before() {
+        let f: Vec<(i64, PathBuf)> =
+            [0, 100, 200].iter().map(|&m| (m, PathBuf::from(format!("{m}")))).collect();
+        assert_eq!(frame_at(&f, 0.1), Some(Path::new("100")));
+        assert_eq!(frame_at(&f, 0.15), Some(Path::new("100")));
+        assert_eq!(frame_at(&f, 5.0), Some(Path::new("200")));
+        assert_eq!(frame_at(&f, -1.0), None);
+        assert_eq!(thin(&(0..10).collect::<Vec<_>>(), 3), vec![0, 4, 8]);
+    }
+}
