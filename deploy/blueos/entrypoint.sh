@@ -16,6 +16,6 @@ fi
 exec diversign run \
   --source "${DIVERSIGN_SOURCE:-rtp://0.0.0.0:5601}" \
   --vehicle "${DIVERSIGN_VEHICLE:-mavlink:udpout:127.0.0.1:14660}" \
-  --serve "0.0.0.0:${DIVERSIGN_PORT:-8642}" --token "$DIVERSIGN_TOKEN" \
+  --serve "${DIVERSIGN_BIND:-0.0.0.0}:${DIVERSIGN_PORT:-8642}" --token "$DIVERSIGN_TOKEN" \
   --record-root "$DATA/recordings" --name "${DIVERSIGN_NAME:-rov}" \
   "$@"

@@ -286,6 +286,12 @@ pub struct ControlRequest {
 }
 
 impl ControlRequest {
+    /// A request from elsewhere (Zenoh), with the receiver its answer arrives on.
+    pub fn new(controls: Vec<Control>) -> (ControlRequest, Receiver<Result<Value, String>>) {
+        let (reply, rx) = std::sync::mpsc::sync_channel(1);
+        (ControlRequest { controls, reply }, rx)
+    }
+
     /// Answers the client: what was done (merged into the reply), or why it was refused (409).
     pub fn answer(self, r: Result<Value, String>) {
         let _ = self.reply.try_send(r);

@@ -1,0 +1,106 @@
+//! The BlueOS extension (deploy/blueos): the labels BlueOS reads are valid and agree with the
+//! port the console serves; the entrypoint starts a real run with its defaults (a token made and
+//! kept, recordings under the data folder); the console answers BlueOS's `/register_service`
+//! and Cockpit's `/cockpit_extras.json`.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
+
+mod common;
+use common::*;
+
+fn label(dockerfile: &str, name: &str) -> String {
+    let line = dockerfile
+        .lines()
+        .find(|l| l.starts_with(&format!("LABEL {name}=")))
+        .unwrap_or_else(|| panic!("no LABEL {name}"));
+    let v = &line[format!("LABEL {name}=").len()..];
+    v.trim_matches(|c| c == '\'' || c == '"').to_string()
+}
+
+#[test]
+fn the_labels_are_what_blueos_reads() {
+    let d = std::fs::read_to_string(root().join("deploy/blueos/Dockerfile")).unwrap();
+    for name in ["permissions", "authors", "company", "tags", "links"] {
+        let v = label(&d, name);
+        serde_json::from_str::<serde_json::Value>(&v)
+            .unwrap_or_else(|e| panic!("LABEL {name} is not JSON: {e}: {v}"));
+    }
+    for name in ["version", "readme", "type", "requirements"] {
+        assert!(!label(&d, name).is_empty(), "{name}");
+    }
+    assert!(["device-integration", "example", "theme", "other", "tool", "education"]
+        .contains(&label(&d, "type").as_str()));
+    assert!(serde_json::from_str::<Vec<String>>(&label(&d, "tags")).unwrap().len() <= 10);
+    let perm: serde_json::Value = serde_json::from_str(&label(&d, "permissions")).unwrap();
+    assert!(perm["ExposedPorts"]["8642/tcp"].is_object());
+    assert!(perm["HostConfig"]["PortBindings"]["8642/tcp"].is_array());
+    assert!(d.contains("EXPOSE 8642") && d.contains("DIVERSIGN_PORT=8642"));
+    assert_eq!(label(&d, "version"), env!("CARGO_PKG_VERSION"));
+}
+
+#[test]
+fn the_entrypoint_starts_a_run_and_the_console_answers_blueos() {
+    let dir = tmp("blueos");
+    let data = dir.join("data");
+    // The entrypoint runs `diversign` from PATH: the binary under test.
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_diversign")).parent().unwrap().to_path_buf();
+    let path = format!("{}:{}", bin_dir.display(), std::env::var("PATH").unwrap_or_default());
+    let playlist = format!("playlist:{}", root().join("data/demo/session.txt").display());
+    let mut child = std::process::Command::new(root().join("deploy/blueos/entrypoint.sh"))
+        .args(["--pace", "--max-frames", "30", "--linger", "10"])
+        .env("PATH", &path)
+        .env("DIVERSIGN_SOURCE", &playlist)
+        .env("DIVERSIGN_VEHICLE", "sim")
+        .env("DIVERSIGN_BIND", "127.0.0.1")
+        .env("DIVERSIGN_PORT", "0")
+        .env("DIVERSIGN_DATA", &data)
+        .env_remove("DIVERSIGN_TOKEN")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::BufRead;
+    let err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut addr = String::new();
+    let mut lines = err.lines();
+    for l in lines.by_ref() {
+        let l = l.unwrap();
+        if let Some(rest) = l.split("console: http://").nth(1) {
+            addr = rest.split('/').next().unwrap().to_string();
+            break;
+        }
+    }
+    assert!(!addr.is_empty(), "the console started");
+    let token = std::fs::read_to_string(data.join("token")).unwrap();
+    assert!(token.len() >= 16, "a token was made and kept: {token:?}");
+    let rs = get_json(&addr, "/register_service");
+    assert_eq!(rs["name"], "diversign");
+    assert!(rs["icon"].as_str().unwrap().starts_with("mdi-"));
+    assert_eq!(rs["works_in_relative_paths"], true);
+    let extras = get_json(&addr, rs["extras"]["cockpit"].as_str().unwrap());
+    assert_eq!(extras["targetSystem"], "Cockpit");
+    let iframe = extras["widgets"][0]["iframeUrl"].as_str().unwrap();
+    let (code, page) = http(&addr, "GET", iframe, &[], "");
+    assert_eq!(code, 200);
+    assert!(page.contains("compact"), "the widget is the compact console");
+    // The kept token opens the controls; the recording goes under the data folder.
+    let auth = format!("Bearer {token}");
+    let (code, body) = http(
+        &addr,
+        "POST",
+        "/api/control",
+        &[("Content-Type", "application/json"), ("Authorization", &auth)],
+        r#"{"record": true}"#,
+    );
+    if code == 200 {
+        assert!(body.contains("rec-001"), "{body}");
+    } else {
+        assert_eq!(code, 409, "only when the 30 frames were already over: {body}");
+    }
+    let st = child.wait().unwrap();
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    assert!(st.success(), "{}", rest.join("\n"));
+    if code == 200 {
+        assert!(data.join("recordings/rec-001/recognitions.jsonl").exists());
+        assert!(data.join("recordings/rec-001/end.json").exists());
+    }
+}
