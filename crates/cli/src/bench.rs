@@ -258,13 +258,12 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
     ];
     let backend = {
         let dir = a.perception.models.clone().unwrap_or_else(diversign_hands::models::default_dir);
-        let kind = diversign_hands::BackendKind::parse(&a.perception.backend)
-            .unwrap_or(diversign_hands::BackendKind::Auto);
+        let kind = a.perception.backend.kind();
         format!("{:?}", diversign_hands::resolve_backend(&dir, kind)).to_lowercase()
     };
     println!(
         "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
-        a.perception.model,
+        a.perception.model.as_str(),
         if backend == "tract" { 1 } else { a.perception.threads },
         a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY)
     );
@@ -423,8 +422,31 @@ pub struct BenchLatencyArgs {
     /// more event readers beyond three), and compare with the run without console.
     #[arg(long, default_value_t = 0)]
     pub console_clients: usize,
+    /// Also run the clip publishing on Zenoh (feature `zenoh`) to a subscriber on loopback that
+    /// reads nothing, and compare with the run without publishing.
+    #[arg(long)]
+    pub zenoh: bool,
     #[command(flatten)]
     pub perception: PerceptionArgs,
+}
+
+/// What a pass of `bench latency` serves besides the pipeline.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Extra {
+    /// Nothing.
+    Nothing,
+    /// The console, with this many clients.
+    Console(usize),
+    /// Publishing on Zenoh to a subscriber that reads nothing.
+    Zenoh,
+}
+
+/// A pass's figures besides latency: the console's (events lost, frames encoded), the
+/// publisher's (per-frame observer nanoseconds, samples sent, samples dropped).
+#[derive(Default)]
+struct PassFigures {
+    console: Option<ConsoleCounters>,
+    zenoh: Option<(Vec<u64>, u64, u64)>,
 }
 
 /// Clients of the console during `bench latency --console-clients`: readers that drop what they
@@ -456,11 +478,7 @@ type ConsoleCounters = (u64, u64);
 
 /// One paced pass over the clip; arrival → command times after the first frame, ms, and the
 /// console's counters (events lost by slow clients, frames encoded) when it served.
-fn latency_pass(
-    a: &BenchLatencyArgs,
-    source: &str,
-    clients: usize,
-) -> Result<(Vec<f64>, Option<ConsoleCounters>)> {
+fn latency_pass(a: &BenchLatencyArgs, source: &str, extra: Extra) -> Result<(Vec<f64>, PassFigures)> {
     let vocab = diversign_core::Vocabulary::default_set();
     let refset = crate::refset::load_refset(None, &vocab)?;
     let mut perception = a.perception.clone();
@@ -477,16 +495,31 @@ fn latency_pass(
     let pipeline = diversign_pipeline::Pipeline::new(config, vocab, refset, tracker, sink)?;
     let mut out = crate::run::Outputs::annotated(diversign_pipeline::annotate::Annotator::new(None, 960));
     let mut _kept = Vec::new();
-    if clients > 0 {
-        let serve = crate::console::ServeArgs { serve: Some("127.0.0.1:0".into()), ..Default::default() };
-        out.console = crate::console::start(&serve, &pipeline, "log:/dev/null", None)?;
-        let addr = out.console.as_ref().and_then(|c| c.addr()).context("the console did not start")?;
-        _kept = console_clients(addr, clients);
-        std::thread::sleep(Duration::from_millis(300));
+    let mut _subscriber = None;
+    match extra {
+        Extra::Nothing => {}
+        Extra::Console(clients) => {
+            let serve = crate::console::ServeArgs { serve: Some("127.0.0.1:0".into()), ..Default::default() };
+            out.console = crate::console::start(&serve, &pipeline, "log:/dev/null", None)?;
+            let addr = out.console.as_ref().and_then(|c| c.addr()).context("the console did not start")?;
+            _kept = console_clients(addr, clients);
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        Extra::Zenoh => {
+            let (publisher, subscriber) = crate::zenoh::bench_pair()?;
+            out.publisher = Some(publisher);
+            _subscriber = Some(subscriber);
+        }
     }
     let (_, ours) = crate::run::drive_with(pipeline, &mut out)?;
-    let c = out.console.as_ref().map(|c| c.counters());
-    Ok((ours, c))
+    let figures = PassFigures {
+        console: out.console.as_ref().map(|c| c.counters()),
+        zenoh: out.publisher.as_ref().map(|z| {
+            let (sent, dropped) = z.counts();
+            (z.frame_ns(), sent, dropped)
+        }),
+    };
+    Ok((ours, figures))
 }
 
 /// One fixed unit of single-threaded arithmetic; returns a value so that it is not optimised away.
@@ -509,14 +542,15 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         None => fixtures().join("landmarker_test_video").display().to_string(),
     };
     // The pipeline as a library, paced like a live camera, commands to /dev/null.
-    let (ours, _) = latency_pass(&a, &source, 0)?;
+    let (ours, _) = latency_pass(&a, &source, Extra::Nothing)?;
     if ours.is_empty() {
         bail!("{source}: no frames");
     }
     let with_console = match a.console_clients {
         0 => None,
-        n => Some(latency_pass(&a, &source, n)?),
+        n => Some(latency_pass(&a, &source, Extra::Console(n))?),
     };
+    let with_zenoh = if a.zenoh { Some(latency_pass(&a, &source, Extra::Zenoh)?) } else { None };
     let (m, p) = median_p99(&ours);
     // The reference: a fixed amount of work with the same median, on the same cadence.
     let s = Instant::now();
@@ -552,9 +586,9 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
         p / m,
         rp / rm
     );
-    if let Some((v, counters)) = with_console {
+    if let Some((v, figures)) = with_console {
         let (cm, cp) = median_p99(&v);
-        let (lost, encoded) = counters.unwrap_or_default();
+        let (lost, encoded) = figures.console.unwrap_or_default();
         println!(
             "\nwith the live console and {} clients on loopback (event reader, MJPEG reader, a stalled MJPEG client{}):",
             a.console_clients,
@@ -568,5 +602,49 @@ pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
             "\nthe console encoded {encoded} video frames on its own thread; slow clients lost {lost} events; the figures are arrival → commands issued, the console's copy of each frame included"
         );
     }
+    if let Some((v, figures)) = with_zenoh {
+        let (zm, zp) = median_p99(&v);
+        let (ns, sent, dropped) = figures.zenoh.unwrap_or_default();
+        let us: Vec<f64> = ns.iter().map(|n| *n as f64 / 1e3).collect();
+        let (om, op) = median_p99(&us);
+        println!("\npublishing on Zenoh (peer on loopback) to a subscriber that reads nothing:");
+        println!("\n| | median ms | p99 ms | frames |\n|---|---|---|---|");
+        println!("| without publishing (first pass) | {m:.2} | {p:.2} | {} |", ours.len());
+        println!("| publishing | {zm:.2} | {zp:.2} | {} |", v.len());
+        println!("| ratio with / without | {:.2} | {:.2} | |", zm / m.max(1e-9), zp / p.max(1e-9));
+        println!(
+            "\nthe publisher's share of each frame (serialising the samples, queueing them for its thread): median {om:.1} µs, p99 {op:.1} µs over {} frames (target: median ≤ 100 µs: {}); {sent} samples handed to zenoh, {dropped} dropped",
+            us.len(),
+            if om <= 100.0 { "met" } else { "missed" }
+        );
+    }
     Ok(())
+}
+
+/// Arguments of `diversign bench zenoh`.
+#[derive(Args, Debug)]
+pub struct BenchZenohArgs {
+    /// Vehicles publishing at once.
+    #[arg(long, default_value_t = 2)]
+    pub vehicles: usize,
+    /// Frames a second each vehicle publishes.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Seconds each vehicle publishes.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+}
+
+/// Runs `diversign bench zenoh`.
+pub fn bench_zenoh(a: BenchZenohArgs) -> Result<()> {
+    if !(1..=16).contains(&a.vehicles) {
+        bail!("--vehicles {}: expected 1 to 16", a.vehicles);
+    }
+    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 240.0) {
+        bail!("--fps {}: expected frames a second in (0, 240]", diversign_core::fmt_num(a.fps));
+    }
+    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 600.0) {
+        bail!("--seconds {}: expected seconds in (0, 600]", diversign_core::fmt_num(a.seconds));
+    }
+    crate::zenoh::bench_fleet(a.vehicles, a.fps, a.seconds)
 }

@@ -28,7 +28,7 @@ pub struct ServeArgs {
     /// readable; Ctrl-C ends it sooner).
     #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
     pub linger: f64,
-    /// This vehicle's name (shown by the console).
+    /// This vehicle's name (shown by the console; the Zenoh keys are diversign/NAME/…).
     #[arg(long, default_value = "rov")]
     pub name: String,
 }
@@ -116,14 +116,16 @@ pub fn start(
     Ok(Some(c))
 }
 
-/// Applies the console's controls between frames and answers each.
+/// Applies controls between frames (from the console, or over Zenoh) and answers each; the
+/// console, when there is one, shows what they changed.
 pub fn apply(
-    console: &LiveConsole,
+    console: Option<&LiveConsole>,
+    requests: Vec<ControlRequest>,
     p: &mut Pipeline,
     rec: &mut Option<Recorder>,
     starter: &RecordStarter,
 ) -> Result<()> {
-    for req in console.take_controls() {
+    for req in requests {
         let r = apply_one(console, p, rec, starter, &req);
         let t = p.last_time().secs();
         req.answer(r.map(|done| json!({ "done": done, "t": t })).map_err(|e| format!("{e:#}")));
@@ -132,7 +134,7 @@ pub fn apply(
 }
 
 fn apply_one(
-    console: &LiveConsole,
+    console: Option<&LiveConsole>,
     p: &mut Pipeline,
     rec: &mut Option<Recorder>,
     starter: &RecordStarter,
@@ -144,9 +146,11 @@ fn apply_one(
         match c {
             Control::Pause(b) => {
                 p.set_paused(*b)?;
-                console.set_paused(*b);
+                if let Some(c) = console {
+                    c.set_paused(*b);
+                }
                 eprintln!(
-                    "console: gesture control {} at {t:.2} s",
+                    "control: gesture control {} at {t:.2} s",
                     if *b { "paused (vehicle neutral)" } else { "resumed" }
                 );
                 done.push(
@@ -163,8 +167,10 @@ fn apply_one(
                 None => {
                     let r = starter.start(t)?;
                     let dir = r.dir().display().to_string();
-                    eprintln!("console: recording into {dir} from {t:.2} s");
-                    console.set_recording(true, Some(dir.clone()));
+                    eprintln!("control: recording into {dir} from {t:.2} s");
+                    if let Some(c) = console {
+                        c.set_recording(true, Some(dir.clone()));
+                    }
                     done.push(format!("recording into {dir}"));
                     *rec = Some(r);
                 }
@@ -180,8 +186,10 @@ fn apply_one(
                     };
                     diversign_pipeline::Observer::end(&mut r, &e)?;
                     let dir = r.dir().display().to_string();
-                    eprintln!("console: recording into {dir} stopped at {t:.2} s");
-                    console.set_recording(false, None);
+                    eprintln!("control: recording into {dir} stopped at {t:.2} s");
+                    if let Some(c) = console {
+                        c.set_recording(false, None);
+                    }
                     done.push(format!("recording stopped ({dir})"));
                 }
                 None => done.push("not recording".into()),
@@ -189,7 +197,9 @@ fn apply_one(
             Control::Mark(text) => match rec {
                 Some(r) => {
                     r.mark(t, text)?;
-                    console.marked(text, t);
+                    if let Some(c) = console {
+                        c.marked(text, t);
+                    }
                     done.push(format!("marker at {t:.2} s"));
                 }
                 None => anyhow::bail!("not recording: start a recording to write a marker"),

@@ -86,6 +86,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         console,
         starter,
         linger: a.console.linger,
+        publisher: None,
     };
     let (cmds, _) = crate::run::drive(pipeline, out)?;
     println!("\ncommands:");

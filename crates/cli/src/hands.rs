@@ -73,12 +73,12 @@ pub struct PerceptionArgs {
     /// Most hands to find (MediaPipe max_num_hands).
     #[arg(long, default_value_t = 2)]
     pub max_hands: usize,
-    /// full or lite (MediaPipe model_complexity 1 or 0).
-    #[arg(long, default_value = "full")]
-    pub model: String,
-    /// Inference backend: auto (LiteRT when fetched, else tract), litert or tract.
-    #[arg(long, default_value = "auto")]
-    pub backend: String,
+    /// The models (MediaPipe's model_complexity).
+    #[arg(long, value_enum, default_value_t = ModelArg::Full)]
+    pub model: ModelArg,
+    /// Inference backend.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
     /// Palm score threshold (min_detection_confidence).
     #[arg(long, default_value_t = 0.5)]
     pub min_detection_confidence: f32,
@@ -103,28 +103,76 @@ pub struct PerceptionArgs {
     /// frames arrive paced (a live source, `--pace`), where unpinned the scheduler stacks the
     /// threads on one CPU between frames and frames take twice as long (docs/performance.md, "Thread pinning");
     /// frames processed back to back gain nothing from it.
-    #[arg(long, default_value = "auto")]
-    pub pin: String,
+    #[arg(long, value_enum, default_value_t = Pin::Auto)]
+    pub pin: Pin,
+}
+
+/// `--model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    /// palm_detection_full + hand_landmark_full (model_complexity 1).
+    Full,
+    /// The lite models (model_complexity 0).
+    Lite,
+}
+
+impl ModelArg {
+    /// The flag's value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelArg::Full => "full",
+            ModelArg::Lite => "lite",
+        }
+    }
+}
+
+/// `--backend`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendArg {
+    /// LiteRT when `models fetch` got its library, else tract.
+    Auto,
+    /// Google's LiteRT with XNNPACK.
+    Litert,
+    /// Pure-Rust tract (about 4× slower).
+    Tract,
+}
+
+impl BackendArg {
+    /// The graph's backend choice.
+    pub fn kind(self) -> BackendKind {
+        match self {
+            BackendArg::Auto => BackendKind::Auto,
+            BackendArg::Litert => BackendKind::LiteRt,
+            BackendArg::Tract => BackendKind::Tract,
+        }
+    }
+}
+
+/// `--pin`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pin {
+    /// Pinned when frames arrive paced.
+    Auto,
+    /// Always pinned.
+    On,
+    /// Never pinned.
+    Off,
 }
 
 impl PerceptionArgs {
     /// Opens the hands graph in image mode (`static_mode`) or video mode and pins its threads as
     /// `--pin` says; `paced`: whether frames will arrive paced (what `auto` decides on).
     pub fn open(&self, static_mode: bool, paced: bool) -> Result<diversign_hands::tracker::HandTracker> {
-        let pin = match self.pin.as_str() {
-            "on" => true,
-            "off" => false,
-            "auto" => paced,
-            p => bail!("--pin {p:?}: expected auto, on or off"),
+        let pin = match self.pin {
+            Pin::On => true,
+            Pin::Off => false,
+            Pin::Auto => paced,
         };
-        let kind = match self.model.as_str() {
-            "full" => ModelKind::Full,
-            "lite" => ModelKind::Lite,
-            m => bail!("--model {m:?}: expected full or lite"),
+        let kind = match self.model {
+            ModelArg::Full => ModelKind::Full,
+            ModelArg::Lite => ModelKind::Lite,
         };
-        let Some(backend) = BackendKind::parse(&self.backend) else {
-            bail!("--backend {:?}: expected auto, litert or tract", self.backend);
-        };
+        let backend = self.backend.kind();
         if self.max_hands == 0 {
             bail!("--max-hands must be at least 1");
         }

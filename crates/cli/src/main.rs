@@ -15,6 +15,7 @@ mod sessions;
 mod sim;
 mod stats;
 mod sweep;
+mod zenoh;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -60,6 +61,9 @@ enum Cmd {
     Enroll(enroll::EnrollArgs),
     /// Browse recordings and reports in the browser, offline.
     Serve(console::ServeDirArgs),
+    /// Watch the vehicles publishing on Zenoh: one line per command, a status line per vehicle,
+    /// and recordings of what is heard.
+    Watch(zenoh::WatchArgs),
     /// Build, edit, inspect and evaluate reference sets.
     #[command(subcommand)]
     Refset(refset::RefsetCmd),
@@ -78,6 +82,9 @@ enum BenchCmd {
     /// Live latency (arrival → command) on a paced clip, against the same machine's jitter on a
     /// fixed workload of the same median.
     Latency(bench::BenchLatencyArgs),
+    /// Zenoh on loopback: several vehicles publishing at a camera's rate to one watcher; samples
+    /// lost, publishing cost, delivery delay.
+    Zenoh(bench::BenchZenohArgs),
 }
 
 fn main() {
@@ -108,6 +115,7 @@ fn main() {
         Cmd::Hands(a) => hands::hands(a),
         Cmd::Bench(BenchCmd::Hands(a)) => bench::bench_hands(a),
         Cmd::Bench(BenchCmd::Latency(a)) => bench::bench_latency(a),
+        Cmd::Bench(BenchCmd::Zenoh(a)) => bench::bench_zenoh(a),
         Cmd::Sessions(SessionsCmd::Build(a)) => sessions::build(a),
         Cmd::Sweep(a) => sweep::run(a),
         Cmd::Sim(a) => sim::run_cmd(a),
@@ -116,6 +124,7 @@ fn main() {
         Cmd::Refset(c) => refset::run(c),
         Cmd::Enroll(a) => enroll::enroll(a),
         Cmd::Serve(a) => console::serve_dir(a),
+        Cmd::Watch(a) => zenoh::watch(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", bounded(&format!("{e:#}")));

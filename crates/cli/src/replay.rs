@@ -83,21 +83,16 @@ pub fn settings_from_args(a: &ReplayArgs) -> Result<(Vocabulary, Settings)> {
 
 /// The parameters in effect under a condition, for metrics.json.
 pub fn effective_params(vocab: &Vocabulary, s: &Settings, c: Condition) -> Value {
+    let e = s.effective(vocab, c);
     let confirm: serde_json::Map<String, Value> = vocab
         .iter()
-        .map(|(id, g)| {
-            let v = if matches!(c, Condition::HoldConfirm | Condition::Full) {
-                s.confirm_us[id.0 as usize] as f64 / 1e6
-            } else {
-                0.0
-            };
-            (g.name.clone(), json!(v))
-        })
+        .zip(&e.confirm_us)
+        .map(|((_, g), us)| (g.name.clone(), json!(*us as f64 / 1e6)))
         .collect();
     json!({
-        "authorisation": c != Condition::Direct,
-        "auth_window_s": s.auth_window_us as f64 / 1e6,
-        "track_persistence_s": if c == Condition::Full { json!(s.track_persistence_us as f64 / 1e6) } else { Value::Null },
+        "authorisation": e.authorise,
+        "auth_window_s": e.auth_window_us as f64 / 1e6,
+        "track_persistence_s": e.track_persistence_us.map(|us| us as f64 / 1e6),
         "confirm_s": confirm,
     })
 }

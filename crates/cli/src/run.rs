@@ -84,6 +84,8 @@ pub struct RunArgs {
     pub perception: PerceptionArgs,
     #[command(flatten)]
     pub console: ServeArgs,
+    #[command(flatten)]
+    pub zenoh: crate::zenoh::PublishArgs,
 }
 
 /// Which hands are the diver's.
@@ -237,12 +239,14 @@ pub struct Outputs {
     pub starter: Option<RecordStarter>,
     /// Seconds the console keeps serving after the run.
     pub linger: f64,
+    /// The live session on Zenoh (`--publish zenoh`).
+    pub publisher: Option<crate::zenoh::Publish>,
 }
 
 impl Outputs {
     /// Only annotated frames (or nothing), no recording, no console.
     pub fn annotated(annotator: Annotator) -> Outputs {
-        Outputs { recorder: None, annotator, console: None, starter: None, linger: 0.0 }
+        Outputs { recorder: None, annotator, console: None, starter: None, linger: 0.0, publisher: None }
     }
 }
 
@@ -293,8 +297,14 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
     let p = Pipeline::new(config, vocab, refset, tracker, sink)?;
     let recording = recorder.as_ref().map(|r| r.dir().display().to_string());
     let console = crate::console::start(&a.console, &p, &a.vehicle.to_string(), recording)?;
-    let starter = console.as_ref().map(|_| RecordStarter::new(a.console.record_root.clone(), record_config));
-    Ok((p, Outputs { recorder, annotator, console, starter, linger: a.console.linger }))
+    let mut info = record_config.clone();
+    if let serde_json::Value::Object(m) = &mut info {
+        m.insert("version".into(), json!(env!("CARGO_PKG_VERSION")));
+    }
+    let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, info)?;
+    let controlled = console.is_some() || (publisher.is_some() && a.zenoh.zenoh_control);
+    let starter = controlled.then(|| RecordStarter::new(a.console.record_root.clone(), record_config));
+    Ok((p, Outputs { recorder, annotator, console, starter, linger: a.console.linger, publisher }))
 }
 
 /// Runs `diversign run`; returns the commands issued and every frame's arrival → command time
@@ -331,8 +341,10 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
             STOPPED_BY.store(sig, Ordering::SeqCst);
             break;
         }
-        if let (Some(c), Some(st)) = (&out.console, &out.starter) {
-            crate::console::apply(c, &mut p, &mut out.recorder, st)?;
+        if let Some(st) = &out.starter {
+            let mut requests = out.console.as_ref().map(|c| c.take_controls()).unwrap_or_default();
+            requests.extend(out.publisher.as_ref().map(|z| z.take_controls()).unwrap_or_default());
+            crate::console::apply(out.console.as_ref(), requests, &mut p, &mut out.recorder, st)?;
         }
         if !p.step(&mut observers(&mut progress, out))? {
             break;
@@ -348,6 +360,10 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         }
     }
     drop(signals);
+    if let Some(z) = out.publisher.as_mut() {
+        // What is queued goes out, then the liveliness token goes: watchers see the run end.
+        z.close();
+    }
     let commands = p.commands().to_vec();
     eprintln!(
         "run: {} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
@@ -365,7 +381,7 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
     Ok((commands, p.latency.after_first()))
 }
 
-/// The observers of one step: progress, annotator, recorder, console.
+/// The observers of one step: progress, annotator, recorder, console, publisher.
 fn observers<'a>(progress: &'a mut Progress, out: &'a mut Outputs) -> Vec<&'a mut dyn Observer> {
     let mut v: Vec<&mut dyn Observer> = vec![progress, &mut out.annotator];
     if let Some(r) = out.recorder.as_mut() {
@@ -373,6 +389,9 @@ fn observers<'a>(progress: &'a mut Progress, out: &'a mut Outputs) -> Vec<&'a mu
     }
     if let Some(c) = out.console.as_mut() {
         v.push(c);
+    }
+    if let Some(z) = out.publisher.as_mut() {
+        v.push(z);
     }
     v
 }

@@ -140,7 +140,7 @@ fn corrupt_frames_and_bad_sources() {
     assert!(config.contains("\"pinned\": null"), "{config}");
     fail(
         &["run", "--source", good.to_str().unwrap(), "--pin", "sometimes"],
-        "--pin \"sometimes\": expected auto, on or off",
+        "invalid value 'sometimes' for '--pin <PIN>'",
     );
     // Without the `video` feature, cameras and streams are a clear "build with GStreamer" error;
     // with it, a camera that is not there is an error naming the device.

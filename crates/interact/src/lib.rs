@@ -92,6 +92,45 @@ impl Settings {
             confirm_us: vocab.gestures().iter().map(|g| g.confirm_us).collect(),
         }
     }
+
+    /// The parameters `condition` puts in effect (the one statement of the conditions' rules):
+    /// Direct needs no authorisation, only HoldConfirm and Full confirm, only Full persists
+    /// Tracking. `vocab` gives the confirmation time of a gesture these settings do not list.
+    pub fn effective(&self, vocab: &Vocabulary, condition: Condition) -> Effective {
+        let confirm = matches!(condition, Condition::HoldConfirm | Condition::Full);
+        Effective {
+            authorise: condition != Condition::Direct,
+            auth_window_us: self.auth_window_us.max(0),
+            track_persistence_us: (condition == Condition::Full).then_some(self.track_persistence_us.max(0)),
+            confirm_us: vocab
+                .gestures()
+                .iter()
+                .enumerate()
+                .map(
+                    |(i, g)| {
+                        if confirm {
+                            self.confirm_us.get(i).copied().unwrap_or(g.confirm_us).max(0)
+                        } else {
+                            0
+                        }
+                    },
+                )
+                .collect(),
+        }
+    }
+}
+
+/// The parameters in effect under one condition.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Effective {
+    /// A Hold must authorise task commands.
+    pub authorise: bool,
+    /// Authorisation window, µs.
+    pub auth_window_us: i64,
+    /// Tracking persistence, µs, when Tracking persists.
+    pub track_persistence_us: Option<i64>,
+    /// Confirmation time per gesture, µs (0: none).
+    pub confirm_us: Vec<i64>,
 }
 
 /// Error from feeding the machine.
@@ -227,31 +266,26 @@ impl Machine {
     /// The condition decides what is in effect: `direct` disables authorisation, `hold` zeroes
     /// confirmation and persistence, `hold_confirm` zeroes persistence, `full` keeps everything.
     pub fn new(vocab: &Vocabulary, settings: &Settings, condition: Condition) -> Self {
-        let confirm = matches!(condition, Condition::HoldConfirm | Condition::Full);
+        let e = settings.effective(vocab, condition);
         let rules = vocab
             .gestures()
             .iter()
-            .enumerate()
-            .map(|(i, g)| Rule {
+            .zip(&e.confirm_us)
+            .map(|(g, confirm_us)| Rule {
                 role: match g.command {
                     Command::Hold => Role::Hold,
                     Command::Track => Role::Track,
                     _ => Role::OneShot,
                 },
                 command: g.command,
-                confirm_us: if confirm {
-                    settings.confirm_us.get(i).copied().unwrap_or(g.confirm_us).max(0)
-                } else {
-                    0
-                },
+                confirm_us: *confirm_us,
             })
             .collect();
         Machine {
             rules,
-            authorise: condition != Condition::Direct,
-            auth_window_us: settings.auth_window_us.max(0),
-            track_persistence_us: (condition == Condition::Full)
-                .then_some(settings.track_persistence_us.max(0)),
+            authorise: e.authorise,
+            auth_window_us: e.auth_window_us,
+            track_persistence_us: e.track_persistence_us,
             phase: Phase::Idle,
             holding: false,
             prev: Label::None,

@@ -112,8 +112,17 @@ fn ardusub_peer_sees_heartbeats_sticks_modes_refusal_and_silence() {
 
 #[test]
 fn garbage_from_the_peer_causes_no_motion_and_no_panic() {
-    let port = free_port(1);
-    let v = MavlinkVehicle::connect(&format!("udpin:127.0.0.1:{port}"), MavlinkConfig::default()).unwrap();
+    // The port was free when asked for; another test's peer may take it before we bind: ask again.
+    let (port, v) = (0..20)
+        .find_map(|_| {
+            let port = free_port(1);
+            match MavlinkVehicle::connect(&format!("udpin:127.0.0.1:{port}"), MavlinkConfig::default()) {
+                Ok(v) => Some((port, v)),
+                Err(e) if format!("{e:?}").contains("AddrInUse") => None,
+                Err(e) => panic!("{e}"),
+            }
+        })
+        .expect("a free loopback port in 20 tries");
     let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut x: u32 = 7;
     for _ in 0..200 {

@@ -110,29 +110,37 @@ pub struct Child {
     pub child: std::process::Child,
     /// Its stderr so far.
     pub stderr: std::sync::Arc<std::sync::Mutex<String>>,
+    /// Its stdout so far.
+    pub stdout: std::sync::Arc<std::sync::Mutex<String>>,
+}
+
+/// Collects a child's stream, line by line, into a shared string.
+fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sync::Mutex<String>> {
+    use std::io::BufRead;
+    let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let t2 = text.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(r).lines().map_while(Result::ok) {
+            let mut s = t2.lock().unwrap();
+            s.push_str(&line);
+            s.push('\n');
+        }
+    });
+    text
 }
 
 impl Child {
     /// Starts `diversign args`.
     pub fn spawn(args: &[&str]) -> Child {
-        use std::io::BufRead;
         let mut child = Command::new(env!("CARGO_BIN_EXE_diversign"))
             .args(args)
-            .stdout(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        let err = child.stderr.take().unwrap();
-        let stderr = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
-        let s2 = stderr.clone();
-        std::thread::spawn(move || {
-            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
-                let mut s = s2.lock().unwrap();
-                s.push_str(&line);
-                s.push('\n');
-            }
-        });
-        Child { child, stderr }
+        let stderr = collect(child.stderr.take().unwrap());
+        let stdout = collect(child.stdout.take().unwrap());
+        Child { child, stderr, stdout }
     }
 
     /// Waits (at most `secs`) for a stderr line containing `needle`; returns the line.

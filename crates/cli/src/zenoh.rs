@@ -1,0 +1,651 @@
+//! Zenoh in the binary: the flags (`run --publish zenoh`, `diversign watch`), the run's publisher
+//! as one of its observers, and `diversign watch`, the shore-side monitor. The flags exist in
+//! every build; without the `zenoh` feature they say how to get it.
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use diversign_console::live::ControlRequest;
+use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
+use serde_json::Value;
+use std::path::PathBuf;
+
+/// Where a run publishes its live session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PublishTo {
+    /// Zenoh (feature `zenoh`): keys `diversign/NAME/…`.
+    Zenoh,
+}
+
+/// How this process joins Zenoh.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum ZenohMode {
+    /// A peer: talks to the peers and routers it is told of (or finds by multicast without
+    /// endpoints).
+    #[default]
+    Peer,
+    /// A client of the router given with --zenoh-connect.
+    Client,
+    /// A router others connect to (a shore station without zenohd).
+    Router,
+}
+
+/// Where and how to join Zenoh.
+#[derive(Args, Debug, Clone, Default)]
+pub struct JoinArgs {
+    /// Connect to this Zenoh router or peer, `tcp/HOST:PORT` (repeatable; BlueOS's router:
+    /// tcp/192.168.2.2:7447). With any endpoint given, multicast scouting is off.
+    #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Listen for Zenoh peers on this endpoint, `tcp/HOST:PORT` (repeatable).
+    #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// How to join Zenoh.
+    #[arg(long = "zenoh-mode", value_enum, default_value_t = ZenohMode::Peer)]
+    pub mode: ZenohMode,
+}
+
+impl JoinArgs {
+    fn given(&self) -> bool {
+        !self.connect.is_empty() || !self.listen.is_empty() || self.mode != ZenohMode::Peer
+    }
+}
+
+/// The run's publishing flags.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PublishArgs {
+    /// Publish the live session (every frame's recognition, the logic's state, commands, the
+    /// vehicle, a liveliness token) under diversign/NAME/ (feature `zenoh`).
+    #[arg(long, value_enum)]
+    pub publish: Option<PublishTo>,
+    /// Apply controls (pause, record, mark) received on diversign/NAME/control; without it they
+    /// are refused.
+    #[arg(long)]
+    pub zenoh_control: bool,
+    #[command(flatten)]
+    pub join: JoinArgs,
+}
+
+/// Why Zenoh is not available in this build.
+#[cfg(not(feature = "zenoh"))]
+const NO_ZENOH: &str =
+    "this diversign was built without Zenoh: build it with `--features zenoh` (the README's test command does)";
+
+/// A run's publisher (an uninhabited type in a build without Zenoh).
+#[cfg(feature = "zenoh")]
+pub struct Publish(diversign_zenoh::publish::Publisher);
+
+/// A run's publisher (an uninhabited type in a build without Zenoh).
+#[cfg(not(feature = "zenoh"))]
+pub enum Publish {}
+
+#[cfg(feature = "zenoh")]
+fn join(a: &JoinArgs) -> diversign_zenoh::Join {
+    diversign_zenoh::Join {
+        mode: match a.mode {
+            ZenohMode::Peer => diversign_zenoh::Mode::Peer,
+            ZenohMode::Client => diversign_zenoh::Mode::Client,
+            ZenohMode::Router => diversign_zenoh::Mode::Router,
+        },
+        connect: a.connect.clone(),
+        listen: a.listen.clone(),
+    }
+}
+
+fn describe(a: &JoinArgs) -> String {
+    let mut s = format!("{:?}", a.mode).to_lowercase();
+    if !a.connect.is_empty() {
+        s += &format!(", connecting to {}", a.connect.join(", "));
+    }
+    if !a.listen.is_empty() {
+        s += &format!(", listening on {}", a.listen.join(", "));
+    }
+    if a.connect.is_empty() && a.listen.is_empty() {
+        s += ", multicast scouting";
+    }
+    s
+}
+
+/// Starts publishing when `--publish zenoh` was given; `info` is what the vehicle's `info`
+/// queryable answers (the run's configuration).
+pub fn start(a: &PublishArgs, name: &str, info: Value) -> Result<Option<Publish>> {
+    if a.publish.is_none() {
+        if a.zenoh_control || a.join.given() {
+            anyhow::bail!(
+                "--zenoh-control, --zenoh-connect, --zenoh-listen and --zenoh-mode need --publish zenoh"
+            );
+        }
+        return Ok(None);
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (name, info);
+        anyhow::bail!("--publish zenoh: {NO_ZENOH}")
+    }
+    #[cfg(feature = "zenoh")]
+    {
+        use diversign_zenoh::publish::{PublishOptions, Publisher};
+        let opts = PublishOptions {
+            name: name.to_string(),
+            join: join(&a.join),
+            accept_control: a.zenoh_control,
+            info,
+        };
+        let p = Publisher::start(opts)?;
+        eprintln!(
+            "zenoh: publishing as diversign/{name}/ ({}; controls {})",
+            describe(&a.join),
+            if a.zenoh_control { "accepted" } else { "refused" }
+        );
+        Ok(Some(Publish(p)))
+    }
+}
+
+impl Publish {
+    /// Controls received over Zenoh since the last call.
+    pub fn take_controls(&self) -> Vec<ControlRequest> {
+        #[cfg(feature = "zenoh")]
+        return self.0.take_controls();
+        #[cfg(not(feature = "zenoh"))]
+        match *self {}
+    }
+
+    /// Nanoseconds the observer spent on each frame.
+    pub fn frame_ns(&self) -> Vec<u64> {
+        #[cfg(feature = "zenoh")]
+        return self.0.frame_ns().to_vec();
+        #[cfg(not(feature = "zenoh"))]
+        match *self {}
+    }
+
+    /// Samples handed to Zenoh and samples dropped.
+    pub fn counts(&self) -> (u64, u64) {
+        #[cfg(feature = "zenoh")]
+        {
+            use std::sync::atomic::Ordering;
+            let s = self.0.stats();
+            (s.sent.load(Ordering::Relaxed), s.dropped.load(Ordering::Relaxed))
+        }
+        #[cfg(not(feature = "zenoh"))]
+        match *self {}
+    }
+
+    /// Stops publishing: what is queued goes out, then the liveliness token goes away.
+    pub fn close(&mut self) {
+        #[cfg(feature = "zenoh")]
+        self.0.close();
+        #[cfg(not(feature = "zenoh"))]
+        match *self {}
+    }
+}
+
+impl Observer for Publish {
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
+        #[cfg(feature = "zenoh")]
+        return self.0.frame(f);
+        #[cfg(not(feature = "zenoh"))]
+        {
+            let _ = f;
+            match *self {}
+        }
+    }
+
+    fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
+        #[cfg(feature = "zenoh")]
+        return self.0.command(c);
+        #[cfg(not(feature = "zenoh"))]
+        {
+            let _ = c;
+            match *self {}
+        }
+    }
+
+    fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
+        #[cfg(feature = "zenoh")]
+        return self.0.end(e);
+        #[cfg(not(feature = "zenoh"))]
+        {
+            let _ = e;
+            match *self {}
+        }
+    }
+}
+
+/// Arguments of `diversign watch`.
+#[derive(Args, Debug)]
+pub struct WatchArgs {
+    /// The vehicle to watch (its --name), or `*` for every vehicle.
+    #[arg(default_value = "*")]
+    pub name: String,
+    #[command(flatten)]
+    pub join: JoinArgs,
+    /// Record what is heard, one recording per vehicle run in DIR/NAME (DIR/NAME-2, … for the
+    /// next run of the same name), in the format `replay` and `report` read.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Seconds between two status lines per vehicle.
+    #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+    pub status_every: f64,
+    /// End when every vehicle heard has ended or gone (for scripts).
+    #[arg(long)]
+    pub exit_when_gone: bool,
+    /// End after this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Send this control to the watched vehicle once it is up — the console's control object,
+    /// e.g. '{"paused": true}', '{"record": true}', '{"mark": "diver OK"}' — and print its answer
+    /// (the run must have been started with --zenoh-control).
+    #[arg(long, value_name = "JSON")]
+    pub control: Option<String>,
+}
+
+/// Runs `diversign watch` until interrupted (or --duration, or --exit-when-gone).
+pub fn watch(a: WatchArgs) -> Result<()> {
+    let positive = |flag: &str, v: f64, max: f64| {
+        if !(v.is_finite() && v > 0.0 && v <= max) {
+            anyhow::bail!("{flag} {}: expected seconds in (0, {max}]", diversign_core::fmt_num(v));
+        }
+        Ok(())
+    };
+    positive("--status-every", a.status_every, 3600.0)?;
+    if let Some(d) = a.duration {
+        positive("--duration", d, 1e7)?;
+    }
+    if let Some(c) = &a.control {
+        if a.name == "*" {
+            anyhow::bail!("--control: name the vehicle to send it to (watch NAME --control JSON)");
+        }
+        diversign_console::live::parse_controls(c.as_bytes())
+            .map_err(|e| anyhow::anyhow!("--control {}: {e}", crate::files::shorten(c)))?;
+    }
+    #[cfg(not(feature = "zenoh"))]
+    anyhow::bail!("watch: {NO_ZENOH}");
+    #[cfg(feature = "zenoh")]
+    shore::watch(&a)
+}
+
+#[cfg(feature = "zenoh")]
+mod shore {
+    //! The watch loop: events from the watcher → printed lines, per-vehicle state, recordings.
+
+    use super::{describe, join, WatchArgs};
+    use anyhow::{Context, Result};
+    use diversign_zenoh::shore::{free_dir, Vehicle};
+    use diversign_zenoh::watch::{Heard, Watcher};
+    use serde_json::{json, Value};
+    use std::collections::BTreeMap;
+    use std::io::Write;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use std::time::{Duration, Instant};
+
+    pub(super) fn watch(a: &WatchArgs) -> Result<()> {
+        if let Some(r) = &a.record {
+            if r.is_file() {
+                anyhow::bail!(
+                    "--record {}: is a file; give a folder (one recording per vehicle inside)",
+                    r.display()
+                );
+            }
+        }
+        let w = Watcher::start(&join(&a.join), &a.name)?;
+        eprintln!(
+            "watch: listening for {} ({}); Ctrl-C ends",
+            if a.name == "*" {
+                "every vehicle under diversign/".to_string()
+            } else {
+                format!("diversign/{}/", a.name)
+            },
+            describe(&a.join)
+        );
+        let stop = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&stop))?;
+        }
+        let start = Instant::now();
+        let mut fleet: BTreeMap<String, Vehicle> = BTreeMap::new();
+        let mut next_status = start + Duration::from_secs_f64(a.status_every);
+        let mut linked_told = start + Duration::from_secs(3);
+        let mut out = std::io::stdout().lock();
+        let mut gone_since: Option<Instant> = None;
+        while !stop.load(Ordering::SeqCst) {
+            if a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+                break;
+            }
+            if let Some(h) = w.next(Duration::from_millis(100)) {
+                hear(a, &w, &mut fleet, h, &mut out)?;
+                // Drain what is queued before printing status.
+                while let Some(h) = w.next(Duration::ZERO) {
+                    hear(a, &w, &mut fleet, h, &mut out)?;
+                }
+            }
+            let now = Instant::now();
+            if now >= linked_told && fleet.is_empty() {
+                if w.linked() == 0 {
+                    eprintln!("watch: no router or peer reachable yet; still listening");
+                }
+                linked_told = now + Duration::from_secs(3600);
+            }
+            if now >= next_status {
+                next_status = now + Duration::from_secs_f64(a.status_every);
+                for v in fleet.values().filter(|v| v.up && !v.ended) {
+                    eprintln!("{}", v.status());
+                }
+            }
+            // Everything heard has ended or gone, and stayed so for a second (a vehicle's last
+            // samples may trail its token).
+            if a.exit_when_gone && !fleet.is_empty() && fleet.values().all(|v| v.ended || !v.up) {
+                let at = *gone_since.get_or_insert(now);
+                if now.duration_since(at) >= Duration::from_secs(1) {
+                    break;
+                }
+            } else {
+                gone_since = None;
+            }
+        }
+        for v in fleet.values_mut() {
+            if let Some(r) = v.recording.take() {
+                eprintln!(
+                    "watch: {} stopped recording into {} before the run ended",
+                    v.name,
+                    r.dir().display()
+                );
+            }
+        }
+        let lost = w.lost();
+        eprintln!(
+            "watch: heard {} vehicle(s){}",
+            fleet.len(),
+            if lost > 0 { format!("; {lost} samples lost (queue full or not JSON)") } else { String::new() }
+        );
+        for v in fleet.values() {
+            eprintln!("  {}", v.status());
+        }
+        Ok(())
+    }
+
+    fn hear(
+        a: &WatchArgs,
+        w: &Watcher,
+        fleet: &mut BTreeMap<String, Vehicle>,
+        h: Heard,
+        out: &mut impl Write,
+    ) -> Result<()> {
+        match h {
+            Heard::Up(name) => {
+                let info = w.info(&name, Duration::from_secs(2));
+                let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
+                let run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
+                // The same run heard again (a router came back), or samples heard before the token.
+                let same = v.run.is_none() || run.is_none() || v.run == run;
+                let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some());
+                v.up = true;
+                eprintln!(
+                    "watch: {name} is {}{}",
+                    if continuing { "back" } else { "up" },
+                    info.as_ref().map(summary).unwrap_or_default()
+                );
+                if !continuing {
+                    if let Some(r) = v.recording.take() {
+                        eprintln!(
+                            "watch: {name}: a new run; the last one's recording {} ends cut",
+                            r.dir().display()
+                        );
+                    }
+                    v.ended = false;
+                    v.run = None;
+                }
+                if v.run.is_none() {
+                    v.run = run;
+                }
+                begin_recording(a, v, info)?;
+                if let Some(c) = a.control.as_ref().filter(|_| !continuing) {
+                    let body: Value = serde_json::from_str(c)?;
+                    w.control(&name, &body)?;
+                    eprintln!("watch: sent {name} the control {body}");
+                }
+            }
+            Heard::Down(name) => {
+                if let Some(v) = fleet.get_mut(&name) {
+                    v.up = false;
+                    eprintln!(
+                        "watch: {name} is {}",
+                        if v.ended { "gone (its run ended)" } else { "gone (link lost)" }
+                    );
+                }
+            }
+            Heard::Sample { name, topic, value } => {
+                let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
+                if v.ended && topic != "end" {
+                    // A new run under the same name, heard before its token.
+                    let info = w.info(&name, Duration::from_secs(2));
+                    v.ended = false;
+                    v.run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
+                    begin_recording(a, v, info)?;
+                }
+                if a.record.is_some() && v.recording.is_none() && !v.ended && v.frames == 0 && v.commands == 0
+                {
+                    // Samples before the token: the run's configuration is asked for now.
+                    let info = w.info(&name, Duration::from_secs(2));
+                    v.run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
+                    begin_recording(a, v, info)?;
+                }
+                let recorded = v.recording.as_ref().map(|r| r.dir().display().to_string());
+                let heard = v.hear(&topic, &value).with_context(|| format!("recording {name}"))?;
+                if let Some((t, c, safety)) = heard {
+                    let note = safety.map(|s| format!("  (safety: {s})")).unwrap_or_default();
+                    let paused =
+                        if value["sent"].as_bool() == Some(false) { "  (paused: not sent)" } else { "" };
+                    writeln!(out, "{name} {t:.3} {c}{note}{paused}")?;
+                    out.flush()?;
+                }
+                if topic == "control/result" {
+                    writeln!(out, "{name} control {value}")?;
+                    out.flush()?;
+                }
+                if topic == "end" {
+                    eprintln!(
+                        "watch: {name} ended: {}{}",
+                        value["reason"].as_str().unwrap_or("?"),
+                        recorded.map(|d| format!("; recorded into {d}")).unwrap_or_default()
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn summary(info: &Value) -> String {
+        let s = |k: &str| info[k].as_str().unwrap_or("?").to_string();
+        format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
+    }
+
+    fn begin_recording(a: &WatchArgs, v: &mut Vehicle, info: Option<Value>) -> Result<()> {
+        let Some(root) = &a.record else { return Ok(()) };
+        if v.recording.is_some() {
+            return Ok(());
+        }
+        let dir = free_dir(root, &v.name);
+        let mut config = info.unwrap_or_else(|| json!({"name": v.name}));
+        if let Value::Object(m) = &mut config {
+            m.insert("recorded_by".into(), json!("diversign watch"));
+        }
+        let r = diversign_media::Recorder::create(&dir, &config)
+            .with_context(|| format!("recording {} into {}", v.name, dir.display()))?;
+        eprintln!("watch: recording {} into {}", v.name, dir.display());
+        v.recording = Some(r);
+        Ok(())
+    }
+}
+
+/// A free TCP port on loopback (bound and released; the benchmark's own endpoints).
+#[cfg(feature = "zenoh")]
+fn free_port() -> Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+/// `bench latency --zenoh`: a publisher named `bench` linked on loopback to a subscriber that,
+/// once it has seen the vehicle's token, reads nothing (returned to be kept alive).
+pub fn bench_pair() -> Result<(Publish, Box<dyn std::any::Any + Send>)> {
+    #[cfg(not(feature = "zenoh"))]
+    anyhow::bail!("bench latency --zenoh: {NO_ZENOH}");
+    #[cfg(feature = "zenoh")]
+    {
+        use diversign_zenoh::publish::{PublishOptions, Publisher};
+        use diversign_zenoh::watch::{Heard, Watcher};
+        use diversign_zenoh::{Join, Mode};
+        let ep = format!("tcp/127.0.0.1:{}", free_port()?);
+        let w =
+            Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "bench")?;
+        let join = Join { mode: Mode::Peer, connect: vec![ep], listen: vec!["tcp/127.0.0.1:0".into()] };
+        let opts =
+            PublishOptions { name: "bench".into(), join, accept_control: false, info: serde_json::json!({}) };
+        let p = Publisher::start(opts)?;
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        loop {
+            match w.next(std::time::Duration::from_millis(100)) {
+                Some(Heard::Up(_)) => break,
+                _ if std::time::Instant::now() > until => {
+                    anyhow::bail!("bench: the subscriber never heard the publisher")
+                }
+                _ => {}
+            }
+        }
+        Ok((Publish(p), Box::new(w)))
+    }
+}
+
+/// `bench zenoh`: `vehicles` publishers on loopback, each putting a recognition sample (the size
+/// of a real one) `fps` times a second for `seconds`, to one watcher that reads everything.
+pub fn bench_fleet(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (vehicles, fps, seconds);
+        anyhow::bail!("bench zenoh: {NO_ZENOH}");
+    }
+    #[cfg(feature = "zenoh")]
+    fleet::run(vehicles, fps, seconds)
+}
+
+#[cfg(feature = "zenoh")]
+mod fleet {
+    //! `bench zenoh`.
+
+    use super::free_port;
+    use crate::stats::median_p99;
+    use anyhow::Result;
+    use diversign_zenoh::publish::{PublishOptions, Publisher, Topic};
+    use diversign_zenoh::watch::{Heard, Watcher};
+    use diversign_zenoh::{Join, Mode};
+    use serde_json::json;
+    use std::collections::BTreeMap;
+    use std::time::{Duration, Instant};
+
+    #[derive(Default)]
+    struct Heard1 {
+        received: u64,
+        delay_ms: Vec<f64>,
+        ended: bool,
+    }
+
+    pub(super) fn run(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
+        let ep = format!("tcp/127.0.0.1:{}", free_port()?);
+        let w = Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "*")?;
+        let names: Vec<String> = (1..=vehicles).map(|k| format!("rov{k}")).collect();
+        let mut pubs = Vec::new();
+        for n in &names {
+            let join =
+                Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
+            pubs.push(Publisher::start(PublishOptions {
+                name: n.clone(),
+                join,
+                accept_control: false,
+                info: json!({}),
+            })?);
+        }
+        let mut up = 0;
+        let until = Instant::now() + Duration::from_secs(10);
+        while up < vehicles {
+            match w.next(Duration::from_millis(100)) {
+                Some(Heard::Up(_)) => up += 1,
+                _ if Instant::now() > until => {
+                    anyhow::bail!("bench: the watcher heard {up} of {vehicles} vehicles")
+                }
+                _ => {}
+            }
+        }
+        let frames = (fps * seconds).round() as u64;
+        let base = Instant::now();
+        let period = Duration::from_secs_f64(1.0 / fps);
+        let threads: Vec<_> = pubs
+            .into_iter()
+            .map(|p| {
+                std::thread::spawn(move || {
+                    let mut send_ns = Vec::with_capacity(frames as usize);
+                    for k in 0..frames {
+                        let due = base + period.mul_f64(k as f64);
+                        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+                        let s = Instant::now();
+                        let v = json!({"t": k as f64 / fps, "frame": k, "label": "Hold", "candidate": "Hold",
+                            "distance": 0.4123, "gate": 0.7412, "gate_ratio": 0.5563,
+                            "hands": {"count": 1, "boxes": [[301.2, 188.4, 455.9, 390.1]]},
+                            "sent_ns": base.elapsed().as_nanos() as u64});
+                        p.send(Topic::Recognition, &v);
+                        send_ns.push(s.elapsed().as_nanos() as u64);
+                    }
+                    p.send(Topic::End, &json!({"t": frames as f64 / fps, "reason": "bench"}));
+                    let dropped = p.stats().dropped.load(std::sync::atomic::Ordering::Relaxed);
+                    let mut p = p;
+                    p.close();
+                    (send_ns, dropped)
+                })
+            })
+            .collect();
+        let mut heard: BTreeMap<String, Heard1> = BTreeMap::new();
+        let deadline = base + Duration::from_secs_f64(seconds + 10.0);
+        while Instant::now() < deadline && !(heard.len() == vehicles && heard.values().all(|h| h.ended)) {
+            let Some(Heard::Sample { name, topic, value }) = w.next(Duration::from_millis(100)) else {
+                continue;
+            };
+            let h = heard.entry(name).or_default();
+            match topic.as_str() {
+                "recognition" => {
+                    h.received += 1;
+                    if let Some(sent) = value["sent_ns"].as_u64() {
+                        h.delay_ms.push((base.elapsed().as_nanos() as u64).saturating_sub(sent) as f64 / 1e6);
+                    }
+                }
+                "end" => h.ended = true,
+                _ => {}
+            }
+        }
+        println!(
+            "diversign bench zenoh — {vehicles} vehicle(s) × {fps} fps × {seconds} s → one watcher, peers on loopback (127.0.0.1)\n"
+        );
+        println!("| vehicle | sent | received | lost | dropped by the publisher | put median µs | put p99 µs | delivery median ms | delivery p99 ms |");
+        println!("|---|---|---|---|---|---|---|---|---|");
+        let mut lost_all = 0;
+        for (name, t) in names.iter().zip(threads) {
+            let (send_ns, dropped) =
+                t.join().map_err(|_| anyhow::anyhow!("bench: a publisher thread panicked"))?;
+            let us: Vec<f64> = send_ns.iter().map(|n| *n as f64 / 1e3).collect();
+            let (sm, sp) = median_p99(&us);
+            let h = heard.remove(name).unwrap_or_default();
+            let (dm, dp) = median_p99(&h.delay_ms);
+            let lost = frames.saturating_sub(h.received);
+            lost_all += lost;
+            println!(
+                "| {name} | {frames} | {} | {lost} | {dropped} | {sm:.1} | {sp:.1} | {dm:.2} | {dp:.2} |",
+                h.received
+            );
+        }
+        println!(
+            "\n{}; put = serialising a sample and queueing it for the publisher's thread (what a frame pays), delivery = put → the watcher's queue, same machine",
+            if lost_all == 0 { "no sample lost".to_string() } else { format!("{lost_all} samples lost") }
+        );
+        let wl = w.lost();
+        if wl > 0 {
+            println!("the watcher's own queue lost {wl}");
+        }
+        Ok(())
+    }
+}

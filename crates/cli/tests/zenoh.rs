@@ -1,0 +1,263 @@
+//! Zenoh through the binary, on loopback only (explicit tcp/127.0.0.1 endpoints, so multicast
+//! scouting is off): two paced runs and a `watch` hear each other and what the shore recorded
+//! replays to the run's own commands; a stalled subscriber does not hold a run back; a publisher
+//! started before any router, the router killed and restarted mid-run; controls over Zenoh
+//! refused without --zenoh-control and applied with it; bad flags.
+#![cfg(feature = "zenoh")]
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
+
+mod common;
+use common::*;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+fn playlist() -> String {
+    format!("playlist:{}", root().join("data/demo/session.txt").display())
+}
+
+/// A loopback port free a moment ago.
+fn port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn ep(p: u16) -> String {
+    format!("tcp/127.0.0.1:{p}")
+}
+
+/// Listening on loopback only, on a port of the system's choosing.
+const LOCAL: &str = "tcp/127.0.0.1:0";
+
+fn publishing_run(name: &str, connect: &str, rec: &Path, extra: &[&str]) -> Child {
+    let mut args = vec![
+        "run",
+        "--source",
+        &*Box::leak(playlist().into_boxed_str()),
+        "--pace",
+        "--vehicle",
+        "sim",
+        "--record",
+        rec.to_str().unwrap(),
+        "--publish",
+        "zenoh",
+        "--zenoh-connect",
+        connect,
+        "--zenoh-listen",
+        LOCAL,
+        "--name",
+        name,
+    ];
+    args.extend_from_slice(extra);
+    Child::spawn(&args)
+}
+
+/// `NAME T COMMAND` lines of a watcher's stdout for one vehicle.
+fn heard_commands(stdout: &str, name: &str) -> Vec<(f64, String)> {
+    stdout
+        .lines()
+        .filter_map(|l| {
+            let mut w = l.split_whitespace();
+            (w.next()? == name).then_some(())?;
+            let t: f64 = w.next()?.parse().ok()?;
+            Some((t, w.next()?.to_string()))
+        })
+        .collect()
+}
+
+fn same_commands(a: &[(f64, String)], b: &[(f64, String)], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: {a:?} vs {b:?}");
+    for (x, y) in a.iter().zip(b) {
+        assert!((x.0 - y.0).abs() < 2e-3 && x.1 == y.1, "{what}: {a:?} vs {b:?}");
+    }
+}
+
+fn signal(c: &Child, sig: &str) {
+    let st = std::process::Command::new("kill").args([sig, &c.child.id().to_string()]).status().unwrap();
+    assert!(st.success());
+}
+
+#[test]
+fn two_runs_and_a_watcher_hear_each_other_and_the_shore_recording_replays() {
+    let dir = tmp("zenoh-two");
+    let shore = dir.join("shore");
+    let pw = port();
+    let mut watch = Child::spawn(&[
+        "watch",
+        "--zenoh-listen",
+        &ep(pw),
+        "--record",
+        shore.to_str().unwrap(),
+        "--exit-when-gone",
+        "--duration",
+        "200",
+        "--status-every",
+        "1",
+    ]);
+    watch.wait_line("watch: listening", 30);
+    // A subscriber that stops reading: its process is stopped for the whole run.
+    let stalled = Child::spawn(&["watch", "--zenoh-connect", &ep(pw), "--zenoh-listen", LOCAL]);
+    stalled.wait_line("watch: listening", 30);
+    signal(&stalled, "-STOP");
+    let start = Instant::now();
+    let (ra, rb) = (dir.join("alpha"), dir.join("bravo"));
+    let mut a = publishing_run("alpha", &ep(pw), &ra, &[]);
+    let mut b = publishing_run("bravo", &ep(pw), &rb, &[]);
+    let (sa, ea) = a.wait(240);
+    let (sb, eb) = b.wait(240);
+    let took = start.elapsed().as_secs_f64();
+    assert!(sa.success() && sb.success(), "{ea}\n{eb}");
+    assert!(ea.contains("zenoh: publishing as diversign/alpha/"), "{ea}");
+    // Paced: 23.5 s of frames; the stalled subscriber held neither run back.
+    assert!(took < 23.5 + 40.0, "the runs took {took:.1} s");
+    assert!(!ea.contains("safety:") && !eb.contains("safety:"), "{ea}\n{eb}");
+    let (sw, ew) = watch.wait(60);
+    assert!(sw.success(), "{ew}");
+    assert!(ew.contains("watch: alpha is up") && ew.contains("watch: bravo is up"), "{ew}");
+    assert!(ew.contains("watch: alpha ended") && ew.contains("watch: bravo ended"), "{ew}");
+    assert!(ew.contains("alpha: up, t "), "a status line per vehicle: {ew}");
+    let out = watch.stdout.lock().unwrap().clone();
+    for (name, rec) in [("alpha", &ra), ("bravo", &rb)] {
+        let own = commands(&rec.join("commands.jsonl"));
+        assert!(own.len() >= 3, "{name}: {own:?}");
+        same_commands(&heard_commands(&out, name), &own, &format!("{name}: printed by watch"));
+        // What the shore recorded replays to the run's own commands.
+        let heard = shore.join(name);
+        assert!(heard.join("end.json").is_file(), "{name}: {}", heard.display());
+        let config: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(heard.join("config.json")).unwrap()).unwrap();
+        assert_eq!(config["name"], name);
+        assert_eq!(config["recorded_by"], "diversign watch");
+        let frames = lines(&heard.join("recognitions.jsonl")).len();
+        assert_eq!(frames, lines(&rec.join("recognitions.jsonl")).len(), "{name}: every frame heard");
+        let replayed = dir.join(format!("replay-{name}"));
+        replay(&heard.join("recognitions.jsonl"), "full", &replayed);
+        same_commands(&commands(&replayed.join("commands.jsonl")), &own, &format!("{name}: shore replay"));
+        // And `report` reads the shore's recording.
+        let page = dir.join(format!("report-{name}.html"));
+        ok(&["report", heard.to_str().unwrap(), "--out", page.to_str().unwrap()]);
+        assert!(std::fs::read_to_string(&page).unwrap().contains("Surfacing"));
+    }
+    signal(&stalled, "-CONT");
+}
+
+#[test]
+fn a_publisher_before_any_router_and_the_router_restarted_mid_run() {
+    let dir = tmp("zenoh-router");
+    let pr = port();
+    let mut run = publishing_run("gamma", &ep(pr), &dir.join("rec"), &[]);
+    run.wait_line("zenoh: no router or peer reachable at", 20);
+    let router = ["watch", "gamma", "--zenoh-mode", "router", "--zenoh-listen", &ep(pr)];
+    let mut first = Child::spawn(&router);
+    first.wait_line("watch: gamma is up", 20);
+    first.wait_line("gamma: up, t ", 20);
+    let heard_before = first.stderr.lock().unwrap().clone();
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    // The run notices, goes on, and links again when the router is back.
+    let until = Instant::now() + Duration::from_secs(20);
+    while run.stderr.lock().unwrap().matches("no router or peer reachable").count() < 2 {
+        assert!(Instant::now() < until, "{}", run.stderr.lock().unwrap());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let second = Child::spawn(&router);
+    second.wait_line("watch: gamma is up", 30);
+    second.wait_line("watch: gamma ended", 120);
+    let (st, err) = run.wait(120);
+    assert!(st.success(), "{err}");
+    assert!(err.matches("zenoh: linked").count() >= 2, "{err}");
+    assert!(!err.contains("safety:"), "{err}");
+    assert!(heard_before.contains("gamma: up"), "{heard_before}");
+    let out = second.stdout.lock().unwrap().clone();
+    let own = commands(&dir.join("rec/commands.jsonl"));
+    let late = heard_commands(&out, "gamma");
+    assert!(
+        late.iter().all(|c| own.iter().any(|o| (o.0 - c.0).abs() < 2e-3 && o.1 == c.1)),
+        "{late:?} {own:?}"
+    );
+}
+
+#[test]
+fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
+    let dir = tmp("zenoh-control");
+    for (accept, name) in [(false, "delta"), (true, "echo")] {
+        let p = port();
+        let extra: &[&str] =
+            if accept { &["--zenoh-control", "--max-frames", "120"] } else { &["--max-frames", "120"] };
+        let mut run = Child::spawn(
+            &[
+                &["run", "--source", &playlist(), "--pace", "--vehicle", "sim", "--record"],
+                &[
+                    dir.join(name).to_str().unwrap(),
+                    "--publish",
+                    "zenoh",
+                    "--zenoh-listen",
+                    &ep(p),
+                    "--name",
+                    name,
+                ],
+                extra,
+            ]
+            .concat(),
+        );
+        run.wait_line("zenoh: publishing", 20);
+        let mut w = Child::spawn(&[
+            "watch",
+            name,
+            "--zenoh-connect",
+            &ep(p),
+            "--zenoh-listen",
+            LOCAL,
+            "--control",
+            r#"{"paused": true, "mark": "diver signals OK"}"#,
+            "--exit-when-gone",
+            "--duration",
+            "60",
+        ]);
+        let (st, err) = run.wait(60);
+        assert!(st.success(), "{err}");
+        let (sw, ew) = w.wait(30);
+        assert!(sw.success(), "{ew}");
+        let out = w.stdout.lock().unwrap().clone();
+        let result = out
+            .lines()
+            .find(|l| l.starts_with(&format!("{name} control ")))
+            .unwrap_or_else(|| panic!("{out}\n{ew}"));
+        let v: serde_json::Value = serde_json::from_str(result.split_once(" control ").unwrap().1).unwrap();
+        if accept {
+            assert_eq!(v["ok"], true, "{v}");
+            assert!(err.contains("control: gesture control paused"), "{err}");
+            let marks = lines(&dir.join(name).join("marks.jsonl"));
+            assert_eq!(marks[0]["mark"], "diver signals OK");
+            // Paused: whatever was commanded after it was logged, not sent.
+            let cmds = lines(&dir.join(name).join("commands.jsonl"));
+            let t = v["t"].as_f64().unwrap();
+            assert!(
+                cmds.iter().filter(|c| c["t"].as_f64().unwrap() > t).all(|c| c["sent"] == false),
+                "{cmds:?}"
+            );
+        } else {
+            assert_eq!(v["ok"], false, "{v}");
+            assert!(v["error"].as_str().unwrap().contains("--zenoh-control"), "{v}");
+            assert!(!err.contains("control: gesture control paused"), "{err}");
+            assert!(!dir.join(name).join("marks.jsonl").exists());
+        }
+    }
+}
+
+#[test]
+fn bad_zenoh_flags_are_clear_errors() {
+    let src = playlist();
+    let base = ["run", "--source", &src, "--max-frames", "1"];
+    fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        [base, extra].concat()
+    }
+    let with = |extra: &[&'static str]| with(&base, extra);
+    fail(&with(&["--publish", "zenoh", "--zenoh-connect", "127.0.0.1:7447"]), "expected tcp/HOST:PORT");
+    fail(&with(&["--publish", "zenoh", "--zenoh-listen", "tcp/127.0.0.1:99999"]), "--zenoh-listen");
+    fail(&with(&["--publish", "zenoh", "--name", "rov/2"]), "--name");
+    fail(&with(&["--zenoh-control"]), "need --publish zenoh");
+    fail(&with(&["--publish", "mqtt"]), "invalid value 'mqtt'");
+    fail(&["watch", "a/b", "--zenoh-listen", LOCAL], "expected a vehicle name or *");
+    fail(&["watch", "--control", "{\"paused\": 1}", "rov"], "--control");
+    fail(&["watch", "--control", "{\"paused\": true}"], "name the vehicle");
+    fail(&["watch", "--status-every", "0"], "--status-every");
+}

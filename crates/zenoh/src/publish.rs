@@ -1,0 +1,431 @@
+//! A run on Zenoh: an [`Observer`] of the pipeline that turns each frame, command and state
+//! change into JSON samples and hands them to a thread of its own, which owns the Zenoh session,
+//! the publishers, the liveliness token, the `info` queryable and the control subscriber.
+//!
+//! The pipeline's side is a serialisation and a `try_send` into a bounded queue: a full queue
+//! (a dead link, a slow network) drops the sample and counts it, and the publisher thread puts
+//! with congestion control `Drop`. The pipeline never waits for the network.
+
+use crate::{key, linked, open, Join, ZenohError};
+use diversign_console::live::{parse_controls, ControlRequest};
+use diversign_pipeline::record::{command_record, EndRecord};
+use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
+use serde::Serialize;
+use serde_json::{json, Value};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::bytes::Encoding;
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+/// Samples waiting for the publisher thread at most.
+pub const QUEUE: usize = 1024;
+/// Fewest milliseconds between two `vehicle` samples (ten a second at most).
+pub const VEHICLE_MIN_MS: u64 = 100;
+/// Most milliseconds between two `vehicle` samples (one a second at least).
+pub const VEHICLE_MAX_MS: u64 = 1000;
+
+/// The topics a run publishes, under `diversign/NAME/`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Topic {
+    /// Every frame.
+    Recognition,
+    /// Changes of the logic's phase.
+    State,
+    /// Every command.
+    Command,
+    /// Setpoint and vehicle status.
+    Vehicle,
+    /// The end of the run.
+    End,
+    /// Answers to controls.
+    ControlResult,
+}
+
+impl Topic {
+    const ALL: [Topic; 6] =
+        [Topic::Recognition, Topic::State, Topic::Command, Topic::Vehicle, Topic::End, Topic::ControlResult];
+
+    /// The key chunk(s) after `diversign/NAME/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Recognition => "recognition",
+            Topic::State => "state",
+            Topic::Command => "command",
+            Topic::Vehicle => "vehicle",
+            Topic::End => "end",
+            Topic::ControlResult => "control/result",
+        }
+    }
+}
+
+enum Msg {
+    Put(Topic, Vec<u8>),
+    Stop,
+}
+
+/// How a run publishes.
+#[derive(Clone, Debug)]
+pub struct PublishOptions {
+    /// The vehicle's name (the key chunk after `diversign/`).
+    pub name: String,
+    /// Where to join.
+    pub join: Join,
+    /// Apply controls received on `diversign/NAME/control` (refused otherwise).
+    pub accept_control: bool,
+    /// What `diversign/NAME/info` answers (source, condition, vehicle, version).
+    pub info: Value,
+}
+
+/// Counters of the publisher.
+#[derive(Debug, Default)]
+pub struct Stats {
+    /// Samples handed to zenoh.
+    pub sent: AtomicU64,
+    /// Samples dropped (the queue was full, or zenoh refused them).
+    pub dropped: AtomicU64,
+    /// Nanoseconds of each put on the publisher thread (the last 100 000).
+    pub put_ns: Mutex<Vec<u64>>,
+}
+
+/// A run's publisher.
+pub struct Publisher {
+    tx: SyncSender<Msg>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    controls: Receiver<ControlRequest>,
+    stats: Arc<Stats>,
+    last_state: Option<Value>,
+    last_vehicle: Option<(Instant, Value)>,
+    frame_ns: Vec<u64>,
+}
+
+fn r4(v: f32) -> f64 {
+    (v as f64 * 1e4).round() / 1e4
+}
+
+/// The box of a hand in pixels `[x0, y0, x1, y1]` (landmarks are normalised to the frame).
+fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
+    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for q in p {
+        x0 = x0.min(q[0]);
+        y0 = y0.min(q[1]);
+        x1 = x1.max(q[0]);
+        y1 = y1.max(q[1]);
+    }
+    let (w, h) = (size.0 as f32, size.1 as f32);
+    [x0 * w, y0 * h, x1 * w, y1 * h].map(|v| (v as f64 * 10.0).round() / 10.0)
+}
+
+/// The `recognition` sample of a frame.
+pub fn recognition_sample(f: &FrameEvent) -> Value {
+    let d = f.prediction.decision;
+    let boxes: Vec<[f64; 4]> = f.hands.iter().map(|h| hand_box(&h.landmarks, f.size)).collect();
+    json!({
+        "t": f.t.secs(),
+        "frame": f.index,
+        "label": f.label_name,
+        "candidate": f.candidate,
+        "distance": d.map(|d| r4(d.distance)),
+        "gate": d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate())),
+        "gate_ratio": d.map(|d| r4(d.gate_ratio)),
+        "hands": {"count": boxes.len(), "boxes": boxes},
+    })
+}
+
+/// The `state` sample of a frame (published when it differs from the last one but for `t`).
+pub fn state_sample(f: &FrameEvent) -> Value {
+    let st = &f.state;
+    json!({
+        "t": f.t.secs(),
+        "phase": st.phase,
+        "holding": st.holding,
+        "confirming": st.confirming,
+        "deadline_s": st.auth_deadline.or(st.tracking_until),
+        "paused": f.paused,
+    })
+}
+
+impl Publisher {
+    /// Opens the session and starts publishing as `opts.name`.
+    pub fn start(opts: PublishOptions) -> Result<Publisher, ZenohError> {
+        crate::check_name(&opts.name)?;
+        let session = open(&opts.join)?;
+        let (tx, rx) = sync_channel(QUEUE);
+        let (ctl_tx, ctl_rx) = std::sync::mpsc::channel();
+        let stats = Arc::new(Stats::default());
+        let st = Arc::clone(&stats);
+        let thread = std::thread::Builder::new()
+            .name("zenoh-publish".into())
+            .spawn(move || publish_loop(session, &opts, &rx, &ctl_tx, &st))
+            .map_err(ZenohError::z)?;
+        Ok(Publisher {
+            tx,
+            thread: Some(thread),
+            controls: ctl_rx,
+            stats,
+            last_state: None,
+            last_vehicle: None,
+            frame_ns: Vec::new(),
+        })
+    }
+
+    /// Hands a sample to the publisher thread; a full queue drops it (counted).
+    pub fn send(&self, topic: Topic, v: &impl Serialize) {
+        let Ok(bytes) = serde_json::to_vec(v) else { return };
+        match self.tx.try_send(Msg::Put(topic, bytes)) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                self.stats.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Controls received over Zenoh (with `--zenoh-control`) since the last call.
+    pub fn take_controls(&self) -> Vec<ControlRequest> {
+        self.controls.try_iter().collect()
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    /// Nanoseconds the observer spent on each frame so far (serialising and queueing).
+    pub fn frame_ns(&self) -> &[u64] {
+        &self.frame_ns
+    }
+
+    /// Stops publishing (the liveliness token goes away) and closes the session.
+    pub fn close(&mut self) {
+        let _ = self.tx.send(Msg::Stop);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    fn vehicle_due(&mut self, v: &Value) -> bool {
+        let now = Instant::now();
+        match &self.last_vehicle {
+            Some((at, last)) => {
+                let ms = now.duration_since(*at).as_millis() as u64;
+                (ms >= VEHICLE_MIN_MS && last != v) || ms >= VEHICLE_MAX_MS
+            }
+            None => true,
+        }
+    }
+}
+
+impl Drop for Publisher {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+impl Observer for Publisher {
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
+        let s = Instant::now();
+        self.send(Topic::Recognition, &recognition_sample(f));
+        for c in f.commands {
+            self.send(Topic::Command, &command_record(c));
+        }
+        let state = state_sample(f);
+        let changed = |a: &Value, b: &Value| {
+            ["phase", "holding", "confirming", "deadline_s", "paused"].iter().any(|k| a[k] != b[k])
+        };
+        if self.last_state.as_ref().is_none_or(|l| changed(l, &state)) {
+            self.send(Topic::State, &state);
+            self.last_state = Some(state);
+        }
+        let vehicle = json!({"setpoint": f.setpoint, "pose": f.pose, "status": f.vehicle});
+        if self.vehicle_due(&vehicle) {
+            let mut v = vehicle.clone();
+            if let Value::Object(m) = &mut v {
+                m.insert("t".into(), json!(f.t.secs()));
+            }
+            self.send(Topic::Vehicle, &v);
+            self.last_vehicle = Some((Instant::now(), vehicle));
+        }
+        if self.frame_ns.len() < 1_000_000 {
+            self.frame_ns.push(s.elapsed().as_nanos() as u64);
+        }
+        Ok(())
+    }
+
+    fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
+        self.send(Topic::Command, &command_record(c));
+        Ok(())
+    }
+
+    fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
+        let r = EndRecord {
+            t: e.t.secs(),
+            reason: e.reason.clone(),
+            frames: e.frames,
+            setpoint: e.setpoint,
+            commands: e.commands,
+        };
+        self.send(Topic::End, &r);
+        Ok(())
+    }
+}
+
+/// Why a control over Zenoh is refused without `--zenoh-control`.
+pub const REFUSED: &str =
+    "controls over Zenoh are refused: start the run with --zenoh-control to accept them";
+
+fn publish_loop(
+    session: zenoh::Session,
+    opts: &PublishOptions,
+    rx: &Receiver<Msg>,
+    controls: &Sender<ControlRequest>,
+    stats: &Stats,
+) {
+    let name = &opts.name;
+    let declare = |t: Topic| {
+        session
+            .declare_publisher(key(name, t.name()))
+            .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+    };
+    let pubs: Result<Vec<_>, _> = Topic::ALL.iter().map(|t| declare(*t)).collect();
+    let pubs = match pubs {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("zenoh: cannot declare the publishers: {e}; the run goes on without publishing");
+            return drain(rx, stats);
+        }
+    };
+    let put = |t: Topic, bytes: Vec<u8>| {
+        let i = Topic::ALL.iter().position(|x| *x == t).unwrap_or(0);
+        let s = Instant::now();
+        let ok = pubs[i].put(bytes).wait().is_ok();
+        let ns = s.elapsed().as_nanos() as u64;
+        if let Ok(mut v) = stats.put_ns.lock() {
+            if v.len() < 100_000 {
+                v.push(ns);
+            }
+        }
+        let c = if ok { &stats.sent } else { &stats.dropped };
+        c.fetch_add(1, Ordering::Relaxed);
+    };
+    let token = session.liveliness().declare_token(key(name, "alive")).wait();
+    if let Err(e) = &token {
+        eprintln!("zenoh: no liveliness token ({e}); watchers will not see this vehicle come and go");
+    }
+    // `run` tells a watcher that hears the vehicle again (a router restarted) whether it is the
+    // same run or a new one.
+    let mut info = opts.info.clone();
+    if let Value::Object(m) = &mut info {
+        m.insert("run".into(), json!(session.zid().to_string()));
+    }
+    let info = serde_json::to_vec(&info).unwrap_or_default();
+    let queryable = session
+        .declare_queryable(key(name, "info"))
+        .callback(move |q| {
+            let _ = q.reply(q.key_expr().clone(), info.clone()).encoding(Encoding::APPLICATION_JSON).wait();
+        })
+        .wait();
+    let (ctl_tx, ctl_rx) = sync_channel::<Vec<u8>>(64);
+    let control_sub = session
+        .declare_subscriber(key(name, "control"))
+        .callback(move |s| {
+            let _ = ctl_tx.try_send(s.payload().to_bytes().into_owned());
+        })
+        .wait();
+    let mut pending: Vec<Receiver<Result<Value, String>>> = Vec::new();
+    let mut told_refused = false;
+    let started = Instant::now();
+    let mut next_check = started + Duration::from_secs(2);
+    let mut was_linked = true;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(Msg::Put(t, b)) => put(t, b),
+            Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+            Err(RecvTimeoutError::Timeout) => {}
+        }
+        while let Ok(body) = ctl_rx.try_recv() {
+            if !opts.accept_control {
+                if !told_refused {
+                    eprintln!("zenoh: a control arrived on {}: {REFUSED}", key(name, "control"));
+                    told_refused = true;
+                }
+                put(Topic::ControlResult, json!({"ok": false, "error": REFUSED}).to_string().into_bytes());
+                continue;
+            }
+            match parse_controls(&body) {
+                Ok(c) => {
+                    let (req, answer) = ControlRequest::new(c);
+                    if controls.send(req).is_ok() {
+                        pending.push(answer);
+                    }
+                }
+                Err(e) => {
+                    put(Topic::ControlResult, json!({"ok": false, "error": e}).to_string().into_bytes())
+                }
+            }
+        }
+        pending.retain(|a| match a.try_recv() {
+            Ok(Ok(mut v)) => {
+                if let Value::Object(m) = &mut v {
+                    m.insert("ok".into(), json!(true));
+                }
+                put(Topic::ControlResult, v.to_string().into_bytes());
+                false
+            }
+            Ok(Err(e)) => {
+                put(Topic::ControlResult, json!({"ok": false, "error": e}).to_string().into_bytes());
+                false
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => true,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => false,
+        });
+        if Instant::now() >= next_check {
+            next_check = Instant::now() + Duration::from_secs(2);
+            let n = linked(&session);
+            if n == 0 && was_linked {
+                eprintln!(
+                    "zenoh: no router or peer reachable{}; the run goes on and samples are dropped until one is",
+                    if opts.join.connect.is_empty() { String::new() } else { format!(" at {}", opts.join.connect.join(", ")) }
+                );
+            } else if n > 0 && !was_linked {
+                eprintln!("zenoh: linked ({n} router(s)/peer(s))");
+            }
+            was_linked = n > 0;
+        }
+    }
+    // The last samples (the `end`) go out before the token goes (declarations travel at a
+    // higher priority than data and could overtake them), then the session closes.
+    drop(control_sub);
+    std::thread::sleep(Duration::from_millis(300));
+    drop(queryable);
+    drop(token);
+    std::thread::sleep(Duration::from_millis(100));
+    let _ = session.close().wait();
+}
+
+fn drain(rx: &Receiver<Msg>, stats: &Stats) {
+    while let Ok(m) = rx.recv() {
+        match m {
+            Msg::Put(..) => {
+                stats.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            Msg::Stop => return,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_boxes_are_in_pixels() {
+        let mut p = [[0.5f32, 0.5, 0.0]; 21];
+        p[0] = [0.25, 0.75, 0.0];
+        p[1] = [0.75, 0.25, 0.0];
+        assert_eq!(hand_box(&p, (640, 480)), [160.0, 120.0, 480.0, 360.0]);
+    }
+}

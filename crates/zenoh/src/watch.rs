@@ -1,0 +1,141 @@
+//! The shore side: a [`Watcher`] hears the vehicles under `diversign/` (one name or all) and
+//! hands what it hears to its owner as [`Heard`] events: a vehicle coming and going (its
+//! liveliness token) and every sample. Zenoh's callbacks only queue (a bounded queue; a full one
+//! counts the loss), so a slow owner never back-pressures the link.
+
+use crate::{key, open, Join, ZenohError};
+use serde_json::Value;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+/// Events queued for the owner at most (several seconds of many vehicles at 30 fps).
+pub const QUEUE: usize = 100_000;
+
+/// What a watcher hears.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Heard {
+    /// A vehicle's liveliness token appeared (it runs) or is there already.
+    Up(String),
+    /// It went away (its run ended, or the link to it broke).
+    Down(String),
+    /// A sample: the vehicle, the topic (`recognition`, `state`, `command`, `vehicle`, `end`,
+    /// `control/result`), the JSON.
+    Sample {
+        /// The vehicle.
+        name: String,
+        /// The topic.
+        topic: String,
+        /// The payload.
+        value: Value,
+    },
+}
+
+/// A running watcher.
+pub struct Watcher {
+    session: zenoh::Session,
+    rx: Receiver<Heard>,
+    lost: Arc<AtomicU64>,
+    _alive: zenoh::pubsub::Subscriber<()>,
+    _data: zenoh::pubsub::Subscriber<()>,
+}
+
+/// The vehicle and the topic of a key `diversign/NAME/TOPIC…`.
+fn split(key: &str) -> Option<(String, String)> {
+    let rest = key.strip_prefix("diversign/")?;
+    let (name, topic) = rest.split_once('/')?;
+    Some((name.to_string(), topic.to_string()))
+}
+
+impl Watcher {
+    /// Joins and listens to `pattern` (a vehicle name, or `*` for every vehicle).
+    pub fn start(join: &Join, pattern: &str) -> Result<Watcher, ZenohError> {
+        if pattern != "*" {
+            crate::check_name(pattern)
+                .map_err(|_| ZenohError::Pattern(pattern.chars().take(80).collect()))?;
+        }
+        let session = open(join)?;
+        let (tx, rx) = sync_channel(QUEUE);
+        let lost = Arc::new(AtomicU64::new(0));
+        let (t1, l1) = (tx.clone(), Arc::clone(&lost));
+        let alive = session
+            .liveliness()
+            .declare_subscriber(key(pattern, "alive"))
+            .history(true)
+            .callback(move |s| {
+                let Some((name, _)) = split(s.key_expr().as_str()) else { return };
+                let ev = if s.kind() == SampleKind::Put { Heard::Up(name) } else { Heard::Down(name) };
+                if let Err(TrySendError::Full(_)) = t1.try_send(ev) {
+                    l1.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(ZenohError::z)?;
+        let l2 = Arc::clone(&lost);
+        let data = session
+            .declare_subscriber(format!("diversign/{pattern}/**"))
+            .callback(move |s| {
+                let Some((name, topic)) = split(s.key_expr().as_str()) else { return };
+                if topic == "alive" || topic == "control" || topic == "info" {
+                    return;
+                }
+                let Ok(value) = serde_json::from_slice::<Value>(&s.payload().to_bytes()) else {
+                    l2.fetch_add(1, Ordering::Relaxed);
+                    return;
+                };
+                if let Err(TrySendError::Full(_)) = tx.try_send(Heard::Sample { name, topic, value }) {
+                    l2.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(ZenohError::z)?;
+        Ok(Watcher { session, rx, lost, _alive: alive, _data: data })
+    }
+
+    /// The next event, waiting at most `d`.
+    pub fn next(&self, d: Duration) -> Option<Heard> {
+        self.rx.recv_timeout(d).ok()
+    }
+
+    /// Samples lost (the queue was full, or the payload was not JSON).
+    pub fn lost(&self) -> u64 {
+        self.lost.load(Ordering::Relaxed)
+    }
+
+    /// What a vehicle says it runs (`diversign/NAME/info`), asked now (at most `timeout`).
+    pub fn info(&self, name: &str, timeout: Duration) -> Option<Value> {
+        let replies = self.session.get(key(name, "info")).timeout(timeout).wait().ok()?;
+        let reply = replies.recv().ok()?;
+        let sample = reply.result().ok()?;
+        serde_json::from_slice(&sample.payload().to_bytes()).ok()
+    }
+
+    /// Publishes a control to a vehicle (`diversign/NAME/control`).
+    pub fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError> {
+        self.session
+            .put(key(name, "control"), body.to_string())
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .wait()
+            .map_err(ZenohError::z)
+    }
+
+    /// Routers and peers linked now.
+    pub fn linked(&self) -> usize {
+        crate::linked(&self.session)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_split_into_vehicle_and_topic() {
+        assert_eq!(split("diversign/rov/command"), Some(("rov".into(), "command".into())));
+        assert_eq!(split("diversign/rov/control/result"), Some(("rov".into(), "control/result".into())));
+        assert_eq!(split("other/rov/command"), None);
+    }
+}
