@@ -10,10 +10,11 @@ use crate::{key, linked, open, Join, ZenohError};
 use diversign_console::live::{parse_controls, ControlRequest};
 use diversign_pipeline::record::{command_record, EndRecord};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
+use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, Sender, SyncSender, TryRecvError, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
@@ -26,6 +27,8 @@ pub const QUEUE: usize = 1024;
 pub const VEHICLE_MIN_MS: u64 = 100;
 /// Most milliseconds between two `vehicle` samples (one a second at least).
 pub const VEHICLE_MAX_MS: u64 = 1000;
+/// Milliseconds between two looks of the publisher thread at its queue (the delay it adds).
+pub const POLL_MS: u64 = 2;
 
 /// The topics a run publishes, under `diversign/NAME/`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,8 +99,8 @@ pub struct Publisher {
     thread: Option<std::thread::JoinHandle<()>>,
     controls: Receiver<ControlRequest>,
     stats: Arc<Stats>,
-    last_state: Option<Value>,
-    last_vehicle: Option<(Instant, Value)>,
+    last_state: Option<StateSample>,
+    last_vehicle: Option<LastVehicle>,
     frame_ns: Vec<u64>,
 }
 
@@ -118,33 +121,107 @@ fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
     [x0 * w, y0 * h, x1 * w, y1 * h].map(|v| (v as f64 * 10.0).round() / 10.0)
 }
 
-/// The `recognition` sample of a frame.
-pub fn recognition_sample(f: &FrameEvent) -> Value {
-    let d = f.prediction.decision;
-    let boxes: Vec<[f64; 4]> = f.hands.iter().map(|h| hand_box(&h.landmarks, f.size)).collect();
-    json!({
-        "t": f.t.secs(),
-        "frame": f.index,
-        "label": f.label_name,
-        "candidate": f.candidate,
-        "distance": d.map(|d| r4(d.distance)),
-        "gate": d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate())),
-        "gate_ratio": d.map(|d| r4(d.gate_ratio)),
-        "hands": {"count": boxes.len(), "boxes": boxes},
-    })
+/// The hands of a `recognition` sample.
+#[derive(Debug, Serialize)]
+pub struct HandsSample {
+    /// Hands found.
+    pub count: usize,
+    /// Their boxes in pixels, `[x0, y0, x1, y1]`.
+    pub boxes: Vec<[f64; 4]>,
 }
 
-/// The `state` sample of a frame (published when it differs from the last one but for `t`).
-pub fn state_sample(f: &FrameEvent) -> Value {
+/// The `recognition` sample of a frame.
+#[derive(Debug, Serialize)]
+pub struct RecognitionSample<'a> {
+    /// Seconds on the run's clock.
+    pub t: f64,
+    /// Frame number.
+    pub frame: usize,
+    /// The label given to the logic.
+    pub label: &'a str,
+    /// The nearest class, also when rejected.
+    pub candidate: Option<&'a str>,
+    /// Distance to the nearest reference.
+    pub distance: Option<f64>,
+    /// The nearest class's gate.
+    pub gate: Option<f64>,
+    /// Distance over gate.
+    pub gate_ratio: Option<f64>,
+    /// The hands.
+    pub hands: HandsSample,
+}
+
+/// The `recognition` sample of a frame.
+pub fn recognition_sample<'a>(f: &FrameEvent<'a>) -> RecognitionSample<'a> {
+    let d = f.prediction.decision;
+    RecognitionSample {
+        t: f.t.secs(),
+        frame: f.index,
+        label: f.label_name,
+        candidate: f.candidate,
+        distance: d.map(|d| r4(d.distance)),
+        gate: d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate())),
+        gate_ratio: d.map(|d| r4(d.gate_ratio)),
+        hands: HandsSample {
+            count: f.hands.len(),
+            boxes: f.hands.iter().map(|h| hand_box(&h.landmarks, f.size)).collect(),
+        },
+    }
+}
+
+/// The `state` sample: the logic's phase (published when it differs from the last one but for
+/// `t`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StateSample {
+    /// Seconds on the run's clock.
+    pub t: f64,
+    /// `idle`, `authorised`, `confirming`, `tracking`.
+    pub phase: &'static str,
+    /// Holding station.
+    pub holding: bool,
+    /// The gesture being confirmed.
+    pub confirming: Option<String>,
+    /// When the phase ends unless something happens (authorisation or tracking deadline).
+    pub deadline_s: Option<f64>,
+    /// Gesture control paused.
+    pub paused: bool,
+}
+
+impl StateSample {
+    fn same_but_time(&self, o: &StateSample) -> bool {
+        (self.phase, self.holding, &self.confirming, self.deadline_s, self.paused)
+            == (o.phase, o.holding, &o.confirming, o.deadline_s, o.paused)
+    }
+}
+
+/// The `state` sample of a frame.
+pub fn state_sample(f: &FrameEvent) -> StateSample {
     let st = &f.state;
-    json!({
-        "t": f.t.secs(),
-        "phase": st.phase,
-        "holding": st.holding,
-        "confirming": st.confirming,
-        "deadline_s": st.auth_deadline.or(st.tracking_until),
-        "paused": f.paused,
-    })
+    StateSample {
+        t: f.t.secs(),
+        phase: st.phase,
+        holding: st.holding,
+        confirming: st.confirming.map(str::to_string),
+        deadline_s: st.auth_deadline.or(st.tracking_until),
+        paused: f.paused,
+    }
+}
+
+/// The `vehicle` sample.
+#[derive(Debug, Serialize)]
+struct VehicleSample<'a> {
+    t: f64,
+    setpoint: Setpoint,
+    pose: Option<[f32; 4]>,
+    status: &'a VehicleStatus,
+}
+
+/// What the last `vehicle` sample said, and when it went.
+struct LastVehicle {
+    at: Instant,
+    setpoint: Setpoint,
+    pose: Option<[f32; 4]>,
+    status: VehicleStatus,
 }
 
 impl Publisher {
@@ -205,12 +282,12 @@ impl Publisher {
         }
     }
 
-    fn vehicle_due(&mut self, v: &Value) -> bool {
-        let now = Instant::now();
+    fn vehicle_due(&self, f: &FrameEvent) -> bool {
         match &self.last_vehicle {
-            Some((at, last)) => {
-                let ms = now.duration_since(*at).as_millis() as u64;
-                (ms >= VEHICLE_MIN_MS && last != v) || ms >= VEHICLE_MAX_MS
+            Some(l) => {
+                let ms = l.at.elapsed().as_millis() as u64;
+                let changed = l.setpoint != f.setpoint || l.pose != f.pose || l.status != f.vehicle;
+                (ms >= VEHICLE_MIN_MS && changed) || ms >= VEHICLE_MAX_MS
             }
             None => true,
         }
@@ -231,21 +308,19 @@ impl Observer for Publisher {
             self.send(Topic::Command, &command_record(c));
         }
         let state = state_sample(f);
-        let changed = |a: &Value, b: &Value| {
-            ["phase", "holding", "confirming", "deadline_s", "paused"].iter().any(|k| a[k] != b[k])
-        };
-        if self.last_state.as_ref().is_none_or(|l| changed(l, &state)) {
+        if self.last_state.as_ref().is_none_or(|l| !l.same_but_time(&state)) {
             self.send(Topic::State, &state);
             self.last_state = Some(state);
         }
-        let vehicle = json!({"setpoint": f.setpoint, "pose": f.pose, "status": f.vehicle});
-        if self.vehicle_due(&vehicle) {
-            let mut v = vehicle.clone();
-            if let Value::Object(m) = &mut v {
-                m.insert("t".into(), json!(f.t.secs()));
-            }
+        if self.vehicle_due(f) {
+            let v = VehicleSample { t: f.t.secs(), setpoint: f.setpoint, pose: f.pose, status: &f.vehicle };
             self.send(Topic::Vehicle, &v);
-            self.last_vehicle = Some((Instant::now(), vehicle));
+            self.last_vehicle = Some(LastVehicle {
+                at: Instant::now(),
+                setpoint: f.setpoint,
+                pose: f.pose,
+                status: f.vehicle.clone(),
+            });
         }
         if self.frame_ns.len() < 1_000_000 {
             self.frame_ns.push(s.elapsed().as_nanos() as u64);
@@ -341,10 +416,22 @@ fn publish_loop(
     let mut next_check = started + Duration::from_secs(2);
     let mut was_linked = true;
     loop {
-        match rx.recv_timeout(Duration::from_millis(50)) {
-            Ok(Msg::Put(t, b)) => put(t, b),
-            Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
-            Err(RecvTimeoutError::Timeout) => {}
+        // Polled, not woken: a sender that woke this thread per sample would pay the wake-up
+        // (and, on a busy CPU, be preempted by this thread's put) inside the frame.
+        std::thread::sleep(Duration::from_millis(POLL_MS));
+        let mut stop = false;
+        loop {
+            match rx.try_recv() {
+                Ok(Msg::Put(t, b)) => put(t, b),
+                Ok(Msg::Stop) | Err(TryRecvError::Disconnected) => {
+                    stop = true;
+                    break;
+                }
+                Err(TryRecvError::Empty) => break,
+            }
+        }
+        if stop {
+            break;
         }
         while let Ok(body) = ctl_rx.try_recv() {
             if !opts.accept_control {
@@ -379,8 +466,8 @@ fn publish_loop(
                 put(Topic::ControlResult, json!({"ok": false, "error": e}).to_string().into_bytes());
                 false
             }
-            Err(std::sync::mpsc::TryRecvError::Empty) => true,
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => false,
+            Err(TryRecvError::Empty) => true,
+            Err(TryRecvError::Disconnected) => false,
         });
         if Instant::now() >= next_check {
             next_check = Instant::now() + Duration::from_secs(2);
