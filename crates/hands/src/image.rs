@@ -105,6 +105,7 @@ fn simd_available() -> bool {
 
 /// The source image as the gathers see it: pixels, row stride in bytes, size, bilinear weights.
 #[derive(Clone, Copy)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // only the x86-64 gathers read it
 struct Src<'a> {
     data: &'a [u8],
     stride: usize,

@@ -117,6 +117,7 @@ unsafe fn dists_avx512(blocks: &[f32], dim: usize, q: &[f32], out: &mut [f32]) {
 }
 
 /// Stride, in dimensions, between the early-abandon checks of [`nearest_avx512`].
+#[cfg(target_arch = "x86_64")]
 const CHECK: usize = 16;
 
 /// The k nearest rows with early abandoning: after every 16 dimensions, a block whose 16 partial
