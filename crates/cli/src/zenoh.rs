@@ -91,6 +91,7 @@ fn join(a: &JoinArgs) -> diversign_zenoh::Join {
     }
 }
 
+#[cfg(feature = "zenoh")]
 fn describe(a: &JoinArgs) -> String {
     let mut s = format!("{:?}", a.mode).to_lowercase();
     if !a.connect.is_empty() {

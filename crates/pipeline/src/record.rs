@@ -155,6 +155,17 @@ pub fn command_record(c: &CommandEvent) -> CommandRecord {
     }
 }
 
+/// The end of a run as its `end.json`.
+pub fn end_record(e: &EndEvent) -> EndRecord {
+    EndRecord {
+        t: e.t.secs(),
+        reason: e.reason.clone(),
+        frames: e.frames,
+        setpoint: e.setpoint,
+        commands: e.commands,
+    }
+}
+
 fn out(e: std::io::Error) -> PipelineError {
     PipelineError::Output(e.to_string())
 }
@@ -215,13 +226,6 @@ impl Observer for Recorder {
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        let r = EndRecord {
-            t: e.t.secs(),
-            reason: e.reason.clone(),
-            frames: e.frames,
-            setpoint: e.setpoint,
-            commands: e.commands,
-        };
-        self.rec.end(&json(&r)?).map_err(out)
+        self.rec.end(&json(&end_record(e))?).map_err(out)
     }
 }

@@ -8,7 +8,7 @@
 
 use crate::{key, linked, open, Join, ZenohError};
 use diversign_console::live::{parse_controls, ControlRequest};
-use diversign_pipeline::record::{command_record, EndRecord};
+use diversign_pipeline::record::{command_record, end_record};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
@@ -334,14 +334,7 @@ impl Observer for Publisher {
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        let r = EndRecord {
-            t: e.t.secs(),
-            reason: e.reason.clone(),
-            frames: e.frames,
-            setpoint: e.setpoint,
-            commands: e.commands,
-        };
-        self.send(Topic::End, &r);
+        self.send(Topic::End, &end_record(e));
         Ok(())
     }
 }
@@ -349,6 +342,130 @@ impl Observer for Publisher {
 /// Why a control over Zenoh is refused without `--zenoh-control`.
 pub const REFUSED: &str =
     "controls over Zenoh are refused: start the run with --zenoh-control to accept them";
+
+/// The publisher thread's side: the session's publishers, the counters, the controls owed an
+/// answer, the link state.
+struct Link<'a> {
+    session: &'a zenoh::Session,
+    opts: &'a PublishOptions,
+    pubs: Vec<zenoh::pubsub::Publisher<'static>>,
+    stats: &'a Stats,
+    pending: Vec<Receiver<Result<Value, String>>>,
+    told_refused: bool,
+    next_check: Instant,
+    was_linked: bool,
+}
+
+impl Link<'_> {
+    /// Puts one sample (congestion control Drop: never waits for a slow link).
+    fn put(&self, t: Topic, bytes: Vec<u8>) {
+        let i = Topic::ALL.iter().position(|x| *x == t).unwrap_or(0);
+        let s = Instant::now();
+        let ok = self.pubs[i].put(bytes).wait().is_ok();
+        let ns = s.elapsed().as_nanos() as u64;
+        if let Ok(mut v) = self.stats.put_ns.lock() {
+            if v.len() < 100_000 {
+                v.push(ns);
+            }
+        }
+        let c = if ok { &self.stats.sent } else { &self.stats.dropped };
+        c.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn result(&self, v: Value) {
+        self.put(Topic::ControlResult, v.to_string().into_bytes());
+    }
+
+    /// Puts what the pipeline queued; false once it said stop (or went away).
+    fn drain_queue(&self, rx: &Receiver<Msg>) -> bool {
+        loop {
+            match rx.try_recv() {
+                Ok(Msg::Put(t, b)) => self.put(t, b),
+                Ok(Msg::Stop) | Err(TryRecvError::Disconnected) => return false,
+                Err(TryRecvError::Empty) => return true,
+            }
+        }
+    }
+
+    /// A control heard on `…/control`: refused without `--zenoh-control`, else handed to the run.
+    fn control(&mut self, body: &[u8], controls: &Sender<ControlRequest>) {
+        if !self.opts.accept_control {
+            if !self.told_refused {
+                eprintln!("zenoh: a control arrived on {}: {REFUSED}", key(&self.opts.name, "control"));
+                self.told_refused = true;
+            }
+            return self.result(json!({"ok": false, "error": REFUSED}));
+        }
+        match parse_controls(body) {
+            Ok(c) => {
+                let (req, answer) = ControlRequest::new(c);
+                if controls.send(req).is_ok() {
+                    self.pending.push(answer);
+                }
+            }
+            Err(e) => self.result(json!({"ok": false, "error": e})),
+        }
+    }
+
+    /// Publishes the run's answers to controls that have one now.
+    fn answer_pending(&mut self) {
+        let mut pending = std::mem::take(&mut self.pending);
+        pending.retain(|a| match a.try_recv() {
+            Ok(Ok(mut v)) => {
+                if let Value::Object(m) = &mut v {
+                    m.insert("ok".into(), json!(true));
+                }
+                self.result(v);
+                false
+            }
+            Ok(Err(e)) => {
+                self.result(json!({"ok": false, "error": e}));
+                false
+            }
+            Err(TryRecvError::Empty) => true,
+            Err(TryRecvError::Disconnected) => false,
+        });
+        self.pending = pending;
+    }
+
+    /// Every 2 s: says once when no router or peer is reachable, and when one is again.
+    fn check_link(&mut self) {
+        if Instant::now() < self.next_check {
+            return;
+        }
+        self.next_check = Instant::now() + Duration::from_secs(2);
+        let n = linked(self.session);
+        if n == 0 && self.was_linked {
+            let at = &self.opts.join.connect;
+            eprintln!(
+                "zenoh: no router or peer reachable{}; the run goes on and samples are dropped until one is",
+                if at.is_empty() { String::new() } else { format!(" at {}", at.join(", ")) }
+            );
+        } else if n > 0 && !self.was_linked {
+            eprintln!("zenoh: linked ({n} router(s)/peer(s))");
+        }
+        self.was_linked = n > 0;
+    }
+}
+
+/// The `info` queryable: the run's configuration, with `run` (this session's id), which tells a
+/// watcher that hears the vehicle again (a router restarted) whether it is the same run.
+fn declare_info(
+    session: &zenoh::Session,
+    opts: &PublishOptions,
+) -> zenoh::Result<zenoh::query::Queryable<()>> {
+    let mut info = opts.info.clone();
+    if let Value::Object(m) = &mut info {
+        m.insert("run".into(), json!(session.zid().to_string()));
+    }
+    let info = serde_json::to_vec(&info).unwrap_or_default();
+    session
+        .declare_queryable(key(&opts.name, "info"))
+        .callback(move |q| {
+            let _ = q.reply(q.key_expr().clone(), info.clone()).encoding(Encoding::APPLICATION_JSON).wait();
+        })
+        .wait()
+}
 
 fn publish_loop(
     session: zenoh::Session,
@@ -358,51 +475,25 @@ fn publish_loop(
     stats: &Stats,
 ) {
     let name = &opts.name;
-    let declare = |t: Topic| {
+    let declare = |t: &Topic| {
         session
             .declare_publisher(key(name, t.name()))
             .encoding(Encoding::APPLICATION_JSON)
             .congestion_control(CongestionControl::Drop)
             .wait()
     };
-    let pubs: Result<Vec<_>, _> = Topic::ALL.iter().map(|t| declare(*t)).collect();
-    let pubs = match pubs {
+    let pubs = match Topic::ALL.iter().map(declare).collect::<Result<Vec<_>, _>>() {
         Ok(p) => p,
         Err(e) => {
             eprintln!("zenoh: cannot declare the publishers: {e}; the run goes on without publishing");
             return drain(rx, stats);
         }
     };
-    let put = |t: Topic, bytes: Vec<u8>| {
-        let i = Topic::ALL.iter().position(|x| *x == t).unwrap_or(0);
-        let s = Instant::now();
-        let ok = pubs[i].put(bytes).wait().is_ok();
-        let ns = s.elapsed().as_nanos() as u64;
-        if let Ok(mut v) = stats.put_ns.lock() {
-            if v.len() < 100_000 {
-                v.push(ns);
-            }
-        }
-        let c = if ok { &stats.sent } else { &stats.dropped };
-        c.fetch_add(1, Ordering::Relaxed);
-    };
     let token = session.liveliness().declare_token(key(name, "alive")).wait();
     if let Err(e) = &token {
         eprintln!("zenoh: no liveliness token ({e}); watchers will not see this vehicle come and go");
     }
-    // `run` tells a watcher that hears the vehicle again (a router restarted) whether it is the
-    // same run or a new one.
-    let mut info = opts.info.clone();
-    if let Value::Object(m) = &mut info {
-        m.insert("run".into(), json!(session.zid().to_string()));
-    }
-    let info = serde_json::to_vec(&info).unwrap_or_default();
-    let queryable = session
-        .declare_queryable(key(name, "info"))
-        .callback(move |q| {
-            let _ = q.reply(q.key_expr().clone(), info.clone()).encoding(Encoding::APPLICATION_JSON).wait();
-        })
-        .wait();
+    let queryable = declare_info(&session, opts);
     let (ctl_tx, ctl_rx) = sync_channel::<Vec<u8>>(64);
     let control_sub = session
         .declare_subscriber(key(name, "control"))
@@ -410,78 +501,28 @@ fn publish_loop(
             let _ = ctl_tx.try_send(s.payload().to_bytes().into_owned());
         })
         .wait();
-    let mut pending: Vec<Receiver<Result<Value, String>>> = Vec::new();
-    let mut told_refused = false;
-    let started = Instant::now();
-    let mut next_check = started + Duration::from_secs(2);
-    let mut was_linked = true;
+    let mut link = Link {
+        session: &session,
+        opts,
+        pubs,
+        stats,
+        pending: Vec::new(),
+        told_refused: false,
+        next_check: Instant::now() + Duration::from_secs(2),
+        was_linked: true,
+    };
     loop {
         // Polled, not woken: a sender that woke this thread per sample would pay the wake-up
         // (and, on a busy CPU, be preempted by this thread's put) inside the frame.
         std::thread::sleep(Duration::from_millis(POLL_MS));
-        let mut stop = false;
-        loop {
-            match rx.try_recv() {
-                Ok(Msg::Put(t, b)) => put(t, b),
-                Ok(Msg::Stop) | Err(TryRecvError::Disconnected) => {
-                    stop = true;
-                    break;
-                }
-                Err(TryRecvError::Empty) => break,
-            }
-        }
-        if stop {
+        if !link.drain_queue(rx) {
             break;
         }
         while let Ok(body) = ctl_rx.try_recv() {
-            if !opts.accept_control {
-                if !told_refused {
-                    eprintln!("zenoh: a control arrived on {}: {REFUSED}", key(name, "control"));
-                    told_refused = true;
-                }
-                put(Topic::ControlResult, json!({"ok": false, "error": REFUSED}).to_string().into_bytes());
-                continue;
-            }
-            match parse_controls(&body) {
-                Ok(c) => {
-                    let (req, answer) = ControlRequest::new(c);
-                    if controls.send(req).is_ok() {
-                        pending.push(answer);
-                    }
-                }
-                Err(e) => {
-                    put(Topic::ControlResult, json!({"ok": false, "error": e}).to_string().into_bytes())
-                }
-            }
+            link.control(&body, controls);
         }
-        pending.retain(|a| match a.try_recv() {
-            Ok(Ok(mut v)) => {
-                if let Value::Object(m) = &mut v {
-                    m.insert("ok".into(), json!(true));
-                }
-                put(Topic::ControlResult, v.to_string().into_bytes());
-                false
-            }
-            Ok(Err(e)) => {
-                put(Topic::ControlResult, json!({"ok": false, "error": e}).to_string().into_bytes());
-                false
-            }
-            Err(TryRecvError::Empty) => true,
-            Err(TryRecvError::Disconnected) => false,
-        });
-        if Instant::now() >= next_check {
-            next_check = Instant::now() + Duration::from_secs(2);
-            let n = linked(&session);
-            if n == 0 && was_linked {
-                eprintln!(
-                    "zenoh: no router or peer reachable{}; the run goes on and samples are dropped until one is",
-                    if opts.join.connect.is_empty() { String::new() } else { format!(" at {}", opts.join.connect.join(", ")) }
-                );
-            } else if n > 0 && !was_linked {
-                eprintln!("zenoh: linked ({n} router(s)/peer(s))");
-            }
-            was_linked = n > 0;
-        }
+        link.answer_pending();
+        link.check_link();
     }
     // The last samples (the `end`) go out before the token goes (declarations travel at a
     // higher priority than data and could overtake them), then the session closes.
@@ -489,6 +530,7 @@ fn publish_loop(
     std::thread::sleep(Duration::from_millis(300));
     drop(queryable);
     drop(token);
+    drop(link);
     std::thread::sleep(Duration::from_millis(100));
     let _ = session.close().wait();
 }
