@@ -204,10 +204,11 @@ impl LiteRtBackend {
     }
 
     fn create(rt: &LiteRt, bytes: &[u8], threads: usize) -> Result<Self, HandsError> {
-        let api = rt.0.clone();
         let (in_names, out_names, in_shape) = io_of(bytes)?;
+        // Every handle lives in `b` from the moment it exists, so that an error at any step
+        // releases what was made (Drop).
         let mut b = LiteRtBackend {
-            api: api.clone(),
+            api: rt.0.clone(),
             env: std::ptr::null_mut(),
             model: std::ptr::null_mut(),
             compiled: std::ptr::null_mut(),
@@ -219,96 +220,25 @@ impl LiteRtBackend {
             shape: in_shape,
             _bytes: bytes.to_vec(),
         };
-        // SAFETY: every call follows the v2.2.0 C API contract: out-pointers are valid, handles
-        // come from the matching create call, and `Drop` releases them once.
-        unsafe {
-            api.check("create environment", (api.create_env)(0, std::ptr::null(), &mut b.env))?;
-            api.check(
-                "create model",
-                (api.model_from_buffer)(
-                    b.env,
-                    b._bytes.as_ptr() as *const c_void,
-                    b._bytes.len(),
-                    &mut b.model,
-                ),
-            )?;
-            let mut opts: Handle = std::ptr::null_mut();
-            api.check("create options", (api.create_options)(&mut opts))?;
-            let res = (|| {
-                api.check("set accelerators", (api.set_accelerators)(opts, 1))?;
-                let payload = CString::new(format!("num_threads = {}\n", threads.max(1))).unwrap_or_default();
-                let mut opq: Handle = std::ptr::null_mut();
-                let id = c"xnnpack";
-                api.check(
-                    "cpu options",
-                    (api.create_opaque)(
-                        id.as_ptr(),
-                        payload.into_raw() as *mut c_void,
-                        Some(free_cstring),
-                        &mut opq,
-                    ),
-                )?;
-                api.check("add cpu options", (api.add_opaque)(opts, opq))?;
-                api.check("compile", (api.create_compiled)(b.env, b.model, opts, &mut b.compiled))
-            })();
-            (api.destroy_options)(opts);
-            res?;
-            let mut sig: Handle = std::ptr::null_mut();
-            api.check("signature", (api.get_signature)(b.model, 0, &mut sig))?;
-            let (mut ni, mut no) = (0usize, 0usize);
-            api.check("inputs", (api.num_sig_inputs)(sig, &mut ni))?;
-            api.check("outputs", (api.num_sig_outputs)(sig, &mut no))?;
-            if ni != in_names.len() || no != out_names.len() {
-                return Err(HandsError::Model(format!(
-                    "signature has {ni}/{no} inputs/outputs, model {}/{}",
-                    in_names.len(),
-                    out_names.len()
-                )));
-            }
-            let mut sig_out_names = Vec::new();
-            for (k, count) in [(0, ni), (1, no)] {
-                for i in 0..count {
-                    let mut t: Handle = std::ptr::null_mut();
-                    let f = if k == 0 { api.sig_input } else { api.sig_output };
-                    api.check("tensor", f(sig, i, &mut t))?;
-                    let mut name: *const c_char = std::ptr::null();
-                    api.check("tensor name", (api.tensor_name)(t, &mut name))?;
-                    let name = if name.is_null() {
-                        String::new()
-                    } else {
-                        CStr::from_ptr(name).to_string_lossy().into_owned()
-                    };
-                    let mut ty = RankedTensorType([0; 72]);
-                    api.check("tensor type", (api.ranked_type)(t, &mut ty))?;
-                    let len = element_count(&ty)?;
-                    let mut mem = vec![Chunk([0.0; 16]); len.div_ceil(16).max(1)];
-                    let mut handle: Handle = std::ptr::null_mut();
-                    api.check(
-                        "buffer",
-                        (api.buffer_from_host)(
-                            &ty,
-                            mem.as_mut_ptr() as *mut c_void,
-                            len * 4,
-                            std::ptr::null(),
-                            &mut handle,
-                        ),
-                    )?;
-                    let buf = Buffer { mem, len, handle };
-                    if k == 0 {
-                        b.inputs.push(buf);
-                    } else {
-                        b.outputs.push(buf);
-                        sig_out_names.push(name);
-                    }
-                }
-            }
-            // Report outputs in the subgraph's order (what the graph code expects).
-            b.order = out_names
-                .iter()
-                .enumerate()
-                .map(|(i, n)| sig_out_names.iter().position(|s| s == n).unwrap_or(i))
-                .collect();
+        b.load_model()?;
+        b.compile(threads)?;
+        let sig = b.signature(in_names.len(), out_names.len())?;
+        for i in 0..in_names.len() {
+            let (_, buf) = b.tensor_buffer(sig, Side::Input, i)?;
+            b.inputs.push(buf);
         }
+        let mut sig_out_names = Vec::new();
+        for i in 0..out_names.len() {
+            let (name, buf) = b.tensor_buffer(sig, Side::Output, i)?;
+            b.outputs.push(buf);
+            sig_out_names.push(name);
+        }
+        // Report outputs in the subgraph's order (what the graph code expects).
+        b.order = out_names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| sig_out_names.iter().position(|s| s == n).unwrap_or(i))
+            .collect();
         let want: usize = b.shape.iter().product();
         if b.inputs.len() != 1 || b.inputs[0].len != want {
             return Err(HandsError::Model("LiteRT input does not match the model's input shape".into()));
@@ -317,10 +247,123 @@ impl LiteRtBackend {
         b.out_handles = b.outputs.iter().map(|x| x.handle).collect();
         Ok(b)
     }
+
+    /// The environment and the model, from the bytes this backend keeps.
+    fn load_model(&mut self) -> Result<(), HandsError> {
+        let api = &self.api;
+        // SAFETY: the out-pointers are this backend's fields; the model reads `_bytes`, which this
+        // backend owns and keeps until Drop has released the model.
+        unsafe {
+            api.check("create environment", (api.create_env)(0, std::ptr::null(), &mut self.env))?;
+            let (ptr, len) = (self._bytes.as_ptr() as *const c_void, self._bytes.len());
+            api.check("create model", (api.model_from_buffer)(self.env, ptr, len, &mut self.model))
+        }
+    }
+
+    /// Compiles the model for the CPU (XNNPACK) with `threads` threads.
+    fn compile(&mut self, threads: usize) -> Result<(), HandsError> {
+        let api = Arc::clone(&self.api);
+        let opts = Options::new(&api)?;
+        // SAFETY: `opts.0` is a live options handle.
+        unsafe { api.check("set accelerators", (api.set_accelerators)(opts.0, 1))? };
+        let payload = CString::new(format!("num_threads = {}\n", threads.max(1))).unwrap_or_default();
+        let mut opq: Handle = std::ptr::null_mut();
+        // SAFETY: the payload passes to LiteRT, which frees it with `free_cstring`; the opaque
+        // options pass to the options object, released with it.
+        unsafe {
+            let raw = payload.into_raw() as *mut c_void;
+            api.check(
+                "cpu options",
+                (api.create_opaque)(c"xnnpack".as_ptr(), raw, Some(free_cstring), &mut opq),
+            )?;
+            api.check("add cpu options", (api.add_opaque)(opts.0, opq))?;
+        }
+        // SAFETY: environment, model and options are live; the compiled model is released by Drop.
+        unsafe {
+            api.check("compile", (api.create_compiled)(self.env, self.model, opts.0, &mut self.compiled))
+        }
+    }
+
+    /// The model's first signature, checked to have the model's inputs and outputs.
+    fn signature(&self, inputs: usize, outputs: usize) -> Result<Handle, HandsError> {
+        let api = &self.api;
+        let mut sig: Handle = std::ptr::null_mut();
+        let (mut ni, mut no) = (0usize, 0usize);
+        // SAFETY: the model is live; the signature belongs to it; out-pointers are locals.
+        unsafe {
+            api.check("signature", (api.get_signature)(self.model, 0, &mut sig))?;
+            api.check("inputs", (api.num_sig_inputs)(sig, &mut ni))?;
+            api.check("outputs", (api.num_sig_outputs)(sig, &mut no))?;
+        }
+        if ni != inputs || no != outputs {
+            return Err(HandsError::Model(format!(
+                "signature has {ni}/{no} inputs/outputs, model {inputs}/{outputs}"
+            )));
+        }
+        Ok(sig)
+    }
+
+    /// Tensor `i` of the signature's inputs or outputs: its name and a host buffer bound to it.
+    fn tensor_buffer(&self, sig: Handle, side: Side, i: usize) -> Result<(String, Buffer), HandsError> {
+        let api = &self.api;
+        let get = match side {
+            Side::Input => api.sig_input,
+            Side::Output => api.sig_output,
+        };
+        let mut t: Handle = std::ptr::null_mut();
+        let mut name: *const c_char = std::ptr::null();
+        let mut ty = RankedTensorType([0; 72]);
+        // SAFETY: `sig` is the live model's signature and `i` is below its tensor count; the name
+        // is a NUL-terminated string owned by the model, copied at once.
+        let name = unsafe {
+            api.check("tensor", get(sig, i, &mut t))?;
+            api.check("tensor name", (api.tensor_name)(t, &mut name))?;
+            api.check("tensor type", (api.ranked_type)(t, &mut ty))?;
+            if name.is_null() {
+                String::new()
+            } else {
+                CStr::from_ptr(name).to_string_lossy().into_owned()
+            }
+        };
+        let len = element_count(&ty)?;
+        let mut mem = vec![Chunk([0.0; 16]); len.div_ceil(16).max(1)];
+        let mut handle: Handle = std::ptr::null_mut();
+        // SAFETY: `mem` holds at least `len` floats, 64-byte aligned; it moves into the Buffer
+        // with the handle (its heap block stays put) and Drop releases the handle before it.
+        unsafe {
+            let host = mem.as_mut_ptr() as *mut c_void;
+            api.check("buffer", (api.buffer_from_host)(&ty, host, len * 4, std::ptr::null(), &mut handle))?;
+        }
+        Ok((name, Buffer { mem, len, handle }))
+    }
 }
 
-/// Reads the dimensions from an opaque `LiteRtRankedTensorType` (element type u32 at 0; layout at 4:
-/// a 32-bit word with rank in its low 7 bits, then 8 i32 dimensions).
+/// A signature's inputs or outputs.
+#[derive(Clone, Copy)]
+enum Side {
+    Input,
+    Output,
+}
+
+/// LiteRT compilation options, destroyed when dropped.
+struct Options<'a>(Handle, &'a Api);
+
+impl<'a> Options<'a> {
+    fn new(api: &'a Api) -> Result<Options<'a>, HandsError> {
+        let mut h: Handle = std::ptr::null_mut();
+        // SAFETY: the out-pointer is a local.
+        unsafe { api.check("create options", (api.create_options)(&mut h))? };
+        Ok(Options(h, api))
+    }
+}
+
+impl Drop for Options<'_> {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from `create_options` and is destroyed once, here.
+        unsafe { (self.1.destroy_options)(self.0) }
+    }
+}
+
 fn element_count(t: &RankedTensorType) -> Result<usize, HandsError> {
     let word = |o: usize| u32::from_le_bytes([t.0[o], t.0[o + 1], t.0[o + 2], t.0[o + 3]]);
     let rank = (word(4) & 0x7f) as usize;
