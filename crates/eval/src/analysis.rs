@@ -8,7 +8,7 @@ use crate::plot::{heatmap_svg, svg, Chart, Series};
 use crate::scoring::{draw_per_class, pct, predict_names, score, spread, Scores, SplitMix64};
 use crate::stats::{pca, spearman, Spearman};
 use crate::{EvalError, RecognitionLog, Trial};
-use diversign_core::{Label, Vocabulary, NONE, REJECT};
+use diversign_core::{Label, Vocabulary};
 use diversign_recognize::audit::separability;
 use diversign_recognize::features::{hand_feature, HAND_DIM, HAND_FEATURES};
 use diversign_recognize::knn::Table;
@@ -62,25 +62,51 @@ pub fn analyze(
     std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
     let classes: Vec<String> = refset.classes.iter().map(|c| c.name.clone()).collect();
     let truth: Vec<String> = instances.iter().map(|s| s.label.clone().unwrap_or_default()).collect();
-    let pred = match &opts.predicted {
-        Some(p) if p.len() == instances.len() => p.clone(),
-        Some(p) => {
-            return Err(EvalError::Line {
-                file: "instances".into(),
-                line: 0,
-                msg: format!("{} predicted labels for {} instances", p.len(), instances.len()),
-            })
-        }
-        None => predict_names(refset.classifier(), instances),
-    };
+    let pred = predictions(refset, instances, opts)?;
     let sc: Scores = score(&classes, &truth, &pred);
     let mut md = String::new();
+    scores_section(&sc, instances.len(), dir, &mut md)?;
+    confusion_section(&sc, dir, &mut md)?;
+    let (pairs, rho, feats) = pairs_section(vocab, &classes, instances, &sc, &truth, dir, &mut md)?;
+    if feats.len() >= 3 {
+        pca_section(&feats, dir, &mut md)?;
+    }
+    if !opts.sample_sizes.is_empty() {
+        sample_efficiency(vocab, refset, instances, &classes, &truth, opts, dir)?;
+    }
+    if let Some((log, trials)) = session {
+        first_recognitions(vocab, log, trials, dir, &mut md)?;
+    }
+    write(
+        dir,
+        "scores.json",
+        serde_json::to_string_pretty(&json!({"scores": sc, "spearman": rho, "pairs": pairs}))
+            .unwrap_or_default()
+            + "\n",
+    )?;
+    write(dir, "analysis.md", &md)?;
+    Ok(md)
+}
+
+/// The predicted labels: given with the instances, or the reference set's.
+fn predictions(refset: &RefSet, instances: &[Sample], opts: &Options) -> Result<Vec<String>, EvalError> {
+    match &opts.predicted {
+        Some(p) if p.len() == instances.len() => Ok(p.clone()),
+        Some(p) => Err(EvalError::Line {
+            file: "instances".into(),
+            line: 0,
+            msg: format!("{} predicted labels for {} instances", p.len(), instances.len()),
+        }),
+        None => Ok(predict_names(refset.classifier(), instances)),
+    }
+}
+
+/// The headline scores and the per-class table (per_class.csv).
+fn scores_section(sc: &Scores, n: usize, dir: &Path, md: &mut String) -> Result<(), EvalError> {
     let _ = writeln!(
         md,
         "# Recognition analysis\n\n{} instances ({} of known gestures, {} of other shapes)\n",
-        instances.len(),
-        sc.n_known,
-        sc.n_unknown
+        n, sc.n_known, sc.n_unknown
     );
     let _ = writeln!(
         md,
@@ -109,7 +135,11 @@ pub fn analyze(
             writeln!(per_class, "{},{},{},{},{}", c.class, c.support, o(c.precision), o(c.recall), o(c.f1));
     }
     write(dir, "per_class.csv", per_class)?;
-    // Confusion.
+    Ok(())
+}
+
+/// The confusion matrix: counts and row-normalised CSVs, the heat map, the Markdown table.
+fn confusion_section(sc: &Scores, dir: &Path, md: &mut String) -> Result<(), EvalError> {
     let conf = &sc.confusion;
     let norm = conf.normalised();
     let mut counts = format!("truth\\predicted,{}\n", conf.predicted.join(","));
@@ -143,7 +173,24 @@ pub fn analyze(
     )?;
     md.push('\n');
     md.push_str(&conf.to_markdown());
-    // Separability and bidirectional confusion over single-hand classes.
+    Ok(())
+}
+
+/// Hand features of the labelled single-hand instances, as (features, class).
+type Feats = Vec<(Vec<f64>, String)>;
+
+/// Separability V and bidirectional confusion C of every single-hand class pair (pairs.csv,
+/// spearman.json, vc.svg); returns the pairs, Spearman's ρ and the instances' features.
+fn pairs_section(
+    vocab: &Vocabulary,
+    classes: &[String],
+    instances: &[Sample],
+    sc: &Scores,
+    truth: &[String],
+    dir: &Path,
+    md: &mut String,
+) -> Result<(Vec<Pair>, Spearman, Feats), EvalError> {
+    let conf = &sc.confusion;
     let single: Vec<&String> =
         classes.iter().filter(|c| vocab.id(c).is_some_and(|id| vocab.get(id).hands == 1)).collect();
     let mut table = Table::new(HAND_DIM);
@@ -199,112 +246,123 @@ pub fn analyze(
         "\nSpearman ρ(V, C) over {} single-hand pairs = {:.3}, p = {:.4} ({})",
         rho.n, rho.rho, rho.p, rho.method
     );
-    // PCA.
-    if feats.len() >= 3 {
-        let rows: Vec<Vec<f64>> = feats.iter().map(|f| f.0.clone()).collect();
-        let p = pca(&rows);
-        let ex = p.explained();
-        let mut e = String::from("component,eigenvalue,explained,cumulative\n");
-        let mut cum = 0.0;
-        for (i, (v, r)) in p.eigenvalues.iter().zip(&ex).enumerate().take(20) {
-            cum += r;
-            let _ = writeln!(e, "{},{v:.6},{r:.6},{cum:.6}", i + 1);
-        }
-        write(dir, "pca.csv", e)?;
-        let mut by: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
-        for (f, l) in &feats {
-            let q = p.project(f, 2);
-            by.entry(l.as_str()).or_default().push((q[0], q[1]));
-        }
-        let ser: Vec<Series> = by.into_iter().map(|(k, v)| Series { name: k.into(), points: v }).collect();
-        let ch = Chart {
-            title: format!(
-                "PCA of hand features (PC1 {:.1}%, PC2 {:.1}%)",
-                ex[0] * 100.0,
-                ex.get(1).unwrap_or(&0.0) * 100.0
-            ),
-            x_label: "PC1".into(),
-            y_label: "PC2".into(),
-            lines: false,
-        };
-        write(dir, "pca.svg", svg(&ch, &ser))?;
-        let _ = writeln!(
-            md,
-            "\nPCA: the first 2 components explain {:.1}% and {:.1}% of the variance",
+    Ok((pairs, rho, feats))
+}
+
+/// PCA of the hand features: explained variance (pca.csv) and the 2-D scatter by class.
+fn pca_section(feats: &Feats, dir: &Path, md: &mut String) -> Result<(), EvalError> {
+    let rows: Vec<Vec<f64>> = feats.iter().map(|f| f.0.clone()).collect();
+    let p = pca(&rows);
+    let ex = p.explained();
+    let mut e = String::from("component,eigenvalue,explained,cumulative\n");
+    let mut cum = 0.0;
+    for (i, (v, r)) in p.eigenvalues.iter().zip(&ex).enumerate().take(20) {
+        cum += r;
+        let _ = writeln!(e, "{},{v:.6},{r:.6},{cum:.6}", i + 1);
+    }
+    write(dir, "pca.csv", e)?;
+    let mut by: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
+    for (f, l) in feats {
+        let q = p.project(f, 2);
+        by.entry(l.as_str()).or_default().push((q[0], q[1]));
+    }
+    let ser: Vec<Series> = by.into_iter().map(|(k, v)| Series { name: k.into(), points: v }).collect();
+    let ch = Chart {
+        title: format!(
+            "PCA of hand features (PC1 {:.1}%, PC2 {:.1}%)",
             ex[0] * 100.0,
             ex.get(1).unwrap_or(&0.0) * 100.0
-        );
-    }
-    // Sample efficiency.
-    if !opts.sample_sizes.is_empty() {
-        let mut rng = SplitMix64(opts.seed);
-        let spec = |n: &str| ClassSpec::of(vocab, n);
-        let mut csv = String::from("per_class,mean,sd,min,max,draws\n");
-        let (mut m_s, mut lo_s, mut hi_s) = (Vec::new(), Vec::new(), Vec::new());
-        for &n in &opts.sample_sizes {
-            let mut accs = Vec::new();
-            for _ in 0..opts.draws.max(1) {
-                let sub = draw_per_class(&refset.samples, n, &mut rng);
-                let cal = Calibration { k: Some(refset.k), ..refset.calibration };
-                if let Ok(r) = RefSet::build(sub, &spec, cal, refset.augmentation) {
-                    let p = predict_names(r.classifier(), instances);
-                    if let Some(a) = score(&classes, &truth, &p).known_accuracy {
-                        accs.push(a);
-                    }
+        ),
+        x_label: "PC1".into(),
+        y_label: "PC2".into(),
+        lines: false,
+    };
+    write(dir, "pca.svg", svg(&ch, &ser))?;
+    let _ = writeln!(
+        md,
+        "\nPCA: the first 2 components explain {:.1}% and {:.1}% of the variance",
+        ex[0] * 100.0,
+        ex.get(1).unwrap_or(&0.0) * 100.0
+    );
+    Ok(())
+}
+
+/// Accuracy against references per class, over seeded draws (sample_efficiency.csv and .svg).
+fn sample_efficiency(
+    vocab: &Vocabulary,
+    refset: &RefSet,
+    instances: &[Sample],
+    classes: &[String],
+    truth: &[String],
+    opts: &Options,
+    dir: &Path,
+) -> Result<(), EvalError> {
+    let mut rng = SplitMix64(opts.seed);
+    let spec = |n: &str| ClassSpec::of(vocab, n);
+    let mut csv = String::from("per_class,mean,sd,min,max,draws\n");
+    let (mut m_s, mut lo_s, mut hi_s) = (Vec::new(), Vec::new(), Vec::new());
+    for &n in &opts.sample_sizes {
+        let mut accs = Vec::new();
+        for _ in 0..opts.draws.max(1) {
+            let sub = draw_per_class(&refset.samples, n, &mut rng);
+            let cal = Calibration { k: Some(refset.k), ..refset.calibration };
+            if let Ok(r) = RefSet::build(sub, &spec, cal, refset.augmentation) {
+                let p = predict_names(r.classifier(), instances);
+                if let Some(a) = score(classes, truth, &p).known_accuracy {
+                    accs.push(a);
                 }
             }
-            let Some(sp) = spread(&accs) else { continue };
-            let (m, sd, lo, hi) = (sp.mean, sp.sd, sp.min, sp.max);
-            let _ = writeln!(csv, "{n},{m:.6},{sd:.6},{lo:.6},{hi:.6},{}", accs.len());
-            m_s.push((n as f64, m));
-            lo_s.push((n as f64, lo));
-            hi_s.push((n as f64, hi));
         }
-        write(dir, "sample_efficiency.csv", csv)?;
-        let ch = Chart {
-            title: "Sample efficiency (accuracy on known gestures)".into(),
-            x_label: "references per class".into(),
-            y_label: "accuracy".into(),
-            lines: true,
-        };
-        let ser = vec![
-            Series { name: "mean".into(), points: m_s },
-            Series { name: "min of draws".into(), points: lo_s },
-            Series { name: "max of draws".into(), points: hi_s },
-        ];
-        write(dir, "sample_efficiency.svg", svg(&ch, &ser))?;
+        let Some(sp) = spread(&accs) else { continue };
+        let (m, sd, lo, hi) = (sp.mean, sp.sd, sp.min, sp.max);
+        let _ = writeln!(csv, "{n},{m:.6},{sd:.6},{lo:.6},{hi:.6},{}", accs.len());
+        m_s.push((n as f64, m));
+        lo_s.push((n as f64, lo));
+        hi_s.push((n as f64, hi));
     }
-    // First recognition output per gesture input, over a session's trials.
-    if let Some((log, trials)) = session {
-        let mut first: BTreeMap<(String, String), usize> = BTreeMap::new();
-        for (s, ts) in log.sessions.iter().zip(trials) {
-            for t in ts {
-                let intent = vocab.get(t.intent).name.clone();
-                let a = s.frames.partition_point(|f| f.t < t.start);
-                let f = s.frames[a..]
-                    .iter()
-                    .take_while(|f| f.t <= t.end)
-                    .find(|f| matches!(f.label, Label::Gesture(g) if vocab.command(g).is_task()));
-                let l = f.map(|f| vocab.label_name(f.label).to_string()).unwrap_or_else(|| "(none)".into());
-                *first.entry((intent, l)).or_default() += 1;
-            }
+    write(dir, "sample_efficiency.csv", csv)?;
+    let ch = Chart {
+        title: "Sample efficiency (accuracy on known gestures)".into(),
+        x_label: "references per class".into(),
+        y_label: "accuracy".into(),
+        lines: true,
+    };
+    let ser = vec![
+        Series { name: "mean".into(), points: m_s },
+        Series { name: "min of draws".into(), points: lo_s },
+        Series { name: "max of draws".into(), points: hi_s },
+    ];
+    write(dir, "sample_efficiency.svg", svg(&ch, &ser))?;
+    Ok(())
+}
+
+/// The first task-gesture recognition in each trial of a session, per intent.
+fn first_recognitions(
+    vocab: &Vocabulary,
+    log: &RecognitionLog,
+    trials: &[Vec<Trial>],
+    dir: &Path,
+    md: &mut String,
+) -> Result<(), EvalError> {
+    let mut first: BTreeMap<(String, String), usize> = BTreeMap::new();
+    for (s, ts) in log.sessions.iter().zip(trials) {
+        for t in ts {
+            let intent = vocab.get(t.intent).name.clone();
+            let a = s.frames.partition_point(|f| f.t < t.start);
+            let f = s.frames[a..]
+                .iter()
+                .take_while(|f| f.t <= t.end)
+                .find(|f| matches!(f.label, Label::Gesture(g) if vocab.command(g).is_task()));
+            let l = f.map(|f| vocab.label_name(f.label).to_string()).unwrap_or_else(|| "(none)".into());
+            *first.entry((intent, l)).or_default() += 1;
         }
-        let mut csv = String::from("intent,first_task_recognition,trials\n");
-        md.push_str("\nFirst task-gesture recognition in each trial:\n\n| intent | first recognised | trials |\n|---|---|---|\n");
-        for ((i, l), n) in &first {
-            let _ = writeln!(csv, "{i},{l},{n}");
-            let _ = writeln!(md, "| {i} | {l} | {n} |");
-        }
-        write(dir, "first_recognition.csv", csv)?;
     }
-    let _ = (NONE, REJECT);
-    write(
-        dir,
-        "scores.json",
-        serde_json::to_string_pretty(&json!({"scores": sc, "spearman": rho, "pairs": pairs}))
-            .unwrap_or_default()
-            + "\n",
-    )?;
-    write(dir, "analysis.md", &md)?;
-    Ok(md)
+    let mut csv = String::from("intent,first_task_recognition,trials\n");
+    md.push_str("\nFirst task-gesture recognition in each trial:\n\n| intent | first recognised | trials |\n|---|---|---|\n");
+    for ((i, l), n) in &first {
+        let _ = writeln!(csv, "{i},{l},{n}");
+        let _ = writeln!(md, "| {i} | {l} | {n} |");
+    }
+    write(dir, "first_recognition.csv", csv)?;
+    Ok(())
 }
