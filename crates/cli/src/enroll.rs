@@ -295,6 +295,55 @@ fn say(win: &mut Window, f: Option<&FeedFrame>, lines: &[String]) -> Result<()> 
 /// Runs `diversign enroll`.
 pub fn enroll(a: EnrollArgs) -> Result<()> {
     let vocab = load_vocab(&a.vocabulary)?;
+    let gestures = check_args(&a, &vocab)?;
+    let base = load_refset(a.refset.as_deref(), &vocab)?;
+    let script = match &a.script {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(parse_script(&text, &p.display().to_string(), &vocab)?)
+        }
+        None => None,
+    };
+    let source_name = a
+        .source
+        .clone()
+        .unwrap_or_else(|| a.landmarks.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
+    let feed = open_feed(&a)?;
+    let win = Window::open(&a.show)?;
+    let mut e = Enrollment {
+        a: &a,
+        vocab: &vocab,
+        base: &base,
+        source_name,
+        feed,
+        win,
+        captured: Vec::new(),
+        summary: Vec::new(),
+    };
+    match &script {
+        Some(lines) => e.scripted(lines, &gestures)?,
+        None => e.guided(&gestures)?,
+    }
+    let Enrollment { captured, summary, .. } = e;
+    if captured.is_empty() {
+        bail!("nothing was captured (no script line names one of --gestures)");
+    }
+    let n = captured.len();
+    let spec = |g: &str| ClassSpec::of(&vocab, g);
+    let set = base.with_added(captured, &spec)?;
+    crate::files::write_new(&a.out, set.to_text().as_bytes(), a.force)?;
+    eprintln!("enrolled {} — {}", a.name, summary.join("; "));
+    eprintln!(
+        "wrote {} ({n} new rows on {} base rows; use it with `diversign run --refset {}`)",
+        a.out.display(),
+        base.samples.len(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Checks the flags' ranges and names; returns the gestures to enroll.
+fn check_args(a: &EnrollArgs, vocab: &Vocabulary) -> Result<Vec<String>> {
     if !(a.seconds.is_finite() && (0.2..=600.0).contains(&a.seconds)) {
         bail!("--seconds {}: expected a capture length in [0.2, 600] seconds", a.seconds);
     }
@@ -326,19 +375,12 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
             );
         }
     }
-    let base = load_refset(a.refset.as_deref(), &vocab)?;
-    let script = match &a.script {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            Some(parse_script(&text, &p.display().to_string(), &vocab)?)
-        }
-        None => None,
-    };
-    let source_name = a
-        .source
-        .clone()
-        .unwrap_or_else(|| a.landmarks.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
-    let mut feed = match (&a.source, &a.landmarks) {
+    Ok(gestures)
+}
+
+/// Frames with their hands: from a source through the hands graph, or rows of landmarks.
+fn open_feed(a: &EnrollArgs) -> Result<Feed> {
+    Ok(match (&a.source, &a.landmarks) {
         (Some(src), _) => {
             let spec = diversign_media::SourceSpec::parse(src)?;
             let source = diversign_media::open_spec(&spec, a.fps, std::time::Duration::from_secs(2))?;
@@ -353,161 +395,179 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
             Feed::Landmarks { rows: rows.into_iter(), fps: a.fps, i: 0 }
         }
         (None, None) => bail!("give --source or --landmarks"),
-    };
-    let mut win = Window::open(&a.show)?;
-    let mut captured: Vec<Sample> = Vec::new();
-    let mut summary: Vec<String> = Vec::new();
-    let origin = |g: &str, k: usize, t: f64| format!("{source_name}@{t:.3}s ({g} capture {k})");
-    let row = |g: &str, k: usize, t: f64, obs: Observation| Sample {
-        label: Some(g.to_string()),
-        group: format!("{}/{g}/{k}", a.name),
-        session: a.name.clone(),
-        pose: String::new(),
-        obs,
-        origin: origin(g, k, t),
-    };
-    match &script {
-        Some(lines) => {
-            let mut pending: Option<FeedFrame> = None;
-            for (k, l) in lines.iter().enumerate() {
-                if !gestures.contains(&l.gesture) {
+    })
+}
+
+/// One enrollment: where frames come from, what has been captured so far.
+struct Enrollment<'a> {
+    a: &'a EnrollArgs,
+    vocab: &'a Vocabulary,
+    base: &'a RefSet,
+    source_name: String,
+    feed: Feed,
+    win: Window,
+    captured: Vec<Sample>,
+    summary: Vec<String>,
+}
+
+impl Enrollment<'_> {
+    /// A captured frame as a reference row of the personal session.
+    fn row(&self, g: &str, k: usize, t: f64, obs: Observation) -> Sample {
+        Sample {
+            label: Some(g.to_string()),
+            group: format!("{}/{g}/{k}", self.a.name),
+            session: self.a.name.clone(),
+            pose: String::new(),
+            obs,
+            origin: format!("{}@{t:.3}s ({g} capture {k})", self.source_name),
+        }
+    }
+
+    /// `--script`: each line's frames are a capture, checked like a guided one.
+    fn scripted(&mut self, lines: &[ScriptLine], gestures: &[String]) -> Result<()> {
+        let (a, vocab, base) = (self.a, self.vocab, self.base);
+        let mut pending: Option<FeedFrame> = None;
+        for (k, l) in lines.iter().enumerate() {
+            if !gestures.contains(&l.gesture) {
+                continue;
+            }
+            let mut frames = Vec::new();
+            loop {
+                let f = match pending.take() {
+                    Some(f) => f,
+                    None => match self.feed.next()? {
+                        Some(f) => f,
+                        None => break,
+                    },
+                };
+                if f.t < l.start {
                     continue;
                 }
-                let mut frames = Vec::new();
-                loop {
-                    let f = match pending.take() {
-                        Some(f) => f,
-                        None => match feed.next()? {
-                            Some(f) => f,
-                            None => break,
-                        },
-                    };
-                    if f.t < l.start {
-                        continue;
-                    }
-                    if f.t > l.end {
-                        pending = Some(f);
+                if f.t > l.end {
+                    pending = Some(f);
+                    break;
+                }
+                frames.push(f);
+            }
+            let file = a.script.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+            let need = vocab.get(vocab.id(&l.gesture).context("gesture")?).hands as usize;
+            let good = check_capture(vocab, &l.gesture, need, &frames, base).map_err(|why| {
+                anyhow::anyhow!(
+                    "{file}:{}: the {} capture ({}–{} s) is refused: {why}",
+                    l.line,
+                    l.gesture,
+                    l.start,
+                    l.end
+                )
+            })?;
+            self.summary.push(format!("{}: {} frames ({}–{} s)", l.gesture, good.len(), l.start, l.end));
+            let rows: Vec<Sample> =
+                good.into_iter().map(|(t, obs)| self.row(&l.gesture, k, t, obs)).collect();
+            self.captured.extend(rows);
+        }
+        Ok(())
+    }
+
+    /// Prompted: for each gesture, wait for a steady hand, capture, check; retry when refused.
+    fn guided(&mut self, gestures: &[String]) -> Result<()> {
+        let (a, vocab, base) = (self.a, self.vocab, self.base);
+        for (gi, g) in gestures.iter().enumerate() {
+            let def = vocab.get(vocab.id(g).context("gesture")?);
+            let need = def.hands as usize;
+            let mut attempt = 0;
+            loop {
+                attempt += 1;
+                let prompt = format!(
+                    "[{}/{}] {g} — {}: show it with {need} hand{} and hold it steady",
+                    gi + 1,
+                    gestures.len(),
+                    def.shape,
+                    if need == 1 { "" } else { "s" }
+                );
+                eprintln!("{prompt}");
+                self.wait_steady(&prompt, g, need)?;
+                eprintln!("  capturing {} s…", a.seconds);
+                let frames = self.capture(&prompt)?;
+                match check_capture(vocab, g, need, &frames, base) {
+                    Ok(good) => {
+                        eprintln!("  {g}: {} frames captured", good.len());
+                        self.summary.push(format!("{g}: {} frames (attempt {attempt})", good.len()));
+                        let rows: Vec<Sample> = good
+                            .into_iter()
+                            .map(|(t, obs)| self.row(g, gi * 100 + attempt, t, obs))
+                            .collect();
+                        self.captured.extend(rows);
                         break;
                     }
-                    frames.push(f);
-                }
-                let file = a.script.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-                let need = vocab.get(vocab.id(&l.gesture).context("gesture")?).hands as usize;
-                let good = check_capture(&vocab, &l.gesture, need, &frames, &base).map_err(|why| {
-                    anyhow::anyhow!(
-                        "{file}:{}: the {} capture ({}–{} s) is refused: {why}",
-                        l.line,
-                        l.gesture,
-                        l.start,
-                        l.end
-                    )
-                })?;
-                summary.push(format!("{}: {} frames ({}–{} s)", l.gesture, good.len(), l.start, l.end));
-                captured.extend(good.into_iter().map(|(t, obs)| row(&l.gesture, k, t, obs)));
-            }
-        }
-        None => {
-            for (gi, g) in gestures.iter().enumerate() {
-                let def = vocab.get(vocab.id(g).context("gesture")?);
-                let need = def.hands as usize;
-                let mut attempt = 0;
-                loop {
-                    attempt += 1;
-                    let prompt = format!(
-                        "[{}/{}] {g} — {}: show it with {need} hand{} and hold it steady",
-                        gi + 1,
-                        gestures.len(),
-                        def.shape,
-                        if need == 1 { "" } else { "s" }
-                    );
-                    eprintln!("{prompt}");
-                    // Wait for `steady` seconds of the right number of hands, barely moving.
-                    let mut since: Option<f64> = None;
-                    let mut prev: Option<Observation> = None;
-                    let (mut seen, mut with_hands) = (0usize, 0usize);
-                    loop {
-                        let Some(f) = feed.next()? else {
-                            bail!(
-                                "{source_name}: the source ended before {g} was captured ({})",
-                                if with_hands == 0 {
-                                    format!("no hand in any of its {seen} frames")
-                                } else {
-                                    format!("{with_hands} of {seen} frames had hands, never {need} held steady for {} s", a.steady)
-                                }
-                            );
-                        };
-                        seen += 1;
-                        with_hands += !f.obs.hands.is_empty() as usize;
-                        let ok = f.obs.hands.len() == need
-                            && prev
-                                .as_ref()
-                                .is_none_or(|p| p.hands.len() == need && motion(p, &f.obs) < STEADY_MOTION);
-                        since = if ok { Some(since.unwrap_or(f.t)) } else { None };
-                        let status = match since {
-                            Some(s) => format!("STEADY {:.1} S", f.t - s),
-                            None => {
-                                format!("WAITING FOR {need} STEADY HAND{}", if need == 1 { "" } else { "S" })
-                            }
-                        };
-                        say(&mut win, Some(&f), &[prompt.clone(), status])?;
-                        prev = Some(f.obs.clone());
-                        if since.is_some_and(|s| f.t - s >= a.steady) {
-                            break;
+                    Err(why) => {
+                        eprintln!("  refused: {why}");
+                        if let Some(f) = frames.last() {
+                            say(&mut self.win, Some(f), &[prompt.clone(), format!("REFUSED: {why}")])?;
                         }
-                    }
-                    eprintln!("  capturing {} s…", a.seconds);
-                    let mut frames: Vec<FeedFrame> = Vec::new();
-                    let mut t0 = None;
-                    while let Some(f) = feed.next()? {
-                        let start = *t0.get_or_insert(f.t);
-                        let done = f.t - start >= a.seconds;
-                        say(
-                            &mut win,
-                            Some(&f),
-                            &[prompt.clone(), format!("CAPTURING {:.1} / {:.1} S", f.t - start, a.seconds)],
-                        )?;
-                        frames.push(f);
-                        if done {
-                            break;
-                        }
-                    }
-                    match check_capture(&vocab, g, need, &frames, &base) {
-                        Ok(good) => {
-                            eprintln!("  {g}: {} frames captured", good.len());
-                            summary.push(format!("{g}: {} frames (attempt {attempt})", good.len()));
-                            captured
-                                .extend(good.into_iter().map(|(t, obs)| row(g, gi * 100 + attempt, t, obs)));
-                            break;
-                        }
-                        Err(why) => {
-                            eprintln!("  refused: {why}");
-                            if let Some(f) = frames.last() {
-                                say(&mut win, Some(f), &[prompt.clone(), format!("REFUSED: {why}")])?;
-                            }
-                            if attempt >= a.attempts as usize {
-                                bail!("{g}: {attempt} capture(s) refused, the last because {why}");
-                            }
+                        if attempt >= a.attempts as usize {
+                            bail!("{g}: {attempt} capture(s) refused, the last because {why}");
                         }
                     }
                 }
             }
         }
+        Ok(())
     }
-    if captured.is_empty() {
-        bail!("nothing was captured (no script line names one of --gestures)");
+
+    /// Waits for `--steady` seconds of `need` hands barely moving.
+    fn wait_steady(&mut self, prompt: &str, g: &str, need: usize) -> Result<()> {
+        let mut since: Option<f64> = None;
+        let mut prev: Option<Observation> = None;
+        let (mut seen, mut with_hands) = (0usize, 0usize);
+        loop {
+            let Some(f) = self.feed.next()? else {
+                bail!(
+                    "{}: the source ended before {g} was captured ({})",
+                    self.source_name,
+                    if with_hands == 0 {
+                        format!("no hand in any of its {seen} frames")
+                    } else {
+                        format!(
+                            "{with_hands} of {seen} frames had hands, never {need} held steady for {} s",
+                            self.a.steady
+                        )
+                    }
+                );
+            };
+            seen += 1;
+            with_hands += !f.obs.hands.is_empty() as usize;
+            let ok = f.obs.hands.len() == need
+                && prev.as_ref().is_none_or(|p| p.hands.len() == need && motion(p, &f.obs) < STEADY_MOTION);
+            since = if ok { Some(since.unwrap_or(f.t)) } else { None };
+            let status = match since {
+                Some(s) => format!("STEADY {:.1} S", f.t - s),
+                None => format!("WAITING FOR {need} STEADY HAND{}", if need == 1 { "" } else { "S" }),
+            };
+            say(&mut self.win, Some(&f), &[prompt.to_string(), status])?;
+            prev = Some(f.obs.clone());
+            if since.is_some_and(|s| f.t - s >= self.a.steady) {
+                return Ok(());
+            }
+        }
     }
-    let n = captured.len();
-    let spec = |g: &str| ClassSpec::of(&vocab, g);
-    let set = base.with_added(captured, &spec)?;
-    crate::files::write_new(&a.out, set.to_text().as_bytes(), a.force)?;
-    eprintln!("enrolled {} — {}", a.name, summary.join("; "));
-    eprintln!(
-        "wrote {} ({n} new rows on {} base rows; use it with `diversign run --refset {}`)",
-        a.out.display(),
-        base.samples.len(),
-        a.out.display()
-    );
-    Ok(())
+
+    /// The next `--seconds` of frames.
+    fn capture(&mut self, prompt: &str) -> Result<Vec<FeedFrame>> {
+        let seconds = self.a.seconds;
+        let mut frames: Vec<FeedFrame> = Vec::new();
+        let mut t0 = None;
+        while let Some(f) = self.feed.next()? {
+            let start = *t0.get_or_insert(f.t);
+            let done = f.t - start >= seconds;
+            let status = format!("CAPTURING {:.1} / {seconds:.1} S", f.t - start);
+            say(&mut self.win, Some(&f), &[prompt.to_string(), status])?;
+            frames.push(f);
+            if done {
+                break;
+            }
+        }
+        Ok(frames)
+    }
 }
 
 #[cfg(test)]
