@@ -218,11 +218,59 @@ struct Scenario {
 
 /// Runs `diversign bench hands`.
 pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
+    let scenarios = hands_scenarios(&a)?;
+    let backend = {
+        let dir = a.perception.models.clone().unwrap_or_else(diversign_hands::models::default_dir);
+        let kind = a.perception.backend.kind();
+        format!("{:?}", diversign_hands::resolve_backend(&dir, kind)).to_lowercase()
+    };
+    println!(
+        "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
+        a.perception.model.as_str(),
+        if backend == "tract" { 1 } else { a.perception.threads },
+        a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY)
+    );
+    println!(
+        "{} round(s) per scenario, each one pass of diversign then one of MediaPipe on the same decoded frames",
+        a.rounds.max(1)
+    );
+    println!("\n| scenario | frames × rounds | palm ran | diversign median ms | p90 | MediaPipe median ms | p90 | ratio (median of rounds) | rounds' range | models alone / MediaPipe | target |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut mp = match &a.mediapipe_python {
+        Some(py) => Some(MediaPipe::start(py)?),
+        None => None,
+    };
+    let mut details = String::new();
+    let mut failed = Vec::new();
+    for sc in &scenarios {
+        if let Some(missed) = stages_row(&a, sc, mp.as_mut(), &mut details)? {
+            failed.push(missed);
+        }
+    }
+    print!("{details}");
+    // The whole process: files read from disk and decoded inside each frame's time, both sides.
+    println!(
+        "\nWhole process: each frame's time includes reading its file and decoding it (diversign: its JPEG/PNG decoder; MediaPipe: cv2.imread + BGR→RGB)\n\n| scenario | diversign median ms | MediaPipe median ms | ratio (median of rounds) | rounds' range | models here / models in process()-only | decode share of ours |\n|---|---|---|---|---|---|---|"
+    );
+    for sc in &scenarios {
+        whole_process_row(&a, sc, mp.as_mut())?;
+    }
+    if a.mediapipe_python.is_none() {
+        println!("\n(MediaPipe not timed: pass --mediapipe-python PATH, a Python with mediapipe==0.10.14)");
+    } else if failed.is_empty() {
+        println!("\nall ratio targets met");
+    } else {
+        println!("\nratio targets missed: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+/// The four scenarios of `bench hands` on the bundled (or given) frames and photos.
+fn hands_scenarios(a: &BenchHandsArgs) -> Result<Vec<Scenario>> {
     let frames = images_under(&a.frames.clone().unwrap_or_else(|| fixtures().join("landmarker_test_video")))?;
     let photos = images_under(&a.photos.clone().unwrap_or_else(|| fixtures().join("sparrow")))?;
     // A real frame with no hand in it (MediaPipe finds none), repeated.
     let empty = fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
-    let scenarios = [
+    Ok(vec![
         Scenario {
             name: "tracking one hand (max_hands 1)",
             files: frames.clone(),
@@ -255,155 +303,135 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
             redetect_every: a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY).max(1),
             target: 0.3,
         },
-    ];
-    let backend = {
-        let dir = a.perception.models.clone().unwrap_or_else(diversign_hands::models::default_dir);
-        let kind = a.perception.backend.kind();
-        format!("{:?}", diversign_hands::resolve_backend(&dir, kind)).to_lowercase()
+    ])
+}
+
+/// The scenario's graph, opened with its settings.
+fn open_ours(a: &BenchHandsArgs, sc: &Scenario) -> Result<Ours> {
+    let mut p = a.perception.clone();
+    p.max_hands = sc.max_hands;
+    p.redetect_every = Some(sc.redetect_every);
+    Ours::open(&p, &sc.files, sc.static_mode)
+}
+
+/// One row of the `process()`-only table (and the scenario's stage medians into `details`);
+/// returns the scenario's name when it missed its ratio target.
+fn stages_row(
+    a: &BenchHandsArgs,
+    sc: &Scenario,
+    mut mp: Option<&mut MediaPipe>,
+    details: &mut String,
+) -> Result<Option<&'static str>> {
+    let mode = if sc.static_mode { "image" } else { "video" };
+    let mut ours = open_ours(a, sc)?;
+    let mut missed = None;
+    let mut r = Run {
+        totals: Vec::new(),
+        stages: vec![Vec::new(); 6],
+        decode: ours.decode,
+        palm_frames: 0,
+        gap: Vec::new(),
     };
-    println!(
-        "diversign bench hands — model {}, backend {backend}, {} thread(s) per model, re-detection every {} frame(s) in the two-hand scenario",
-        a.perception.model.as_str(),
-        if backend == "tract" { 1 } else { a.perception.threads },
-        a.perception.redetect_every.unwrap_or(crate::run::RUN_REDETECT_EVERY)
-    );
-    println!(
-        "{} round(s) per scenario, each one pass of diversign then one of MediaPipe on the same decoded frames",
-        a.rounds.max(1)
-    );
-    println!("\n| scenario | frames × rounds | palm ran | diversign median ms | p90 | MediaPipe median ms | p90 | ratio (median of rounds) | rounds' range | models alone / MediaPipe | target |\n|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut mp = match &a.mediapipe_python {
-        Some(py) => Some(MediaPipe::start(py)?),
-        None => None,
-    };
-    let mut details = String::new();
-    let mut failed = Vec::new();
-    for sc in &scenarios {
-        let mut p = a.perception.clone();
-        p.max_hands = sc.max_hands;
-        p.redetect_every = Some(sc.redetect_every);
-        let mode = if sc.static_mode { "image" } else { "video" };
-        let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
-        let mut r = Run {
-            totals: Vec::new(),
-            stages: vec![Vec::new(); 6],
-            decode: ours.decode,
-            palm_frames: 0,
-            gap: Vec::new(),
-        };
-        let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
-        for _ in 0..a.rounds.max(1) {
-            let m_ours = ours.pass(&mut r)?;
-            if let Some(m) = mp.as_mut() {
-                let t = m.pass(mode, sc.max_hands, &sc.files, false)?;
-                ratios.push(m_ours / quantile(&t, 0.5));
-                mp_all.extend(t);
-            }
+    let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
+    for _ in 0..a.rounds.max(1) {
+        let m_ours = ours.pass(&mut r)?;
+        if let Some(m) = mp.as_deref_mut() {
+            let t = m.pass(mode, sc.max_hands, &sc.files, false)?;
+            ratios.push(m_ours / quantile(&t, 0.5));
+            mp_all.extend(t);
         }
-        let total = quantile(&r.totals, 0.5);
-        // The floor: the two models alone (median per frame), as a share of MediaPipe's time.
-        let models_ms = median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
-        let (mps, mp90, ratio, range, floor) = if ratios.is_empty() {
-            ("–".into(), "–".into(), "–".into(), "–".into(), "–".into())
-        } else {
-            let q = quantile(&ratios, 0.5);
-            let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = ratios.iter().copied().fold(0.0, f64::max);
-            if q > sc.target {
-                failed.push(sc.name);
-            }
-            (
-                format!("{:.2}", quantile(&mp_all, 0.5)),
-                format!("{:.2}", quantile(&mp_all, 0.9)),
-                format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }),
-                format!("{lo:.2}–{hi:.2}"),
-                format!("{:.2}", models_ms / quantile(&mp_all, 0.5)),
-            )
-        };
-        println!(
-            "| {} ({mode}) | {} × {} | {} | {total:.2} | {:.2} | {mps} | {mp90} | {ratio} | {range} | {floor} | ≤ {} |",
-            sc.name,
-            sc.files.len(),
-            a.rounds.max(1),
-            r.palm_frames,
-            quantile(&r.totals, 0.9),
-            sc.target
-        );
-        details.push_str(&format!(
-            "\n{}: per-stage medians, ms (decode {:.2} ms per image, not in the total):\n",
-            sc.name, r.decode
-        ));
-        let names = [
-            "palm letterbox",
-            "palm model",
-            "palm decode+NMS",
-            "landmark crop",
-            "landmark model",
-            "post + tracking",
-        ];
-        for (n, v) in names.iter().zip(r.stages.iter()) {
-            details.push_str(&format!("  {n:<18} {:.3}\n", median_ms(v)));
-        }
-        details.push_str(&format!("  {:<18} {:.3}\n", "outside the stages", median_ms(&r.gap)));
     }
-    print!("{details}");
-    // The whole process: files read from disk and decoded inside each frame's time, both sides.
-    println!(
-        "\nWhole process: each frame's time includes reading its file and decoding it (diversign: its JPEG/PNG decoder; MediaPipe: cv2.imread + BGR→RGB)\n\n| scenario | diversign median ms | MediaPipe median ms | ratio (median of rounds) | rounds' range | models here / models in process()-only | decode share of ours |\n|---|---|---|---|---|---|---|"
-    );
-    for sc in &scenarios {
-        let mut p = a.perception.clone();
-        p.max_hands = sc.max_hands;
-        p.redetect_every = Some(sc.redetect_every);
-        let mode = if sc.static_mode { "image" } else { "video" };
-        let mut ours = Ours::open(&p, &sc.files, sc.static_mode)?;
-        let mk = || Run {
-            totals: Vec::new(),
-            stages: vec![Vec::new(); 6],
-            decode: 0.0,
-            palm_frames: 0,
-            gap: Vec::new(),
-        };
-        let (mut whole, mut only) = (mk(), mk());
-        let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
-        for _ in 0..a.rounds.max(1) {
-            ours.pass(&mut only)?;
-            let m_ours = ours.pass_whole(&mut whole)?;
-            if let Some(m) = mp.as_mut() {
-                let t = m.pass(mode, sc.max_hands, &sc.files, true)?;
-                ratios.push(m_ours / quantile(&t, 0.5));
-                mp_all.extend(t);
-            }
-        }
-        let models = |r: &Run| median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
-        let total = quantile(&whole.totals, 0.5);
-        let (mps, ratio, range) = if ratios.is_empty() {
-            ("–".into(), "–".into(), "–".into())
-        } else {
-            let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = ratios.iter().copied().fold(0.0, f64::max);
-            (
-                format!("{:.2}", quantile(&mp_all, 0.5)),
-                format!("{:.2}", quantile(&ratios, 0.5)),
-                format!("{lo:.2}–{hi:.2}"),
-            )
-        };
-        println!(
-            "| {} ({mode}) | {total:.2} | {mps} | {ratio} | {range} | {:.2} ({:.2} / {:.2} ms) | {:.0} % |",
-            sc.name,
-            models(&whole) / models(&only).max(1e-9),
-            models(&whole),
-            models(&only),
-            100.0 * ours.decode / total.max(1e-9)
-        );
-    }
-    if a.mediapipe_python.is_none() {
-        println!("\n(MediaPipe not timed: pass --mediapipe-python PATH, a Python with mediapipe==0.10.14)");
-    } else if failed.is_empty() {
-        println!("\nall ratio targets met");
+    let total = quantile(&r.totals, 0.5);
+    // The floor: the two models alone (median per frame), as a share of MediaPipe's time.
+    let models_ms = median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
+    let (mps, mp90, ratio, range, floor) = if ratios.is_empty() {
+        ("–".into(), "–".into(), "–".into(), "–".into(), "–".into())
     } else {
-        println!("\nratio targets missed: {}", failed.join(", "));
+        let q = quantile(&ratios, 0.5);
+        let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ratios.iter().copied().fold(0.0, f64::max);
+        if q > sc.target {
+            missed = Some(sc.name);
+        }
+        (
+            format!("{:.2}", quantile(&mp_all, 0.5)),
+            format!("{:.2}", quantile(&mp_all, 0.9)),
+            format!("{q:.2} {}", if q <= sc.target { "✓" } else { "✗" }),
+            format!("{lo:.2}–{hi:.2}"),
+            format!("{:.2}", models_ms / quantile(&mp_all, 0.5)),
+        )
+    };
+    println!(
+        "| {} ({mode}) | {} × {} | {} | {total:.2} | {:.2} | {mps} | {mp90} | {ratio} | {range} | {floor} | ≤ {} |",
+        sc.name,
+        sc.files.len(),
+        a.rounds.max(1),
+        r.palm_frames,
+        quantile(&r.totals, 0.9),
+        sc.target
+    );
+    details.push_str(&format!(
+        "\n{}: per-stage medians, ms (decode {:.2} ms per image, not in the total):\n",
+        sc.name, r.decode
+    ));
+    let names = [
+        "palm letterbox",
+        "palm model",
+        "palm decode+NMS",
+        "landmark crop",
+        "landmark model",
+        "post + tracking",
+    ];
+    for (n, v) in names.iter().zip(r.stages.iter()) {
+        details.push_str(&format!("  {n:<18} {:.3}\n", median_ms(v)));
     }
+    details.push_str(&format!("  {:<18} {:.3}\n", "outside the stages", median_ms(&r.gap)));
+    Ok(missed)
+}
+
+/// One row of the whole-process table: files read and decoded inside each frame's time.
+fn whole_process_row(a: &BenchHandsArgs, sc: &Scenario, mut mp: Option<&mut MediaPipe>) -> Result<()> {
+    let mode = if sc.static_mode { "image" } else { "video" };
+    let mut ours = open_ours(a, sc)?;
+    let mk = || Run {
+        totals: Vec::new(),
+        stages: vec![Vec::new(); 6],
+        decode: 0.0,
+        palm_frames: 0,
+        gap: Vec::new(),
+    };
+    let (mut whole, mut only) = (mk(), mk());
+    let (mut mp_all, mut ratios) = (Vec::new(), Vec::new());
+    for _ in 0..a.rounds.max(1) {
+        ours.pass(&mut only)?;
+        let m_ours = ours.pass_whole(&mut whole)?;
+        if let Some(m) = mp.as_deref_mut() {
+            let t = m.pass(mode, sc.max_hands, &sc.files, true)?;
+            ratios.push(m_ours / quantile(&t, 0.5));
+            mp_all.extend(t);
+        }
+    }
+    let models = |r: &Run| median_ms(&r.stages[1]) + median_ms(&r.stages[4]);
+    let total = quantile(&whole.totals, 0.5);
+    let (mps, ratio, range) = if ratios.is_empty() {
+        ("–".into(), "–".into(), "–".into())
+    } else {
+        let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ratios.iter().copied().fold(0.0, f64::max);
+        (
+            format!("{:.2}", quantile(&mp_all, 0.5)),
+            format!("{:.2}", quantile(&ratios, 0.5)),
+            format!("{lo:.2}–{hi:.2}"),
+        )
+    };
+    println!(
+        "| {} ({mode}) | {total:.2} | {mps} | {ratio} | {range} | {:.2} ({:.2} / {:.2} ms) | {:.0} % |",
+        sc.name,
+        models(&whole) / models(&only).max(1e-9),
+        models(&whole),
+        models(&only),
+        100.0 * ours.decode / total.max(1e-9)
+    );
     Ok(())
 }
 
