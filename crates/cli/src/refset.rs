@@ -684,16 +684,56 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         bail!("--sample-efficiency: {n} references per class is out of range (1 ..= 100000)");
     }
     let setup = Setup { vocab: &vocab, calibration: cal, augmentation: aug, gate_scale: 1.0 };
-    // The protocols to run, each with its splits.
+    let runs = evaluation_runs(&a, &refs, &vocab)?;
+    let mut results = Vec::new();
+    for (title, sp) in &runs {
+        let r = recognition::run(sp, &setup, &mut progress(title))?;
+        results.push(r);
+    }
+    let mut out = String::new();
+    protocols_table(&runs, &results, &setup, &mut out);
+    let mut json = serde_json::json!({
+        "calibration": {"quantile": cal.quantile, "by": cal.by.as_str(), "k": cal.k},
+        "augmentation": {"copies": aug.copies, "mirror": aug.mirror, "edit": aug.edit, "condense": aug.condense},
+        "protocols": runs.iter().zip(&results).map(|((t, _), r)| serde_json::json!({"protocol": t, "result": r})).collect::<Vec<_>>(),
+        "main": &results[0].pooled,
+        "balanced_accuracy": results[0].balanced_accuracy,
+    });
+    // Gate trade-off and sample efficiency on the first protocol.
+    let (title0, splits0) = &runs[0];
+    json["gate_tradeoff"] = gate_tradeoff(&a, title0, splits0, &setup, &mut out)?;
+    if !a.sample_efficiency.is_empty() {
+        json["sample_efficiency"] = sample_efficiency(&a, title0, splits0, &setup, &mut out);
+    }
+    print!("{out}");
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        crate::files::write_new(
+            &dir.join("scores.json"),
+            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+            a.force,
+        )?;
+        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
+    }
+    Ok(())
+}
+
+/// The protocols to run, each with its splits: the given test files, or the protocols asked for
+/// over the training files.
+fn evaluation_runs(
+    a: &EvaluateArgs,
+    refs: &[Sample],
+    vocab: &Vocabulary,
+) -> Result<Vec<(String, Vec<Split>)>> {
     let mut runs: Vec<(String, Vec<Split>)> = Vec::new();
     if !a.test.is_empty() {
-        let test = read_tests(&a.test, &a)?;
+        let test = read_tests(&a.test, a)?;
         runs.push((
             "given test files".into(),
-            vec![Split { name: "test files".into(), train: refs.clone(), test }],
+            vec![Split { name: "test files".into(), train: refs.to_vec(), test }],
         ));
     } else {
-        let tests = read_tests(&a.train, &a)?;
+        let tests = read_tests(&a.train, a)?;
         let protocols: Vec<Protocol> = match a.protocol {
             ProtocolArg::GroupCv => vec![Protocol::GroupCv(a.cv as usize)],
             ProtocolArg::PoseOut => vec![Protocol::PoseOut],
@@ -703,7 +743,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
             }
         };
         for p in protocols {
-            let sp = recognition::splits(p, &refs, &tests, &vocab);
+            let sp = recognition::splits(p, refs, &tests, vocab);
             if sp.is_empty() {
                 bail!(
                     "{}: the --train files give no split (pose-out needs a `pose` column, source-out a `session` column with two or more values)",
@@ -713,12 +753,17 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
             runs.push((p.title(), sp));
         }
     }
-    let mut results = Vec::new();
-    for (title, sp) in &runs {
-        let r = recognition::run(sp, &setup, &mut progress(title))?;
-        results.push(r);
-    }
-    let mut out = String::new();
+    Ok(runs)
+}
+
+/// The settings line and one row per protocol, then each protocol's own text.
+fn protocols_table(
+    runs: &[(String, Vec<Split>)],
+    results: &[ProtocolResult],
+    setup: &Setup,
+    out: &mut String,
+) {
+    let (cal, aug) = (setup.calibration, setup.augmentation);
     let _ = writeln!(
         out,
         "Reference sets: gate quantile {}, calibrated by {}, {} rotated copies, mirror {}, editing {}, condensation {}.\n",
@@ -730,7 +775,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         aug.condense
     );
     out.push_str("| protocol | splits | known rows | balanced accuracy | known accuracy | known rejected | unknown rows | (d) unknown accepted |\n|---|---|---|---|---|---|---|---|\n");
-    for ((title, sp), r) in runs.iter().zip(&results) {
+    for ((title, sp), r) in runs.iter().zip(results) {
         let _ = writeln!(
             out,
             "| {title} | {} | {} | {} | {} | {} | {} | {} |",
@@ -744,18 +789,20 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         );
     }
     out.push('\n');
-    for ((title, _), r) in runs.iter().zip(&results) {
+    for ((title, _), r) in runs.iter().zip(results) {
         out.push_str(&protocol_text(title, r));
     }
-    let mut json = serde_json::json!({
-        "calibration": {"quantile": cal.quantile, "by": cal.by.as_str(), "k": cal.k},
-        "augmentation": {"copies": aug.copies, "mirror": aug.mirror, "edit": aug.edit, "condense": aug.condense},
-        "protocols": runs.iter().zip(&results).map(|((t, _), r)| serde_json::json!({"protocol": t, "result": r})).collect::<Vec<_>>(),
-        "main": &results[0].pooled,
-        "balanced_accuracy": results[0].balanced_accuracy,
-    });
-    // Gate trade-off and sample efficiency on the first protocol.
-    let (title0, splits0) = &runs[0];
+}
+
+/// Accuracy against rejection as the gate moves (quantiles, scaled gates, no gate).
+fn gate_tradeoff(
+    a: &EvaluateArgs,
+    title0: &str,
+    splits0: &[Split],
+    setup: &Setup,
+    out: &mut String,
+) -> Result<serde_json::Value> {
+    let cal = setup.calibration;
     let _ = writeln!(
         out,
         "Gate trade-off ({title0}):\n\n| gate | balanced accuracy | known accuracy | known rejected | unknown accepted |\n|---|---|---|---|---|"
@@ -767,7 +814,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
     rows.push(("no gate".into(), 1.0, f32::INFINITY));
     for (i, (label, q, scale)) in rows.iter().enumerate() {
         progress("gate trade-off")(i + 1, rows.len());
-        let s = Setup { calibration: Calibration { quantile: *q, ..cal }, gate_scale: *scale, ..setup };
+        let s = Setup { calibration: Calibration { quantile: *q, ..cal }, gate_scale: *scale, ..*setup };
         let r = recognition::run(splits0, &s, &mut |_, _| {})?;
         let _ = writeln!(
             out,
@@ -779,54 +826,51 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         );
         trade.push(serde_json::json!({"quantile": q, "gate_scale": scale.is_finite().then_some(scale), "balanced_accuracy": r.balanced_accuracy, "known_accuracy": r.pooled.known_accuracy, "known_rejected": r.pooled.known_rejected, "unknown_accepted": r.pooled.unknown_accepted}));
     }
-    json["gate_tradeoff"] = trade.into();
-    if !a.sample_efficiency.is_empty() {
+    Ok(trade.into())
+}
+
+/// Known accuracy against references per class, over seeded draws.
+fn sample_efficiency(
+    a: &EvaluateArgs,
+    title0: &str,
+    splits0: &[Split],
+    setup: &Setup,
+    out: &mut String,
+) -> serde_json::Value {
+    let _ = writeln!(
+        out,
+        "\nSample efficiency ({title0}; known accuracy, mean ± sd over draws):\n\n| per class | mean | sd | min | max |\n|---|---|---|---|---|"
+    );
+    let mut rng = SplitMix64(a.seed);
+    let mut curve = Vec::new();
+    let total = a.sample_efficiency.len() * a.draws as usize;
+    let mut done = 0;
+    for &n in &a.sample_efficiency {
+        let mut accs = Vec::new();
+        for _ in 0..a.draws {
+            done += 1;
+            progress("sample efficiency draws")(done, total);
+            let sub: Vec<Split> = splits0
+                .iter()
+                .map(|sp| Split { train: draw_per_class(&sp.train, n, &mut rng), ..sp.clone() })
+                .collect();
+            match recognition::run(&sub, setup, &mut |_, _| {}) {
+                Ok(r) => accs.push(r.pooled.known_accuracy.unwrap_or(0.0)),
+                Err(e) => eprintln!("\nsample efficiency n={n}: {e}"),
+            }
+        }
+        let Some(sp) = spread(&accs) else { continue };
         let _ = writeln!(
             out,
-            "\nSample efficiency ({title0}; known accuracy, mean ± sd over draws):\n\n| per class | mean | sd | min | max |\n|---|---|---|---|---|"
+            "| {n} | {} | {:.2} pp | {} | {} |",
+            pct(Some(sp.mean)),
+            sp.sd * 100.0,
+            pct(Some(sp.min)),
+            pct(Some(sp.max))
         );
-        let mut rng = SplitMix64(a.seed);
-        let mut curve = Vec::new();
-        let total = a.sample_efficiency.len() * a.draws as usize;
-        let mut done = 0;
-        for &n in &a.sample_efficiency {
-            let mut accs = Vec::new();
-            for _ in 0..a.draws {
-                done += 1;
-                progress("sample efficiency draws")(done, total);
-                let sub: Vec<Split> = splits0
-                    .iter()
-                    .map(|sp| Split { train: draw_per_class(&sp.train, n, &mut rng), ..sp.clone() })
-                    .collect();
-                match recognition::run(&sub, &setup, &mut |_, _| {}) {
-                    Ok(r) => accs.push(r.pooled.known_accuracy.unwrap_or(0.0)),
-                    Err(e) => eprintln!("\nsample efficiency n={n}: {e}"),
-                }
-            }
-            let Some(sp) = spread(&accs) else { continue };
-            let _ = writeln!(
-                out,
-                "| {n} | {} | {:.2} pp | {} | {} |",
-                pct(Some(sp.mean)),
-                sp.sd * 100.0,
-                pct(Some(sp.min)),
-                pct(Some(sp.max))
-            );
-            curve.push(serde_json::json!({"per_class": n, "mean": sp.mean, "sd": sp.sd, "min": sp.min, "max": sp.max, "draws": accs}));
-        }
-        json["sample_efficiency"] = curve.into();
+        curve.push(serde_json::json!({"per_class": n, "mean": sp.mean, "sd": sp.sd, "min": sp.min, "max": sp.max, "draws": accs}));
     }
-    print!("{out}");
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        crate::files::write_new(
-            &dir.join("scores.json"),
-            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
-            a.force,
-        )?;
-        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
-    }
-    Ok(())
+    curve.into()
 }
 
 /// Runs a `diversign refset` subcommand.
