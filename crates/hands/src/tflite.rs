@@ -204,10 +204,28 @@ pub fn rewrite(bytes: &[u8]) -> Result<Vec<u8>, HandsError> {
         return Err(bad("no subgraphs"));
     }
     let sub = subgraphs.get(0);
+    let mut tensors = read_tensors(&model, &sub)?;
+    let ops = read_ops(&model, &sub)?;
+    let mut out_ops: Vec<Op> = Vec::with_capacity(ops.len() + 16);
+    for op in ops {
+        match op.code {
+            B::DEQUANTIZE => dequantize(&mut tensors, &op)?,
+            B::PRELU => split_prelu(&mut tensors, &op, &mut out_ops)?,
+            B::MEAN => split_mean(&mut tensors, op, &mut out_ops)?,
+            _ => out_ops.push(op),
+        }
+    }
+    let inputs: Vec<i32> = sub.inputs().map(|v| v.iter().collect()).unwrap_or_default();
+    let outputs: Vec<i32> = sub.outputs().map(|v| v.iter().collect()).unwrap_or_default();
+    Ok(serialize(&tensors, &out_ops, &inputs, &outputs))
+}
+
+/// The subgraph's tensors with their constant data.
+fn read_tensors(model: &tflite::Model, sub: &tflite::SubGraph) -> Result<Vec<Tensor>, HandsError> {
     let buffers = model.buffers().ok_or_else(|| bad("no buffers"))?;
-    let flat_tensors = sub.tensors().ok_or_else(|| bad("no tensors"))?;
-    let mut tensors: Vec<Tensor> = Vec::with_capacity(flat_tensors.len());
-    for t in flat_tensors.iter() {
+    let flat = sub.tensors().ok_or_else(|| bad("no tensors"))?;
+    let mut tensors: Vec<Tensor> = Vec::with_capacity(flat.len());
+    for t in flat.iter() {
         let b = t.buffer() as usize;
         let data = if b != 0 && b < buffers.len() {
             buffers.get(b).data().map(|d| d.bytes().to_vec()).filter(|d| !d.is_empty())
@@ -221,129 +239,113 @@ pub fn rewrite(bytes: &[u8]) -> Result<Vec<u8>, HandsError> {
             data,
         });
     }
-    let flat_ops = sub.operators().ok_or_else(|| bad("no operators"))?;
-    let mut ops: Vec<Op> = Vec::with_capacity(flat_ops.len());
-    for op in flat_ops.iter() {
+    Ok(tensors)
+}
+
+/// The subgraph's operators.
+fn read_ops(model: &tflite::Model, sub: &tflite::SubGraph) -> Result<Vec<Op>, HandsError> {
+    let flat = sub.operators().ok_or_else(|| bad("no operators"))?;
+    let mut ops: Vec<Op> = Vec::with_capacity(flat.len());
+    for op in flat.iter() {
         ops.push(Op {
-            code: opcode(&model, &op)?,
+            code: opcode(model, &op)?,
             inputs: op.inputs().map(|v| v.iter().collect()).unwrap_or_default(),
             outputs: op.outputs().map(|v| v.iter().collect()).unwrap_or_default(),
             opts: read_options(&op)?,
         });
     }
-    let check = |i: i32, n: usize| -> Result<usize, HandsError> {
-        usize::try_from(i)
-            .ok()
-            .filter(|&i| i < n)
-            .ok_or_else(|| bad(format!("tensor index {i} out of range")))
-    };
-    let mut out_ops: Vec<Op> = Vec::with_capacity(ops.len() + 16);
-    for op in ops {
-        match op.code {
-            B::DEQUANTIZE => {
-                let (i, o) = (check(op.inputs[0], tensors.len())?, check(op.outputs[0], tensors.len())?);
-                let src = tensors[i].data.clone().ok_or_else(|| bad("DEQUANTIZE of a non-constant"))?;
-                if tensors[i].ty != TensorType::FLOAT16 {
-                    return Err(bad(format!(
-                        "DEQUANTIZE of {:?}: only fp16 constants are supported",
-                        tensors[i].ty
-                    )));
-                }
-                let f: Vec<u8> = src
-                    .chunks_exact(2)
-                    .flat_map(|c| f16_to_f32(u16::from_le_bytes([c[0], c[1]])).to_le_bytes())
-                    .collect();
-                tensors[o].data = Some(f);
-                tensors[o].ty = TensorType::FLOAT32;
-            }
-            B::PRELU => {
-                let (x, a, y) = (op.inputs[0], op.inputs[1], op.outputs[0]);
-                let rank = tensors[check(y, tensors.len())?].shape.len();
-                let yshape = tensors[y as usize].shape.clone();
-                let ai = check(a, tensors.len())?;
-                let ashape = tensors[ai].shape.clone();
-                if ashape.len() < rank {
-                    let mut s = vec![1; rank - ashape.len()];
-                    s.extend(ashape);
-                    tensors[ai].shape = s;
-                }
-                let mut new = |name: &str, shape: Vec<i32>, data: Option<Vec<u8>>| {
-                    tensors.push(Tensor { name: name.to_string(), shape, ty: TensorType::FLOAT32, data });
-                    (tensors.len() - 1) as i32
-                };
-                let base = format!("prelu{y}");
-                let relu = new(&format!("{base}/relu"), yshape.clone(), None);
-                let zero = new(&format!("{base}/zero"), vec![1; rank], Some(0f32.to_le_bytes().to_vec()));
-                let neg = new(&format!("{base}/neg"), yshape.clone(), None);
-                let scaled = new(&format!("{base}/scaled"), yshape, None);
-                out_ops.push(Op { code: B::RELU, inputs: vec![x], outputs: vec![relu], opts: Opts::None });
-                out_ops.push(Op {
-                    code: B::MINIMUM,
-                    inputs: vec![x, zero],
-                    outputs: vec![neg],
-                    opts: Opts::None,
-                });
-                out_ops.push(Op {
-                    code: B::MUL,
-                    inputs: vec![neg, a],
-                    outputs: vec![scaled],
-                    opts: Opts::Mul { act: tflite::ActivationFunctionType::NONE },
-                });
-                out_ops.push(Op {
-                    code: B::ADD,
-                    inputs: vec![relu, scaled],
-                    outputs: vec![y],
-                    opts: Opts::Add { act: tflite::ActivationFunctionType::NONE },
-                });
-            }
-            B::MEAN => {
-                let (x, axes, y) =
-                    (check(op.inputs[0], tensors.len())?, check(op.inputs[1], tensors.len())?, op.outputs[0]);
-                let xs = tensors[x].shape.clone();
-                let ad = tensors[axes].data.clone().ok_or_else(|| bad("MEAN with non-constant axes"))?;
-                let mut n: i64 = 1;
-                for c in ad.chunks_exact(4) {
-                    let mut ax = i32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-                    if ax < 0 {
-                        ax += xs.len() as i32;
-                    }
-                    n *= *xs.get(ax as usize).ok_or_else(|| bad("MEAN axis out of range"))? as i64;
-                }
-                let yshape = tensors[check(y, tensors.len())?].shape.clone();
-                let rank = yshape.len().max(1);
-                tensors.push(Tensor {
-                    name: format!("mean{y}/sum"),
-                    shape: yshape.clone(),
-                    ty: TensorType::FLOAT32,
-                    data: None,
-                });
-                let sum = (tensors.len() - 1) as i32;
-                tensors.push(Tensor {
-                    name: format!("mean{y}/inv_n"),
-                    shape: vec![1; rank],
-                    ty: TensorType::FLOAT32,
-                    data: Some((1.0f32 / n as f32).to_le_bytes().to_vec()),
-                });
-                let inv = (tensors.len() - 1) as i32;
-                out_ops.push(Op {
-                    code: B::SUM,
-                    inputs: op.inputs.clone(),
-                    outputs: vec![sum],
-                    opts: op.opts.clone(),
-                });
-                out_ops.push(Op {
-                    code: B::MUL,
-                    inputs: vec![sum, inv],
-                    outputs: vec![y],
-                    opts: Opts::Mul { act: tflite::ActivationFunctionType::NONE },
-                });
-            }
-            _ => out_ops.push(op),
-        }
+    Ok(ops)
+}
+
+/// The `k`-th of an operator's tensor indices, checked against the tensor count.
+fn tensor_at(ix: &[i32], k: usize, n: usize) -> Result<usize, HandsError> {
+    let i = *ix.get(k).ok_or_else(|| bad(format!("an operator without its tensor {k}")))?;
+    usize::try_from(i).ok().filter(|&i| i < n).ok_or_else(|| bad(format!("tensor index {i} out of range")))
+}
+
+/// DEQUANTIZE of an fp16 constant: the output becomes the fp32 constant (the op goes).
+fn dequantize(tensors: &mut [Tensor], op: &Op) -> Result<(), HandsError> {
+    let (i, o) = (tensor_at(&op.inputs, 0, tensors.len())?, tensor_at(&op.outputs, 0, tensors.len())?);
+    let src = tensors[i].data.clone().ok_or_else(|| bad("DEQUANTIZE of a non-constant"))?;
+    if tensors[i].ty != TensorType::FLOAT16 {
+        return Err(bad(format!("DEQUANTIZE of {:?}: only fp16 constants are supported", tensors[i].ty)));
     }
-    let inputs: Vec<i32> = sub.inputs().map(|v| v.iter().collect()).unwrap_or_default();
-    let outputs: Vec<i32> = sub.outputs().map(|v| v.iter().collect()).unwrap_or_default();
-    Ok(serialize(&tensors, &out_ops, &inputs, &outputs))
+    let f: Vec<u8> = src
+        .chunks_exact(2)
+        .flat_map(|c| f16_to_f32(u16::from_le_bytes([c[0], c[1]])).to_le_bytes())
+        .collect();
+    tensors[o].data = Some(f);
+    tensors[o].ty = TensorType::FLOAT32;
+    Ok(())
+}
+
+/// A new fp32 tensor; returns its index.
+fn push_tensor(tensors: &mut Vec<Tensor>, name: String, shape: Vec<i32>, data: Option<Vec<u8>>) -> i32 {
+    tensors.push(Tensor { name, shape, ty: TensorType::FLOAT32, data });
+    (tensors.len() - 1) as i32
+}
+
+/// PRELU(x, a) = RELU(x) + a · MIN(x, 0), in the ops every backend has.
+fn split_prelu(tensors: &mut Vec<Tensor>, op: &Op, out: &mut Vec<Op>) -> Result<(), HandsError> {
+    let n = tensors.len();
+    let (x, ai, yi) =
+        (tensor_at(&op.inputs, 0, n)?, tensor_at(&op.inputs, 1, n)?, tensor_at(&op.outputs, 0, n)?);
+    let (x, a, y) = (x as i32, ai as i32, yi as i32);
+    let yshape = tensors[yi].shape.clone();
+    let rank = yshape.len();
+    let ashape = tensors[ai].shape.clone();
+    if ashape.len() < rank {
+        let mut s = vec![1; rank - ashape.len()];
+        s.extend(ashape);
+        tensors[ai].shape = s;
+    }
+    let base = format!("prelu{y}");
+    let relu = push_tensor(tensors, format!("{base}/relu"), yshape.clone(), None);
+    let zero = push_tensor(tensors, format!("{base}/zero"), vec![1; rank], Some(0f32.to_le_bytes().to_vec()));
+    let neg = push_tensor(tensors, format!("{base}/neg"), yshape.clone(), None);
+    let scaled = push_tensor(tensors, format!("{base}/scaled"), yshape, None);
+    let none = tflite::ActivationFunctionType::NONE;
+    out.push(Op { code: B::RELU, inputs: vec![x], outputs: vec![relu], opts: Opts::None });
+    out.push(Op { code: B::MINIMUM, inputs: vec![x, zero], outputs: vec![neg], opts: Opts::None });
+    out.push(Op { code: B::MUL, inputs: vec![neg, a], outputs: vec![scaled], opts: Opts::Mul { act: none } });
+    out.push(Op {
+        code: B::ADD,
+        inputs: vec![relu, scaled],
+        outputs: vec![y],
+        opts: Opts::Add { act: none },
+    });
+    Ok(())
+}
+
+/// MEAN(x, axes) = SUM(x, axes) · (1 / n), n the number of elements averaged.
+fn split_mean(tensors: &mut Vec<Tensor>, op: Op, out: &mut Vec<Op>) -> Result<(), HandsError> {
+    let n_t = tensors.len();
+    let (x, axes, yi) =
+        (tensor_at(&op.inputs, 0, n_t)?, tensor_at(&op.inputs, 1, n_t)?, tensor_at(&op.outputs, 0, n_t)?);
+    let xs = tensors[x].shape.clone();
+    let ad = tensors[axes].data.clone().ok_or_else(|| bad("MEAN with non-constant axes"))?;
+    let mut n: i64 = 1;
+    for c in ad.chunks_exact(4) {
+        let mut ax = i32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        if ax < 0 {
+            ax += xs.len() as i32;
+        }
+        n *= *xs.get(ax as usize).ok_or_else(|| bad("MEAN axis out of range"))? as i64;
+    }
+    let y = yi as i32;
+    let yshape = tensors[yi].shape.clone();
+    let rank = yshape.len().max(1);
+    let sum = push_tensor(tensors, format!("mean{y}/sum"), yshape, None);
+    let inv = push_tensor(
+        tensors,
+        format!("mean{y}/inv_n"),
+        vec![1; rank],
+        Some((1.0f32 / n as f32).to_le_bytes().to_vec()),
+    );
+    out.push(Op { code: B::SUM, inputs: op.inputs, outputs: vec![sum], opts: op.opts });
+    let none = tflite::ActivationFunctionType::NONE;
+    out.push(Op { code: B::MUL, inputs: vec![sum, inv], outputs: vec![y], opts: Opts::Mul { act: none } });
+    Ok(())
 }
 
 fn write_opts<'a>(
