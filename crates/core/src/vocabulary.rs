@@ -6,6 +6,11 @@
 //! gesture's meaning and what a mirrored hand makes; files with the older header
 //! `gesture,command,hands,confirm_s,shape` are read with the defaults (±15° each, mirrored to
 //! itself).
+//!
+//! Parsed line by line and split on commas rather than with the `csv` crate, on purpose: the
+//! format has no quoting (no field holds a comma), a byte-order mark is accepted, and every error
+//! names the file, the line and the column; the crate's quoting rules would give a stray `"` a
+//! meaning these files never had. The parser is fuzzed (tests/fuzz.rs).
 
 use crate::{secs_to_micros, Command};
 use std::fmt;

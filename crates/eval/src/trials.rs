@@ -1,5 +1,10 @@
 //! Trial annotations: CSV with header `session,start,end,intent` (extra columns allowed), one row per
 //! Hold–task interaction. Times are in the log's seconds; `intent` is the task gesture meant.
+//!
+//! Parsed line by line and split on commas rather than with the `csv` crate, on purpose: the
+//! format has no quoting (no field holds a comma), a byte-order mark is accepted, and every error
+//! names the file, the line and the column; the crate's quoting rules would give a stray `"` a
+//! meaning these files never had. The parser is fuzzed (tests/fuzz.rs).
 
 use crate::{EvalError, RecognitionLog};
 use diversign_core::{GestureId, Timestamp, Vocabulary};

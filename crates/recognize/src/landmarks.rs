@@ -3,6 +3,11 @@
 //!
 //! Coordinates are MediaPipe's image-normalised ones: x = column / width, y = row / height, z the
 //! relative depth on the scale of x. Extra CSV columns (`group`, `file`, …) are kept by name.
+//!
+//! Parsed line by line and split on commas rather than with the `csv` crate, on purpose: the
+//! format has no quoting (no field holds a comma), a byte-order mark is accepted, and every error
+//! names the file, the line and the column; the crate's quoting rules would give a stray `"` a
+//! meaning these files never had. The parser is fuzzed (tests/fuzz.rs).
 
 use crate::RecognizeError;
 use serde::Deserialize;

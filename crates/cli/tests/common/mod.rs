@@ -33,6 +33,8 @@ pub fn fail(args: &[&str], needle: &str) {
 }
 
 /// A fresh scratch folder, unique to this test binary, process and `name`.
+/// (Not a `tempfile` folder that vanishes at the end: a failed test leaves its files here to
+/// be read, and the next run of the same test starts by clearing them.)
 pub fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!(
         "diversign-{}-{}-{name}",
