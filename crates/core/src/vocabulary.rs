@@ -9,7 +9,7 @@
 //!
 //! Parsed line by line and split on commas rather than with the `csv` crate, on purpose: the
 //! format has no quoting (no field holds a comma), a byte-order mark is accepted, and every error
-//! names the file, the line and the column; the crate's quoting rules would give a stray `"` a
+//! names the file, the line and the field; the crate's quoting rules would give a stray `"` a
 //! meaning these files never had. The parser is fuzzed (tests/fuzz.rs).
 
 use crate::{secs_to_micros, Command};
