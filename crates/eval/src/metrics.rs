@@ -146,7 +146,6 @@ fn in_closed(cmds: &[CommandEvent], lo: Timestamp, hi: Timestamp) -> &[CommandEv
 
 /// Computes every trial metric over the sessions of one replay.
 pub fn compute_metrics(vocab: &Vocabulary, runs: &[SessionRun<'_>]) -> Metrics {
-    let task_ids: Vec<_> = vocab.iter().filter(|(_, g)| g.command.is_task()).map(|(id, _)| id).collect();
     let mut outcomes = Vec::new();
     let (mut n_intervals, mut n_false_intervals) = (0, 0);
     let (mut n_track_ended, mut n_premature) = (0, 0);
@@ -154,32 +153,14 @@ pub fn compute_metrics(vocab: &Vocabulary, runs: &[SessionRun<'_>]) -> Metrics {
     let mut issued_sets: Vec<(diversign_core::GestureId, Vec<Command>)> = Vec::new();
     for run in runs {
         for (k, trial) in run.trials.iter().enumerate() {
-            let want = vocab.command(trial.intent);
-            let window = in_closed(run.commands, trial.start, trial.end);
-            let first_match = window.iter().find(|c| c.command == want);
-            let tasks: Vec<Command> = window.iter().map(|c| c.command).filter(|c| c.is_task()).collect();
-            let first_frame = {
-                let a = run.frames.partition_point(|f| f.t < trial.start);
-                run.frames[a..]
-                    .iter()
-                    .take_while(|f| f.t <= trial.end)
-                    .find(|f| f.label == Label::Gesture(trial.intent))
-            };
-            let delay = match (first_match, first_frame) {
-                (Some(c), Some(f)) => Some((c.t.0 - f.t.0) as f64 / 1e6),
-                _ => None,
-            };
-            outcomes.push(TrialOutcome {
-                session: run.session.to_string(),
-                start: trial.start.secs(),
-                end: trial.end.secs(),
-                intent: vocab.get(trial.intent).name.clone(),
-                triggered: first_match.is_some(),
-                incorrect: tasks.iter().any(|&c| c != want),
-                first_task_command: tasks.first().map(|c| c.as_str()),
-                delay_s: delay,
-                delay_from_start_s: first_match.map(|c| (c.t.0 - trial.start.0) as f64 / 1e6),
-            });
+            let (outcome, tasks) = trial_outcome(vocab, run, trial);
+            if vocab.command(trial.intent) == Command::Track && outcome.triggered {
+                if let Some(premature) = tracking_ended_by_hold(run, trial) {
+                    n_track_ended += 1;
+                    n_premature += premature as usize;
+                }
+            }
+            outcomes.push(outcome);
             issued_sets.push((trial.intent, tasks));
             if let Some(next) = run.trials.get(k + 1) {
                 n_intervals += 1;
@@ -188,46 +169,12 @@ pub fn compute_metrics(vocab: &Vocabulary, runs: &[SessionRun<'_>]) -> Metrics {
                     n_false_intervals += 1;
                 }
             }
-            if want == Command::Track {
-                if let Some(track) = first_match {
-                    let after = run.commands.partition_point(|c| c.t < track.t);
-                    let later = &run.commands[after..];
-                    if let Some(hold) = later.iter().find(|c| c.command == Command::Hold) {
-                        n_track_ended += 1;
-                        if later.iter().any(|c| c.command == Command::TrackEnd && c.t < hold.t) {
-                            n_premature += 1;
-                        }
-                    }
-                }
-            }
         }
     }
     let n_trials = outcomes.len();
     let n_missed = outcomes.iter().filter(|o| !o.triggered).count();
     let n_incorrect = outcomes.iter().filter(|o| o.incorrect).count();
-    let mut per_gesture = BTreeMap::new();
-    for &g in &task_ids {
-        let cmd = vocab.command(g);
-        let mine: Vec<&TrialOutcome> =
-            outcomes.iter().zip(&issued_sets).filter(|(_, (i, _))| *i == g).map(|(o, _)| o).collect();
-        let others: Vec<&Vec<Command>> =
-            issued_sets.iter().filter(|(i, _)| vocab.command(*i) != cmd).map(|(_, c)| c).collect();
-        let n_triggered = mine.iter().filter(|o| o.triggered).count();
-        let n_false = others.iter().filter(|c| c.contains(&cmd)).count();
-        let delays: Vec<f64> = mine.iter().filter_map(|o| o.delay_s).collect();
-        per_gesture.insert(
-            vocab.get(g).name.clone(),
-            GestureMetrics {
-                n_trials: mine.len(),
-                n_triggered,
-                true_trigger_rate: ratio(n_triggered, mine.len()),
-                n_other_trials: others.len(),
-                n_false_triggered: n_false,
-                false_trigger_rate: ratio(n_false, others.len()),
-                mean_delay_s: mean(&delays),
-            },
-        );
-    }
+    let per_gesture = per_gesture(vocab, &outcomes, &issued_sets);
     let mut delays: Vec<f64> = outcomes.iter().filter_map(|o| o.delay_s).collect();
     let from_start: Vec<f64> = outcomes.iter().filter_map(|o| o.delay_from_start_s).collect();
     Metrics {
@@ -254,6 +201,80 @@ pub fn compute_metrics(vocab: &Vocabulary, runs: &[SessionRun<'_>]) -> Metrics {
         },
         trials: outcomes,
     }
+}
+
+/// One trial's outcome, and the task commands issued in its window.
+fn trial_outcome(vocab: &Vocabulary, run: &SessionRun<'_>, trial: &Trial) -> (TrialOutcome, Vec<Command>) {
+    let want = vocab.command(trial.intent);
+    let window = in_closed(run.commands, trial.start, trial.end);
+    let first_match = window.iter().find(|c| c.command == want);
+    let tasks: Vec<Command> = window.iter().map(|c| c.command).filter(|c| c.is_task()).collect();
+    let first_frame = {
+        let a = run.frames.partition_point(|f| f.t < trial.start);
+        run.frames[a..]
+            .iter()
+            .take_while(|f| f.t <= trial.end)
+            .find(|f| f.label == Label::Gesture(trial.intent))
+    };
+    let delay = match (first_match, first_frame) {
+        (Some(c), Some(f)) => Some((c.t.0 - f.t.0) as f64 / 1e6),
+        _ => None,
+    };
+    let outcome = TrialOutcome {
+        session: run.session.to_string(),
+        start: trial.start.secs(),
+        end: trial.end.secs(),
+        intent: vocab.get(trial.intent).name.clone(),
+        triggered: first_match.is_some(),
+        incorrect: tasks.iter().any(|&c| c != want),
+        first_task_command: tasks.first().map(|c| c.as_str()),
+        delay_s: delay,
+        delay_from_start_s: first_match.map(|c| (c.t.0 - trial.start.0) as f64 / 1e6),
+    };
+    (outcome, tasks)
+}
+
+/// A Tracking trial that was triggered: when a later Hold ended the tracking, whether a
+/// TrackEnd came first (a premature interruption); None when no Hold followed.
+fn tracking_ended_by_hold(run: &SessionRun<'_>, trial: &Trial) -> Option<bool> {
+    let window = in_closed(run.commands, trial.start, trial.end);
+    let track = window.iter().find(|c| c.command == Command::Track)?;
+    let after = run.commands.partition_point(|c| c.t < track.t);
+    let later = &run.commands[after..];
+    let hold = later.iter().find(|c| c.command == Command::Hold)?;
+    Some(later.iter().any(|c| c.command == Command::TrackEnd && c.t < hold.t))
+}
+
+/// True and false trigger rates and delays per task gesture.
+fn per_gesture(
+    vocab: &Vocabulary,
+    outcomes: &[TrialOutcome],
+    issued_sets: &[(diversign_core::GestureId, Vec<Command>)],
+) -> BTreeMap<String, GestureMetrics> {
+    let mut per_gesture = BTreeMap::new();
+    for (g, _) in vocab.iter().filter(|(_, g)| g.command.is_task()) {
+        let cmd = vocab.command(g);
+        let mine: Vec<&TrialOutcome> =
+            outcomes.iter().zip(issued_sets).filter(|(_, (i, _))| *i == g).map(|(o, _)| o).collect();
+        let others: Vec<&Vec<Command>> =
+            issued_sets.iter().filter(|(i, _)| vocab.command(*i) != cmd).map(|(_, c)| c).collect();
+        let n_triggered = mine.iter().filter(|o| o.triggered).count();
+        let n_false = others.iter().filter(|c| c.contains(&cmd)).count();
+        let delays: Vec<f64> = mine.iter().filter_map(|o| o.delay_s).collect();
+        per_gesture.insert(
+            vocab.get(g).name.clone(),
+            GestureMetrics {
+                n_trials: mine.len(),
+                n_triggered,
+                true_trigger_rate: ratio(n_triggered, mine.len()),
+                n_other_trials: others.len(),
+                n_false_triggered: n_false,
+                false_trigger_rate: ratio(n_false, others.len()),
+                mean_delay_s: mean(&delays),
+            },
+        );
+    }
+    per_gesture
 }
 
 #[cfg(test)]
