@@ -562,57 +562,8 @@ impl RefSet {
             .ok_or_else(|| RecognizeError::line(file, header.table_line, "missing column `variants`"))?;
         let mut classes: Vec<ClassInfo> = header.classes.iter().map(|(c, _)| c.clone()).collect();
         let aug = header.augmentation;
-        let partner = partners(&classes, &aug);
-        let mut tables = Tables::new();
-        let mut ids = Ids::default();
-        let mut counts = vec![0usize; classes.len()];
-        let mut variants = Vec::with_capacity(samples.len());
-        for (i, (s, (line, m))) in samples.iter().zip(&masks).enumerate() {
-            let label = s
-                .label
-                .as_deref()
-                .ok_or_else(|| RecognizeError::Invalid(format!("{}: row without a label", s.origin)))?;
-            let c = classes.iter().position(|d| d.name == label).ok_or_else(|| {
-                RecognizeError::Invalid(format!("{}: label {label:?} is not a declared class", s.origin))
-            })?;
-            let mask = u16::from_str_radix(m, 16)
-                .ok()
-                .filter(|v| (*v as u32) < (1u32 << aug.variants()))
-                .ok_or_else(|| RecognizeError::line(file, *line, format!("bad variants mask {m:?}")))?;
-            counts[c] += 1;
-            let need = classes[c].hands as usize;
-            if s.obs.hands.len() < need {
-                return Err(RecognizeError::Invalid(format!(
-                    "{}: class {label} needs {need} hand(s)",
-                    s.origin
-                )));
-            }
-            let x = Expand { aug: &aug, classes: &classes, partner: &partner };
-            push_variants(&x, &mut tables, (i, s, c as u16), ids.of(s), mask)?;
-            variants.push(mask);
-        }
-        for (c, (d, line)) in header.classes.iter().enumerate() {
-            if d.n != counts[c] {
-                return Err(RecognizeError::line(
-                    file,
-                    *line,
-                    format!(
-                        "class {} declares n={} but has {} rows; rebuild the set with `diversign refset build`",
-                        d.name, d.n, counts[c]
-                    ),
-                ));
-            }
-            let t = if d.hands == 2 { &tables.pair } else { &tables.single };
-            let rows = (0..t.len()).filter(|&i| t.class(i) as usize == c).count();
-            if rows == 0 {
-                return Err(RecognizeError::line(
-                    file,
-                    *line,
-                    format!("class {} is empty (no rows)", d.name),
-                ));
-            }
-            classes[c].rows = rows;
-        }
+        let (tables, variants, counts) = expand_rows(&samples, &masks, &classes, &aug, file)?;
+        check_counts(&header, &tables, &counts, &mut classes, file)?;
         let classifier = Classifier::new(
             classes.iter().map(|c| c.name.clone()).collect(),
             classes.iter().map(|c| c.hands).collect(),
@@ -636,6 +587,73 @@ impl RefSet {
             classifier,
         })
     }
+}
+
+/// Rows, their variants masks and the class counts: every kept variant of every row into the
+/// tables.
+fn expand_rows(
+    samples: &[Sample],
+    masks: &[(usize, String)],
+    classes: &[ClassInfo],
+    aug: &Augmentation,
+    file: &str,
+) -> Result<(Tables, Vec<u16>, Vec<usize>), RecognizeError> {
+    let partner = partners(classes, aug);
+    let mut tables = Tables::new();
+    let mut ids = Ids::default();
+    let mut counts = vec![0usize; classes.len()];
+    let mut variants = Vec::with_capacity(samples.len());
+    for (i, (s, (line, m))) in samples.iter().zip(masks).enumerate() {
+        let label = s
+            .label
+            .as_deref()
+            .ok_or_else(|| RecognizeError::Invalid(format!("{}: row without a label", s.origin)))?;
+        let c = classes.iter().position(|d| d.name == label).ok_or_else(|| {
+            RecognizeError::Invalid(format!("{}: label {label:?} is not a declared class", s.origin))
+        })?;
+        let mask = u16::from_str_radix(m, 16)
+            .ok()
+            .filter(|v| (*v as u32) < (1u32 << aug.variants()))
+            .ok_or_else(|| RecognizeError::line(file, *line, format!("bad variants mask {m:?}")))?;
+        counts[c] += 1;
+        let need = classes[c].hands as usize;
+        if s.obs.hands.len() < need {
+            return Err(RecognizeError::Invalid(format!("{}: class {label} needs {need} hand(s)", s.origin)));
+        }
+        let x = Expand { aug, classes, partner: &partner };
+        push_variants(&x, &mut tables, (i, s, c as u16), ids.of(s), mask)?;
+        variants.push(mask);
+    }
+    Ok((tables, variants, counts))
+}
+
+/// Each declared class has as many rows as its header says, and references.
+fn check_counts(
+    header: &Header,
+    tables: &Tables,
+    counts: &[usize],
+    classes: &mut [ClassInfo],
+    file: &str,
+) -> Result<(), RecognizeError> {
+    for (c, (d, line)) in header.classes.iter().enumerate() {
+        if d.n != counts[c] {
+            return Err(RecognizeError::line(
+                file,
+                *line,
+                format!(
+                    "class {} declares n={} but has {} rows; rebuild the set with `diversign refset build`",
+                    d.name, d.n, counts[c]
+                ),
+            ));
+        }
+        let t = if d.hands == 2 { &tables.pair } else { &tables.single };
+        let rows = (0..t.len()).filter(|&i| t.class(i) as usize == c).count();
+        if rows == 0 {
+            return Err(RecognizeError::line(file, *line, format!("class {} is empty (no rows)", d.name)));
+        }
+        classes[c].rows = rows;
+    }
+    Ok(())
 }
 
 /// The `#` header of a reference-set file.
