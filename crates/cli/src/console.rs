@@ -140,6 +140,19 @@ fn apply_one(
     starter: &RecordStarter,
     req: &ControlRequest,
 ) -> Result<Vec<String>> {
+    // All or nothing: a request that cannot be done whole changes nothing.
+    let mut recording = rec.is_some();
+    for c in &req.controls {
+        match c {
+            Control::Record(b) => recording = *b,
+            Control::Mark(_) if !recording => {
+                anyhow::bail!(
+                    "not recording: start a recording to write a marker (nothing in this request was done)"
+                )
+            }
+            _ => {}
+        }
+    }
     let mut done = Vec::new();
     let t = p.last_time().secs();
     for c in &req.controls {

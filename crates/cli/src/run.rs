@@ -360,10 +360,6 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         }
     }
     drop(signals);
-    if let Some(z) = out.publisher.as_mut() {
-        // What is queued goes out, then the liveliness token goes: watchers see the run end.
-        z.close();
-    }
     let commands = p.commands().to_vec();
     eprintln!(
         "run: {} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
@@ -378,6 +374,10 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         p.describe_sink()
     );
     eprintln!("{}", p.latency.report());
+    if let Some(z) = out.publisher.as_mut() {
+        // What is queued goes out, then the liveliness token goes: watchers see the run end.
+        z.close();
+    }
     Ok((commands, p.latency.after_first()))
 }
 

@@ -288,7 +288,16 @@ mod shore {
                 );
             }
         }
-        let w = Watcher::start(&join(&a.join), &a.name)?;
+        if let Some(r) = &a.record {
+            std::fs::create_dir_all(r)
+                .with_context(|| format!("--record {}: cannot create the folder", r.display()))?;
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&stop))?;
+        }
+        let start = Instant::now();
+        let Some(w) = start_watcher(a, &stop, start)? else { return Ok(()) };
         eprintln!(
             "watch: listening for {} ({}); Ctrl-C ends",
             if a.name == "*" {
@@ -298,11 +307,7 @@ mod shore {
             },
             describe(&a.join)
         );
-        let stop = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&stop))?;
-        }
-        let start = Instant::now();
+        let mut control = ControlState::default();
         let mut fleet: BTreeMap<String, Vehicle> = BTreeMap::new();
         let mut next_status = start + Duration::from_secs_f64(a.status_every);
         let mut linked_told = start + Duration::from_secs(3);
@@ -313,10 +318,10 @@ mod shore {
                 break;
             }
             if let Some(h) = w.next(Duration::from_millis(100)) {
-                hear(a, &w, &mut fleet, h, &mut out)?;
+                hear(a, &w, &mut fleet, &mut control, h, &mut out)?;
                 // Drain what is queued before printing status.
                 while let Some(h) = w.next(Duration::ZERO) {
-                    hear(a, &w, &mut fleet, h, &mut out)?;
+                    hear(a, &w, &mut fleet, &mut control, h, &mut out)?;
                 }
             }
             let now = Instant::now();
@@ -361,13 +366,67 @@ mod shore {
         for v in fleet.values() {
             eprintln!("  {}", v.status());
         }
-        Ok(())
+        control.verdict(a)
+    }
+
+    /// What became of `--control`: sent, and the vehicle's answer.
+    #[derive(Default)]
+    struct ControlState {
+        sent: bool,
+        answer: Option<Value>,
+    }
+
+    impl ControlState {
+        /// An error (a non-zero exit) unless the control was sent and applied.
+        fn verdict(&self, a: &WatchArgs) -> Result<()> {
+            let Some(c) = &a.control else { return Ok(()) };
+            match (&self.sent, &self.answer) {
+                (false, _) => {
+                    anyhow::bail!("--control {c}: {} never appeared; the control was not sent", a.name)
+                }
+                (true, None) => anyhow::bail!("--control {c}: sent to {}, but no answer came back", a.name),
+                (true, Some(v)) if v["ok"] != true => anyhow::bail!(
+                    "--control {c}: {} refused it: {}",
+                    a.name,
+                    v["error"].as_str().unwrap_or("no reason given")
+                ),
+                _ => Ok(()),
+            }
+        }
+    }
+
+    /// The watcher; a client whose router does not answer yet tries again every second (None:
+    /// stopped or out of time first).
+    fn start_watcher(a: &WatchArgs, stop: &AtomicBool, start: Instant) -> Result<Option<Watcher>> {
+        let mut told = false;
+        loop {
+            match Watcher::start(&join(&a.join), &a.name) {
+                Ok(w) => return Ok(Some(w)),
+                Err(e) if a.join.mode == super::ZenohMode::Client && !a.join.connect.is_empty() => {
+                    if !told {
+                        eprintln!("watch: {e}; trying again every second");
+                        told = true;
+                    }
+                }
+                Err(e) => return Err(e.into()),
+            }
+            let until = Instant::now() + Duration::from_secs(1);
+            while Instant::now() < until {
+                if stop.load(Ordering::SeqCst)
+                    || a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+                {
+                    return Ok(None);
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
     }
 
     fn hear(
         a: &WatchArgs,
         w: &Watcher,
         fleet: &mut BTreeMap<String, Vehicle>,
+        control: &mut ControlState,
         h: Heard,
         out: &mut impl Write,
     ) -> Result<()> {
@@ -392,7 +451,7 @@ mod shore {
                             r.dir().display()
                         );
                     }
-                    v.ended = false;
+                    v.new_run();
                     v.run = None;
                 }
                 if v.run.is_none() {
@@ -402,6 +461,7 @@ mod shore {
                 if let Some(c) = a.control.as_ref().filter(|_| !continuing) {
                     let body: Value = serde_json::from_str(c)?;
                     w.control(&name, &body)?;
+                    control.sent = true;
                     eprintln!("watch: sent {name} the control {body}");
                 }
             }
@@ -419,7 +479,7 @@ mod shore {
                 if v.ended && topic != "end" {
                     // A new run under the same name, heard before its token.
                     let info = w.info(&name, Duration::from_secs(2));
-                    v.ended = false;
+                    v.new_run();
                     v.run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
                     begin_recording(a, v, info)?;
                 }
@@ -431,7 +491,13 @@ mod shore {
                     begin_recording(a, v, info)?;
                 }
                 let recorded = v.recording.as_ref().map(|r| r.dir().display().to_string());
+                let was_interleaved = v.interleaved;
                 let heard = v.hear(&topic, &value).with_context(|| format!("recording {name}"))?;
+                if v.interleaved && !was_interleaved {
+                    eprintln!(
+                        "watch: warning: {name}'s frames went back in time: two runs publish under that name; its recording mixes them (give each run its own --name)"
+                    );
+                }
                 if let Some((t, c, safety)) = heard {
                     let note = safety.map(|s| format!("  (safety: {s})")).unwrap_or_default();
                     let paused =
@@ -442,6 +508,7 @@ mod shore {
                 if topic == "control/result" {
                     writeln!(out, "{name} control {value}")?;
                     out.flush()?;
+                    control.answer = Some(value.clone());
                 }
                 if topic == "end" {
                     eprintln!(
@@ -449,6 +516,13 @@ mod shore {
                         value["reason"].as_str().unwrap_or("?"),
                         recorded.map(|d| format!("; recorded into {d}")).unwrap_or_default()
                     );
+                    if let (Some(missing), Some(total)) = (v.missing(&value), value["frames"].as_u64()) {
+                        if missing > 0 {
+                            eprintln!(
+                                "watch: warning: {name}: {missing} of its {total} frames were not heard (joined late or a link was down); the recording is partial and says so in end.json"
+                            );
+                        }
+                    }
                 }
             }
         }

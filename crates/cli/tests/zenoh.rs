@@ -215,7 +215,8 @@ fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
         let (st, err) = run.wait(60);
         assert!(st.success(), "{err}");
         let (sw, ew) = w.wait(30);
-        assert!(sw.success(), "{ew}");
+        // `watch --control` exits non-zero when the control was refused.
+        assert_eq!(sw.success(), accept, "{ew}");
         let out = w.stdout.lock().unwrap().clone();
         let result = out
             .lines()
@@ -239,6 +240,7 @@ fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
             assert!(v["error"].as_str().unwrap().contains("--zenoh-control"), "{v}");
             assert!(!err.contains("control: gesture control paused"), "{err}");
             assert!(!dir.join(name).join("marks.jsonl").exists());
+            assert!(ew.contains("refused it"), "{ew}");
         }
     }
 }
@@ -260,4 +262,36 @@ fn bad_zenoh_flags_are_clear_errors() {
     fail(&["watch", "--control", "{\"paused\": 1}", "rov"], "--control");
     fail(&["watch", "--control", "{\"paused\": true}"], "name the vehicle");
     fail(&["watch", "--status-every", "0"], "--status-every");
+    fail(&["watch", "--zenoh-mode", "client", "--zenoh-listen", LOCAL], "a client only connects");
+    fail(&["watch", "--zenoh-listen", LOCAL, "--record", "/proc/diversign-test"], "cannot create the folder");
+    fail(&with(&["--publish", "zenoh", "--zenoh-connect", "tcp/127.0.0.1:0"]), "--zenoh-connect");
+}
+
+#[test]
+fn a_client_without_its_router_goes_on_and_says_so() {
+    let dead = ep(port());
+    let src = playlist();
+    let t = Instant::now();
+    let o = run(&[
+        "run",
+        "--source",
+        &src,
+        "--max-frames",
+        "20",
+        "--publish",
+        "zenoh",
+        "--zenoh-mode",
+        "client",
+        "--zenoh-connect",
+        &dead,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("the run goes on"), "{err}");
+    assert!(err.contains("run: 20 frames"), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(40), "{:?}", t.elapsed());
+    let o = run(&["watch", "--zenoh-mode", "client", "--zenoh-connect", &dead, "--duration", "3"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("trying again every second"), "{err}");
 }

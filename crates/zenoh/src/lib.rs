@@ -107,7 +107,8 @@ pub fn check_endpoint(flag: &'static str, e: &str) -> Result<(), ZenohError> {
     let bad = || ZenohError::Endpoint { flag, endpoint: e.chars().take(80).collect() };
     let rest = e.strip_prefix("tcp/").ok_or_else(bad)?;
     let (host, port) = rest.rsplit_once(':').ok_or_else(bad)?;
-    if host.is_empty() || port.parse::<u16>().is_err() || host.contains(['/', '#', '?', ' ']) {
+    let port_ok = port.parse::<u16>().is_ok_and(|p| p != 0 || flag != "--zenoh-connect");
+    if host.is_empty() || host.len() > 253 || !port_ok || host.contains(['/', '#', '?', ' ']) {
         return Err(bad());
     }
     Ok(())
@@ -133,6 +134,11 @@ pub fn config(j: &Join) -> Result<zenoh::Config, ZenohError> {
     for e in &j.listen {
         check_endpoint("--zenoh-listen", e)?;
     }
+    if j.mode == Mode::Client && !j.listen.is_empty() {
+        return Err(ZenohError::Zenoh(
+            "--zenoh-listen is for peers and routers: a client only connects (--zenoh-connect ROUTER)".into(),
+        ));
+    }
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(ZenohError::z);
     set(&mut c, "mode", format!("\"{}\"", j.mode.as_str()))?;
@@ -142,26 +148,43 @@ pub fn config(j: &Join) -> Result<zenoh::Config, ZenohError> {
     if !j.listen.is_empty() {
         set(&mut c, "listen/endpoints", Value::from(j.listen.clone()).to_string())?;
     }
-    // A peer or client keeps trying its routers in the background (never fails to open), retrying
-    // quickly so that a restarted router is found again within about a second.
+    // A peer keeps trying its endpoints in the background (it opens at once), retrying quickly so
+    // that a restarted router is found again within about a second. A client cannot open without
+    // its router: it gives up after 2 s, and its owner tries again (`open` fails, it says so).
     if j.mode != Mode::Router {
-        set(&mut c, "connect/timeout_ms", "-1".into())?;
-        set(&mut c, "connect/exit_on_failure", "false".into())?;
+        let client = j.mode == Mode::Client;
+        set(&mut c, "connect/timeout_ms", if client { "2000" } else { "-1" }.into())?;
+        set(&mut c, "connect/exit_on_failure", client.to_string())?;
         set(
             &mut c,
             "connect/retry",
             "{period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2}".into(),
         )?;
-        // Open returns at once; the connections come up in the background.
         set(&mut c, "open/return_conditions/connect_scouted", "false".into())?;
     }
     Ok(c)
 }
 
+/// Zenoh's error message as a user reads it: the source locations it appends (` at /…rs:N.`) cut,
+/// an endpoint that cannot be bound named with its flag.
+fn user_error(j: &Join, e: impl std::fmt::Display) -> ZenohError {
+    let mut m = e.to_string();
+    if let Some(i) = m.find(" at /") {
+        m.truncate(i);
+    }
+    if m.contains("Address already in use") || m.contains("Can not create a new TCP listener") {
+        m = format!(
+            "--zenoh-listen {}: cannot listen there (address in use or not on this machine): {m}",
+            j.listen.join(", ")
+        );
+    }
+    ZenohError::Zenoh(m.chars().take(400).collect())
+}
+
 /// Opens a session.
 pub fn open(j: &Join) -> Result<zenoh::Session, ZenohError> {
     use zenoh::Wait;
-    zenoh::open(config(j)?).wait().map_err(ZenohError::z)
+    zenoh::open(config(j)?).wait().map_err(|e| user_error(j, e))
 }
 
 /// Routers and peers this session is linked to now.

@@ -6,7 +6,7 @@
 //! (a dead link, a slow network) drops the sample and counts it, and the publisher thread puts
 //! with congestion control `Drop`. The pipeline never waits for the network.
 
-use crate::{key, linked, open, Join, ZenohError};
+use crate::{key, linked, open, Join, Mode, ZenohError};
 use diversign_console::live::{parse_controls, ControlRequest};
 use diversign_pipeline::record::{command_record, end_record};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
@@ -96,6 +96,7 @@ pub struct Stats {
 /// A run's publisher.
 pub struct Publisher {
     tx: SyncSender<Msg>,
+    done: Receiver<()>,
     thread: Option<std::thread::JoinHandle<()>>,
     controls: Receiver<ControlRequest>,
     stats: Arc<Stats>,
@@ -228,17 +229,36 @@ impl Publisher {
     /// Opens the session and starts publishing as `opts.name`.
     pub fn start(opts: PublishOptions) -> Result<Publisher, ZenohError> {
         crate::check_name(&opts.name)?;
-        let session = open(&opts.join)?;
+        // A peer or router opens at once (a bad listen address is an error before the run
+        // starts); a client needs its router, and its thread keeps trying while the run goes on.
+        let session = match opts.join.mode {
+            Mode::Client => {
+                crate::config(&opts.join)?;
+                None
+            }
+            _ => Some(open(&opts.join)?),
+        };
         let (tx, rx) = sync_channel(QUEUE);
         let (ctl_tx, ctl_rx) = std::sync::mpsc::channel();
+        let (done_tx, done) = sync_channel(1);
         let stats = Arc::new(Stats::default());
         let st = Arc::clone(&stats);
         let thread = std::thread::Builder::new()
             .name("zenoh-publish".into())
-            .spawn(move || publish_loop(session, &opts, &rx, &ctl_tx, &st))
+            .spawn(move || {
+                let session = match session {
+                    Some(s) => s,
+                    None => match open_retrying(&opts.join, &rx, &st) {
+                        Some(s) => s,
+                        None => return,
+                    },
+                };
+                publish_loop(session, &opts, &rx, &ctl_tx, &st, &done_tx)
+            })
             .map_err(ZenohError::z)?;
         Ok(Publisher {
             tx,
+            done,
             thread: Some(thread),
             controls: ctl_rx,
             stats,
@@ -275,10 +295,22 @@ impl Publisher {
     }
 
     /// Stops publishing (the liveliness token goes away) and closes the session.
+    ///
+    /// Bounded: once the last samples are out and the token is gone, the session's own closing
+    /// (which waits up to 10 s for a stalled peer) is left to finish in the background.
     pub fn close(&mut self) {
         let _ = self.tx.send(Msg::Stop);
         if let Some(t) = self.thread.take() {
-            let _ = t.join();
+            if self.done.recv_timeout(Duration::from_secs(5)).is_ok() || t.is_finished() {
+                // Give the session a moment to close cleanly; never wait for a stalled peer.
+                let until = Instant::now() + Duration::from_millis(500);
+                while !t.is_finished() && Instant::now() < until {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                if t.is_finished() {
+                    let _ = t.join();
+                }
+            }
         }
     }
 
@@ -473,8 +505,10 @@ fn publish_loop(
     rx: &Receiver<Msg>,
     controls: &Sender<ControlRequest>,
     stats: &Stats,
+    done: &SyncSender<()>,
 ) {
     let name = &opts.name;
+    warn_if_taken(&session, name);
     let declare = |t: &Topic| {
         session
             .declare_publisher(key(name, t.name()))
@@ -532,7 +566,58 @@ fn publish_loop(
     drop(token);
     drop(link);
     std::thread::sleep(Duration::from_millis(100));
+    let _ = done.try_send(());
     let _ = session.close().wait();
+}
+
+/// A client's session: tried every second while the run goes on (what it queues meanwhile is
+/// dropped and counted), said once; `None` when the run ends first.
+fn open_retrying(join: &Join, rx: &Receiver<Msg>, stats: &Stats) -> Option<zenoh::Session> {
+    let mut told = false;
+    loop {
+        match open(join) {
+            Ok(s) => {
+                if told {
+                    eprintln!("zenoh: linked to the router");
+                }
+                return Some(s);
+            }
+            Err(e) if !told => {
+                eprintln!("zenoh: {e}; the run goes on, samples are dropped until the router answers");
+                told = true;
+            }
+            Err(_) => {}
+        }
+        let until = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < until {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(Msg::Put(..)) => {
+                    stats.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+                Ok(Msg::Stop) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return None,
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            }
+        }
+    }
+}
+
+/// Says when another run already publishes under this name (watchers could not tell the two
+/// apart); asked before this run's own token exists.
+fn warn_if_taken(session: &zenoh::Session, name: &str) {
+    // The links come up in the background: give them a second.
+    let until = Instant::now() + Duration::from_secs(1);
+    while linked(session) == 0 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let Ok(replies) = session.liveliness().get(key(name, "alive")).timeout(Duration::from_millis(500)).wait()
+    else {
+        return;
+    };
+    if replies.recv().is_ok() {
+        eprintln!(
+            "zenoh: another run already publishes as diversign/{name}/: watchers cannot tell the two apart; give this run another --name"
+        );
+    }
 }
 
 fn drain(rx: &Receiver<Msg>, stats: &Stats) {

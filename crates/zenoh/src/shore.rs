@@ -21,6 +21,12 @@ pub struct Vehicle {
     pub frames: u64,
     /// Commands heard.
     pub commands: u64,
+    /// Recognitions of this run went back in time: two runs publish under one name.
+    pub interleaved: bool,
+    /// Frames heard of the current run, and the first one's number.
+    run_frames: u64,
+    first_frame: Option<u64>,
+    last_t: Option<f64>,
     /// The recording, with `--record`.
     pub recording: Option<diversign_media::Recorder>,
     state: Value,
@@ -72,7 +78,15 @@ impl Vehicle {
         match topic {
             "recognition" => {
                 self.frames += 1;
+                self.run_frames += 1;
+                if self.first_frame.is_none() {
+                    self.first_frame = v["frame"].as_u64();
+                }
                 if let Some(t) = num(v, "t") {
+                    if self.last_t.is_some_and(|l| t < l) {
+                        self.interleaved = true;
+                    }
+                    self.last_t = Some(t);
                     self.recent_t.push_back(t);
                     while self.recent_t.len() > 2 && self.recent_t.front().is_some_and(|f| t - f > 2.0) {
                         self.recent_t.pop_front();
@@ -107,12 +121,40 @@ impl Vehicle {
             "end" => {
                 self.ended = true;
                 if let Some(mut r) = self.recording.take() {
-                    r.end(v)?;
+                    r.end(&self.end_line(v))?;
                 }
             }
             _ => {}
         }
         Ok(None)
+    }
+
+    /// A new run begins under this name: its own counts start again.
+    pub fn new_run(&mut self) {
+        self.ended = false;
+        self.interleaved = false;
+        self.run_frames = 0;
+        self.first_frame = None;
+        self.last_t = None;
+    }
+
+    /// Frames the run says it had that this watcher did not hear (it joined late, or a link
+    /// was down), once the run has ended.
+    pub fn missing(&self, end: &Value) -> Option<u64> {
+        let total = end["frames"].as_u64()?;
+        Some(total.saturating_sub(self.run_frames))
+    }
+
+    /// `end.json` of a shore recording: the run's end, with what the watcher heard of it.
+    fn end_line(&self, end: &Value) -> Value {
+        let mut v = end.clone();
+        if let Value::Object(m) = &mut v {
+            m.insert(
+                "heard_by_watch".into(),
+                json!({"frames": self.run_frames, "first_frame": self.first_frame, "missing": self.missing(end)}),
+            );
+        }
+        v
     }
 
     /// A `states.jsonl` line from the latest state and vehicle samples.
@@ -186,7 +228,14 @@ impl Vehicle {
             Some((t, c)) => s += &format!(", last {c} at {t:.1} s"),
             None => s += ", no command yet",
         }
-        s += &format!(" ({} frames, {} commands heard)", self.frames, self.commands);
+        let plural = |n: u64| if n == 1 { "" } else { "s" };
+        s += &format!(
+            " ({} frame{}, {} command{} heard)",
+            self.frames,
+            plural(self.frames),
+            self.commands,
+            plural(self.commands)
+        );
         if let Some(r) = &self.recording {
             s += &format!(" → {}", r.dir().display());
         }

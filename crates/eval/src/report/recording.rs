@@ -126,6 +126,16 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
         .as_ref()
         .and_then(|e| e["reason"].as_str().map(str::to_string))
         .unwrap_or_else(|| "not cleanly (no end.json: the run was cut)".into());
+    // A recording made from the shore (`diversign watch --record`) says what it did not hear.
+    let heard = end.as_ref().map(|e| &e["heard_by_watch"]);
+    let ended = match heard.and_then(|h| h["missing"].as_u64()).filter(|m| *m > 0) {
+        Some(m) => format!(
+            "{ended}; recorded from the shore, partial: {m} of the run's {} frames not heard (from frame {})",
+            end.as_ref().and_then(|e| e["frames"].as_u64()).unwrap_or(0),
+            heard.and_then(|h| h["first_frame"].as_u64()).map_or("?".to_string(), |f| f.to_string())
+        ),
+        None => ended,
+    };
     let cmd_names: Vec<&str> = cmds.iter().map(|c| c.command.as_str()).collect();
     let summary = format!(
         "ran <code>{}</code> for {duration:.1} s ({} frames, {} backend, <i>{}</i> logic → {}): {} command(s){}; ended: {}.",
