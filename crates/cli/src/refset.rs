@@ -654,17 +654,20 @@ fn evaluate_set(a: &EvaluateArgs, path: &Path) -> Result<()> {
     let title = format!("{} on the test files", path.display());
     let out = protocol_text(&title, &result);
     print!("{out}");
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let json = serde_json::json!({"refset": path, "result": &result, "main": &result.pooled, "balanced_accuracy": result.balanced_accuracy});
-        crate::files::write_new(
-            &dir.join("scores.json"),
-            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
-            a.force,
-        )?;
-        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
-    }
-    Ok(())
+    let json = serde_json::json!({"refset": path, "result": &result, "main": &result.pooled, "balanced_accuracy": result.balanced_accuracy});
+    write_evaluation(a, &json, &out)
+}
+
+/// `--out DIR`: scores.json and report.md (kept unless --force).
+fn write_evaluation(a: &EvaluateArgs, json: &serde_json::Value, report: &str) -> Result<()> {
+    let Some(dir) = &a.out else { return Ok(()) };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    crate::files::write_new(
+        &dir.join("scores.json"),
+        (serde_json::to_string_pretty(json)? + "\n").as_bytes(),
+        a.force,
+    )?;
+    crate::files::write_new(&dir.join("report.md"), report.as_bytes(), a.force)
 }
 
 fn evaluate(a: EvaluateArgs) -> Result<()> {
@@ -706,16 +709,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         json["sample_efficiency"] = sample_efficiency(&a, title0, splits0, &setup, &mut out);
     }
     print!("{out}");
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        crate::files::write_new(
-            &dir.join("scores.json"),
-            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
-            a.force,
-        )?;
-        crate::files::write_new(&dir.join("report.md"), out.as_bytes(), a.force)?;
-    }
-    Ok(())
+    write_evaluation(&a, &json, &out)
 }
 
 /// The protocols to run, each with its splits: the given test files, or the protocols asked for
