@@ -434,7 +434,7 @@ mod shore {
             Heard::Up(name) => {
                 let info = w.info(&name, Duration::from_secs(2));
                 let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
-                let run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
+                let run = run_id(info.as_ref());
                 // The same run heard again (a router came back), or samples heard before the token.
                 let same = v.run.is_none() || run.is_none() || v.run == run;
                 let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some());
@@ -478,17 +478,13 @@ mod shore {
                 let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
                 if v.ended && topic != "end" {
                     // A new run under the same name, heard before its token.
-                    let info = w.info(&name, Duration::from_secs(2));
                     v.new_run();
-                    v.run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
-                    begin_recording(a, v, info)?;
+                    adopt_run(a, w, v)?;
                 }
                 if a.record.is_some() && v.recording.is_none() && !v.ended && v.frames == 0 && v.commands == 0
                 {
                     // Samples before the token: the run's configuration is asked for now.
-                    let info = w.info(&name, Duration::from_secs(2));
-                    v.run = info.as_ref().and_then(|i| i["run"].as_str().map(str::to_string));
-                    begin_recording(a, v, info)?;
+                    adopt_run(a, w, v)?;
                 }
                 let recorded = v.recording.as_ref().map(|r| r.dir().display().to_string());
                 let was_interleaved = v.interleaved;
@@ -534,6 +530,19 @@ mod shore {
         format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
     }
 
+    /// The run id a vehicle's `info` carries.
+    fn run_id(info: Option<&Value>) -> Option<String> {
+        info.and_then(|i| i["run"].as_str().map(str::to_string))
+    }
+
+    /// Takes the vehicle's current run as its own: asks its `info`, keeps the run id, and starts
+    /// recording it (with `--record`).
+    fn adopt_run(a: &WatchArgs, w: &Watcher, v: &mut Vehicle) -> Result<()> {
+        let info = w.info(&v.name, Duration::from_secs(2));
+        v.run = run_id(info.as_ref());
+        begin_recording(a, v, info)
+    }
+
     fn begin_recording(a: &WatchArgs, v: &mut Vehicle, info: Option<Value>) -> Result<()> {
         let Some(root) = &a.record else { return Ok(()) };
         if v.recording.is_some() {
@@ -558,6 +567,38 @@ fn free_port() -> Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
+/// Benchmarks' set-up: a watcher listening on a loopback port and one publisher per name linked
+/// to it, returned once the watcher has seen every publisher's token.
+#[cfg(feature = "zenoh")]
+fn loopback_fleet(
+    names: &[String],
+) -> Result<(diversign_zenoh::watch::Watcher, Vec<diversign_zenoh::publish::Publisher>)> {
+    use diversign_zenoh::publish::{PublishOptions, Publisher};
+    use diversign_zenoh::watch::{Heard, Watcher};
+    use diversign_zenoh::{Join, Mode};
+    use std::time::{Duration, Instant};
+    let ep = format!("tcp/127.0.0.1:{}", free_port()?);
+    let w = Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "*")?;
+    let mut pubs = Vec::new();
+    for n in names {
+        let join =
+            Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
+        let info = serde_json::json!({});
+        pubs.push(Publisher::start(PublishOptions { name: n.clone(), join, accept_control: false, info })?);
+    }
+    let (mut up, until) = (0, Instant::now() + Duration::from_secs(10));
+    while up < names.len() {
+        match w.next(Duration::from_millis(100)) {
+            Some(Heard::Up(_)) => up += 1,
+            _ if Instant::now() > until => {
+                anyhow::bail!("bench: the watcher heard {up} of {} vehicles", names.len())
+            }
+            _ => {}
+        }
+    }
+    Ok((w, pubs))
+}
+
 /// `bench latency --zenoh`: a publisher named `bench` linked on loopback to a subscriber that,
 /// once it has seen the vehicle's token, reads nothing (returned to be kept alive).
 pub fn bench_pair() -> Result<(Publish, Box<dyn std::any::Any + Send>)> {
@@ -565,26 +606,8 @@ pub fn bench_pair() -> Result<(Publish, Box<dyn std::any::Any + Send>)> {
     anyhow::bail!("bench latency --zenoh: {NO_ZENOH}");
     #[cfg(feature = "zenoh")]
     {
-        use diversign_zenoh::publish::{PublishOptions, Publisher};
-        use diversign_zenoh::watch::{Heard, Watcher};
-        use diversign_zenoh::{Join, Mode};
-        let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-        let w =
-            Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "bench")?;
-        let join = Join { mode: Mode::Peer, connect: vec![ep], listen: vec!["tcp/127.0.0.1:0".into()] };
-        let opts =
-            PublishOptions { name: "bench".into(), join, accept_control: false, info: serde_json::json!({}) };
-        let p = Publisher::start(opts)?;
-        let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
-        loop {
-            match w.next(std::time::Duration::from_millis(100)) {
-                Some(Heard::Up(_)) => break,
-                _ if std::time::Instant::now() > until => {
-                    anyhow::bail!("bench: the subscriber never heard the publisher")
-                }
-                _ => {}
-            }
-        }
+        let (w, mut pubs) = loopback_fleet(&["bench".to_string()])?;
+        let p = pubs.pop().ok_or_else(|| anyhow::anyhow!("bench: no publisher"))?;
         Ok((Publish(p), Box::new(w)))
     }
 }
@@ -605,12 +628,10 @@ pub fn bench_fleet(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
 mod fleet {
     //! `bench zenoh`.
 
-    use super::free_port;
     use crate::stats::median_p99;
     use anyhow::Result;
-    use diversign_zenoh::publish::{PublishOptions, Publisher, Topic};
-    use diversign_zenoh::watch::{Heard, Watcher};
-    use diversign_zenoh::{Join, Mode};
+    use diversign_zenoh::publish::Topic;
+    use diversign_zenoh::watch::Heard;
     use serde_json::json;
     use std::collections::BTreeMap;
     use std::time::{Duration, Instant};
@@ -623,31 +644,8 @@ mod fleet {
     }
 
     pub(super) fn run(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
-        let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-        let w = Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "*")?;
         let names: Vec<String> = (1..=vehicles).map(|k| format!("rov{k}")).collect();
-        let mut pubs = Vec::new();
-        for n in &names {
-            let join =
-                Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
-            pubs.push(Publisher::start(PublishOptions {
-                name: n.clone(),
-                join,
-                accept_control: false,
-                info: json!({}),
-            })?);
-        }
-        let mut up = 0;
-        let until = Instant::now() + Duration::from_secs(10);
-        while up < vehicles {
-            match w.next(Duration::from_millis(100)) {
-                Some(Heard::Up(_)) => up += 1,
-                _ if Instant::now() > until => {
-                    anyhow::bail!("bench: the watcher heard {up} of {vehicles} vehicles")
-                }
-                _ => {}
-            }
-        }
+        let (w, pubs) = super::loopback_fleet(&names)?;
         let frames = (fps * seconds).round() as u64;
         let base = Instant::now();
         let period = Duration::from_secs_f64(1.0 / fps);

@@ -120,7 +120,8 @@ pub struct EndRecord {
     pub commands: usize,
 }
 
-fn r4(v: f32) -> f64 {
+/// A distance or ratio as recorded and published: four decimals.
+pub fn round4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
 
@@ -130,10 +131,10 @@ pub fn recognition_record(f: &FrameEvent, hand: &dyn Fn(&HandLandmarks) -> Value
     RecognitionRecord {
         t: f.t.secs(),
         label: f.label_name.to_string(),
-        distance: d.map(|d| r4(d.distance)),
+        distance: d.map(|d| round4(d.distance)),
         margin: d.map(|d| d.margin),
         candidate: f.candidate.map(str::to_string),
-        gate_ratio: d.map(|d| r4(d.gate_ratio)),
+        gate_ratio: d.map(|d| round4(d.gate_ratio)),
         frame: f.name.to_string(),
         damaged: f.image.and(f.problem).map(str::to_string),
         width: f.size.0,

@@ -8,8 +8,9 @@
 
 use crate::{key, linked, open, Join, Mode, ZenohError};
 use diversign_console::live::{parse_controls, ControlRequest};
-use diversign_pipeline::record::{command_record, end_record};
+use diversign_pipeline::record::{command_record, end_record, round4};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
+use diversign_recognize::Hand;
 use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -105,21 +106,10 @@ pub struct Publisher {
     frame_ns: Vec<u64>,
 }
 
-fn r4(v: f32) -> f64 {
-    (v as f64 * 1e4).round() / 1e4
-}
-
-/// The box of a hand in pixels `[x0, y0, x1, y1]` (landmarks are normalised to the frame).
+/// The box of a hand in pixels `[x0, y0, x1, y1]`, to a tenth of a pixel (landmarks are
+/// normalised to the frame).
 fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
-    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
-    for q in p {
-        x0 = x0.min(q[0]);
-        y0 = y0.min(q[1]);
-        x1 = x1.max(q[0]);
-        y1 = y1.max(q[1]);
-    }
-    let (w, h) = (size.0 as f32, size.1 as f32);
-    [x0 * w, y0 * h, x1 * w, y1 * h].map(|v| (v as f64 * 10.0).round() / 10.0)
+    Hand { points: *p }.bbox_px(size.0, size.1).map(|v| (v as f64 * 10.0).round() / 10.0)
 }
 
 /// The hands of a `recognition` sample.
@@ -160,9 +150,9 @@ pub fn recognition_sample<'a>(f: &FrameEvent<'a>) -> RecognitionSample<'a> {
         frame: f.index,
         label: f.label_name,
         candidate: f.candidate,
-        distance: d.map(|d| r4(d.distance)),
-        gate: d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate())),
-        gate_ratio: d.map(|d| r4(d.gate_ratio)),
+        distance: d.map(|d| round4(d.distance)),
+        gate: d.filter(|d| d.gate_ratio > 0.0).map(|d| round4(d.gate())),
+        gate_ratio: d.map(|d| round4(d.gate_ratio)),
         hands: HandsSample {
             count: f.hands.len(),
             boxes: f.hands.iter().map(|h| hand_box(&h.landmarks, f.size)).collect(),
@@ -391,9 +381,9 @@ struct Link<'a> {
 impl Link<'_> {
     /// Puts one sample (congestion control Drop: never waits for a slow link).
     fn put(&self, t: Topic, bytes: Vec<u8>) {
-        let i = Topic::ALL.iter().position(|x| *x == t).unwrap_or(0);
         let s = Instant::now();
-        let ok = self.pubs[i].put(bytes).wait().is_ok();
+        // `pubs` was declared in the order of `Topic::ALL`, which is the declaration order.
+        let ok = self.pubs[t as usize].put(bytes).wait().is_ok();
         let ns = s.elapsed().as_nanos() as u64;
         if let Ok(mut v) = self.stats.put_ns.lock() {
             if v.len() < 100_000 {
@@ -634,6 +624,13 @@ fn drain(rx: &Receiver<Msg>, stats: &Stats) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn topics_index_their_publishers() {
+        for (i, t) in Topic::ALL.iter().enumerate() {
+            assert_eq!(*t as usize, i, "{t:?}");
+        }
+    }
 
     #[test]
     fn hand_boxes_are_in_pixels() {
