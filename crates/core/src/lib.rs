@@ -6,6 +6,7 @@ mod time;
 mod vocabulary;
 
 pub mod image;
+pub mod rng;
 pub mod stats;
 pub use time::{secs_to_micros, TimeError, Timestamp};
 

@@ -225,25 +225,8 @@ pub fn predict_names(cls: &Classifier, samples: &[Sample]) -> Vec<String> {
         .collect()
 }
 
-/// A small deterministic generator (SplitMix64) for reproducible draws.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A uniform index below `n` (n > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
+/// The seeded generator of reproducible draws (core's).
+pub use diversign_core::rng::SplitMix64;
 
 /// Up to `n` samples per label drawn without replacement (Fisher–Yates with `rng`).
 pub fn draw_per_class(samples: &[Sample], n: usize, rng: &mut SplitMix64) -> Vec<Sample> {

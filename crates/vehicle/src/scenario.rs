@@ -129,14 +129,6 @@ pub struct RunResult {
     pub tasks: Vec<TaskOutcome>,
 }
 
-fn rand01(x: &mut u64) -> f64 {
-    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-}
-
 /// Checks a script before it runs: known gestures, a frame rate and a length that can be
 /// simulated, finite times.
 pub fn check(script: &Script, vocab: &Vocabulary) -> Result<(), String> {
@@ -185,7 +177,7 @@ pub fn run(
     let mut sim = Simulator::new(cfg, script.start_depth, script.diver);
     let dt = 1.0 / script.fps;
     let n = (script.duration_s * script.fps).round() as usize;
-    let mut seed = script.noise.seed;
+    let mut rng = diversign_core::rng::SplitMix64(script.noise.seed);
     let (mut frames, mut commands) = (Vec::with_capacity(n), Vec::new());
     let mut out = Vec::new();
     for k in 0..n {
@@ -200,14 +192,14 @@ pub fn run(
             None => Label::None,
         };
         if shown.is_some() {
-            let r = rand01(&mut seed);
+            let r = rng.unit();
             let nz = &script.noise;
             if r < nz.reject {
                 label = Label::Reject;
             } else if r < nz.reject + nz.none {
                 label = Label::None;
             } else if r < nz.reject + nz.none + nz.confuse {
-                let i = (rand01(&mut seed) * vocab.len() as f64) as usize % vocab.len();
+                let i = (rng.unit() * vocab.len() as f64) as usize % vocab.len();
                 label = Label::Gesture(diversign_core::GestureId(i as u16));
             }
         }

@@ -7,28 +7,8 @@
 #![allow(dead_code)]
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
-/// SplitMix64: small, seeded, reproducible.
-pub struct Rng(pub u64);
-
-impl Rng {
-    /// The next 64 random bits.
-    pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A uniform index below `n` (0 when n = 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        if n == 0 {
-            0
-        } else {
-            (self.next() % n as u64) as usize
-        }
-    }
-}
+/// The project's seeded generator.
+pub use diversign_core::rng::SplitMix64 as Rng;
 
 const EXTREMES: [&str; 14] = [
     "NaN",
@@ -65,7 +45,7 @@ pub fn mutate(input: &[u8], rng: &mut Rng) -> Vec<u8> {
             }
             1 if n > 0 => {
                 let i = rng.below(n);
-                v[i] = rng.next() as u8;
+                v[i] = rng.next_u64() as u8;
             }
             2 if n > 0 => v.truncate(rng.below(n)),
             3 if n > 1 => {
@@ -82,7 +62,7 @@ pub fn mutate(input: &[u8], rng: &mut Rng) -> Vec<u8> {
             }
             5 => {
                 let at = rng.below(n + 1);
-                let junk: Vec<u8> = (0..1 + rng.below(64)).map(|_| rng.next() as u8).collect();
+                let junk: Vec<u8> = (0..1 + rng.below(64)).map(|_| rng.next_u64() as u8).collect();
                 v.splice(at..at, junk);
             }
             6 | 7 => {
