@@ -513,10 +513,6 @@ fn publish_loop(
             return drain(rx, stats);
         }
     };
-    let token = session.liveliness().declare_token(key(name, "alive")).wait();
-    if let Err(e) = &token {
-        eprintln!("zenoh: no liveliness token ({e}); watchers will not see this vehicle come and go");
-    }
     let queryable = declare_info(&session, opts);
     let (ctl_tx, ctl_rx) = sync_channel::<Vec<u8>>(64);
     let control_sub = session
@@ -525,6 +521,11 @@ fn publish_loop(
             let _ = ctl_tx.try_send(s.payload().to_bytes().into_owned());
         })
         .wait();
+    // The token last: a watcher that sees it may at once ask `info` or send a control.
+    let token = session.liveliness().declare_token(key(name, "alive")).wait();
+    if let Err(e) = &token {
+        eprintln!("zenoh: no liveliness token ({e}); watchers will not see this vehicle come and go");
+    }
     let mut link = Link {
         session: &session,
         opts,
