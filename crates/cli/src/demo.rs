@@ -1,6 +1,6 @@
 //! `diversign demo`: the main job on the bundled default input — real photos arranged as a diver
 //! session run through the whole pipeline into the simulator (recorded), then the real-clip
-//! sessions replayed under the four conditions, and one HTML report.
+//! sessions replayed under the five conditions, and one HTML report.
 
 use crate::replay::{run_replay, ReplayArgs};
 use anyhow::{Context, Result};
@@ -72,7 +72,6 @@ pub fn run(a: DemoArgs) -> Result<()> {
     }
     let rec = a.out.join("run");
     let annotated = a.out.join("annotated");
-    println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → full logic → simulator", playlist.display());
     // The pipeline as a library: the bundled vocabulary and reference set, default perception,
     // the simulator, recorded and annotated.
     let sink = diversign_vehicle::open_sink(
@@ -83,9 +82,10 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut config = diversign_pipeline::Config::new(diversign_media::SourceSpec::Playlist(playlist.clone()));
     config.pace = a.console.serve.is_some();
     config.enhance = a.enhance.enhance.mode();
+    println!("diversign demo 1/2: real photos as a diver session ({}) → hands → recognition → {} logic → simulator", playlist.display(), config.condition);
     let recorder = diversign_pipeline::record::Recorder::create(
         &rec,
-        &serde_json::json!({"source": format!("playlist:{}", playlist.display()), "fps": config.fps, "condition": "full", "vehicle": "sim", "demo": true, "backend": tracker.backend_name(), "enhance": config.enhance.as_str(), "water": a.water.map(|v| format!("{}:{}", v.water, v.range_m))}),
+        &serde_json::json!({"source": format!("playlist:{}", playlist.display()), "fps": config.fps, "condition": config.condition.as_str(), "vehicle": "sim", "demo": true, "backend": tracker.backend_name(), "enhance": config.enhance.as_str(), "water": a.water.map(|v| format!("{}:{}", v.water, v.range_m))}),
         Box::new(crate::hands::hand_json),
     )?;
     crate::files::out_dir(&annotated, false)?;
@@ -120,13 +120,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
         auth_window: None,
         confirm: Vec::new(),
         track_persistence: None,
+        form: None,
+        pair_wait: None,
         vocabulary: None,
         unknown_label_as_reject: false,
         states: true,
         out: replay_out.clone(),
         force: false,
     };
-    println!("\ndiversign demo 2/2: recognizer output on real held-out landmark clips ({}), replayed under all four conditions", args.log.display());
+    println!("\ndiversign demo 2/2: recognizer output on real held-out landmark clips ({}), replayed under the paper's four conditions and diversign's formed", args.log.display());
     if let Some(md) = run_replay(&args)? {
         println!("\n{md}");
     }

@@ -15,7 +15,8 @@ pub struct ReplayArgs {
     /// Recognition log (JSONL, one `{"t","label",...}` per frame).
     #[arg(long)]
     pub log: PathBuf,
-    /// direct, hold, hold_confirm, full, or all.
+    /// direct, hold, hold_confirm, full (the paper's four), formed (diversign's, the default of
+    /// `run`), or all.
     #[arg(long, default_value = "full")]
     pub condition: String,
     /// Trial annotations (CSV `session,start,end,intent`); enables metrics.json.
@@ -30,6 +31,12 @@ pub struct ReplayArgs {
     /// Tracking persistence T_t in seconds (default 3).
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub track_persistence: Option<f64>,
+    /// `formed`: least unbroken recognition of a task gesture T_form, seconds (default 0.2).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub form: Option<f64>,
+    /// `formed`: wait for the second hand of a two-hand gesture T_pair, seconds (default 1).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub pair_wait: Option<f64>,
     /// Vocabulary file (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
@@ -67,6 +74,12 @@ pub fn settings_from_args(a: &ReplayArgs) -> Result<(Vocabulary, Settings)> {
     }
     if let Some(v) = a.track_persistence {
         s.track_persistence_us = seconds("--track-persistence", v)?;
+    }
+    if let Some(v) = a.form {
+        s.form_us = seconds("--form", v)?;
+    }
+    if let Some(v) = a.pair_wait {
+        s.pair_wait_us = seconds("--pair-wait", v)?;
     }
     for c in &a.confirm {
         let Some((g, v)) = c.split_once('=') else {

@@ -46,8 +46,9 @@ pub struct RunArgs {
     /// Vocabulary (default: the bundled one).
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
-    /// Interaction condition: direct, hold, hold_confirm or full.
-    #[arg(long, default_value = "full")]
+    /// Interaction condition: formed (waits for a gesture to be formed), or the paper's direct,
+    /// hold, hold_confirm, full.
+    #[arg(long, default_value = "formed")]
     pub condition: Condition,
     /// Vehicle sink: sim, log, log:FILE or mavlink:CONNECTION.
     #[arg(long, default_value = "sim")]

@@ -18,13 +18,14 @@ pub struct SweepArgs {
     /// Trial annotations (CSV).
     #[arg(long)]
     pub trials: PathBuf,
-    /// confirm.GESTURE, track-persistence, auth-window or gate.
+    /// confirm.GESTURE, track-persistence, auth-window, gate, form or pair-wait (the last two
+    /// under --condition formed).
     #[arg(long)]
     pub param: String,
     /// Values a:b:step (seconds, or a gate scale).
     #[arg(long)]
     pub grid: String,
-    /// Condition the sweep runs under.
+    /// Condition the sweep runs under (direct, hold, hold_confirm, full or formed).
     #[arg(long, default_value = "full")]
     pub condition: String,
     /// Gesture whose trigger rates are reported (default: the swept one).
@@ -51,6 +52,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         auth_window: None,
         confirm: Vec::new(),
         track_persistence: None,
+        form: None,
+        pair_wait: None,
         vocabulary: a.vocabulary.clone(),
         unknown_label_as_reject: false,
         states: false,

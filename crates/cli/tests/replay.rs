@@ -44,6 +44,13 @@ fn example_session_gives_the_expected_commands_under_each_condition() {
     assert!((hold[6].0 - 18.5).abs() < 1e-9, "track_end at the dropout");
     let direct = commands(&out.join("direct/commands.jsonl"));
     assert_eq!(names(&direct)[..4], ["hold", "descend", "left", "hold"]);
+    // `formed`: every task gesture confirmed for T_form (0.2 s); the thumbs up, a hand of the
+    // two-hand SurfacingTop, waits T_pair (1 s) for a second hand, and it is shown for 1 s less
+    // one frame: not issued.
+    let formed = commands(&out.join("formed/commands.jsonl"));
+    assert_eq!(names(&formed), ["hold", "descend", "hold", "left", "hold", "track", "track_end", "hold"]);
+    let at: Vec<f64> = [1, 3, 5].iter().map(|&i| formed[i].0).collect();
+    assert!(at.iter().zip([2.4, 9.3, 17.2]).all(|(a, b)| (a - b).abs() < 1e-9), "{at:?}");
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("hold/metrics.json")).unwrap()).unwrap();
     assert_eq!(m["n_trials"], 4);
@@ -55,7 +62,8 @@ fn example_session_gives_the_expected_commands_under_each_condition() {
     let md = std::fs::read_to_string(out.join("comparison.md")).unwrap();
     assert!(md.contains("| direct | 0.00% (0/4) | 33.33% (1/3) |"), "{md}");
     let csv = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 5);
+    assert_eq!(csv.lines().count(), 6);
+    assert!(csv.lines().last().unwrap().starts_with("formed,"), "{csv}");
     // The table printed on stdout is the Markdown file.
     assert_eq!(String::from_utf8_lossy(&o.stdout), md);
 }

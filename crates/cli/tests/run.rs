@@ -44,7 +44,11 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
     );
     // The recording replays to exactly the live commands.
     let rp = dir.join("replay");
-    replay(&rec.join("recognitions.jsonl"), "full", &rp);
+    // The run used the default condition, `formed`; its config says so.
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["condition"], "formed");
+    replay(&rec.join("recognitions.jsonl"), "formed", &rp);
     assert_eq!(commands(&rp.join("commands.jsonl")), live);
     // A recording cut in the middle of a line (a killed run) replays up to the cut, with a
     // warning naming the cut line; the file is replayed as it is, not trimmed first.
@@ -59,7 +63,7 @@ fn demo_session_runs_end_to_end_and_replays_exactly() {
         "--log",
         part.to_str().unwrap(),
         "--condition",
-        "full",
+        "formed",
         "--out",
         rp2.to_str().unwrap(),
     ]);

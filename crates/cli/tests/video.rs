@@ -25,7 +25,7 @@ fn video_file_runs_end_to_end_and_replays() {
     let with_hands = recs.iter().filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty())).count();
     assert!(with_hands >= 190, "the open hand is found in nearly every frame: {with_hands}/202");
     let rp = dir.join("replay");
-    replay(&rec.join("recognitions.jsonl"), "full", &rp);
+    replay(&rec.join("recognitions.jsonl"), "formed", &rp);
     let strip = |v: Vec<serde_json::Value>| {
         v.into_iter().map(|c| (c["t"].to_string(), c["command"].to_string())).collect::<Vec<_>>()
     };

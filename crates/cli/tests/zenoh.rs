@@ -129,7 +129,7 @@ fn two_runs_and_a_watcher_hear_each_other_and_the_shore_recording_replays() {
         let frames = lines(&heard.join("recognitions.jsonl")).len();
         assert_eq!(frames, lines(&rec.join("recognitions.jsonl")).len(), "{name}: every frame heard");
         let replayed = dir.join(format!("replay-{name}"));
-        replay(&heard.join("recognitions.jsonl"), "full", &replayed);
+        replay(&heard.join("recognitions.jsonl"), "formed", &replayed);
         same_commands(&commands(&replayed.join("commands.jsonl")), &own, &format!("{name}: shore replay"));
         // And `report` reads the shore's recording.
         let page = dir.join(format!("report-{name}.html"));

@@ -1,11 +1,13 @@
 //! The gesture vocabulary: gesture names, their hand count, command binding and confirmation time.
 //!
 //! The file format is a small CSV (see `data/vocabulary.csv`): `#` lines are comments, then the header
-//! `gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape`, then one row per
-//! gesture. The four augmentation columns say which rotations of a reference hand keep the
-//! gesture's meaning and what a mirrored hand makes; files with the older header
-//! `gesture,command,hands,confirm_s,shape` are read with the defaults (±15° each, mirrored to
-//! itself).
+//! `gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,pair,shape`, then one row
+//! per gesture. The four augmentation columns say which rotations of a reference hand keep the
+//! gesture's meaning and what a mirrored hand makes; `pair` names, for a two-hand gesture, the
+//! one-hand gesture each of its hands shows (`Surfacing`: both; `A+B`: one each), which is what a
+//! diver shows while the second hand is still coming. Files of format 2 (no `pair` column) are
+//! read with no parts; files with the oldest header `gesture,command,hands,confirm_s,shape` also
+//! with the default rotations (±15° each, mirrored to itself).
 //!
 //! Parsed line by line and split on commas rather than with the `csv` crate, on purpose: the
 //! format has no quoting (no field holds a comma), a byte-order mark is accepted, and every error
@@ -55,6 +57,9 @@ pub struct GestureDef {
     /// The gesture a mirrored hand makes (often the gesture itself), `None` if a mirrored hand
     /// means nothing.
     pub mirror: Option<String>,
+    /// For a two-hand gesture, the one-hand gesture each hand shows (two names, possibly the
+    /// same); empty for a one-hand gesture or when the vocabulary does not say.
+    pub parts: Vec<String>,
 }
 
 /// Default augmentation ranges (degrees) for vocabularies that give none.
@@ -90,7 +95,19 @@ pub struct Vocabulary {
 }
 
 const DEFAULT_VOCABULARY: &str = include_str!("../../../data/vocabulary.csv");
-const HEADER: [&str; 9] =
+const HEADER: [&str; 10] = [
+    "gesture",
+    "command",
+    "hands",
+    "confirm_s",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "mirror",
+    "pair",
+    "shape",
+];
+const HEADER_2: [&str; 9] =
     ["gesture", "command", "hands", "confirm_s", "roll_deg", "pitch_deg", "yaw_deg", "mirror", "shape"];
 const OLD_HEADER: [&str; 5] = ["gesture", "command", "hands", "confirm_s", "shape"];
 
@@ -116,6 +133,7 @@ impl Vocabulary {
         let mut columns: Option<usize> = None;
         let mut gestures: Vec<GestureDef> = Vec::new();
         let mut mirrors: Vec<(usize, String)> = Vec::new();
+        let mut named_parts: Vec<(usize, String)> = Vec::new();
         for (i, raw) in text.lines().enumerate() {
             let line_no = i + 1;
             let line = raw.trim();
@@ -126,6 +144,8 @@ impl Vocabulary {
                 let fields: Vec<&str> = line.split(',').map(str::trim).collect();
                 columns = if fields == HEADER {
                     Some(HEADER.len())
+                } else if fields == HEADER_2 {
+                    Some(HEADER_2.len())
                 } else if fields == OLD_HEADER {
                     Some(OLD_HEADER.len())
                 } else {
@@ -140,7 +160,11 @@ impl Vocabulary {
             // The shape is free text and may hold commas: it takes the rest of the line.
             let fields: Vec<&str> = line.splitn(ncol, ',').map(str::trim).collect();
             if fields.len() < ncol - 1 {
-                let names = if ncol == HEADER.len() { HEADER.join(",") } else { OLD_HEADER.join(",") };
+                let names = match ncol {
+                    10 => HEADER.join(","),
+                    9 => HEADER_2.join(","),
+                    _ => OLD_HEADER.join(","),
+                };
                 return Err(err(
                     line_no,
                     format!("expected {ncol} fields ({names}), found {}", fields.len()),
@@ -172,7 +196,7 @@ impl Vocabulary {
                 return Err(err(line_no, format!("confirm_s must be >= 0, found {}", fields[3])));
             }
             let confirm_us = secs_to_micros(confirm_s).map_err(|e| err(line_no, e.to_string()))?;
-            let (rotation_deg, mirror, shape) = if ncol == HEADER.len() {
+            let (rotation_deg, mirror, shape) = if ncol >= HEADER_2.len() {
                 let mut r = [0f32; 3];
                 for (k, v) in r.iter_mut().enumerate() {
                     let f = fields[4 + k];
@@ -192,11 +216,44 @@ impl Vocabulary {
                         Some(other.to_string())
                     }
                 };
-                (r, mirror, fields.get(8).copied().unwrap_or("").to_string())
+                (r, mirror, fields.get(ncol - 1).copied().unwrap_or("").to_string())
             } else {
                 (DEFAULT_ROTATION_DEG, Some(name.clone()), fields.get(4).copied().unwrap_or("").to_string())
             };
-            gestures.push(GestureDef { name, command, hands, confirm_us, shape, rotation_deg, mirror });
+            let parts: Vec<String> = match (ncol == HEADER.len()).then(|| fields[8]) {
+                None | Some("") => Vec::new(),
+                Some(_) if hands == 1 => {
+                    return Err(err(
+                        line_no,
+                        format!("pair {:?}: only a two-hand gesture has parts", fields[8]),
+                    ))
+                }
+                Some(p) => {
+                    let names: Vec<String> = p.split('+').map(|n| n.trim().to_string()).collect();
+                    let names = match names.as_slice() {
+                        [one] => vec![one.clone(), one.clone()],
+                        [_, _] => names,
+                        _ => {
+                            return Err(err(
+                                line_no,
+                                format!("pair {p:?} must name one gesture (both hands) or two joined by +"),
+                            ))
+                        }
+                    };
+                    named_parts.extend(names.iter().map(|n| (line_no, n.clone())));
+                    names
+                }
+            };
+            gestures.push(GestureDef {
+                name,
+                command,
+                hands,
+                confirm_us,
+                shape,
+                rotation_deg,
+                mirror,
+                parts,
+            });
         }
         if columns.is_none() {
             return Err(err(0, "empty vocabulary (no header)".into()));
@@ -206,6 +263,14 @@ impl Vocabulary {
                 return Err(err(
                     line_no,
                     format!("mirror {m:?} is not a gesture of this vocabulary (use - for none)"),
+                ));
+            }
+        }
+        for (line_no, p) in named_parts {
+            if !gestures.iter().any(|g| g.name == p && g.hands == 1) {
+                return Err(err(
+                    line_no,
+                    format!("pair part {p:?} is not a one-hand gesture of this vocabulary"),
                 ));
             }
         }
@@ -291,9 +356,13 @@ impl fmt::Display for Vocabulary {
         for g in &self.gestures {
             let [r, p, y] = g.rotation_deg;
             let m = g.mirror.as_deref().unwrap_or("-");
+            let pair = match g.parts.as_slice() {
+                [a, b] if a == b => a.clone(),
+                parts => parts.join("+"),
+            };
             writeln!(
                 f,
-                "{},{},{},{},{r},{p},{y},{m},{}",
+                "{},{},{},{},{r},{p},{y},{m},{pair},{}",
                 g.name,
                 g.command,
                 g.hands,
@@ -342,6 +411,29 @@ mod tests {
         assert!(Vocabulary::parse(bad, "v").unwrap_err().to_string().contains("mirror \"Nope\""));
         let bad = "gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape\nHold,hold,1,0,200,15,15,,x\n";
         assert!(Vocabulary::parse(bad, "v").unwrap_err().to_string().contains("roll_deg"));
+        // Format 2 (no pair column) still reads, with no parts.
+        let v2 = "gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,shape\nHold,hold,1,0,15,15,15,,a, b\nTop,surface,2,0,15,15,15,,c\n";
+        let v = Vocabulary::parse(v2, "v").unwrap();
+        assert_eq!((v.get(GestureId(0)).shape.as_str(), v.get(GestureId(1)).parts.len()), ("a, b", 0));
+    }
+
+    #[test]
+    fn pair_names_the_hands_of_a_two_hand_gesture() {
+        let head = "gesture,command,hands,confirm_s,roll_deg,pitch_deg,yaw_deg,mirror,pair,shape\nHold,hold,1,0,15,15,15,,,palm\nUp,ascend,1,0,15,15,15,,,thumb\n";
+        let v = Vocabulary::parse(
+            &format!("{head}Top,surface,2,0,15,15,15,,Up,both\nMix,left,2,0,15,15,15,,Up+Hold,x\n"),
+            "v",
+        )
+        .unwrap();
+        assert_eq!(v.get(GestureId(2)).parts, ["Up", "Up"]);
+        assert_eq!(v.get(GestureId(3)).parts, ["Up", "Hold"]);
+        let e = |extra: &str| Vocabulary::parse(&format!("{head}{extra}"), "v.csv").unwrap_err().to_string();
+        assert!(e("Top,surface,2,0,15,15,15,,Nope,x\n").starts_with("v.csv:4: pair part \"Nope\""));
+        assert!(e("Top,surface,2,0,15,15,15,,Top,x\n").contains("not a one-hand gesture"));
+        assert!(e("Top,surface,1,0,15,15,15,,Up,x\n").contains("only a two-hand gesture has parts"));
+        assert!(e("Top,surface,2,0,15,15,15,,Up+Up+Up,x\n").contains("two joined by +"));
+        let bundled = Vocabulary::default_set();
+        assert_eq!(bundled.get(bundled.id("SurfacingTop").unwrap()).parts, ["Surfacing", "Surfacing"]);
     }
 
     #[test]

@@ -30,22 +30,28 @@ pub enum Param {
     AuthWindow,
     /// Scale on the rejection gates.
     Gate,
+    /// `formed`'s least unbroken recognition of a task gesture, `T_form`.
+    Form,
+    /// `formed`'s wait for the second hand of a two-hand gesture, `T_pair`.
+    PairWait,
 }
 
 impl Param {
-    /// Parses `confirm.GESTURE`, `track-persistence`, `auth-window` or `gate`.
+    /// Parses `confirm.GESTURE`, `track-persistence`, `auth-window`, `gate`, `form` or `pair-wait`.
     pub fn parse(s: &str, vocab: &Vocabulary) -> Result<Param, String> {
         match s {
             "track-persistence" => Ok(Param::TrackPersistence),
             "auth-window" => Ok(Param::AuthWindow),
             "gate" => Ok(Param::Gate),
+            "form" => Ok(Param::Form),
+            "pair-wait" => Ok(Param::PairWait),
             _ => match s.strip_prefix("confirm.") {
                 Some(g) => vocab
                     .id(g)
                     .map(Param::Confirm)
                     .ok_or_else(|| format!("no gesture {g:?} in the vocabulary")),
                 None => Err(format!(
-                    "unknown parameter {s:?} (confirm.GESTURE, track-persistence, auth-window, gate)"
+                    "unknown parameter {s:?} (confirm.GESTURE, track-persistence, auth-window, gate, form, pair-wait)"
                 )),
             },
         }
@@ -129,6 +135,8 @@ pub fn sweep(
             Param::Confirm(g) => s.confirm_us[g.0 as usize] = us(v)?,
             Param::TrackPersistence => s.track_persistence_us = us(v)?,
             Param::AuthWindow => s.auth_window_us = us(v)?,
+            Param::Form => s.form_us = us(v)?,
+            Param::PairWait => s.pair_wait_us = us(v)?,
             Param::Gate => {
                 for (dst, src) in relabelled.iter_mut().zip(&log.sessions) {
                     for (d, f) in dst.iter_mut().zip(&src.frames) {

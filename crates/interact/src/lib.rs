@@ -19,6 +19,15 @@
 //! - A deadline `d` has passed at `t` when `t > d`; deadlines are checked before the event.
 //! - `direct`: every onset (label differs from the previous frame's) of any gesture is issued, with
 //!   no state.
+//! - `formed` (the default of `run`) is `full` with every task gesture required to be formed
+//!   before it acts: each is confirmed for at least `T_form` (a confirmation of
+//!   `max(confirm_s, T_form)`), and a one-hand gesture that is a hand of a two-hand gesture (the
+//!   vocabulary's `pair`) for at least `T_pair`, the time a second hand takes to join. Two rules
+//!   change what cancels a confirmation: `REJECT`/`NONE` frames no longer than `T_gap` after the
+//!   last frame of the gesture do not (the recognizer blinking is not the diver changing their
+//!   mind), and a two-hand gesture and its parts are one family (confirming the pair, a frame of
+//!   one of its hands continues it; confirming a part, a frame of the pair turns the confirmation
+//!   into the pair's, from the same start).
 
 use diversign_core::{Command, CommandEvent, GestureId, Label, Timestamp, Vocabulary};
 use serde::Serialize;
@@ -34,14 +43,17 @@ pub enum Condition {
     Hold,
     /// Hold authorisation plus per-gesture confirmation.
     HoldConfirm,
-    /// Authorisation, confirmation and Tracking persistence (the deployed logic).
+    /// Authorisation, confirmation and Tracking persistence (the paper's deployed logic).
     Full,
+    /// `Full`, with every task gesture confirmed for at least `T_form` and a hand of a two-hand
+    /// gesture waiting `T_pair` for the second hand (diversign's default).
+    Formed,
 }
 
 impl Condition {
-    /// The four conditions in the order of the paper's Table III.
-    pub const ALL: [Condition; 4] =
-        [Condition::Direct, Condition::Hold, Condition::HoldConfirm, Condition::Full];
+    /// Every condition: the paper's four in the order of its Table III, then `formed`.
+    pub const ALL: [Condition; 5] =
+        [Condition::Direct, Condition::Hold, Condition::HoldConfirm, Condition::Full, Condition::Formed];
 
     /// The condition's name (`direct`, `hold`, `hold_confirm`, `full`).
     pub fn as_str(self) -> &'static str {
@@ -50,6 +62,7 @@ impl Condition {
             Condition::Hold => "hold",
             Condition::HoldConfirm => "hold_confirm",
             Condition::Full => "full",
+            Condition::Formed => "formed",
         }
     }
 }
@@ -62,7 +75,7 @@ impl fmt::Display for Condition {
 
 /// Error for an unknown condition name.
 #[derive(Debug, thiserror::Error)]
-#[error("unknown condition {0:?} (expected direct, hold, hold_confirm or full)")]
+#[error("unknown condition {0:?} (expected direct, hold, hold_confirm, full or formed)")]
 pub struct UnknownCondition(pub String);
 
 impl FromStr for Condition {
@@ -81,7 +94,23 @@ pub struct Settings {
     pub track_persistence_us: i64,
     /// Confirmation time per gesture, indexed by [`GestureId`] (default: from the vocabulary).
     pub confirm_us: Vec<i64>,
+    /// `formed` only: the least unbroken recognition of any task gesture, µs (default 0.2 s).
+    pub form_us: i64,
+    /// `formed` only: how long a hand of a two-hand gesture waits for the second hand, µs
+    /// (default 1 s).
+    pub pair_wait_us: i64,
+    /// `formed` only: the longest run of `REJECT`/`NONE` that does not cancel a confirmation, µs
+    /// (default 0.2 s).
+    pub gap_us: i64,
 }
+
+/// Default `T_form`: transitional shapes (a fist opening, a thumb turning) are recognised as a
+/// task gesture for one frame at a time on the recorded streams (docs/design.md §3).
+pub const DEFAULT_FORM_US: i64 = 200_000;
+/// Default `T_pair`: the recorded second hand joined 0.7 s after the first; 1 s leaves a margin.
+pub const DEFAULT_PAIR_WAIT_US: i64 = 1_000_000;
+/// Default `T_gap`: two frames at the recorded streams' 10 fps.
+pub const DEFAULT_GAP_US: i64 = 200_000;
 
 impl Settings {
     /// Defaults of docs/design.md §3, with confirmation times taken from the vocabulary.
@@ -90,31 +119,48 @@ impl Settings {
             auth_window_us: 5_000_000,
             track_persistence_us: 3_000_000,
             confirm_us: vocab.gestures().iter().map(|g| g.confirm_us).collect(),
+            form_us: DEFAULT_FORM_US,
+            pair_wait_us: DEFAULT_PAIR_WAIT_US,
+            gap_us: DEFAULT_GAP_US,
         }
     }
 
     /// The parameters `condition` puts in effect (the one statement of the conditions' rules):
-    /// Direct needs no authorisation, only HoldConfirm and Full confirm, only Full persists
-    /// Tracking. `vocab` gives the confirmation time of a gesture these settings do not list.
+    /// Direct needs no authorisation, only HoldConfirm, Full and Formed confirm, only Full and
+    /// Formed persist Tracking, and Formed raises every task gesture's confirmation to `T_form`
+    /// and a two-hand gesture's parts' to `T_pair`. `vocab` gives the confirmation time of a
+    /// gesture these settings do not list.
     pub fn effective(&self, vocab: &Vocabulary, condition: Condition) -> Effective {
-        let confirm = matches!(condition, Condition::HoldConfirm | Condition::Full);
+        let confirm = matches!(condition, Condition::HoldConfirm | Condition::Full | Condition::Formed);
+        let formed = condition == Condition::Formed;
+        let is_part = |name: &str| vocab.gestures().iter().any(|p| p.parts.iter().any(|n| n == name));
+        let id = |name: &str| vocab.id(name).map(|g| g.0);
         Effective {
+            gap_us: if formed { self.gap_us.max(0) } else { 0 },
+            parts: vocab
+                .gestures()
+                .iter()
+                .map(|g| if formed { g.parts.iter().filter_map(|n| id(n)).collect() } else { Vec::new() })
+                .collect(),
             authorise: condition != Condition::Direct,
             auth_window_us: self.auth_window_us.max(0),
-            track_persistence_us: (condition == Condition::Full).then_some(self.track_persistence_us.max(0)),
+            track_persistence_us: matches!(condition, Condition::Full | Condition::Formed)
+                .then_some(self.track_persistence_us.max(0)),
             confirm_us: vocab
                 .gestures()
                 .iter()
                 .enumerate()
-                .map(
-                    |(i, g)| {
-                        if confirm {
-                            self.confirm_us.get(i).copied().unwrap_or(g.confirm_us).max(0)
-                        } else {
-                            0
-                        }
-                    },
-                )
+                .map(|(i, g)| {
+                    if !confirm {
+                        return 0;
+                    }
+                    let own = self.confirm_us.get(i).copied().unwrap_or(g.confirm_us).max(0);
+                    if !formed || g.command == Command::Hold {
+                        return own;
+                    }
+                    let pair = if is_part(&g.name) { self.pair_wait_us.max(0) } else { 0 };
+                    own.max(self.form_us.max(0)).max(pair)
+                })
                 .collect(),
         }
     }
@@ -131,6 +177,11 @@ pub struct Effective {
     pub track_persistence_us: Option<i64>,
     /// Confirmation time per gesture, µs (0: none).
     pub confirm_us: Vec<i64>,
+    /// Longest run of `REJECT`/`NONE` that leaves a confirmation standing, µs (0: any cancels).
+    pub gap_us: i64,
+    /// Per gesture, the ids of the one-hand gestures its hands show, when a pair and its parts are
+    /// one family (`formed`); empty otherwise.
+    pub parts: Vec<Vec<u16>>,
 }
 
 /// Error from feeding the machine.
@@ -167,6 +218,8 @@ pub enum Phase {
         since: Timestamp,
         /// The authorisation deadline it must complete by.
         deadline: Timestamp,
+        /// Its latest recognition (a gap after it may be tolerated).
+        seen: Timestamp,
     },
     /// Tracking is active.
     Tracking {
@@ -200,7 +253,7 @@ impl State {
         let (deadline, confirming, since, until) = match self.phase {
             Phase::Idle => (None, None, None, None),
             Phase::Authorised { deadline } => (Some(deadline.secs()), None, None, None),
-            Phase::Confirming { gesture, since, deadline } => {
+            Phase::Confirming { gesture, since, deadline, .. } => {
                 (Some(deadline.secs()), Some(vocab.get(gesture).name.as_str()), Some(since.secs()), None)
             }
             Phase::Tracking { until } => (None, None, None, until.map(Timestamp::secs)),
@@ -240,11 +293,12 @@ enum Role {
     OneShot,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Rule {
     role: Role,
     command: Command,
     confirm_us: i64,
+    parts: Vec<u16>,
 }
 
 /// The interaction state machine.
@@ -254,6 +308,7 @@ pub struct Machine {
     authorise: bool,
     auth_window_us: i64,
     track_persistence_us: Option<i64>,
+    gap_us: i64,
     phase: Phase,
     holding: bool,
     prev: Label,
@@ -271,7 +326,8 @@ impl Machine {
             .gestures()
             .iter()
             .zip(&e.confirm_us)
-            .map(|(g, confirm_us)| Rule {
+            .zip(e.parts)
+            .map(|((g, confirm_us), parts)| Rule {
                 role: match g.command {
                     Command::Hold => Role::Hold,
                     Command::Track => Role::Track,
@@ -279,6 +335,7 @@ impl Machine {
                 },
                 command: g.command,
                 confirm_us: *confirm_us,
+                parts,
             })
             .collect();
         Machine {
@@ -286,6 +343,7 @@ impl Machine {
             authorise: e.authorise,
             auth_window_us: e.auth_window_us,
             track_persistence_us: e.track_persistence_us,
+            gap_us: e.gap_us,
             phase: Phase::Idle,
             holding: false,
             prev: Label::None,
@@ -324,13 +382,14 @@ impl Machine {
         self.expire(t, out);
         match label {
             Label::Gesture(g) => {
-                let rule = self.rules[g.0 as usize];
+                let rule = &self.rules[g.0 as usize];
                 if rule.role == Role::Hold {
+                    let command = rule.command;
                     if matches!(self.phase, Phase::Tracking { .. }) {
                         out.push(CommandEvent { t, command: Command::TrackEnd });
                     }
                     if !self.holding {
-                        out.push(CommandEvent { t, command: rule.command });
+                        out.push(CommandEvent { t, command });
                         self.holding = true;
                     }
                     self.phase = Phase::Authorised { deadline: t.plus(self.auth_window_us) };
@@ -339,7 +398,10 @@ impl Machine {
                 }
             }
             Label::Reject | Label::None => match self.phase {
-                Phase::Confirming { deadline, .. } => self.phase = Phase::Authorised { deadline },
+                // A gap longer than T_gap (any, without one) cancels the confirmation.
+                Phase::Confirming { deadline, seen, .. } if t.0 - seen.0 > self.gap_us => {
+                    self.phase = Phase::Authorised { deadline }
+                }
                 Phase::Tracking { until: None } => self.end_tracking(t, out),
                 _ => {}
             },
@@ -386,15 +448,28 @@ impl Machine {
         match self.phase {
             Phase::Idle => {}
             Phase::Authorised { deadline } => self.begin(t, g, deadline, out),
-            Phase::Confirming { gesture, since, deadline } => {
-                if gesture == g {
-                    if t.0 - since.0 >= self.rules[g.0 as usize].confirm_us {
-                        self.issue(t, g, out);
-                    }
+            Phase::Confirming { gesture, since, deadline, .. } => {
+                // The gesture the frame supports: itself; or, when a pair and its parts are one
+                // family, the pair (a hand of the pair being confirmed, or the pair of the part
+                // being confirmed, which takes over from the same start).
+                let is_part = |p: GestureId, of: GestureId| self.rules[of.0 as usize].parts.contains(&p.0);
+                let supported = if gesture == g || is_part(g, gesture) {
+                    Some(gesture)
+                } else if is_part(gesture, g) {
+                    Some(g)
                 } else {
+                    None
+                };
+                match supported {
+                    Some(k) => {
+                        self.phase = Phase::Confirming { gesture: k, since, deadline, seen: t };
+                        if t.0 - since.0 >= self.rules[k.0 as usize].confirm_us {
+                            self.issue(t, k, out);
+                        }
+                    }
                     // Cancelled; back to authorised with the same deadline, and this frame is the
                     // first task gesture of that state.
-                    self.begin(t, g, deadline, out);
+                    None => self.begin(t, g, deadline, out),
                 }
             }
             Phase::Tracking { until } => {
@@ -411,14 +486,14 @@ impl Machine {
 
     fn begin(&mut self, t: Timestamp, g: GestureId, deadline: Timestamp, out: &mut Vec<CommandEvent>) {
         if self.rules[g.0 as usize].confirm_us > 0 {
-            self.phase = Phase::Confirming { gesture: g, since: t, deadline };
+            self.phase = Phase::Confirming { gesture: g, since: t, deadline, seen: t };
         } else {
             self.issue(t, g, out);
         }
     }
 
     fn issue(&mut self, t: Timestamp, g: GestureId, out: &mut Vec<CommandEvent>) {
-        let rule = self.rules[g.0 as usize];
+        let rule = &self.rules[g.0 as usize];
         out.push(CommandEvent { t, command: rule.command });
         self.holding = false;
         self.phase = if rule.role == Role::Track {

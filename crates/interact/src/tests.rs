@@ -269,6 +269,93 @@ fn state_view_names_the_confirming_gesture() {
     assert!(view.holding);
 }
 
+/// The recorded failure of a Hold clip: one transitional frame reads as Left (10 fps).
+#[test]
+fn formed_ignores_a_one_frame_transitional_gesture() {
+    let frames = [(0.0, "Hold"), (0.1, "Hold"), (0.2, "Left"), (0.3, "Hold"), (0.4, "NONE"), (0.5, "Diving")];
+    assert_eq!(run(Full, &frames), [(0.0, "hold"), (0.2, "left"), (0.3, "hold"), (0.5, "descend")]);
+    let more = [(0.6, "Diving"), (0.7, "Diving")];
+    let c = run(Formed, &[&frames[..], &more[..]].concat());
+    // T_form 0.2 s of unbroken Diving: 0.5, 0.6, 0.7.
+    assert_eq!(c, [(0.0, "hold"), (0.7, "descend")]);
+}
+
+/// The recorded failure of SurfacingTop: one thumb up for 0.7 s before the second hand.
+#[test]
+fn formed_waits_for_the_second_hand_of_a_pair() {
+    let mut frames = vec![(0.0, "Hold")];
+    frames.extend((0..7).map(|i| (0.2 + 0.1 * i as f64, "Surfacing")));
+    frames.extend((0..4).map(|i| (0.9 + 0.1 * i as f64, "SurfacingTop")));
+    assert_eq!(run(Full, &frames), [(0.0, "hold"), (0.5, "ascend")]);
+    let c = run(Formed, &frames);
+    assert_eq!(c.len(), 2, "{c:?}");
+    // The pair takes over the part's confirmation from its start (0.2 s): it issues at once.
+    assert_eq!(c[1].1, "surface");
+    assert!((c[1].0 - 0.9).abs() < 1e-9, "{c:?}");
+    // A thumbs up with no second hand still ascends, after T_pair.
+    let mut alone = vec![(0.0, "Hold")];
+    alone.extend((0..15).map(|i| (0.2 + 0.1 * i as f64, "Surfacing")));
+    let c = run(Formed, &alone);
+    assert_eq!(c.last().map(|x| x.1), Some("ascend"));
+    assert!((c[1].0 - 1.2).abs() < 1e-9, "{c:?}");
+}
+
+#[test]
+fn formed_settings_are_what_the_condition_puts_in_effect() {
+    let v = vocab();
+    let mut s = Settings::from_vocabulary(&v);
+    let e = s.effective(&v, Formed);
+    let ms: Vec<i64> = e.confirm_us.iter().map(|us| us / 1000).collect();
+    // Hold, Diving, Surfacing (a part of SurfacingTop), Tracking, Left, Right, SurfacingTop.
+    assert_eq!(ms, [0, 200, 1000, 200, 200, 200, 200]);
+    assert_eq!((e.track_persistence_us, e.gap_us), (Some(3_000_000), 200_000));
+    assert_eq!(e.parts[6], [2, 2]);
+    assert!(e.parts[..6].iter().all(Vec::is_empty));
+    let full = s.effective(&v, Full);
+    assert_eq!((full.gap_us, full.parts.iter().all(Vec::is_empty)), (0, true));
+    s.form_us = 0;
+    s.pair_wait_us = 0;
+    assert_eq!(s.effective(&v, Formed).confirm_us, full.confirm_us);
+    assert_eq!("formed".parse::<Condition>().unwrap(), Formed);
+}
+
+/// A pair whose recognition flickers to one of its hands (the second hand's shape misread) is
+/// still the pair; under `full` the flicker restarts the confirmation and the part wins.
+#[test]
+fn formed_keeps_a_flickering_pair() {
+    let mut frames = vec![(0.0, "Hold"), (0.2, "SurfacingTop")];
+    frames.extend((0..12).map(|i| (0.3 + 0.1 * i as f64, "Surfacing")));
+    assert_eq!(run(Full, &frames), [(0.0, "hold"), (0.2, "surface")]);
+    let mut surf = Settings::from_vocabulary(&vocab());
+    surf.confirm_us[6] = 300_000;
+    assert_eq!(run_with(surf, Full, &frames), [(0.0, "hold"), (0.6, "ascend")]);
+    let c = run(Formed, &frames);
+    assert_eq!(c.len(), 2, "{c:?}");
+    assert_eq!(c[1].1, "surface");
+    assert!((c[1].0 - 0.4).abs() < 1e-9, "{c:?}");
+}
+
+/// A one-frame REJECT inside a gesture leaves its confirmation standing under `formed` (T_gap);
+/// a longer gap, or any gap under `hold_confirm`/`full`, cancels it.
+#[test]
+fn formed_tolerates_a_short_dropout() {
+    let frames = [(0.0, "Hold"), (0.2, "Diving"), (0.3, "REJECT"), (0.4, "Diving"), (0.5, "Diving")];
+    assert_eq!(run(Formed, &frames), [(0.0, "hold"), (0.4, "descend")]);
+    let long = [
+        (0.0, "Hold"),
+        (0.2, "Diving"),
+        (0.3, "REJECT"),
+        (0.4, "NONE"),
+        (0.5, "NONE"),
+        (0.6, "Diving"),
+        (0.7, "Diving"),
+    ];
+    assert_eq!(run(Formed, &long), [(0.0, "hold")]);
+    let mut s = Settings::from_vocabulary(&vocab());
+    s.confirm_us[1] = 200_000;
+    assert_eq!(run_with(s, Full, &frames), [(0.0, "hold")]);
+}
+
 mod properties {
     use super::*;
     use proptest::prelude::*;
@@ -321,7 +408,7 @@ mod properties {
         fn at_most_one_task_command_per_authorisation(s in stream()) {
             // Between two task commands there must be a Hold recognition.
             let v = vocab();
-            for cond in [Condition::Hold, Condition::HoldConfirm, Condition::Full] {
+            for cond in [Condition::Hold, Condition::HoldConfirm, Condition::Full, Condition::Formed] {
                 let cmds = replay(cond, &s);
                 let tasks: Vec<i64> = cmds.iter().filter(|e| e.command.is_task()).map(|e| e.t.0).collect();
                 for w in tasks.windows(2) {
@@ -357,7 +444,7 @@ mod properties {
 
         #[test]
         fn commands_are_in_time_order_and_tracking_is_balanced(s in stream()) {
-            for cond in [Condition::Hold, Condition::HoldConfirm, Condition::Full] {
+            for cond in [Condition::Hold, Condition::HoldConfirm, Condition::Full, Condition::Formed] {
                 let cmds = replay(cond, &s);
                 prop_assert!(cmds.windows(2).all(|w| w[0].t <= w[1].t), "{cond}: out of order");
                 let mut tracking = false;

@@ -86,7 +86,7 @@ impl Config {
             stall_timeout: Duration::from_secs_f64(DEFAULT_STALL_S),
             max_frames: None,
             pace: false,
-            condition: Condition::Full,
+            condition: Condition::Formed,
             detect_on: Some(DEFAULT_DETECT_ON.to_string()),
             enhance: diversign_enhance::Mode::Auto,
         }

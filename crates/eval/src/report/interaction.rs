@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The conditions in the order the page shows them.
-const ORDER: [&str; 4] = ["direct", "hold", "hold_confirm", "full"];
+const ORDER: [&str; 5] = ["direct", "hold", "hold_confirm", "full", "formed"];
 /// Trials listed at most (the rest are in the CSV files).
 const MAX_TRIALS: usize = 500;
 
@@ -99,7 +99,8 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
         );
     }
     b.push_str(
-        "<tr><td class=\"dim\">full (+ Tracking persistence)</td><td>–</td><td>–</td><td>–</td></tr></table></div></div>\
+        "<tr><td class=\"dim\">full (+ Tracking persistence)</td><td>–</td><td>–</td><td>–</td></tr>\
+         <tr><td class=\"dim\">formed (diversign's; not in the paper)</td><td>–</td><td>–</td><td>–</td></tr></table></div></div>\
          <p class=\"dim\">MTR: trials without their intended command; IFTR: gaps between trials with a task command; \
          incorrect output: trials with a task command other than the intended one; task success: the intended command and no other. \
          The paper's figures are from other divers and water; they are the reference, not a target.</p>",
@@ -120,7 +121,13 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
         }
     }
     b.push_str("</p>");
-    let summary = match conds.iter().find(|c| c.0 == "full").or(conds.last()) {
+    // The summary is the deployed logic's: `formed` when replayed, else the paper's `full`.
+    let summary = match conds
+        .iter()
+        .find(|c| c.0 == "formed")
+        .or(conds.iter().find(|c| c.0 == "full"))
+        .or(conds.last())
+    {
         Some((c, _, m)) => {
             let n = count(m, "n_trials");
             format!(
