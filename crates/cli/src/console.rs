@@ -82,10 +82,11 @@ pub fn start(
     }
     let addr = diversign_console::http::resolve(addr)?;
     let vocab = p.vocabulary();
-    let s = p.settings();
+    // The windows in effect under the run's condition (`formed` raises the confirmations).
+    let s = p.settings().effective(vocab, p.config().condition);
     let windows = Windows {
         authorisation_s: s.auth_window_us as f64 / 1e6,
-        tracking_s: s.track_persistence_us as f64 / 1e6,
+        tracking_s: s.track_persistence_us.unwrap_or(0) as f64 / 1e6,
         confirm_s: vocab
             .gestures()
             .iter()

@@ -326,3 +326,47 @@ fn a_replaced_result_replaces_a_link_never_its_target() {
     assert!(!written.symlink_metadata().unwrap().file_type().is_symlink());
     assert_eq!(commands(&written).len(), 9);
 }
+
+/// Issue 19's targets on real streams, through the binary, for the default condition `formed`:
+/// incorrect output ≤ 5 %, missed ≤ 10 %, inter-trial false triggers ≤ 5 %, mean delay ≤ 0.5 s, on
+/// the design sessions (data/sessions/real) and on the held-out ones (data/sessions/real-even,
+/// other clips, classified by references made from the design clips). The paper's `full` logic
+/// still shows its failure on the design sessions (a thumbs up before the second hand, a
+/// transitional frame read as Left), so the comparison is not vacuous.
+#[test]
+fn formed_meets_the_real_stream_targets_where_full_does_not() {
+    for (set, trials) in [("real", 60), ("real-even", 60)] {
+        let out = tmp(&format!("targets-{set}"));
+        ok(&[
+            "replay",
+            "--log",
+            data(&format!("sessions/{set}/recognitions.jsonl")).to_str().unwrap(),
+            "--trials",
+            data(&format!("sessions/{set}/trials.csv")).to_str().unwrap(),
+            "--condition",
+            "all",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let metrics = |c: &str| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(out.join(c).join("metrics.json")).unwrap()).unwrap()
+        };
+        let m = metrics("formed");
+        assert_eq!(m["n_trials"], trials, "{set}");
+        let rate = |k: &str| m[k].as_f64().unwrap_or_else(|| panic!("{set}: {k} missing: {m}"));
+        assert!(rate("incorrect") <= 0.05, "{set}: incorrect {}", rate("incorrect"));
+        assert!(rate("mtr") <= 0.10, "{set}: missed {}", rate("mtr"));
+        assert!(rate("iftr") <= 0.05, "{set}: IFTR {}", rate("iftr"));
+        let delay = m["response_delay"]["mean_s"].as_f64().unwrap();
+        assert!(delay > 0.0 && delay <= 0.5, "{set}: mean delay {delay}");
+        // Every SurfacingTop trial issues `surface` and none issues `ascend`.
+        let tops: Vec<&serde_json::Value> =
+            m["trials"].as_array().unwrap().iter().filter(|t| t["intent"] == "SurfacingTop").collect();
+        assert_eq!(tops.len(), 20, "{set}");
+        assert!(tops.iter().all(|t| t["triggered"] == true && t["incorrect"] == false), "{set}: {tops:?}");
+        if set == "real" {
+            let full = metrics("full");
+            assert!(full["incorrect"].as_f64().unwrap() >= 0.2, "{set}: full {}", full["incorrect"]);
+        }
+    }
+}
