@@ -91,6 +91,44 @@ fn held_out_accuracy_and_unknown_rejection_on_real_data() {
         assert!(unknown <= 0.05, "{name}: unknown shapes accepted {unknown}");
         assert!(p["result"]["pooled"]["n_unknown"].as_u64().unwrap() > 1000, "{name}");
     }
+    // Floors per class and per split, not only pooled means (a little under what is measured, so
+    // that a regression of one class or one held-out part fails): (class recall, split balanced
+    // accuracy, split known-rejected, split unknown-accepted) per protocol.
+    for (p, (class_floor, split_floor, rejected_cap, unknown_cap)) in
+        protocols.iter().zip([(0.94, 0.98, 0.03, 0.03), (0.97, 0.97, 0.03, 0.03), (0.90, 0.92, 0.08, 0.05)])
+    {
+        let name = p["protocol"].as_str().unwrap();
+        let classes: Vec<&serde_json::Value> = p["result"]["pooled"]["per_class"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| c["support"].as_u64().unwrap() > 0)
+            .collect();
+        assert!(classes.len() >= 3, "{name}: {classes:?}");
+        for c in &classes {
+            let recall = c["recall"].as_f64().unwrap();
+            assert!(recall >= class_floor, "{name}: {} recall {recall} < {class_floor}", c["class"]);
+        }
+        for sp in p["result"]["splits"].as_array().unwrap() {
+            let (n, sc) = (sp["name"].as_str().unwrap(), &sp["scores"]);
+            let b = sp["balanced_accuracy"].as_f64().unwrap();
+            assert!(b >= split_floor, "{name} / {n}: balanced accuracy {b} < {split_floor}");
+            let r = sc["known_rejected"].as_f64().unwrap();
+            assert!(r <= rejected_cap, "{name} / {n}: known rejected {r} > {rejected_cap}");
+            let u = sc["unknown_accepted"].as_f64().unwrap();
+            assert!(u <= unknown_cap, "{name} / {n}: unknown accepted {u} > {unknown_cap}");
+        }
+    }
+    // The two-hand gesture, held out by sequence (a): recall >= 0.90 (issue 19's target), and the
+    // diver's two thumbs down (161 two-hand Diving frames) never read as it.
+    let cv = &protocols[0]["result"]["pooled"];
+    let top = cv["per_class"].as_array().unwrap().iter().find(|c| c["class"] == "SurfacingTop").unwrap();
+    assert!(top["support"].as_u64().unwrap() >= 100, "{top}");
+    assert!(top["recall"].as_f64().unwrap() >= 0.90, "{top}");
+    let conf = &cv["confusion"];
+    let col = conf["predicted"].as_array().unwrap().iter().position(|c| c == "SurfacingTop").unwrap();
+    let row = conf["truth"].as_array().unwrap().iter().position(|c| c == "Diving").unwrap();
+    assert_eq!(conf["counts"][row][col], 0, "thumbs down read as SurfacingTop: {conf}");
     // Splits really hold their part out: leave-source-out has one split per source.
     let names: Vec<&str> = protocols[2]["result"]["splits"]
         .as_array()

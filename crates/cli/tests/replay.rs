@@ -364,6 +364,17 @@ fn formed_meets_the_real_stream_targets_where_full_does_not() {
             m["trials"].as_array().unwrap().iter().filter(|t| t["intent"] == "SurfacingTop").collect();
         assert_eq!(tops.len(), 20, "{set}");
         assert!(tops.iter().all(|t| t["triggered"] == true && t["incorrect"] == false), "{set}: {tops:?}");
+        // Frame by frame, the two-hand gesture is recognised on its clips' frames with both hands
+        // in view (references from other sequences), and a thumbs down is never it.
+        let frames: Vec<serde_json::Value> = lines(&data(&format!("sessions/{set}/recognitions.jsonl")));
+        let of = |truth: &'static str| frames.iter().filter(move |f| f["truth"] == truth);
+        let tops = of("SurfacingTop").filter(|f| f["hands"] == 2).count();
+        let found = of("SurfacingTop").filter(|f| f["hands"] == 2 && f["label"] == "SurfacingTop").count();
+        assert!(
+            tops > 300 && found as f64 >= 0.9 * tops as f64,
+            "{set}: SurfacingTop {found} of {tops} frames"
+        );
+        assert!(of("Diving").count() > 300 && of("Diving").all(|f| f["label"] != "SurfacingTop"), "{set}");
         if set == "real" {
             let full = metrics("full");
             assert!(full["incorrect"].as_f64().unwrap() >= 0.2, "{set}: full {}", full["incorrect"]);

@@ -25,9 +25,8 @@
 //!   vocabulary's `pair`) for at least `T_pair`, the time a second hand takes to join. Two rules
 //!   change what cancels a confirmation: `REJECT`/`NONE` frames no longer than `T_gap` after the
 //!   last frame of the gesture do not (the recognizer blinking is not the diver changing their
-//!   mind), and a two-hand gesture and its parts are one family (confirming the pair, a frame of
-//!   one of its hands continues it; confirming a part, a frame of the pair turns the confirmation
-//!   into the pair's, from the same start).
+//!   mind), and neither do frames of one hand of a two-hand gesture being confirmed, within the
+//!   same `T_gap` (one hand of the pair read alone).
 
 use diversign_core::{Command, CommandEvent, GestureId, Label, Timestamp, Vocabulary};
 use serde::Serialize;
@@ -179,8 +178,8 @@ pub struct Effective {
     pub confirm_us: Vec<i64>,
     /// Longest run of `REJECT`/`NONE` that leaves a confirmation standing, µs (0: any cancels).
     pub gap_us: i64,
-    /// Per gesture, the ids of the one-hand gestures its hands show, when a pair and its parts are
-    /// one family (`formed`); empty otherwise.
+    /// Per gesture, the ids of the one-hand gestures its hands show, when their frames are gaps in
+    /// its confirmation (`formed`); empty otherwise.
     pub parts: Vec<Vec<u16>>,
 }
 
@@ -448,28 +447,18 @@ impl Machine {
         match self.phase {
             Phase::Idle => {}
             Phase::Authorised { deadline } => self.begin(t, g, deadline, out),
-            Phase::Confirming { gesture, since, deadline, .. } => {
-                // The gesture the frame supports: itself; or, when a pair and its parts are one
-                // family, the pair (a hand of the pair being confirmed, or the pair of the part
-                // being confirmed, which takes over from the same start).
-                let is_part = |p: GestureId, of: GestureId| self.rules[of.0 as usize].parts.contains(&p.0);
-                let supported = if gesture == g || is_part(g, gesture) {
-                    Some(gesture)
-                } else if is_part(gesture, g) {
-                    Some(g)
-                } else {
-                    None
-                };
-                match supported {
-                    Some(k) => {
-                        self.phase = Phase::Confirming { gesture: k, since, deadline, seen: t };
-                        if t.0 - since.0 >= self.rules[k.0 as usize].confirm_us {
-                            self.issue(t, k, out);
-                        }
+            Phase::Confirming { gesture, since, deadline, seen } => {
+                if gesture == g {
+                    self.phase = Phase::Confirming { gesture, since, deadline, seen: t };
+                    if t.0 - since.0 >= self.rules[g.0 as usize].confirm_us {
+                        self.issue(t, g, out);
                     }
+                } else if self.rules[gesture.0 as usize].parts.contains(&g.0) && t.0 - seen.0 <= self.gap_us {
+                    // One hand of the pair being confirmed, read alone: a gap, as REJECT is.
+                } else {
                     // Cancelled; back to authorised with the same deadline, and this frame is the
                     // first task gesture of that state.
-                    None => self.begin(t, g, deadline, out),
+                    self.begin(t, g, deadline, out);
                 }
             }
             Phase::Tracking { until } => {

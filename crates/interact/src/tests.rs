@@ -289,9 +289,9 @@ fn formed_waits_for_the_second_hand_of_a_pair() {
     assert_eq!(run(Full, &frames), [(0.0, "hold"), (0.5, "ascend")]);
     let c = run(Formed, &frames);
     assert_eq!(c.len(), 2, "{c:?}");
-    // The pair takes over the part's confirmation from its start (0.2 s): it issues at once.
+    // The pair's own confirmation (T_form) completes before the part's T_pair would have.
     assert_eq!(c[1].1, "surface");
-    assert!((c[1].0 - 0.9).abs() < 1e-9, "{c:?}");
+    assert!((c[1].0 - 1.1).abs() < 1e-9, "{c:?}");
     // A thumbs up with no second hand still ascends, after T_pair.
     let mut alone = vec![(0.0, "Hold")];
     alone.extend((0..15).map(|i| (0.2 + 0.1 * i as f64, "Surfacing")));
@@ -319,20 +319,23 @@ fn formed_settings_are_what_the_condition_puts_in_effect() {
     assert_eq!("formed".parse::<Condition>().unwrap(), Formed);
 }
 
-/// A pair whose recognition flickers to one of its hands (the second hand's shape misread) is
-/// still the pair; under `full` the flicker restarts the confirmation and the part wins.
+/// A pair read as one of its hands on a frame (the second hand's shape misread) is a gap in the
+/// pair's confirmation; a single pair frame followed by its part held alone is the part.
 #[test]
-fn formed_keeps_a_flickering_pair() {
+fn formed_treats_a_lone_part_frame_in_a_pair_as_a_gap() {
+    let flicker = [(0.0, "Hold"), (0.2, "SurfacingTop"), (0.3, "Surfacing"), (0.4, "SurfacingTop")];
+    assert_eq!(run(Formed, &flicker), [(0.0, "hold"), (0.4, "surface")]);
+    let mut s = Settings::from_vocabulary(&vocab());
+    s.confirm_us[6] = 200_000;
+    assert_eq!(run_with(s, Full, &flicker), [(0.0, "hold")], "full: the part frame cancels");
+    // One pair frame at the start of a thumbs up held alone (a clip boundary): `ascend`, after
+    // the part's own T_pair from the frame that ended the gap.
     let mut frames = vec![(0.0, "Hold"), (0.2, "SurfacingTop")];
-    frames.extend((0..12).map(|i| (0.3 + 0.1 * i as f64, "Surfacing")));
-    assert_eq!(run(Full, &frames), [(0.0, "hold"), (0.2, "surface")]);
-    let mut surf = Settings::from_vocabulary(&vocab());
-    surf.confirm_us[6] = 300_000;
-    assert_eq!(run_with(surf, Full, &frames), [(0.0, "hold"), (0.6, "ascend")]);
+    frames.extend((0..16).map(|i| (0.3 + 0.1 * i as f64, "Surfacing")));
     let c = run(Formed, &frames);
     assert_eq!(c.len(), 2, "{c:?}");
-    assert_eq!(c[1].1, "surface");
-    assert!((c[1].0 - 0.4).abs() < 1e-9, "{c:?}");
+    assert_eq!(c[1].1, "ascend");
+    assert!((c[1].0 - 1.5).abs() < 1e-9, "{c:?}");
 }
 
 /// A one-frame REJECT inside a gesture leaves its confirmation standing under `formed` (T_gap);

@@ -22,9 +22,12 @@
 //!   dropped before calibration (Wilson editing), so mislabelled or transitional frames neither
 //!   vote nor widen a gate.
 
-use crate::features::{hand_feature, is_pair_shape_dim, is_shape_dim, pair_feature, HAND_DIM, PAIR_DIM};
+use crate::features::{
+    centred, hand_feature, is_pair_shape_dim, is_shape_dim, pair_feature, palm_size, wrist_px, HAND_DIM,
+    PAIR_DIM,
+};
 use crate::knn::{Neighbours, Table, K_MAX};
-use crate::landmarks::Observation;
+use crate::landmarks::{Hand, Observation};
 use crate::refset::CalibrateBy;
 use diversign_core::stats::quantile_f32 as quantile;
 
@@ -165,8 +168,30 @@ pub struct Classifier {
     pub gates: Vec<Gate>,
     /// k.
     pub k: usize,
+    /// Per class: for a two-hand class composed of one-hand classes, their indices.
+    pub parts: Vec<Option<[u16; 2]>>,
     single: Table,
     pair: Table,
+}
+
+/// Two hands can be one diver's pair when their wrists are at least this many palm sizes apart
+/// (closer, the two detections are one hand found twice: 0.16–0.24 on the recorded doubles)…
+pub const PAIR_MIN_OFFSET: f32 = 1.0;
+/// …and at most this many (two arms' reach at the hands' scale; the recorded pairs: 3.1–4.8).
+pub const PAIR_MAX_OFFSET: f32 = 10.0;
+/// The larger palm at most this many times the smaller (perspective of one diver's two hands;
+/// the recorded pairs: up to 2.04; a buddy farther away looks smaller).
+pub const PAIR_MAX_SCALE: f32 = 3.0;
+
+/// Whether two hands are placed as one diver's pair (see [`PAIR_MIN_OFFSET`]).
+pub fn plausible_pair(a: &Hand, b: &Hand, width: u32, height: u32) -> bool {
+    let (pa, pb) = (palm_size(&centred(a, width, height)), palm_size(&centred(b, width, height)));
+    if !(pa > 1e-3 && pb > 1e-3 && pa.is_finite() && pb.is_finite()) {
+        return false;
+    }
+    let (wa, wb) = (wrist_px(a, width, height), wrist_px(b, width, height));
+    let offset = ((wa[0] - wb[0]).powi(2) + (wa[1] - wb[1]).powi(2)).sqrt() / ((pa + pb) / 2.0);
+    (PAIR_MIN_OFFSET..=PAIR_MAX_OFFSET).contains(&offset) && pa.max(pb) / pa.min(pb) <= PAIR_MAX_SCALE
 }
 
 /// Shape and pose distances between `q` and row `row` of `t` (`pair`: a two-hand table).
@@ -503,14 +528,26 @@ impl Classifier {
         k: usize,
         tables: Tables,
     ) -> Self {
+        let parts = vec![None; classes.len()];
         Classifier {
             classes,
             class_hands,
             gates,
             k: k.clamp(1, K_MAX),
+            parts,
             single: tables.single,
             pair: tables.pair,
         }
+    }
+
+    /// The same classifier recognising two-hand class `c` also as its two parts `parts[c]`
+    /// accepted one on each hand (entries past the class count are ignored).
+    pub fn with_parts(mut self, parts: &[Option<[u16; 2]>]) -> Self {
+        let n = self.classes.len() as u16;
+        for (dst, src) in self.parts.iter_mut().zip(parts) {
+            *dst = src.filter(|p| p.iter().all(|&i| i < n));
+        }
+        self
     }
 
     /// Number of single-hand and two-hand references.
@@ -559,9 +596,12 @@ impl Classifier {
     /// Classifies a frame.
     ///
     /// With two or more hands and two-hand references, the two largest hands are first tried as a
-    /// two-hand gesture; if that is not accepted, each of the two largest hands is classified alone
-    /// and the accepted one with the smallest `gate_ratio` wins. Nothing accepted: `REJECT`
-    /// (with the best candidate's decision); no hand: `NONE`.
+    /// two-hand gesture; if that is not accepted, each of the two largest hands is classified
+    /// alone. When both are accepted as the two parts of a two-hand class and are placed as one
+    /// diver's pair ([`plausible_pair`]), the frame is that class (its decision: the worse hand's
+    /// distance and gate ratio, the smaller margin). Otherwise the accepted hand with the smallest
+    /// `gate_ratio` wins. Nothing accepted: `REJECT` (with the best candidate's decision); no
+    /// hand: `NONE`.
     pub fn classify(&self, obs: &Observation) -> Prediction {
         let mut scratch = Vec::new();
         let mut counts = Vec::new();
@@ -596,9 +636,13 @@ impl Classifier {
             }
         }
         let mut best: Option<(Decision, usize)> = None;
+        let mut accepted: Vec<(Decision, usize)> = Vec::with_capacity(2);
         for &i in &order {
             let Ok(f) = hand_feature(&obs.hands[i], w, h) else { continue };
             if let Some(d) = self.decide(false, &f, &mut scratch, &mut counts) {
+                if d.accepted {
+                    accepted.push((d, i));
+                }
                 let better = match &best {
                     None => true,
                     Some((b, _)) => {
@@ -608,6 +652,28 @@ impl Classifier {
                 };
                 if better {
                     best = Some((d, i));
+                }
+            }
+        }
+        if let [(a, i), (b, j)] = accepted.as_slice() {
+            let composed = self.parts.iter().position(|p| {
+                p.is_some_and(|[x, y]| (x, y) == (a.class, b.class) || (y, x) == (a.class, b.class))
+            });
+            if let Some(c) = composed {
+                if plausible_pair(&obs.hands[*i], &obs.hands[*j], w, h) {
+                    let d = Decision {
+                        class: c as u16,
+                        distance: a.distance.max(b.distance),
+                        margin: a.margin.min(b.margin),
+                        accepted: true,
+                        gate_ratio: a.gate_ratio.max(b.gate_ratio),
+                    };
+                    return Prediction {
+                        outcome: Outcome::Class(d.class),
+                        decision: Some(d),
+                        hands: [Some(order[0]), Some(order[1])],
+                        bbox: Some(union(&order)),
+                    };
                 }
             }
         }

@@ -99,6 +99,9 @@ pub struct ClassSpec {
     pub hands: u8,
     /// Augmentation ranges and mirror partner.
     pub augment: ClassAugment,
+    /// For a two-hand gesture, the one-hand gesture each hand shows (the vocabulary's `pair`);
+    /// empty otherwise.
+    pub parts: Vec<String>,
 }
 
 impl ClassSpec {
@@ -109,6 +112,7 @@ impl ClassSpec {
         Some(ClassSpec {
             hands: g.hands,
             augment: ClassAugment { roll, pitch, yaw, mirror: g.mirror.clone() },
+            parts: g.parts.clone(),
         })
     }
 }
@@ -132,6 +136,8 @@ pub struct ClassInfo {
     pub rows: usize,
     /// Augmentation ranges and mirror partner.
     pub augment: ClassAugment,
+    /// For a two-hand class, the one-hand class each hand shows (empty: not composed).
+    pub parts: Vec<String>,
 }
 
 /// A reference set: recorded rows, the variants kept of each, and their calibration.
@@ -294,6 +300,7 @@ impl RefSet {
                     n: 0,
                     rows: 0,
                     augment: spec.augment,
+                    parts: spec.parts,
                 });
                 Ok((classes.len() - 1) as u16)
             };
@@ -423,7 +430,8 @@ impl RefSet {
             classes.iter().map(|c| c.gate).collect(),
             k,
             tables,
-        );
+        )
+        .with_parts(&part_indices(&classes));
         Ok(RefSet { classes, samples, variants, calibration, augmentation, k, medians, classifier })
     }
 
@@ -454,7 +462,7 @@ impl RefSet {
         spec_of: &'a dyn Fn(&str) -> Option<ClassSpec>,
     ) -> impl Fn(&str) -> Option<ClassSpec> + 'a {
         move |n: &str| match self.classes.iter().find(|c| c.name == n) {
-            Some(c) => Some(ClassSpec { hands: c.hands, augment: c.augment.clone() }),
+            Some(c) => Some(ClassSpec { hands: c.hands, augment: c.augment.clone(), parts: c.parts.clone() }),
             None => spec_of(n),
         }
     }
@@ -509,6 +517,11 @@ impl RefSet {
             a.condense
         );
         for c in &self.classes {
+            let pair = match c.parts.as_slice() {
+                [] => String::new(),
+                [a, b] if a == b => format!(" pair={a}"),
+                parts => format!(" pair={}", parts.join("+")),
+            };
             let unit = match (c.unit, c.borrowed) {
                 (Some(u), true) => format!(" unit={}+borrowed", u.as_str()),
                 (Some(u), false) => format!(" unit={}", u.as_str()),
@@ -516,7 +529,7 @@ impl RefSet {
             };
             let _ = writeln!(
                 t,
-                "# class {} hands={} n={} rows={} gate-shape={} gate-pose={}{unit} roll={} pitch={} yaw={} mirror={}",
+                "# class {} hands={} n={} rows={} gate-shape={} gate-pose={}{unit} roll={} pitch={} yaw={} mirror={}{pair}",
                 c.name,
                 c.hands,
                 c.n,
@@ -596,7 +609,8 @@ impl RefSet {
             classes.iter().map(|c| c.gate).collect(),
             header.k,
             tables,
-        );
+        )
+        .with_parts(&part_indices(&classes));
         let medians = vec![None; classes.len()];
         Ok(RefSet {
             classes,
@@ -613,6 +627,19 @@ impl RefSet {
             classifier,
         })
     }
+}
+
+/// Per class, the indices of the one-hand classes its two hands show, when it is a two-hand class
+/// whose parts are both one-hand classes of the set.
+fn part_indices(classes: &[ClassInfo]) -> Vec<Option<[u16; 2]>> {
+    let one_hand = |n: &str| classes.iter().position(|c| c.name == n && c.hands == 1).map(|i| i as u16);
+    classes
+        .iter()
+        .map(|c| match c.parts.as_slice() {
+            [a, b] if c.hands == 2 => Some([one_hand(a)?, one_hand(b)?]),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Rows, their variants masks and the class counts: every kept variant of every row into the
@@ -707,6 +734,7 @@ fn parse_class(
         n: 0,
         rows: 0,
         augment: ClassAugment::default(),
+        parts: Vec::new(),
     };
     let gate = |v: &str| v.parse::<f32>().ok().filter(|g| g.is_finite() && *g >= 0.0);
     let angle = |v: &str| v.parse::<f32>().ok().filter(|a| a.is_finite() && (0.0..=180.0).contains(a));
@@ -734,6 +762,14 @@ fn parse_class(
             }
             Some(("yaw", v)) => info.augment.yaw = angle(v).ok_or_else(|| err(format!("bad yaw {v:?}")))?,
             Some(("mirror", v)) => info.augment.mirror = (v != "-").then(|| v.to_string()),
+            Some(("pair", v)) => {
+                let names: Vec<String> = v.split('+').map(str::to_string).collect();
+                info.parts = match names.as_slice() {
+                    [one] if !one.is_empty() => vec![one.clone(), one.clone()],
+                    [a, b] if !a.is_empty() && !b.is_empty() => names,
+                    _ => return Err(err(format!("bad pair {v:?} (one class, or two joined by +)"))),
+                };
+            }
             _ => return Err(err(format!("bad class field {f:?}"))),
         }
     }
@@ -867,7 +903,7 @@ impl Header {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{read_samples, Outcome};
+    use crate::{read_samples, Observation, Outcome};
 
     fn sparrow() -> Vec<Sample> {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/landmarks/sparrow/landmarks.csv");
@@ -875,7 +911,59 @@ mod tests {
     }
 
     fn spec(_: &str) -> Option<ClassSpec> {
-        Some(ClassSpec { hands: 1, augment: ClassAugment { mirror: None, ..ClassAugment::default() } })
+        Some(ClassSpec {
+            hands: 1,
+            augment: ClassAugment { mirror: None, ..ClassAugment::default() },
+            parts: Vec::new(),
+        })
+    }
+
+    /// A two-hand gesture with parts is also recognised as its two parts, one on each hand, placed
+    /// as one diver's pair; the parts survive a save and load.
+    #[test]
+    fn a_pair_is_recognised_from_its_parts_placed_as_a_pair() {
+        let vocab = diversign_core::Vocabulary::default_set();
+        // Real thumbs up (Surfacing), thumbs down (Diving) and open palm (Hold) photos, one hand
+        // each. The class's own two-hand references are two open palms, so that its two-hand
+        // table never accepts two thumbs: every SurfacingTop below comes from the parts.
+        let rows: Vec<Sample> = sparrow()
+            .into_iter()
+            .filter(|s| matches!(s.label.as_deref(), Some("Surfacing" | "Diving" | "Hold")))
+            .collect();
+        let palms: Vec<&Sample> = rows.iter().filter(|s| s.label.as_deref() == Some("Hold")).collect();
+        let up = rows.iter().find(|s| s.label.as_deref() == Some("Surfacing")).unwrap().clone();
+        let down = rows.iter().find(|s| s.label.as_deref() == Some("Diving")).unwrap().clone();
+        // Two hands side by side, `k` palm sizes apart (the palm of these photos is ~0.1 wide).
+        let beside = |s: &Sample, dx: f32, scale: f32| {
+            let mut o = s.obs.clone();
+            let mut b = o.hands[0].clone();
+            let w = b.points[0];
+            for p in &mut b.points {
+                *p = [w[0] + (p[0] - w[0]) * scale + dx, w[1] + (p[1] - w[1]) * scale, p[2] * scale];
+            }
+            o.hands.push(b);
+            o
+        };
+        let mut pairs: Vec<Sample> = (0..4)
+            .map(|i| Sample {
+                label: Some("SurfacingTop".into()),
+                group: format!("pair/{i}"),
+                obs: beside(palms[10 + i], 0.3, 1.0),
+                ..up.clone()
+            })
+            .collect();
+        pairs.extend(rows);
+        let spec = |n: &str| ClassSpec::of(&vocab, n);
+        let r = RefSet::build(pairs, &spec, Calibration::default(), Augmentation::default()).unwrap();
+        let top = r.class_index("SurfacingTop").unwrap() as u16;
+        assert_eq!(r.classes[top as usize].parts, ["Surfacing", "Surfacing"]);
+        let classify = |r: &RefSet, o: &Observation| r.classifier().classify(o).outcome;
+        for r in [r.clone(), RefSet::parse(&r.to_text(), "mem").unwrap()] {
+            assert_eq!(classify(&r, &beside(&up, 0.35, 1.0)), Outcome::Class(top), "two thumbs up");
+            assert_ne!(classify(&r, &beside(&down, 0.35, 1.0)), Outcome::Class(top), "two thumbs down");
+            assert_ne!(classify(&r, &beside(&up, 0.02, 1.0)), Outcome::Class(top), "one hand found twice");
+            assert_ne!(classify(&r, &beside(&up, 0.5, 0.25)), Outcome::Class(top), "a far smaller hand");
+        }
     }
 
     #[test]
@@ -926,7 +1014,11 @@ mod tests {
                 }
                 .to_string(),
             );
-            Some(ClassSpec { hands: 1, augment: ClassAugment { mirror, ..ClassAugment::default() } })
+            Some(ClassSpec {
+                hands: 1,
+                augment: ClassAugment { mirror, ..ClassAugment::default() },
+                parts: Vec::new(),
+            })
         };
         let r = RefSet::build(left, &spec, Calibration::default(), Augmentation::default()).unwrap();
         let names: Vec<&str> = r.classes.iter().map(|c| c.name.as_str()).collect();

@@ -47,7 +47,11 @@ fn reference_set_parser_never_panics() {
         .take(40)
         .collect();
     let spec = |_: &str| {
-        Some(ClassSpec { hands: 1, augment: ClassAugment { mirror: None, ..ClassAugment::default() } })
+        Some(ClassSpec {
+            hands: 1,
+            augment: ClassAugment { mirror: None, ..ClassAugment::default() },
+            parts: Vec::new(),
+        })
     };
     let aug = Augmentation { copies: 1, ..Augmentation::default() };
     let set = RefSet::build(rows, &spec, Calibration::default(), aug).unwrap();
