@@ -936,7 +936,7 @@ mod tests {
         // Two hands side by side, `k` palm sizes apart (the palm of these photos is ~0.1 wide).
         let beside = |s: &Sample, dx: f32, scale: f32| {
             let mut o = s.obs.clone();
-            let mut b = o.hands[0].clone();
+            let mut b = o.hands[0];
             let w = b.points[0];
             for p in &mut b.points {
                 *p = [w[0] + (p[0] - w[0]) * scale + dx, w[1] + (p[1] - w[1]) * scale, p[2] * scale];
