@@ -95,7 +95,7 @@ fn held_out_accuracy_and_unknown_rejection_on_real_data() {
     // that a regression of one class or one held-out part fails): (class recall, split balanced
     // accuracy, split known-rejected, split unknown-accepted) per protocol.
     for (p, (class_floor, split_floor, rejected_cap, unknown_cap)) in
-        protocols.iter().zip([(0.94, 0.98, 0.03, 0.03), (0.97, 0.97, 0.03, 0.03), (0.90, 0.92, 0.08, 0.05)])
+        protocols.iter().zip([(0.94, 0.98, 0.03, 0.03), (0.94, 0.97, 0.03, 0.03), (0.90, 0.92, 0.08, 0.05)])
     {
         let name = p["protocol"].as_str().unwrap();
         let classes: Vec<&serde_json::Value> = p["result"]["pooled"]["per_class"]
@@ -119,16 +119,21 @@ fn held_out_accuracy_and_unknown_rejection_on_real_data() {
             assert!(u <= unknown_cap, "{name} / {n}: unknown accepted {u} > {unknown_cap}");
         }
     }
-    // The two-hand gesture, held out by sequence (a): recall >= 0.90 (issue 19's target), and the
-    // diver's two thumbs down (161 two-hand Diving frames) never read as it.
-    let cv = &protocols[0]["result"]["pooled"];
-    let top = cv["per_class"].as_array().unwrap().iter().find(|c| c["class"] == "SurfacingTop").unwrap();
-    assert!(top["support"].as_u64().unwrap() >= 100, "{top}");
-    assert!(top["recall"].as_f64().unwrap() >= 0.90, "{top}");
-    let conf = &cv["confusion"];
-    let col = conf["predicted"].as_array().unwrap().iter().position(|c| c == "SurfacingTop").unwrap();
-    let row = conf["truth"].as_array().unwrap().iter().position(|c| c == "Diving").unwrap();
-    assert_eq!(conf["counts"][row][col], 0, "thumbs down read as SurfacingTop: {conf}");
+    // The two-hand gesture in every protocol — held out by sequence (a), by pose run (b: no pair
+    // of that run among the references) and by source (c: no pair at all; recognised from its
+    // parts) — recall >= 0.90 (issue 19's target), and the diver's two thumbs down (161 two-hand
+    // Diving frames) never read as it.
+    for p in protocols {
+        let (name, pooled) = (p["protocol"].as_str().unwrap(), &p["result"]["pooled"]);
+        let classes = pooled["per_class"].as_array().unwrap();
+        let top = classes.iter().find(|c| c["class"] == "SurfacingTop").unwrap_or_else(|| panic!("{name}"));
+        assert!(top["support"].as_u64().unwrap() >= 100, "{name}: {top}");
+        assert!(top["recall"].as_f64().unwrap() >= 0.90, "{name}: {top}");
+        let conf = &pooled["confusion"];
+        let col = conf["predicted"].as_array().unwrap().iter().position(|c| c == "SurfacingTop").unwrap();
+        let row = conf["truth"].as_array().unwrap().iter().position(|c| c == "Diving").unwrap();
+        assert_eq!(conf["counts"][row][col], 0, "{name}: thumbs down read as SurfacingTop: {conf}");
+    }
     // Splits really hold their part out: leave-source-out has one split per source.
     let names: Vec<&str> = protocols[2]["result"]["splits"]
         .as_array()

@@ -74,12 +74,20 @@ fn fnv1a(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
 
-/// The gestures a set built from `train` can recognise (mirror partners included).
+/// The gestures a set built from `train` can recognise: mirror partners included, and two-hand
+/// gestures whose parts it has (recognised from the parts, [`build`]).
 fn trained_gestures(train: &[Sample], vocab: &Vocabulary) -> Vec<String> {
     let mut has: Vec<String> = train.iter().filter_map(|s| s.label.clone()).collect();
     let partners: Vec<String> =
         has.iter().filter_map(|l| vocab.id(l).and_then(|id| vocab.get(id).mirror.clone())).collect();
     has.extend(partners);
+    let composed: Vec<String> = vocab
+        .gestures()
+        .iter()
+        .filter(|g| g.hands == 2 && !g.parts.is_empty() && g.parts.iter().all(|p| has.contains(p)))
+        .map(|g| g.name.clone())
+        .collect();
+    has.extend(composed);
     has.sort();
     has.dedup();
     has
@@ -205,10 +213,15 @@ pub fn balanced_accuracy(scores: &Scores, vocab: &Vocabulary) -> Option<f64> {
     (!r.is_empty()).then(|| r.iter().sum::<f64>() / r.len() as f64)
 }
 
-/// Builds one reference set for a split.
+/// Builds one reference set for a split; a two-hand gesture of the vocabulary the split has no
+/// recorded pair of is recognised from its parts ([`RefSet::compose`]), so that every protocol
+/// judges it.
 pub fn build(train: &[Sample], setup: &Setup) -> Result<RefSet, RecognizeError> {
     let spec = |n: &str| ClassSpec::of(setup.vocab, n);
     let mut r = RefSet::build(train.to_vec(), &spec, setup.calibration, setup.augmentation)?;
+    for g in setup.vocab.gestures().iter().filter(|g| g.hands == 2) {
+        r.compose(&g.name, &g.parts);
+    }
     if setup.gate_scale != 1.0 {
         r.scale_gates(setup.gate_scale);
     }

@@ -467,6 +467,36 @@ impl RefSet {
         }
     }
 
+    /// Adds two-hand class `name`, recognised only from `parts` (one-hand classes of the set, one
+    /// on each hand, placed as a pair), when the set lacks it: an evaluation that holds out every
+    /// recorded pair still judges the gesture. Returns whether it was added.
+    pub fn compose(&mut self, name: &str, parts: &[String]) -> bool {
+        let one_hand = |n: &str| self.classes.iter().any(|c| c.name == n && c.hands == 1);
+        if self.class_index(name).is_some() || parts.len() != 2 || !parts.iter().all(|p| one_hand(p)) {
+            return false;
+        }
+        self.classes.push(ClassInfo {
+            name: name.to_string(),
+            hands: 2,
+            gate: Gate { shape: 0.0, pose: 0.0 },
+            unit: None,
+            borrowed: false,
+            n: 0,
+            rows: 0,
+            augment: ClassAugment { mirror: None, ..ClassAugment::default() },
+            parts: parts.to_vec(),
+        });
+        self.medians.push(None);
+        let c = &mut self.classifier;
+        c.classes.push(name.to_string());
+        c.class_hands.push(2);
+        c.gates.push(Gate { shape: 0.0, pose: 0.0 });
+        c.parts.push(None);
+        let parts = part_indices(&self.classes);
+        self.classifier = self.classifier.clone().with_parts(&parts);
+        true
+    }
+
     /// The same rows plus `more`, rebuilt and recalibrated; `spec_of` describes new classes.
     pub fn with_added(
         &self,
@@ -701,10 +731,24 @@ fn check_counts(
         }
         let t = if d.hands == 2 { &tables.pair } else { &tables.single };
         let rows = (0..t.len()).filter(|&i| t.class(i) as usize == c).count();
-        if rows == 0 {
+        if rows == 0 && d.parts.is_empty() {
             return Err(RecognizeError::line(file, *line, format!("class {} is empty (no rows)", d.name)));
         }
         classes[c].rows = rows;
+    }
+    // A class recognised only from its parts needs them.
+    let parts = part_indices(classes);
+    for (((d, line), p), c) in header.classes.iter().zip(parts).zip(classes.iter()) {
+        if c.rows == 0 && p.is_none() {
+            return Err(RecognizeError::line(
+                file,
+                *line,
+                format!(
+                    "class {} has no rows and its pair parts are not one-hand classes of the set",
+                    d.name
+                ),
+            ));
+        }
     }
     Ok(())
 }
@@ -952,8 +996,23 @@ mod tests {
                 ..up.clone()
             })
             .collect();
-        pairs.extend(rows);
+        pairs.extend(rows.iter().cloned());
         let spec = |n: &str| ClassSpec::of(&vocab, n);
+        // Without any two-hand reference, the class is composed from its parts; it loads again.
+        let mut only = RefSet::build(rows, &spec, Calibration::default(), Augmentation::default()).unwrap();
+        let two = vec!["Surfacing".to_string(); 2];
+        assert!(only.compose("SurfacingTop", &two));
+        assert!(!only.compose("SurfacingTop", &two), "once");
+        assert!(!only.compose("Other", &["Surfacing".into(), "Nope".into()]), "parts must be classes");
+        let c = only.class_index("SurfacingTop").unwrap() as u16;
+        let loaded = RefSet::parse(&only.to_text(), "mem").unwrap();
+        for r in [&only, &loaded] {
+            assert_eq!(r.classifier().classify(&beside(&up, 0.35, 1.0)).outcome, Outcome::Class(c));
+            assert_ne!(r.classifier().classify(&beside(&down, 0.35, 1.0)).outcome, Outcome::Class(c));
+        }
+        let text = only.to_text().replace(" pair=Surfacing", "");
+        let e = RefSet::parse(&text, "mem.csv").unwrap_err().to_string();
+        assert!(e.contains("mem.csv:") && e.contains("class SurfacingTop is empty"), "{e}");
         let r = RefSet::build(pairs, &spec, Calibration::default(), Augmentation::default()).unwrap();
         let top = r.class_index("SurfacingTop").unwrap() as u16;
         assert_eq!(r.classes[top as usize].parts, ["Surfacing", "Surfacing"]);
