@@ -175,8 +175,9 @@ pub struct Classifier {
 }
 
 /// Two hands can be one diver's pair when their wrists are at least this many palm sizes apart
-/// (closer, the two detections are one hand found twice: 0.16–0.24 on the recorded doubles)…
-pub const PAIR_MIN_OFFSET: f32 = 1.0;
+/// (closer, one of the detections is spurious: a hand found twice, 0.16–0.29 on the recorded
+/// scuba doubles, or a second box on part of one hand, 1.15–1.32 in the Pixabay clip)…
+pub const PAIR_MIN_OFFSET: f32 = 2.0;
 /// …and at most this many (two arms' reach at the hands' scale; the recorded pairs: 3.1–4.8).
 pub const PAIR_MAX_OFFSET: f32 = 10.0;
 /// The larger palm at most this many times the smaller (perspective of one diver's two hands;

@@ -977,7 +977,8 @@ mod tests {
         let palms: Vec<&Sample> = rows.iter().filter(|s| s.label.as_deref() == Some("Hold")).collect();
         let up = rows.iter().find(|s| s.label.as_deref() == Some("Surfacing")).unwrap().clone();
         let down = rows.iter().find(|s| s.label.as_deref() == Some("Diving")).unwrap().clone();
-        // Two hands side by side, `k` palm sizes apart (the palm of these photos is ~0.1 wide).
+        // A second hand `dx` to the right (these photos' palm size is ~0.23–0.26 of the width, so
+        // 0.8 is ~3.3 palm sizes: one diver's two hands; 0.02 and 0.3 are spurious second boxes).
         let beside = |s: &Sample, dx: f32, scale: f32| {
             let mut o = s.obs.clone();
             let mut b = o.hands[0];
@@ -1007,8 +1008,8 @@ mod tests {
         let c = only.class_index("SurfacingTop").unwrap() as u16;
         let loaded = RefSet::parse(&only.to_text(), "mem").unwrap();
         for r in [&only, &loaded] {
-            assert_eq!(r.classifier().classify(&beside(&up, 0.35, 1.0)).outcome, Outcome::Class(c));
-            assert_ne!(r.classifier().classify(&beside(&down, 0.35, 1.0)).outcome, Outcome::Class(c));
+            assert_eq!(r.classifier().classify(&beside(&up, 0.8, 1.0)).outcome, Outcome::Class(c));
+            assert_ne!(r.classifier().classify(&beside(&down, 0.8, 1.0)).outcome, Outcome::Class(c));
         }
         let text = only.to_text().replace(" pair=Surfacing", "");
         let e = RefSet::parse(&text, "mem.csv").unwrap_err().to_string();
@@ -1018,10 +1019,11 @@ mod tests {
         assert_eq!(r.classes[top as usize].parts, ["Surfacing", "Surfacing"]);
         let classify = |r: &RefSet, o: &Observation| r.classifier().classify(o).outcome;
         for r in [r.clone(), RefSet::parse(&r.to_text(), "mem").unwrap()] {
-            assert_eq!(classify(&r, &beside(&up, 0.35, 1.0)), Outcome::Class(top), "two thumbs up");
-            assert_ne!(classify(&r, &beside(&down, 0.35, 1.0)), Outcome::Class(top), "two thumbs down");
+            assert_eq!(classify(&r, &beside(&up, 0.8, 1.0)), Outcome::Class(top), "two thumbs up");
+            assert_ne!(classify(&r, &beside(&down, 0.8, 1.0)), Outcome::Class(top), "two thumbs down");
             assert_ne!(classify(&r, &beside(&up, 0.02, 1.0)), Outcome::Class(top), "one hand found twice");
-            assert_ne!(classify(&r, &beside(&up, 0.5, 0.25)), Outcome::Class(top), "a far smaller hand");
+            assert_ne!(classify(&r, &beside(&up, 0.3, 1.0)), Outcome::Class(top), "a box on part of it");
+            assert_ne!(classify(&r, &beside(&up, 0.8, 0.25)), Outcome::Class(top), "a far smaller hand");
         }
     }
 
