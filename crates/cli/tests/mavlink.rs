@@ -71,6 +71,10 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
         "--pace",
         "--vocabulary",
         &vocab,
+        // The timeline below (when SURFACE is asked, refused, asked again) is laid out under the
+        // paper's logic; what the MAVLink side does does not depend on the condition.
+        "--condition",
+        "full",
         "--vehicle",
         &format!("mavlink:udpout:127.0.0.1:{port}"),
         "--serve",
