@@ -80,7 +80,7 @@ pub fn start(
     if !(a.linger.is_finite() && (0.0..=86_400.0).contains(&a.linger)) {
         anyhow::bail!("--linger {}: expected seconds in [0, 86400]", diversign_core::fmt_num(a.linger));
     }
-    let addr = diversign_console::http::resolve(addr)?;
+    let addr = diversign_console::http::resolve(addr).context("--serve")?;
     let vocab = p.vocabulary();
     // The windows in effect under the run's condition (`formed` raises the confirmations).
     let s = p.settings().effective(vocab, p.config().condition);
@@ -239,7 +239,7 @@ pub struct ServeDirArgs {
 
 /// Runs `diversign serve DIR` until interrupted.
 pub fn serve_dir(a: ServeDirArgs) -> Result<()> {
-    let addr = diversign_console::http::resolve(&a.addr)?;
+    let addr = diversign_console::http::resolve(&a.addr).context("--addr")?;
     if !addr.ip().is_loopback() && !a.public {
         anyhow::bail!(
             "--addr {addr}: serving recordings beyond this machine lets anyone who can reach it read them; add --public to do so"

@@ -334,9 +334,10 @@ pub struct EvaluateArgs {
     #[arg(long)]
     pub ignore: Vec<String>,
     /// Gate quantiles to report the trade-off at (comma-separated).
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 0.8, 0.9, 0.95, 0.99, 1.0])]
+    #[arg(long, value_delimiter = ',', default_value = "0.5,0.8,0.9,0.95,0.99,1")]
     pub quantiles: Vec<f64>,
-    /// Samples per class for the sample-efficiency curve (comma-separated; empty to skip).
+    /// Samples per class for the sample-efficiency curve (comma-separated, e.g. `10,25,50`;
+    /// without the flag, no curve).
     #[arg(long, value_delimiter = ',')]
     pub sample_efficiency: Vec<usize>,
     /// Random draws per sample-efficiency point (1 ..= 1000).
@@ -868,6 +869,20 @@ fn sample_efficiency(
     curve.into()
 }
 
+/// The rows of `more` that `set` (read from `path`) does not already record; a warning names the
+/// rest, and nothing new at all is an error (a set added to itself would double every row).
+fn new_rows(set: &RefSet, more: Vec<Sample>, path: &Path) -> Result<Vec<Sample>> {
+    let offered = more.len();
+    let (rows, dropped) = set.unrecorded(more);
+    if rows.is_empty() && offered > 0 {
+        bail!("every one of the {offered} rows is already in {}: nothing to add", path.display());
+    }
+    if dropped > 0 {
+        eprintln!("warning: left out {dropped} of {offered} rows already in {}", path.display());
+    }
+    Ok(rows)
+}
+
 /// Runs a `diversign refset` subcommand.
 pub fn run(cmd: RefsetCmd) -> Result<()> {
     match cmd {
@@ -886,6 +901,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
             let vocab = vocab_with_mirrors(&a.select)?;
             let r = load_refset(Some(&a.refset), &vocab)?;
             let rows = read_references(&a.from, &a.select, &vocab, a.label.as_deref())?;
+            let rows = new_rows(&r, rows, &a.refset)?;
             let n = rows.len();
             let spec = |n: &str| ClassSpec::of(&vocab, n);
             let r = r.with_added(rows, &spec)?;
@@ -932,6 +948,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
                 }
                 rows.extend(s.samples);
             }
+            let rows = new_rows(&first, rows, &a.refsets[0])?;
             let vocab = Vocabulary::default_set();
             let spec = |n: &str| ClassSpec::of(&vocab, n);
             let r = first.with_added(rows, &spec)?;

@@ -59,6 +59,19 @@ pub fn build(a: SessionsArgs) -> Result<()> {
     );
     for (i, s) in a.sessions.iter().enumerate() {
         anyhow::ensure!(!s.trim().is_empty(), "--sessions: session {} has an empty name", i + 1);
+        // The name goes into trials.csv, which has no quoting and trims its fields.
+        if let Some(c) = s.chars().find(|c| matches!(c, '"' | '\n' | '\r')) {
+            anyhow::bail!(
+                "--sessions: {} contains {}, which trials.csv cannot hold: choose another name",
+                crate::files::shorten(s),
+                if c == '"' { "a quote" } else { "a line break" }
+            );
+        }
+        anyhow::ensure!(
+            s.trim() == s,
+            "--sessions: {} starts or ends with a space, which trials.csv would lose: choose another name",
+            crate::files::shorten(s)
+        );
         anyhow::ensure!(
             !a.sessions[..i].contains(s),
             "--sessions: {} is given twice (each session needs its own name)",

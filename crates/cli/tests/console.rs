@@ -303,8 +303,8 @@ fn tokens_addresses_and_ports_are_checked() {
     let pl = playlist();
     let base = ["run", "--source", pl.as_str(), "--max-frames", "2", "--serve"];
     let with = |extra: &[&str]| -> Vec<String> { base.iter().chain(extra).map(|s| s.to_string()).collect() };
-    fail(&strs(&with(&["127.0.0.1:99999"])), "--serve 127.0.0.1:99999: the port must be a number");
-    fail(&strs(&with(&["not an address"])), "--serve not an address");
+    fail(&strs(&with(&["127.0.0.1:99999"])), "--serve: 127.0.0.1:99999: the port must be a number");
+    fail(&strs(&with(&["not an address"])), "--serve: not an address: expected HOST:PORT");
     fail(&strs(&with(&["0.0.0.0:0"])), "serving beyond this machine needs --token");
     fail(&strs(&with(&["127.0.0.1:0", "--token", "short"])), "--token: 5 characters");
     fail(&strs(&with(&["127.0.0.1:0", "--token", "with space"])), "--token: ' ' is not allowed");

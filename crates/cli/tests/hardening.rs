@@ -258,3 +258,73 @@ fn messages_name_the_real_problem() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.len() < 2000, "{} bytes of message", err.len());
 }
+
+/// Issue 20, items 9, 14 and 15: each message names the flag, file, line or field it is about,
+/// and says what is wrong in words (a number in range, not "not finite"; the line of a bad byte).
+#[test]
+fn bad_input_messages_name_what_they_are_about() {
+    let dir = tmp("messages");
+    let w = |name: &str, bytes: &[u8]| {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        p.display().to_string()
+    };
+    let log = data("sessions/example/recognitions.jsonl");
+    let out = dir.join("out").display().to_string();
+    // 15b: `serve --addr` errors name --addr (the live console's, --serve).
+    fail(&["serve", &data(""), "--addr", "nonsense"], "error: --addr: nonsense: expected HOST:PORT");
+    // 15d: a huge time is shown in exponent form, not as 300 digits.
+    let o = run(&["replay", "--log", &log, "--auth-window", "1e300", "--out", &out]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--auth-window: time 1e300 s is out of range"), "{err}");
+    assert!(err.len() < 200, "{err}");
+    // 15e: an empty vocabulary is the file's problem, not line 0's.
+    let empty = w("empty.csv", b"");
+    fail(
+        &["replay", "--log", &log, "--vocabulary", &empty, "--out", &out],
+        "empty.csv: no header line: expected `gesture,command,",
+    );
+    // 15f, 15c, 15g: a quoted header, a coordinate beyond f32, a byte that is not UTF-8.
+    let csv = std::fs::read_to_string(root().join("data/landmarks/sparrow/landmarks.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().take(3).collect();
+    let quoted: Vec<String> = lines[0].split(',').map(|c| format!("\"{c}\"")).collect();
+    let q = w("quoted.csv", format!("{}\n{}\n", quoted.join(","), lines[1]).as_bytes());
+    fail(&["refset", "build", "--from", &q, "--out", &out], "quoted.csv:1: the header's names are in quotes");
+    let x0 = lines[0].split(',').position(|c| c == "x0").unwrap();
+    let mut row: Vec<&str> = lines[2].split(',').collect();
+    row[x0] = "1e308";
+    let big = w("big.csv", format!("{}\n{}\n{}\n", lines[0], lines[1], row.join(",")).as_bytes());
+    fail(&["refset", "build", "--from", &big, "--out", &out], "big.csv:3: column x0: 1e308 is out of range");
+    let mut bad = format!("{}\n{}\n", lines[0], lines[1]).into_bytes();
+    bad.extend_from_slice(b"Hold,\xff");
+    bad.extend_from_slice(&lines[2].as_bytes()[4..]);
+    let bad = w("bad.csv", &bad);
+    fail(
+        &["refset", "build", "--from", &bad, "--out", &out],
+        "bad.csv:3: byte 0xff at column 6 is not UTF-8",
+    );
+    let mut jl = std::fs::read(&log).unwrap();
+    let third = jl.iter().enumerate().filter(|(_, b)| **b == b'\n').nth(1).unwrap().0 + 1;
+    jl.insert(third + 3, 0xfe);
+    let jl = w("bad.jsonl", &jl);
+    fail(&["replay", "--log", &jl, "--out", &out], "bad.jsonl:3: byte 0xfe at column 4 is not UTF-8");
+    // 9: a session name trials.csv could not give back is refused before anything is written.
+    let clips = data("landmarks/scuba/landmarks.csv");
+    for (name, needle) in
+        [(" a", "starts or ends with a space"), ("x\"y", "contains a quote"), ("x\ny", "a line break")]
+    {
+        let o = dir.join("sessions").display().to_string();
+        fail(
+            &["sessions", "build", "--clips", &clips, "--sessions", name, "--trials", "2", "--out", &o],
+            needle,
+        );
+        assert!(!dir.join("sessions").exists(), "{name:?}: nothing written");
+    }
+    // 9: a log session with a comma cannot be named in a trials file, and the message says so.
+    let comma = w("comma.jsonl", b"{\"t\":0,\"label\":\"Hold\",\"session\":\"diver,one\"}\n");
+    let trials = w("trials.csv", b"session,start,end,intent\n\"diver,one\",0,1,Diving\n");
+    fail(
+        &["replay", "--log", &comma, "--trials", &trials, "--out", &out],
+        "trials.csv:2: expected 4 fields, found 5 (fields are not quoted in a trials file",
+    );
+}

@@ -163,8 +163,21 @@ fn refset_edit_round_trip() {
     let other = dir.join("other.csv");
     ok(&["refset", "build", "--from", &data(SOURCES[0]), "--out", other.to_str().unwrap()]);
     let merged = dir.join("merged.csv");
-    let m = ok(&["refset", "merge", s, other.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
-    assert!(m.contains("| Hold | 1 | 156 |"), "{m}");
+    let o = run(&["refset", "merge", s, other.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = String::from_utf8_lossy(&o.stdout);
+    // The sparrow rows both sets hold are counted once (left out with a warning); the Tracking
+    // rows removed from one come back from the other.
+    assert!(m.contains("| Hold | 1 | 96 |") && m.contains("| Tracking | 1 | 132 |"), "{m}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("warning: left out 180 of 240 rows already in"), "{err}");
+    // A set merged with itself, or added to itself, would double every row: refused.
+    let again = dir.join("again.csv");
+    fail(
+        &["refset", "merge", s, s, "--out", again.to_str().unwrap()],
+        "every one of the 430 rows is already in",
+    );
+    fail(&["refset", "add", s, "--from", s, "--out", again.to_str().unwrap()], "is already in");
     let audit = ok(&["refset", "audit", merged.to_str().unwrap()]);
     assert!(audit.contains("Separability V_ij"));
     assert!(audit.contains("Least separable pairs"));

@@ -42,4 +42,40 @@ fn bundled_script_completes_every_task_in_the_right_direction() {
     let bad = out.join("bad.json");
     std::fs::write(&bad, r#"{"duration_s": 5, "diver": {"x": 3, "y": 0, "depth": 5}, "gestures": [{"at": 1, "gesture": "Wave", "for": 1}]}"#).unwrap();
     fail(&["sim", "--script", bad.to_str().unwrap(), "--out", out.to_str().unwrap()], "Wave");
+    // Values that would give silent garbage are refused by name (issue 20, item 14).
+    let demo: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&script).unwrap()).unwrap();
+    type Case<'a> = (&'a str, &'a [(&'a str, serde_json::Value)], &'a str);
+    let cases: [Case; 4] = [
+        (
+            "depth",
+            &[("/start_depth", serde_json::json!(1e308))],
+            "start_depth 1e308: expected metres in [0, 11000]",
+        ),
+        (
+            "reject2",
+            &[("/noise/reject", serde_json::json!(2))],
+            "noise.reject 2: expected a probability in [0, 1]",
+        ),
+        ("reject-1", &[("/noise/reject", serde_json::json!(-1))], "noise.reject -1: expected a probability"),
+        (
+            "sum",
+            &[("/noise/reject", serde_json::json!(0.5)), ("/noise/confuse", serde_json::json!(0.9))],
+            "reject + none + confuse = 1.450 is more than 1",
+        ),
+    ];
+    for (name, patches, needle) in cases {
+        let mut s = demo.clone();
+        if s.get("noise").is_none() {
+            s["noise"] = serde_json::json!({});
+        }
+        for (ptr, v) in patches {
+            let (parent, key) = ptr.rsplit_once('/').unwrap();
+            let target = if parent.is_empty() { &mut s } else { s.pointer_mut(parent).unwrap() };
+            target[key] = v.clone();
+        }
+        let p = out.join(format!("bad-{name}.json"));
+        std::fs::write(&p, s.to_string()).unwrap();
+        let o = out.join(format!("out-{name}"));
+        fail(&["sim", "--script", p.to_str().unwrap(), "--out", o.to_str().unwrap()], needle);
+    }
 }

@@ -21,7 +21,7 @@ pub mod offline;
 #[derive(Debug, thiserror::Error)]
 pub enum ConsoleError {
     /// The address could not be understood.
-    #[error("--serve {addr}: {why}")]
+    #[error("{addr}: {why}")]
     Address {
         /// What was given.
         addr: String,

@@ -10,10 +10,10 @@ pub struct Timestamp(pub i64);
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TimeError {
     /// The value was NaN or infinite.
-    #[error("time {0} is not a finite number")]
+    #[error("time {} is not a finite number", crate::fmt_num(*.0))]
     NotFinite(f64),
     /// The value does not fit in 64-bit microseconds.
-    #[error("time {0} s is out of range")]
+    #[error("time {} s is out of range (at most ±285 years)", crate::fmt_num(*.0))]
     OutOfRange(f64),
 }
 

@@ -76,6 +76,14 @@ pub enum VocabularyError {
         /// The I/O error (not a `source`: its text is already in the message).
         err: std::io::Error,
     },
+    /// The file as a whole is wrong (no line to name).
+    #[error("{file}: {msg}")]
+    Whole {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        msg: String,
+    },
     /// A line of the file is wrong.
     #[error("{file}:{line}: {msg}")]
     Line {
@@ -121,8 +129,12 @@ impl Vocabulary {
     /// Reads a vocabulary file.
     pub fn load(path: &Path) -> Result<Self, VocabularyError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| VocabularyError::Io { file: file.clone(), err: source })?;
+        let text = crate::text::read_utf8(path).map_err(|e| match e {
+            crate::text::TextError::Io(err) => VocabularyError::Io { file: file.clone(), err },
+            e => {
+                VocabularyError::Line { file: file.clone(), line: e.line().unwrap_or(0), msg: e.to_string() }
+            }
+        })?;
         Self::parse(&text, &file)
     }
 
@@ -256,7 +268,13 @@ impl Vocabulary {
             });
         }
         if columns.is_none() {
-            return Err(err(0, "empty vocabulary (no header)".into()));
+            return Err(VocabularyError::Whole {
+                file: file.to_string(),
+                msg: format!(
+                    "no header line: expected `{}` (the file is empty or only comments)",
+                    HEADER.join(",")
+                ),
+            });
         }
         for (line_no, m) in mirrors {
             if !gestures.iter().any(|g| g.name == m) {
@@ -274,14 +292,12 @@ impl Vocabulary {
                 ));
             }
         }
+        let whole = |msg: &str| VocabularyError::Whole { file: file.to_string(), msg: msg.to_string() };
         if !gestures.iter().any(|g| g.command == Command::Hold) {
-            return Err(err(
-                0,
-                "no gesture is bound to `hold`: the authorisation gesture is required".into(),
-            ));
+            return Err(whole("no gesture is bound to `hold`: the authorisation gesture is required"));
         }
         if gestures.len() > u16::MAX as usize {
-            return Err(err(0, "too many gestures".into()));
+            return Err(whole("too many gestures"));
         }
         Ok(Vocabulary { gestures })
     }

@@ -55,4 +55,12 @@ impl EvalError {
     pub(crate) fn io(file: &std::path::Path, source: std::io::Error) -> Self {
         EvalError::Io { file: file.display().to_string(), err: source }
     }
+
+    /// Reading `file` as text failed: an I/O error, or bytes that are not UTF-8 on a line.
+    pub(crate) fn text(file: &std::path::Path, e: diversign_core::text::TextError) -> Self {
+        match e {
+            diversign_core::text::TextError::Io(err) => EvalError::io(file, err),
+            e => EvalError::line(&file.display().to_string(), e.line().unwrap_or(0), e.to_string()),
+        }
+    }
 }

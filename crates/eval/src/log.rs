@@ -73,7 +73,7 @@ struct RawFrame<'a> {
 
 /// Reads a recognition log file.
 pub fn read_log(path: &Path, vocab: &Vocabulary, opts: LogOptions) -> Result<RecognitionLog, EvalError> {
-    let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+    let text = diversign_core::text::read_utf8(path).map_err(|e| EvalError::text(path, e))?;
     parse_log(&text, &path.display().to_string(), vocab, opts)
 }
 

@@ -27,7 +27,7 @@ pub struct Trial {
 
 /// Reads a trials CSV file.
 pub fn read_trials(path: &Path, vocab: &Vocabulary) -> Result<Vec<Trial>, EvalError> {
-    let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+    let text = diversign_core::text::read_utf8(path).map_err(|e| EvalError::text(path, e))?;
     parse_trials(&text, &path.display().to_string(), vocab)
 }
 
@@ -57,10 +57,15 @@ pub fn parse_trials(text: &str, file: &str, vocab: &Vocabulary) -> Result<Vec<Tr
         let line = i + 1;
         let f: Vec<&str> = raw.split(',').map(str::trim).collect();
         if f.len() != cols.len() {
+            let quoted = if raw.contains('"') {
+                " (fields are not quoted in a trials file: a session whose name holds a comma or a quote cannot be named here; rename the session in the log)"
+            } else {
+                ""
+            };
             return Err(EvalError::line(
                 file,
                 line,
-                format!("expected {} fields, found {}", cols.len(), f.len()),
+                format!("expected {} fields, found {}{quoted}", cols.len(), f.len()),
             ));
         }
         let time = |k: usize, name: &str| -> Result<Timestamp, EvalError> {

@@ -91,8 +91,7 @@ fn coord_names(suffix: &str) -> Vec<String> {
 /// Reads a landmark CSV or a hands JSONL file, chosen by extension (`.csv`, `.jsonl`/`.json`).
 pub fn read_samples(path: &Path) -> Result<Vec<Sample>, RecognizeError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| RecognizeError::Io { file: file.clone(), err: source })?;
+    let text = diversign_core::text::read_utf8(path).map_err(|e| RecognizeError::text(&file, e))?;
     let text = strip_bom(&text);
     match path.extension().and_then(|e| e.to_str()) {
         Some("csv") => parse_csv(text, &file),
@@ -106,7 +105,12 @@ fn parse_coord(v: &str, file: &str, line: usize, col: &str) -> Result<f32, Recog
         .parse()
         .map_err(|_| RecognizeError::line(file, line, format!("column {col}: {v:?} is not a number")))?;
     if !x.is_finite() {
-        return Err(RecognizeError::line(file, line, format!("column {col}: {v} is not finite")));
+        // A finite decimal beyond f32 (1e308) parses as infinity: say which it was.
+        let why = match v.trim().parse::<f64>() {
+            Ok(d) if d.is_finite() => "is out of range for a coordinate (|x| < 3.4e38)",
+            _ => "is not finite",
+        };
+        return Err(RecognizeError::line(file, line, format!("column {col}: {v} {why}")));
     }
     Ok(x)
 }
@@ -157,6 +161,13 @@ pub fn parse_csv(text: &str, file: &str) -> Result<Vec<Sample>, RecognizeError> 
         ));
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    if cols.iter().any(|c| c.len() >= 2 && c.starts_with('"') && c.ends_with('"')) {
+        return Err(RecognizeError::line(
+            file,
+            hl + 1,
+            "the header's names are in quotes; landmark CSVs are written without quoting (label,group,...,x0,y0,z0,...): save it without quotes",
+        ));
+    }
     if let Some((i, dup)) = cols.iter().enumerate().find(|(i, c)| !c.is_empty() && cols[..*i].contains(c)) {
         return Err(RecognizeError::line(
             file,

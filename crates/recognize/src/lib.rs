@@ -45,4 +45,12 @@ impl RecognizeError {
     pub(crate) fn line(file: &str, line: usize, msg: impl Into<String>) -> Self {
         RecognizeError::Line { file: file.to_string(), line, msg: msg.into() }
     }
+
+    /// Reading `file` as text failed: an I/O error, or bytes that are not UTF-8 on a line.
+    pub(crate) fn text(file: &str, e: diversign_core::text::TextError) -> Self {
+        match e {
+            diversign_core::text::TextError::Io(err) => RecognizeError::Io { file: file.to_string(), err },
+            e => RecognizeError::line(file, e.line().unwrap_or(0), e.to_string()),
+        }
+    }
 }

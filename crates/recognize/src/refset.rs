@@ -497,6 +497,31 @@ impl RefSet {
         true
     }
 
+    /// `more` without the rows this set already records (same label, group, session and
+    /// landmarks: adding a set to itself, or a file twice), and how many were left out.
+    pub fn unrecorded(&self, more: Vec<Sample>) -> (Vec<Sample>, usize) {
+        let key = |s: &Sample| {
+            let mut k = format!(
+                "{:?}\u{1f}{}\u{1f}{}\u{1f}{}x{}",
+                s.label, s.group, s.session, s.obs.width, s.obs.height
+            );
+            for h in &s.obs.hands {
+                for p in &h.points {
+                    for v in p {
+                        k.push_str(&format!(",{:x}", v.to_bits()));
+                    }
+                }
+                k.push('|');
+            }
+            k
+        };
+        let mut seen: std::collections::HashSet<String> = self.samples.iter().map(key).collect();
+        let n = more.len();
+        let kept: Vec<Sample> = more.into_iter().filter(|s| seen.insert(key(s))).collect();
+        let dropped = n - kept.len();
+        (kept, dropped)
+    }
+
     /// The same rows plus `more`, rebuilt and recalibrated; `spec_of` describes new classes.
     pub fn with_added(
         &self,
@@ -614,8 +639,7 @@ impl RefSet {
     /// Reads a reference-set file.
     pub fn load(path: &Path) -> Result<RefSet, RecognizeError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| RecognizeError::Io { file: file.clone(), err: source })?;
+        let text = diversign_core::text::read_utf8(path).map_err(|e| RecognizeError::text(&file, e))?;
         RefSet::parse(&text, &file)
     }
 

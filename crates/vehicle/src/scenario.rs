@@ -48,7 +48,7 @@ pub struct Script {
     pub fps: f64,
     /// Vehicle start depth, m.
     #[serde(default = "default_depth")]
-    pub start_depth: f32,
+    pub start_depth: f64,
     /// The diver (hand point) and its motion.
     pub diver: Diver,
     /// Gestures over time.
@@ -76,7 +76,7 @@ pub const MAX_FRAMES: usize = 3_600_000;
 fn default_fps() -> f64 {
     10.0
 }
-fn default_depth() -> f32 {
+fn default_depth() -> f64 {
     5.0
 }
 
@@ -152,6 +152,27 @@ pub fn check(script: &Script, vocab: &Vocabulary) -> Result<(), String> {
             diversign_core::fmt_num(script.duration_s)
         ));
     }
+    if !(script.start_depth.is_finite() && (0.0..=11_000.0).contains(&script.start_depth)) {
+        return Err(format!(
+            "start_depth {}: expected metres in [0, 11000]",
+            diversign_core::fmt_num(script.start_depth)
+        ));
+    }
+    let nz = &script.noise;
+    for (name, p) in [("reject", nz.reject), ("none", nz.none), ("confuse", nz.confuse)] {
+        if !(p.is_finite() && (0.0..=1.0).contains(&p)) {
+            return Err(format!(
+                "noise.{name} {}: expected a probability in [0, 1]",
+                diversign_core::fmt_num(p)
+            ));
+        }
+    }
+    if nz.reject + nz.none + nz.confuse > 1.0 + 1e-9 {
+        return Err(format!(
+            "noise: reject + none + confuse = {:.3} is more than 1 (they are shares of the same frames)",
+            nz.reject + nz.none + nz.confuse
+        ));
+    }
     if script.duration_s * script.fps > MAX_FRAMES as f64 {
         return Err(format!(
             "duration_s {} at fps {} is {:.0} frames; at most {MAX_FRAMES} (shorten the script or lower fps)",
@@ -174,7 +195,7 @@ pub fn run(
     let settings = Settings::from_vocabulary(vocab);
     let mut fsm = Machine::new(vocab, &settings, Condition::Full);
     let mut pilot = Pilot::new(profile);
-    let mut sim = Simulator::new(cfg, script.start_depth, script.diver);
+    let mut sim = Simulator::new(cfg, script.start_depth as f32, script.diver);
     let dt = 1.0 / script.fps;
     let n = (script.duration_s * script.fps).round() as usize;
     let mut rng = diversign_core::rng::SplitMix64(script.noise.seed);

@@ -1,0 +1,64 @@
+//! Reading a text file that must be UTF-8, with the line and column of the first byte that is not
+//! (the standard library's error names neither).
+
+use std::path::Path;
+
+/// Why a text file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum TextError {
+    /// The file could not be read.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// A byte sequence is not UTF-8.
+    #[error("byte 0x{byte:02x} at column {column} is not UTF-8 (save the file as UTF-8)")]
+    NotUtf8 {
+        /// 1-based line of the first bad byte.
+        line: usize,
+        /// 1-based byte column within that line.
+        column: usize,
+        /// The first bad byte.
+        byte: u8,
+    },
+}
+
+impl TextError {
+    /// The 1-based line the error is on, when it is about the text.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            TextError::NotUtf8 { line, .. } => Some(*line),
+            TextError::Io(_) => None,
+        }
+    }
+}
+
+/// The bytes as text, or where they stop being UTF-8.
+pub fn utf8(bytes: Vec<u8>) -> Result<String, TextError> {
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let before = &bytes[..at];
+        let line = 1 + before.iter().filter(|&&b| b == b'\n').count();
+        let start = before.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        TextError::NotUtf8 { line, column: at - start + 1, byte: bytes[at] }
+    })
+}
+
+/// Reads `path` as UTF-8 text.
+pub fn read_utf8(path: &Path) -> Result<String, TextError> {
+    utf8(std::fs::read(path)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_the_line_and_column_of_the_first_bad_byte() {
+        let e = utf8(b"a,b\nc,d\nok,\xff\xfe\n".to_vec()).unwrap_err();
+        assert_eq!(e.line(), Some(3));
+        assert_eq!(e.to_string(), "byte 0xff at column 4 is not UTF-8 (save the file as UTF-8)");
+        assert_eq!(utf8(b"\xc3\xa9t\xc3\xa9\n".to_vec()).unwrap(), "\u{e9}t\u{e9}\n");
+        // A sequence cut at the end of the file is the last line's.
+        assert_eq!(utf8(b"x\n\xc3".to_vec()).unwrap_err().line(), Some(2));
+    }
+}
