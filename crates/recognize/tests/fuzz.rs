@@ -37,9 +37,8 @@ fn hands_jsonl_parser_never_panics() {
     });
 }
 
-#[test]
-fn reference_set_parser_never_panics() {
-    // A small real set (two classes of the sparrow photos), built, then mutated as text.
+/// A small real set (two classes of the sparrow photos), built, as its file's text.
+fn small_set() -> Vec<u8> {
     let rows: Vec<_> = parse_csv(&data("data/landmarks/sparrow/landmarks.csv"), "s.csv")
         .unwrap()
         .into_iter()
@@ -54,10 +53,44 @@ fn reference_set_parser_never_panics() {
         })
     };
     let aug = Augmentation { copies: 1, ..Augmentation::default() };
-    let set = RefSet::build(rows, &spec, Calibration::default(), aug).unwrap();
-    let inputs = vec![set.to_text().into_bytes()];
+    RefSet::build(rows, &spec, Calibration::default(), aug).unwrap().to_text().into_bytes()
+}
+
+#[test]
+fn reference_set_parser_never_panics() {
+    let inputs = vec![small_set()];
     let (ok, _) = mutate::campaign("refset", &inputs, mutate::iterations(2000), |b| {
         RefSet::parse(&String::from_utf8_lossy(b), "r.csv").is_ok()
     });
     assert!(ok > 0);
+}
+
+/// Through files, raw bytes: every refusal of a landmark CSV, a hands JSONL or a reference set
+/// names the file and a line it has, invalid UTF-8 included.
+#[test]
+fn landmark_and_refset_refusals_name_the_file_and_line() {
+    let utf8 = std::cell::Cell::new(0);
+    let note = |e: diversign_recognize::RecognizeError| {
+        let m = e.to_string();
+        utf8.set(utf8.get() + m.contains("is not UTF-8") as usize);
+        m
+    };
+    let csv = vec![head(&data("data/landmarks/sparrow/landmarks.csv"), 20)];
+    let (ok, at_line, _) =
+        mutate::file_campaign("landmark-file", &csv, mutate::iterations(1500), "csv", |p| {
+            diversign_recognize::read_samples(p).map(|_| ()).map_err(note)
+        });
+    assert!(ok > 0 && at_line > 0, "csv: ok {ok}, at a line {at_line}");
+    let jsonl = vec![head(&data("crates/hands/tests/fixtures/sparrow/reference.jsonl"), 6)];
+    let (ok, at_line, _) =
+        mutate::file_campaign("hands-file", &jsonl, mutate::iterations(1500), "jsonl", |p| {
+            diversign_recognize::read_samples(p).map(|_| ()).map_err(note)
+        });
+    assert!(ok > 0 && at_line > 0, "jsonl: ok {ok}, at a line {at_line}");
+    let (ok, at_line, _) =
+        mutate::file_campaign("refset-file", &[small_set()], mutate::iterations(1000), "csv", |p| {
+            RefSet::load(p).map(|_| ()).map_err(note)
+        });
+    assert!(ok > 0 && at_line > 0, "refset: ok {ok}, at a line {at_line}");
+    assert!(utf8.get() > 0, "some mutants were not UTF-8 and were refused as such");
 }

@@ -1,7 +1,9 @@
 //! A deterministic mutator for the parser fuzz tests: real fixture bytes changed the ways files
 //! go wrong (bits flipped, bytes overwritten, chunks cut, duplicated or moved, lines dropped or
 //! doubled, numbers replaced by extreme values, a byte-order mark, the file cut short). Each test
-//! feeds thousands of mutants to one parser and asserts that none panics. Shared by the crates'
+//! feeds thousands of mutants to one parser and asserts that none panics; [`file_campaign`] also
+//! feeds the raw bytes (invalid UTF-8 included) through a file and asserts that every refusal
+//! names the file and a line it has. Shared by the crates'
 //! `tests/fuzz.rs` through `#[path]`; `DIVERSIGN_FUZZ_ITERS` sets the count for a longer campaign
 //! (`scripts/fuzz`).
 #![allow(dead_code)]
@@ -145,4 +147,63 @@ pub fn campaign(name: &str, inputs: &[Vec<u8>], n: usize, parse: impl Fn(&[u8]) 
     }
     eprintln!("{name}: {n} mutants, {ok} parsed, {refused} refused with an error, 0 panics");
     (ok, refused)
+}
+
+/// Like [`campaign`], through a file: each mutant's raw bytes (invalid UTF-8 included, never made
+/// lossy) are written to a temporary `.{ext}` file that `read` loads. Every refusal must name
+/// that file first (`FILE: …` or `FILE:LINE: …`) and, when it names a line, one the mutant has;
+/// a panic or a message that does not say where fails the test with the mutant saved. Returns
+/// how many mutants loaded, how many were refused naming a line, and how many naming the file.
+pub fn file_campaign(
+    name: &str,
+    inputs: &[Vec<u8>],
+    n: usize,
+    ext: &str,
+    read: impl Fn(&std::path::Path) -> Result<(), String>,
+) -> (usize, usize, usize) {
+    let dir = std::env::temp_dir().join(format!("diversign-fuzz-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("input.{ext}"));
+    let file = path.display().to_string();
+    let mut rng = Rng(0xF11E ^ name.bytes().fold(0u64, |h, b| h.wrapping_mul(131).wrapping_add(b as u64)));
+    let (mut ok, mut at_line, mut at_file) = (0, 0, 0);
+    for i in 0..n {
+        let m = mutate(&inputs[i % inputs.len()], &mut rng);
+        std::fs::write(&path, &m).unwrap();
+        let fail = |why: String| -> ! {
+            let p = std::env::temp_dir().join(format!("diversign-fuzz-{name}-{i}.{ext}"));
+            let _ = std::fs::write(&p, &m);
+            panic!("{name}: mutant {i}: {why}; saved to {}", p.display());
+        };
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read(&path)));
+        match r {
+            Ok(Ok(())) => ok += 1,
+            Ok(Err(msg)) => {
+                let Some(rest) = msg.strip_prefix(&file).and_then(|r| r.strip_prefix(':')) else {
+                    fail(format!("the refusal does not start with the file's name: {msg:?}"));
+                };
+                let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+                if digits.is_empty() {
+                    at_file += 1;
+                } else {
+                    let line: usize = digits.parse().unwrap_or(usize::MAX);
+                    let lines = m.split(|&b| b == b'\n').count();
+                    if line == 0 || line > lines {
+                        fail(format!("line {line} of a {lines}-line input: {msg:?}"));
+                    }
+                    at_line += 1;
+                }
+            }
+            Err(e) => {
+                let msg = e
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
+                fail(format!("panicked ({msg:?})"));
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    eprintln!("{name}: {n} mutants through a file, {ok} loaded, {at_line} refused at a line, {at_file} for the file, 0 panics");
+    (ok, at_line, at_file)
 }
