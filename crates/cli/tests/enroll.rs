@@ -181,3 +181,69 @@ fn bad_captures_and_bad_input_are_refused_with_the_reason() {
     );
     assert!(!out.exists(), "nothing written on failure");
 }
+
+/// Issue 20, item 19: enrollment helps a person the base set gets wrong, measured on photos that
+/// were not enrolled. The sparrow webcam person is new to a set built from the other three
+/// sources (balanced accuracy about 0.92 on their photos, their V sign 0.94); ten photos per
+/// gesture are enrolled, the other fifty per gesture (and their horns, an unknown shape) are the
+/// test.
+#[test]
+fn enrolling_ten_photos_per_gesture_helps_a_new_person_on_the_others() {
+    let dir = tmp("gain");
+    let lm = |s: &str| root().join("data/landmarks").join(s).join("landmarks.csv").display().to_string();
+    let text = std::fs::read_to_string(lm("sparrow")).unwrap();
+    let header = text.lines().next().unwrap();
+    let gestures = ["Hold", "Tracking", "Surfacing", "Diving"];
+    let of = |label: &str| -> Vec<&str> {
+        text.lines().skip(1).filter(|l| l.split(',').next() == Some(label)).collect()
+    };
+    let write = |name: &str, rows: Vec<&str>| {
+        let p = dir.join(name);
+        std::fs::write(&p, format!("{header}\n{}\n", rows.join("\n"))).unwrap();
+        p.display().to_string()
+    };
+    let enrolled: Vec<&str> = gestures.iter().flat_map(|g| of(g).into_iter().take(10)).collect();
+    let held_out: Vec<&str> =
+        gestures.iter().chain(&["horns"]).flat_map(|g| of(g).into_iter().skip(10)).collect();
+    assert_eq!((enrolled.len(), held_out.len()), (40, 250));
+    let (enrolled, test) = (write("enroll.csv", enrolled), write("test.csv", held_out));
+    let base = dir.join("base.csv").display().to_string();
+    ok(&["refset", "build", "--from", &lm("drone"), &lm("scuba"), &lm("mediapipe_samples"), "--out", &base]);
+    let score = |set: &str, name: &str| -> (f64, f64, f64) {
+        let out = dir.join(name);
+        ok(&["refset", "evaluate", "--refset", set, "--test", &test, "--out", out.to_str().unwrap()]);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("scores.json")).unwrap()).unwrap();
+        let p = &s["result"]["pooled"];
+        let v = p["per_class"].as_array().unwrap().iter().find(|c| c["class"] == "Tracking").unwrap();
+        assert_eq!(v["support"], 50, "{v}");
+        let balanced = s["balanced_accuracy"].as_f64().unwrap();
+        (balanced, v["recall"].as_f64().unwrap(), p["unknown_accepted"].as_f64().unwrap())
+    };
+    let (before, v_before, unknown_before) = score(&base, "before");
+    assert!(before < 0.95, "the base set already knows this person: {before}");
+    // The enrolled rows play at 10 frames/s, ten per gesture, in the vocabulary's order.
+    let lines: String =
+        (0..4).map(|i| format!("{:.2} {:.2} {}\n", i as f64, i as f64 + 0.95, gestures[i])).collect();
+    let script = script(&dir, "script.txt", &lines);
+    let me = dir.join("me.csv").display().to_string();
+    ok(&[
+        "enroll",
+        "--landmarks",
+        &enrolled,
+        "--fps",
+        "10",
+        "--script",
+        &script,
+        "--refset",
+        &base,
+        "--name",
+        "sparrow-person",
+        "--out",
+        &me,
+    ]);
+    let (after, v_after, unknown_after) = score(&me, "after");
+    assert!(after >= before + 0.025, "balanced accuracy {before} before, {after} after enrolling");
+    assert!(v_after >= 0.98 && v_after > v_before, "V sign {v_before} before, {v_after} after");
+    assert!(unknown_after <= unknown_before + 0.02, "horns accepted: {unknown_before} → {unknown_after}");
+}
