@@ -252,37 +252,121 @@ fn headless(browser: &str, profile: &std::path::Path, extra: &[&str], url: &str)
     cmd.output().unwrap()
 }
 
+/// The `<li data-t=… data-command=…>` entries of the page's command list, newest first.
+fn dom_commands(dom: &str) -> Vec<(f64, String)> {
+    dom.split("<li data-t=\"")
+        .skip(1)
+        .map(|rest| {
+            let t: f64 = rest[..rest.find('"').unwrap()].parse().unwrap();
+            let c = rest.split("data-command=\"").nth(1).unwrap();
+            (t, c[..c.find('"').unwrap()].to_string())
+        })
+        .collect()
+}
+
+/// Issue 20, item 18: the rendered page, not its static HTML, is compared with `/api/state` and
+/// with the recording. While the run plays, the phase the page shows is one /api/state gave while
+/// the page loaded, its command list as long as one of those states', and every command it lists
+/// is the recording's, at the same time, in order; after the run, a page opened anew shows
+/// exactly the API's phase, label and command list, which are the recording's.
 #[test]
 fn the_page_plays_along_in_headless_chromium() {
     let browser = chromium();
     let dir = tmp("chromium");
-    let run =
-        Child::spawn(&["run", "--source", &playlist(), "--pace", "--serve", "127.0.0.1:0", "--linger", "30"]);
+    let rec = dir.join("rec");
+    let run = Child::spawn(&[
+        "run",
+        "--source",
+        &playlist(),
+        "--pace",
+        "--serve",
+        "127.0.0.1:0",
+        "--linger",
+        "60",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
     let addr = run.console_addr();
-    let mut seen: Vec<(f64, String, usize)> = Vec::new();
     let until = Instant::now() + Duration::from_secs(120);
-    // Load the page at moments of the run and read what it shows.
-    for want_t in [1.5, 4.0, 8.0, 12.0, 17.0] {
+    let (mut shown, mut listed) = (Vec::new(), Vec::new());
+    for want_t in [3.0, 10.0] {
         while get_json(&addr, "/api/state")["t"].as_f64().unwrap() < want_t && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(100));
         }
-        let o = headless(
-            &browser,
-            &dir.join("profile"),
-            &["--dump-dom"],
-            &format!("http://{addr}/?video=off&maxEvents=3"),
-        );
+        // What the API says while the browser loads and renders the page.
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let poller = {
+            let (stop, addr) = (stop.clone(), addr.clone());
+            std::thread::spawn(move || {
+                let mut seen: Vec<(String, usize)> = Vec::new();
+                // (Bounded: 100 s of polling at most.)
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) && seen.len() < 2000 {
+                    let st = get_json(&addr, "/api/state");
+                    seen.push((
+                        st["phase"].as_str().unwrap().to_string(),
+                        st["commands"].as_array().unwrap().len(),
+                    ));
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                seen
+            })
+        };
+        let o =
+            headless(&browser, &dir.join("profile"), &["--dump-dom"], &format!("http://{addr}/?video=off"));
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let seen = poller.join().unwrap();
         let dom = String::from_utf8_lossy(&o.stdout).into_owned();
         let phase = element_text(&dom, "phase").unwrap_or_else(|| panic!("no phase in the page: {dom}"));
-        let commands = dom.matches("<li data-t=").count();
-        assert!(["idle", "authorised", "confirming", "tracking"].contains(&phase.as_str()), "{phase}");
-        let label = element_text(&dom, "label").unwrap();
-        assert!(!label.is_empty() && label != "–", "a label is shown: {label:?}");
-        seen.push((want_t, phase, commands));
+        let mut on_page = dom_commands(&dom);
+        on_page.reverse();
+        let n = on_page.len();
+        assert!(!seen.is_empty(), "the API answered while the page loaded");
+        assert!(
+            seen.iter().any(|(p, _)| *p == phase),
+            "t {want_t}: the page shows {phase}, the API {seen:?}"
+        );
+        assert!(
+            seen.iter().any(|(_, k)| *k == n),
+            "t {want_t}: the page lists {n} commands, the API {seen:?}"
+        );
+        shown.push(n);
+        listed.push(on_page);
     }
-    let phases: std::collections::BTreeSet<&str> = seen.iter().map(|s| s.1.as_str()).collect();
-    assert!(phases.len() >= 2, "the phase shown changes as the demo plays: {seen:?}");
-    assert!(seen[0].2 >= 1 && seen.last().unwrap().2 > seen[0].2, "the command list grows: {seen:?}");
+    // (How far the run got while the browser started depends on the machine's load: only the
+    // agreement with the API is asserted, and that something was listed.)
+    assert!(shown.iter().all(|&n| n >= 1), "commands listed: {shown:?}");
+    // The commands the page listed are the recording's, with the same times, in order.
+    while get_json(&addr, "/api/state")["running"] == true && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let recorded = commands(&rec.join("commands.jsonl"));
+    assert!(recorded.len() >= 10, "{recorded:?}");
+    for page in &listed {
+        assert!(page.len() <= recorded.len(), "{page:?}");
+        for ((tp, cp), (tr, cr)) in page.iter().zip(&recorded) {
+            assert!((tp - tr).abs() < 1e-6 && cp == cr, "page ({tp}, {cp}) vs recording ({tr}, {cr})");
+        }
+    }
+    // After the run, a page opened anew gets the final state and the end (its stream then
+    // closes), and shows exactly what the API and the recording say.
+    let st = get_json(&addr, "/api/state");
+    assert_eq!(st["running"], false, "the run ended");
+    let o = headless(&browser, &dir.join("profile"), &["--dump-dom"], &format!("http://{addr}/?video=off"));
+    let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(element_text(&dom, "phase").as_deref(), st["phase"].as_str(), "phase");
+    assert_eq!(element_text(&dom, "label").as_deref(), st["label"].as_str(), "label");
+    assert!(
+        element_text(&dom, "conn").is_some_and(|c| c.starts_with("run ended")),
+        "{:?}",
+        element_text(&dom, "conn")
+    );
+    let mut on_page = dom_commands(&dom);
+    on_page.reverse();
+    assert_eq!(on_page.len(), recorded.len(), "page {on_page:?}, recording {recorded:?}");
+    for ((tp, cp), (tr, cr)) in on_page.iter().zip(&recorded) {
+        assert!((tp - tr).abs() < 1e-6 && cp == cr, "page ({tp}, {cp}) vs recording ({tr}, {cr})");
+    }
+    assert_eq!(st["commands"].as_array().unwrap().len(), recorded.len(), "the API lists every command");
     // A screenshot of the whole console with a video frame, for people to look at.
     let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-screenshot.png");
     let _ = std::fs::remove_file(&shot);

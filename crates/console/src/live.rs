@@ -809,6 +809,26 @@ impl LiveHandler {
     }
 
     fn events(&self) -> Reply {
+        // A page opened after the run has ended gets the final state and the end, then the stream
+        // closes (otherwise it would wait for events that never come).
+        let ended = {
+            let st = lock(&self.shared.state);
+            st.frame.end.as_ref().map(|e| {
+                (
+                    serde_json::to_string(&*st).unwrap_or_default(),
+                    serde_json::to_string(e).unwrap_or_default(),
+                )
+            })
+        };
+        if let Some((state, end)) = ended {
+            return Reply::Stream(Box::new(move |s: &mut TcpStream| {
+                s.write_all(b"HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\nConnection: close\r\n\r\nretry: 1000\n\n")?;
+                s.write_all(
+                    format!("event: state\ndata: {state}\n\nevent: end\ndata: {end}\n\n").as_bytes(),
+                )?;
+                s.flush()
+            }));
+        }
         let (tx, rx) = std::sync::mpsc::sync_channel::<Arc<str>>(EVENT_QUEUE);
         {
             let mut clients = lock(&self.shared.events);
