@@ -2,7 +2,8 @@
 //! scouting is off): two paced runs and a `watch` hear each other and what the shore recorded
 //! replays to the run's own commands; a stalled subscriber does not hold a run back; a publisher
 //! started before any router, the router killed and restarted mid-run; controls over Zenoh
-//! refused without --zenoh-control and applied with it; bad flags.
+//! refused without --zenoh-control and applied with it; bad flags; and an independent subscriber
+//! (Python eclipse-zenoh) hearing the documented keys and JSON.
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
@@ -294,4 +295,97 @@ fn a_client_without_its_router_goes_on_and_says_so() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("trying again every second"), "{err}");
+}
+
+/// Issue 20, item 17: interoperability with an independent implementation. The Python
+/// eclipse-zenoh package (scripts/test installs it beside pymavlink) subscribes to diversign/**
+/// as a peer; a run connects to it. Every command the run recorded arrives on
+/// `diversign/NAME/command` as the same JSON, every frame on `…/recognition` with the documented
+/// fields, and `…/state`, `…/vehicle` and `…/end` arrive too, all as JSON objects.
+#[test]
+fn a_python_eclipse_zenoh_subscriber_hears_the_documented_keys_and_json() {
+    let py = std::env::var("DIVERSIGN_ZENOH_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has =
+        std::process::Command::new(&py).args(["-c", "import zenoh"]).status().is_ok_and(|s| s.success());
+    assert!(has, "{py} cannot import zenoh (eclipse-zenoh): run ./scripts/test (it installs it)");
+    let dir = tmp("zenoh-python");
+    let p = port();
+    let script = root().join("crates/cli/tests/zenoh_subscriber.py");
+    let mut sub = std::process::Command::new(&py)
+        .arg(&script)
+        .args([&ep(p), "120"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    {
+        use std::io::BufRead;
+        let (o, r) = (out.clone(), sub.stdout.take().unwrap());
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(r).lines().map_while(Result::ok) {
+                let mut s = o.lock().unwrap();
+                s.push_str(&l);
+                s.push('\n');
+            }
+        });
+    }
+    let until = Instant::now() + Duration::from_secs(60);
+    while !out.lock().unwrap().starts_with("ready") {
+        assert!(Instant::now() < until, "the Python subscriber did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let rec = dir.join("rec");
+    let mut run = publishing_run("py", &ep(p), &rec, &[]);
+    let (status, stderr) = run.wait(120);
+    assert!(status.success(), "{stderr}");
+    // The last samples go out as the run closes; wait (bounded) until they are in, then let the
+    // subscriber go.
+    let own = commands(&rec.join("commands.jsonl"));
+    let heard = |key: &str| -> Vec<serde_json::Value> {
+        out.lock()
+            .unwrap()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter(|s| s["key"] == format!("diversign/py/{key}"))
+            .collect()
+    };
+    let until = Instant::now() + Duration::from_secs(20);
+    while (heard("end").is_empty() || heard("command").len() < own.len()) && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    drop(sub.stdin.take());
+    let _ = sub.wait();
+    assert!(own.len() >= 10, "{own:?}");
+    let cmds: Vec<(f64, String)> = heard("command")
+        .iter()
+        .map(|s| (s["payload"]["t"].as_f64().unwrap(), s["payload"]["command"].as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(cmds, own, "the commands heard are the run's");
+    let recorded = lines(&rec.join("commands.jsonl"));
+    for (s, r) in heard("command").iter().zip(&recorded) {
+        assert_eq!(&s["payload"], r, "a command's JSON is its commands.jsonl line");
+        assert!(s["encoding"].as_str().unwrap().contains("application/json"), "{s}");
+    }
+    let frames = heard("recognition");
+    let n = lines(&rec.join("recognitions.jsonl")).len();
+    assert!(frames.len() as f64 >= 0.95 * n as f64, "{} of {n} frames heard", frames.len());
+    for f in &frames {
+        let p = &f["payload"];
+        for k in ["t", "frame", "label", "candidate", "distance", "gate", "gate_ratio", "hands"] {
+            assert!(p.get(k).is_some(), "recognition without `{k}`: {p}");
+        }
+        assert!(p["hands"]["count"].is_u64(), "{p}");
+    }
+    let states = heard("state");
+    assert!(states.len() >= 5, "{}", states.len());
+    assert!(states.iter().all(|s| s["payload"]["phase"].is_string()), "{states:?}");
+    let vehicle = heard("vehicle");
+    assert!(!vehicle.is_empty() && vehicle.iter().all(|v| v["payload"].is_object()), "{vehicle:?}");
+    let end = heard("end");
+    assert_eq!(end.len(), 1, "{end:?}");
+    let end_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rec.join("end.json")).unwrap()).unwrap();
+    assert_eq!(end[0]["payload"]["reason"], end_json["reason"], "{end:?}");
 }
