@@ -94,9 +94,32 @@ fn the_entrypoint_starts_a_run_and_the_console_answers_blueos() {
     // (120 paced frames: 12 s, so the run is still going.)
     assert_eq!(code, 200, "{body}");
     assert!(body.contains("rec-001"), "{body}");
+    // A mark, then a second recording: it starts with no marks (issue 20, item 14).
+    let control = |body: &str| {
+        let (code, text) = http(
+            &addr,
+            "POST",
+            "/api/control",
+            &[("Content-Type", "application/json"), ("Authorization", &auth)],
+            body,
+        );
+        assert_eq!(code, 200, "{body}: {text}");
+    };
+    control(r#"{"mark": "first"}"#);
+    assert_eq!(get_json(&addr, "/api/state")["recording"]["marks"], 1);
+    control(r#"{"record": false}"#);
+    control(r#"{"record": true}"#);
+    let rec = &get_json(&addr, "/api/state")["recording"];
+    assert!(rec["dir"].as_str().unwrap().contains("rec-002"), "{rec}");
+    assert_eq!(rec["marks"], 0, "{rec}");
     let st = child.wait().unwrap();
     let rest: Vec<String> = lines.map_while(Result::ok).collect();
     assert!(st.success(), "{}", rest.join("\n"));
     assert!(data.join("recordings/rec-001/recognitions.jsonl").exists());
     assert!(data.join("recordings/rec-001/end.json").exists());
+    assert_eq!(
+        std::fs::read_to_string(data.join("recordings/rec-001/marks.jsonl")).unwrap().lines().count(),
+        1
+    );
+    assert!(data.join("recordings/rec-002/end.json").exists());
 }

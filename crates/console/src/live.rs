@@ -482,9 +482,13 @@ impl LiveConsole {
         }
     }
 
-    /// The run's loop says how recording stands (after a control, or at the start).
+    /// The run's loop says how recording stands (after a control, or at the start); a new
+    /// recording starts with no marks.
     pub fn set_recording(&self, active: bool, dir: Option<String>) {
         let mut s = lock(&self.shared.state);
+        if active && (!s.frame.recording.active || s.frame.recording.dir != dir) {
+            s.frame.recording.marks = 0;
+        }
         s.frame.recording.active = active;
         s.frame.recording.dir = dir;
     }
