@@ -308,6 +308,18 @@ fn bad_input_messages_name_what_they_are_about() {
     jl.insert(third + 3, 0xfe);
     let jl = w("bad.jsonl", &jl);
     fail(&["replay", "--log", &jl, "--out", &out], "bad.jsonl:3: byte 0xfe at column 4 is not UTF-8");
+    // 15: a JPEG over 16384 px a side says so once, in our words (not the decoder's advice).
+    let mut jpg = std::fs::read(root().join("crates/hands/tests/fixtures/sparrow/peace/0.jpg")).unwrap();
+    let sof = jpg.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
+    jpg[sof + 5..sof + 9].copy_from_slice(&[0x4E, 0x20, 0x4E, 0x20]);
+    let huge = w("huge.jpg", &jpg);
+    let o = run(&["hands", &huge, "--out", &out]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("huge.jpg: image is 20000×20000: outside 1..=16384 px a side"),
+        "{err}"
+    );
+    assert!(!err.contains("set_limits") && !err.contains("end-of-image"), "{err}");
     // 9: a session name trials.csv could not give back is refused before anything is written.
     let clips = data("landmarks/scuba/landmarks.csv");
     for (name, needle) in

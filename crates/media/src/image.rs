@@ -98,9 +98,19 @@ fn decode_jpeg(bytes: &[u8]) -> Result<(RgbImage, Option<String>), MediaError> {
         DecoderOptions::default()
             .jpeg_set_out_colorspace(ColorSpace::RGB)
             .set_strict_mode(strict)
-            .set_max_width(MAX_SIDE as usize)
-            .set_max_height(MAX_SIDE as usize)
+            // The format's own limit: the size is checked by `check_size`, with its message.
+            .set_max_width(u16::MAX as usize)
+            .set_max_height(u16::MAX as usize)
     };
+    // Too large is said once, in these words, before anything is decoded or walked.
+    {
+        let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options(false));
+        if d.decode_headers().is_ok() {
+            if let Some((w, h)) = d.dimensions() {
+                check_size(w as u32, h as u32)?;
+            }
+        }
+    }
     let run = |strict: bool| -> Result<RgbImage, String> {
         let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options(strict));
         d.decode_headers().map_err(|e| e.to_string())?;
