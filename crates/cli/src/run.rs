@@ -199,11 +199,10 @@ impl Observer for Progress {
         match (f.image, f.problem) {
             (Some(_), Some(note)) => eprintln!("warning: {}: {note}", f.name),
             (None, p) if !f.stalled => {
-                eprintln!(
-                    "warning: {}: {} — treated as a frame without hands",
-                    f.name,
-                    p.unwrap_or("no image")
-                )
+                // (A decode error may already start with the frame's name.)
+                let p = p.unwrap_or("no image");
+                let p = p.strip_prefix(f.name).and_then(|r| r.strip_prefix(": ")).unwrap_or(p);
+                eprintln!("warning: {}: {p} — treated as a frame without hands", f.name)
             }
             _ => {}
         }
