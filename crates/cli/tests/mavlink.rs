@@ -50,19 +50,29 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     let dir = tmp("shared");
     let (trig, out, rec) = (dir.join("pilot"), dir.join("peer.json"), dir.join("rec"));
     std::fs::create_dir_all(&trig).unwrap();
-    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    // Armed in MANUAL, as a pilot leaves it; SURFACE refused the first time it is asked.
-    let plan = serde_json::json!({"mode": 19, "refuse_once": [9], "phases": [{"until": now() + 150.0, "armed": true}]});
     let script = root().join("crates/vehicle/tests/fake_ardusub.py");
+    // On a port the system chooses (kept by the peer), the plan given once it listens.
     let mut peer = std::process::Command::new(&py)
         .arg(&script)
-        .arg(port.to_string())
-        .arg(plan.to_string())
+        .args(["0", "-"])
         .arg(&out)
         .arg(&trig)
-        .stdout(std::process::Stdio::null())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    let stdout = peer.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line);
+        let _ = tx.send(line);
+    });
+    let line = rx.recv_timeout(Duration::from_secs(60)).expect("the fake ArduSub did not start in 60 s");
+    let port: u16 = line.trim().strip_prefix("ready ").and_then(|p| p.parse().ok()).unwrap();
+    // Armed in MANUAL, as a pilot leaves it; SURFACE refused the first time it is asked.
+    let plan = serde_json::json!({"mode": 19, "refuse_once": [9], "phases": [{"until": now() + 150.0, "armed": true}]});
+    std::io::Write::write_all(&mut peer.stdin.take().unwrap(), format!("{plan}\n").as_bytes()).unwrap();
     let vocab = vocabulary(&dir);
     let mut run = Child::spawn(&[
         "run",
@@ -163,7 +173,16 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     assert_eq!(step, 9, "the run ended before the test's steps: {at:?}");
     let (status, stderr) = run.wait(60);
     std::fs::write(trig.join("stop"), "").unwrap();
-    assert!(peer.wait().unwrap().success());
+    // (The stop trigger ends it; bounded all the same.)
+    let until = Instant::now() + Duration::from_secs(30);
+    let st = loop {
+        if let Some(st) = peer.try_wait().unwrap() {
+            break st;
+        }
+        assert!(Instant::now() < until, "the fake ArduSub did not stop");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(st.success());
     assert!(status.success(), "{stderr}");
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
 

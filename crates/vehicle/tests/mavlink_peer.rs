@@ -30,23 +30,53 @@ fn free_port(_tag: u16) -> u16 {
     s.local_addr().expect("local address").port()
 }
 
-/// Starts the fake ArduSub and waits until it listens (a Python start takes a while on a loaded
-/// machine; the plan's times must lie after it).
-fn spawn_peer(py: &str, port: u16, plan: &Value, out: &std::path::Path) -> std::process::Child {
+/// Starts the fake ArduSub on a port the system chooses, waits (bounded) until it listens, then
+/// gives it the plan `plan(t0)` made with `t0` = a second from now: the plan's times start once
+/// the peer is up, however slowly Python started. Returns the peer, its port and `t0`.
+fn spawn_peer(
+    py: &str,
+    plan: impl Fn(f64) -> Value,
+    out: &std::path::Path,
+) -> (std::process::Child, u16, f64) {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fake_ardusub.py");
     let mut peer = Command::new(py)
         .arg(script)
-        .arg(port.to_string())
-        .arg(plan.to_string())
+        .args(["0", "-"])
         .arg(out)
+        .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let mut line = String::new();
-    std::io::BufRead::read_line(&mut std::io::BufReader::new(peer.stdout.take().unwrap()), &mut line)
-        .unwrap();
-    assert_eq!(line.trim(), "ready", "the fake ArduSub did not start");
-    peer
+    let stdout = peer.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line);
+        let _ = tx.send(line);
+    });
+    let line =
+        rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the fake ArduSub did not start in 60 s");
+    let port: u16 =
+        line.trim().strip_prefix("ready ").and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("{line:?}"));
+    let t0 = now() + 1.0;
+    let mut stdin = peer.stdin.take().unwrap();
+    std::io::Write::write_all(&mut stdin, format!("{}\n", plan(t0)).as_bytes()).unwrap();
+    (peer, port, t0)
+}
+
+/// Waits at most `secs` for `child` to exit (then kills it and fails).
+fn wait_bounded(child: &mut std::process::Child, secs: u64) -> std::process::ExitStatus {
+    let until = std::time::Instant::now() + Duration::from_secs(secs);
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            return st;
+        }
+        if std::time::Instant::now() > until {
+            let _ = child.kill();
+            panic!("the fake ArduSub did not exit within {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 fn now() -> f64 {
@@ -56,17 +86,16 @@ fn now() -> f64 {
 #[test]
 fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
     let py = python();
-    let port = free_port(0);
     let out = std::env::temp_dir().join(format!("diversign-mav-{}.json", std::process::id()));
-    let t0 = now() + 4.0;
     // The pilot left the vehicle armed in MANUAL (19).
-    let plan = serde_json::json!({"mode": 19, "phases": [
-        {"until": t0 + 4.5, "armed": true},
-        {"until": t0 + 6.5, "armed": false},
-        {"until": t0 + 9.0, "armed": false, "silent": true},
-    ]});
-    let mut peer = spawn_peer(&py, port, &plan, &out);
-    assert!(now() < t0, "the fake ArduSub took over 4 s to start");
+    let plan = |t0: f64| {
+        serde_json::json!({"mode": 19, "phases": [
+            {"until": t0 + 4.5, "armed": true},
+            {"until": t0 + 6.5, "armed": false},
+            {"until": t0 + 9.0, "armed": false, "silent": true},
+        ]})
+    };
+    let (mut peer, port, t0) = spawn_peer(&py, plan, &out);
     while now() < t0 {
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -86,7 +115,7 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
         std::thread::sleep(Duration::from_millis(25));
     }
     drop(v);
-    assert!(peer.wait().unwrap().success());
+    assert!(wait_bounded(&mut peer, 60).success());
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let at = |m: &Value| m["t"].as_f64().unwrap() - t0;
     let from = |ty: &'static str, sys: u64, comp: u64| {
@@ -156,12 +185,9 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
 #[test]
 fn nothing_is_sent_until_control_is_given_and_a_hub_s_other_heartbeats_are_not_the_vehicle() {
     let py = python();
-    let port = free_port(2);
     let out = std::env::temp_dir().join(format!("diversign-mav-quiet-{}.json", std::process::id()));
-    let t0 = now() + 4.0;
-    let plan = serde_json::json!([{"until": t0 + 3.0, "armed": true}]);
-    let mut peer = spawn_peer(&py, port, &plan, &out);
-    assert!(now() < t0, "the fake ArduSub took over 4 s to start");
+    let plan = |t0: f64| serde_json::json!([{"until": t0 + 3.0, "armed": true}]);
+    let (mut peer, port, t0) = spawn_peer(&py, plan, &out);
     while now() < t0 {
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -173,7 +199,7 @@ fn nothing_is_sent_until_control_is_given_and_a_hub_s_other_heartbeats_are_not_t
         std::thread::sleep(Duration::from_millis(50));
     }
     drop(v);
-    assert!(peer.wait().unwrap().success());
+    assert!(wait_bounded(&mut peer, 60).success());
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert!(log.iter().any(|m| m["type"] == "HEARTBEAT" && m["sys"] == 1 && m["comp"] == 193));
     let commanding: Vec<_> =
