@@ -112,7 +112,14 @@ fn the_entrypoint_starts_a_run_and_the_console_answers_blueos() {
     let rec = &get_json(&addr, "/api/state")["recording"];
     assert!(rec["dir"].as_str().unwrap().contains("rec-002"), "{rec}");
     assert_eq!(rec["marks"], 0, "{rec}");
-    let st = child.wait().unwrap();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let st = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        assert!(std::time::Instant::now() < until, "the run did not end within 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
     let rest: Vec<String> = lines.map_while(Result::ok).collect();
     assert!(st.success(), "{}", rest.join("\n"));
     assert!(data.join("recordings/rec-001/recognitions.jsonl").exists());

@@ -30,6 +30,22 @@ fn descending(vlog: &Path, rec: &Path, extra: &[&str]) -> std::process::Child {
     child
 }
 
+/// The child's output once it exits, waiting at most `secs` (then it is killed and the test fails).
+fn output_within(child: std::process::Child, secs: u64) -> std::process::Output {
+    let pid = child.id().to_string();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(Duration::from_secs(secs)) {
+        Ok(o) => o.unwrap(),
+        Err(_) => {
+            let _ = std::process::Command::new("kill").args(["-9", &pid]).status();
+            panic!("the run did not exit within {secs} s");
+        }
+    }
+}
+
 fn signal(child: &std::process::Child, sig: &str) {
     let st = std::process::Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
     assert!(st.success());
@@ -55,7 +71,7 @@ fn two_sigints_20_ms_apart_still_leave_the_vehicle_neutral() {
     signal(&child, "-INT");
     std::thread::sleep(Duration::from_millis(20));
     signal(&child, "-INT");
-    let o = child.wait_with_output().unwrap();
+    let o = output_within(child, 60);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
     neutral_with_end(&vlog, &rec, "SIGINT", &err);
@@ -67,7 +83,7 @@ fn sighup_ends_a_run_like_ctrl_c() {
     let (vlog, rec) = (dir.join("vehicle.jsonl"), dir.join("rec"));
     let child = descending(&vlog, &rec, &[]);
     signal(&child, "-HUP");
-    let o = child.wait_with_output().unwrap();
+    let o = output_within(child, 60);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(129), "exit 128 + SIGHUP: {err}");
     neutral_with_end(&vlog, &rec, "SIGHUP", &err);
@@ -79,7 +95,7 @@ fn an_error_mid_run_leaves_the_vehicle_neutral_and_says_why() {
     let (vlog, rec, ann) = (dir.join("vehicle.jsonl"), dir.join("rec"), dir.join("annotated"));
     let child = descending(&vlog, &rec, &["--annotate", ann.to_str().unwrap()]);
     std::fs::remove_dir_all(&ann).unwrap();
-    let o = child.wait_with_output().unwrap();
+    let o = output_within(child, 60);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("annotated"), "the error names the folder: {err}");

@@ -56,7 +56,9 @@ fn corrupt_video_is_processed_past_the_damage() {
 fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
     let dir = tmp("rtp");
     let rec = dir.join("rec");
-    let port = 20_000 + (std::process::id() % 20_000) as u16;
+    // A port the system says is free (GStreamer binds it inside diversign, so it cannot be kept
+    // open here; a number made from the pid could be anyone's).
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let sender = {
         let v = video();
         move || {
