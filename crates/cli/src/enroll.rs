@@ -37,7 +37,7 @@ pub struct EnrollArgs {
     /// Seconds of a steady hand before a capture starts.
     #[arg(long, default_value_t = 0.5)]
     pub steady: f64,
-    /// Tries per gesture before enrollment gives up.
+    /// Tries per gesture before enrollment moves on without it (the gestures captured are kept).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
     pub attempts: u8,
     /// Non-interactive: lines `START END GESTURE` (seconds on the source's clock); each range is
@@ -63,6 +63,10 @@ pub struct EnrollArgs {
     /// Overwrite --out if it exists.
     #[arg(long)]
     pub force: bool,
+    /// Which hands are the diver's when a buddy is in view, as in `run`: `largest-pair` (the
+    /// closest person) or `confidence` (MediaPipe's most confident palms).
+    #[arg(long, value_enum, default_value_t = crate::run::Diver::LargestPair)]
+    pub diver: crate::run::Diver,
     #[command(flatten)]
     pub perception: PerceptionArgs,
     #[command(flatten)]
@@ -324,14 +328,19 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
         win,
         captured: Vec::new(),
         summary: Vec::new(),
+        missing: Vec::new(),
     };
     match &script {
         Some(lines) => e.scripted(lines, &gestures)?,
         None => e.guided(&gestures)?,
     }
-    let Enrollment { captured, summary, .. } = e;
+    let Enrollment { captured, summary, missing, .. } = e;
     if captured.is_empty() {
-        bail!("nothing was captured (no script line names one of --gestures)");
+        if missing.is_empty() {
+            bail!("nothing was captured (no script line names one of --gestures)");
+        }
+        let why: Vec<String> = missing.iter().map(|(_, w)| w.clone()).collect();
+        bail!("nothing was captured: {}", why.join("; "));
     }
     let n = captured.len();
     let spec = |g: &str| ClassSpec::of(&vocab, g);
@@ -345,6 +354,20 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
         base.samples.len(),
         a.out.display()
     );
+    if !missing.is_empty() {
+        let names: Vec<&str> = missing.iter().map(|(g, _)| g.as_str()).collect();
+        for (g, why) in &missing {
+            eprintln!("missing: {g} — {why}");
+        }
+        bail!(
+            "enrollment incomplete: {} not captured (the others are in {}); add them with `diversign enroll --refset {} --gestures {} --name {} --out NEW.csv`",
+            names.join(", "),
+            a.out.display(),
+            a.out.display(),
+            names.join(","),
+            a.name
+        );
+    }
     Ok(())
 }
 
@@ -390,7 +413,8 @@ fn open_feed(a: &EnrollArgs) -> Result<Feed> {
         (Some(src), _) => {
             let spec = diversign_media::SourceSpec::parse(src)?;
             let source = diversign_media::open_spec(&spec, a.fps, std::time::Duration::from_secs(2))?;
-            let tracker = a.perception.open(false, spec.is_live())?;
+            let mut tracker = a.perception.open(false, spec.is_live())?;
+            tracker.set_selection(a.diver.selection());
             let mut cond = diversign_enhance::Conditioner::new(a.enhance.enhance.mode());
             cond.set_stream(true);
             Feed::Source { source, tracker: Box::new(tracker), cond: Box::new(cond), hands: Vec::new() }
@@ -416,6 +440,8 @@ struct Enrollment<'a> {
     win: Window,
     captured: Vec<Sample>,
     summary: Vec<String>,
+    /// Gestures not captured, each with why.
+    missing: Vec<(String, String)>,
 }
 
 impl Enrollment<'_> {
@@ -459,15 +485,23 @@ impl Enrollment<'_> {
             }
             let file = a.script.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
             let need = vocab.get(vocab.id(&l.gesture).context("gesture")?).hands as usize;
-            let good = check_capture(vocab, &l.gesture, need, &frames, base).map_err(|why| {
-                anyhow::anyhow!(
-                    "{file}:{}: the {} capture ({}–{} s) is refused: {why}",
-                    l.line,
-                    l.gesture,
-                    l.start,
-                    l.end
-                )
-            })?;
+            let good = match check_capture(vocab, &l.gesture, need, &frames, base) {
+                Ok(good) => good,
+                Err(why) => {
+                    let why = format!(
+                        "{file}:{}: the {} capture ({}–{} s) is refused: {why}",
+                        l.line, l.gesture, l.start, l.end
+                    );
+                    eprintln!("{why}");
+                    // A later line may capture it after all.
+                    if !self.captured.iter().any(|s| s.label.as_deref() == Some(l.gesture.as_str())) {
+                        self.missing.retain(|(g, _)| g != &l.gesture);
+                        self.missing.push((l.gesture.clone(), why));
+                    }
+                    continue;
+                }
+            };
+            self.missing.retain(|(g, _)| g != &l.gesture);
             self.summary.push(format!("{}: {} frames ({}–{} s)", l.gesture, good.len(), l.start, l.end));
             let rows: Vec<Sample> =
                 good.into_iter().map(|(t, obs)| self.row(&l.gesture, k, t, obs)).collect();
@@ -493,7 +527,15 @@ impl Enrollment<'_> {
                     if need == 1 { "" } else { "s" }
                 );
                 eprintln!("{prompt}");
-                self.wait_steady(&prompt, g, need)?;
+                if let Err(e) = self.wait_steady(&prompt, g, need) {
+                    // The source ended (or the window failed): what was captured is kept; this
+                    // gesture and the ones after it are missing.
+                    let why = e.to_string();
+                    for rest in &gestures[gi..] {
+                        self.missing.push((rest.clone(), why.clone()));
+                    }
+                    return Ok(());
+                }
                 eprintln!("  capturing {} s…", a.seconds);
                 let frames = self.capture(&prompt)?;
                 match check_capture(vocab, g, need, &frames, base) {
@@ -513,7 +555,10 @@ impl Enrollment<'_> {
                             say(&mut self.win, Some(f), &[prompt.clone(), format!("REFUSED: {why}")])?;
                         }
                         if attempt >= a.attempts as usize {
-                            bail!("{g}: {attempt} capture(s) refused, the last because {why}");
+                            let why = format!("{attempt} capture(s) refused, the last because {why}");
+                            eprintln!("  {g}: {why}; going on without it");
+                            self.missing.push((g.clone(), why));
+                            break;
                         }
                     }
                 }

@@ -247,3 +247,40 @@ fn enrolling_ten_photos_per_gesture_helps_a_new_person_on_the_others() {
     assert!(v_after >= 0.98 && v_after > v_before, "V sign {v_before} before, {v_after} after");
     assert!(unknown_after <= unknown_before + 0.02, "horns accepted: {unknown_before} → {unknown_after}");
 }
+
+/// Issue 23, item 6: a gesture that cannot be captured does not throw away the others. The Hold
+/// capture is good, the Tracking one shows thumbs up: the set is written with Hold, the exit is
+/// an error naming what is missing and how to add it, and the file loads.
+#[test]
+fn a_failed_gesture_keeps_the_ones_captured_and_says_what_is_missing() {
+    let dir = tmp("partial");
+    let src = session(&dir);
+    let out = dir.join("me.csv");
+    let o = run(&[
+        "enroll",
+        "--source",
+        &src,
+        "--fps",
+        "10",
+        "--diver",
+        "largest-pair",
+        "--name",
+        "ana",
+        "--script",
+        &script(&dir, "s.txt", "0.1 3.9 Hold\n4.1 7.9 Tracking\n"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("s.txt:2: the Tracking capture (4.1–7.9 s) is refused"), "{err}");
+    assert!(err.contains("enrollment incomplete: Tracking not captured"), "{err}");
+    assert!(err.contains("--gestures Tracking --name ana"), "{err}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mine = |label: &str| {
+        text.lines().filter(|l| l.starts_with(&format!("{label},")) && l.contains(",ana,")).count()
+    };
+    assert!(mine("Hold") >= 30, "{} Hold rows of ana", mine("Hold"));
+    assert_eq!(mine("Tracking"), 0);
+    ok(&["refset", "stats", out.to_str().unwrap()]);
+}
