@@ -101,6 +101,16 @@ pub fn start(
         backend: p.tracker().backend_name().to_string(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         name: a.name.clone(),
+        gestures: vocab
+            .gestures()
+            .iter()
+            .map(|g| diversign_console::live::GestureCard {
+                gesture: g.name.clone(),
+                command: g.command.to_string(),
+                hands: g.hands,
+                shape: g.shape.clone(),
+            })
+            .collect(),
     };
     let opts = LiveOptions { token: a.token.clone(), video_width: 640, info, windows, recording };
     let c = LiveConsole::start(addr, opts)?;

@@ -367,6 +367,14 @@ fn the_page_plays_along_in_headless_chromium() {
         assert!((tp - tr).abs() < 1e-6 && cp == cr, "page ({tp}, {cp}) vs recording ({tr}, {cr})");
     }
     assert_eq!(st["commands"].as_array().unwrap().len(), recorded.len(), "the API lists every command");
+    // The gesture card (issue 23, item 7): every gesture of the vocabulary with its command.
+    let card: Vec<&str> =
+        dom.split("<li data-gesture=\"").skip(1).map(|r| &r[..r.find('"').unwrap()]).collect();
+    let api: Vec<&str> =
+        st["info"]["gestures"].as_array().unwrap().iter().map(|g| g["gesture"].as_str().unwrap()).collect();
+    assert_eq!(card, ["Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"]);
+    assert_eq!(card, api);
+    assert!(dom.contains("→ surface") && dom.contains("(both hands)"), "the card says what each means");
     // A screenshot of the whole console with a video frame, for people to look at.
     let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-screenshot.png");
     let _ = std::fs::remove_file(&shot);

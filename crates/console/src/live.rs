@@ -50,6 +50,21 @@ pub struct RunInfo {
     pub version: String,
     /// The vehicle's name (`--name`).
     pub name: String,
+    /// The gesture card: what each gesture of the run's vocabulary means.
+    pub gestures: Vec<GestureCard>,
+}
+
+/// One line of the console's gesture card.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GestureCard {
+    /// The gesture's name.
+    pub gesture: String,
+    /// The command it asks for.
+    pub command: String,
+    /// Hands it uses.
+    pub hands: u8,
+    /// What it looks like.
+    pub shape: String,
 }
 
 /// The logic's time windows, seconds (for the countdown bars).
