@@ -463,6 +463,13 @@ fn recordings_are_browsed_offline() {
         dir.join("annotated").to_str().unwrap(),
     ]);
     std::fs::write(dir.join("notes.html"), "<p>dive notes</p>").unwrap();
+    // A recognition log that is not a run's recording (as the demo's real-clip sessions).
+    std::fs::create_dir_all(dir.join("zlog")).unwrap();
+    std::fs::copy(
+        root().join("data/sessions/example/recognitions.jsonl"),
+        dir.join("zlog/recognitions.jsonl"),
+    )
+    .unwrap();
     // A frame that is a link to a file outside the served folder.
     let outside = dir.with_extension("outside.jpg");
     std::fs::write(&outside, b"\xff\xd8 secret").unwrap();
@@ -472,6 +479,13 @@ fn recordings_are_browsed_offline() {
     let addr = line.split("http://").nth(1).unwrap().split('/').next().unwrap().to_string();
     let list = get_json(&addr, "/api/sessions");
     assert_eq!(list["sessions"][0]["id"], "rec", "{list}");
+    assert_eq!(list["sessions"][0]["recording"], true, "{list}");
+    // The log is listed as a log, not as a recording that did not end cleanly (issue 23, item 8).
+    assert_eq!(
+        (&list["sessions"][1]["id"], &list["sessions"][1]["recording"]),
+        (&"zlog".into(), &false.into()),
+        "{list}"
+    );
     // No absolute path of this machine in the listing (the served folder is named, not located),
     // and only a loopback Host is answered.
     let tmp_root = std::env::temp_dir().display().to_string();

@@ -43,10 +43,13 @@ pub struct SessionSummary {
     pub span_s: Option<[f64; 2]>,
     /// Commands recorded.
     pub commands: usize,
-    /// Why the run ended (absent: it did not end cleanly).
+    /// Why the run ended (absent: it did not end cleanly, or it is not a run's recording).
     pub end: Option<String>,
     /// Annotated frames found for it.
     pub annotated: usize,
+    /// A run's recording (it has the `config.json` a run writes first); `false`: a recognition log
+    /// only (an evaluation input such as the demo's real-clip sessions), which has no end to miss.
+    pub recording: bool,
 }
 
 /// Thins a growing series to at most `max` points: every `stride`-th point is kept, and the
@@ -283,7 +286,9 @@ impl Browser {
 
     /// A recording's summary.
     pub fn summary(&self, id: &str, dir: &Path) -> SessionSummary {
-        let config = read_json(&dir.join("config.json")).unwrap_or(Value::Null);
+        let config = read_json(&dir.join("config.json"));
+        let recording = config.is_some();
+        let config = config.unwrap_or(Value::Null);
         let end = read_json(&dir.join("end.json"));
         let (mut first, mut last) = (None, None);
         let (frames, _) = read_lines(&dir.join("recognitions.jsonl"), |l| {
@@ -304,6 +309,7 @@ impl Browser {
             commands,
             end: end.and_then(|e| e["reason"].as_str().map(str::to_string)),
             annotated: self.frames(dir).len(),
+            recording,
         }
     }
 
