@@ -544,11 +544,16 @@ impl Classifier {
     /// The same classifier recognising two-hand class `c` also as its two parts `parts[c]`
     /// accepted one on each hand (entries past the class count are ignored).
     pub fn with_parts(mut self, parts: &[Option<[u16; 2]>]) -> Self {
+        self.set_parts(parts);
+        self
+    }
+
+    /// Sets the parts of each class in place (see [`Classifier::with_parts`]).
+    pub fn set_parts(&mut self, parts: &[Option<[u16; 2]>]) {
         let n = self.classes.len() as u16;
         for (dst, src) in self.parts.iter_mut().zip(parts) {
             *dst = src.filter(|p| p.iter().all(|&i| i < n));
         }
-        self
     }
 
     /// Number of single-hand and two-hand references.
@@ -637,12 +642,14 @@ impl Classifier {
             }
         }
         let mut best: Option<(Decision, usize)> = None;
-        let mut accepted: Vec<(Decision, usize)> = Vec::with_capacity(2);
+        // The accepted single-hand decisions (at most the two largest hands).
+        let (mut accepted, mut n_accepted) = ([None::<(Decision, usize)>; 2], 0);
         for &i in &order {
             let Ok(f) = hand_feature(&obs.hands[i], w, h) else { continue };
             if let Some(d) = self.decide(false, &f, &mut scratch, &mut counts) {
                 if d.accepted {
-                    accepted.push((d, i));
+                    accepted[n_accepted] = Some((d, i));
+                    n_accepted += 1;
                 }
                 let better = match &best {
                     None => true,
@@ -656,7 +663,7 @@ impl Classifier {
                 }
             }
         }
-        if let [(a, i), (b, j)] = accepted.as_slice() {
+        if let [Some((a, i)), Some((b, j))] = &accepted {
             let composed = self.parts.iter().position(|p| {
                 p.is_some_and(|[x, y]| (x, y) == (a.class, b.class) || (y, x) == (a.class, b.class))
             });
