@@ -20,7 +20,9 @@ pub fn fmt_num(v: f64) -> String {
         format!("{v:e}")
     }
 }
-pub use vocabulary::{GestureDef, GestureId, Label, Vocabulary, VocabularyError, NONE, REJECT};
+pub use vocabulary::{
+    pair_text, split_pair, GestureDef, GestureId, Label, Vocabulary, VocabularyError, NONE, REJECT,
+};
 
 use std::fmt;
 use std::str::FromStr;

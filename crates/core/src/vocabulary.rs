@@ -62,6 +62,26 @@ pub struct GestureDef {
     pub parts: Vec<String>,
 }
 
+/// The parts a `pair` field names: one gesture (both hands show it) or two joined by `+`, names
+/// trimmed; `None` for any other count. (The vocabulary's `pair` column and a reference set's
+/// `pair=` share this form.)
+pub fn split_pair(text: &str) -> Option<Vec<String>> {
+    let names: Vec<String> = text.split('+').map(|n| n.trim().to_string()).collect();
+    match names.as_slice() {
+        [one] => Some(vec![one.clone(), one.clone()]),
+        [_, _] => Some(names),
+        _ => None,
+    }
+}
+
+/// The `pair` text of `parts` (the inverse of [`split_pair`]; empty for no parts).
+pub fn pair_text(parts: &[String]) -> String {
+    match parts {
+        [a, b] if a == b => a.clone(),
+        parts => parts.join("+"),
+    }
+}
+
 /// Default augmentation ranges (degrees) for vocabularies that give none.
 pub const DEFAULT_ROTATION_DEG: [f32; 3] = [15.0, 15.0, 15.0];
 
@@ -241,16 +261,11 @@ impl Vocabulary {
                     ))
                 }
                 Some(p) => {
-                    let names: Vec<String> = p.split('+').map(|n| n.trim().to_string()).collect();
-                    let names = match names.as_slice() {
-                        [one] => vec![one.clone(), one.clone()],
-                        [_, _] => names,
-                        _ => {
-                            return Err(err(
-                                line_no,
-                                format!("pair {p:?} must name one gesture (both hands) or two joined by +"),
-                            ))
-                        }
+                    let Some(names) = split_pair(p) else {
+                        return Err(err(
+                            line_no,
+                            format!("pair {p:?} must name one gesture (both hands) or two joined by +"),
+                        ));
                     };
                     named_parts.extend(names.iter().map(|n| (line_no, n.clone())));
                     names
@@ -372,10 +387,7 @@ impl fmt::Display for Vocabulary {
         for g in &self.gestures {
             let [r, p, y] = g.rotation_deg;
             let m = g.mirror.as_deref().unwrap_or("-");
-            let pair = match g.parts.as_slice() {
-                [a, b] if a == b => a.clone(),
-                parts => parts.join("+"),
-            };
+            let pair = pair_text(&g.parts);
             writeln!(
                 f,
                 "{},{},{},{},{r},{p},{y},{m},{pair},{}",

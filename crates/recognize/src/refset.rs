@@ -492,8 +492,7 @@ impl RefSet {
         c.class_hands.push(2);
         c.gates.push(Gate { shape: 0.0, pose: 0.0 });
         c.parts.push(None);
-        let parts = part_indices(&self.classes);
-        self.classifier = self.classifier.clone().with_parts(&parts);
+        self.classifier.set_parts(&part_indices(&self.classes));
         true
     }
 
@@ -574,8 +573,7 @@ impl RefSet {
         for c in &self.classes {
             let pair = match c.parts.as_slice() {
                 [] => String::new(),
-                [a, b] if a == b => format!(" pair={a}"),
-                parts => format!(" pair={}", parts.join("+")),
+                parts => format!(" pair={}", diversign_core::pair_text(parts)),
             };
             let unit = match (c.unit, c.borrowed) {
                 (Some(u), true) => format!(" unit={}+borrowed", u.as_str()),
@@ -831,12 +829,9 @@ fn parse_class(
             Some(("yaw", v)) => info.augment.yaw = angle(v).ok_or_else(|| err(format!("bad yaw {v:?}")))?,
             Some(("mirror", v)) => info.augment.mirror = (v != "-").then(|| v.to_string()),
             Some(("pair", v)) => {
-                let names: Vec<String> = v.split('+').map(str::to_string).collect();
-                info.parts = match names.as_slice() {
-                    [one] if !one.is_empty() => vec![one.clone(), one.clone()],
-                    [a, b] if !a.is_empty() && !b.is_empty() => names,
-                    _ => return Err(err(format!("bad pair {v:?} (one class, or two joined by +)"))),
-                };
+                info.parts = diversign_core::split_pair(v)
+                    .filter(|names| names.iter().all(|n| !n.is_empty()))
+                    .ok_or_else(|| err(format!("bad pair {v:?} (one class, or two joined by +)")))?;
             }
             _ => return Err(err(format!("bad class field {f:?}"))),
         }
