@@ -9,9 +9,12 @@
 
 mod common;
 use common::*;
+#[path = "../../vehicle/tests/peer/mod.rs"]
+mod peer;
+use peer::now;
 use serde_json::Value;
 use std::path::Path;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 const JSON: (&str, &str) = ("Content-Type", "application/json");
 
@@ -24,10 +27,6 @@ fn python() -> String {
         .unwrap_or(false);
     assert!(ok, "{py} cannot import pymavlink: run ./scripts/test (it installs it)");
     py
-}
-
-fn now() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64()
 }
 
 fn control(addr: &str, body: &str) -> (u16, String) {
@@ -50,29 +49,14 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     let dir = tmp("shared");
     let (trig, out, rec) = (dir.join("pilot"), dir.join("peer.json"), dir.join("rec"));
     std::fs::create_dir_all(&trig).unwrap();
-    let script = root().join("crates/vehicle/tests/fake_ardusub.py");
-    // On a port the system chooses (kept by the peer), the plan given once it listens.
-    let mut peer = std::process::Command::new(&py)
-        .arg(&script)
-        .args(["0", "-"])
-        .arg(&out)
-        .arg(&trig)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = peer.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let mut line = String::new();
-        let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line);
-        let _ = tx.send(line);
-    });
-    let line = rx.recv_timeout(Duration::from_secs(60)).expect("the fake ArduSub did not start in 60 s");
-    let port: u16 = line.trim().strip_prefix("ready ").and_then(|p| p.parse().ok()).unwrap();
-    // Armed in MANUAL, as a pilot leaves it; SURFACE refused the first time it is asked.
-    let plan = serde_json::json!({"mode": 19, "refuse_once": [9], "phases": [{"until": now() + 150.0, "armed": true}]});
-    std::io::Write::write_all(&mut peer.stdin.take().unwrap(), format!("{plan}\n").as_bytes()).unwrap();
+    // On a port the system chooses (kept by the peer), the plan given once it listens. Armed in
+    // MANUAL, as a pilot leaves it; SURFACE refused the first time it is asked.
+    let (mut peer, port, _) = peer::start(
+        &py,
+        &out,
+        Some(&trig),
+        |t0| serde_json::json!({"mode": 19, "refuse_once": [9], "phases": [{"until": t0 + 150.0, "armed": true}]}),
+    );
     let vocab = vocabulary(&dir);
     let mut run = Child::spawn(&[
         "run",
@@ -174,15 +158,7 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     let (status, stderr) = run.wait(60);
     std::fs::write(trig.join("stop"), "").unwrap();
     // (The stop trigger ends it; bounded all the same.)
-    let until = Instant::now() + Duration::from_secs(30);
-    let st = loop {
-        if let Some(st) = peer.try_wait().unwrap() {
-            break st;
-        }
-        assert!(Instant::now() < until, "the fake ArduSub did not stop");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(st.success());
+    assert!(peer::wait(&mut peer, 30).success());
     assert!(status.success(), "{stderr}");
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
 

@@ -6,9 +6,12 @@
 use diversign_vehicle::control::Control;
 use diversign_vehicle::mavlink::{MavlinkConfig, MavlinkVehicle, RequestState};
 use diversign_vehicle::Setpoint;
+#[path = "peer/mod.rs"]
+mod peer;
+use peer::now;
 use serde_json::Value;
 use std::process::Command;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 fn python() -> String {
     let py = std::env::var("DIVERSIGN_PYMAVLINK_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -30,59 +33,6 @@ fn free_port(_tag: u16) -> u16 {
     s.local_addr().expect("local address").port()
 }
 
-/// Starts the fake ArduSub on a port the system chooses, waits (bounded) until it listens, then
-/// gives it the plan `plan(t0)` made with `t0` = a second from now: the plan's times start once
-/// the peer is up, however slowly Python started. Returns the peer, its port and `t0`.
-fn spawn_peer(
-    py: &str,
-    plan: impl Fn(f64) -> Value,
-    out: &std::path::Path,
-) -> (std::process::Child, u16, f64) {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fake_ardusub.py");
-    let mut peer = Command::new(py)
-        .arg(script)
-        .args(["0", "-"])
-        .arg(out)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = peer.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let mut line = String::new();
-        let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line);
-        let _ = tx.send(line);
-    });
-    let line =
-        rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the fake ArduSub did not start in 60 s");
-    let port: u16 =
-        line.trim().strip_prefix("ready ").and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("{line:?}"));
-    let t0 = now() + 1.0;
-    let mut stdin = peer.stdin.take().unwrap();
-    std::io::Write::write_all(&mut stdin, format!("{}\n", plan(t0)).as_bytes()).unwrap();
-    (peer, port, t0)
-}
-
-/// Waits at most `secs` for `child` to exit (then kills it and fails).
-fn wait_bounded(child: &mut std::process::Child, secs: u64) -> std::process::ExitStatus {
-    let until = std::time::Instant::now() + Duration::from_secs(secs);
-    loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            return st;
-        }
-        if std::time::Instant::now() > until {
-            let _ = child.kill();
-            panic!("the fake ArduSub did not exit within {secs} s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-fn now() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64()
-}
-
 #[test]
 fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
     let py = python();
@@ -95,7 +45,7 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
             {"until": t0 + 9.0, "armed": false, "silent": true},
         ]})
     };
-    let (mut peer, port, t0) = spawn_peer(&py, plan, &out);
+    let (mut peer, port, t0) = peer::start(&py, &out, None, plan);
     while now() < t0 {
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -115,7 +65,7 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
         std::thread::sleep(Duration::from_millis(25));
     }
     drop(v);
-    assert!(wait_bounded(&mut peer, 60).success());
+    assert!(peer::wait(&mut peer, 60).success());
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let at = |m: &Value| m["t"].as_f64().unwrap() - t0;
     let from = |ty: &'static str, sys: u64, comp: u64| {
@@ -187,7 +137,7 @@ fn nothing_is_sent_until_control_is_given_and_a_hub_s_other_heartbeats_are_not_t
     let py = python();
     let out = std::env::temp_dir().join(format!("diversign-mav-quiet-{}.json", std::process::id()));
     let plan = |t0: f64| serde_json::json!([{"until": t0 + 3.0, "armed": true}]);
-    let (mut peer, port, t0) = spawn_peer(&py, plan, &out);
+    let (mut peer, port, t0) = peer::start(&py, &out, None, plan);
     while now() < t0 {
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -199,7 +149,7 @@ fn nothing_is_sent_until_control_is_given_and_a_hub_s_other_heartbeats_are_not_t
         std::thread::sleep(Duration::from_millis(50));
     }
     drop(v);
-    assert!(wait_bounded(&mut peer, 60).success());
+    assert!(peer::wait(&mut peer, 60).success());
     let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert!(log.iter().any(|m| m["type"] == "HEARTBEAT" && m["sys"] == 1 && m["comp"] == 193));
     let commanding: Vec<_> =
