@@ -138,7 +138,19 @@ fn an_installed_binary_works_from_any_folder_without_the_source() {
     let lm = work.join("lm.csv");
     std::fs::copy(root().join("data/landmarks/sparrow/landmarks.csv"), &lm).unwrap();
     let go = |args: &[&str]| {
-        let o = std::process::Command::new(&bin).args(args).current_dir(&work).output().unwrap();
+        // Another test thread forking while the copy was open for writing holds it open in the
+        // child until that child execs: the kernel says "text file busy" for a moment. Bounded
+        // retry.
+        let mut tries = 0;
+        let o = loop {
+            match std::process::Command::new(&bin).args(args).current_dir(&work).output() {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                    tries += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                r => break r.unwrap(),
+            }
+        };
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
         String::from_utf8_lossy(&o.stdout).into_owned()
     };
