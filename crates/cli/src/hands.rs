@@ -43,6 +43,12 @@ pub fn models_cmd(c: ModelsCmd) -> Result<()> {
             } else {
                 println!("fetched and verified {} into {}", got.join(", "), dir.display());
             }
+            if !a.no_litert && models::litert_target().is_none() {
+                println!(
+                    "no LiteRT build exists for {}: the tract backend runs the same models",
+                    std::env::consts::ARCH
+                );
+            }
         }
         ModelsCmd::Verify(a) => {
             let dir = a.dir.unwrap_or_else(models::default_dir);

@@ -7,13 +7,22 @@
 mod common;
 use common::*;
 
+/// A label's value as the image carries it: quotes removed, `\"` unescaped and `${ARG}`
+/// replaced by the ARG's default (as a build without --build-arg does).
 fn label(dockerfile: &str, name: &str) -> String {
     let line = dockerfile
         .lines()
         .find(|l| l.starts_with(&format!("LABEL {name}=")))
         .unwrap_or_else(|| panic!("no LABEL {name}"));
-    let v = &line[format!("LABEL {name}=").len()..];
-    v.trim_matches(|c| c == '\'' || c == '"').to_string()
+    let mut v =
+        line[format!("LABEL {name}=").len()..].trim_matches(|c| c == '\'' || c == '"').replace("\\\"", "\"");
+    for arg in dockerfile.lines().filter_map(|l| l.strip_prefix("ARG ")) {
+        if let Some((k, default)) = arg.split_once('=') {
+            v = v.replace(&format!("${{{k}}}"), default);
+        }
+    }
+    assert!(!v.contains("${"), "LABEL {name} uses an ARG with no default: {v}");
+    v
 }
 
 #[test]

@@ -224,6 +224,12 @@ fn element_text(dom: &str, id: &str) -> Option<String> {
     Some(rest[start..start + end].to_string())
 }
 
+/// `#rrggbb` as Chromium writes it in a style attribute: `rgb(r, g, b)`.
+fn rgb(hex: &str) -> String {
+    let c = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16).unwrap();
+    format!("rgb({}, {}, {})", c(1), c(3), c(5))
+}
+
 fn chromium() -> String {
     for c in ["chromium", "chromium-browser", "google-chrome"] {
         if std::process::Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success()) {
@@ -375,6 +381,23 @@ fn the_page_plays_along_in_headless_chromium() {
     assert_eq!(card, ["Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"]);
     assert_eq!(card, api);
     assert!(dom.contains("→ surface") && dom.contains("(both hands)"), "the card says what each means");
+    // The Cockpit widget's compact view (issue 23, item 7): the label, the phase and the
+    // countdown over the video; the label in its colour, the same as the report's; no broken image.
+    let o = headless(
+        &browser,
+        &dir.join("profile"),
+        &["--dump-dom"],
+        &format!("http://{addr}/?compact=1&video=off"),
+    );
+    let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(dom.contains("<body class=\"compact"), "compact layout: {dom}");
+    assert_eq!(element_text(&dom, "ov-label").as_deref(), st["label"].as_str(), "label over the video");
+    let ov_phase = element_text(&dom, "ov-phase").unwrap();
+    assert!(ov_phase.starts_with(st["phase"].as_str().unwrap()), "{ov_phase} vs {}", st["phase"]);
+    let colour = diversign_core::palette::label_color(st["label"].as_str().unwrap());
+    let ov = &dom[dom.find("id=\"ov-label\"").unwrap()..];
+    assert!(ov[..ov.find('>').unwrap()].contains(&rgb(colour)), "the label's colour {colour}: {ov:.80}");
+    assert_eq!(element_text(&dom, "novideo").as_deref(), Some("video off"));
     // A screenshot of the whole console with a video frame, for people to look at.
     let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-screenshot.png");
     let _ = std::fs::remove_file(&shot);
@@ -535,6 +558,36 @@ fn recordings_are_browsed_offline() {
         assert!(code == 404 || code == 400, "{bad}: {code}");
     }
     assert_eq!(http(&addr, "POST", "/api/sessions", &[], "").0, 405);
+    // The page in a browser (issue 23, item 8): the timeline has a time axis in seconds, labels
+    // drawn in the palette's colours, the first frame shown.
+    let browser = chromium();
+    let o = headless(&browser, &dir.join("profile"), &["--dump-dom"], &format!("http://{addr}/#rec"));
+    let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+    let axis = &dom[dom.find("id=\"axis\"").unwrap_or_else(|| panic!("no axis: {dom}"))..];
+    let axis = &axis[..axis.find("</div>").unwrap()];
+    assert!(axis.contains(">time (s)</span>") && axis.matches("<span style=\"left:").count() >= 3, "{axis}");
+    let first = s["timeline"][0]["label"].as_str().unwrap();
+    assert!(
+        dom.contains(&format!("fill=\"{}\"", diversign_core::palette::label_color(first))),
+        "{first} in its colour"
+    );
+    let img = &dom[dom.find("id=\"frame\"").unwrap()..];
+    assert!(
+        !img[..img.find('>').unwrap()].contains("hidden") && img.contains("src=\"api/frame?id=rec"),
+        "{img:.200}"
+    );
+    drop(serve);
+    // An empty folder: said in words, and no image element left to show as broken.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let serve = Child::spawn(&["serve", empty.to_str().unwrap(), "--addr", "127.0.0.1:0"]);
+    let line = serve.wait_line("at http://", 60);
+    let addr = line.split("http://").nth(1).unwrap().split('/').next().unwrap().to_string();
+    let o = headless(&browser, &dir.join("profile"), &["--dump-dom"], &format!("http://{addr}/"));
+    let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(dom.contains("no recordings here"), "{dom}");
+    let img = &dom[dom.find("id=\"frame\"").unwrap()..];
+    assert!(img[..img.find('>').unwrap()].contains("hidden"), "{img:.120}");
     drop(serve);
     // A folder that is not there is named.
     fail(&["serve", dir.join("nope").to_str().unwrap()], "nope");

@@ -153,3 +153,41 @@ fn analysis_uses_a_predicted_column_when_given() {
     assert_eq!(s["scores"]["known_accuracy"], 0.25, "60 of 240 known rows");
     assert_eq!(s["scores"]["unknown_accepted"], 1.0, "the horns were 'predicted' Hold");
 }
+
+/// Issue 23, item 8: a recorded run's section of the report reads at a glance — one lane per
+/// label on a time axis in seconds, each in the palette's colour, the commands as lines across it;
+/// the simulated vehicle's depth on its own chart drawn downward, no axis mixing metres and
+/// angles.
+#[test]
+fn a_recorded_runs_report_draws_labels_on_a_time_axis_and_depth_downward() {
+    let dir = tmp("report-run");
+    let rec = dir.join("rec");
+    let playlist = format!("playlist:{}", data("demo/session.txt"));
+    ok(&["run", "--source", &playlist, "--vehicle", "sim", "--record", rec.to_str().unwrap()]);
+    let html = dir.join("r.html");
+    ok(&["report", rec.to_str().unwrap(), "--out", html.to_str().unwrap()]);
+    let h = std::fs::read_to_string(&html).unwrap();
+    let labels: std::collections::BTreeSet<String> = std::fs::read_to_string(rec.join("recognitions.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["label"].as_str().unwrap().to_string())
+        .collect();
+    assert!(labels.len() >= 4, "{labels:?}");
+    for l in &labels {
+        let at = h
+            .find(&format!("<g class=\"lane\" data-name=\"{l}\">"))
+            .unwrap_or_else(|| panic!("no lane for {l}"));
+        let lane = &h[at..at + h[at..].find("</g>").unwrap()];
+        assert!(
+            lane.contains(&format!("fill=\"{}\"", diversign_core::palette::label_color(l))),
+            "{l}: {lane:.300}"
+        );
+    }
+    let cmds = std::fs::read_to_string(rec.join("commands.jsonl")).unwrap().lines().count();
+    assert!(cmds >= 3, "{cmds}");
+    let ev = &h[h.find("<g class=\"events\">").unwrap()..];
+    assert_eq!(ev[..ev.find("</g>").unwrap()].matches("<line").count(), cmds, "one line per command");
+    assert!(h.contains(">time (s)</text>") && !h.contains("label index"));
+    assert!(h.contains(">depth (m, down)</text>") && h.contains(">heading (°)</text>"));
+    assert!(!h.contains("m / rad"), "no axis mixes metres and radians");
+}

@@ -4,12 +4,34 @@
 
 use serde_json::{json, Value};
 
-/// The live console page (`?compact=1`: the Cockpit widget's view; `?video=snapshot|off`).
+/// The live console page (`?compact=1`: the Cockpit widget's view; `?video=snapshot|off`), as
+/// written: [`console_page`] is what is served.
 pub const CONSOLE: &str = include_str!("../assets/console.html");
-/// The recordings browser of `diversign serve`.
+/// The recordings browser of `diversign serve`, as written: [`browser_page`] is what is served.
 pub const BROWSER: &str = include_str!("../assets/browser.html");
+
+/// Where a page's script takes the label colours (core's palette, one for every picture).
+const COLORS_SLOT: &str = "/*LABEL_COLORS*/{}";
+
+/// The live console page as served.
+pub fn console_page() -> String {
+    CONSOLE.replace(COLORS_SLOT, &diversign_core::palette::label_colors_json())
+}
+
+/// The recordings browser as served.
+pub fn browser_page() -> String {
+    BROWSER.replace(COLORS_SLOT, &diversign_core::palette::label_colors_json())
+}
 /// The icon.
 pub const ICON: &str = include_str!("../assets/icon.svg");
+
+/// Where the project is published, for BlueOS's menu: set by the build (`DIVERSIGN_SOURCE_URL`,
+/// the BlueOS image's SOURCE_URL); without it a reserved address that resolves nowhere, because
+/// the project has no public home yet.
+pub const SOURCE_URL: &str = match option_env!("DIVERSIGN_SOURCE_URL") {
+    Some(u) => u,
+    None => "https://diversign.invalid/source",
+};
 
 /// BlueOS's `GET /register_service`: how the extension appears in BlueOS's menu.
 pub fn register_service() -> Value {
@@ -19,7 +41,7 @@ pub fn register_service() -> Value {
         "icon": "mdi-hand-back-right",
         "company": "diversign",
         "version": env!("CARGO_PKG_VERSION"),
-        "webpage": "https://github.com/diversign/diversign",
+        "webpage": SOURCE_URL,
         "api": "/api/state",
         "works_in_relative_paths": true,
         "extras": { "cockpit": "/cockpit_extras.json" }

@@ -749,7 +749,7 @@ impl Handler for LiveHandler {
         let get = req.method == "GET";
         match (req.path.as_str(), get) {
             ("/" | "/index.html", true) => {
-                Response::new(200, "text/html; charset=utf-8", crate::assets::CONSOLE).into()
+                Response::new(200, "text/html; charset=utf-8", crate::assets::console_page()).into()
             }
             ("/icon.svg", true) => Response::new(200, "image/svg+xml", crate::assets::ICON).into(),
             ("/api/state", true) => {

@@ -432,7 +432,7 @@ impl Handler for Browser {
         let path = req.path.as_str();
         match path {
             "/" | "/index.html" => {
-                Response::new(200, "text/html; charset=utf-8", crate::assets::BROWSER).into()
+                Response::new(200, "text/html; charset=utf-8", crate::assets::browser_page()).into()
             }
             "/icon.svg" => Response::new(200, "image/svg+xml", crate::assets::ICON).into(),
             "/api/sessions" => {

@@ -7,6 +7,7 @@ mod time;
 mod vocabulary;
 
 pub mod image;
+pub mod palette;
 pub mod rng;
 pub mod stats;
 pub use time::{secs_to_micros, TimeError, Timestamp};

@@ -91,13 +91,37 @@ fn ticks(lo: f64, hi: f64) -> Vec<f64> {
     out
 }
 
+/// How a chart is drawn beyond its axes: see [`svg_styled`].
+#[derive(Clone, Debug, Default)]
+pub struct Style {
+    /// The y axis grows downward (depth: the surface at the top).
+    pub y_down: bool,
+    /// Colour of each series in order (`#rrggbb`); series past the end take the palette's.
+    pub colors: Vec<String>,
+    /// Height in pixels (0: the default 500).
+    pub height: f64,
+}
+
 /// The chart as SVG text.
 pub fn svg(chart: &Chart, series: &[Series]) -> String {
+    svg_styled(chart, series, &Style::default())
+}
+
+/// The chart as SVG text, drawn with `style`.
+pub fn svg_styled(chart: &Chart, series: &[Series], style: &Style) -> String {
+    let h = if style.height > 0.0 { style.height } else { H };
     let (x0, x1, y0, y1) = ranges(series);
     let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
-    let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
+    let py = |y: f64| {
+        let f = (y - y0) / (y1 - y0);
+        if style.y_down {
+            T + f * (h - T - B)
+        } else {
+            h - B - f * (h - T - B)
+        }
+    };
     let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{h}\" viewBox=\"0 0 {W} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
     let _ = writeln!(
         s,
@@ -107,7 +131,7 @@ pub fn svg(chart: &Chart, series: &[Series]) -> String {
     );
     for t in ticks(x0, x1) {
         let x = px(t);
-        let _ = writeln!(s, "<line x1=\"{x:.1}\" y1=\"{T}\" x2=\"{x:.1}\" y2=\"{}\" stroke=\"#e0e0e0\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", H - B, H - B + 18.0, fmt_tick(t));
+        let _ = writeln!(s, "<line x1=\"{x:.1}\" y1=\"{T}\" x2=\"{x:.1}\" y2=\"{}\" stroke=\"#e0e0e0\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", h - B, h - B + 18.0, fmt_tick(t));
     }
     for t in ticks(y0, y1) {
         let y = py(t);
@@ -117,23 +141,23 @@ pub fn svg(chart: &Chart, series: &[Series]) -> String {
         s,
         "<rect x=\"{L}\" y=\"{T}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>",
         W - L - R,
-        H - T - B
+        h - T - B
     );
     let _ = writeln!(
         s,
         "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
         (L + W - R) / 2.0,
-        H - 15.0,
+        h - 15.0,
         esc(&chart.x_label)
     );
     let _ = writeln!(
         s,
         "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>",
-        (T + H - B) / 2.0,
+        (T + h - B) / 2.0,
         esc(&chart.y_label)
     );
     for (i, ser) in series.iter().enumerate() {
-        let c = hex(COLORS[i % COLORS.len()]);
+        let c = style.colors.get(i).cloned().unwrap_or_else(|| hex(COLORS[i % COLORS.len()]));
         let pts: Vec<(f64, f64)> =
             ser.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         let _ = write!(s, "<g class=\"series\" data-name=\"{}\">", esc(&ser.name));
@@ -171,6 +195,111 @@ fn fmt_tick(v: f64) -> String {
     } else {
         s.to_string()
     }
+}
+
+/// One lane of a strip chart: where along the time axis something was (a label, a phase).
+#[derive(Clone, Debug)]
+pub struct Lane {
+    /// Lane name, written at its left.
+    pub name: String,
+    /// Fill colour (`#rrggbb`).
+    pub color: String,
+    /// Time spans `(from, to)` it covers.
+    pub spans: Vec<(f64, f64)>,
+}
+
+/// A strip chart on a time axis: one lane per label with its spans as bars, then a lane of
+/// events (commands) as ticks with their names. Reads at a glance which gesture was seen when and
+/// what came of it, where a scatter of label indices does not.
+pub fn strip_svg(
+    title: &str,
+    x_label: &str,
+    lanes: &[Lane],
+    events_name: &str,
+    events: &[(f64, String)],
+) -> String {
+    let lane_h = 18.0;
+    let gap = 5.0;
+    let left = 110.0;
+    let right = 20.0;
+    let top = 36.0;
+    let ev_h = 44.0;
+    let n = lanes.len() as f64;
+    let axis_y = top + n * (lane_h + gap) + ev_h;
+    let h = axis_y + 44.0;
+    let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(a, b) in lanes.iter().flat_map(|l| l.spans.iter()) {
+        t0 = t0.min(a);
+        t1 = t1.max(b);
+    }
+    for (t, _) in events {
+        t0 = t0.min(*t);
+        t1 = t1.max(*t);
+    }
+    if !t0.is_finite() {
+        (t0, t1) = (0.0, 1.0);
+    }
+    if t1 <= t0 {
+        t1 = t0 + 1.0;
+    }
+    let px = |t: f64| left + (t - t0) / (t1 - t0) * (W - left - right);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{h}\" viewBox=\"0 0 {W} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" font-size=\"16\" text-anchor=\"middle\">{}</text>\n",
+        W / 2.0,
+        esc(title)
+    );
+    for t in ticks(t0, t1) {
+        let x = px(t);
+        let _ = writeln!(s, "<line x1=\"{x:.1}\" y1=\"{top}\" x2=\"{x:.1}\" y2=\"{axis_y}\" stroke=\"#e6e6e6\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", axis_y + 16.0, fmt_tick(t));
+    }
+    let _ = writeln!(
+        s,
+        "<line x1=\"{left}\" y1=\"{axis_y}\" x2=\"{}\" y2=\"{axis_y}\" stroke=\"black\"/>",
+        W - right
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+        (left + W - right) / 2.0,
+        axis_y + 36.0,
+        esc(x_label)
+    );
+    for (i, lane) in lanes.iter().enumerate() {
+        let y = top + i as f64 * (lane_h + gap);
+        let _ = write!(
+            s,
+            "<g class=\"lane\" data-name=\"{}\"><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+            esc(&lane.name),
+            left - 8.0,
+            y + lane_h - 5.0,
+            esc(&lane.name)
+        );
+        for &(a, b) in &lane.spans {
+            let (xa, xb) = (px(a), px(b));
+            let _ = write!(
+                s,
+                "<rect x=\"{xa:.1}\" y=\"{y:.1}\" width=\"{:.1}\" height=\"{lane_h}\" fill=\"{}\"/>",
+                (xb - xa).max(1.0),
+                esc(&lane.color)
+            );
+        }
+        s.push_str("</g>\n");
+    }
+    let ey = top + n * (lane_h + gap);
+    let _ = write!(
+        s,
+        "<g class=\"events\"><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+        left - 8.0,
+        ey + 14.0,
+        esc(events_name)
+    );
+    for (k, (t, name)) in events.iter().enumerate() {
+        let x = px(*t);
+        let ty = ey + 14.0 + (k % 2) as f64 * 16.0;
+        let _ = write!(s, "<line x1=\"{x:.1}\" y1=\"{top}\" x2=\"{x:.1}\" y2=\"{axis_y}\" stroke=\"black\" stroke-width=\"1.5\" stroke-dasharray=\"3 2\"/><text x=\"{:.1}\" y=\"{ty:.1}\">{}</text>", x + 3.0, esc(name));
+    }
+    s.push_str("</g>\n</svg>\n");
+    s
 }
 
 /// A heat map (rows × columns of values in [0, 1]) with row/column labels and the cell texts.
@@ -228,6 +357,35 @@ mod tests {
             },
         ];
         (c, s)
+    }
+
+    #[test]
+    fn strip_has_a_lane_per_label_a_time_axis_and_the_events() {
+        let lanes = vec![
+            Lane { name: "Hold".into(), color: "#e69f00".into(), spans: vec![(0.0, 1.0), (2.0, 2.5)] },
+            Lane { name: "Left".into(), color: "#d55e00".into(), spans: vec![(1.0, 2.0)] },
+        ];
+        let svg = strip_svg("t", "time (s)", &lanes, "commands", &[(1.2, "left".into())]);
+        assert_eq!(svg.matches("<g class=\"lane\"").count(), 2);
+        assert_eq!(svg.matches("<rect x=").count(), 3, "one bar per span");
+        assert!(svg.contains("fill=\"#e69f00\"") && svg.contains(">left</text>"));
+        assert!(svg.contains(">time (s)</text>") && svg.contains(">2.5</text>"), "ticks in seconds");
+    }
+
+    #[test]
+    fn y_down_puts_the_largest_value_at_the_bottom() {
+        let c = Chart { title: "depth".into(), x_label: "t".into(), y_label: "m".into(), lines: false };
+        let s = vec![Series { name: "d".into(), points: vec![(0.0, 0.0), (1.0, 10.0)] }];
+        let cy = |svg: &str| -> Vec<f64> {
+            svg.split("<circle")
+                .skip(1)
+                .map(|c| c.split("cy=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap())
+                .collect()
+        };
+        let up = cy(&svg(&c, &s));
+        let down = cy(&svg_styled(&c, &s, &Style { y_down: true, ..Style::default() }));
+        assert!(up[1] < up[0], "up: 10 above 0");
+        assert!(down[1] > down[0], "down: 10 below 0");
     }
 
     #[test]

@@ -18,7 +18,8 @@ PLAN_JSON: {"phases": [{"until": EPOCH_SECONDS, "armed": bool, "silent": bool}, 
             "mode": START_MODE, "refuse_once": [MODE, ...]}
   (a bare list is the phases). The script ends after the last phase, or when TRIGGER_DIR/stop
   exists. It listens on udpin:127.0.0.1:PORT (0: a port the system chooses) and prints
-  "ready PORT" once it does.
+  "ready PORT" once it does; with FAKE_ARDUSUB_URL=tcpin:127.0.0.1:5777 it listens there instead
+  (BlueOS's Internal Link, for scripts/blueos-run).
 TRIGGER_DIR (optional), checked every 10 ms, is the pilot at the surface:
   joystick   exists: Cockpit's joystick forwards MANUAL_CONTROL as 255/240 at 25 Hz (neutral);
   mode       holds a mode number: the pilot selects that mode (the file is consumed).
@@ -35,12 +36,13 @@ from pymavlink import mavutil  # noqa: E402
 
 port, plan_arg, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 trig = sys.argv[4] if len(sys.argv) > 4 else None
-m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=1, dialect="ardupilotmega")
+url = os.environ.get("FAKE_ARDUSUB_URL") or f"udpin:127.0.0.1:{port}"
+m = mavutil.mavlink_connection(url, source_system=1, source_component=1, dialect="ardupilotmega")
 mav = mavutil.mavlink
 # Listening (PORT 0: on a port the system chose, kept from here on): the test may start
 # diversign now, towards the port printed. PLAN "-": the plan is the next line on stdin, so that
 # its times can be set once the peer is up (a Python start is slow on a loaded machine).
-print(f"ready {m.port.getsockname()[1]}", flush=True)
+print(f"ready {(m.port if url.startswith('udp') else m.listen).getsockname()[1]}", flush=True)
 plan = json.loads(sys.stdin.readline() if plan_arg == "-" else plan_arg)
 if isinstance(plan, list):
     plan = {"phases": plan}

@@ -2,8 +2,9 @@
 //! vehicle, and the camera's annotated frame at each command.
 
 use super::{esc, json_file, jsonl, link, Section};
-use crate::plot::{svg, Chart, Series};
+use crate::plot::{strip_svg, svg_styled, Chart, Lane, Series, Style};
 use crate::EvalError;
+use diversign_core::palette::{label_color, LABEL_COLORS};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -13,10 +14,6 @@ use std::path::{Path, PathBuf};
 const MAX_LINES: usize = 1_100_000;
 /// Points per plotted series at most.
 const MAX_POINTS: usize = 4000;
-
-/// The labels in plotting order (their index is the plot's y value).
-const LABELS: [&str; 9] =
-    ["NONE", "REJECT", "Hold", "Diving", "Surfacing", "Tracking", "Left", "Right", "SurfacingTop"];
 
 struct Frame {
     t: f64,
@@ -181,27 +178,49 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
     Ok(Section { id: id.to_string(), title: format!("Run: {}", dir.display()), summary, body: b })
 }
 
-fn timeline(frames: &[Frame], cmds: &[Cmd]) -> String {
-    let mut series: Vec<Series> = LABELS
-        .iter()
-        .enumerate()
-        .map(|(i, l)| Series {
-            name: format!("{i}: {l}"),
-            points: thin(
-                &frames.iter().filter(|f| f.label == *l).map(|f| (f.t, i as f64)).collect::<Vec<_>>(),
-                MAX_POINTS,
-            ),
-        })
-        .filter(|s| !s.points.is_empty())
-        .collect();
-    series.push(Series { name: "command issued".into(), points: cmds.iter().map(|c| (c.t, -1.0)).collect() });
-    let ch = Chart {
-        title: "Recognition per frame (label index) and commands (at −1)".into(),
-        x_label: "time (s)".into(),
-        y_label: "label".into(),
-        lines: false,
+/// The time spans each label covers: a frame lasts until the next one (at most twice the median
+/// frame interval, so that a gap in the stream is not drawn as the label before it), runs of one
+/// label are merged, and spans closer than the chart's resolution too (bounded for any run).
+fn label_spans(frames: &[Frame]) -> Vec<(String, Vec<(f64, f64)>)> {
+    let mut dts: Vec<f64> = frames.windows(2).map(|w| w[1].t - w[0].t).filter(|d| *d > 0.0).collect();
+    dts.sort_by(f64::total_cmp);
+    let cap = 2.0 * dts.get(dts.len() / 2).copied().unwrap_or(0.1);
+    let span = frames.last().map_or(0.0, |l| l.t) - frames.first().map_or(0.0, |f| f.t);
+    let join = span / MAX_POINTS as f64;
+    let mut out: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (i, f) in frames.iter().enumerate() {
+        let end = frames.get(i + 1).map_or(f.t + cap / 2.0, |n| n.t.min(f.t + cap));
+        let lane = match out.iter_mut().find(|(l, _)| *l == f.label) {
+            Some(l) => l,
+            None => {
+                out.push((f.label.clone(), Vec::new()));
+                let n = out.len() - 1;
+                &mut out[n]
+            }
+        };
+        match lane.1.last_mut() {
+            Some(last) if f.t - last.1 <= join.max(1e-9) => last.1 = last.1.max(end),
+            _ => lane.1.push((f.t, end)),
+        }
+    }
+    // The vocabulary's order (gestures, then REJECT and NONE), a custom label before REJECT.
+    let rank = |l: &str| match LABEL_COLORS.iter().position(|(n, _)| *n == l) {
+        Some(i) => 2 * i,
+        None => 2 * (LABEL_COLORS.len() - 2) - 1,
     };
-    format!("<figure>{}<figcaption>The label handed to the logic on every frame; the commands it issued.</figcaption></figure>", svg(&ch, &series))
+    out.sort_by_key(|(l, _)| rank(l));
+    out
+}
+
+fn timeline(frames: &[Frame], cmds: &[Cmd]) -> String {
+    let lanes: Vec<Lane> = label_spans(frames)
+        .into_iter()
+        .map(|(name, spans)| Lane { color: label_color(&name).to_string(), name, spans })
+        .collect();
+    let events: Vec<(f64, String)> = cmds.iter().map(|c| (c.t, c.command.clone())).collect();
+    let svg =
+        strip_svg("Recognition per frame and the commands issued", "time (s)", &lanes, "commands", &events);
+    format!("<figure>{svg}<figcaption>The label handed to the logic on every frame, one row per label in its colour (the same in the console and the browser); dashed lines: the commands it issued.</figcaption></figure>")
 }
 
 fn vehicle(states: &[(f64, Value)]) -> String {
@@ -211,29 +230,38 @@ fn vehicle(states: &[(f64, Value)]) -> String {
     let get = |f: &dyn Fn(&Value) -> Option<f64>| -> Vec<(f64, f64)> {
         thin(&states.iter().filter_map(|(t, v)| Some((*t, f(v)?))).collect::<Vec<_>>(), MAX_POINTS)
     };
-    let has_pose = states.iter().any(|(_, v)| v["pose"].is_array());
-    let (title, series) = if has_pose {
-        (
-            "Simulated vehicle track",
-            vec![
-                Series { name: "depth (m)".into(), points: get(&|v| v["pose"].get(2)?.as_f64()) },
-                Series {
-                    name: "east / vehicle right (m)".into(),
-                    points: get(&|v| v["pose"].get(1)?.as_f64()),
-                },
-                Series { name: "heading (rad)".into(), points: get(&|v| v["pose"].get(3)?.as_f64()) },
-            ],
-        )
+    let chart = |title: &str, y_label: &str, series: Vec<Series>, y_down: bool| {
+        let ch =
+            Chart { title: title.into(), x_label: "time (s)".into(), y_label: y_label.into(), lines: true };
+        let style = Style { y_down, height: 300.0, ..Style::default() };
+        format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg_styled(&ch, &series, &style))
+    };
+    if states.iter().any(|(_, v)| v["pose"].is_array()) {
+        let depth = Series { name: "depth".into(), points: get(&|v| v["pose"].get(2)?.as_f64()) };
+        let north = Series { name: "north".into(), points: get(&|v| v["pose"].get(0)?.as_f64()) };
+        let east = Series { name: "east".into(), points: get(&|v| v["pose"].get(1)?.as_f64()) };
+        let heading = Series {
+            name: "heading".into(),
+            points: get(&|v| Some(v["pose"].get(3)?.as_f64()?.to_degrees())),
+        };
+        [
+            chart("Simulated vehicle: depth (surface at the top)", "depth (m, down)", vec![depth], true),
+            chart("Simulated vehicle: position from the start", "m", vec![north, east], false),
+            chart("Simulated vehicle: heading", "heading (°)", vec![heading], false),
+        ]
+        .concat()
     } else {
         let axis = |a: &'static str| Series {
             name: a.to_string(),
             points: get(&|v: &Value| v["setpoint"][a].as_f64()),
         };
-        ("Setpoints sent to the vehicle", vec![axis("surge"), axis("sway"), axis("heave"), axis("yaw")])
-    };
-    let ch =
-        Chart { title: title.into(), x_label: "time (s)".into(), y_label: "m / rad".into(), lines: true };
-    format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg(&ch, &series))
+        chart(
+            "Setpoints sent to the vehicle",
+            "setpoint (−1 … 1, unitless)",
+            vec![axis("surge"), axis("sway"), axis("heave"), axis("yaw")],
+            false,
+        )
+    }
 }
 
 fn commands_table(
