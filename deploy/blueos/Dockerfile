@@ -74,7 +74,10 @@ RUN apt-get update \
 COPY --from=binary /diversign /usr/local/bin/diversign
 ENV DIVERSIGN_MODELS=/opt/diversign/models
 # The model files and, where LiteRT has a build (amd64, arm64), its runtime, SHA-256 verified (not
-# in the repository). On arm/v7 the pure-Rust tract backend runs the same models.
+# in the repository). On arm/v7 the pure-Rust tract backend runs the same models. (PIP_CERT: a
+# CA bundle for pip behind a TLS-inspecting proxy, as scripts/blueos-image passes; unset, pip
+# uses the image's certificates. The files are verified by their SHA-256 either way.)
+ARG PIP_CERT
 RUN diversign models fetch \
  && apt-get purge -y python3-pip && apt-get autoremove -y \
  && diversign models verify

@@ -229,7 +229,7 @@ fn demo_prints_the_table() {
     assert!(max > depths[0] + 0.2, "vehicle dived: start {} max {max}", depths[0]);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<table>"));
-    assert!(html.contains("Simulated vehicle track"), "report embeds the vehicle track figure");
+    assert!(html.contains("Simulated vehicle: depth"), "report embeds the vehicle track figures");
     // Every decoded frame was annotated; the frame at each command time is in the report.
     let frames = std::fs::read_to_string(out.join("run/recognitions.jsonl")).unwrap().lines().count();
     assert_eq!(std::fs::read_dir(out.join("annotated")).unwrap().count(), frames);
