@@ -98,7 +98,7 @@ pub fn start(
         source: p.config().source.to_string(),
         vehicle: vehicle.to_string(),
         condition: p.config().condition.to_string(),
-        backend: p.tracker().backend_name().to_string(),
+        backend: p.perception().backend_name().to_string(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         name: a.name.clone(),
         gestures: vocab

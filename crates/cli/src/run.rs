@@ -352,11 +352,11 @@ pub fn drive(p: Pipeline, mut out: Outputs) -> Result<(Commands, Vec<f64>)> {
 
 /// [`drive`], the outputs kept by the caller (to read the console's counters after the run).
 pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f64>)> {
-    let pinned = p.tracker().pinned().map(|p| format!(" ({p})")).unwrap_or_default();
+    let pinned = p.perception().pinned().map(|p| format!(" ({p})")).unwrap_or_default();
     eprintln!(
         "run: {} → {} backend{pinned} → {} → {}",
         p.config().source,
-        p.tracker().backend_name(),
+        p.perception().backend_name(),
         p.config().condition,
         p.describe_sink()
     );

@@ -1,6 +1,9 @@
 //! The live pipeline as a library: frames from a source → hands → recognition → interaction
-//! logic → vehicle sink, one frame per [`Pipeline::step`], with the stall safety hold, pause,
-//! latency accounting and every end of a run leaving the vehicle neutral. Each processed frame
+//! logic → vehicle sink, one frame per [`Pipeline::step`] in four named stages (perceive,
+//! recognise, decide, drive), with the stall safety hold, pause, latency accounting and every end
+//! of a run leaving the vehicle neutral. The source ([`FrameSource`]) and perception
+//! ([`Perception`]) are seams: [`Pipeline::with_parts`] takes any, so that a test drives the
+//! whole pipeline with scripted frames and hands. Each processed frame
 //! is one typed [`FrameEvent`] (the frame, its hands and recognition, the commands it caused, the
 //! logic's state, the vehicle's setpoint) handed to [`Observer`]s: the recorder
 //! ([`record::Recorder`]), the annotator ([`annotate::Annotator`]), and the console and
@@ -15,6 +18,7 @@ use diversign_core::image::RgbImage;
 use diversign_core::{Command, Label, Timestamp, Vocabulary};
 use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::tracker::HandTracker;
+use diversign_hands::HandsError;
 use diversign_interact::{Condition, Machine, Settings, StateView};
 use diversign_media::{FrameSource, SourceSpec};
 use diversign_recognize::{Decision, Hand, Observation, Outcome, Prediction, RefSet};
@@ -44,6 +48,41 @@ pub enum PipelineError {
     /// The vehicle could not be given to the diver (a pilot's joystick is forwarding).
     #[error("control not given to the diver: {0}")]
     Control(String),
+}
+
+/// What the pipeline needs from perception: the hands in an image, and the tracker's controls.
+/// [`HandTracker`] is the real one; a test scripts the hands.
+pub trait Perception {
+    /// Finds the hands in `image` into `out` (cleared first).
+    fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError>;
+    /// Forgets the tracked hands (a frame without an image).
+    fn reset(&mut self);
+    /// Asks for palm detection on the next frame (a second hand may be appearing).
+    fn request_detection(&mut self);
+    /// The inference backend's name (`litert`, `tract`, or a test's).
+    fn backend_name(&self) -> &str;
+    /// The CPUs the inference threads are pinned to, when pinned.
+    fn pinned(&self) -> Option<String> {
+        None
+    }
+}
+
+impl Perception for HandTracker {
+    fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
+        HandTracker::process_into(self, image, out)
+    }
+    fn reset(&mut self) {
+        HandTracker::reset(self)
+    }
+    fn request_detection(&mut self) {
+        HandTracker::request_detection(self)
+    }
+    fn backend_name(&self) -> &str {
+        HandTracker::backend_name(self)
+    }
+    fn pinned(&self) -> Option<String> {
+        HandTracker::pinned(self).map(|p| p.to_string())
+    }
 }
 
 /// What a run does, besides its parts (source, tracker, sink, reference set).
@@ -220,7 +259,7 @@ pub struct Pipeline {
     vocab: Vocabulary,
     refset: RefSet,
     machine: Machine,
-    tracker: HandTracker,
+    tracker: Box<dyn Perception>,
     conditioner: diversign_enhance::Conditioner,
     sink: Box<dyn CommandSink>,
     source: Box<dyn FrameSource>,
@@ -254,6 +293,19 @@ impl Pipeline {
         sink: Box<dyn CommandSink>,
     ) -> Result<Pipeline, PipelineError> {
         let source = diversign_media::open_spec(&config.source, config.fps, config.stall_timeout)?;
+        Ok(Pipeline::with_parts(config, vocab, refset, source, Box::new(tracker), sink))
+    }
+
+    /// A pipeline over parts the caller made: any frame source and any perception (`config.source`
+    /// is then only what the run reports as its source).
+    pub fn with_parts(
+        config: Config,
+        vocab: Vocabulary,
+        refset: RefSet,
+        source: Box<dyn FrameSource>,
+        tracker: Box<dyn Perception>,
+        sink: Box<dyn CommandSink>,
+    ) -> Pipeline {
         let settings = Settings::from_vocabulary(&vocab);
         let machine = Machine::new(&vocab, &settings, config.condition);
         let mut conditioner = diversign_enhance::Conditioner::new(config.enhance);
@@ -285,7 +337,7 @@ impl Pipeline {
             latency: latency::Latency::default(),
         };
         p.follow_control();
-        Ok(p)
+        p
     }
 
     /// A vehicle that is not the diver's (not given yet, released, taken by the pilot) pauses
@@ -302,9 +354,9 @@ impl Pipeline {
         }
     }
 
-    /// The tracker (backend name, pinning).
-    pub fn tracker(&self) -> &HandTracker {
-        &self.tracker
+    /// Perception (backend name, pinning).
+    pub fn perception(&self) -> &dyn Perception {
+        self.tracker.as_ref()
     }
 
     /// The water conditioning (its mode, and what it did with the last frame).
@@ -417,6 +469,9 @@ impl Pipeline {
     }
 
     /// Processes the next frame and hands it to the observers; `false` at the end of the source.
+    /// The stages in order: [`perceive`](Self::perceive) (conditioning, hands),
+    /// [`recognise`](Self::recognise) (the label), [`decide`](Self::decide) (the logic, the stall
+    /// hold, the commands), [`drive`](Self::drive) (the sink's setpoint).
     pub fn step(&mut self, observers: &mut [&mut dyn Observer]) -> Result<bool, PipelineError> {
         if self.config.max_frames.is_some_and(|m| self.n >= m) {
             return Ok(false);
@@ -426,94 +481,18 @@ impl Pipeline {
         let decode = s.elapsed();
         let index = self.n;
         self.n += 1;
-        if self.config.pace {
-            let (t0, w0) = *self.paced.get_or_insert((frame.t, Instant::now()));
-            let due = w0 + Duration::from_micros((frame.t.0 - t0.0).max(0) as u64);
-            std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        }
+        self.pace(frame.t);
         let arrival = Instant::now();
         self.follow_control();
-        if frame.image.is_some() {
-            self.last_image = Some(frame.t);
-        }
-        let (w, h) = match &frame.image {
-            Some(img) => {
-                let seen = self.conditioner.condition(img).unwrap_or(img);
-                self.tracker.process_into(seen, &mut self.hands)?;
-                (img.width, img.height)
-            }
-            None => {
-                self.tracker.reset();
-                self.conditioner.reset();
-                self.hands.clear();
-                (1, 1)
-            }
-        };
+        let (w, h) = self.perceive(&frame)?;
         let enhanced = self.conditioner.report().applied;
         let t_hands = arrival.elapsed();
         let s = Instant::now();
-        let obs = Observation {
-            width: w,
-            height: h,
-            hands: self.hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
-        };
-        let cls = self.refset.classifier();
-        let pred = cls.classify(&obs);
-        let label = match pred.outcome {
-            Outcome::Class(c) => self.vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
-            Outcome::Reject => Label::Reject,
-            Outcome::None => Label::None,
-        };
-        if obs.hands.len() == 1 && self.config.detect_on.as_deref() == Some(self.vocab.label_name(label)) {
-            self.tracker.request_detection();
-        }
+        let (pred, label) = self.recognise(w, h);
         let t_rec = s.elapsed();
         let s = Instant::now();
-        self.issued.clear();
-        self.out.clear();
-        self.machine.step(frame.t, label, &mut self.out)?;
-        if frame.stalled {
-            // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once
-            // per silence; the logic itself sees frames without hands).
-            if !self.safety_held {
-                let why = frame.error.clone().unwrap_or_else(|| "the source stalled".into());
-                self.issue(CommandEvent {
-                    t: frame.t,
-                    command: Command::Hold,
-                    safety: Some(why),
-                    sent: true,
-                    delivery: Delivery::Withheld,
-                    why: None,
-                })?;
-                self.safety_held = true;
-            }
-        } else if frame.image.is_some() {
-            self.safety_held = false;
-        }
-        let logic_out = std::mem::take(&mut self.out);
-        for c in &logic_out {
-            self.issue(CommandEvent {
-                t: c.t,
-                command: c.command,
-                safety: None,
-                sent: !self.paused,
-                delivery: Delivery::Withheld,
-                why: None,
-            })?;
-        }
-        self.out = logic_out;
-        let error = pred.bbox.map(|b| {
-            let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
-            [(cx - w as f32 / 2.0) / (w as f32 / 2.0), (cy - h as f32 / 2.0) / (h as f32 / 2.0)]
-        });
-        let dt = self.last_t.map_or(0.0, |l| (frame.t.0 - l.0) as f32 / 1e6);
-        self.last_t = Some(frame.t);
-        let setpoint = if self.paused {
-            self.sink.update(frame.t, None, dt).map(|_| Setpoint::default())?
-        } else {
-            self.sink.update(frame.t, error, dt)?
-        };
-        self.setpoint = setpoint;
+        self.decide(&frame, label)?;
+        let (setpoint, error) = self.drive(frame.t, &pred, w, h)?;
         let t_logic = s.elapsed();
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         let timings = Timings {
@@ -558,6 +537,122 @@ impl Pipeline {
             o.frame(&ev)?;
         }
         Ok(true)
+    }
+
+    /// `--pace`: waits until the frame is due on the wall clock, the first frame's arrival being
+    /// its time zero (the only use of the clock besides latency).
+    fn pace(&mut self, t: Timestamp) {
+        if self.config.pace {
+            let (t0, w0) = *self.paced.get_or_insert((t, Instant::now()));
+            let due = w0 + Duration::from_micros((t.0 - t0.0).max(0) as u64);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
+    }
+
+    /// Stage 1: the hands in the frame (conditioned for water when it looks underwater); a frame
+    /// without an image has none and resets tracking. Returns the frame's size (1×1 without one).
+    fn perceive(&mut self, frame: &diversign_media::Frame) -> Result<(u32, u32), PipelineError> {
+        if frame.image.is_some() {
+            self.last_image = Some(frame.t);
+        }
+        Ok(match &frame.image {
+            Some(img) => {
+                let seen = self.conditioner.condition(img).unwrap_or(img);
+                self.tracker.process_into(seen, &mut self.hands)?;
+                (img.width, img.height)
+            }
+            None => {
+                self.tracker.reset();
+                self.conditioner.reset();
+                self.hands.clear();
+                (1, 1)
+            }
+        })
+    }
+
+    /// Stage 2: the recognizer's prediction and the label handed to the logic; one hand showing
+    /// the `detect_on` gesture asks perception to look for a second.
+    fn recognise(&mut self, w: u32, h: u32) -> (Prediction, Label) {
+        let obs = Observation {
+            width: w,
+            height: h,
+            hands: self.hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
+        };
+        let cls = self.refset.classifier();
+        let pred = cls.classify(&obs);
+        let label = match pred.outcome {
+            Outcome::Class(c) => self.vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
+            Outcome::Reject => Label::Reject,
+            Outcome::None => Label::None,
+        };
+        if obs.hands.len() == 1 && self.config.detect_on.as_deref() == Some(self.vocab.label_name(label)) {
+            self.tracker.request_detection();
+        }
+        (pred, label)
+    }
+
+    /// Stage 3: the logic takes the label; a stalled source makes the vehicle hold station (once
+    /// per silence); every command is issued — sent, or withheld while paused.
+    fn decide(&mut self, frame: &diversign_media::Frame, label: Label) -> Result<(), PipelineError> {
+        self.issued.clear();
+        self.out.clear();
+        self.machine.step(frame.t, label, &mut self.out)?;
+        if frame.stalled {
+            // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once
+            // per silence; the logic itself sees frames without hands).
+            if !self.safety_held {
+                let why = frame.error.clone().unwrap_or_else(|| "the source stalled".into());
+                self.issue(CommandEvent {
+                    t: frame.t,
+                    command: Command::Hold,
+                    safety: Some(why),
+                    sent: true,
+                    delivery: Delivery::Withheld,
+                    why: None,
+                })?;
+                self.safety_held = true;
+            }
+        } else if frame.image.is_some() {
+            self.safety_held = false;
+        }
+        let logic_out = std::mem::take(&mut self.out);
+        for c in &logic_out {
+            self.issue(CommandEvent {
+                t: c.t,
+                command: c.command,
+                safety: None,
+                sent: !self.paused,
+                delivery: Delivery::Withheld,
+                why: None,
+            })?;
+        }
+        self.out = logic_out;
+        Ok(())
+    }
+
+    /// Stage 4: time passes on the vehicle to the frame's; the diver's image error (from the
+    /// recognised hand box, normalised to [-1, 1] about the image centre) steers a track. Paused,
+    /// the vehicle gets no error and neutral is reported. Returns the setpoint and the error.
+    fn drive(
+        &mut self,
+        t: Timestamp,
+        pred: &Prediction,
+        w: u32,
+        h: u32,
+    ) -> Result<(Setpoint, Option<[f32; 2]>), PipelineError> {
+        let error = pred.bbox.map(|b| {
+            let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
+            [(cx - w as f32 / 2.0) / (w as f32 / 2.0), (cy - h as f32 / 2.0) / (h as f32 / 2.0)]
+        });
+        let dt = self.last_t.map_or(0.0, |l| (t.0 - l.0) as f32 / 1e6);
+        self.last_t = Some(t);
+        let setpoint = if self.paused {
+            self.sink.update(t, None, dt).map(|_| Setpoint::default())?
+        } else {
+            self.sink.update(t, error, dt)?
+        };
+        self.setpoint = setpoint;
+        Ok((setpoint, error))
     }
 
     /// Ends the run: the vehicle holds station with neutral sticks, a stop by a signal is a safety

@@ -1,0 +1,372 @@
+//! The pipeline on scripted timelines, as the interaction logic's own tests are: frames from a
+//! scripted source (images, silences), hands from a scripted perception (real recorded hands: the
+//! bundled reference set's own rows, which the bundled classifier recognises), the bundled
+//! vocabulary, reference set and default logic, and a sink that records every call. What is
+//! checked is what the pipeline adds to the logic: the stall safety hold, pause, and a track
+//! driven by the diver's image error until its persistence runs out.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
+
+use diversign_core::image::RgbImage;
+use diversign_core::{Command, Label, Timestamp, Vocabulary};
+use diversign_hands::landmark::HandLandmarks;
+use diversign_hands::roi::NormRect;
+use diversign_hands::HandsError;
+use diversign_media::{Frame, FrameSource, SourceSpec};
+use diversign_pipeline::{CommandEvent, Config, FrameEvent, Observer, Perception, Pipeline, PipelineError};
+use diversign_recognize::RefSet;
+use diversign_vehicle::mavlink::VehicleError;
+use diversign_vehicle::sink::Delivery;
+use diversign_vehicle::{CommandSink, Setpoint, VehicleStatus};
+use std::collections::VecDeque;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+fn data(p: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p)
+}
+
+/// A recorded hand of `class` from the bundled reference set (its first recorded row), with the
+/// size of the image it was recorded in.
+fn recorded_hand(class: &str) -> (HandLandmarks, u32, u32) {
+    let text = std::fs::read_to_string(data("refset/default.csv")).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let row: Vec<&str> = lines.map(|l| l.split(',').collect::<Vec<_>>()).find(|r| r[0] == class).unwrap();
+    let mut landmarks = [[0f32; 3]; 21];
+    for (i, p) in landmarks.iter_mut().enumerate() {
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            p[k] = row[col(&format!("{axis}{i}"))].parse().unwrap();
+        }
+    }
+    let hand = HandLandmarks {
+        landmarks,
+        world_landmarks: [[0.0; 3]; 21],
+        handedness: "Right",
+        handedness_score: 1.0,
+        presence: 1.0,
+        roi: NormRect { x_center: 0.5, y_center: 0.5, width: 0.5, height: 0.5, rotation: 0.0 },
+    };
+    (hand, row[col("width")].parse().unwrap(), row[col("height")].parse().unwrap())
+}
+
+/// What the camera shows at a moment.
+#[derive(Clone, Copy)]
+enum Shot {
+    /// A hand making this gesture.
+    Hand(&'static str),
+    /// An image with no hand.
+    Empty,
+    /// Nothing arrives (a live source's silence).
+    Stall,
+}
+
+/// Frames every 100 ms: `(seconds, shot)` ranges, end exclusive.
+fn script(parts: &[(f64, f64, Shot)]) -> Vec<(Timestamp, Shot)> {
+    let mut out = Vec::new();
+    for &(a, b, shot) in parts {
+        let mut k = (a * 10.0).round() as i64;
+        while (k as f64) < (b * 10.0).round() {
+            out.push((Timestamp::from_micros(k * 100_000), shot));
+            k += 1;
+        }
+    }
+    out
+}
+
+struct ScriptedSource(VecDeque<Frame>);
+
+impl FrameSource for ScriptedSource {
+    fn next_frame(&mut self) -> Option<Frame> {
+        self.0.pop_front()
+    }
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.0.len())
+    }
+}
+
+/// Hands handed out in order, one entry per image the pipeline asks about.
+struct ScriptedHands {
+    queue: VecDeque<Vec<HandLandmarks>>,
+    resets: Arc<Mutex<usize>>,
+}
+
+impl Perception for ScriptedHands {
+    fn process_into(&mut self, _image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
+        out.clear();
+        out.extend(self.queue.pop_front().expect("one scripted entry per image"));
+        Ok(())
+    }
+    fn reset(&mut self) {
+        *self.resets.lock().unwrap() += 1;
+    }
+    fn request_detection(&mut self) {}
+    fn backend_name(&self) -> &str {
+        "scripted"
+    }
+}
+
+/// Every call the pipeline makes on the vehicle.
+#[derive(Clone, Debug, PartialEq)]
+enum Call {
+    Command(f64, Command),
+    Update(f64, Option<[f32; 2]>),
+    Stop(f64, String),
+    TakeControl,
+}
+
+struct RecordingSink(Arc<Mutex<Vec<Call>>>);
+
+impl CommandSink for RecordingSink {
+    fn command(&mut self, t: Timestamp, c: Command) -> Result<(Delivery, Option<String>), VehicleError> {
+        self.0.lock().unwrap().push(Call::Command(t.secs(), c));
+        Ok((Delivery::Sent, None))
+    }
+    fn update(&mut self, t: Timestamp, error: Option<[f32; 2]>, _dt: f32) -> Result<Setpoint, VehicleError> {
+        self.0.lock().unwrap().push(Call::Update(t.secs(), error));
+        Ok(Setpoint { yaw: error.map_or(0.0, |e| e[0]), ..Setpoint::default() })
+    }
+    fn describe(&self) -> String {
+        "recording sink".into()
+    }
+    fn status(&self) -> VehicleStatus {
+        VehicleStatus::default()
+    }
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+        self.0.lock().unwrap().push(Call::Stop(t.secs(), why.to_string()));
+        Ok(Setpoint::default())
+    }
+    fn take_control(&mut self) -> Result<(), String> {
+        self.0.lock().unwrap().push(Call::TakeControl);
+        Ok(())
+    }
+}
+
+/// What the observers were told, frame by frame.
+#[derive(Default)]
+struct Seen {
+    frames: Vec<(f64, String, bool, bool, f64, f32)>,
+    commands: Vec<CommandEvent>,
+}
+
+impl Observer for Seen {
+    fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
+        self.frames.push((
+            f.t.secs(),
+            f.label_name.to_string(),
+            f.stalled,
+            f.paused,
+            f.frame_age_s,
+            f.setpoint.yaw,
+        ));
+        self.commands.extend(f.commands.iter().cloned());
+        Ok(())
+    }
+}
+
+struct Run {
+    pipeline: Pipeline,
+    calls: Arc<Mutex<Vec<Call>>>,
+    resets: Arc<Mutex<usize>>,
+    seen: Seen,
+    vocab: Vocabulary,
+}
+
+fn start(timeline: &[(Timestamp, Shot)]) -> Run {
+    let vocab = Vocabulary::load(&data("vocabulary.csv")).unwrap();
+    let refset = RefSet::load(&data("refset/default.csv")).unwrap();
+    let mut frames = VecDeque::new();
+    let mut hands = VecDeque::new();
+    for &(t, shot) in timeline {
+        let (image, stalled, error) = match shot {
+            Shot::Hand(class) => {
+                let (hand, w, h) = recorded_hand(class);
+                hands.push_back(vec![hand]);
+                (Some(RgbImage { width: w, height: h, data: vec![0; (w * h * 3) as usize] }), false, None)
+            }
+            Shot::Empty => {
+                hands.push_back(Vec::new());
+                (Some(RgbImage { width: 480, height: 360, data: vec![0; 480 * 360 * 3] }), false, None)
+            }
+            Shot::Stall => (None, true, Some("no frame for 1.0 s".to_string())),
+        };
+        frames.push_back(Frame { t, image, name: format!("{}", t.secs()), error, stalled });
+    }
+    let mut config = Config::new(SourceSpec::Image("scripted timeline".into()));
+    config.enhance = diversign_enhance::Mode::Off;
+    let calls = Arc::new(Mutex::new(Vec::new()));
+    let resets = Arc::new(Mutex::new(0));
+    let pipeline = Pipeline::with_parts(
+        config,
+        vocab.clone(),
+        refset,
+        Box::new(ScriptedSource(frames)),
+        Box::new(ScriptedHands { queue: hands, resets: resets.clone() }),
+        Box::new(RecordingSink(calls.clone())),
+    );
+    Run { pipeline, calls, resets, seen: Seen::default(), vocab }
+}
+
+impl Run {
+    /// Steps `n` frames (all, with `usize::MAX`).
+    fn step(&mut self, n: usize) {
+        for _ in 0..n {
+            if !self.pipeline.step(&mut [&mut self.seen]).unwrap() {
+                break;
+            }
+        }
+    }
+    fn commands(&self) -> Vec<(f64, Command, bool, Option<String>)> {
+        self.seen.commands.iter().map(|c| (round(c.t.secs()), c.command, c.sent, c.safety.clone())).collect()
+    }
+    fn calls(&self) -> Vec<Call> {
+        self.calls.lock().unwrap().clone()
+    }
+    fn sink_commands(&self) -> Vec<(f64, Command)> {
+        self.calls()
+            .into_iter()
+            .filter_map(|c| match c {
+                Call::Command(t, c) => Some((round(t), c)),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+fn round(t: f64) -> f64 {
+    (t * 1000.0).round() / 1000.0
+}
+
+#[test]
+fn the_scripted_hands_are_recognised_as_their_gestures() {
+    let mut r = start(&script(&[
+        (0.0, 0.3, Shot::Hand("Hold")),
+        (0.3, 0.6, Shot::Hand("Diving")),
+        (0.6, 0.9, Shot::Hand("Tracking")),
+        (0.9, 1.0, Shot::Empty),
+    ]));
+    r.step(usize::MAX);
+    let labels: Vec<&str> = r.seen.frames.iter().map(|f| f.1.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["Hold", "Hold", "Hold", "Diving", "Diving", "Diving", "Tracking", "Tracking", "Tracking", "NONE"]
+    );
+    assert_eq!(r.vocab.label("Hold"), Some(Label::Gesture(r.vocab.id("Hold").unwrap())));
+}
+
+/// A live source's silence makes the vehicle hold station once per silence, with the reason, even
+/// when the logic has nothing to say; tracking is reset on every frame without an image, and the
+/// frames say how old the last image is.
+#[test]
+fn a_silence_holds_the_vehicle_once_and_a_new_silence_again() {
+    let mut r = start(&script(&[
+        (0.0, 1.0, Shot::Empty),
+        (1.0, 1.5, Shot::Stall),
+        (1.5, 2.0, Shot::Empty),
+        (2.0, 2.3, Shot::Stall),
+        (2.3, 2.5, Shot::Empty),
+    ]));
+    r.step(usize::MAX);
+    let safety: Vec<_> = r.commands().into_iter().filter(|c| c.3.is_some()).collect();
+    assert_eq!(
+        safety,
+        [
+            (1.0, Command::Hold, true, Some("no frame for 1.0 s".into())),
+            (2.0, Command::Hold, true, Some("no frame for 1.0 s".into()))
+        ]
+    );
+    assert_eq!(
+        r.sink_commands(),
+        [(1.0, Command::Hold), (2.0, Command::Hold)],
+        "the vehicle was told both times"
+    );
+    assert_eq!(*r.resets.lock().unwrap(), 8, "perception reset on each of the 8 silent frames");
+    let at = |t: f64| r.seen.frames.iter().find(|f| round(f.0) == t).unwrap().clone();
+    assert!(at(1.4).2 && (at(1.4).4 - 0.5).abs() < 1e-9, "1.4 s: stalled, the last image 0.5 s old");
+    assert!(!at(1.5).2 && at(1.5).4 == 0.0);
+    assert_eq!(r.seen.frames.len(), 25);
+}
+
+/// Paused, the logic still runs and its commands are logged but withheld with why; the vehicle is
+/// stopped once at the pause and told nothing else; resuming gives the diver control again and
+/// the next command reaches the vehicle.
+#[test]
+fn pause_withholds_the_commands_and_resume_gives_control_back() {
+    let mut r = start(&script(&[
+        (0.0, 0.5, Shot::Hand("Hold")),
+        (0.5, 3.0, Shot::Hand("Diving")),
+        (3.0, 3.5, Shot::Hand("Hold")),
+        (3.5, 6.0, Shot::Hand("Diving")),
+    ]));
+    r.step(5); // 0.0–0.4 s: Hold
+    r.pipeline.set_paused(true).unwrap();
+    r.step(30); // 0.5–3.4 s: Diving, then Hold, paused
+    let paused_calls = r.calls();
+    r.pipeline.set_paused(false).unwrap();
+    r.step(usize::MAX);
+    let cmds = r.commands();
+    assert_eq!(cmds[0], (0.0, Command::Hold, true, None), "{cmds:?}");
+    let descends: Vec<_> = cmds.iter().filter(|c| c.1 == Command::Descend).collect();
+    assert_eq!(descends.len(), 2, "{cmds:?}");
+    assert!(!descends[0].2 && descends[0].0 < 3.0, "the first descend, paused, withheld: {cmds:?}");
+    assert!(descends[1].2 && descends[1].0 > 3.5, "the second, after resuming, sent: {cmds:?}");
+    let why = r.seen.commands.iter().find(|c| c.command == Command::Descend).unwrap().why.clone();
+    assert_eq!(why.as_deref(), Some("paused by the operator"));
+    // The vehicle: the hold, then one stop at the pause, then nothing but time until resumed.
+    let told: Vec<&Call> = paused_calls.iter().filter(|c| !matches!(c, Call::Update(..))).collect();
+    assert_eq!(told, [&Call::Command(0.0, Command::Hold), &Call::Stop(0.4, "gesture control paused".into())]);
+    assert!(
+        paused_calls.iter().all(|c| !matches!(c, Call::Update(t, Some(_)) if *t > 0.45)),
+        "no steering while paused"
+    );
+    let after = &r.calls()[paused_calls.len()..];
+    assert_eq!(after[0], Call::TakeControl);
+    assert!(after.iter().any(|c| matches!(c, Call::Command(t, Command::Descend) if *t > 3.5)), "{after:?}");
+    assert!(r.seen.frames.iter().filter(|f| f.3).count() == 30, "30 frames reported paused");
+}
+
+/// A track is steered by the diver's image error while the V sign is seen, survives a dropout
+/// shorter than its persistence, and ends at the persistence after the last V sign.
+#[test]
+fn a_track_follows_the_diver_through_a_dropout_and_ends_after_its_persistence() {
+    let persistence =
+        diversign_interact::Settings::from_vocabulary(&Vocabulary::load(&data("vocabulary.csv")).unwrap())
+            .track_persistence_us as f64
+            / 1e6;
+    assert!(persistence >= 2.0, "{persistence}");
+    let gap = persistence - 1.0;
+    let back = 3.0 + gap;
+    let mut r = start(&script(&[
+        (0.0, 0.5, Shot::Hand("Hold")),
+        (0.5, 3.0, Shot::Hand("Tracking")),
+        (3.0, back, Shot::Empty),
+        (back, back + 0.5, Shot::Hand("Tracking")),
+        (back + 0.5, back + 0.5 + persistence + 1.0, Shot::Empty),
+    ]));
+    r.step(usize::MAX);
+    let cmds: Vec<(f64, Command)> = r.commands().into_iter().map(|c| (c.0, c.1)).collect();
+    let track = cmds.iter().find(|c| c.1 == Command::Track).unwrap_or_else(|| panic!("{cmds:?}")).0;
+    assert!(track > 0.5 && track < 3.0, "{cmds:?}");
+    let ends: Vec<f64> = cmds.iter().filter(|c| c.1 == Command::TrackEnd).map(|c| c.0).collect();
+    let last_v = round(back + 0.4);
+    assert_eq!(ends.len(), 1, "one end, not at the dropout: {cmds:?}");
+    assert!(
+        ends[0] >= last_v + persistence - 1e-6 && ends[0] <= last_v + persistence + 0.1 + 1e-6,
+        "track_end {} after the last V sign at {last_v} + {persistence} s",
+        ends[0]
+    );
+    // Steering: an image error on the V-sign frames of the track, none in the dropout.
+    let updates: Vec<(f64, Option<[f32; 2]>)> = r
+        .calls()
+        .into_iter()
+        .filter_map(|c| match c {
+            Call::Update(t, e) => Some((round(t), e)),
+            _ => None,
+        })
+        .collect();
+    let during = |a: f64, b: f64| updates.iter().filter(move |u| u.0 > a && u.0 < b);
+    assert!(during(track, 3.0).count() >= 3 && during(track, 3.0).all(|u| u.1.is_some()), "{updates:?}");
+    assert!(during(3.0, back - 0.05).all(|u| u.1.is_none()), "no error without a hand");
+    let yaw = r.seen.frames.iter().find(|f| f.0 > track && f.0 < 3.0).unwrap().5;
+    assert!(yaw != 0.0, "the sink's setpoint is reported on the frame");
+}
