@@ -81,6 +81,15 @@ ARG PIP_CERT
 RUN diversign models fetch \
  && apt-get purge -y python3-pip && apt-get autoremove -y \
  && diversign models verify
+# The benchmarks' inputs (real frames and photos with their licences), so that `diversign bench
+# hands` and `bench latency` run on the vehicle itself (deploy/blueos/README.md).
+COPY crates/hands/tests/fixtures/landmarker_test_video /opt/diversign/bench/frames
+COPY crates/hands/tests/fixtures/sparrow /opt/diversign/bench/photos
+COPY crates/hands/tests/fixtures/drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg /opt/diversign/bench/empty.jpg
+COPY crates/hands/tests/fixtures/drone/LICENSE /opt/diversign/bench/empty.LICENSE
+COPY crates/media/tests/fixtures/video/landmarker_test_video.mp4 /opt/diversign/bench/clip.mp4
+COPY crates/media/tests/fixtures/video/LICENSE /opt/diversign/bench/clip.LICENSE
+ENV DIVERSIGN_BENCH_DATA=/opt/diversign/bench
 COPY deploy/blueos/entrypoint.sh /usr/local/bin/diversign-blueos
 RUN chmod +x /usr/local/bin/diversign-blueos
 

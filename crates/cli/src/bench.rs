@@ -22,6 +22,11 @@ pub struct BenchHandsArgs {
     /// Photos for the image-mode run (default: the bundled sparrow photos).
     #[arg(long)]
     pub photos: Option<PathBuf>,
+    /// A frame with no hand in it, for the no-hand scenario (default: the bundled drone frame).
+    /// Without --frames, --photos and --empty the inputs come from $DIVERSIGN_BENCH_DATA or the
+    /// checkout the binary was built from.
+    #[arg(long)]
+    pub empty: Option<PathBuf>,
     /// A Python with mediapipe==0.10.14 to time MediaPipe on the same frames (skipped if absent).
     #[arg(long)]
     pub mediapipe_python: Option<String>,
@@ -38,8 +43,60 @@ pub struct BenchHandsArgs {
     pub enhance: crate::hands::EnhanceArgs,
 }
 
-fn fixtures() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../hands/tests/fixtures"))
+/// The MediaPipe timer (scripts/dev/time_mediapipe.py), carried in the binary so that an
+/// installed `diversign` times MediaPipe too (run as `python -c SCRIPT serve`).
+const MEDIAPIPE_TIMER: &str = include_str!("../../../scripts/dev/time_mediapipe.py");
+
+/// Where the benchmarks' default inputs are: `$DIVERSIGN_BENCH_DATA` (laid out as `frames/`,
+/// `photos/`, `empty.jpg`, `clip.mp4`; the BlueOS image sets it), else the checkout this binary
+/// was built from when it is still there. An installed binary with neither says which flags to
+/// pass instead.
+#[derive(Clone, Debug)]
+enum BenchData {
+    /// `$DIVERSIGN_BENCH_DATA`.
+    Dir(PathBuf),
+    /// The checkout's test fixtures.
+    Checkout(PathBuf),
+}
+
+impl BenchData {
+    fn find() -> Result<BenchData> {
+        if let Some(d) = std::env::var_os("DIVERSIGN_BENCH_DATA").filter(|d| !d.is_empty()) {
+            let d = PathBuf::from(d);
+            if !d.is_dir() {
+                bail!("DIVERSIGN_BENCH_DATA={}: no such folder", d.display());
+            }
+            return Ok(BenchData::Dir(d));
+        }
+        let checkout = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+        if checkout.join("crates/hands/tests/fixtures").is_dir() {
+            return Ok(BenchData::Checkout(checkout));
+        }
+        bail!(
+            "no input to benchmark: this binary was built from a checkout that is not on this machine \
+             ({}); pass the inputs (`bench hands --frames DIR --photos DIR --empty FILE`, \
+             `bench latency --source FILE`) or set DIVERSIGN_BENCH_DATA to a folder with frames/, \
+             photos/, empty.jpg and clip.mp4 (the BlueOS image has one at /opt/diversign/bench)",
+            checkout.display()
+        )
+    }
+
+    /// A default input: `name` is its name in a DIVERSIGN_BENCH_DATA folder, `in_checkout` its path
+    /// in the checkout.
+    fn path(&self, name: &str, in_checkout: &str) -> PathBuf {
+        match self {
+            BenchData::Dir(d) => d.join(name),
+            BenchData::Checkout(c) => c.join(in_checkout),
+        }
+    }
+}
+
+/// `given`, else the default input `name` / `in_checkout` (see [`BenchData`]).
+fn input(given: &Option<PathBuf>, name: &str, in_checkout: &str) -> Result<PathBuf> {
+    match given {
+        Some(p) => Ok(p.clone()),
+        None => Ok(BenchData::find()?.path(name, in_checkout)),
+    }
 }
 
 fn images_under(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -173,15 +230,14 @@ struct MediaPipe {
 
 impl MediaPipe {
     fn start(python: &str) -> Result<MediaPipe> {
-        let script =
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/dev/time_mediapipe.py"));
         let mut child = Command::new(python)
-            .arg(&script)
+            .arg("-c")
+            .arg(MEDIAPIPE_TIMER)
             .arg("serve")
             .stdin(std::process::Stdio::piped())
             .stdout(std::process::Stdio::piped())
             .spawn()
-            .with_context(|| format!("running {python} {}", script.display()))?;
+            .with_context(|| format!("running {python} (the MediaPipe timer)"))?;
         let stdin = child.stdin.take().context("MediaPipe stdin")?;
         let mut stdout = std::io::BufReader::new(child.stdout.take().context("MediaPipe stdout")?);
         // Wait for its imports (seconds of CPU) to finish before timing anything.
@@ -278,10 +334,18 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
 
 /// The four scenarios of `bench hands` on the bundled (or given) frames and photos.
 fn hands_scenarios(a: &BenchHandsArgs) -> Result<Vec<Scenario>> {
-    let frames = images_under(&a.frames.clone().unwrap_or_else(|| fixtures().join("landmarker_test_video")))?;
-    let photos = images_under(&a.photos.clone().unwrap_or_else(|| fixtures().join("sparrow")))?;
+    let frames =
+        images_under(&input(&a.frames, "frames", "crates/hands/tests/fixtures/landmarker_test_video")?)?;
+    let photos = images_under(&input(&a.photos, "photos", "crates/hands/tests/fixtures/sparrow")?)?;
     // A real frame with no hand in it (MediaPipe finds none), repeated.
-    let empty = fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
+    let empty = input(
+        &a.empty,
+        "empty.jpg",
+        "crates/hands/tests/fixtures/drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg",
+    )?;
+    if !empty.is_file() {
+        bail!("{}: no such file (the frame with no hand, --empty)", empty.display());
+    }
     Ok(vec![
         Scenario {
             name: "tracking one hand (max_hands 1)",
@@ -576,11 +640,14 @@ fn work_unit(seed: f64) -> f64 {
 pub fn bench_latency(a: BenchLatencyArgs) -> Result<()> {
     let source = match a.source.clone() {
         Some(s) => s,
-        None if cfg!(feature = "video") => {
-            concat!(env!("CARGO_MANIFEST_DIR"), "/../media/tests/fixtures/video/landmarker_test_video.mp4")
-                .to_string()
-        }
-        None => fixtures().join("landmarker_test_video").display().to_string(),
+        None if cfg!(feature = "video") => BenchData::find()?
+            .path("clip.mp4", "crates/media/tests/fixtures/video/landmarker_test_video.mp4")
+            .display()
+            .to_string(),
+        None => BenchData::find()?
+            .path("frames", "crates/hands/tests/fixtures/landmarker_test_video")
+            .display()
+            .to_string(),
     };
     // The pipeline as a library, paced like a live camera, commands to /dev/null.
     let (ours, _) = latency_pass(&a, &source, Extra::Nothing)?;
