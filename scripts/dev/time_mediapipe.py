@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""Dev-only: time MediaPipe Hands 0.10.14 (legacy solutions API, model_complexity=1) on the given
+"""Dev-only: time MediaPipe Hands 0.10.14 (legacy solutions API, model_complexity=1, or 0 for the
+lite models when a request says "model_complexity": 0) on the given
 frames, the same way diversign's `bench hands` times itself: decode first, then time `process()` alone.
 
 Usage:
   python time_mediapipe.py {video|image} MAX_HANDS FILE...   -> prints one JSON object
   python time_mediapipe.py serve                             -> one JSON request per stdin line,
-      {"mode": "video"|"image", "max_hands": N, "files": [...], "whole": bool}, one JSON answer per
+      {"mode": "video"|"image", "max_hands": N, "files": [...], "whole": bool, "model_complexity": 0|1},
+      one JSON answer per
       stdout line (with "whole", each frame's time includes reading and decoding its file),
       {"frames", "times_ms": [...], "median_ms", "hands"}, after a first line {"ready": true} once
       the imports are done. `diversign bench hands` uses this to
@@ -36,11 +38,11 @@ def read_rgb(f):
     return cv2.cvtColor(im, cv2.COLOR_BGR2RGB)
 
 
-def time_pass(mode, max_hands, files, whole=False):
+def time_pass(mode, max_hands, files, whole=False, complexity=1):
     """`whole`: each frame's time includes reading its file and decoding it (cv2.imread, BGR->RGB),
     as a program processing files sees it; otherwise frames are decoded first."""
     imgs = [load(f) for f in files]
-    opts = dict(static_image_mode=(mode == "image"), max_num_hands=max_hands, model_complexity=1,
+    opts = dict(static_image_mode=(mode == "image"), max_num_hands=max_hands, model_complexity=complexity,
                 min_detection_confidence=0.5, min_tracking_confidence=0.5)
     with mp.solutions.hands.Hands(**opts) as warm:
         warm.process(imgs[0])  # warm-up, not counted
@@ -65,6 +67,7 @@ if sys.argv[1] == "serve":
         if not line.strip():
             continue
         req = json.loads(line)
-        print(json.dumps(time_pass(req["mode"], int(req["max_hands"]), req["files"], bool(req.get("whole")))), flush=True)
+        print(json.dumps(time_pass(req["mode"], int(req["max_hands"]), req["files"], bool(req.get("whole")),
+                                   int(req.get("model_complexity", 1)))), flush=True)
 else:
     print(json.dumps(time_pass(sys.argv[1], int(sys.argv[2]), sys.argv[3:])))

@@ -223,13 +223,15 @@ impl Ours {
 
 /// MediaPipe in a long-lived Python process (`time_mediapipe.py serve`): one timing pass per call.
 struct MediaPipe {
+    /// MediaPipe's model_complexity: 1 for the full models, 0 for the lite ones (as ours).
+    complexity: u8,
     child: std::process::Child,
     stdin: std::process::ChildStdin,
     stdout: std::io::BufReader<std::process::ChildStdout>,
 }
 
 impl MediaPipe {
-    fn start(python: &str) -> Result<MediaPipe> {
+    fn start(python: &str, complexity: u8) -> Result<MediaPipe> {
         let mut child = Command::new(python)
             .arg("-c")
             .arg(MEDIAPIPE_TIMER)
@@ -246,13 +248,16 @@ impl MediaPipe {
         if !line.contains("\"ready\"") {
             bail!("MediaPipe timer did not start (see its error above): {:?}", line.trim());
         }
-        Ok(MediaPipe { child, stdin, stdout })
+        Ok(MediaPipe { complexity, child, stdin, stdout })
     }
 
     /// Times one pass (`whole`: reading and decoding each file included); returns every frame's ms.
     fn pass(&mut self, mode: &str, max_hands: usize, files: &[PathBuf], whole: bool) -> Result<Vec<f64>> {
         use std::io::{BufRead, Write};
-        let req = serde_json::json!({ "mode": mode, "max_hands": max_hands, "files": files, "whole": whole });
+        let req = serde_json::json!({
+            "mode": mode, "max_hands": max_hands, "files": files, "whole": whole,
+            "model_complexity": self.complexity,
+        });
         writeln!(self.stdin, "{req}").context("writing to the MediaPipe timer")?;
         self.stdin.flush()?;
         let mut line = String::new();
@@ -303,8 +308,10 @@ pub fn bench_hands(a: BenchHandsArgs) -> Result<()> {
         a.rounds.max(1)
     );
     println!("\n| scenario | frames × rounds | palm ran | diversign median ms | p90 | MediaPipe median ms | p90 | ratio (median of rounds) | rounds' range | models alone / MediaPipe | target |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    // MediaPipe runs the same models as ours: model_complexity 1 (full) or 0 (lite).
+    let complexity = u8::from(a.perception.model.as_str() == "full");
     let mut mp = match &a.mediapipe_python {
-        Some(py) => Some(MediaPipe::start(py)?),
+        Some(py) => Some(MediaPipe::start(py, complexity)?),
         None => None,
     };
     let mut details = String::new();
