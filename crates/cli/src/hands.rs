@@ -172,7 +172,7 @@ pub enum BackendArg {
     Auto,
     /// Google's LiteRT with XNNPACK.
     Litert,
-    /// Pure-Rust tract (about 4× slower).
+    /// Pure-Rust tract (about 3× slower than LiteRT; docs/performance.md).
     Tract,
 }
 
@@ -242,7 +242,7 @@ impl PerceptionArgs {
         }
         if let Some(note) = &tracker.backend_note {
             eprintln!(
-                "backend auto: {note}; using tract (about 4× slower; `diversign models fetch` gets LiteRT)"
+                "backend auto: {note}; using tract (about 3× slower; `diversign models fetch` gets LiteRT)"
             );
         }
         Ok(tracker)
