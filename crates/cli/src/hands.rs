@@ -172,7 +172,7 @@ pub enum BackendArg {
     Auto,
     /// Google's LiteRT with XNNPACK.
     Litert,
-    /// Pure-Rust tract (about 3× slower than LiteRT; docs/performance.md).
+    /// Pure-Rust tract (3–4× LiteRT's time; docs/performance.md).
     Tract,
 }
 
@@ -241,9 +241,10 @@ impl PerceptionArgs {
             }
         }
         if let Some(note) = &tracker.backend_note {
-            eprintln!(
-                "backend auto: {note}; using tract (about 3× slower; `diversign models fetch` gets LiteRT)"
-            );
+            // Where LiteRT has no build (arm/v7), fetching cannot help: say only what runs.
+            let hint =
+                if models::litert_target().is_some() { "; `diversign models fetch` gets LiteRT" } else { "" };
+            eprintln!("backend auto: {note}; using tract (3–4× LiteRT's time{hint})");
         }
         Ok(tracker)
     }

@@ -59,8 +59,9 @@ fn ours(line: &Value) -> Vec<parity::OurHand> {
 }
 
 /// Many images in one call: each must match MediaPipe's image-mode output for that image.
-/// `per_set`: each set also holds the bounds on its own (the full models; the lite ones are held
-/// to the pooled bounds, a 3-image set's p95 being one image's).
+/// `per_set`: every set also holds the bounds on its own, handedness included; without it (the
+/// lite models), every set but the three stills holds the landmark bounds (the stills' p95 is one
+/// image's landmarks: 3.33 px).
 fn images_in_one_call(model: Model, per_set: bool) -> Stats {
     let sets = ["sparrow", "drone", "stills"];
     let mut files = Vec::new();
@@ -94,6 +95,8 @@ fn images_in_one_call(model: Model, per_set: bool) -> Stats {
         eprintln!("{}", s.report(set));
         if per_set {
             s.check(set);
+        } else if set != "stills" {
+            s.check_landmarks(set);
         }
         all.add(s);
     }
@@ -102,7 +105,7 @@ fn images_in_one_call(model: Model, per_set: bool) -> Stats {
 }
 
 /// `--video` over each frame folder: MediaPipe's video-mode output frame by frame.
-fn video_folders(model: Model, per_set: bool) -> Stats {
+fn video_folders(model: Model) -> Stats {
     let mut all = Stats::default();
     for set in ["landmarker_test_video", "gesture_test_video"] {
         let refs = reference(set, model);
@@ -129,8 +132,11 @@ fn video_folders(model: Model, per_set: bool) -> Stats {
             s.add(compare(w, h, &ours(l), r["hands"].as_array().unwrap()));
         }
         eprintln!("{}", s.report(set));
-        if per_set {
-            s.check(set);
+        match model {
+            Model::Full => s.check(set),
+            // (One lite frame's handedness differs: landmarker_test_video 0024.jpg, which
+            // MediaPipe lite calls Right at 0.502 and ours Left at 0.544.)
+            Model::Lite => s.check_landmarks(set),
         }
         all.add(s);
     }
@@ -141,17 +147,18 @@ fn video_folders(model: Model, per_set: bool) -> Stats {
 fn the_binary_matches_mediapipe_on_many_images_and_on_video() {
     // Pooled as the library's conformance test pools the same fixtures.
     let mut all = images_in_one_call(Model::Full, true);
-    all.add(video_folders(Model::Full, true));
+    all.add(video_folders(Model::Full));
     eprintln!("{}", all.report("all"));
     all.check_pooled();
 }
 
 /// The lite models (issue 22: what a Raspberry Pi user may choose) against MediaPipe's own lite
-/// outputs on the same files, with the same bounds as the full models.
+/// outputs on the same files, with the same bounds as the full models: pooled, and per set but for
+/// the three stills.
 #[test]
 fn the_lite_models_match_mediapipe_lite_on_the_same_files() {
     let mut all = images_in_one_call(Model::Lite, false);
-    all.add(video_folders(Model::Lite, false));
+    all.add(video_folders(Model::Lite));
     eprintln!("{}", all.report("all, lite"));
     all.check_pooled();
 }

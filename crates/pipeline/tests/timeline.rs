@@ -325,8 +325,10 @@ fn pause_withholds_the_commands_and_resume_gives_control_back() {
     assert!(r.seen.frames.iter().filter(|f| f.3).count() == 30, "30 frames reported paused");
 }
 
-/// A track is steered by the diver's image error while the V sign is seen, survives a dropout
-/// shorter than its persistence, and ends at the persistence after the last V sign.
+/// A track survives a dropout shorter than its persistence and ends at the persistence after the
+/// last V sign; meanwhile the drive stage hands the vehicle the diver's image error on every frame
+/// with a hand and none without one (what the vehicle's tracking controller steers by), and the
+/// frame reports the sink's setpoint.
 #[test]
 fn a_track_follows_the_diver_through_a_dropout_and_ends_after_its_persistence() {
     let persistence =

@@ -203,7 +203,8 @@ fn label_spans(frames: &[Frame]) -> Vec<(String, Vec<(f64, f64)>)> {
             _ => lane.1.push((f.t, end)),
         }
     }
-    // The vocabulary's order (gestures, then REJECT and NONE), a custom label before REJECT.
+    // The palette's order (core::palette: gestures, then REJECT and NONE), a custom label before
+    // REJECT.
     let rank = |l: &str| match LABEL_COLORS.iter().position(|(n, _)| *n == l) {
         Some(i) => 2 * i,
         None => 2 * (LABEL_COLORS.len() - 2) - 1,
