@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use diversign_console::live::{Control, ControlRequest, LiveConsole, LiveOptions, RunInfo, Windows};
 use diversign_pipeline::record::Recorder;
-use diversign_pipeline::{EndEvent, Pipeline};
+use diversign_pipeline::{EndEvent, EndReason, Pipeline};
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
@@ -203,7 +203,7 @@ fn apply_one(
                 Some(mut r) => {
                     let e = EndEvent {
                         t: p.last_time(),
-                        reason: "recording stopped from the console".into(),
+                        reason: EndReason::RecordingStopped,
                         frames: p.frames(),
                         setpoint: p.setpoint(),
                         commands: p.commands().len(),

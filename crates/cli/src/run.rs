@@ -388,15 +388,15 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
     if let Some(e) = failed {
         // An error mid-run ends it like a stop: the vehicle neutral, end.json with the reason;
         // then the error (exit 1).
-        let reason = format!("error: {e:#}");
+        let reason = diversign_pipeline::EndReason::Error(format!("{e:#}"));
         eprintln!("run: {reason}; the vehicle is sent neutral and the outputs finished");
-        if let Err(e2) = p.finish(Some(&reason), &mut observers(&mut progress, out)) {
+        if let Err(e2) = p.finish(Some(reason), &mut observers(&mut progress, out)) {
             eprintln!("run: finishing after the error: {e2}");
         }
         return Err(e);
     }
     let why = stop_signal().map(signal_name);
-    p.finish(why.as_deref(), &mut observers(&mut progress, out))?;
+    p.finish(why.clone().map(diversign_pipeline::EndReason::Signal), &mut observers(&mut progress, out))?;
     if out.console.is_some() && out.linger > 0.0 && why.is_none() {
         eprintln!("console: the run ended; serving its final state for {} s (Ctrl-C ends)", out.linger);
         let until = Instant::now() + std::time::Duration::from_secs_f64(out.linger);

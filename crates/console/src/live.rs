@@ -674,7 +674,7 @@ impl Observer for LiveConsole {
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        let end = EndView { reason: e.reason.clone(), frames: e.frames, commands: e.commands };
+        let end = EndView { reason: e.reason.to_string(), frames: e.frames, commands: e.commands };
         {
             let mut s = lock(&self.shared.state);
             s.frame.running = false;

@@ -223,13 +223,49 @@ pub struct FrameEvent<'a> {
     pub frame_age_s: f64,
 }
 
+/// Why a run (or a recording of it) ended. Written as text in end.json, on the console and on
+/// Zenoh (its `Display`); programs match on the variant.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum EndReason {
+    /// The source had no more frames.
+    EndOfSource,
+    /// `--max-frames` frames were processed.
+    MaxFrames,
+    /// A signal stopped the run (`SIGINT`, `SIGTERM`, `SIGHUP`, or `signal N`).
+    Signal(String),
+    /// An error ended the run (its message).
+    Error(String),
+    /// The operator stopped a recording from the console (the run goes on).
+    RecordingStopped,
+}
+
+impl EndReason {
+    /// A stop from outside the source (a signal, an error): the vehicle's neutral is then also a
+    /// safety hold in the commands.
+    pub fn is_stop(&self) -> bool {
+        matches!(self, EndReason::Signal(_) | EndReason::Error(_))
+    }
+}
+
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EndReason::EndOfSource => f.write_str("end of the source"),
+            EndReason::MaxFrames => f.write_str("--max-frames reached"),
+            EndReason::Signal(s) => f.write_str(s),
+            EndReason::Error(e) => write!(f, "error: {e}"),
+            EndReason::RecordingStopped => f.write_str("recording stopped from the console"),
+        }
+    }
+}
+
 /// How a run ended.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EndEvent {
     /// The last frame's time.
     pub t: Timestamp,
-    /// Why: the end of the source, `--max-frames`, a signal…
-    pub reason: String,
+    /// Why: the end of the source, `--max-frames`, a signal, an error.
+    pub reason: EndReason,
     /// Frames processed.
     pub frames: usize,
     /// The neutral setpoint the vehicle was left with.
@@ -655,29 +691,29 @@ impl Pipeline {
         Ok((setpoint, error))
     }
 
-    /// Ends the run: the vehicle holds station with neutral sticks, a stop by a signal is a safety
-    /// hold in the commands, and the observers hear why. `signal`: the reason when a signal (or
-    /// the operator) stopped the run.
+    /// Ends the run: the vehicle holds station with neutral sticks, a stop (a signal, an error) is
+    /// a safety hold in the commands, and the observers hear why. `stopped`: why, when something
+    /// other than the source's end stopped the run.
     pub fn finish(
         &mut self,
-        signal: Option<&str>,
+        stopped: Option<EndReason>,
         observers: &mut [&mut dyn Observer],
     ) -> Result<EndEvent, PipelineError> {
-        let reason = match signal {
-            Some(s) => s.to_string(),
-            None if self.config.max_frames.is_some_and(|m| self.n >= m) => "--max-frames reached".into(),
-            None => "end of the source".into(),
+        let reason = match stopped {
+            Some(r) => r,
+            None if self.config.max_frames.is_some_and(|m| self.n >= m) => EndReason::MaxFrames,
+            None => EndReason::EndOfSource,
         };
         let t = self.last_t.unwrap_or_default();
         self.finished = true;
-        let setpoint = self.sink.stop(t, &reason)?;
+        let setpoint = self.sink.stop(t, &reason.to_string())?;
         self.setpoint = setpoint;
         let e =
             EndEvent { t, reason: reason.clone(), frames: self.n, setpoint, commands: self.commands.len() };
         // Every observer hears the end, even when one before it fails (an annotator whose folder
         // went away must not cost the recording its end.json); the first error is returned.
         let mut first = None;
-        if signal.is_some() {
+        if reason.is_stop() {
             let c = CommandEvent {
                 t,
                 command: Command::Hold,

@@ -186,7 +186,7 @@ pub fn command_record(c: &CommandEvent) -> CommandRecord {
 pub fn end_record(e: &EndEvent) -> EndRecord {
     EndRecord {
         t: e.t.secs(),
-        reason: e.reason.clone(),
+        reason: e.reason.to_string(),
         frames: e.frames,
         setpoint: e.setpoint,
         commands: e.commands,

@@ -12,7 +12,9 @@ use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::roi::NormRect;
 use diversign_hands::HandsError;
 use diversign_media::{Frame, FrameSource, SourceSpec};
-use diversign_pipeline::{CommandEvent, Config, FrameEvent, Observer, Perception, Pipeline, PipelineError};
+use diversign_pipeline::{
+    CommandEvent, Config, EndEvent, EndReason, FrameEvent, Observer, Perception, Pipeline, PipelineError,
+};
 use diversign_recognize::RefSet;
 use diversign_vehicle::mavlink::VehicleError;
 use diversign_vehicle::sink::Delivery;
@@ -142,11 +144,12 @@ impl CommandSink for RecordingSink {
     }
 }
 
-/// What the observers were told, frame by frame.
+/// What the observers were told, frame by frame, and at the end.
 #[derive(Default)]
 struct Seen {
     frames: Vec<(f64, String, bool, bool, f64, f32)>,
     commands: Vec<CommandEvent>,
+    ends: Vec<EndEvent>,
 }
 
 impl Observer for Seen {
@@ -160,6 +163,14 @@ impl Observer for Seen {
             f.setpoint.yaw,
         ));
         self.commands.extend(f.commands.iter().cloned());
+        Ok(())
+    }
+    fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
+        self.commands.push(c.clone());
+        Ok(())
+    }
+    fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
+        self.ends.push(e.clone());
         Ok(())
     }
 }
@@ -371,4 +382,30 @@ fn a_track_follows_the_diver_through_a_dropout_and_ends_after_its_persistence() 
     assert!(during(3.0, back - 0.05).all(|u| u.1.is_none()), "no error without a hand");
     let yaw = r.seen.frames.iter().find(|f| f.0 > track && f.0 < 3.0).unwrap().5;
     assert!(yaw != 0.0, "the sink's setpoint is reported on the frame");
+}
+
+/// Every exit leaves the vehicle neutral: the source's end stops the vehicle with that reason; a
+/// signal also records a safety hold; an error likewise, with its message; the reason is a typed
+/// value, written as the text end.json and the console show.
+#[test]
+fn every_end_stops_the_vehicle_and_a_stop_is_a_safety_hold() {
+    for (stopped, text, hold) in [
+        (None, "end of the source", false),
+        (Some(EndReason::Signal("SIGTERM".into())), "SIGTERM", true),
+        (Some(EndReason::Error("the camera went away".into())), "error: the camera went away", true),
+    ] {
+        let mut r = start(&script(&[(0.0, 0.5, Shot::Hand("Hold"))]));
+        r.step(usize::MAX);
+        let e = r.pipeline.finish(stopped.clone(), &mut [&mut r.seen]).unwrap();
+        assert_eq!(e.reason.to_string(), text);
+        assert_eq!(r.seen.ends, std::slice::from_ref(&e), "the observers heard the end once");
+        assert_eq!(e.frames, 5);
+        assert_eq!(r.calls().last(), Some(&Call::Stop(0.4, text.to_string())), "the vehicle stopped: {text}");
+        let safety: Vec<_> = r.commands().into_iter().filter(|c| c.3.is_some()).collect();
+        if hold {
+            assert_eq!(safety, [(0.4, Command::Hold, true, Some(format!("stopped by {text}")))]);
+        } else {
+            assert!(safety.is_empty(), "{safety:?}");
+        }
+    }
 }
