@@ -405,7 +405,7 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         }
     }
     drop(signals);
-    let commands = p.commands().to_vec();
+    let commands: Vec<(f64, String)> = p.commands().iter().map(|(t, c)| (t.secs(), c.to_string())).collect();
     eprintln!(
         "run: {} frames in {:.1} s ({} dropped by the source); commands: {}; vehicle: {}",
         p.frames(),

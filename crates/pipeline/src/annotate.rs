@@ -42,7 +42,7 @@ pub fn overlay_lines(f: &FrameEvent) -> Vec<String> {
     }
     v.push(st_line);
     v.push(match f.last_command {
-        Some((tc, c)) => format!("LAST {c} AT {tc:.2} S"),
+        Some((tc, c)) => format!("LAST {c} AT {:.2} S", tc.secs()),
         None => "LAST -".into(),
     });
     v

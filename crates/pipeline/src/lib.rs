@@ -207,7 +207,7 @@ pub struct FrameEvent<'a> {
     /// The diver's normalised image error (x right, y down) from the hand box.
     pub error: Option<[f32; 2]>,
     /// The last command of the run so far.
-    pub last_command: Option<&'a (f64, String)>,
+    pub last_command: Option<&'a (Timestamp, Command)>,
     /// Stage times.
     pub timings: Timings,
     /// Frames the source dropped so far (processing behind a live source).
@@ -302,7 +302,7 @@ pub struct Pipeline {
     hands: Vec<HandLandmarks>,
     out: Vec<diversign_core::CommandEvent>,
     issued: Vec<CommandEvent>,
-    commands: Vec<(f64, String)>,
+    commands: Vec<(Timestamp, Command)>,
     n: usize,
     last_t: Option<Timestamp>,
     paced: Option<(Timestamp, Instant)>,
@@ -420,8 +420,8 @@ impl Pipeline {
         &self.config
     }
 
-    /// Commands issued so far: (seconds, name).
-    pub fn commands(&self) -> &[(f64, String)] {
+    /// Commands issued so far, with their times.
+    pub fn commands(&self) -> &[(Timestamp, Command)] {
         &self.commands
     }
 
@@ -499,7 +499,7 @@ impl Pipeline {
         if !c.sent {
             self.withheld += 1;
         }
-        self.commands.push((c.t.secs(), c.command.to_string()));
+        self.commands.push((c.t, c.command));
         self.issued.push(c);
         Ok(())
     }
