@@ -7,7 +7,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use diversign_core::{Vocabulary, NONE, REJECT};
 use diversign_eval::recognition::{self, Protocol, ProtocolResult, Setup, Split, TestRow};
 use diversign_eval::scoring::{draw_per_class, pct, spread, SplitMix64};
-use diversign_recognize::audit::separability;
+use diversign_recognize::audit::{separability, warnings, SetWarning};
 use diversign_recognize::augment::{DEFAULT_CONDENSE, DEFAULT_COPIES, MAX_COPIES};
 use diversign_recognize::refset::DEFAULT_QUANTILE;
 use diversign_recognize::{
@@ -455,31 +455,6 @@ fn save(r: &RefSet, path: &Path, replace: bool) -> Result<()> {
     Ok(())
 }
 
-/// Warnings about a set a user would not want: a class the gate never lets through, no
-/// authorisation gesture.
-fn warnings(r: &RefSet, vocab: &Vocabulary) -> Vec<String> {
-    let mut w = Vec::new();
-    for c in &r.classes {
-        if c.gate.shape == 0.0 || c.gate.pose == 0.0 {
-            w.push(format!(
-                "class {} has a zero gate (its references are identical in the {} block): it accepts only exact copies of them",
-                c.name,
-                if c.gate.shape == 0.0 { "shape" } else { "pose" }
-            ));
-        }
-    }
-    let hold =
-        vocab.iter().find(|(_, g)| g.command == diversign_core::Command::Hold).map(|(_, g)| g.name.clone());
-    if let Some(h) = hold {
-        if r.class_index(&h).is_none() {
-            w.push(format!(
-                "the set has no {h} references: the authorisation gesture can never be recognised, so no task command can be issued"
-            ));
-        }
-    }
-    w
-}
-
 fn stats_text(r: &RefSet) -> String {
     let a = &r.augmentation;
     let mut s = format!(
@@ -916,7 +891,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
             for w in &w {
                 eprintln!("warning: {w}");
             }
-            if !a.force && w.iter().any(|w| w.contains("authorisation gesture")) {
+            if !a.force && w.iter().any(|w| matches!(w, SetWarning::NoAuthorisation { .. })) {
                 bail!(
                     "removing {} leaves {} without the authorisation gesture; add --force to do it anyway",
                     a.class,

@@ -1,9 +1,63 @@
 //! Reference-set audit: per-class counts and spread, the separability matrix
 //! `V_ij = (S_i + S_j) / D_ij` (docs/design.md §4: `S_i` the mean squared distance of class i's features to
 //! their centre, `D_ij` the squared distance between the centres; larger V = harder to separate),
-//! and the least separable pairs.
+//! and the least separable pairs; and what is wrong with a set for its vocabulary
+//! ([`SetWarning`]).
 
 use crate::knn::Table;
+use crate::refset::RefSet;
+use diversign_core::{Command, Vocabulary};
+
+/// Something about a reference set a user would not want.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SetWarning {
+    /// A class's references are identical in one block: its gate is zero, so it accepts only
+    /// exact copies of them.
+    ZeroGate {
+        /// The class.
+        class: String,
+        /// `shape` or `pose`.
+        block: &'static str,
+    },
+    /// The vocabulary's authorisation gesture (the one whose command is `hold`) has no
+    /// references: no task command can ever be issued.
+    NoAuthorisation {
+        /// The gesture.
+        gesture: String,
+    },
+}
+
+impl std::fmt::Display for SetWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SetWarning::ZeroGate { class, block } => write!(
+                f,
+                "class {class} has a zero gate (its references are identical in the {block} block): it accepts only exact copies of them"
+            ),
+            SetWarning::NoAuthorisation { gesture } => write!(
+                f,
+                "the set has no {gesture} references: the authorisation gesture can never be recognised, so no task command can be issued"
+            ),
+        }
+    }
+}
+
+/// What is wrong with `set` for `vocab`, in the set's class order (then the authorisation).
+pub fn warnings(set: &RefSet, vocab: &Vocabulary) -> Vec<SetWarning> {
+    let mut w = Vec::new();
+    for c in &set.classes {
+        if c.gate.shape == 0.0 || c.gate.pose == 0.0 {
+            let block = if c.gate.shape == 0.0 { "shape" } else { "pose" };
+            w.push(SetWarning::ZeroGate { class: c.name.clone(), block });
+        }
+    }
+    if let Some((_, g)) = vocab.iter().find(|(_, g)| g.command == Command::Hold) {
+        if set.class_index(&g.name).is_none() {
+            w.push(SetWarning::NoAuthorisation { gesture: g.name.clone() });
+        }
+    }
+    w
+}
 
 /// Separability of the classes of one table.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +131,17 @@ pub fn separability(t: &Table) -> Separability {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_set_without_the_authorisation_gesture_is_said_to_be_one() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/refset/default.csv");
+        let set = crate::refset::RefSet::load(&path).unwrap();
+        let vocab = Vocabulary::default_set();
+        assert_eq!(warnings(&set, &vocab), [], "the bundled set is complete");
+        let w = warnings(&set.without_class("Hold").unwrap(), &vocab);
+        assert_eq!(w, [SetWarning::NoAuthorisation { gesture: "Hold".into() }]);
+        assert!(w[0].to_string().contains("the authorisation gesture can never be recognised"), "{}", w[0]);
+    }
 
     #[test]
     fn hand_computed_separability() {
