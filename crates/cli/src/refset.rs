@@ -123,7 +123,7 @@ pub enum RefsetCmd {
     /// Per-class counts, gates and k.
     Stats(StatsArgs),
     /// Counts, gates and where they were calibrated, separability matrix, least separable pairs.
-    Audit(StatsArgs),
+    Audit(AuditArgs),
     /// Held-out accuracy and unknown-shape acceptance under the evaluation protocols, gate
     /// trade-off and sample efficiency.
     Evaluate(EvaluateArgs),
@@ -295,6 +295,17 @@ pub struct MergeArgs {
 pub struct StatsArgs {
     /// The reference set (default: the bundled one).
     pub refset: Option<PathBuf>,
+}
+
+/// Arguments of `refset audit`.
+#[derive(Args, Debug)]
+pub struct AuditArgs {
+    /// The reference set (default: the bundled one).
+    pub refset: Option<PathBuf>,
+    /// Vocabulary file (default: the bundled one): its gesture whose command is `hold` is the
+    /// authorisation gesture the audit checks.
+    #[arg(long)]
+    pub vocabulary: Option<PathBuf>,
 }
 
 /// Evaluation protocols.
@@ -497,7 +508,7 @@ fn stats_text(r: &RefSet) -> String {
 }
 
 /// The audit report text (also used by tests).
-pub fn audit_text(r: &RefSet) -> String {
+pub fn audit_text(r: &RefSet, vocab: &Vocabulary) -> String {
     let mut s = stats_text(r);
     s.push_str(
         "\nGates: a frame is accepted as class c when its distance to c's nearest reference is within both of c's \
@@ -524,8 +535,10 @@ pub fn audit_text(r: &RefSet) -> String {
         let _ = writeln!(s, "  {} – {}: V = {:.3}", names[*i], names[*j], v);
     }
     let worst = (pairs.len() / 3).max(1);
-    let holds: Vec<&str> = r.classes.iter().filter(|c| c.name == "Hold").map(|c| c.name.as_str()).collect();
-    for h in holds {
+    // The authorisation gesture: the vocabulary's, whatever it is called.
+    let hold =
+        vocab.iter().find(|(_, g)| g.command == diversign_core::Command::Hold).map(|(_, g)| g.name.as_str());
+    if let Some(h) = hold.filter(|h| r.class_index(h).is_some()) {
         if pairs.iter().take(worst).any(|(i, j, _)| names[*i] == h || names[*j] == h) {
             let _ = writeln!(
                 s,
@@ -936,7 +949,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
         }
         RefsetCmd::Audit(a) => {
             let r = load_refset_file(a.refset.as_deref())?;
-            print!("{}", audit_text(&r));
+            print!("{}", audit_text(&r, &load_vocab(&a.vocabulary)?));
         }
         RefsetCmd::Evaluate(a) => evaluate(a)?,
     }

@@ -90,7 +90,11 @@ pub fn build(a: SessionsArgs) -> Result<()> {
         trials: a.trials as usize,
         frame_period: a.frame_period,
         intents: a.intents.clone(),
-        hold: "Hold".into(),
+        hold: vocab
+            .iter()
+            .find(|(_, g)| g.command == diversign_core::Command::Hold)
+            .map(|(_, g)| g.name.clone())
+            .context("the vocabulary has no gesture whose command is hold: sessions need one")?,
         distractors: a.distractors.clone(),
         seed: a.seed,
         redetect_every: a.redetect_every,
