@@ -12,6 +12,8 @@ import json, os, shutil, sys
 import cv2
 import mediapipe as mp
 
+from mp_reference import hands_json
+
 src, dst = sys.argv[1], sys.argv[2]
 
 
@@ -52,17 +54,6 @@ with open(f"{dst}/stills/reference.jsonl", "w") as out:
 shutil.copy(f"{ms}/LICENSE", f"{dst}/stills/LICENSE")
 
 
-def hands_json(res, w, h):
-    out = []
-    if res.multi_hand_landmarks:
-        for lm, wl, hd in zip(res.multi_hand_landmarks, res.multi_hand_world_landmarks, res.multi_handedness):
-            c = hd.classification[0]
-            out.append({"handedness": c.label, "handedness_score": round(c.score, 7),
-                        "landmarks": [[p.x, p.y, p.z] for p in lm.landmark],
-                        "world_landmarks": [[p.x, p.y, p.z] for p in wl.landmark]})
-    return out
-
-
 for video, first, last, q in [("landmarker_test_video", 0, 60, 95), ("gesture_test_video", 20, 60, 90)]:
     d = f"{dst}/{video}"
     os.makedirs(d, exist_ok=True)
@@ -85,6 +76,6 @@ for video, first, last, q in [("landmarker_test_video", 0, 60, 95), ("gesture_te
             img = cv2.imread(f"{d}/{n}")
             res = hands.process(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
             out.write(json.dumps({"frame": k, "file": n, "width": img.shape[1], "height": img.shape[0],
-                                  "hands": hands_json(res, img.shape[1], img.shape[0])}) + "\n")
+                                  "hands": hands_json(res)}) + "\n")
     shutil.copy(f"{ms}/LICENSE", f"{d}/LICENSE")
 print("done")

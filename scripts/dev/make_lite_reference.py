@@ -14,18 +14,9 @@ import sys
 import cv2
 import mediapipe as mp
 
+from mp_reference import hands_json
+
 dst = sys.argv[1]
-
-
-def hands_json(res):
-    out = []
-    if res.multi_hand_landmarks:
-        for lm, wl, hd in zip(res.multi_hand_landmarks, res.multi_hand_world_landmarks, res.multi_handedness):
-            c = hd.classification[0]
-            out.append({"handedness": c.label, "handedness_score": round(c.score, 7),
-                        "landmarks": [[p.x, p.y, p.z] for p in lm.landmark],
-                        "world_landmarks": [[p.x, p.y, p.z] for p in wl.landmark]})
-    return out
 
 
 def run(folder, static):

@@ -42,6 +42,18 @@ impl Model {
             Model::Lite => "lite",
         }
     }
+
+    /// Holds one fixture set to its bounds: the full models with handedness on every matched
+    /// hand; the lite ones to the landmark bounds (one lite frame's handedness differs:
+    /// landmarker_test_video 0024.jpg, which MediaPipe lite calls Right at 0.502 and ours Left at
+    /// 0.544), and the three stills only pooled (their p95 is one image's landmarks: 3.33 px).
+    fn check(self, s: &Stats, set: &str) {
+        match self {
+            Model::Full => s.check(set),
+            Model::Lite if set == "stills" => {}
+            Model::Lite => s.check_landmarks(set),
+        }
+    }
 }
 
 fn reference(set: &str, model: Model) -> Vec<Value> {
@@ -59,10 +71,7 @@ fn ours(line: &Value) -> Vec<parity::OurHand> {
 }
 
 /// Many images in one call: each must match MediaPipe's image-mode output for that image.
-/// `per_set`: every set also holds the bounds on its own, handedness included; without it (the
-/// lite models), every set but the three stills holds the landmark bounds (the stills' p95 is one
-/// image's landmarks: 3.33 px).
-fn images_in_one_call(model: Model, per_set: bool) -> Stats {
+fn images_in_one_call(model: Model) -> Stats {
     let sets = ["sparrow", "drone", "stills"];
     let mut files = Vec::new();
     let mut refs: HashMap<String, (String, Value)> = HashMap::new();
@@ -93,11 +102,7 @@ fn images_in_one_call(model: Model, per_set: bool) -> Stats {
     for set in sets {
         let s = per.remove(set).unwrap();
         eprintln!("{}", s.report(set));
-        if per_set {
-            s.check(set);
-        } else if set != "stills" {
-            s.check_landmarks(set);
-        }
+        model.check(&s, set);
         all.add(s);
     }
     eprintln!("{}", all.report("all images, one call"));
@@ -132,12 +137,7 @@ fn video_folders(model: Model) -> Stats {
             s.add(compare(w, h, &ours(l), r["hands"].as_array().unwrap()));
         }
         eprintln!("{}", s.report(set));
-        match model {
-            Model::Full => s.check(set),
-            // (One lite frame's handedness differs: landmarker_test_video 0024.jpg, which
-            // MediaPipe lite calls Right at 0.502 and ours Left at 0.544.)
-            Model::Lite => s.check_landmarks(set),
-        }
+        model.check(&s, set);
         all.add(s);
     }
     all
@@ -146,7 +146,7 @@ fn video_folders(model: Model) -> Stats {
 #[test]
 fn the_binary_matches_mediapipe_on_many_images_and_on_video() {
     // Pooled as the library's conformance test pools the same fixtures.
-    let mut all = images_in_one_call(Model::Full, true);
+    let mut all = images_in_one_call(Model::Full);
     all.add(video_folders(Model::Full));
     eprintln!("{}", all.report("all"));
     all.check_pooled();
@@ -157,7 +157,7 @@ fn the_binary_matches_mediapipe_on_many_images_and_on_video() {
 /// the three stills.
 #[test]
 fn the_lite_models_match_mediapipe_lite_on_the_same_files() {
-    let mut all = images_in_one_call(Model::Lite, false);
+    let mut all = images_in_one_call(Model::Lite);
     all.add(video_folders(Model::Lite));
     eprintln!("{}", all.report("all, lite"));
     all.check_pooled();

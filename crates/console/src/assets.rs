@@ -13,14 +13,19 @@ pub const BROWSER: &str = include_str!("../assets/browser.html");
 /// Where a page's script takes the label colours (core's palette, one for every picture).
 const COLORS_SLOT: &str = "/*LABEL_COLORS*/{}";
 
+/// A page as served: its colour slot filled from the palette.
+fn served(page: &str) -> String {
+    page.replace(COLORS_SLOT, &diversign_core::palette::label_colors_json())
+}
+
 /// The live console page as served.
 pub fn console_page() -> String {
-    CONSOLE.replace(COLORS_SLOT, &diversign_core::palette::label_colors_json())
+    served(CONSOLE)
 }
 
 /// The recordings browser as served.
 pub fn browser_page() -> String {
-    BROWSER.replace(COLORS_SLOT, &diversign_core::palette::label_colors_json())
+    served(BROWSER)
 }
 /// The icon.
 pub const ICON: &str = include_str!("../assets/icon.svg");

@@ -96,10 +96,15 @@ fn ticks(lo: f64, hi: f64) -> Vec<f64> {
 pub struct Style {
     /// The y axis grows downward (depth: the surface at the top).
     pub y_down: bool,
-    /// Colour of each series in order (`#rrggbb`); series past the end take the palette's.
-    pub colors: Vec<String>,
     /// Height in pixels (0: the default 500).
     pub height: f64,
+}
+
+/// The opening of a chart `h` pixels high and `W` wide: the root element and its white ground.
+fn svg_open(h: f64) -> String {
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{h}\" viewBox=\"0 0 {W} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    )
 }
 
 /// The chart as SVG text.
@@ -120,9 +125,7 @@ pub fn svg_styled(chart: &Chart, series: &[Series], style: &Style) -> String {
             h - B - f * (h - T - B)
         }
     };
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{h}\" viewBox=\"0 0 {W} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-    );
+    let mut s = svg_open(h);
     let _ = writeln!(
         s,
         "<text x=\"{}\" y=\"22\" font-size=\"16\" text-anchor=\"middle\">{}</text>",
@@ -157,7 +160,7 @@ pub fn svg_styled(chart: &Chart, series: &[Series], style: &Style) -> String {
         esc(&chart.y_label)
     );
     for (i, ser) in series.iter().enumerate() {
-        let c = style.colors.get(i).cloned().unwrap_or_else(|| hex(COLORS[i % COLORS.len()]));
+        let c = hex(COLORS[i % COLORS.len()]);
         let pts: Vec<(f64, f64)> =
             ser.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         let _ = write!(s, "<g class=\"series\" data-name=\"{}\">", esc(&ser.name));
@@ -243,8 +246,10 @@ pub fn strip_svg(
         t1 = t0 + 1.0;
     }
     let px = |t: f64| left + (t - t0) / (t1 - t0) * (W - left - right);
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{h}\" viewBox=\"0 0 {W} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" font-size=\"16\" text-anchor=\"middle\">{}</text>\n",
+    let mut s = svg_open(h);
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"22\" font-size=\"16\" text-anchor=\"middle\">{}</text>",
         W / 2.0,
         esc(title)
     );

@@ -27,29 +27,23 @@ fn data(p: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(p)
 }
 
-/// A recorded hand of `class` from the bundled reference set (its first recorded row), with the
-/// size of the image it was recorded in.
-fn recorded_hand(class: &str) -> (HandLandmarks, u32, u32) {
-    let text = std::fs::read_to_string(data("refset/default.csv")).unwrap();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let row: Vec<&str> = lines.map(|l| l.split(',').collect::<Vec<_>>()).find(|r| r[0] == class).unwrap();
-    let mut landmarks = [[0f32; 3]; 21];
-    for (i, p) in landmarks.iter_mut().enumerate() {
-        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-            p[k] = row[col(&format!("{axis}{i}"))].parse().unwrap();
-        }
-    }
+/// A recorded hand of `class` from the reference set (its first one-hand row, as the set's own
+/// reader read it), with the size of the image it was recorded in.
+fn recorded_hand(refset: &RefSet, class: &str) -> (HandLandmarks, u32, u32) {
+    let sample = refset
+        .samples
+        .iter()
+        .find(|x| x.label.as_deref() == Some(class) && x.obs.hands.len() == 1)
+        .unwrap_or_else(|| panic!("no one-hand {class} row in the reference set"));
     let hand = HandLandmarks {
-        landmarks,
+        landmarks: sample.obs.hands[0].points,
         world_landmarks: [[0.0; 3]; 21],
         handedness: "Right",
         handedness_score: 1.0,
         presence: 1.0,
         roi: NormRect { x_center: 0.5, y_center: 0.5, width: 0.5, height: 0.5, rotation: 0.0 },
     };
-    (hand, row[col("width")].parse().unwrap(), row[col("height")].parse().unwrap())
+    (hand, sample.obs.width, sample.obs.height)
 }
 
 /// What the camera shows at a moment.
@@ -191,7 +185,7 @@ fn start(timeline: &[(Timestamp, Shot)]) -> Run {
     for &(t, shot) in timeline {
         let (image, stalled, error) = match shot {
             Shot::Hand(class) => {
-                let (hand, w, h) = recorded_hand(class);
+                let (hand, w, h) = recorded_hand(&refset, class);
                 hands.push_back(vec![hand]);
                 (Some(RgbImage { width: w, height: h, data: vec![0; (w * h * 3) as usize] }), false, None)
             }

@@ -234,7 +234,7 @@ fn vehicle(states: &[(f64, Value)]) -> String {
     let chart = |title: &str, y_label: &str, series: Vec<Series>, y_down: bool| {
         let ch =
             Chart { title: title.into(), x_label: "time (s)".into(), y_label: y_label.into(), lines: true };
-        let style = Style { y_down, height: 300.0, ..Style::default() };
+        let style = Style { y_down, height: 300.0 };
         format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg_styled(&ch, &series, &style))
     };
     if states.iter().any(|(_, v)| v["pose"].is_array()) {

@@ -81,10 +81,8 @@ impl Stats {
 
     /// Asserts the set's bounds and that handedness agrees on every matched hand.
     pub fn check(&self, set: &str) {
-        assert!(self.hands_matched > 0, "{set}: no hands");
+        self.check_landmarks(set);
         assert_eq!(self.handedness_agree, self.hands_matched, "{set}: handedness differs");
-        let (mean, p95) = bounds(set);
-        assert!(self.mean() <= mean && self.quantile(0.95) <= p95, "{}", self.report(set));
     }
 
     /// Asserts the set's landmark bounds only (handedness reported, not required: the lite
