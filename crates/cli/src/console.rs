@@ -3,7 +3,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use diversign_console::live::{Control, ControlRequest, LiveConsole, LiveOptions, RunInfo, Windows};
+use diversign_console::live::{LiveConsole, LiveOptions, RunInfo, Windows};
+use diversign_pipeline::control::{Control, ControlRequest};
 use diversign_pipeline::record::Recorder;
 use diversign_pipeline::{EndEvent, EndReason, Pipeline};
 use serde_json::{json, Value};
@@ -59,7 +60,7 @@ impl RecordStarter {
                         m.insert("started_at_s".into(), json!(t));
                         m.insert("started_by".into(), json!("console"));
                     }
-                    return Ok(Recorder::create(&dir, &cfg, Box::new(crate::hands::hand_json))?);
+                    return Ok(Recorder::create(&dir, &cfg)?);
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
                 Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),

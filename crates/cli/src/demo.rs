@@ -86,7 +86,6 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let recorder = diversign_pipeline::record::Recorder::create(
         &rec,
         &serde_json::json!({"source": format!("playlist:{}", playlist.display()), "fps": config.fps, "condition": config.condition.as_str(), "vehicle": "sim", "demo": true, "backend": tracker.backend_name(), "enhance": config.enhance.as_str(), "water": a.water.map(|v| format!("{}:{}", v.water, v.range_m))}),
-        Box::new(crate::hands::hand_json),
     )?;
     crate::files::out_dir(&annotated, false)?;
     let annotator = diversign_pipeline::annotate::Annotator::new(Some(annotated.clone()), 480);

@@ -320,7 +320,7 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
             "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver.as_str(),
             "annotate": a.annotate, "name": a.console.name, "enhance": a.enhance.enhance.mode().as_str()});
     let recorder = match &a.record {
-        Some(d) => Some(Recorder::create(d, &record_config, Box::new(crate::hands::hand_json))?),
+        Some(d) => Some(Recorder::create(d, &record_config)?),
         None => None,
     };
     let p = Pipeline::new(config, vocab, refset, tracker, sink)?;

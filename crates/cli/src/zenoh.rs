@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use diversign_console::live::ControlRequest;
+use diversign_pipeline::control::ControlRequest;
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -256,7 +256,7 @@ pub fn watch(a: WatchArgs) -> Result<()> {
         if a.name == "*" {
             anyhow::bail!("--control: name the vehicle to send it to (watch NAME --control JSON)");
         }
-        diversign_console::live::parse_controls(c.as_bytes())
+        diversign_pipeline::control::parse_controls(c.as_bytes())
             .map_err(|e| anyhow::anyhow!("--control {}: {e}", crate::files::shorten(c)))?;
     }
     #[cfg(not(feature = "zenoh"))]
@@ -267,14 +267,13 @@ pub fn watch(a: WatchArgs) -> Result<()> {
 
 #[cfg(feature = "zenoh")]
 mod shore {
-    //! The watch loop: events from the watcher → printed lines, per-vehicle state, recordings.
+    //! The watch loop: the watcher's events into the fleet, the fleet's events printed, status
+    //! lines, and when to end.
 
     use super::{describe, join, WatchArgs};
     use anyhow::{Context, Result};
-    use diversign_zenoh::shore::{free_dir, Vehicle};
-    use diversign_zenoh::watch::{Heard, Watcher};
-    use serde_json::{json, Value};
-    use std::collections::BTreeMap;
+    use diversign_zenoh::shore::{Event, Fleet};
+    use diversign_zenoh::watch::Watcher;
     use std::io::Write;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
@@ -288,45 +287,41 @@ mod shore {
                     r.display()
                 );
             }
-        }
-        if let Some(r) = &a.record {
             std::fs::create_dir_all(r)
                 .with_context(|| format!("--record {}: cannot create the folder", r.display()))?;
         }
+        let control = a.control.as_deref().map(serde_json::from_str).transpose()?;
         let stop = Arc::new(AtomicBool::new(false));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&stop))?;
         }
         let start = Instant::now();
         let Some(w) = start_watcher(a, &stop, start)? else { return Ok(()) };
-        eprintln!(
-            "watch: listening for {} ({}); Ctrl-C ends",
-            if a.name == "*" {
-                "every vehicle under diversign/".to_string()
-            } else {
-                format!("diversign/{}/", a.name)
-            },
-            describe(&a.join)
-        );
-        let mut control = ControlState::default();
-        let mut fleet: BTreeMap<String, Vehicle> = BTreeMap::new();
+        let whom = if a.name == "*" {
+            "every vehicle under diversign/".to_string()
+        } else {
+            format!("diversign/{}/", a.name)
+        };
+        eprintln!("watch: listening for {whom} ({}); Ctrl-C ends", describe(&a.join));
+        let mut fleet = Fleet::new(a.record.clone(), control);
         let mut next_status = start + Duration::from_secs_f64(a.status_every);
         let mut linked_told = start + Duration::from_secs(3);
         let mut out = std::io::stdout().lock();
         let mut gone_since: Option<Instant> = None;
+        let mut events = Vec::new();
         while !stop.load(Ordering::SeqCst) {
             if a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
                 break;
             }
-            if let Some(h) = w.next(Duration::from_millis(100)) {
-                hear(a, &w, &mut fleet, &mut control, h, &mut out)?;
-                // Drain what is queued before printing status.
-                while let Some(h) = w.next(Duration::ZERO) {
-                    hear(a, &w, &mut fleet, &mut control, h, &mut out)?;
-                }
+            // What is queued is taken in before the status is printed.
+            let mut wait = Duration::from_millis(100);
+            while let Some(h) = w.next(wait) {
+                fleet.hear(&w, h, &mut events)?;
+                print(&mut events, &mut out)?;
+                wait = Duration::ZERO;
             }
             let now = Instant::now();
-            if now >= linked_told && fleet.is_empty() {
+            if now >= linked_told && fleet.vehicles.is_empty() {
                 if w.linked() == 0 {
                     eprintln!("watch: no router or peer reachable yet; still listening");
                 }
@@ -334,18 +329,22 @@ mod shore {
             }
             if now >= next_status {
                 next_status = now + Duration::from_secs_f64(a.status_every);
-                for v in fleet.values().filter(|v| v.up && !v.ended) {
+                for v in fleet.vehicles.values().filter(|v| v.up && !v.ended) {
                     eprintln!("{}", v.status());
                 }
             }
             // A control sent and answered is what a `watch --control` was for: done (unless it also
             // records or follows the fleet to its end).
-            if control.answer.is_some() && a.record.is_none() && !a.exit_when_gone && a.duration.is_none() {
+            if fleet.control_answer.is_some()
+                && a.record.is_none()
+                && !a.exit_when_gone
+                && a.duration.is_none()
+            {
                 break;
             }
             // Everything heard has ended or gone, and stayed so for a second (a vehicle's last
             // samples may trail its token).
-            if a.exit_when_gone && !fleet.is_empty() && fleet.values().all(|v| v.ended || !v.up) {
+            if a.exit_when_gone && fleet.all_gone() {
                 let at = *gone_since.get_or_insert(now);
                 if now.duration_since(at) >= Duration::from_secs(1) {
                     break;
@@ -354,51 +353,40 @@ mod shore {
                 gone_since = None;
             }
         }
-        for v in fleet.values_mut() {
-            if let Some(r) = v.recording.take() {
-                eprintln!(
-                    "watch: {} stopped recording into {} before the run ended",
-                    v.name,
-                    r.dir().display()
-                );
-            }
-        }
+        fleet.finish(&mut events);
+        print(&mut events, &mut out)?;
         let lost = w.lost();
-        eprintln!(
-            "watch: heard {} vehicle(s){}",
-            fleet.len(),
-            if lost > 0 { format!("; {lost} samples lost (queue full or not JSON)") } else { String::new() }
-        );
-        for v in fleet.values() {
+        let lost = if lost > 0 {
+            format!("; {lost} samples lost (queue full or not their topic's message)")
+        } else {
+            String::new()
+        };
+        eprintln!("watch: heard {} vehicle(s){lost}", fleet.vehicles.len());
+        for v in fleet.vehicles.values() {
             eprintln!("  {}", v.status());
         }
-        control.verdict(a)
+        fleet.control_verdict(&a.name).map_err(anyhow::Error::msg)
     }
 
-    /// What became of `--control`: sent, and the vehicle's answer.
-    #[derive(Default)]
-    struct ControlState {
-        sent: bool,
-        answer: Option<Value>,
-    }
-
-    impl ControlState {
-        /// An error (a non-zero exit) unless the control was sent and applied.
-        fn verdict(&self, a: &WatchArgs) -> Result<()> {
-            let Some(c) = &a.control else { return Ok(()) };
-            match (&self.sent, &self.answer) {
-                (false, _) => {
-                    anyhow::bail!("--control {c}: {} never appeared; the control was not sent", a.name)
+    /// Prints the fleet's events: commands and control answers on stdout, the rest on stderr.
+    fn print(events: &mut Vec<Event>, out: &mut impl Write) -> Result<()> {
+        for e in events.drain(..) {
+            match e {
+                Event::Note(n) => eprintln!("watch: {n}"),
+                Event::Warning(w) => eprintln!("watch: warning: {w}"),
+                Event::Command { name, command: c } => {
+                    let note = c.safety.as_ref().map(|s| format!("  (safety: {s})")).unwrap_or_default();
+                    let paused = if c.sent { "" } else { "  (paused: not sent)" };
+                    writeln!(out, "{name} {:.3} {}{note}{paused}", c.t, c.command)?;
+                    out.flush()?;
                 }
-                (true, None) => anyhow::bail!("--control {c}: sent to {}, but no answer came back", a.name),
-                (true, Some(v)) if v["ok"] != true => anyhow::bail!(
-                    "--control {c}: {} refused it: {}",
-                    a.name,
-                    v["error"].as_str().unwrap_or("no reason given")
-                ),
-                _ => Ok(()),
+                Event::ControlAnswer { name, answer } => {
+                    writeln!(out, "{name} control {answer}")?;
+                    out.flush()?;
+                }
             }
         }
+        Ok(())
     }
 
     /// The watcher; a client whose router does not answer yet tries again every second (None:
@@ -426,144 +414,6 @@ mod shore {
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
-    }
-
-    fn hear(
-        a: &WatchArgs,
-        w: &Watcher,
-        fleet: &mut BTreeMap<String, Vehicle>,
-        control: &mut ControlState,
-        h: Heard,
-        out: &mut impl Write,
-    ) -> Result<()> {
-        match h {
-            Heard::Up(name) => {
-                let info = w.info(&name, Duration::from_secs(2));
-                let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
-                let run = run_id(info.as_ref());
-                // The same run heard again (a router came back), or samples heard before the token.
-                let same = v.run.is_none() || run.is_none() || v.run == run;
-                let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some());
-                v.up = true;
-                eprintln!(
-                    "watch: {name} is {}{}",
-                    if continuing { "back" } else { "up" },
-                    info.as_ref().map(summary).unwrap_or_default()
-                );
-                if !continuing {
-                    if let Some(r) = v.recording.take() {
-                        eprintln!(
-                            "watch: {name}: a new run; the last one's recording {} ends cut",
-                            r.dir().display()
-                        );
-                    }
-                    v.new_run();
-                    v.run = None;
-                }
-                if v.run.is_none() {
-                    v.run = run;
-                }
-                begin_recording(a, v, info)?;
-                if let Some(c) = a.control.as_ref().filter(|_| !continuing) {
-                    let body: Value = serde_json::from_str(c)?;
-                    w.control(&name, &body)?;
-                    control.sent = true;
-                    eprintln!("watch: sent {name} the control {body}");
-                }
-            }
-            Heard::Down(name) => {
-                if let Some(v) = fleet.get_mut(&name) {
-                    v.up = false;
-                    eprintln!(
-                        "watch: {name} is {}",
-                        if v.ended { "gone (its run ended)" } else { "gone (link lost)" }
-                    );
-                }
-            }
-            Heard::Sample { name, topic, value } => {
-                let v = fleet.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
-                if v.ended && topic != "end" {
-                    // A new run under the same name, heard before its token.
-                    v.new_run();
-                    adopt_run(a, w, v)?;
-                }
-                if a.record.is_some() && v.recording.is_none() && !v.ended && v.frames == 0 && v.commands == 0
-                {
-                    // Samples before the token: the run's configuration is asked for now.
-                    adopt_run(a, w, v)?;
-                }
-                let recorded = v.recording.as_ref().map(|r| r.dir().display().to_string());
-                let was_interleaved = v.interleaved;
-                let heard = v.hear(&topic, &value).with_context(|| format!("recording {name}"))?;
-                if v.interleaved && !was_interleaved {
-                    eprintln!(
-                        "watch: warning: {name}'s frames went back in time: two runs publish under that name; its recording mixes them (give each run its own --name)"
-                    );
-                }
-                if let Some((t, c, safety)) = heard {
-                    let note = safety.map(|s| format!("  (safety: {s})")).unwrap_or_default();
-                    let paused =
-                        if value["sent"].as_bool() == Some(false) { "  (paused: not sent)" } else { "" };
-                    writeln!(out, "{name} {t:.3} {c}{note}{paused}")?;
-                    out.flush()?;
-                }
-                if topic == "control/result" {
-                    writeln!(out, "{name} control {value}")?;
-                    out.flush()?;
-                    control.answer = Some(value.clone());
-                }
-                if topic == "end" {
-                    eprintln!(
-                        "watch: {name} ended: {}{}",
-                        value["reason"].as_str().unwrap_or("?"),
-                        recorded.map(|d| format!("; recorded into {d}")).unwrap_or_default()
-                    );
-                    if let (Some(missing), Some(total)) = (v.missing(&value), value["frames"].as_u64()) {
-                        if missing > 0 {
-                            eprintln!(
-                                "watch: warning: {name}: {missing} of its {total} frames were not heard (joined late or a link was down); the recording is partial and says so in end.json"
-                            );
-                        }
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn summary(info: &Value) -> String {
-        let s = |k: &str| info[k].as_str().unwrap_or("?").to_string();
-        format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
-    }
-
-    /// The run id a vehicle's `info` carries.
-    fn run_id(info: Option<&Value>) -> Option<String> {
-        info.and_then(|i| i["run"].as_str().map(str::to_string))
-    }
-
-    /// Takes the vehicle's current run as its own: asks its `info`, keeps the run id, and starts
-    /// recording it (with `--record`).
-    fn adopt_run(a: &WatchArgs, w: &Watcher, v: &mut Vehicle) -> Result<()> {
-        let info = w.info(&v.name, Duration::from_secs(2));
-        v.run = run_id(info.as_ref());
-        begin_recording(a, v, info)
-    }
-
-    fn begin_recording(a: &WatchArgs, v: &mut Vehicle, info: Option<Value>) -> Result<()> {
-        let Some(root) = &a.record else { return Ok(()) };
-        if v.recording.is_some() {
-            return Ok(());
-        }
-        let dir = free_dir(root, &v.name);
-        let mut config = info.unwrap_or_else(|| json!({"name": v.name}));
-        if let Value::Object(m) = &mut config {
-            m.insert("recorded_by".into(), json!("diversign watch"));
-        }
-        let r = diversign_media::Recorder::create(&dir, &config)
-            .with_context(|| format!("recording {} into {}", v.name, dir.display()))?;
-        eprintln!("watch: recording {} into {}", v.name, dir.display());
-        v.recording = Some(r);
-        Ok(())
     }
 }
 
@@ -636,9 +486,9 @@ mod fleet {
 
     use crate::stats::median_p99;
     use anyhow::Result;
+    use diversign_pipeline::wire::{EndRecord, HandSample, Recognition};
     use diversign_zenoh::publish::Topic;
-    use diversign_zenoh::watch::Heard;
-    use serde_json::json;
+    use diversign_zenoh::watch::{Heard, Message};
     use std::collections::BTreeMap;
     use std::time::{Duration, Instant};
 
@@ -664,14 +514,40 @@ mod fleet {
                         let due = base + period.mul_f64(k as f64);
                         std::thread::sleep(due.saturating_duration_since(Instant::now()));
                         let s = Instant::now();
-                        let v = json!({"t": k as f64 / fps, "frame": k, "label": "Hold", "candidate": "Hold",
-                            "distance": 0.4123, "gate": 0.7412, "gate_ratio": 0.5563,
-                            "hands": {"count": 1, "boxes": [[301.2, 188.4, 455.9, 390.1]]},
-                            "sent_ns": base.elapsed().as_nanos() as u64});
+                        // The sample's clock is the benchmark's: `t` is when it was put.
+                        let v = Recognition {
+                            t: base.elapsed().as_secs_f64(),
+                            frame: k,
+                            name: format!("frame {k}"),
+                            label: "Hold".into(),
+                            candidate: Some("Hold".into()),
+                            distance: Some(0.4123),
+                            gate: Some(0.7412),
+                            gate_ratio: Some(0.5563),
+                            margin: Some(3),
+                            width: 640,
+                            height: 480,
+                            hands: vec![HandSample {
+                                bbox: [301.2, 188.4, 455.9, 390.1],
+                                handedness: None,
+                                handedness_score: None,
+                                landmarks: None,
+                                world_landmarks: None,
+                            }],
+                            bbox: Some([301.2, 188.4, 455.9, 390.1]),
+                            ..Recognition::default()
+                        };
                         p.send(Topic::Recognition, &v);
                         send_ns.push(s.elapsed().as_nanos() as u64);
                     }
-                    p.send(Topic::End, &json!({"t": frames as f64 / fps, "reason": "bench"}));
+                    let end = EndRecord {
+                        t: frames as f64 / fps,
+                        reason: "bench".into(),
+                        frames: frames as usize,
+                        setpoint: Default::default(),
+                        commands: 0,
+                    };
+                    p.send(Topic::End, &end);
                     let dropped = p.stats().dropped.load(std::sync::atomic::Ordering::Relaxed);
                     let mut p = p;
                     p.close();
@@ -682,18 +558,16 @@ mod fleet {
         let mut heard: BTreeMap<String, Heard1> = BTreeMap::new();
         let deadline = base + Duration::from_secs_f64(seconds + 10.0);
         while Instant::now() < deadline && !(heard.len() == vehicles && heard.values().all(|h| h.ended)) {
-            let Some(Heard::Sample { name, topic, value }) = w.next(Duration::from_millis(100)) else {
+            let Some(Heard::Sample { name, message }) = w.next(Duration::from_millis(100)) else {
                 continue;
             };
             let h = heard.entry(name).or_default();
-            match topic.as_str() {
-                "recognition" => {
+            match *message {
+                Message::Recognition(r) => {
                     h.received += 1;
-                    if let Some(sent) = value["sent_ns"].as_u64() {
-                        h.delay_ms.push((base.elapsed().as_nanos() as u64).saturating_sub(sent) as f64 / 1e6);
-                    }
+                    h.delay_ms.push((base.elapsed().as_secs_f64() - r.t).max(0.0) * 1e3);
                 }
-                "end" => h.ended = true,
+                Message::End(_) => h.ended = true,
                 _ => {}
             }
         }

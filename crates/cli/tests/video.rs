@@ -148,7 +148,9 @@ fn annotated_video_files_and_the_live_window() {
         assert_eq!((recs[0]["width"].as_u64(), recs[0]["height"].as_u64()), (Some(640), Some(360)));
         let dt = recs[1]["t"].as_f64().unwrap() - recs[0]["t"].as_f64().unwrap();
         assert!((dt - 1.0 / 30.0).abs() < 0.002, "{}: frame step {dt}", out.display());
-        assert!(recs.iter().all(|r| r["frame"].as_str().is_some_and(|f| !f.is_empty())));
+        assert!(recs.iter().all(|r| r["name"].as_str().is_some_and(|f| !f.is_empty())));
+        let numbers: Vec<u64> = recs.iter().map(|r| r["frame"].as_u64().unwrap()).collect();
+        assert_eq!(numbers, (0..recs.len() as u64).collect::<Vec<_>>(), "frames numbered from 0");
     }
     // An output that cannot be written, and a window sink that does not exist: errors naming them.
     let bad = dir.join("no/such/folder/out.mp4");

@@ -369,15 +369,32 @@ fn a_python_eclipse_zenoh_subscriber_hears_the_documented_keys_and_json() {
         assert!(s["encoding"].as_str().unwrap().contains("application/json"), "{s}");
     }
     let frames = heard("recognition");
-    let n = lines(&rec.join("recognitions.jsonl")).len();
+    let recorded = lines(&rec.join("recognitions.jsonl"));
+    let n = recorded.len();
     assert!(frames.len() as f64 >= 0.95 * n as f64, "{} of {n} frames heard", frames.len());
+    let mut with_hands = 0;
     for f in &frames {
         let p = &f["payload"];
-        for k in ["t", "frame", "label", "candidate", "distance", "gate", "gate_ratio", "hands"] {
+        for k in ["t", "frame", "name", "label", "candidate", "distance", "gate", "gate_ratio", "hands"] {
             assert!(p.get(k).is_some(), "recognition without `{k}`: {p}");
         }
-        assert!(p["hands"]["count"].is_u64(), "{p}");
+        // One schema: the sample is the recording's line of the same frame, its hands as boxes.
+        let k = p["frame"].as_u64().unwrap() as usize;
+        let mut line = recorded[k].clone();
+        for h in line["hands"].as_array_mut().unwrap() {
+            let b = h["box"].clone();
+            assert_eq!(b.as_array().map(Vec::len), Some(4), "{h}");
+            assert_eq!(
+                h["landmarks"].as_array().map(Vec::len),
+                Some(21),
+                "the recording keeps the landmarks: {h}"
+            );
+            *h = serde_json::json!({ "box": b });
+        }
+        with_hands += usize::from(!line["hands"].as_array().unwrap().is_empty());
+        assert_eq!(p, &line, "frame {k}: the sample is its recognitions.jsonl line without the landmarks");
     }
+    assert!(with_hands > 0, "no frame heard had a hand");
     let states = heard("state");
     assert!(states.len() >= 5, "{}", states.len());
     assert!(states.iter().all(|s| s["payload"]["phase"].is_string()), "{states:?}");

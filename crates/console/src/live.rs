@@ -12,6 +12,8 @@
 use crate::http::{same_secret, Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
 use diversign_core::image::RgbImage;
+use diversign_pipeline::control::{parse_controls, ControlRequest};
+use diversign_pipeline::wire::{CommandRecord, EndRecord, LogicState, Phase, Recognition};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
@@ -94,38 +96,6 @@ pub struct LiveOptions {
     pub recording: Option<String>,
 }
 
-/// A command, as `/api/state` lists it (the same fields as a `commands.jsonl` line).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct CommandItem {
-    /// Seconds on the run's clock.
-    pub t: f64,
-    /// The command.
-    pub command: String,
-    /// Why, for a safety command.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub safety: Option<String>,
-    /// False while gesture control was paused or the vehicle not the diver's (logged, not sent).
-    pub sent: bool,
-    /// What became of it when issued (`sent`, `pending`, `withheld`, …).
-    pub delivery: &'static str,
-    /// Why, when withheld or refused.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub why: Option<String>,
-}
-
-impl From<&CommandEvent> for CommandItem {
-    fn from(c: &CommandEvent) -> CommandItem {
-        CommandItem {
-            t: c.t.secs(),
-            command: c.command.to_string(),
-            safety: c.safety.clone(),
-            sent: c.sent,
-            delivery: c.delivery.as_str(),
-            why: c.why.clone(),
-        }
-    }
-}
-
 /// A running countdown of the logic.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Countdown {
@@ -172,51 +142,23 @@ pub struct RecordingView {
     pub marks: usize,
 }
 
-/// How the run ended.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct EndView {
-    /// Why.
-    pub reason: String,
-    /// Frames processed.
-    pub frames: usize,
-    /// Commands issued.
-    pub commands: usize,
-}
-
 /// The state after a frame: one `frame` event, and `/api/state` without the command list.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct FrameState {
-    /// The frame's time on the run's clock, seconds.
-    pub t: f64,
-    /// Frames processed.
-    pub frame: usize,
+    /// The frame, as recorded and published (its hands as boxes).
+    #[serde(flatten)]
+    pub recognition: Recognition,
+    /// The logic's state, as published.
+    #[serde(flatten)]
+    pub phase: Phase,
+    /// Frames processed so far.
+    pub frames: usize,
     /// Frames in the source, when it knows.
     pub frames_total: Option<usize>,
-    /// The label handed to the logic (a gesture, `REJECT`, `NONE`).
-    pub label: String,
-    /// The class the recognizer's decision was about (accepted or not).
-    pub nearest: Option<String>,
-    /// Distance to the nearest reference of that class.
-    pub distance: Option<f64>,
-    /// That class's gate (the distance it accepts).
-    pub gate: Option<f64>,
-    /// Distance over gate (≤ 1 accepted).
-    pub gate_ratio: Option<f64>,
-    /// Hands found.
-    pub hands: usize,
-    /// The logic's phase: `idle`, `authorised`, `confirming`, `tracking`.
-    pub phase: String,
-    /// Holding station.
-    pub holding: bool,
-    /// The gesture being confirmed.
-    pub confirming: Option<String>,
-    /// When the phase ends unless something happens (authorisation or tracking deadline), seconds
-    /// on the run's clock.
-    pub deadline_s: Option<f64>,
     /// The running countdowns.
     pub countdowns: Vec<Countdown>,
     /// The last command.
-    pub last_command: Option<CommandItem>,
+    pub last_command: Option<CommandRecord>,
     /// The vehicle.
     pub vehicle: VehicleView,
     /// Frames per second processed (last 30 frames, wall clock).
@@ -227,21 +169,14 @@ pub struct FrameState {
     pub latency_ms: LatencyView,
     /// The recording.
     pub recording: RecordingView,
-    /// Gesture control is paused (the vehicle neutral, commands logged, not sent): by the
-    /// operator, or because the vehicle is not the diver's (not given yet, the pilot took over).
-    pub paused: bool,
-    /// Why it is paused.
-    pub paused_why: Option<String>,
     /// Seconds since the source last delivered an image.
     pub frame_age_s: f64,
     /// The run is going on.
     pub running: bool,
     /// How it ended.
-    pub end: Option<EndView>,
+    pub end: Option<EndRecord>,
     /// What is wrong with the frame, if something is.
     pub problem: Option<String>,
-    /// The frame was conditioned for water (the video then shows the conditioned view).
-    pub enhanced: bool,
 }
 
 /// `GET /api/state`.
@@ -251,7 +186,7 @@ pub struct LiveState {
     #[serde(flatten)]
     pub frame: FrameState,
     /// The commands of the run, oldest first (the last [`MAX_COMMANDS`]).
-    pub commands: VecDeque<CommandItem>,
+    pub commands: VecDeque<CommandRecord>,
     /// Commands issued in all (more than listed when over [`MAX_COMMANDS`]).
     pub commands_total: usize,
     /// About the run.
@@ -260,76 +195,6 @@ pub struct LiveState {
     pub windows: Windows,
     /// Controls need a token.
     pub token_required: bool,
-}
-
-/// One control from `POST /api/control`.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Control {
-    /// Pause (`true`) or resume gesture control.
-    Pause(bool),
-    /// Start (`true`) or stop recording.
-    Record(bool),
-    /// Write a marker into the recording.
-    Mark(String),
-}
-
-/// Longest marker text, characters.
-pub const MAX_MARK: usize = 500;
-
-/// Parses a control body: a JSON object with any of `paused` (bool), `record` (bool), `mark`
-/// (non-empty text); applied in that order.
-pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
-    let v: Value = serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
-    let Value::Object(m) = v else {
-        return Err("expected a JSON object such as {\"paused\": true}".into());
-    };
-    let mut out = Vec::new();
-    for (k, v) in &m {
-        if !["paused", "record", "mark"].contains(&k.as_str()) {
-            return Err(format!("unknown control {:?}: expected paused, record or mark", crate::shorten(k)));
-        }
-        let _ = v;
-    }
-    if let Some(v) = m.get("paused") {
-        out.push(Control::Pause(v.as_bool().ok_or("\"paused\" must be true or false")?));
-    }
-    if let Some(v) = m.get("record") {
-        out.push(Control::Record(v.as_bool().ok_or("\"record\" must be true or false")?));
-    }
-    if let Some(v) = m.get("mark") {
-        let s = v.as_str().ok_or("\"mark\" must be a text")?.trim();
-        if s.is_empty() {
-            return Err("\"mark\" is empty".into());
-        }
-        if s.chars().count() > MAX_MARK {
-            return Err(format!("\"mark\" is longer than {MAX_MARK} characters"));
-        }
-        out.push(Control::Mark(s.to_string()));
-    }
-    if out.is_empty() {
-        return Err("no control given: expected paused, record or mark".into());
-    }
-    Ok(out)
-}
-
-/// Controls waiting for the run's loop, with the channel their answer goes back on.
-pub struct ControlRequest {
-    /// What to do, in order.
-    pub controls: Vec<Control>,
-    reply: SyncSender<Result<Value, String>>,
-}
-
-impl ControlRequest {
-    /// A request from elsewhere (Zenoh), with the receiver its answer arrives on.
-    pub fn new(controls: Vec<Control>) -> (ControlRequest, Receiver<Result<Value, String>>) {
-        let (reply, rx) = std::sync::mpsc::sync_channel(1);
-        (ControlRequest { controls, reply }, rx)
-    }
-
-    /// Answers the client: what was done (merged into the reply), or why it was refused (409).
-    pub fn answer(self, r: Result<Value, String>) {
-        let _ = self.reply.try_send(r);
-    }
 }
 
 /// A frame waiting for the encoder.
@@ -437,8 +302,11 @@ impl LiveConsole {
         let state = LiveState {
             frame: FrameState {
                 running: true,
-                phase: "idle".into(),
-                label: "NONE".into(),
+                phase: Phase {
+                    state: LogicState { phase: "idle".into(), ..LogicState::default() },
+                    ..Phase::default()
+                },
+                recognition: Recognition { label: "NONE".into(), ..Recognition::default() },
                 recording: RecordingView {
                     active: opts.recording.is_some(),
                     dir: opts.recording.clone(),
@@ -516,7 +384,7 @@ impl LiveConsole {
 
     /// The run's loop says whether gesture control is paused.
     pub fn set_paused(&self, paused: bool) {
-        lock(&self.shared.state).frame.paused = paused;
+        lock(&self.shared.state).frame.phase.paused = paused;
     }
 
     /// Events lost by slow clients, and frames encoded, so far.
@@ -565,26 +433,12 @@ impl LiveConsole {
         }
         let lat: Vec<f64> = self.latencies.iter().copied().collect();
         let q = |p| diversign_core::stats::quantile(&lat, p).unwrap_or(0.0);
-        let d = f.prediction.decision;
         let r4 = |v: f64| (v * 1e4).round() / 1e4;
-        let distance = d.map(|d| r4(d.distance as f64));
-        let gate_ratio = d.map(|d| r4(d.gate_ratio as f64));
-        let gate = d.filter(|d| d.gate_ratio > 0.0).map(|d| r4(d.gate() as f64));
-        let st = &f.state;
         FrameState {
-            t: f.t.secs(),
-            frame: f.index + 1,
+            recognition: Recognition::new(f).without_landmarks(),
+            phase: Phase::new(f),
+            frames: f.index + 1,
             frames_total: f.frames_total,
-            label: f.label_name.to_string(),
-            nearest: f.candidate.map(str::to_string),
-            distance,
-            gate,
-            gate_ratio,
-            hands: f.hands.len(),
-            phase: st.phase.to_string(),
-            holding: st.holding,
-            confirming: st.confirming.map(str::to_string),
-            deadline_s: st.auth_deadline.or(st.tracking_until),
             countdowns: self.countdowns(f),
             last_command: None,
             vehicle: VehicleView { setpoint: f.setpoint, pose: f.pose, status: f.vehicle.clone() },
@@ -592,13 +446,10 @@ impl LiveConsole {
             dropped: f.dropped,
             latency_ms: LatencyView { last: r4(f.timings.total), p50: r4(q(0.5)), p95: r4(q(0.95)) },
             recording: RecordingView::default(),
-            paused: f.paused,
-            paused_why: f.paused_why.map(str::to_string),
             frame_age_s: (f.frame_age_s * 100.0).round() / 100.0,
             running: true,
             end: None,
             problem: f.problem.map(str::to_string),
-            enhanced: f.enhanced.is_some(),
         }
     }
 
@@ -620,7 +471,7 @@ impl LiveConsole {
 
     fn push_commands<'a>(&self, cmds: impl Iterator<Item = &'a CommandEvent>) {
         for c in cmds {
-            let item = CommandItem::from(c);
+            let item = CommandRecord::new(c);
             {
                 let mut s = lock(&self.shared.state);
                 s.commands.push_back(item.clone());
@@ -674,7 +525,7 @@ impl Observer for LiveConsole {
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        let end = EndView { reason: e.reason.to_string(), frames: e.frames, commands: e.commands };
+        let end = EndRecord::new(e);
         {
             let mut s = lock(&self.shared.state);
             s.frame.running = false;
@@ -805,15 +656,15 @@ impl LiveHandler {
         if self.shared.closed.load(Ordering::SeqCst) || !lock(&self.shared.state).frame.running {
             return Response::error(409, "the run has ended");
         }
-        let (tx, rx) = std::sync::mpsc::sync_channel(1);
-        if lock(&self.shared.controls).send(ControlRequest { controls, reply: tx }).is_err() {
+        let (req, rx) = ControlRequest::new(controls);
+        if lock(&self.shared.controls).send(req).is_err() {
             return Response::error(409, "the run has ended");
         }
         match rx.recv_timeout(CONTROL_TIMEOUT) {
             Ok(Ok(mut v)) => {
                 let s = lock(&self.shared.state);
                 if let Value::Object(m) = &mut v {
-                    m.insert("paused".into(), json!(s.frame.paused));
+                    m.insert("paused".into(), json!(s.frame.phase.paused));
                     m.insert("recording".into(), json!(s.frame.recording));
                     m.insert("ok".into(), json!(true));
                 }
@@ -939,29 +790,6 @@ fn stream_mjpeg(shared: &Shared, s: &mut TcpStream) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn controls_parse_or_say_why() {
-        assert_eq!(parse_controls(br#"{"paused": true}"#), Ok(vec![Control::Pause(true)]));
-        assert_eq!(
-            parse_controls(br#"{"mark": " buddy check ", "record": false}"#),
-            Ok(vec![Control::Record(false), Control::Mark("buddy check".into())])
-        );
-        for (body, why) in [
-            (&b"{"[..], "not JSON"),
-            (b"[1]", "expected a JSON object"),
-            (b"{}", "no control given"),
-            (br#"{"pause": true}"#, "unknown control \"pause\""),
-            (br#"{"paused": "yes"}"#, "true or false"),
-            (br#"{"mark": ""}"#, "empty"),
-            (br#"{"mark": 3}"#, "a text"),
-        ] {
-            let e = parse_controls(body).err().unwrap_or_default();
-            assert!(e.contains(why), "{e}");
-        }
-        let long = format!("{{\"mark\": \"{}\"}}", "x".repeat(MAX_MARK + 1));
-        assert!(parse_controls(long.as_bytes()).is_err());
-    }
 
     #[test]
     fn tokens_are_checked() {

@@ -9,6 +9,7 @@
 
 use crate::http::{Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
+use diversign_pipeline::wire::{CommandRecord, StateRecord};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::io::{BufRead, Read, Write};
@@ -95,9 +96,9 @@ pub struct TimelinePoint {
     /// Distance over the class's gates.
     #[serde(default)]
     pub gate_ratio: Option<f64>,
-    /// The frame's name.
+    /// The frame's name (recordings before the one schema have none here).
     #[serde(default)]
-    pub frame: Option<String>,
+    pub name: Option<String>,
 }
 
 /// The logic's state at a frame.
@@ -324,21 +325,20 @@ impl Browser {
             });
         let mut phases = Thinner::new(MAX_POINTS);
         read_lines(&dir.join("states.jsonl"), |l| {
-            if let Ok(v) = serde_json::from_str::<Value>(l) {
-                if let (Some(t), Some(ph)) = (v["t"].as_f64(), v["state"]["phase"].as_str()) {
-                    phases.push(PhasePoint {
-                        t,
-                        phase: ph.to_string(),
-                        holding: v["state"]["holding"].as_bool().unwrap_or(false),
-                        depth: v["pose"].get(2).and_then(Value::as_f64),
-                    });
-                }
+            if let Ok(v) = serde_json::from_str::<StateRecord>(l) {
+                phases.push(PhasePoint {
+                    t: v.t,
+                    phase: v.state.phase,
+                    holding: v.state.holding,
+                    // As the file shows it (an f32 widened would print 3.200000047).
+                    depth: v.pose.and_then(|p| p[2].to_string().parse().ok()),
+                });
             }
         });
-        let mut commands = Vec::new();
+        let mut commands: Vec<CommandRecord> = Vec::new();
         read_lines(&dir.join("commands.jsonl"), |l| {
             if commands.len() < 10_000 {
-                if let Ok(v) = serde_json::from_str::<Value>(l) {
+                if let Ok(v) = serde_json::from_str(l) {
                     commands.push(v);
                 }
             }
@@ -494,6 +494,18 @@ mod tests {
         assert!(*t.points.last().unwrap_or(&0) > 90_000);
         let gaps: Vec<i32> = t.points.windows(2).map(|w| w[1] - w[0]).collect();
         assert!(gaps.iter().all(|g| *g == gaps[0]), "even spacing");
+    }
+
+    #[test]
+    fn recordings_from_before_the_one_schema_still_make_a_timeline() {
+        // Before, `frame` was the frame's name; now it is its index and `name` the name.
+        let old: TimelinePoint = serde_json::from_str(r#"{"t":0.1,"label":"Hold","frame":"0001.jpg"}"#)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let new: TimelinePoint =
+            serde_json::from_str(r#"{"t":0.1,"label":"Hold","frame":1,"name":"0001.jpg"}"#)
+                .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((old.t, old.label.as_str(), old.name), (0.1, "Hold", None));
+        assert_eq!(new.name.as_deref(), Some("0001.jpg"));
     }
 
     #[test]

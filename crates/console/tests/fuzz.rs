@@ -7,7 +7,7 @@
 mod mutate;
 
 use diversign_console::http::{parse_head, MAX_BODY};
-use diversign_console::live::parse_controls;
+use diversign_pipeline::control::parse_controls;
 
 const HEADS: [&str; 3] = [
     "POST /api/control?token=abc%20d&x=1 HTTP/1.1\r\nHost: 127.0.0.1:8080\r\nContent-Type: application/json\r\nContent-Length: 17\r\n\r\n",

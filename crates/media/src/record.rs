@@ -3,6 +3,7 @@
 //! the run ended). Every record is appended and
 //! flushed at once, so a killed process leaves valid files up to the last complete line.
 
+use serde::Serialize;
 use serde_json::Value;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -54,39 +55,40 @@ impl Recorder {
         &self.dir
     }
 
-    fn line(f: &mut File, v: &Value) -> std::io::Result<()> {
-        let mut s = v.to_string();
+    fn line(f: &mut File, v: &impl Serialize) -> std::io::Result<()> {
+        let mut s = serde_json::to_string(v).map_err(std::io::Error::other)?;
         s.push('\n');
         f.write_all(s.as_bytes())?;
         f.flush()
     }
 
     /// One frame's recognition.
-    pub fn recognition(&mut self, v: &Value) -> std::io::Result<()> {
+    pub fn recognition(&mut self, v: &impl Serialize) -> std::io::Result<()> {
         Self::line(&mut self.recognitions, v)
     }
 
     /// One command.
-    pub fn command(&mut self, v: &Value) -> std::io::Result<()> {
+    pub fn command(&mut self, v: &impl Serialize) -> std::io::Result<()> {
         Self::line(&mut self.commands, v)
     }
 
     /// The interaction state after a frame.
-    pub fn state(&mut self, v: &Value) -> std::io::Result<()> {
+    pub fn state(&mut self, v: &impl Serialize) -> std::io::Result<()> {
         Self::line(&mut self.states, v)
     }
 
     /// An operator's marker, appended to `marks.jsonl` (created on the first one).
-    pub fn mark(&mut self, v: &Value) -> std::io::Result<()> {
+    pub fn mark(&mut self, v: &impl Serialize) -> std::io::Result<()> {
         let p = self.dir.join("marks.jsonl");
         let mut f = OpenOptions::new().create(true).append(true).open(p)?;
         Self::line(&mut f, v)
     }
 
     /// How the run ended (`end.json`: time, reason, frames, the final neutral setpoint).
-    pub fn end(&mut self, v: &Value) -> std::io::Result<()> {
+    pub fn end(&mut self, v: &impl Serialize) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(v).map_err(std::io::Error::other)?;
         let mut f = open(&self.dir.join("end.json"))?;
-        f.write_all((serde_json::to_string_pretty(v).unwrap_or_default() + "\n").as_bytes())?;
+        f.write_all((text + "\n").as_bytes())?;
         f.flush()
     }
 }

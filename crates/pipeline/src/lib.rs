@@ -11,8 +11,10 @@
 //! frames' own; the clock only measures latency and paces `--pace` runs.
 
 pub mod annotate;
+pub mod control;
 pub mod latency;
 pub mod record;
+pub mod wire;
 
 use diversign_core::image::RgbImage;
 use diversign_core::{Command, Label, Timestamp, Vocabulary};

@@ -14,7 +14,7 @@
 //!   station going silent for [`PILOT_SILENT_S`] does too, so that ArduSub's own GCS failsafe can
 //!   act (diversign's stream would otherwise keep it fed).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Another station's MANUAL_CONTROL heard this recently refuses [`Authority::take`], seconds.
 pub const JOYSTICK_QUIET_S: f64 = 1.0;
@@ -23,7 +23,7 @@ pub const JOYSTICK_QUIET_S: f64 = 1.0;
 pub const PILOT_SILENT_S: f64 = 3.0;
 
 /// Who has control.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Control {
     /// diversign commands the vehicle from the diver's gestures.

@@ -28,7 +28,7 @@ use crate::control::{Authority, Control, Handover};
 use crate::pilot::Setpoint;
 use ::mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use ::mavlink::{MavConnection, MavHeader, MavlinkVersion};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -130,7 +130,7 @@ pub const MODE_ATTEMPTS: u32 = 3;
 pub const MODE_RETRY_S: f64 = 1.0;
 
 /// Where a mode request stands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RequestState {
     /// Sent, no answer yet.
@@ -148,7 +148,7 @@ pub enum RequestState {
 }
 
 /// The last mode request and its answer.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModeRequest {
     /// The mode asked for.
     pub mode: String,

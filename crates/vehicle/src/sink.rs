@@ -7,7 +7,8 @@ use crate::mavlink::{MavlinkConfig, MavlinkVehicle, RequestState, VehicleError};
 use crate::pilot::{Pilot, Profile, Setpoint};
 use crate::sim::{Diver, SimConfig, Simulator};
 use diversign_core::{Command, Timestamp};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::PathBuf;
@@ -62,7 +63,7 @@ fn shorten(s: &str) -> String {
 }
 
 /// What became of a command.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Delivery {
     /// Gone to the vehicle (sticks in MANUAL_CONTROL: MAVLink has no answer for those), or to the
@@ -96,12 +97,12 @@ impl Delivery {
 }
 
 /// A command and what became of it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CommandDelivery {
     /// When it was issued, seconds on the run's clock.
     pub t: f64,
     /// The command.
-    pub command: &'static str,
+    pub command: Cow<'static, str>,
     /// What became of it.
     pub delivery: Delivery,
     /// Why, when withheld or refused.
@@ -113,12 +114,13 @@ pub struct CommandDelivery {
 pub const DELIVERIES_KEPT: usize = 8;
 
 /// What a sink can say about the vehicle, for a console, a publisher and the recording.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct VehicleStatus {
     /// `sim`, `log` or `mavlink`.
-    pub kind: &'static str,
+    pub kind: Cow<'static, str>,
     /// The flight mode diversign asks for (`ALT_HOLD`, `POSHOLD`, `SURFACE`).
-    pub mode: &'static str,
+    pub mode: Cow<'static, str>,
     /// Who may move the vehicle: `diver` (diversign), `pilot` (took over), `released`.
     pub control: Control,
     /// Why control is where it is.
@@ -190,7 +192,12 @@ impl Deliveries {
         if self.list.len() == DELIVERIES_KEPT {
             self.list.pop_front();
         }
-        self.list.push_back(CommandDelivery { t: t.secs(), command: c.as_str(), delivery, why: why.clone() });
+        self.list.push_back(CommandDelivery {
+            t: t.secs(),
+            command: c.as_str().into(),
+            delivery,
+            why: why.clone(),
+        });
         (delivery, why)
     }
 
@@ -284,8 +291,8 @@ impl CommandSink for LogSink {
 
     fn status(&self) -> VehicleStatus {
         VehicleStatus {
-            kind: "log",
-            mode: self.pilot.mode(),
+            kind: "log".into(),
+            mode: self.pilot.mode().into(),
             control: Control::Diver,
             ..VehicleStatus::default()
         }
@@ -337,8 +344,8 @@ impl CommandSink for SimSink {
 
     fn status(&self) -> VehicleStatus {
         VehicleStatus {
-            kind: "sim",
-            mode: self.pilot.mode(),
+            kind: "sim".into(),
+            mode: self.pilot.mode().into(),
             control: Control::Diver,
             ..VehicleStatus::default()
         }
@@ -509,8 +516,8 @@ impl CommandSink for MavlinkSink {
             }
         }
         VehicleStatus {
-            kind: "mavlink",
-            mode: self.pilot.mode(),
+            kind: "mavlink".into(),
+            mode: self.pilot.mode().into(),
             control: s.control,
             control_why: Some(s.control_why.clone()),
             heard: Some(s.heard),

@@ -1,12 +1,11 @@
 //! diversign on Zenoh, the distributed engine BlueOS and ROS 2 (rmw_zenoh) speak.
 //!
 //! A run ([`publish::Publisher`], an observer of the pipeline) publishes JSON samples (encoding
-//! `application/json`) under `diversign/NAME/`:
+//! `application/json`) under `diversign/NAME/`, each one of the `diversign_pipeline::wire` types
+//! the recording and the console use:
 //!
-//! - `recognition` — every frame: `t`, `frame`, `label`, `candidate`, `distance`, `gate`,
-//!   `gate_ratio`, `hands` (`count`, `boxes` in pixels);
-//! - `state` — on every change of the logic's phase (or its deadline): `t`, `phase`, `holding`,
-//!   `confirming`, `deadline_s`;
+//! - `recognition` — every frame: its `recognitions.jsonl` line with the hands as their boxes;
+//! - `state` — on every change of the logic's state (or its deadline, or pause): `t` and the state;
 //! - `command` — every command, the same object as a `commands.jsonl` line;
 //! - `vehicle` — the setpoint and the vehicle's status, on change and at least once a second, at
 //!   most ten times a second;
@@ -48,6 +47,16 @@ pub enum ZenohError {
     /// Zenoh refused the configuration or could not open.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A shore recording could not be written.
+    #[error("recording {name} into {dir}: {error}")]
+    Record {
+        /// The vehicle.
+        name: String,
+        /// The recording's folder.
+        dir: String,
+        /// What went wrong.
+        error: std::io::Error,
+    },
 }
 
 impl ZenohError {

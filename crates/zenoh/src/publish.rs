@@ -7,10 +7,9 @@
 //! with congestion control `Drop`. The pipeline never waits for the network.
 
 use crate::{key, linked, open, Join, Mode, ZenohError};
-use diversign_console::live::{parse_controls, ControlRequest};
-use diversign_pipeline::record::{command_record, end_record, round4};
+use diversign_pipeline::control::{parse_controls, ControlRequest};
+use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateChange, VehicleSample};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
-use diversign_recognize::Hand;
 use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -49,7 +48,8 @@ pub enum Topic {
 }
 
 impl Topic {
-    const ALL: [Topic; 6] =
+    /// Every topic, in the order of the publishers.
+    pub const ALL: [Topic; 6] =
         [Topic::Recognition, Topic::State, Topic::Command, Topic::Vehicle, Topic::End, Topic::ControlResult];
 
     /// The key chunk(s) after `diversign/NAME/`.
@@ -62,6 +62,17 @@ impl Topic {
             Topic::End => "end",
             Topic::ControlResult => "control/result",
         }
+    }
+}
+
+impl std::str::FromStr for Topic {
+    type Err = String;
+
+    /// The topic of a key chunk (`recognition`, …, `control/result`).
+    fn from_str(s: &str) -> Result<Topic, String> {
+        Topic::ALL.into_iter().find(|t| t.name() == s).ok_or_else(|| {
+            format!("no topic {s:?}: expected recognition, state, command, vehicle, end or control/result")
+        })
     }
 }
 
@@ -101,110 +112,9 @@ pub struct Publisher {
     thread: Option<std::thread::JoinHandle<()>>,
     controls: Receiver<ControlRequest>,
     stats: Arc<Stats>,
-    last_state: Option<StateSample>,
+    last_state: Option<Phase>,
     last_vehicle: Option<LastVehicle>,
     frame_ns: Vec<u64>,
-}
-
-/// The box of a hand in pixels `[x0, y0, x1, y1]`, to a tenth of a pixel (landmarks are
-/// normalised to the frame).
-fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
-    Hand { points: *p }.bbox_px(size.0, size.1).map(|v| (v as f64 * 10.0).round() / 10.0)
-}
-
-/// The hands of a `recognition` sample.
-#[derive(Debug, Serialize)]
-pub struct HandsSample {
-    /// Hands found.
-    pub count: usize,
-    /// Their boxes in pixels, `[x0, y0, x1, y1]`.
-    pub boxes: Vec<[f64; 4]>,
-}
-
-/// The `recognition` sample of a frame.
-#[derive(Debug, Serialize)]
-pub struct RecognitionSample<'a> {
-    /// Seconds on the run's clock.
-    pub t: f64,
-    /// Frame number.
-    pub frame: usize,
-    /// The label given to the logic.
-    pub label: &'a str,
-    /// The nearest class, also when rejected.
-    pub candidate: Option<&'a str>,
-    /// Distance to the nearest reference.
-    pub distance: Option<f64>,
-    /// The nearest class's gate.
-    pub gate: Option<f64>,
-    /// Distance over gate.
-    pub gate_ratio: Option<f64>,
-    /// The hands.
-    pub hands: HandsSample,
-}
-
-/// The `recognition` sample of a frame.
-pub fn recognition_sample<'a>(f: &FrameEvent<'a>) -> RecognitionSample<'a> {
-    let d = f.prediction.decision;
-    RecognitionSample {
-        t: f.t.secs(),
-        frame: f.index,
-        label: f.label_name,
-        candidate: f.candidate,
-        distance: d.map(|d| round4(d.distance)),
-        gate: d.filter(|d| d.gate_ratio > 0.0).map(|d| round4(d.gate())),
-        gate_ratio: d.map(|d| round4(d.gate_ratio)),
-        hands: HandsSample {
-            count: f.hands.len(),
-            boxes: f.hands.iter().map(|h| hand_box(&h.landmarks, f.size)).collect(),
-        },
-    }
-}
-
-/// The `state` sample: the logic's phase (published when it differs from the last one but for
-/// `t`).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct StateSample {
-    /// Seconds on the run's clock.
-    pub t: f64,
-    /// `idle`, `authorised`, `confirming`, `tracking`.
-    pub phase: &'static str,
-    /// Holding station.
-    pub holding: bool,
-    /// The gesture being confirmed.
-    pub confirming: Option<String>,
-    /// When the phase ends unless something happens (authorisation or tracking deadline).
-    pub deadline_s: Option<f64>,
-    /// Gesture control paused.
-    pub paused: bool,
-}
-
-impl StateSample {
-    fn same_but_time(&self, o: &StateSample) -> bool {
-        (self.phase, self.holding, &self.confirming, self.deadline_s, self.paused)
-            == (o.phase, o.holding, &o.confirming, o.deadline_s, o.paused)
-    }
-}
-
-/// The `state` sample of a frame.
-pub fn state_sample(f: &FrameEvent) -> StateSample {
-    let st = &f.state;
-    StateSample {
-        t: f.t.secs(),
-        phase: st.phase,
-        holding: st.holding,
-        confirming: st.confirming.map(str::to_string),
-        deadline_s: st.auth_deadline.or(st.tracking_until),
-        paused: f.paused,
-    }
-}
-
-/// The `vehicle` sample.
-#[derive(Debug, Serialize)]
-struct VehicleSample<'a> {
-    t: f64,
-    setpoint: Setpoint,
-    pose: Option<[f32; 4]>,
-    status: &'a VehicleStatus,
 }
 
 /// What the last `vehicle` sample said, and when it went.
@@ -325,17 +235,22 @@ impl Drop for Publisher {
 impl Observer for Publisher {
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         let s = Instant::now();
-        self.send(Topic::Recognition, &recognition_sample(f));
+        self.send(Topic::Recognition, &Recognition::new(f).without_landmarks());
         for c in f.commands {
-            self.send(Topic::Command, &command_record(c));
+            self.send(Topic::Command, &CommandRecord::new(c));
         }
-        let state = state_sample(f);
-        if self.last_state.as_ref().is_none_or(|l| !l.same_but_time(&state)) {
-            self.send(Topic::State, &state);
-            self.last_state = Some(state);
+        let phase = Phase::new(f);
+        if self.last_state.as_ref() != Some(&phase) {
+            self.send(Topic::State, &StateChange { t: f.t.secs(), phase: phase.clone() });
+            self.last_state = Some(phase);
         }
         if self.vehicle_due(f) {
-            let v = VehicleSample { t: f.t.secs(), setpoint: f.setpoint, pose: f.pose, status: &f.vehicle };
+            let v = VehicleSample {
+                t: f.t.secs(),
+                setpoint: f.setpoint,
+                pose: f.pose,
+                status: f.vehicle.clone(),
+            };
             self.send(Topic::Vehicle, &v);
             self.last_vehicle = Some(LastVehicle {
                 at: Instant::now(),
@@ -351,12 +266,12 @@ impl Observer for Publisher {
     }
 
     fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
-        self.send(Topic::Command, &command_record(c));
+        self.send(Topic::Command, &CommandRecord::new(c));
         Ok(())
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        self.send(Topic::End, &end_record(e));
+        self.send(Topic::End, &EndRecord::new(e));
         Ok(())
     }
 }
@@ -627,17 +542,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn topics_index_their_publishers() {
+    fn topics_index_their_publishers_and_parse_back() {
         for (i, t) in Topic::ALL.iter().enumerate() {
             assert_eq!(*t as usize, i, "{t:?}");
+            assert_eq!(t.name().parse::<Topic>(), Ok(*t));
         }
-    }
-
-    #[test]
-    fn hand_boxes_are_in_pixels() {
-        let mut p = [[0.5f32, 0.5, 0.0]; 21];
-        p[0] = [0.25, 0.75, 0.0];
-        p[1] = [0.75, 0.25, 0.0];
-        assert_eq!(hand_box(&p, (640, 480)), [160.0, 120.0, 480.0, 360.0]);
+        assert_eq!(
+            "alive".parse::<Topic>(),
+            Err("no topic \"alive\": expected recognition, state, command, vehicle, end or control/result"
+                .into())
+        );
     }
 }

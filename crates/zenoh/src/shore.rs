@@ -1,10 +1,19 @@
-//! What a shore-side watcher keeps of one vehicle: the samples it hears turned back into the
-//! recording format (`recognitions.jsonl`, `commands.jsonl`, `states.jsonl`, `config.json`,
-//! `end.json`), so that `replay` and `report` read a session recorded from the shore; and the
-//! compact status line `watch` prints.
+//! What a shore-side watcher keeps of one vehicle: the samples it hears written back in the
+//! recording's own schema (`recognitions.jsonl`, `commands.jsonl`, `states.jsonl`, `config.json`,
+//! `end.json`: the same `diversign_pipeline::wire` types), so that `replay` and `report` read a
+//! session recorded from the shore; the compact status line `watch` prints; and the [`Fleet`]:
+//! every vehicle heard, whether a vehicle heard again is the same run or a new one, when a
+//! recording starts and ends, and the one control `watch --control` sends, told to its owner as
+//! [`Event`]s.
 
-use serde_json::{json, Map, Value};
+use crate::watch::{Heard, Message, Watcher};
+use crate::ZenohError;
+use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateRecord, VehicleSample};
+use serde::Serialize;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// One vehicle as the watcher knows it.
 #[derive(Default)]
@@ -29,25 +38,32 @@ pub struct Vehicle {
     last_t: Option<f64>,
     /// The recording, with `--record`.
     pub recording: Option<diversign_media::Recorder>,
-    state: Value,
-    vehicle: Value,
-    recognition: Value,
+    state: Option<Phase>,
+    vehicle: Option<VehicleSample>,
+    recognition: Option<Recognition>,
     last_command: Option<(f64, String)>,
     recent_t: std::collections::VecDeque<f64>,
 }
 
-/// The recording line of a `recognition` sample: `hands` as a list of `{"box": [x0, y0, x1, y1]}`
-/// (the recording's list of hands; the landmarks are not published), everything else as heard.
-pub fn recognition_line(sample: &Value) -> Value {
-    let mut v = sample.clone();
-    let boxes: Vec<Value> = sample["hands"]["boxes"]
-        .as_array()
-        .map(|b| b.iter().map(|b| json!({ "box": b })).collect())
-        .unwrap_or_default();
-    if let Value::Object(m) = &mut v {
-        m.insert("hands".into(), Value::Array(boxes));
-    }
-    v
+/// What a watcher's recording says, in `end.json`, of what it heard of the run.
+#[derive(Clone, Debug, Serialize)]
+pub struct HeardByWatch {
+    /// Frames heard.
+    pub frames: u64,
+    /// The first frame heard's number.
+    pub first_frame: Option<u64>,
+    /// Frames the run had that were not heard.
+    pub missing: u64,
+}
+
+/// `end.json` of a shore recording: the run's end, with what the watcher heard of it.
+#[derive(Clone, Debug, Serialize)]
+pub struct ShoreEnd<'a> {
+    /// The run's own end.
+    #[serde(flatten)]
+    pub end: &'a EndRecord,
+    /// What the watcher heard.
+    pub heard_by_watch: HeardByWatch,
 }
 
 /// The first free folder for `name` under `root`: `NAME`, then `NAME-2`, `NAME-3`, …
@@ -62,71 +78,73 @@ pub fn free_dir(root: &Path, name: &str) -> PathBuf {
     }
 }
 
-fn num(v: &Value, k: &str) -> Option<f64> {
-    v[k].as_f64()
-}
-
 impl Vehicle {
     /// A vehicle heard for the first time.
     pub fn new(name: &str) -> Vehicle {
         Vehicle { name: name.to_string(), ..Vehicle::default() }
     }
 
-    /// Takes in a sample; returns the command it carries, if it is one (`(t, command, safety)`).
-    /// Writes it into the recording when there is one.
-    pub fn hear(&mut self, topic: &str, v: &Value) -> std::io::Result<Option<(f64, String, Option<String>)>> {
-        match topic {
-            "recognition" => {
+    /// Takes in a message; returns the command it carries, if it is one. Writes it into the
+    /// recording when there is one.
+    pub fn hear<'m>(&mut self, m: &'m Message) -> std::io::Result<Option<&'m CommandRecord>> {
+        match m {
+            Message::Recognition(r) => {
                 self.frames += 1;
                 self.run_frames += 1;
-                if self.first_frame.is_none() {
-                    self.first_frame = v["frame"].as_u64();
+                self.first_frame.get_or_insert(r.frame);
+                let t = r.t;
+                if self.last_t.is_some_and(|l| t < l) {
+                    self.interleaved = true;
                 }
-                if let Some(t) = num(v, "t") {
-                    if self.last_t.is_some_and(|l| t < l) {
-                        self.interleaved = true;
-                    }
-                    self.last_t = Some(t);
-                    self.recent_t.push_back(t);
-                    while self.recent_t.len() > 2 && self.recent_t.front().is_some_and(|f| t - f > 2.0) {
-                        self.recent_t.pop_front();
-                    }
+                self.last_t = Some(t);
+                self.recent_t.push_back(t);
+                while self.recent_t.len() > 2 && self.recent_t.front().is_some_and(|f| t - f > 2.0) {
+                    self.recent_t.pop_front();
                 }
-                self.recognition = v.clone();
-                if let Some(r) = &mut self.recording {
-                    r.recognition(&recognition_line(v))?;
+                if let Some(rec) = &mut self.recording {
+                    rec.recognition(r)?;
                 }
+                self.recognition = Some(r.clone());
             }
-            "command" => {
+            Message::Command(c) => {
                 self.commands += 1;
-                let t = num(v, "t").unwrap_or(f64::NAN);
-                let c = v["command"].as_str().unwrap_or("?").to_string();
-                self.last_command = Some((t, c.clone()));
+                self.last_command = Some((c.t, c.command.clone()));
                 if let Some(r) = &mut self.recording {
-                    r.command(v)?;
+                    r.command(c)?;
                 }
-                return Ok(Some((t, c, v["safety"].as_str().map(str::to_string))));
+                return Ok(Some(c));
             }
-            "state" | "vehicle" => {
-                if topic == "state" {
-                    self.state = v.clone();
-                } else {
-                    self.vehicle = v.clone();
-                }
-                let line = self.state_line(num(v, "t"));
-                if let Some(r) = &mut self.recording {
-                    r.state(&line)?;
-                }
+            Message::State(s) => {
+                self.state = Some(s.phase.clone());
+                self.record_state(s.t)?;
             }
-            "end" => {
+            Message::Vehicle(v) => {
+                let t = v.t;
+                self.vehicle = Some(v.clone());
+                self.record_state(t)?;
+            }
+            Message::End(e) => {
                 self.ended = true;
                 if let Some(mut r) = self.recording.take() {
-                    r.end(&self.end_line(v))?;
+                    let heard = HeardByWatch {
+                        frames: self.run_frames,
+                        first_frame: self.first_frame,
+                        missing: self.missing(e),
+                    };
+                    r.end(&ShoreEnd { end: e, heard_by_watch: heard })?;
                 }
             }
-            _ => {}
+            Message::ControlResult(_) => {}
         }
         Ok(None)
+    }
+
+    /// A `states.jsonl` line from the latest state and vehicle samples, once both were heard.
+    fn record_state(&mut self, t: f64) -> std::io::Result<()> {
+        if let (Some(r), Some(p), Some(v)) = (&mut self.recording, &self.state, &self.vehicle) {
+            r.state(&StateRecord::heard(t, p, v))?;
+        }
+        Ok(())
     }
 
     /// A new run begins under this name: its own counts start again.
@@ -140,39 +158,8 @@ impl Vehicle {
 
     /// Frames the run says it had that this watcher did not hear (it joined late, or a link
     /// was down), once the run has ended.
-    pub fn missing(&self, end: &Value) -> Option<u64> {
-        let total = end["frames"].as_u64()?;
-        Some(total.saturating_sub(self.run_frames))
-    }
-
-    /// `end.json` of a shore recording: the run's end, with what the watcher heard of it.
-    fn end_line(&self, end: &Value) -> Value {
-        let mut v = end.clone();
-        if let Value::Object(m) = &mut v {
-            m.insert(
-                "heard_by_watch".into(),
-                json!({"frames": self.run_frames, "first_frame": self.first_frame, "missing": self.missing(end)}),
-            );
-        }
-        v
-    }
-
-    /// A `states.jsonl` line from the latest state and vehicle samples.
-    fn state_line(&self, t: Option<f64>) -> Value {
-        let mut state = Map::new();
-        if let Value::Object(m) = &self.state {
-            for (k, v) in m {
-                if k != "t" {
-                    state.insert(k.clone(), v.clone());
-                }
-            }
-        }
-        json!({
-            "t": t,
-            "state": state,
-            "setpoint": self.vehicle["setpoint"],
-            "pose": self.vehicle["pose"],
-        })
+    pub fn missing(&self, end: &EndRecord) -> u64 {
+        (end.frames as u64).saturating_sub(self.run_frames)
     }
 
     /// Frames a second over the last two seconds of the run's clock.
@@ -183,44 +170,41 @@ impl Vehicle {
 
     /// The compact status line.
     pub fn status(&self) -> String {
-        let r = &self.recognition;
-        let st = &self.state;
         let mut s = format!("{}: ", self.name);
         s += match (self.up, self.ended) {
             (_, true) => "ended",
             (true, _) => "up",
             (false, _) => "gone",
         };
-        if let Some(t) = num(r, "t") {
-            s += &format!(", t {t:.1} s");
+        if let Some(r) = &self.recognition {
+            s += &format!(", t {:.1} s", r.t);
         }
-        if let Some(p) = st["phase"].as_str() {
-            s += &format!(", {p}");
-            if let Some(d) = num(st, "deadline_s") {
+        if let Some(p) = &self.state {
+            s += &format!(", {}", p.state.phase);
+            if let Some(d) = p.deadline_s {
                 s += &format!(" until {d:.1} s");
             }
-            if st["paused"].as_bool() == Some(true) {
+            if p.paused {
                 s += " (paused)";
             }
         }
-        if let Some(l) = r["label"].as_str() {
-            s += &format!(", {l}");
-            match (num(r, "distance"), num(r, "gate")) {
+        if let Some(r) = &self.recognition {
+            s += &format!(", {}", r.label);
+            match (r.distance, r.gate) {
                 (Some(d), Some(g)) => s += &format!(" {d:.2}/{g:.2}"),
                 (Some(d), None) => s += &format!(" {d:.2}"),
                 _ => {}
             }
-        }
-        if let Some(n) = r["hands"]["count"].as_u64() {
+            let n = r.hands.len();
             s += &format!(", {n} hand{}", if n == 1 { "" } else { "s" });
         }
         if let Some(f) = self.fps() {
             s += &format!(", {f:.1} fps");
         }
-        let vs = &self.vehicle["status"];
-        if let Some(m) = vs["reported_mode"].as_str().or(vs["mode"].as_str()) {
-            s += &format!(", {m}");
-            if vs["armed"].as_bool() == Some(true) {
+        if let Some(v) = &self.vehicle {
+            let vs = &v.status;
+            s += &format!(", {}", vs.reported_mode.as_deref().unwrap_or(&vs.mode));
+            if vs.armed == Some(true) {
                 s += " armed";
             }
         }
@@ -243,20 +227,265 @@ impl Vehicle {
     }
 }
 
+/// What a watcher does for the fleet: ask a vehicle what it runs, send it a control.
+pub trait Shore {
+    /// The vehicle's `info` (its configuration and `run` id), if it answers.
+    fn info(&self, name: &str) -> Option<Value>;
+    /// Publishes a control to the vehicle.
+    fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError>;
+}
+
+impl Shore for Watcher {
+    fn info(&self, name: &str) -> Option<Value> {
+        Watcher::info(self, name, Duration::from_secs(2))
+    }
+
+    fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError> {
+        Watcher::control(self, name, body)
+    }
+}
+
+/// What the fleet tells its owner.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// A line for the operator.
+    Note(String),
+    /// Something the operator should act on.
+    Warning(String),
+    /// A command heard.
+    Command {
+        /// The vehicle.
+        name: String,
+        /// The command.
+        command: CommandRecord,
+    },
+    /// The answer to a control.
+    ControlAnswer {
+        /// The vehicle.
+        name: String,
+        /// Its answer (`ok`, and what was done or `error`).
+        answer: Value,
+    },
+}
+
+/// Every vehicle heard, and what `--record` and `--control` ask of them.
+#[derive(Default)]
+pub struct Fleet {
+    record: Option<PathBuf>,
+    control: Option<Value>,
+    /// The vehicles, by name.
+    pub vehicles: BTreeMap<String, Vehicle>,
+    /// The control was sent.
+    pub control_sent: bool,
+    /// The vehicle's answer to it.
+    pub control_answer: Option<Value>,
+}
+
+/// One line about a vehicle's `info`: ` (source → condition → vehicle)`.
+fn summary(info: &Value) -> String {
+    let s = |k: &str| info[k].as_str().unwrap_or("?").to_string();
+    format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
+}
+
+/// The run id a vehicle's `info` carries.
+fn run_id(info: Option<&Value>) -> Option<String> {
+    info.and_then(|i| i["run"].as_str().map(str::to_string))
+}
+
+impl Fleet {
+    /// A fleet that records each run under `record` (when given) and sends `control` to the
+    /// vehicle once it is up (when given).
+    pub fn new(record: Option<PathBuf>, control: Option<Value>) -> Fleet {
+        Fleet { record, control, ..Fleet::default() }
+    }
+
+    /// Takes in what the watcher heard; tells `events` what the owner should know.
+    pub fn hear(&mut self, shore: &dyn Shore, h: Heard, events: &mut Vec<Event>) -> Result<(), ZenohError> {
+        match h {
+            Heard::Up(name) => self.up(shore, name, events),
+            Heard::Down(name) => {
+                if let Some(v) = self.vehicles.get_mut(&name) {
+                    v.up = false;
+                    let why = if v.ended { "gone (its run ended)" } else { "gone (link lost)" };
+                    events.push(Event::Note(format!("{name} is {why}")));
+                }
+                Ok(())
+            }
+            Heard::Sample { name, message } => self.sample(shore, name, &message, events),
+        }
+    }
+
+    fn up(&mut self, shore: &dyn Shore, name: String, events: &mut Vec<Event>) -> Result<(), ZenohError> {
+        let info = shore.info(&name);
+        let v = self.vehicles.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
+        let run = run_id(info.as_ref());
+        // The same run heard again (a router came back), or samples heard before the token.
+        let same = v.run.is_none() || run.is_none() || v.run == run;
+        let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some());
+        v.up = true;
+        let what = if continuing { "back" } else { "up" };
+        events
+            .push(Event::Note(format!("{name} is {what}{}", info.as_ref().map(summary).unwrap_or_default())));
+        if !continuing {
+            if let Some(r) = v.recording.take() {
+                events.push(Event::Note(format!(
+                    "{name}: a new run; the last one's recording {} ends cut",
+                    r.dir().display()
+                )));
+            }
+            v.new_run();
+            v.run = None;
+        }
+        if v.run.is_none() {
+            v.run = run;
+        }
+        begin_recording(self.record.as_deref(), v, info, events)?;
+        if let Some(body) = self.control.as_ref().filter(|_| !continuing) {
+            shore.control(&name, body)?;
+            self.control_sent = true;
+            events.push(Event::Note(format!("sent {name} the control {body}")));
+        }
+        Ok(())
+    }
+
+    fn sample(
+        &mut self,
+        shore: &dyn Shore,
+        name: String,
+        message: &Message,
+        events: &mut Vec<Event>,
+    ) -> Result<(), ZenohError> {
+        let record = self.record.as_deref();
+        let v = self.vehicles.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
+        let is_end = matches!(message, Message::End(_));
+        if v.ended && !is_end {
+            // A new run under the same name, heard before its token.
+            v.new_run();
+            adopt_run(shore, record, v, events)?;
+        }
+        if record.is_some() && v.recording.is_none() && !v.ended && v.frames == 0 && v.commands == 0 {
+            // Samples before the token: the run's configuration is asked for now.
+            adopt_run(shore, record, v, events)?;
+        }
+        let recorded = v.recording.as_ref().map(|r| r.dir().display().to_string());
+        let was_interleaved = v.interleaved;
+        let heard = v.hear(message).map_err(|error| ZenohError::Record {
+            name: name.clone(),
+            dir: recorded.clone().unwrap_or_default(),
+            error,
+        })?;
+        if v.interleaved && !was_interleaved {
+            events.push(Event::Warning(format!(
+                "{name}'s frames went back in time: two runs publish under that name; its recording mixes them (give each run its own --name)"
+            )));
+        }
+        if let Some(c) = heard {
+            events.push(Event::Command { name: name.clone(), command: c.clone() });
+        }
+        match message {
+            Message::ControlResult(answer) => {
+                events.push(Event::ControlAnswer { name, answer: answer.clone() });
+                self.control_answer = Some(answer.clone());
+            }
+            Message::End(e) => {
+                let into = recorded.map(|d| format!("; recorded into {d}")).unwrap_or_default();
+                events.push(Event::Note(format!("{name} ended: {}{into}", e.reason)));
+                let missing = v.missing(e);
+                if missing > 0 {
+                    events.push(Event::Warning(format!(
+                        "{name}: {missing} of its {} frames were not heard (joined late or a link was down); the recording is partial and says so in end.json",
+                        e.frames
+                    )));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Every vehicle has ended or gone (and at least one was heard).
+    pub fn all_gone(&self) -> bool {
+        !self.vehicles.is_empty() && self.vehicles.values().all(|v| v.ended || !v.up)
+    }
+
+    /// The watch ends: recordings of runs still going are closed, and said so.
+    pub fn finish(&mut self, events: &mut Vec<Event>) {
+        for v in self.vehicles.values_mut() {
+            if let Some(r) = v.recording.take() {
+                events.push(Event::Note(format!(
+                    "{} stopped recording into {} before the run ended",
+                    v.name,
+                    r.dir().display()
+                )));
+            }
+        }
+    }
+
+    /// What became of the control: `Err` (why) unless it was sent and applied.
+    pub fn control_verdict(&self, name: &str) -> Result<(), String> {
+        let Some(c) = &self.control else { return Ok(()) };
+        match (&self.control_sent, &self.control_answer) {
+            (false, _) => Err(format!("--control {c}: {name} never appeared; the control was not sent")),
+            (true, None) => Err(format!("--control {c}: sent to {name}, but no answer came back")),
+            (true, Some(v)) if v["ok"] != true => Err(format!(
+                "--control {c}: {name} refused it: {}",
+                v["error"].as_str().unwrap_or("no reason given")
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Takes the vehicle's current run as its own: asks its `info`, keeps the run id, and starts
+/// recording it (with a recording folder).
+fn adopt_run(
+    shore: &dyn Shore,
+    record: Option<&Path>,
+    v: &mut Vehicle,
+    events: &mut Vec<Event>,
+) -> Result<(), ZenohError> {
+    let info = shore.info(&v.name);
+    v.run = run_id(info.as_ref());
+    begin_recording(record, v, info, events)
+}
+
+fn begin_recording(
+    record: Option<&Path>,
+    v: &mut Vehicle,
+    info: Option<Value>,
+    events: &mut Vec<Event>,
+) -> Result<(), ZenohError> {
+    let Some(root) = record else { return Ok(()) };
+    if v.recording.is_some() {
+        return Ok(());
+    }
+    let dir = free_dir(root, &v.name);
+    let mut config = info.unwrap_or_else(|| json!({"name": v.name}));
+    if let Value::Object(m) = &mut config {
+        m.insert("recorded_by".into(), json!("diversign watch"));
+    }
+    let r = diversign_media::Recorder::create(&dir, &config).map_err(|error| ZenohError::Record {
+        name: v.name.clone(),
+        dir: dir.display().to_string(),
+        error,
+    })?;
+    events.push(Event::Note(format!("recording {} into {}", v.name, dir.display())));
+    v.recording = Some(r);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use diversign_pipeline::wire::{HandSample, LogicState};
 
-    #[test]
-    fn recognitions_keep_their_boxes_as_a_list_of_hands() {
-        let s = json!({"t": 1.0, "label": "Hold", "hands": {"count": 1, "boxes": [[1.0, 2.0, 3.0, 4.0]]}});
-        let l = recognition_line(&s);
-        assert_eq!(l["hands"], json!([{"box": [1.0, 2.0, 3.0, 4.0]}]));
-        assert_eq!(l["label"], "Hold");
+    fn msg(topic: &str, v: serde_json::Value) -> Message {
+        let t = topic.parse().unwrap_or_else(|e| panic!("{e}"));
+        Message::parse(t, v.to_string().as_bytes()).unwrap_or_else(|e| panic!("{topic}: {e}"))
     }
 
     #[test]
-    fn a_vehicle_records_what_it_hears_and_says_so() {
+    fn a_vehicle_records_what_it_hears_in_the_recording_schema_and_says_so() {
         let root = std::env::temp_dir().join(format!("diversign-shore-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
         let dir = free_dir(&root, "rov");
@@ -269,26 +498,163 @@ mod tests {
         );
         assert_eq!(free_dir(&root, "rov"), root.join("rov-2"));
         for (i, l) in ["Hold", "Hold", "Surfacing"].iter().enumerate() {
-            let s = json!({"t": i as f64 / 10.0, "label": l, "distance": 0.3, "gate": 0.7, "hands": {"count": 1, "boxes": [[0, 0, 9, 9]]}});
-            assert!(v.hear("recognition", &s).unwrap_or_else(|e| panic!("{e}")).is_none());
+            let s = msg(
+                "recognition",
+                json!({"t": i as f64 / 10.0, "frame": i + 5, "label": l, "distance": 0.3, "gate": 0.7, "hands": [{"box": [0, 0, 9, 9]}]}),
+            );
+            assert!(v.hear(&s).unwrap_or_else(|e| panic!("{e}")).is_none());
         }
-        v.hear("state", &json!({"t": 0.1, "phase": "Authorised", "deadline_s": 5.1}))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let c = v.hear("command", &json!({"t": 0.2, "command": "Surfacing", "sent": true}));
-        assert_eq!(c.unwrap_or_else(|e| panic!("{e}")), Some((0.2, "Surfacing".to_string(), None)));
+        let state = msg(
+            "state",
+            json!({"t": 0.1, "phase": "authorised", "holding": true, "auth_deadline": 5.1, "deadline_s": 5.1}),
+        );
+        v.hear(&state).unwrap_or_else(|e| panic!("{e}"));
+        let vehicle = msg(
+            "vehicle",
+            json!({"t": 0.15, "setpoint": {"surge": 0.0, "sway": 0.0, "heave": 0.0, "yaw": 0.0}, "pose": null, "status": {"kind": "sim", "mode": "ALT_HOLD", "control": "diver"}}),
+        );
+        v.hear(&vehicle).unwrap_or_else(|e| panic!("{e}"));
+        let c = msg("command", json!({"t": 0.2, "command": "ascend", "session": null, "sent": true}));
+        assert_eq!(v.hear(&c).unwrap_or_else(|e| panic!("{e}")).map(|c| c.command.as_str()), Some("ascend"));
         let line = v.status();
         assert!(
-            line.contains("Authorised until 5.1 s") && line.contains("last Surfacing at 0.2 s"),
+            line.contains("authorised until 5.1 s")
+                && line.contains("last ascend at 0.2 s")
+                && line.contains(", 1 hand,"),
             "{line}"
         );
-        assert!(line.contains("10.0 fps"), "{line}");
-        v.hear("end", &json!({"t": 0.3, "reason": "end of source"})).unwrap_or_else(|e| panic!("{e}"));
+        assert!(line.contains("10.0 fps") && line.contains("ALT_HOLD"), "{line}");
+        let end = msg("end", json!({"t": 0.3, "reason": "end of the source", "frames": 9, "commands": 1}));
+        v.hear(&end).unwrap_or_else(|e| panic!("{e}"));
         assert!(v.ended && v.recording.is_none());
-        let rec = std::fs::read_to_string(dir.join("recognitions.jsonl")).unwrap_or_default();
-        assert_eq!(rec.lines().count(), 3);
-        let states = std::fs::read_to_string(dir.join("states.jsonl")).unwrap_or_default();
-        assert!(states.contains("\"phase\":\"Authorised\""), "{states}");
-        assert!(dir.join("end.json").is_file() && dir.join("commands.jsonl").is_file());
+        // Every file reads back as the run's own recording would.
+        let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+        let recs: Vec<Recognition> = read("recognitions.jsonl")
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+            .collect();
+        assert_eq!(recs.iter().map(|r| r.frame).collect::<Vec<_>>(), [5, 6, 7]);
+        assert_eq!(
+            recs[0].hands,
+            vec![HandSample {
+                bbox: [0.0, 0.0, 9.0, 9.0],
+                handedness: None,
+                handedness_score: None,
+                landmarks: None,
+                world_landmarks: None
+            }]
+        );
+        let states: Vec<StateRecord> = read("states.jsonl")
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+            .collect();
+        assert_eq!(states.len(), 1, "a state line once both the state and the vehicle were heard");
+        assert_eq!(
+            states[0].state,
+            LogicState {
+                phase: "authorised".into(),
+                holding: true,
+                auth_deadline: Some(5.1),
+                ..LogicState::default()
+            }
+        );
+        assert_eq!(states[0].t, 0.15);
+        let cmds: Vec<CommandRecord> = read("commands.jsonl")
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+            .collect();
+        assert_eq!(cmds.len(), 1);
+        let end: serde_json::Value =
+            serde_json::from_str(&read("end.json")).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(end["heard_by_watch"], json!({"frames": 3, "first_frame": 5, "missing": 6}));
+        assert_eq!(end["reason"], "end of the source");
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    /// A stand-in for the watcher: answers `info` with a run id that tests change.
+    struct FakeShore {
+        run: std::cell::RefCell<&'static str>,
+        sent: std::cell::RefCell<Vec<(String, Value)>>,
+    }
+
+    impl Shore for FakeShore {
+        fn info(&self, _: &str) -> Option<Value> {
+            Some(json!({"source": "cam", "condition": "formed", "vehicle": "sim", "run": *self.run.borrow()}))
+        }
+        fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError> {
+            self.sent.borrow_mut().push((name.to_string(), body.clone()));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_fleet_tells_a_run_heard_again_from_a_new_run_and_records_each() {
+        let root = std::env::temp_dir().join(format!("diversign-fleet-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let shore = FakeShore { run: "a".into(), sent: Default::default() };
+        let mut fleet = Fleet::new(Some(root.clone()), Some(json!({"paused": true})));
+        let mut ev = Vec::new();
+        let frame = |t: f64| Heard::Sample {
+            name: "rov".into(),
+            message: Box::new(msg(
+                "recognition",
+                json!({"t": t, "frame": (t * 10.0) as u64, "label": "NONE"}),
+            )),
+        };
+        fleet.hear(&shore, Heard::Up("rov".into()), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        fleet.hear(&shore, frame(0.0), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(shore.sent.borrow().len(), 1, "the control goes once the vehicle is up");
+        // The router restarts: the same run is heard again, and goes on into the same recording.
+        fleet.hear(&shore, Heard::Down("rov".into()), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        fleet.hear(&shore, Heard::Up("rov".into()), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        fleet.hear(&shore, frame(0.1), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(shore.sent.borrow().len(), 1, "not sent again to the same run");
+        // A new run under the same name: a new recording, the old one said to end cut.
+        *shore.run.borrow_mut() = "b";
+        fleet.hear(&shore, Heard::Up("rov".into()), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        fleet.hear(&shore, frame(0.0), &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        let end = msg("end", json!({"t": 0.0, "reason": "end of the source", "frames": 1, "commands": 0}));
+        fleet
+            .hear(&shore, Heard::Sample { name: "rov".into(), message: Box::new(end) }, &mut ev)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let notes: Vec<String> = ev
+            .iter()
+            .filter_map(|e| match e {
+                Event::Note(n) => Some(n.clone()),
+                _ => None,
+            })
+            .collect();
+        let rov2 = root.join("rov-2").display().to_string();
+        let rov = root.join("rov").display().to_string();
+        assert_eq!(
+            notes,
+            [
+                "rov is up (cam → formed → sim)".to_string(),
+                format!("recording rov into {rov}"),
+                "sent rov the control {\"paused\":true}".to_string(),
+                "rov is gone (link lost)".to_string(),
+                "rov is back (cam → formed → sim)".to_string(),
+                "rov is up (cam → formed → sim)".to_string(),
+                format!("rov: a new run; the last one's recording {rov} ends cut"),
+                format!("recording rov into {rov2}"),
+                "sent rov the control {\"paused\":true}".to_string(),
+                format!("rov ended: end of the source; recorded into {rov2}"),
+            ]
+        );
+        assert_eq!(shore.sent.borrow().len(), 2, "a new run is sent the control too");
+        assert!(fleet.all_gone());
+        let lines = |d: &str| {
+            std::fs::read_to_string(root.join(d).join("recognitions.jsonl"))
+                .unwrap_or_default()
+                .lines()
+                .count()
+        };
+        assert_eq!((lines("rov"), lines("rov-2")), (2, 1));
+        assert!(root.join("rov-2/end.json").is_file() && !root.join("rov/end.json").exists());
+        assert_eq!(
+            fleet.control_verdict("rov"),
+            Err("--control {\"paused\":true}: sent to rov, but no answer came back".into())
+        );
         let _ = std::fs::remove_dir_all(&root);
     }
 }

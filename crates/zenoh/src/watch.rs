@@ -1,9 +1,12 @@
 //! The shore side: a [`Watcher`] hears the vehicles under `diversign/` (one name or all) and
 //! hands what it hears to its owner as [`Heard`] events: a vehicle coming and going (its
-//! liveliness token) and every sample. Zenoh's callbacks only queue (a bounded queue; a full one
-//! counts the loss), so a slow owner never back-pressures the link.
+//! liveliness token) and every sample, read back into its [`Message`] type (the same
+//! `diversign_pipeline::wire` types the run published). Zenoh's callbacks only queue (a bounded
+//! queue; a full one counts the loss), so a slow owner never back-pressures the link.
 
+use crate::publish::Topic;
 use crate::{key, open, Join, ZenohError};
+use diversign_pipeline::wire::{CommandRecord, EndRecord, Recognition, StateChange, VehicleSample};
 use serde_json::Value;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, TrySendError};
@@ -22,16 +25,56 @@ pub enum Heard {
     Up(String),
     /// It went away (its run ended, or the link to it broke).
     Down(String),
-    /// A sample: the vehicle, the topic (`recognition`, `state`, `command`, `vehicle`, `end`,
-    /// `control/result`), the JSON.
+    /// A sample: the vehicle and what it said.
     Sample {
         /// The vehicle.
         name: String,
-        /// The topic.
-        topic: String,
-        /// The payload.
-        value: Value,
+        /// The message.
+        message: Box<Message>,
     },
+}
+
+/// A sample, typed by its topic.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Message {
+    /// `…/recognition`: a frame.
+    Recognition(Recognition),
+    /// `…/state`: the logic's state changed.
+    State(StateChange),
+    /// `…/command`: a command.
+    Command(CommandRecord),
+    /// `…/vehicle`: setpoint and status.
+    Vehicle(VehicleSample),
+    /// `…/end`: the run ended.
+    End(EndRecord),
+    /// `…/control/result`: the answer to a control (`ok`, and what was done or `error`).
+    ControlResult(Value),
+}
+
+impl Message {
+    /// Reads a payload published on `topic`.
+    pub fn parse(topic: Topic, payload: &[u8]) -> Result<Message, serde_json::Error> {
+        Ok(match topic {
+            Topic::Recognition => Message::Recognition(serde_json::from_slice(payload)?),
+            Topic::State => Message::State(serde_json::from_slice(payload)?),
+            Topic::Command => Message::Command(serde_json::from_slice(payload)?),
+            Topic::Vehicle => Message::Vehicle(serde_json::from_slice(payload)?),
+            Topic::End => Message::End(serde_json::from_slice(payload)?),
+            Topic::ControlResult => Message::ControlResult(serde_json::from_slice(payload)?),
+        })
+    }
+
+    /// Its topic.
+    pub fn topic(&self) -> Topic {
+        match self {
+            Message::Recognition(_) => Topic::Recognition,
+            Message::State(_) => Topic::State,
+            Message::Command(_) => Topic::Command,
+            Message::Vehicle(_) => Topic::Vehicle,
+            Message::End(_) => Topic::End,
+            Message::ControlResult(_) => Topic::ControlResult,
+        }
+    }
 }
 
 /// A running watcher.
@@ -79,14 +122,15 @@ impl Watcher {
             .declare_subscriber(format!("diversign/{pattern}/**"))
             .callback(move |s| {
                 let Some((name, topic)) = split(s.key_expr().as_str()) else { return };
-                if topic == "alive" || topic == "control" || topic == "info" {
-                    return;
-                }
-                let Ok(value) = serde_json::from_slice::<Value>(&s.payload().to_bytes()) else {
+                // `alive`, `control` and `info` are not samples of a run.
+                let Ok(topic) = topic.parse::<Topic>() else { return };
+                let Ok(message) = Message::parse(topic, &s.payload().to_bytes()) else {
                     l2.fetch_add(1, Ordering::Relaxed);
                     return;
                 };
-                if let Err(TrySendError::Full(_)) = tx.try_send(Heard::Sample { name, topic, value }) {
+                if let Err(TrySendError::Full(_)) =
+                    tx.try_send(Heard::Sample { name, message: Box::new(message) })
+                {
                     l2.fetch_add(1, Ordering::Relaxed);
                 }
             })
@@ -100,7 +144,7 @@ impl Watcher {
         self.rx.recv_timeout(d).ok()
     }
 
-    /// Samples lost (the queue was full, or the payload was not JSON).
+    /// Samples lost (the queue was full, or the payload was not its topic's message).
     pub fn lost(&self) -> u64 {
         self.lost.load(Ordering::Relaxed)
     }
@@ -137,5 +181,26 @@ mod tests {
         assert_eq!(split("diversign/rov/command"), Some(("rov".into(), "command".into())));
         assert_eq!(split("diversign/rov/control/result"), Some(("rov".into(), "control/result".into())));
         assert_eq!(split("other/rov/command"), None);
+    }
+
+    #[test]
+    fn samples_are_read_as_their_topics_message() {
+        let m =
+            Message::parse(Topic::Command, br#"{"t":1.5,"command":"ascend","session":null,"sent":false}"#);
+        match m {
+            Ok(Message::Command(c)) => assert_eq!((c.t, c.command.as_str(), c.sent), (1.5, "ascend", false)),
+            other => panic!("{other:?}"),
+        }
+        let r = Message::parse(
+            Topic::Recognition,
+            br#"{"t":0.1,"frame":3,"label":"Hold","hands":[{"box":[1,2,3,4]}]}"#,
+        );
+        assert!(
+            matches!(&r, Ok(Message::Recognition(r)) if r.frame == 3 && r.hands[0].bbox == [1.0, 2.0, 3.0, 4.0]),
+            "{r:?}"
+        );
+        assert_eq!(r.map(|m| m.topic()).ok(), Some(Topic::Recognition));
+        // A command without its time is not a command.
+        assert!(Message::parse(Topic::Command, br#"{"command":"ascend"}"#).is_err());
     }
 }
