@@ -25,6 +25,11 @@ pub fn round4(v: f32) -> f64 {
     (v as f64 * 1e4).round() / 1e4
 }
 
+/// A time in ms as recorded and published: to the microsecond.
+pub fn round3(ms: f64) -> f64 {
+    (ms * 1e3).round() / 1e3
+}
+
 /// The box of a hand in pixels `[x0, y0, x1, y1]`, to a tenth of a pixel (landmarks are
 /// normalised to the frame).
 pub fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
@@ -121,7 +126,7 @@ pub struct Recognition {
     /// Box of the hands the recognizer used, pixels.
     #[serde(default)]
     pub bbox: Option<[f32; 4]>,
-    /// Stage times, ms.
+    /// Stage times, ms (to the microsecond).
     #[serde(default)]
     pub timings_ms: TimingsSample,
     /// What was wrong with a frame that was decoded anyway.
@@ -150,7 +155,7 @@ impl Recognition {
             height: f.size.1,
             hands: f.hands.iter().map(|h| HandSample::new(h, f.size)).collect(),
             bbox: f.prediction.bbox,
-            timings_ms: TimingsSample { hands: f.timings.hands, recognize: f.timings.recognize },
+            timings_ms: TimingsSample { hands: round3(f.timings.hands), recognize: round3(f.timings.recognize) },
             damaged: f.image.and(f.problem).map(str::to_string),
             enhanced: f.enhanced.is_some(),
         }
