@@ -155,7 +155,10 @@ impl Recognition {
             height: f.size.1,
             hands: f.hands.iter().map(|h| HandSample::new(h, f.size)).collect(),
             bbox: f.prediction.bbox,
-            timings_ms: TimingsSample { hands: round3(f.timings.hands), recognize: round3(f.timings.recognize) },
+            timings_ms: TimingsSample {
+                hands: round3(f.timings.hands),
+                recognize: round3(f.timings.recognize),
+            },
             damaged: f.image.and(f.problem).map(str::to_string),
             enhanced: f.enhanced.is_some(),
         }
