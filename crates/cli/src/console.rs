@@ -1,13 +1,12 @@
-//! The console's flags (`run --serve`, `demo --serve`), the controls a run applies between frames
-//! (pause, recording started and stopped, markers), and `diversign serve DIR`.
+//! The console's flags (`run --serve`, `demo --serve`), starting it, logging the controls a run
+//! applies between frames (`pipeline::control` does them), and `diversign serve DIR`.
 
 use anyhow::{Context, Result};
 use clap::Args;
 use diversign_console::live::{LiveConsole, LiveOptions, RunInfo, Windows};
-use diversign_pipeline::control::{Control, ControlRequest};
+use diversign_pipeline::control::{ControlRequest, Controller};
 use diversign_pipeline::record::Recorder;
-use diversign_pipeline::{EndEvent, EndReason, Pipeline};
-use serde_json::{json, Value};
+use diversign_pipeline::Pipeline;
 use std::path::PathBuf;
 
 /// The console's flags.
@@ -32,42 +31,6 @@ pub struct ServeArgs {
     /// This vehicle's name (shown by the console; the Zenoh keys are diversign/NAME/…).
     #[arg(long, default_value = "rov")]
     pub name: String,
-}
-
-/// Starts recordings from the console: each in a new folder under the root, with the run's
-/// configuration.
-pub struct RecordStarter {
-    root: PathBuf,
-    config: Value,
-}
-
-impl RecordStarter {
-    /// Recordings into new folders under `root`, each with `config`.
-    pub fn new(root: PathBuf, config: Value) -> RecordStarter {
-        RecordStarter { root, config }
-    }
-
-    /// A new recording in the first free `rec-NNN` under the root, started at `t` seconds.
-    pub fn start(&self, t: f64) -> Result<Recorder> {
-        std::fs::create_dir_all(&self.root).with_context(|| format!("creating {}", self.root.display()))?;
-        for k in 1..10_000 {
-            let dir = self.root.join(format!("rec-{k:03}"));
-            // A folder that exists (ours from before, or the user's) is never touched.
-            match std::fs::create_dir(&dir) {
-                Ok(()) => {
-                    let mut cfg = self.config.clone();
-                    if let Value::Object(m) = &mut cfg {
-                        m.insert("started_at_s".into(), json!(t));
-                        m.insert("started_by".into(), json!("console"));
-                    }
-                    return Ok(Recorder::create(&dir, &cfg)?);
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
-            }
-        }
-        anyhow::bail!("{}: no free rec-NNN folder left", self.root.display())
-    }
 }
 
 /// Starts the live console for a pipeline when `--serve` was given.
@@ -128,110 +91,19 @@ pub fn start(
     Ok(Some(c))
 }
 
-/// Applies controls between frames (from the console, or over Zenoh) and answers each; the
-/// console, when there is one, shows what they changed.
+/// Applies controls between frames (from the console, or over Zenoh), answers each, and logs
+/// what they did; the console, when there is one, shows it.
 pub fn apply(
     console: Option<&LiveConsole>,
     requests: Vec<ControlRequest>,
     p: &mut Pipeline,
     rec: &mut Option<Recorder>,
-    starter: &RecordStarter,
-) -> Result<()> {
-    for req in requests {
-        let r = apply_one(console, p, rec, starter, &req);
-        let t = p.last_time().secs();
-        req.answer(r.map(|done| json!({ "done": done, "t": t })).map_err(|e| format!("{e:#}")));
+    controller: &Controller,
+) {
+    let view = console.map(|c| c as &dyn diversign_pipeline::control::ControlView);
+    for line in controller.apply(view, requests, p, rec) {
+        eprintln!("control: {line}");
     }
-    Ok(())
-}
-
-fn apply_one(
-    console: Option<&LiveConsole>,
-    p: &mut Pipeline,
-    rec: &mut Option<Recorder>,
-    starter: &RecordStarter,
-    req: &ControlRequest,
-) -> Result<Vec<String>> {
-    // All or nothing: a request that cannot be done whole changes nothing.
-    let mut recording = rec.is_some();
-    for c in &req.controls {
-        match c {
-            Control::Record(b) => recording = *b,
-            Control::Mark(_) if !recording => {
-                anyhow::bail!(
-                    "not recording: start a recording to write a marker (nothing in this request was done)"
-                )
-            }
-            _ => {}
-        }
-    }
-    let mut done = Vec::new();
-    let t = p.last_time().secs();
-    for c in &req.controls {
-        match c {
-            Control::Pause(b) => {
-                p.set_paused(*b)?;
-                if let Some(c) = console {
-                    c.set_paused(*b);
-                }
-                eprintln!(
-                    "control: gesture control {} at {t:.2} s",
-                    if *b { "paused (vehicle neutral)" } else { "resumed" }
-                );
-                done.push(
-                    if *b {
-                        "gesture control paused: the vehicle is neutral"
-                    } else {
-                        "gesture control resumed"
-                    }
-                    .into(),
-                );
-            }
-            Control::Record(true) => match rec {
-                Some(r) => done.push(format!("already recording into {}", r.dir().display())),
-                None => {
-                    let r = starter.start(t)?;
-                    let dir = r.dir().display().to_string();
-                    eprintln!("control: recording into {dir} from {t:.2} s");
-                    if let Some(c) = console {
-                        c.set_recording(true, Some(dir.clone()));
-                    }
-                    done.push(format!("recording into {dir}"));
-                    *rec = Some(r);
-                }
-            },
-            Control::Record(false) => match rec.take() {
-                Some(mut r) => {
-                    let e = EndEvent {
-                        t: p.last_time(),
-                        reason: EndReason::RecordingStopped,
-                        frames: p.frames(),
-                        setpoint: p.setpoint(),
-                        commands: p.commands().len(),
-                    };
-                    diversign_pipeline::Observer::end(&mut r, &e)?;
-                    let dir = r.dir().display().to_string();
-                    eprintln!("control: recording into {dir} stopped at {t:.2} s");
-                    if let Some(c) = console {
-                        c.set_recording(false, None);
-                    }
-                    done.push(format!("recording stopped ({dir})"));
-                }
-                None => done.push("not recording".into()),
-            },
-            Control::Mark(text) => match rec {
-                Some(r) => {
-                    r.mark(t, text)?;
-                    if let Some(c) = console {
-                        c.marked(text, t);
-                    }
-                    done.push(format!("marker at {t:.2} s"));
-                }
-                None => anyhow::bail!("not recording: start a recording to write a marker"),
-            },
-        }
-    }
-    Ok(done)
 }
 
 /// Arguments of `diversign serve`.

@@ -93,7 +93,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let rec_dir = Some(rec.display().to_string());
     let console = crate::console::start(&a.console, &pipeline, "sim", rec_dir)?;
     let starter = console.as_ref().map(|_| {
-        crate::console::RecordStarter::new(
+        diversign_pipeline::control::Controller::new(
             a.console.record_root.clone(),
             serde_json::json!({"demo": true, "vehicle": "sim"}),
         )

@@ -1,6 +1,6 @@
 //! `diversign run`: frames → hands → recognition → interaction logic → vehicle sink, recorded.
 
-use crate::console::{RecordStarter, ServeArgs};
+use crate::console::ServeArgs;
 use crate::hands::PerceptionArgs;
 use crate::refset::load_refset;
 use anyhow::Result;
@@ -10,6 +10,7 @@ use diversign_core::Vocabulary;
 use diversign_interact::Condition;
 use diversign_media::SourceSpec;
 use diversign_pipeline::annotate::Annotator;
+use diversign_pipeline::control::Controller;
 use diversign_pipeline::record::Recorder;
 use diversign_pipeline::{Config, FrameEvent, Observer, Pipeline, PipelineError};
 use diversign_vehicle::{open_sink, Profile, SinkOptions, VehicleSpec};
@@ -260,7 +261,7 @@ pub struct Outputs {
     /// The live console (`--serve`).
     pub console: Option<LiveConsole>,
     /// Starts recordings asked for from the console.
-    pub starter: Option<RecordStarter>,
+    pub starter: Option<Controller>,
     /// Seconds the console keeps serving after the run.
     pub linger: f64,
     /// The live session on Zenoh (`--publish zenoh`).
@@ -332,7 +333,7 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
     }
     let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, info)?;
     let controlled = console.is_some() || (publisher.is_some() && a.zenoh.zenoh_control);
-    let starter = controlled.then(|| RecordStarter::new(a.console.record_root.clone(), record_config));
+    let starter = controlled.then(|| Controller::new(a.console.record_root.clone(), record_config));
     Ok((p, Outputs { recorder, annotator, console, starter, linger: a.console.linger, publisher }))
 }
 
@@ -373,11 +374,7 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         if let Some(st) = &out.starter {
             let mut requests = out.console.as_ref().map(|c| c.take_controls()).unwrap_or_default();
             requests.extend(out.publisher.as_ref().map(|z| z.take_controls()).unwrap_or_default());
-            if let Err(e) =
-                crate::console::apply(out.console.as_ref(), requests, &mut p, &mut out.recorder, st)
-            {
-                break Some(e);
-            }
+            crate::console::apply(out.console.as_ref(), requests, &mut p, &mut out.recorder, st);
         }
         match p.step(&mut observers(&mut progress, out)) {
             Ok(true) => {}

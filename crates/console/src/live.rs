@@ -12,7 +12,7 @@
 use crate::http::{same_secret, Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
 use diversign_core::image::RgbImage;
-use diversign_pipeline::control::{parse_controls, ControlRequest};
+use diversign_pipeline::control::{parse_controls, ControlRequest, ControlView};
 use diversign_pipeline::wire::{CommandRecord, EndRecord, LogicState, Phase, Recognition};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
@@ -365,28 +365,6 @@ impl LiveConsole {
         }
     }
 
-    /// The run's loop says how recording stands (after a control, or at the start); a new
-    /// recording starts with no marks.
-    pub fn set_recording(&self, active: bool, dir: Option<String>) {
-        let mut s = lock(&self.shared.state);
-        if active && (!s.frame.recording.active || s.frame.recording.dir != dir) {
-            s.frame.recording.marks = 0;
-        }
-        s.frame.recording.active = active;
-        s.frame.recording.dir = dir;
-    }
-
-    /// A marker was written.
-    pub fn marked(&self, text: &str, t: f64) {
-        lock(&self.shared.state).frame.recording.marks += 1;
-        self.shared.broadcast("mark", &json!({"t": t, "mark": text}));
-    }
-
-    /// The run's loop says whether gesture control is paused.
-    pub fn set_paused(&self, paused: bool) {
-        lock(&self.shared.state).frame.phase.paused = paused;
-    }
-
     /// Events lost by slow clients, and frames encoded, so far.
     pub fn counters(&self) -> (u64, u64) {
         (
@@ -495,6 +473,30 @@ impl LiveConsole {
         if let Some(t) = self.encoder.take() {
             let _ = t.join();
         }
+    }
+}
+
+impl ControlView for LiveConsole {
+    /// The run's loop says how recording stands (after a control, or at the start); a new
+    /// recording starts with no marks.
+    fn set_recording(&self, active: bool, dir: Option<String>) {
+        let mut s = lock(&self.shared.state);
+        if active && (!s.frame.recording.active || s.frame.recording.dir != dir) {
+            s.frame.recording.marks = 0;
+        }
+        s.frame.recording.active = active;
+        s.frame.recording.dir = dir;
+    }
+
+    /// A marker was written.
+    fn marked(&self, text: &str, t: f64) {
+        lock(&self.shared.state).frame.recording.marks += 1;
+        self.shared.broadcast("mark", &json!({"t": t, "mark": text}));
+    }
+
+    /// The run's loop says whether gesture control is paused.
+    fn set_paused(&self, paused: bool) {
+        lock(&self.shared.state).frame.phase.paused = paused;
     }
 }
 

@@ -1,11 +1,15 @@
 //! Controls from the surface: what an operator may ask of a running run (pause or resume gesture
 //! control, start or stop recording, write a marker), the one JSON body that asks for them
-//! (`POST /api/control` on the console, `diversign/NAME/control` on Zenoh), and the request that
-//! carries them to the run's loop with the channel its answer goes back on.
+//! (`POST /api/control` on the console, `diversign/NAME/control` on Zenoh), the request that
+//! carries them to the run's loop with the channel its answer goes back on, and the
+//! [`Controller`] that does what they ask between frames (all or nothing per request).
 
+use crate::record::Recorder;
+use crate::{EndEvent, EndReason, Observer, Pipeline, PipelineError};
 use serde::de::{Deserializer, Error as _};
 use serde::Deserialize;
-use serde_json::Value;
+use serde_json::{json, Value};
+use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender};
 
 /// One control.
@@ -117,6 +121,163 @@ impl ControlRequest {
     /// Answers the client: what was done (merged into the reply), or why it was refused.
     pub fn answer(self, r: Result<Value, String>) {
         let _ = self.reply.try_send(r);
+    }
+}
+
+/// What shows the operator a control's effect (the live console).
+pub trait ControlView {
+    /// Gesture control was paused or resumed.
+    fn set_paused(&self, paused: bool);
+    /// A recording started (into `dir`) or stopped.
+    fn set_recording(&self, active: bool, dir: Option<String>);
+    /// A marker was written at `t` seconds.
+    fn marked(&self, text: &str, t: f64);
+}
+
+/// Does what controls ask between frames: pauses and resumes gesture control, starts recordings
+/// in new folders `rec-001`, `rec-002`, … under a root (with the run's configuration) and stops
+/// them, writes markers.
+pub struct Controller {
+    root: PathBuf,
+    config: Value,
+}
+
+impl Controller {
+    /// Recordings into new folders under `root`, each with `config`.
+    pub fn new(root: PathBuf, config: Value) -> Controller {
+        Controller { root, config }
+    }
+
+    /// A new recording in the first free `rec-NNN` under the root, started at `t` seconds. A
+    /// folder that exists (ours from before, or the user's) is never touched.
+    pub fn start_recording(&self, t: f64) -> Result<Recorder, PipelineError> {
+        let fail = |what: &PathBuf, e: std::io::Error| {
+            PipelineError::Output(format!("creating {}: {e}", what.display()))
+        };
+        std::fs::create_dir_all(&self.root).map_err(|e| fail(&self.root, e))?;
+        for k in 1..10_000 {
+            let dir = self.root.join(format!("rec-{k:03}"));
+            match std::fs::create_dir(&dir) {
+                Ok(()) => {
+                    let mut cfg = self.config.clone();
+                    if let Value::Object(m) = &mut cfg {
+                        m.insert("started_at_s".into(), json!(t));
+                        m.insert("started_by".into(), json!("console"));
+                    }
+                    return Recorder::create(&dir, &cfg);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(fail(&dir, e)),
+            }
+        }
+        Err(PipelineError::Output(format!("{}: no free rec-NNN folder left", self.root.display())))
+    }
+
+    /// Applies `requests` (from the console, or over Zenoh) and answers each: what was done, or
+    /// why nothing was. Returns the lines the operator's log should show.
+    pub fn apply(
+        &self,
+        view: Option<&dyn ControlView>,
+        requests: Vec<ControlRequest>,
+        p: &mut Pipeline,
+        rec: &mut Option<Recorder>,
+    ) -> Vec<String> {
+        let mut log = Vec::new();
+        for req in requests {
+            let r = self.apply_one(view, p, rec, &req.controls, &mut log);
+            let t = p.last_time().secs();
+            req.answer(r.map(|done| json!({ "done": done, "t": t })).map_err(|e| e.to_string()));
+        }
+        log
+    }
+
+    fn apply_one(
+        &self,
+        view: Option<&dyn ControlView>,
+        p: &mut Pipeline,
+        rec: &mut Option<Recorder>,
+        controls: &[Control],
+        log: &mut Vec<String>,
+    ) -> Result<Vec<String>, PipelineError> {
+        // All or nothing: a request that cannot be done whole changes nothing.
+        let mut recording = rec.is_some();
+        for c in controls {
+            match c {
+                Control::Record(b) => recording = *b,
+                Control::Mark(_) if !recording => return Err(PipelineError::Refused(
+                    "not recording: start a recording to write a marker (nothing in this request was done)"
+                        .into(),
+                )),
+                _ => {}
+            }
+        }
+        let mut done = Vec::new();
+        let t = p.last_time().secs();
+        for c in controls {
+            match c {
+                Control::Pause(b) => {
+                    p.set_paused(*b)?;
+                    if let Some(v) = view {
+                        v.set_paused(*b);
+                    }
+                    let what = if *b { "paused (vehicle neutral)" } else { "resumed" };
+                    log.push(format!("gesture control {what} at {t:.2} s"));
+                    let what = if *b {
+                        "gesture control paused: the vehicle is neutral"
+                    } else {
+                        "gesture control resumed"
+                    };
+                    done.push(what.to_string());
+                }
+                Control::Record(true) => match rec {
+                    Some(r) => done.push(format!("already recording into {}", r.dir().display())),
+                    None => {
+                        let r = self.start_recording(t)?;
+                        let dir = r.dir().display().to_string();
+                        log.push(format!("recording into {dir} from {t:.2} s"));
+                        if let Some(v) = view {
+                            v.set_recording(true, Some(dir.clone()));
+                        }
+                        done.push(format!("recording into {dir}"));
+                        *rec = Some(r);
+                    }
+                },
+                Control::Record(false) => match rec.take() {
+                    Some(mut r) => {
+                        let e = EndEvent {
+                            t: p.last_time(),
+                            reason: EndReason::RecordingStopped,
+                            frames: p.frames(),
+                            setpoint: p.setpoint(),
+                            commands: p.commands().len(),
+                        };
+                        r.end(&e)?;
+                        let dir = r.dir().display().to_string();
+                        log.push(format!("recording into {dir} stopped at {t:.2} s"));
+                        if let Some(v) = view {
+                            v.set_recording(false, None);
+                        }
+                        done.push(format!("recording stopped ({dir})"));
+                    }
+                    None => done.push("not recording".into()),
+                },
+                Control::Mark(text) => match rec {
+                    Some(r) => {
+                        r.mark(t, text)?;
+                        if let Some(v) = view {
+                            v.marked(text, t);
+                        }
+                        done.push(format!("marker at {t:.2} s"));
+                    }
+                    None => {
+                        return Err(PipelineError::Refused(
+                            "not recording: start a recording to write a marker".into(),
+                        ))
+                    }
+                },
+            }
+        }
+        Ok(done)
     }
 }
 

@@ -50,6 +50,9 @@ pub enum PipelineError {
     /// The vehicle could not be given to the diver (a pilot's joystick is forwarding).
     #[error("control not given to the diver: {0}")]
     Control(String),
+    /// An operator's control that cannot be done (nothing of its request was).
+    #[error("{0}")]
+    Refused(String),
 }
 
 /// What the pipeline needs from perception: the hands in an image, and the tracker's controls.

@@ -403,3 +403,63 @@ fn every_end_stops_the_vehicle_and_a_stop_is_a_safety_hold() {
         }
     }
 }
+
+/// Controls between frames, as the console and Zenoh send them: a request that cannot be done
+/// whole does nothing; recordings start in the first free rec-NNN (a user's folder is never
+/// touched), take markers, and end with why; a pause withholds the commands that follow.
+#[test]
+fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
+    use diversign_pipeline::control::{Control, ControlRequest, Controller};
+    let root = std::env::temp_dir().join(format!("diversign-controls-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(root.join("rec-001")).unwrap();
+    std::fs::write(root.join("rec-001/mine.txt"), "the user's").unwrap();
+    let controller = Controller::new(root.clone(), serde_json::json!({"source": "scripted"}));
+    let mut r = start(&script(&[(0.0, 0.5, Shot::Hand("Hold")), (0.5, 3.0, Shot::Hand("Diving"))]));
+    let mut rec = None;
+    let ask = |r: &mut Run, rec: &mut Option<_>, controls: Vec<Control>| {
+        let (req, answer) = ControlRequest::new(controls);
+        let log = controller.apply(None, vec![req], &mut r.pipeline, rec);
+        (answer.try_recv().unwrap(), log)
+    };
+    r.step(5);
+    // A marker while not recording: refused, and the pause asked with it is not done either.
+    let (a, log) = ask(&mut r, &mut rec, vec![Control::Pause(true), Control::Mark("buddy".into())]);
+    assert_eq!(
+        a,
+        Err("not recording: start a recording to write a marker (nothing in this request was done)".into())
+    );
+    assert!(log.is_empty() && !r.pipeline.paused());
+    let (a, log) = ask(&mut r, &mut rec, vec![Control::Record(true), Control::Mark("diver OK".into())]);
+    let dir = root.join("rec-002");
+    let done = a.unwrap();
+    assert_eq!(
+        done["done"],
+        serde_json::json!([format!("recording into {}", dir.display()), "marker at 0.40 s"])
+    );
+    assert_eq!(log, [format!("recording into {} from 0.40 s", dir.display())]);
+    assert_eq!(std::fs::read_to_string(root.join("rec-001/mine.txt")).unwrap(), "the user's");
+    let (a, _) = ask(&mut r, &mut rec, vec![Control::Pause(true)]);
+    assert_eq!(a.unwrap()["done"][0], "gesture control paused: the vehicle is neutral");
+    r.step(usize::MAX);
+    let (a, log) = ask(&mut r, &mut rec, vec![Control::Record(false)]);
+    assert_eq!(a.unwrap()["done"][0], format!("recording stopped ({})", dir.display()));
+    assert!(log[0].starts_with(&format!("recording into {} stopped at", dir.display())), "{log:?}");
+    assert!(rec.is_none());
+    let end: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("end.json")).unwrap()).unwrap();
+    assert_eq!(end["reason"], EndReason::RecordingStopped.to_string());
+    let marks = std::fs::read_to_string(dir.join("marks.jsonl")).unwrap();
+    assert_eq!(marks.trim(), r#"{"t":0.4,"mark":"diver OK"}"#);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        (config["source"].as_str(), config["started_by"].as_str()),
+        (Some("scripted"), Some("console"))
+    );
+    assert!(
+        r.commands().iter().any(|c| c.1 == Command::Descend && !c.2),
+        "the descend after the pause is withheld"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
