@@ -11,7 +11,8 @@ use crate::refset::{load_refset, load_vocab};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use diversign_core::Vocabulary;
-use diversign_recognize::{read_samples, ClassSpec, Hand, Observation, Outcome, RefSet, Sample};
+use diversign_recognize::enroll::{check_capture, parse_script, ScriptLine, Steadiness};
+use diversign_recognize::{read_samples, ClassSpec, Hand, Observation, RefSet, Sample};
 use std::path::PathBuf;
 
 /// Arguments of `diversign enroll`.
@@ -129,132 +130,6 @@ impl Feed {
     }
 }
 
-/// A script line: capture `gesture` from `start` to `end` seconds.
-#[derive(Clone, Debug, PartialEq)]
-struct ScriptLine {
-    start: f64,
-    end: f64,
-    gesture: String,
-    line: usize,
-}
-
-fn parse_script(text: &str, file: &str, vocab: &Vocabulary) -> Result<Vec<ScriptLine>> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut out: Vec<ScriptLine> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        let l = raw.trim();
-        if l.is_empty() || l.starts_with('#') {
-            continue;
-        }
-        let f: Vec<&str> = l.split_whitespace().collect();
-        let [start, end, gesture] = f.as_slice() else {
-            bail!("{file}:{line}: expected `START END GESTURE` (seconds, seconds, a gesture name)");
-        };
-        let num = |v: &str, what: &str| -> Result<f64> {
-            v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0 && *x < 1e7).with_context(|| {
-                format!("{file}:{line}: {what} {} is not a time in seconds", crate::files::shorten(v))
-            })
-        };
-        let (start, end) = (num(start, "START")?, num(end, "END")?);
-        if end <= start {
-            bail!("{file}:{line}: END {end} must come after START {start}");
-        }
-        if vocab.id(gesture).is_none() {
-            bail!("{file}:{line}: {} is not a gesture of the vocabulary", crate::files::shorten(gesture));
-        }
-        if let Some(p) = out.last() {
-            if start < p.end {
-                bail!("{file}:{line}: this range starts before the one on line {} ends (ranges in time order, not overlapping)", p.line);
-            }
-        }
-        out.push(ScriptLine { start, end, gesture: gesture.to_string(), line });
-    }
-    if out.is_empty() {
-        bail!("{file}: no `START END GESTURE` lines");
-    }
-    Ok(out)
-}
-
-/// Why a capture was refused, or its usable frames.
-fn check_capture(
-    vocab: &Vocabulary,
-    gesture: &str,
-    need: usize,
-    frames: &[FeedFrame],
-    base: &RefSet,
-) -> std::result::Result<Vec<(f64, Observation)>, String> {
-    let n = frames.len();
-    if n == 0 {
-        return Err("no frames in the capture".into());
-    }
-    let with_hands = frames.iter().filter(|f| !f.obs.hands.is_empty()).count();
-    if (with_hands as f64) < 0.6 * n as f64 {
-        return Err(format!("no hand in {} of {n} frames", n - with_hands));
-    }
-    let good: Vec<&FeedFrame> = frames.iter().filter(|f| f.obs.hands.len() == need).collect();
-    if (good.len() as f64) < 0.6 * n as f64 {
-        let other = n - good.len();
-        return Err(format!(
-            "{gesture} is shown with {need} hand{}, but {other} of {n} frames had {}",
-            if need == 1 { "" } else { "s" },
-            if need == 1 { "none or two" } else { "fewer or more" }
-        ));
-    }
-    // Nearest class (regardless of the gate) of each good frame under the base set. A gesture the
-    // set knows keeps only the frames nearest to it (a capture that caught the end of another
-    // gesture loses those frames); one it does not know must not be recognised as another.
-    let cls = base.classifier();
-    let own = base.class_index(gesture);
-    let mut votes = vec![0usize; cls.classes.len()];
-    let mut kept = Vec::new();
-    for f in &good {
-        let p = cls.classify(&f.obs);
-        let nearest = p.decision.map(|d| d.class as usize);
-        let keep = match own {
-            Some(o) => nearest == Some(o),
-            None => !matches!(p.outcome, Outcome::Class(_)),
-        };
-        if keep {
-            kept.push((f.t, f.obs.clone()));
-        } else if let Some(c) = nearest {
-            votes[c] += 1;
-        }
-    }
-    let m = good.len();
-    if (kept.len() as f64) < 0.6 * m as f64 {
-        let (b, c) =
-            votes.iter().enumerate().max_by_key(|(_, v)| **v).map(|(i, v)| (i, *v)).unwrap_or((0, 0));
-        let hint = vocab.id(gesture).map(|id| vocab.get(id).shape.as_str()).unwrap_or("");
-        return Err(match own {
-            Some(_) => format!("it is nearer {} than {gesture} in {c} of {m} frames: show {gesture} again ({hint})", cls.classes[b]),
-            None => format!(
-                "the reference set recognises it as {} in {c} of {m} frames: a new gesture must look different from the existing ones",
-                cls.classes[b]
-            ),
-        });
-    }
-    Ok(kept)
-}
-
-/// The largest motion of a wrist between two frames, over the hand's size (image-normalised).
-fn motion(a: &Observation, b: &Observation) -> f32 {
-    a.hands
-        .iter()
-        .zip(&b.hands)
-        .map(|(x, y)| {
-            let bx = x.bbox_px(a.width, a.height);
-            let size = ((bx[2] - bx[0]).max(bx[3] - bx[1])).max(1.0);
-            let dx = (x.points[0][0] - y.points[0][0]) * a.width as f32;
-            let dy = (x.points[0][1] - y.points[0][1]) * a.height as f32;
-            (dx * dx + dy * dy).sqrt() / size
-        })
-        .fold(0.0, f32::max)
-}
-
-/// Largest wrist motion between consecutive frames (per hand size) that still counts as steady.
-const STEADY_MOTION: f32 = 0.15;
-
 /// The window showing the prompts (feature `video`).
 struct Window {
     #[cfg(feature = "video")]
@@ -290,6 +165,11 @@ impl Window {
         let _ = (&f.image, lines);
         Ok(())
     }
+}
+
+/// A capture's frames as the checks take them.
+fn observed(frames: &[FeedFrame]) -> Vec<(f64, &Observation)> {
+    frames.iter().map(|f| (f.t, &f.obs)).collect()
 }
 
 /// A prompt on the terminal and in the window.
@@ -485,7 +365,7 @@ impl Enrollment<'_> {
             }
             let file = a.script.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
             let need = vocab.get(vocab.id(&l.gesture).context("gesture")?).hands as usize;
-            let good = match check_capture(vocab, &l.gesture, need, &frames, base) {
+            let good = match check_capture(vocab, &l.gesture, need, &observed(&frames), base) {
                 Ok(good) => good,
                 Err(why) => {
                     let why = format!(
@@ -538,7 +418,7 @@ impl Enrollment<'_> {
                 }
                 eprintln!("  capturing {} s…", a.seconds);
                 let frames = self.capture(&prompt)?;
-                match check_capture(vocab, g, need, &frames, base) {
+                match check_capture(vocab, g, need, &observed(&frames), base) {
                     Ok(good) => {
                         eprintln!("  {g}: {} frames captured", good.len());
                         self.summary.push(format!("{g}: {} frames (attempt {attempt})", good.len()));
@@ -569,8 +449,7 @@ impl Enrollment<'_> {
 
     /// Waits for `--steady` seconds of `need` hands barely moving.
     fn wait_steady(&mut self, prompt: &str, g: &str, need: usize) -> Result<()> {
-        let mut since: Option<f64> = None;
-        let mut prev: Option<Observation> = None;
+        let mut steady = Steadiness::default();
         let (mut seen, mut with_hands) = (0usize, 0usize);
         loop {
             let Some(f) = self.feed.next()? else {
@@ -589,16 +468,13 @@ impl Enrollment<'_> {
             };
             seen += 1;
             with_hands += !f.obs.hands.is_empty() as usize;
-            let ok = f.obs.hands.len() == need
-                && prev.as_ref().is_none_or(|p| p.hands.len() == need && motion(p, &f.obs) < STEADY_MOTION);
-            since = if ok { Some(since.unwrap_or(f.t)) } else { None };
-            let status = match since {
-                Some(s) => format!("STEADY {:.1} S", f.t - s),
+            let held = steady.push(f.t, &f.obs, need);
+            let status = match held {
+                Some(s) => format!("STEADY {s:.1} S"),
                 None => format!("WAITING FOR {need} STEADY HAND{}", if need == 1 { "" } else { "S" }),
             };
             say(&mut self.win, Some(&f), &[prompt.to_string(), status])?;
-            prev = Some(f.obs.clone());
-            if since.is_some_and(|s| f.t - s >= self.a.steady) {
+            if held.is_some_and(|s| s >= self.a.steady) {
                 return Ok(());
             }
         }
@@ -620,29 +496,5 @@ impl Enrollment<'_> {
             }
         }
         Ok(frames)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn script_lines_are_checked() {
-        let v = Vocabulary::default_set();
-        let s = parse_script("# comment\n0 1.5 Hold\n2 3 Surfacing\n", "s.txt", &v).unwrap();
-        assert_eq!(s.len(), 2);
-        assert_eq!(s[1], ScriptLine { start: 2.0, end: 3.0, gesture: "Surfacing".into(), line: 3 });
-        for (text, needle) in [
-            ("0 1 Swim\n", "s.txt:1: \"Swim\" is not a gesture"),
-            ("1 0 Hold\n", "s.txt:1: END 0 must come after START 1"),
-            ("0 2 Hold\n1 3 Diving\n", "s.txt:2: this range starts before"),
-            ("0 x Hold\n", "s.txt:1: END \"x\" is not a time"),
-            ("0 1\n", "s.txt:1: expected `START END GESTURE`"),
-            ("\n# nothing\n", "no `START END GESTURE` lines"),
-        ] {
-            let e = parse_script(text, "s.txt", &v).unwrap_err().to_string();
-            assert!(e.contains(needle), "{text:?}: {e}");
-        }
     }
 }

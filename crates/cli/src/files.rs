@@ -6,18 +6,8 @@ use anyhow::{bail, Context, Result};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Longest value echoed back in an error message.
-const SHOWN: usize = 80;
-
-/// `s` cut to a length fit for an error message (`…` and the total length when cut).
-pub fn shorten(s: &str) -> String {
-    if s.chars().count() <= SHOWN {
-        format!("{s:?}")
-    } else {
-        let head: String = s.chars().take(SHOWN).collect();
-        format!("{head:?}… ({} characters)", s.chars().count())
-    }
-}
+/// `s` quoted and cut to a length fit for an error message.
+pub use diversign_core::text::quoted as shorten;
 
 /// The temporary name `path` is written under before it is renamed into place.
 fn temp_name(path: &Path) -> PathBuf {

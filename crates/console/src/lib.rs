@@ -54,10 +54,5 @@ pub enum ConsoleError {
 
 /// `s` cut to 80 characters for a message.
 pub(crate) fn shorten(s: &str) -> String {
-    let shown: String = s.chars().take(80).collect();
-    if s.chars().count() > 80 {
-        format!("{shown}…")
-    } else {
-        shown
-    }
+    diversign_core::text::shorten(s, diversign_core::text::SHOWN)
 }

@@ -1,5 +1,6 @@
 //! Reading a text file that must be UTF-8, with the line and column of the first byte that is not
-//! (the standard library's error names neither).
+//! (the standard library's error names neither), and cutting a value echoed back in a message to a
+//! readable length.
 
 use std::path::Path;
 
@@ -46,6 +47,29 @@ pub fn utf8(bytes: Vec<u8>) -> Result<String, TextError> {
 /// Reads `path` as UTF-8 text.
 pub fn read_utf8(path: &Path) -> Result<String, TextError> {
     utf8(std::fs::read(path)?)
+}
+
+/// Longest value echoed back in a message, characters.
+pub const SHOWN: usize = 80;
+
+/// `s` quoted and cut to a length fit for an error message (`…` and the total length when cut).
+pub fn quoted(s: &str) -> String {
+    if s.chars().count() <= SHOWN {
+        format!("{s:?}")
+    } else {
+        let head: String = s.chars().take(SHOWN).collect();
+        format!("{head:?}… ({} characters)", s.chars().count())
+    }
+}
+
+/// `s` cut to `max` characters (`…` when cut), unquoted.
+pub fn shorten(s: &str, max: usize) -> String {
+    let shown: String = s.chars().take(max).collect();
+    if s.chars().count() > max {
+        format!("{shown}…")
+    } else {
+        shown
+    }
 }
 
 #[cfg(test)]

@@ -80,7 +80,7 @@ pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
     let b: ControlBody = serde_json::from_value(v).map_err(|e| {
         let e = e.to_string();
         match e.strip_prefix("unknown field ") {
-            Some(rest) => format!("unknown control {}", shorten(rest)),
+            Some(rest) => format!("unknown control {}", diversign_core::text::shorten(rest, 120)),
             None => e,
         }
     })?;
@@ -93,15 +93,6 @@ pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
         return Err("no control given: expected paused, record or mark".into());
     }
     Ok(out)
-}
-
-fn shorten(s: &str) -> String {
-    let shown: String = s.chars().take(120).collect();
-    if s.chars().count() > 120 {
-        format!("{shown}…")
-    } else {
-        shown
-    }
 }
 
 /// Controls waiting for the run's loop, with the channel their answer goes back on.

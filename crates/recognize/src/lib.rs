@@ -5,6 +5,7 @@
 pub mod audit;
 pub mod augment;
 pub mod classifier;
+pub mod enroll;
 pub mod features;
 pub mod knn;
 pub mod landmarks;

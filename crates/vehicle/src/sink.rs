@@ -54,12 +54,7 @@ impl std::fmt::Display for VehicleSpec {
 }
 
 fn shorten(s: &str) -> String {
-    let shown: String = s.chars().take(80).collect();
-    if s.chars().count() > 80 {
-        format!("{shown}…")
-    } else {
-        shown
-    }
+    diversign_core::text::shorten(s, diversign_core::text::SHOWN)
 }
 
 /// What became of a command.
