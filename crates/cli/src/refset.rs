@@ -5,8 +5,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use diversign_core::{Vocabulary, NONE, REJECT};
-use diversign_eval::recognition::{self, Protocol, ProtocolResult, Setup, Split, TestRow};
-use diversign_eval::scoring::{draw_per_class, pct, spread, SplitMix64};
+use diversign_eval::recognition::{self, Protocol, Setup, Split, TestRow};
+use diversign_eval::refset_eval;
 use diversign_recognize::audit::{separability, warnings, SetWarning};
 use diversign_recognize::augment::{DEFAULT_CONDENSE, DEFAULT_COPIES, MAX_COPIES};
 use diversign_recognize::refset::DEFAULT_QUANTILE;
@@ -571,10 +571,10 @@ fn read_tests(files: &[PathBuf], a: &EvaluateArgs) -> Result<Vec<TestRow>> {
 }
 
 /// Progress of long work on stderr: a rewritten line on a terminal, the last count otherwise.
-fn progress(title: &str) -> impl FnMut(usize, usize) + '_ {
+fn progress() -> impl FnMut(&str, usize, usize) {
     use std::io::IsTerminal;
     let tty = std::io::stderr().is_terminal();
-    move |done, total| {
+    move |title, done, total| {
         if tty {
             eprint!("\r{title}: {done}/{total}{}", if done == total { "\n" } else { "" });
         } else if done == total {
@@ -583,66 +583,16 @@ fn progress(title: &str) -> impl FnMut(usize, usize) + '_ {
     }
 }
 
-/// One protocol's section of the report.
-fn protocol_text(title: &str, r: &ProtocolResult) -> String {
-    let sc = &r.pooled;
-    let mut out = format!("### {title}\n\n");
-    let _ = writeln!(
-        out,
-        "balanced accuracy (single-hand gestures) {}; known gestures: {} test rows, accuracy {} (rejected {}, accuracy among accepted {}); unknown shapes: {} rows, accepted {}\n",
-        pct(r.balanced_accuracy),
-        sc.n_known,
-        pct(sc.known_accuracy),
-        pct(sc.known_rejected),
-        pct(sc.accepted_accuracy),
-        sc.n_unknown,
-        pct(sc.unknown_accepted)
-    );
-    out.push_str("| held out | reference rows | references | k | known rows | balanced accuracy | unknown rows | unknown accepted |\n|---|---|---|---|---|---|---|---|\n");
-    for s in &r.splits {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            s.name,
-            s.train_rows,
-            s.references,
-            s.k,
-            s.scores.n_known,
-            pct(s.balanced_accuracy),
-            s.scores.n_unknown,
-            pct(s.scores.unknown_accepted)
-        );
-    }
-    out.push('\n');
-    out.push_str(&sc.per_class_markdown());
-    out.push('\n');
-    out.push_str(&sc.confusion.to_markdown());
-    out.push('\n');
-    out
-}
-
 /// `refset evaluate --refset SET --test FILES`: a built set scored as it is.
 fn evaluate_set(a: &EvaluateArgs, path: &Path) -> Result<()> {
     let vocab = load_vocab(&a.select.vocabulary)?;
     let r = load_refset(Some(path), &vocab)?;
-    let names: Vec<String> = r.classes.iter().map(|c| c.name.clone()).collect();
-    let all = read_tests(&a.test, a)?;
-    // A gesture the set does not have can be neither right nor an unknown shape: left out.
-    let test = recognition::judgeable_by(&names, all.iter(), &vocab);
-    if test.len() < all.len() {
-        eprintln!("left out {} test rows of gestures the set does not have", all.len() - test.len());
+    let tests = read_tests(&a.test, a)?;
+    let (result, left_out) = refset_eval::score_set(&r, &tests, &vocab);
+    if left_out > 0 {
+        eprintln!("left out {left_out} test rows of gestures the set does not have");
     }
-    let samples: Vec<Sample> = test.iter().map(|t| t.sample.clone()).collect();
-    let truth: Vec<String> = test.iter().map(|t| t.truth.clone()).collect();
-    let pred = diversign_eval::scoring::predict_names(r.classifier(), &samples);
-    let sc = diversign_eval::scoring::score(&names, &truth, &pred);
-    let result = ProtocolResult {
-        balanced_accuracy: recognition::balanced_accuracy(&sc, &vocab),
-        splits: Vec::new(),
-        pooled: sc,
-    };
-    let title = format!("{} on the test files", path.display());
-    let out = protocol_text(&title, &result);
+    let out = refset_eval::protocol_markdown(&format!("{} on the test files", path.display()), &result);
     print!("{out}");
     let json = serde_json::json!({"refset": path, "result": &result, "main": &result.pooled, "balanced_accuracy": result.balanced_accuracy});
     write_evaluation(a, &json, &out)
@@ -666,40 +616,29 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
     }
     let vocab = vocab_with_mirrors(&a.select)?;
     let refs = read_references(&a.train, &a.select, &vocab, None)?;
-    let cal = a.calibration.get()?;
-    let aug = a.augment.get()?;
-    for &q in &a.quantiles {
-        if !(0.0..=1.0).contains(&q) {
-            bail!("--quantiles: {q} is not in [0, 1]");
-        }
+    let (calibration, augmentation) = (a.calibration.get()?, a.augment.get()?);
+    if let Some(q) = a.quantiles.iter().find(|q| !(0.0..=1.0).contains(*q)) {
+        bail!("--quantiles: {q} is not in [0, 1]");
     }
     if let Some(n) = a.sample_efficiency.iter().find(|&&n| n == 0 || n > 100_000) {
         bail!("--sample-efficiency: {n} references per class is out of range (1 ..= 100000)");
     }
-    let setup = Setup { vocab: &vocab, calibration: cal, augmentation: aug, gate_scale: 1.0 };
-    let runs = evaluation_runs(&a, &refs, &vocab)?;
-    let mut results = Vec::new();
-    for (title, sp) in &runs {
-        let r = recognition::run(sp, &setup, &mut progress(title))?;
-        results.push(r);
+    let plan = refset_eval::Plan {
+        runs: evaluation_runs(&a, &refs, &vocab)?,
+        setup: Setup { vocab: &vocab, calibration, augmentation, gate_scale: 1.0 },
+        quantiles: a.quantiles.clone(),
+        sample_efficiency: a.sample_efficiency.clone(),
+        draws: a.draws,
+        seed: a.seed,
+    };
+    let mut shown = progress();
+    let ev = refset_eval::evaluate(&plan, &mut shown)?;
+    for f in &ev.failed_draws {
+        eprintln!("{f}");
     }
-    let mut out = String::new();
-    protocols_table(&runs, &results, &setup, &mut out);
-    let mut json = serde_json::json!({
-        "calibration": {"quantile": cal.quantile, "by": cal.by.as_str(), "k": cal.k},
-        "augmentation": {"copies": aug.copies, "mirror": aug.mirror, "edit": aug.edit, "condense": aug.condense},
-        "protocols": runs.iter().zip(&results).map(|((t, _), r)| serde_json::json!({"protocol": t, "result": r})).collect::<Vec<_>>(),
-        "main": &results[0].pooled,
-        "balanced_accuracy": results[0].balanced_accuracy,
-    });
-    // Gate trade-off and sample efficiency on the first protocol.
-    let (title0, splits0) = &runs[0];
-    json["gate_tradeoff"] = gate_tradeoff(&a, title0, splits0, &setup, &mut out)?;
-    if !a.sample_efficiency.is_empty() {
-        json["sample_efficiency"] = sample_efficiency(&a, title0, splits0, &setup, &mut out);
-    }
+    let out = ev.to_markdown();
     print!("{out}");
-    write_evaluation(&a, &json, &out)
+    write_evaluation(&a, &serde_json::to_value(&ev)?, &out)
 }
 
 /// The protocols to run, each with its splits: the given test files, or the protocols asked for
@@ -738,123 +677,6 @@ fn evaluation_runs(
         }
     }
     Ok(runs)
-}
-
-/// The settings line and one row per protocol, then each protocol's own text.
-fn protocols_table(
-    runs: &[(String, Vec<Split>)],
-    results: &[ProtocolResult],
-    setup: &Setup,
-    out: &mut String,
-) {
-    let (cal, aug) = (setup.calibration, setup.augmentation);
-    let _ = writeln!(
-        out,
-        "Reference sets: gate quantile {}, calibrated by {}, {} rotated copies, mirror {}, editing {}, condensation {}.\n",
-        cal.quantile,
-        cal.by.as_str(),
-        aug.copies,
-        if aug.mirror { "on" } else { "off" },
-        if aug.edit { "on" } else { "off" },
-        aug.condense
-    );
-    out.push_str("| protocol | splits | known rows | balanced accuracy | known accuracy | known rejected | unknown rows | (d) unknown accepted |\n|---|---|---|---|---|---|---|---|\n");
-    for ((title, sp), r) in runs.iter().zip(results) {
-        let _ = writeln!(
-            out,
-            "| {title} | {} | {} | {} | {} | {} | {} | {} |",
-            sp.len(),
-            r.pooled.n_known,
-            pct(r.balanced_accuracy),
-            pct(r.pooled.known_accuracy),
-            pct(r.pooled.known_rejected),
-            r.pooled.n_unknown,
-            pct(r.pooled.unknown_accepted)
-        );
-    }
-    out.push('\n');
-    for ((title, _), r) in runs.iter().zip(results) {
-        out.push_str(&protocol_text(title, r));
-    }
-}
-
-/// Accuracy against rejection as the gate moves (quantiles, scaled gates, no gate).
-fn gate_tradeoff(
-    a: &EvaluateArgs,
-    title0: &str,
-    splits0: &[Split],
-    setup: &Setup,
-    out: &mut String,
-) -> Result<serde_json::Value> {
-    let cal = setup.calibration;
-    let _ = writeln!(
-        out,
-        "Gate trade-off ({title0}):\n\n| gate | balanced accuracy | known accuracy | known rejected | unknown accepted |\n|---|---|---|---|---|"
-    );
-    let mut trade = Vec::new();
-    let mut rows: Vec<(String, f64, f32)> =
-        a.quantiles.iter().map(|&q| (format!("q = {q}"), q, 1.0)).collect();
-    rows.extend([1.25f32, 1.5, 2.0].map(|s| (format!("q = 1, × {s}"), 1.0, s)));
-    rows.push(("no gate".into(), 1.0, f32::INFINITY));
-    for (i, (label, q, scale)) in rows.iter().enumerate() {
-        progress("gate trade-off")(i + 1, rows.len());
-        let s = Setup { calibration: Calibration { quantile: *q, ..cal }, gate_scale: *scale, ..*setup };
-        let r = recognition::run(splits0, &s, &mut |_, _| {})?;
-        let _ = writeln!(
-            out,
-            "| {label} | {} | {} | {} | {} |",
-            pct(r.balanced_accuracy),
-            pct(r.pooled.known_accuracy),
-            pct(r.pooled.known_rejected),
-            pct(r.pooled.unknown_accepted)
-        );
-        trade.push(serde_json::json!({"quantile": q, "gate_scale": scale.is_finite().then_some(scale), "balanced_accuracy": r.balanced_accuracy, "known_accuracy": r.pooled.known_accuracy, "known_rejected": r.pooled.known_rejected, "unknown_accepted": r.pooled.unknown_accepted}));
-    }
-    Ok(trade.into())
-}
-
-/// Known accuracy against references per class, over seeded draws.
-fn sample_efficiency(
-    a: &EvaluateArgs,
-    title0: &str,
-    splits0: &[Split],
-    setup: &Setup,
-    out: &mut String,
-) -> serde_json::Value {
-    let _ = writeln!(
-        out,
-        "\nSample efficiency ({title0}; known accuracy, mean ± sd over draws):\n\n| per class | mean | sd | min | max |\n|---|---|---|---|---|"
-    );
-    let mut rng = SplitMix64(a.seed);
-    let mut curve = Vec::new();
-    let total = a.sample_efficiency.len() * a.draws as usize;
-    let mut done = 0;
-    for &n in &a.sample_efficiency {
-        let mut accs = Vec::new();
-        for _ in 0..a.draws {
-            done += 1;
-            progress("sample efficiency draws")(done, total);
-            let sub: Vec<Split> = splits0
-                .iter()
-                .map(|sp| Split { train: draw_per_class(&sp.train, n, &mut rng), ..sp.clone() })
-                .collect();
-            match recognition::run(&sub, setup, &mut |_, _| {}) {
-                Ok(r) => accs.push(r.pooled.known_accuracy.unwrap_or(0.0)),
-                Err(e) => eprintln!("\nsample efficiency n={n}: {e}"),
-            }
-        }
-        let Some(sp) = spread(&accs) else { continue };
-        let _ = writeln!(
-            out,
-            "| {n} | {} | {:.2} pp | {} | {} |",
-            pct(Some(sp.mean)),
-            sp.sd * 100.0,
-            pct(Some(sp.min)),
-            pct(Some(sp.max))
-        );
-        curve.push(serde_json::json!({"per_class": n, "mean": sp.mean, "sd": sp.sd, "min": sp.min, "max": sp.max, "draws": accs}));
-    }
-    curve.into()
 }
 
 /// The rows of `more` that `set` (read from `path`) does not already record; a warning names the

@@ -9,6 +9,7 @@ pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod recognition;
+pub mod refset_eval;
 pub mod replay;
 pub mod report;
 pub mod scoring;
