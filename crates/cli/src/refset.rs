@@ -7,7 +7,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use diversign_core::{Vocabulary, NONE, REJECT};
 use diversign_eval::recognition::{self, Protocol, Setup, Split, TestRow};
 use diversign_eval::refset_eval;
-use diversign_recognize::audit::{separability, warnings, SetWarning};
+use diversign_recognize::audit::{self, warnings, SetWarning};
 use diversign_recognize::augment::{DEFAULT_CONDENSE, DEFAULT_COPIES, MAX_COPIES};
 use diversign_recognize::refset::DEFAULT_QUANTILE;
 use diversign_recognize::{
@@ -466,91 +466,6 @@ fn save(r: &RefSet, path: &Path, replace: bool) -> Result<()> {
     Ok(())
 }
 
-fn stats_text(r: &RefSet) -> String {
-    let a = &r.augmentation;
-    let mut s = format!(
-        "k = {}{}, gate quantile {}, calibrated by {}; references augmented: {} rotated copies, mirror {}, editing {}, condensation {}\n",
-        r.k,
-        if r.calibration.k.is_none() { " (cross-validated)" } else { "" },
-        r.calibration.quantile,
-        r.calibration.by.as_str(),
-        a.copies,
-        if a.mirror { "on" } else { "off" },
-        if a.edit { "on" } else { "off" },
-        a.condense
-    );
-    s.push_str("| class | hands | rows | groups | sessions | references | gate shape | gate pose | calibrated across |\n|---|---|---|---|---|---|---|---|---|\n");
-    for c in &r.classes {
-        let rows: Vec<&Sample> = r.samples.iter().filter(|x| x.label.as_deref() == Some(&c.name)).collect();
-        let groups: std::collections::HashSet<&str> = rows.iter().map(|x| x.group.as_str()).collect();
-        let sessions: std::collections::HashSet<&str> = rows.iter().map(|x| x.session.as_str()).collect();
-        let unit = match (c.unit, c.borrowed) {
-            (Some(u), true) => {
-                format!("{}s (widened to the median of the session-calibrated classes)", u.as_str())
-            }
-            (Some(u), false) => format!("{}s", u.as_str()),
-            (None, _) => "–".into(),
-        };
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {unit} |",
-            c.name,
-            c.hands,
-            c.n,
-            groups.len(),
-            sessions.len(),
-            c.rows,
-            c.gate.shape,
-            c.gate.pose
-        );
-    }
-    s
-}
-
-/// The audit report text (also used by tests).
-pub fn audit_text(r: &RefSet, vocab: &Vocabulary) -> String {
-    let mut s = stats_text(r);
-    s.push_str(
-        "\nGates: a frame is accepted as class c when its distance to c's nearest reference is within both of c's \
-         gates, over the shape block (finger curls, thumb out) and the pose block (thumb and hand direction, palm \
-         normal). Each gate is the quantile above of the distances from c's references to their nearest \
-         same-class reference in another session (or group, for a class recorded in one session): how far a new \
-         diver's genuine gesture is expected to lie.\n",
-    );
-    let cls = r.classifier();
-    let sep = separability(cls.single_table());
-    let names: Vec<&str> = sep.classes.iter().map(|&c| cls.classes[c as usize].as_str()).collect();
-    s.push_str("\nSeparability V_ij = (S_i + S_j) / D_ij over single-hand classes (larger = harder to separate):\n\n");
-    let _ = writeln!(s, "| V | {} |", names.join(" | "));
-    let _ = writeln!(s, "|---|{}", "---|".repeat(names.len()));
-    for (i, n) in names.iter().enumerate() {
-        let cells: Vec<String> = (0..names.len())
-            .map(|j| if i == j { "–".into() } else { format!("{:.3}", sep.v[i][j]) })
-            .collect();
-        let _ = writeln!(s, "| {n} | {} |", cells.join(" | "));
-    }
-    let pairs = sep.pairs_by_difficulty();
-    s.push_str("\nLeast separable pairs:\n");
-    for (i, j, v) in pairs.iter().take(5) {
-        let _ = writeln!(s, "  {} – {}: V = {:.3}", names[*i], names[*j], v);
-    }
-    let worst = (pairs.len() / 3).max(1);
-    // The authorisation gesture: the vocabulary's, whatever it is called.
-    let hold =
-        vocab.iter().find(|(_, g)| g.command == diversign_core::Command::Hold).map(|(_, g)| g.name.as_str());
-    if let Some(h) = hold.filter(|h| r.class_index(h).is_some()) {
-        if pairs.iter().take(worst).any(|(i, j, _)| names[*i] == h || names[*j] == h) {
-            let _ = writeln!(
-                s,
-                "\nWARNING: the authorisation gesture {h} is among the least separable classes (top {worst} of {} pairs): \
-                 a false Hold reopens the command path. Add more varied {h} references or choose a more distinct hand shape.",
-                pairs.len()
-            );
-        }
-    }
-    s
-}
-
 /// Test rows of `files`: labelled, not ignored, labels mapped, with at least one hand.
 fn read_tests(files: &[PathBuf], a: &EvaluateArgs) -> Result<Vec<TestRow>> {
     let maps = pairs(&a.select.maps, "--map")?;
@@ -705,7 +620,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
                 eprintln!("warning: {w}");
             }
             save(&r, &a.out, a.force)?;
-            print!("{}", stats_text(&r));
+            print!("{}", audit::stats_markdown(&r));
         }
         RefsetCmd::Add(a) => {
             let vocab = vocab_with_mirrors(&a.select)?;
@@ -717,7 +632,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
             let r = r.with_added(rows, &spec)?;
             save(&r, a.out.as_deref().unwrap_or(&a.refset), a.out.is_none() || a.force)?;
             eprintln!("added {n} rows");
-            print!("{}", stats_text(&r));
+            print!("{}", audit::stats_markdown(&r));
         }
         RefsetCmd::Remove(a) => {
             let vocab = load_vocab(&a.vocabulary)?;
@@ -734,7 +649,7 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
                 );
             }
             save(&r, a.out.as_deref().unwrap_or(&a.refset), a.out.is_none() || a.force)?;
-            print!("{}", stats_text(&r));
+            print!("{}", audit::stats_markdown(&r));
         }
         RefsetCmd::Merge(a) => {
             let mut sets = a.refsets.iter().map(|p| load_refset_file(Some(p)));
@@ -763,15 +678,15 @@ pub fn run(cmd: RefsetCmd) -> Result<()> {
             let spec = |n: &str| ClassSpec::of(&vocab, n);
             let r = first.with_added(rows, &spec)?;
             save(&r, &a.out, a.force)?;
-            print!("{}", stats_text(&r));
+            print!("{}", audit::stats_markdown(&r));
         }
         RefsetCmd::Stats(a) => {
             let r = load_refset_file(a.refset.as_deref())?;
-            print!("{}", stats_text(&r));
+            print!("{}", audit::stats_markdown(&r));
         }
         RefsetCmd::Audit(a) => {
             let r = load_refset_file(a.refset.as_deref())?;
-            print!("{}", audit_text(&r, &load_vocab(&a.vocabulary)?));
+            print!("{}", audit::audit_markdown(&r, &load_vocab(&a.vocabulary)?));
         }
         RefsetCmd::Evaluate(a) => evaluate(a)?,
     }

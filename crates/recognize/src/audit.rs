@@ -1,12 +1,13 @@
 //! Reference-set audit: per-class counts and spread, the separability matrix
 //! `V_ij = (S_i + S_j) / D_ij` (docs/design.md §4: `S_i` the mean squared distance of class i's features to
 //! their centre, `D_ij` the squared distance between the centres; larger V = harder to separate),
-//! and the least separable pairs; and what is wrong with a set for its vocabulary
-//! ([`SetWarning`]).
+//! and the least separable pairs; what is wrong with a set for its vocabulary ([`SetWarning`]);
+//! and the stats and audit reports `refset stats` and `refset audit` print.
 
 use crate::knn::Table;
 use crate::refset::RefSet;
 use diversign_core::{Command, Vocabulary};
+use std::fmt::Write as _;
 
 /// Something about a reference set a user would not want.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -126,6 +127,94 @@ pub fn separability(t: &Table) -> Separability {
         }
     }
     Separability { classes, counts, spread, v }
+}
+
+/// The set's settings and, per class, its rows, groups, sessions, references and gates (what
+/// `refset stats` prints), as Markdown.
+pub fn stats_markdown(r: &RefSet) -> String {
+    let a = &r.augmentation;
+    let mut s = format!(
+        "k = {}{}, gate quantile {}, calibrated by {}; references augmented: {} rotated copies, mirror {}, editing {}, condensation {}\n",
+        r.k,
+        if r.calibration.k.is_none() { " (cross-validated)" } else { "" },
+        r.calibration.quantile,
+        r.calibration.by.as_str(),
+        a.copies,
+        if a.mirror { "on" } else { "off" },
+        if a.edit { "on" } else { "off" },
+        a.condense
+    );
+    s.push_str("| class | hands | rows | groups | sessions | references | gate shape | gate pose | calibrated across |\n|---|---|---|---|---|---|---|---|---|\n");
+    for c in &r.classes {
+        let rows: Vec<&crate::Sample> =
+            r.samples.iter().filter(|x| x.label.as_deref() == Some(&c.name)).collect();
+        let groups: std::collections::HashSet<&str> = rows.iter().map(|x| x.group.as_str()).collect();
+        let sessions: std::collections::HashSet<&str> = rows.iter().map(|x| x.session.as_str()).collect();
+        let unit = match (c.unit, c.borrowed) {
+            (Some(u), true) => {
+                format!("{}s (widened to the median of the session-calibrated classes)", u.as_str())
+            }
+            (Some(u), false) => format!("{}s", u.as_str()),
+            (None, _) => "–".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {unit} |",
+            c.name,
+            c.hands,
+            c.n,
+            groups.len(),
+            sessions.len(),
+            c.rows,
+            c.gate.shape,
+            c.gate.pose
+        );
+    }
+    s
+}
+
+/// The audit report (`refset audit`): the stats, what the gates mean, the separability matrix,
+/// the least separable pairs, and a warning when the authorisation gesture is among them.
+pub fn audit_markdown(r: &RefSet, vocab: &Vocabulary) -> String {
+    let mut s = stats_markdown(r);
+    s.push_str(
+        "\nGates: a frame is accepted as class c when its distance to c's nearest reference is within both of c's \
+         gates, over the shape block (finger curls, thumb out) and the pose block (thumb and hand direction, palm \
+         normal). Each gate is the quantile above of the distances from c's references to their nearest \
+         same-class reference in another session (or group, for a class recorded in one session): how far a new \
+         diver's genuine gesture is expected to lie.\n",
+    );
+    let cls = r.classifier();
+    let sep = separability(cls.single_table());
+    let names: Vec<&str> = sep.classes.iter().map(|&c| cls.classes[c as usize].as_str()).collect();
+    s.push_str("\nSeparability V_ij = (S_i + S_j) / D_ij over single-hand classes (larger = harder to separate):\n\n");
+    let _ = writeln!(s, "| V | {} |", names.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(names.len()));
+    for (i, n) in names.iter().enumerate() {
+        let cells: Vec<String> = (0..names.len())
+            .map(|j| if i == j { "–".into() } else { format!("{:.3}", sep.v[i][j]) })
+            .collect();
+        let _ = writeln!(s, "| {n} | {} |", cells.join(" | "));
+    }
+    let pairs = sep.pairs_by_difficulty();
+    s.push_str("\nLeast separable pairs:\n");
+    for (i, j, v) in pairs.iter().take(5) {
+        let _ = writeln!(s, "  {} – {}: V = {:.3}", names[*i], names[*j], v);
+    }
+    let worst = (pairs.len() / 3).max(1);
+    // The authorisation gesture: the vocabulary's, whatever it is called.
+    let hold = vocab.iter().find(|(_, g)| g.command == Command::Hold).map(|(_, g)| g.name.as_str());
+    if let Some(h) = hold.filter(|h| r.class_index(h).is_some()) {
+        if pairs.iter().take(worst).any(|(i, j, _)| names[*i] == h || names[*j] == h) {
+            let _ = writeln!(
+                s,
+                "\nWARNING: the authorisation gesture {h} is among the least separable classes (top {worst} of {} pairs): \
+                 a false Hold reopens the command path. Add more varied {h} references or choose a more distinct hand shape.",
+                pairs.len()
+            );
+        }
+    }
+    s
 }
 
 #[cfg(test)]
