@@ -743,10 +743,10 @@ pub struct BenchZenohArgs {
     #[arg(long, default_value_t = 2)]
     pub vehicles: usize,
     /// Frames a second each vehicle publishes.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::args::range("frames a second", crate::args::Bound::Open(0.0), crate::args::Bound::Closed(240.0)))]
     pub fps: f64,
     /// Seconds each vehicle publishes.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::args::positive_seconds(600.0))]
     pub seconds: f64,
 }
 
@@ -754,12 +754,6 @@ pub struct BenchZenohArgs {
 pub fn bench_zenoh(a: BenchZenohArgs) -> Result<()> {
     if !(1..=16).contains(&a.vehicles) {
         bail!("--vehicles {}: expected 1 to 16", a.vehicles);
-    }
-    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 240.0) {
-        bail!("--fps {}: expected frames a second in (0, 240]", diversign_core::fmt_num(a.fps));
-    }
-    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 600.0) {
-        bail!("--seconds {}: expected seconds in (0, 600]", diversign_core::fmt_num(a.seconds));
     }
     crate::zenoh::bench_fleet(a.vehicles, a.fps, a.seconds)
 }

@@ -26,7 +26,7 @@ pub struct ServeArgs {
     pub record_root: PathBuf,
     /// Keep the console serving this many seconds after the run ends (its final state stays
     /// readable; Ctrl-C ends it sooner).
-    #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+    #[arg(long, default_value_t = 0.0, value_name = "SECONDS", value_parser = crate::args::range("seconds", crate::args::Bound::Closed(0.0), crate::args::Bound::Closed(86_400.0)))]
     pub linger: f64,
     /// This vehicle's name (shown by the console; the Zenoh keys are diversign/NAME/…).
     #[arg(long, default_value = "rov")]
@@ -41,9 +41,6 @@ pub fn start(
     recording: Option<String>,
 ) -> Result<Option<LiveConsole>> {
     let Some(addr) = &a.serve else { return Ok(None) };
-    if !(a.linger.is_finite() && (0.0..=86_400.0).contains(&a.linger)) {
-        anyhow::bail!("--linger {}: expected seconds in [0, 86400]", diversign_core::fmt_num(a.linger));
-    }
     let addr = diversign_console::http::resolve(addr).context("--serve")?;
     let vocab = p.vocabulary();
     // The windows in effect under the run's condition (`formed` raises the confirmations).

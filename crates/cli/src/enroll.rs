@@ -33,10 +33,10 @@ pub struct EnrollArgs {
     #[arg(long, value_delimiter = ',')]
     pub gestures: Vec<String>,
     /// Seconds captured per gesture.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::args::range("a capture length in seconds", crate::args::Bound::Closed(0.2), crate::args::Bound::Closed(600.0)))]
     pub seconds: f64,
     /// Seconds of a steady hand before a capture starts.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = crate::args::range("seconds", crate::args::Bound::Closed(0.0), crate::args::Bound::Closed(60.0)))]
     pub steady: f64,
     /// Tries per gesture before enrollment moves on without it (the gestures captured are kept).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
@@ -55,7 +55,7 @@ pub struct EnrollArgs {
     #[arg(long)]
     pub vocabulary: Option<PathBuf>,
     /// Frame rate of folders, playlists and --landmarks rows.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::args::range("frames per second", crate::args::Bound::Closed(0.1), crate::args::Bound::Closed(1000.0)))]
     pub fps: f64,
     /// Show the prompts on the annotated frames in a window (feature `video`); the value is the
     /// GStreamer sink.
@@ -253,15 +253,6 @@ pub fn enroll(a: EnrollArgs) -> Result<()> {
 
 /// Checks the flags' ranges and names; returns the gestures to enroll.
 fn check_args(a: &EnrollArgs, vocab: &Vocabulary) -> Result<Vec<String>> {
-    if !(a.seconds.is_finite() && (0.2..=600.0).contains(&a.seconds)) {
-        bail!("--seconds {}: expected a capture length in [0.2, 600] seconds", a.seconds);
-    }
-    if !(a.steady.is_finite() && (0.0..=60.0).contains(&a.steady)) {
-        bail!("--steady {}: expected seconds in [0, 60]", a.steady);
-    }
-    if !(a.fps.is_finite() && (0.1..=1000.0).contains(&a.fps)) {
-        bail!("--fps {}: expected frames per second in [0.1, 1000]", a.fps);
-    }
     if a.name.trim().is_empty() || a.name.contains([',', '/']) {
         bail!(
             "--name {}: expected a non-empty name without commas or slashes",

@@ -1,6 +1,7 @@
 //! The `diversign` binary: subcommands wire the library crates together; no logic lives here.
 
 mod analyze;
+mod args;
 mod bench;
 mod console;
 mod demo;

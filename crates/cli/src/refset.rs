@@ -159,16 +159,13 @@ pub struct AugmentArgs {
     pub no_edit: bool,
     /// Condensation radius in feature units: within a clip and class, a recorded row this close to
     /// one already kept is dropped with its variants (0 keeps every row).
-    #[arg(long, default_value_t = DEFAULT_CONDENSE)]
+    #[arg(long, default_value_t = DEFAULT_CONDENSE, value_parser = crate::args::range_f32("a radius", crate::args::Bound::Closed(0.0), crate::args::Bound::Closed(10.0)))]
     pub condense: f32,
 }
 
 impl AugmentArgs {
     /// The augmentation these flags ask for.
     pub fn get(&self) -> Result<Augmentation> {
-        if !(self.condense.is_finite() && (0.0..=10.0).contains(&self.condense)) {
-            bail!("--condense {}: expected a radius in [0, 10]", self.condense);
-        }
         Ok(Augmentation {
             copies: self.copies,
             mirror: !self.no_mirror,

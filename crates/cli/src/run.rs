@@ -36,7 +36,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub pace: bool,
     /// Live sources: after this many seconds without a frame the vehicle holds station (safety).
-    #[arg(long, default_value_t = diversign_pipeline::DEFAULT_STALL_S)]
+    #[arg(long, default_value_t = diversign_pipeline::DEFAULT_STALL_S, value_name = "SECONDS", value_parser = crate::args::positive_seconds(3600.0))]
     pub stall_timeout: f64,
     /// Frame rate of the source's clock (folders and playlists).
     #[arg(long, default_value_t = diversign_pipeline::DEFAULT_FPS)]
@@ -282,12 +282,6 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         None => Vocabulary::default_set(),
     };
     let refset = load_refset(a.refset.as_deref(), &vocab)?;
-    if !(a.stall_timeout.is_finite() && a.stall_timeout > 0.0 && a.stall_timeout <= 3600.0) {
-        anyhow::bail!(
-            "--stall-timeout {}: expected seconds in (0, 3600]",
-            diversign_core::fmt_num(a.stall_timeout)
-        );
-    }
     if vocab.id(&a.detect_on).is_none() && a.detect_on != "none" {
         anyhow::bail!(
             "--detect-on {}: not a gesture of the vocabulary (or `none`)",

@@ -31,7 +31,7 @@ pub struct SessionsArgs {
     #[arg(long, value_delimiter = ',', default_values_t = vec!["ok".to_string(), "not_ok".to_string(), "fist".to_string()])]
     pub distractors: Vec<String>,
     /// Seconds per clip frame.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = crate::args::range("seconds per frame", crate::args::Bound::Closed(1e-4), crate::args::Bound::Closed(60.0)))]
     pub frame_period: f64,
     /// Seed of the plan.
     #[arg(long, default_value_t = 7)]
@@ -52,11 +52,6 @@ pub struct SessionsArgs {
 
 /// Runs `diversign sessions build`.
 pub fn build(a: SessionsArgs) -> Result<()> {
-    anyhow::ensure!(
-        a.frame_period.is_finite() && (1e-4..=60.0).contains(&a.frame_period),
-        "--frame-period {}: expected seconds per frame in [0.0001, 60]",
-        a.frame_period
-    );
     for (i, s) in a.sessions.iter().enumerate() {
         anyhow::ensure!(!s.trim().is_empty(), "--sessions: session {} has an empty name", i + 1);
         // The name goes into trials.csv, which has no quoting and trims its fields.

@@ -224,13 +224,13 @@ pub struct WatchArgs {
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
     /// Seconds between two status lines per vehicle.
-    #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+    #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = crate::args::positive_seconds(3600.0))]
     pub status_every: f64,
     /// End when every vehicle heard has ended or gone (for scripts).
     #[arg(long)]
     pub exit_when_gone: bool,
     /// End after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::args::positive_seconds(1e7))]
     pub duration: Option<f64>,
     /// Send this control to the watched vehicle once it is up — the console's control object,
     /// e.g. '{"paused": true}', '{"record": true}', '{"mark": "diver OK"}' — print its answer, and
@@ -242,16 +242,6 @@ pub struct WatchArgs {
 
 /// Runs `diversign watch` until interrupted (or --duration, or --exit-when-gone).
 pub fn watch(a: WatchArgs) -> Result<()> {
-    let positive = |flag: &str, v: f64, max: f64| {
-        if !(v.is_finite() && v > 0.0 && v <= max) {
-            anyhow::bail!("{flag} {}: expected seconds in (0, {max}]", diversign_core::fmt_num(v));
-        }
-        Ok(())
-    };
-    positive("--status-every", a.status_every, 3600.0)?;
-    if let Some(d) = a.duration {
-        positive("--duration", d, 1e7)?;
-    }
     if let Some(c) = &a.control {
         if a.name == "*" {
             anyhow::bail!("--control: name the vehicle to send it to (watch NAME --control JSON)");

@@ -19,7 +19,7 @@ fn out_of_range_values_are_refused_where_they_are_parsed() {
     let pl = playlist();
     fail(
         &["run", "--source", &pl, "--stall-timeout", "1e300"],
-        "--stall-timeout 1e300: expected seconds in (0, 3600]",
+        "invalid value '1e300' for '--stall-timeout <SECONDS>': expected seconds in (0, 3600]",
     );
     fail(&["run", "--source", &pl, "--fps", "1e-300"], "fps 1e-300: expected frames per second");
     fail(&["run", "--source", &pl, "--fps", "1e300"], "expected frames per second in [0.01, 1000]");
