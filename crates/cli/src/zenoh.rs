@@ -517,13 +517,7 @@ mod fleet {
                             margin: Some(3),
                             width: 640,
                             height: 480,
-                            hands: vec![HandSample {
-                                bbox: [301.2, 188.4, 455.9, 390.1],
-                                handedness: None,
-                                handedness_score: None,
-                                landmarks: None,
-                                world_landmarks: None,
-                            }],
+                            hands: vec![HandSample::boxed([301.2, 188.4, 455.9, 390.1])],
                             bbox: Some([301.2, 188.4, 455.9, 390.1]),
                             ..Recognition::default()
                         };

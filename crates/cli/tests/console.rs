@@ -207,7 +207,7 @@ fn the_console_follows_a_paced_run_and_its_controls_act() {
     let frames = ev.iter().filter(|e| e.0 == "frame").count();
     let recorded_frames = lines(&rec.join("recognitions.jsonl")).len();
     assert!(
-        frames + ev[0].1["frame"].as_u64().unwrap() as usize >= recorded_frames,
+        frames + ev[0].1["frames"].as_u64().unwrap() as usize >= recorded_frames,
         "{frames} of {recorded_frames}"
     );
     assert_eq!(ev.last().unwrap().0, "end");

@@ -96,9 +96,23 @@ pub struct TimelinePoint {
     /// Distance over the class's gates.
     #[serde(default)]
     pub gate_ratio: Option<f64>,
-    /// The frame's name (recordings before the one schema have none here).
+    /// The frame's name.
     #[serde(default)]
     pub name: Option<String>,
+    /// Recordings made before the one schema (2026-12-22) named the frame in `frame`.
+    #[serde(default, skip_serializing)]
+    frame: Option<Value>,
+}
+
+impl TimelinePoint {
+    /// A recording's line: the frame's name from `name`, or from an older recording's `frame`.
+    fn read(line: &str) -> Result<TimelinePoint, serde_json::Error> {
+        let mut p: TimelinePoint = serde_json::from_str(line)?;
+        if let (None, Some(Value::String(s))) = (&p.name, p.frame.take()) {
+            p.name = Some(s);
+        }
+        Ok(p)
+    }
 }
 
 /// The logic's state at a frame.
@@ -318,11 +332,10 @@ impl Browser {
     pub fn session(&self, id: &str, dir: &Path) -> Value {
         let mut timeline = Thinner::new(MAX_POINTS);
         let mut unparsed = 0;
-        let (_, too_long) =
-            read_lines(&dir.join("recognitions.jsonl"), |l| match serde_json::from_str::<TimelinePoint>(l) {
-                Ok(p) => timeline.push(p),
-                Err(_) => unparsed += 1,
-            });
+        let (_, too_long) = read_lines(&dir.join("recognitions.jsonl"), |l| match TimelinePoint::read(l) {
+            Ok(p) => timeline.push(p),
+            Err(_) => unparsed += 1,
+        });
         let mut phases = Thinner::new(MAX_POINTS);
         read_lines(&dir.join("states.jsonl"), |l| {
             if let Ok(v) = serde_json::from_str::<StateRecord>(l) {
@@ -499,13 +512,19 @@ mod tests {
     #[test]
     fn recordings_from_before_the_one_schema_still_make_a_timeline() {
         // Before, `frame` was the frame's name; now it is its index and `name` the name.
-        let old: TimelinePoint = serde_json::from_str(r#"{"t":0.1,"label":"Hold","frame":"0001.jpg"}"#)
+        let old = TimelinePoint::read(r#"{"t":0.1,"label":"Hold","frame":"0001.jpg"}"#)
             .unwrap_or_else(|e| panic!("{e}"));
-        let new: TimelinePoint =
-            serde_json::from_str(r#"{"t":0.1,"label":"Hold","frame":1,"name":"0001.jpg"}"#)
-                .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((old.t, old.label.as_str(), old.name), (0.1, "Hold", None));
+        let new = TimelinePoint::read(r#"{"t":0.1,"label":"Hold","frame":1,"name":"0001.jpg"}"#)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((old.t, old.label.as_str(), old.name.as_deref()), (0.1, "Hold", Some("0001.jpg")));
         assert_eq!(new.name.as_deref(), Some("0001.jpg"));
+        assert!(!serde_json::to_string(&new).unwrap_or_default().contains("\"frame\""), "not served back");
+        // An old shore recording's state line before the vehicle was heard: a neutral setpoint.
+        let st: diversign_pipeline::wire::StateRecord = serde_json::from_str(
+            r#"{"t":0.1,"state":{"phase":"idle","holding":false},"setpoint":null,"pose":null}"#,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(st.setpoint, diversign_vehicle::Setpoint::default());
     }
 
     #[test]

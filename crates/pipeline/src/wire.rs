@@ -7,7 +7,8 @@
 //! - `frame` is the frame's 0-based index in the run, `name` the frame's own name (a file, or
 //!   `frame N` of a stream);
 //! - `candidate` is the class the recognizer's decision was about (accepted or not);
-//! - distances, gates and ratios have four decimals, boxes a tenth of a pixel.
+//! - distances, gates and ratios have four decimals, boxes a tenth of a pixel, stage times a
+//!   microsecond.
 //!
 //! The recording keeps each hand's landmarks; the console and Zenoh carry only the boxes
 //! ([`Recognition::without_landmarks`]).
@@ -36,6 +37,13 @@ pub fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
     Hand { points: *p }.bbox_px(size.0, size.1).map(|v| (v as f64 * 10.0).round() / 10.0)
 }
 
+/// A `null` read as the type's default.
+fn null_as_default<'de, D: serde::Deserializer<'de>, T: Default + Deserialize<'de>>(
+    d: D,
+) -> Result<T, D::Error> {
+    Ok(Option::<T>::deserialize(d)?.unwrap_or_default())
+}
+
 fn is_false(b: &bool) -> bool {
     !*b
 }
@@ -62,9 +70,44 @@ pub struct HandSample {
     /// 21 world landmarks, metres; recordings only.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub world_landmarks: Option<Vec<[f32; 3]>>,
+    /// The landmark model's hand presence score; recordings only.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub presence: Option<f32>,
+    /// The region the landmarks were computed in (image-normalised centre and size, rotation in
+    /// radians); recordings only.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub roi: Option<RoiSample>,
+}
+
+/// The region a hand's landmarks were computed in.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RoiSample {
+    /// Centre x over the image width.
+    pub x_center: f32,
+    /// Centre y over the image height.
+    pub y_center: f32,
+    /// Width over the image width.
+    pub width: f32,
+    /// Height over the image height.
+    pub height: f32,
+    /// Rotation, radians.
+    pub rotation: f32,
 }
 
 impl HandSample {
+    /// A hand known by its box only (what the console and Zenoh carry).
+    pub fn boxed(bbox: [f64; 4]) -> HandSample {
+        HandSample {
+            bbox,
+            handedness: None,
+            handedness_score: None,
+            landmarks: None,
+            world_landmarks: None,
+            presence: None,
+            roi: None,
+        }
+    }
+
     /// A hand found in a frame of `size` pixels, with its landmarks.
     pub fn new(h: &HandLandmarks, size: (u32, u32)) -> HandSample {
         HandSample {
@@ -73,6 +116,14 @@ impl HandSample {
             handedness_score: Some(h.handedness_score),
             landmarks: Some(h.landmarks.to_vec()),
             world_landmarks: Some(h.world_landmarks.to_vec()),
+            presence: Some(h.presence),
+            roi: Some(RoiSample {
+                x_center: h.roi.x_center,
+                y_center: h.roi.y_center,
+                width: h.roi.width,
+                height: h.roi.height,
+                rotation: h.roi.rotation,
+            }),
         }
     }
 }
@@ -123,9 +174,9 @@ pub struct Recognition {
     /// The hands found.
     #[serde(default)]
     pub hands: Vec<HandSample>,
-    /// Box of the hands the recognizer used, pixels.
+    /// Box of the hands the recognizer used, pixels (a tenth of a pixel).
     #[serde(default)]
-    pub bbox: Option<[f32; 4]>,
+    pub bbox: Option<[f64; 4]>,
     /// Stage times, ms (to the microsecond).
     #[serde(default)]
     pub timings_ms: TimingsSample,
@@ -154,7 +205,7 @@ impl Recognition {
             width: f.size.0,
             height: f.size.1,
             hands: f.hands.iter().map(|h| HandSample::new(h, f.size)).collect(),
-            bbox: f.prediction.bbox,
+            bbox: f.prediction.bbox.map(|b| b.map(|v| (v as f64 * 10.0).round() / 10.0)),
             timings_ms: TimingsSample {
                 hands: round3(f.timings.hands),
                 recognize: round3(f.timings.recognize),
@@ -167,13 +218,7 @@ impl Recognition {
     /// The same frame with only the boxes of its hands (what the console and Zenoh carry).
     pub fn without_landmarks(mut self) -> Recognition {
         for h in &mut self.hands {
-            *h = HandSample {
-                bbox: h.bbox,
-                handedness: None,
-                handedness_score: None,
-                landmarks: None,
-                world_landmarks: None,
-            };
+            *h = HandSample::boxed(h.bbox);
         }
         self
     }
@@ -315,7 +360,8 @@ pub struct StateRecord {
     pub t: f64,
     /// The logic's state.
     pub state: LogicState,
-    /// The setpoint in force.
+    /// The setpoint in force (read as neutral where a shore recording had none yet).
+    #[serde(default, deserialize_with = "null_as_default")]
     pub setpoint: Setpoint,
     /// The vehicle's pose, when known.
     #[serde(default)]
@@ -412,6 +458,8 @@ mod tests {
             handedness_score: Some(0.97),
             landmarks: Some(vec![[0.25, 0.5, -0.01]; 21]),
             world_landmarks: Some(vec![[0.01, -0.02, 0.003]; 21]),
+            presence: Some(0.99),
+            roi: Some(RoiSample { x_center: 0.5, y_center: 0.4, width: 0.3, height: 0.3, rotation: -0.1 }),
         };
         let r = Recognition {
             t: 1.25,

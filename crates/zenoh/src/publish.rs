@@ -27,11 +27,14 @@ pub const QUEUE: usize = 1024;
 pub const VEHICLE_MIN_MS: u64 = 100;
 /// Most milliseconds between two `vehicle` samples (one a second at least).
 pub const VEHICLE_MAX_MS: u64 = 1000;
+/// Most milliseconds between two `state` samples (a watcher that joins mid-run hears the state
+/// within a second even when it does not change).
+pub const STATE_MAX_MS: u64 = 1000;
 /// Milliseconds between two looks of the publisher thread at its queue (the delay it adds).
 pub const POLL_MS: u64 = 2;
 
 /// The topics a run publishes, under `diversign/NAME/`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Topic {
     /// Every frame.
     Recognition,
@@ -112,7 +115,7 @@ pub struct Publisher {
     thread: Option<std::thread::JoinHandle<()>>,
     controls: Receiver<ControlRequest>,
     stats: Arc<Stats>,
-    last_state: Option<Phase>,
+    last_state: Option<(Instant, Phase)>,
     last_vehicle: Option<LastVehicle>,
     frame_ns: Vec<u64>,
 }
@@ -240,9 +243,13 @@ impl Observer for Publisher {
             self.send(Topic::Command, &CommandRecord::new(c));
         }
         let phase = Phase::new(f);
-        if self.last_state.as_ref() != Some(&phase) {
+        let due = match &self.last_state {
+            Some((at, last)) => *last != phase || at.elapsed() >= Duration::from_millis(STATE_MAX_MS),
+            None => true,
+        };
+        if due {
             self.send(Topic::State, &StateChange { t: f.t.secs(), phase: phase.clone() });
-            self.last_state = Some(phase);
+            self.last_state = Some((Instant::now(), phase));
         }
         if self.vehicle_due(f) {
             let v = VehicleSample {

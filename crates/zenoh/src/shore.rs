@@ -6,12 +6,13 @@
 //! recording starts and ends, and the one control `watch --control` sends, told to its owner as
 //! [`Event`]s.
 
+use crate::publish::Topic;
 use crate::watch::{Heard, Message, Watcher};
 use crate::ZenohError;
 use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateRecord, VehicleSample};
 use serde::Serialize;
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -279,6 +280,8 @@ pub struct Fleet {
     pub control_sent: bool,
     /// The vehicle's answer to it.
     pub control_answer: Option<Value>,
+    /// Vehicles and topics whose unreadable samples were warned about.
+    warned: BTreeSet<(String, Topic)>,
 }
 
 /// One line about a vehicle's `info`: ` (source → condition → vehicle)`.
@@ -312,6 +315,15 @@ impl Fleet {
                 Ok(())
             }
             Heard::Sample { name, message } => self.sample(shore, name, &message, events),
+            Heard::Unreadable { name, topic, why } => {
+                if self.warned.insert((name.clone(), topic)) {
+                    events.push(Event::Warning(format!(
+                        "{name}: a {} sample is not the message this watcher reads ({why}); is the vehicle running another version of diversign? Such samples are skipped (counted as lost)",
+                        topic.name()
+                    )));
+                }
+                Ok(())
+            }
         }
     }
 
@@ -534,16 +546,7 @@ mod tests {
             .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
             .collect();
         assert_eq!(recs.iter().map(|r| r.frame).collect::<Vec<_>>(), [5, 6, 7]);
-        assert_eq!(
-            recs[0].hands,
-            vec![HandSample {
-                bbox: [0.0, 0.0, 9.0, 9.0],
-                handedness: None,
-                handedness_score: None,
-                landmarks: None,
-                world_landmarks: None
-            }]
-        );
+        assert_eq!(recs[0].hands, vec![HandSample::boxed([0.0, 0.0, 9.0, 9.0])]);
         let states: Vec<StateRecord> = read("states.jsonl")
             .lines()
             .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
@@ -642,6 +645,19 @@ mod tests {
             ]
         );
         assert_eq!(shore.sent.borrow().len(), 2, "a new run is sent the control too");
+        // A vehicle of another version: its unreadable samples are said once per topic.
+        let old = || Heard::Unreadable {
+            name: "old".into(),
+            topic: Topic::Recognition,
+            why: "missing field `frame`".into(),
+        };
+        let mut warn = Vec::new();
+        fleet.hear(&shore, old(), &mut warn).unwrap_or_else(|e| panic!("{e}"));
+        fleet.hear(&shore, old(), &mut warn).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            warn,
+            [Event::Warning("old: a recognition sample is not the message this watcher reads (missing field `frame`); is the vehicle running another version of diversign? Such samples are skipped (counted as lost)".into())]
+        );
         assert!(fleet.all_gone());
         let lines = |d: &str| {
             std::fs::read_to_string(root.join(d).join("recognitions.jsonl"))

@@ -32,6 +32,16 @@ pub enum Heard {
         /// The message.
         message: Box<Message>,
     },
+    /// A sample that is not its topic's message (a vehicle running another version of
+    /// diversign, or another program publishing under `diversign/`); it is counted as lost.
+    Unreadable {
+        /// The vehicle.
+        name: String,
+        /// The topic.
+        topic: Topic,
+        /// What did not fit.
+        why: String,
+    },
 }
 
 /// A sample, typed by its topic.
@@ -124,13 +134,14 @@ impl Watcher {
                 let Some((name, topic)) = split(s.key_expr().as_str()) else { return };
                 // `alive`, `control` and `info` are not samples of a run.
                 let Ok(topic) = topic.parse::<Topic>() else { return };
-                let Ok(message) = Message::parse(topic, &s.payload().to_bytes()) else {
-                    l2.fetch_add(1, Ordering::Relaxed);
-                    return;
+                let heard = match Message::parse(topic, &s.payload().to_bytes()) {
+                    Ok(message) => Heard::Sample { name, message: Box::new(message) },
+                    Err(e) => {
+                        l2.fetch_add(1, Ordering::Relaxed);
+                        Heard::Unreadable { name, topic, why: e.to_string() }
+                    }
                 };
-                if let Err(TrySendError::Full(_)) =
-                    tx.try_send(Heard::Sample { name, message: Box::new(message) })
-                {
+                if let Err(TrySendError::Full(_)) = tx.try_send(heard) {
                     l2.fetch_add(1, Ordering::Relaxed);
                 }
             })
