@@ -407,44 +407,6 @@ mod shore {
     }
 }
 
-/// A free TCP port on loopback (bound and released; the benchmark's own endpoints).
-#[cfg(feature = "zenoh")]
-fn free_port() -> Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
-}
-
-/// Benchmarks' set-up: a watcher listening on a loopback port and one publisher per name linked
-/// to it, returned once the watcher has seen every publisher's token.
-#[cfg(feature = "zenoh")]
-fn loopback_fleet(
-    names: &[String],
-) -> Result<(diversign_zenoh::watch::Watcher, Vec<diversign_zenoh::publish::Publisher>)> {
-    use diversign_zenoh::publish::{PublishOptions, Publisher};
-    use diversign_zenoh::watch::{Heard, Watcher};
-    use diversign_zenoh::{Join, Mode};
-    use std::time::{Duration, Instant};
-    let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-    let w = Watcher::start(&Join { mode: Mode::Peer, listen: vec![ep.clone()], connect: vec![] }, "*")?;
-    let mut pubs = Vec::new();
-    for n in names {
-        let join =
-            Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
-        let info = serde_json::json!({});
-        pubs.push(Publisher::start(PublishOptions { name: n.clone(), join, accept_control: false, info })?);
-    }
-    let (mut up, until) = (0, Instant::now() + Duration::from_secs(10));
-    while up < names.len() {
-        match w.next(Duration::from_millis(100)) {
-            Some(Heard::Up(_)) => up += 1,
-            _ if Instant::now() > until => {
-                anyhow::bail!("bench: the watcher heard {up} of {} vehicles", names.len())
-            }
-            _ => {}
-        }
-    }
-    Ok((w, pubs))
-}
-
 /// `bench latency --zenoh`: a publisher named `bench` linked on loopback to a subscriber that,
 /// once it has seen the vehicle's token, reads nothing (returned to be kept alive).
 pub fn bench_pair() -> Result<(Publish, Box<dyn std::any::Any + Send>)> {
@@ -452,7 +414,7 @@ pub fn bench_pair() -> Result<(Publish, Box<dyn std::any::Any + Send>)> {
     anyhow::bail!("bench latency --zenoh: {NO_ZENOH}");
     #[cfg(feature = "zenoh")]
     {
-        let (w, mut pubs) = loopback_fleet(&["bench".to_string()])?;
+        let (w, mut pubs) = diversign_zenoh::bench::loopback_fleet(&["bench".to_string()])?;
         let p = pubs.pop().ok_or_else(|| anyhow::anyhow!("bench: no publisher"))?;
         Ok((Publish(p), Box::new(w)))
     }
@@ -467,122 +429,8 @@ pub fn bench_fleet(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
         anyhow::bail!("bench zenoh: {NO_ZENOH}");
     }
     #[cfg(feature = "zenoh")]
-    fleet::run(vehicles, fps, seconds)
-}
-
-#[cfg(feature = "zenoh")]
-mod fleet {
-    //! `bench zenoh`.
-
-    use crate::stats::median_p99;
-    use anyhow::Result;
-    use diversign_pipeline::wire::{EndRecord, HandSample, Recognition};
-    use diversign_zenoh::publish::Topic;
-    use diversign_zenoh::watch::{Heard, Message};
-    use std::collections::BTreeMap;
-    use std::time::{Duration, Instant};
-
-    #[derive(Default)]
-    struct Heard1 {
-        received: u64,
-        delay_ms: Vec<f64>,
-        ended: bool,
-    }
-
-    pub(super) fn run(vehicles: usize, fps: f64, seconds: f64) -> Result<()> {
-        let names: Vec<String> = (1..=vehicles).map(|k| format!("rov{k}")).collect();
-        let (w, pubs) = super::loopback_fleet(&names)?;
-        let frames = (fps * seconds).round() as u64;
-        let base = Instant::now();
-        let period = Duration::from_secs_f64(1.0 / fps);
-        let threads: Vec<_> = pubs
-            .into_iter()
-            .map(|p| {
-                std::thread::spawn(move || {
-                    let mut send_ns = Vec::with_capacity(frames as usize);
-                    for k in 0..frames {
-                        let due = base + period.mul_f64(k as f64);
-                        std::thread::sleep(due.saturating_duration_since(Instant::now()));
-                        let s = Instant::now();
-                        // The sample's clock is the benchmark's: `t` is when it was put.
-                        let v = Recognition {
-                            t: base.elapsed().as_secs_f64(),
-                            frame: k,
-                            name: format!("frame {k}"),
-                            label: "Hold".into(),
-                            candidate: Some("Hold".into()),
-                            distance: Some(0.4123),
-                            gate: Some(0.7412),
-                            gate_ratio: Some(0.5563),
-                            margin: Some(3),
-                            width: 640,
-                            height: 480,
-                            hands: vec![HandSample::boxed([301.2, 188.4, 455.9, 390.1])],
-                            bbox: Some([301.2, 188.4, 455.9, 390.1]),
-                            ..Recognition::default()
-                        };
-                        p.send(Topic::Recognition, &v);
-                        send_ns.push(s.elapsed().as_nanos() as u64);
-                    }
-                    let end = EndRecord {
-                        t: frames as f64 / fps,
-                        reason: "bench".into(),
-                        frames: frames as usize,
-                        setpoint: Default::default(),
-                        commands: 0,
-                    };
-                    p.send(Topic::End, &end);
-                    let dropped = p.stats().dropped.load(std::sync::atomic::Ordering::Relaxed);
-                    let mut p = p;
-                    p.close();
-                    (send_ns, dropped)
-                })
-            })
-            .collect();
-        let mut heard: BTreeMap<String, Heard1> = BTreeMap::new();
-        let deadline = base + Duration::from_secs_f64(seconds + 10.0);
-        while Instant::now() < deadline && !(heard.len() == vehicles && heard.values().all(|h| h.ended)) {
-            let Some(Heard::Sample { name, message }) = w.next(Duration::from_millis(100)) else {
-                continue;
-            };
-            let h = heard.entry(name).or_default();
-            match *message {
-                Message::Recognition(r) => {
-                    h.received += 1;
-                    h.delay_ms.push((base.elapsed().as_secs_f64() - r.t).max(0.0) * 1e3);
-                }
-                Message::End(_) => h.ended = true,
-                _ => {}
-            }
-        }
-        println!(
-            "diversign bench zenoh — {vehicles} vehicle(s) × {fps} fps × {seconds} s → one watcher, peers on loopback (127.0.0.1)\n"
-        );
-        println!("| vehicle | sent | received | lost | dropped by the publisher | put median µs | put p99 µs | delivery median ms | delivery p99 ms |");
-        println!("|---|---|---|---|---|---|---|---|---|");
-        let mut lost_all = 0;
-        for (name, t) in names.iter().zip(threads) {
-            let (send_ns, dropped) =
-                t.join().map_err(|_| anyhow::anyhow!("bench: a publisher thread panicked"))?;
-            let us: Vec<f64> = send_ns.iter().map(|n| *n as f64 / 1e3).collect();
-            let (sm, sp) = median_p99(&us);
-            let h = heard.remove(name).unwrap_or_default();
-            let (dm, dp) = median_p99(&h.delay_ms);
-            let lost = frames.saturating_sub(h.received);
-            lost_all += lost;
-            println!(
-                "| {name} | {frames} | {} | {lost} | {dropped} | {sm:.1} | {sp:.1} | {dm:.2} | {dp:.2} |",
-                h.received
-            );
-        }
-        println!(
-            "\n{}; put = serialising a sample and queueing it for the publisher's thread (what a frame pays), delivery = put → the watcher's queue, same machine",
-            if lost_all == 0 { "no sample lost".to_string() } else { format!("{lost_all} samples lost") }
-        );
-        let wl = w.lost();
-        if wl > 0 {
-            println!("the watcher's own queue lost {wl}");
-        }
+    {
+        print!("{}", diversign_zenoh::bench::fleet(vehicles, fps, seconds)?.to_markdown());
         Ok(())
     }
 }

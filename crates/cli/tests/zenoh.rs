@@ -406,3 +406,28 @@ fn a_python_eclipse_zenoh_subscriber_hears_the_documented_keys_and_json() {
         serde_json::from_str(&std::fs::read_to_string(rec.join("end.json")).unwrap()).unwrap();
     assert_eq!(end[0]["payload"]["reason"], end_json["reason"], "{end:?}");
 }
+
+/// `bench zenoh` through the binary: two vehicles on loopback, every sample put is read by the
+/// watcher, and the table says so per vehicle; bad rates are refused by the flag's own check.
+#[test]
+fn bench_zenoh_reads_every_sample_of_a_small_fleet() {
+    let o = run(&["bench", "zenoh", "--vehicles", "2", "--fps", "20", "--seconds", "1"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}{out}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<Vec<&str>> = out
+        .lines()
+        .filter(|l| l.starts_with("| rov"))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    for r in &rows {
+        assert_eq!((r[1], r[2], r[3]), ("20", "20", "0"), "sent, received, lost: {out}");
+        let delivery: f64 = r[7].parse().unwrap();
+        assert!(delivery.is_finite() && delivery >= 0.0, "{out}");
+    }
+    assert!(out.contains("no sample lost"), "{out}");
+    fail(
+        &["bench", "zenoh", "--fps", "0"],
+        "invalid value '0' for '--fps <FPS>': expected frames a second in (0, 240]",
+    );
+}

@@ -21,6 +21,7 @@
 //! `Drop`. Without a router or peer the run goes on and says so once; links come back by
 //! themselves when the router does.
 
+pub mod bench;
 pub mod publish;
 pub mod shore;
 pub mod watch;
