@@ -1,11 +1,9 @@
-//! The console's flags (`run --serve`, `demo --serve`), starting it, logging the controls a run
-//! applies between frames (`pipeline::control` does them), and `diversign serve DIR`.
+//! The console's flags (`run --serve`, `demo --serve`), starting it, and `diversign serve DIR`
+//! (the controls a run applies between frames are `pipeline::control`'s).
 
 use anyhow::{Context, Result};
 use clap::Args;
 use diversign_console::live::{LiveConsole, LiveOptions, RunInfo, Windows};
-use diversign_pipeline::control::{ControlRequest, Controller};
-use diversign_pipeline::record::Recorder;
 use diversign_pipeline::Pipeline;
 use std::path::PathBuf;
 
@@ -86,21 +84,6 @@ pub fn start(
         if a.token.is_some() { " (controls need the token)" } else { " (controls open to this machine)" }
     );
     Ok(Some(c))
-}
-
-/// Applies controls between frames (from the console, or over Zenoh), answers each, and logs
-/// what they did; the console, when there is one, shows it.
-pub fn apply(
-    console: Option<&LiveConsole>,
-    requests: Vec<ControlRequest>,
-    p: &mut Pipeline,
-    rec: &mut Option<Recorder>,
-    controller: &Controller,
-) {
-    let view = console.map(|c| c as &dyn diversign_pipeline::control::ControlView);
-    for line in controller.apply(view, requests, p, rec) {
-        eprintln!("control: {line}");
-    }
 }
 
 /// Arguments of `diversign serve`.

@@ -12,7 +12,8 @@ use diversign_media::SourceSpec;
 use diversign_pipeline::annotate::Annotator;
 use diversign_pipeline::control::Controller;
 use diversign_pipeline::record::Recorder;
-use diversign_pipeline::{Config, FrameEvent, Observer, Pipeline, PipelineError};
+use diversign_pipeline::session::{Drive, Outlet};
+use diversign_pipeline::{Config, EndReason, FrameEvent, Observer, Pipeline, PipelineError};
 use diversign_vehicle::{open_sink, Profile, SinkOptions, VehicleSpec};
 use serde_json::json;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
@@ -359,35 +360,26 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
     let mut progress = Progress { start, control: None, unheard_said: false };
     STOPPED_BY.store(0, Ordering::SeqCst);
     let signals = Signals::install()?;
-    let failed = loop {
-        if let Some(sig) = signals.caught() {
-            eprintln!("run: stopped by a signal after {} frames; finishing the outputs", p.frames());
-            STOPPED_BY.store(sig, Ordering::SeqCst);
-            break None;
-        }
-        if let Some(st) = &out.starter {
-            let mut requests = out.console.as_ref().map(|c| c.take_controls()).unwrap_or_default();
-            requests.extend(out.publisher.as_ref().map(|z| z.take_controls()).unwrap_or_default());
-            crate::console::apply(out.console.as_ref(), requests, &mut p, &mut out.recorder, st);
-        }
-        match p.step(&mut observers(&mut progress, out)) {
-            Ok(true) => {}
-            Ok(false) => break None,
-            Err(e) => break Some(anyhow::Error::from(e)),
-        }
+    let stop = || {
+        let sig = signals.caught()?;
+        STOPPED_BY.store(sig, Ordering::SeqCst);
+        Some(EndReason::Signal(signal_name(sig)))
     };
-    if let Some(e) = failed {
-        // An error mid-run ends it like a stop: the vehicle neutral, end.json with the reason;
-        // then the error (exit 1).
-        let reason = diversign_pipeline::EndReason::Error(format!("{e:#}"));
-        eprintln!("run: {reason}; the vehicle is sent neutral and the outputs finished");
-        if let Err(e2) = p.finish(Some(reason), &mut observers(&mut progress, out)) {
-            eprintln!("run: finishing after the error: {e2}");
-        }
-        return Err(e);
+    let mut outlets: Vec<&mut dyn Outlet> = Vec::new();
+    if let Some(c) = out.console.as_mut() {
+        outlets.push(c);
     }
-    let why = stop_signal().map(signal_name);
-    p.finish(why.clone().map(diversign_pipeline::EndReason::Signal), &mut observers(&mut progress, out))?;
+    if let Some(z) = out.publisher.as_mut() {
+        outlets.push(z);
+    }
+    let mut d = Drive {
+        observers: vec![&mut progress, &mut out.annotator],
+        recorder: &mut out.recorder,
+        outlets,
+        controller: out.starter.as_ref(),
+    };
+    diversign_pipeline::session::drive(&mut p, &mut d, &stop, &mut |l| eprintln!("run: {l}"))?;
+    let why = stop_signal();
     if out.console.is_some() && out.linger > 0.0 && why.is_none() {
         eprintln!("console: the run ended; serving its final state for {} s (Ctrl-C ends)", out.linger);
         let until = Instant::now() + std::time::Duration::from_secs_f64(out.linger);
@@ -419,21 +411,6 @@ pub fn drive_with(mut p: Pipeline, out: &mut Outputs) -> Result<(Commands, Vec<f
         z.close();
     }
     Ok((commands, p.latency.after_first()))
-}
-
-/// The observers of one step: progress, annotator, recorder, console, publisher.
-fn observers<'a>(progress: &'a mut Progress, out: &'a mut Outputs) -> Vec<&'a mut dyn Observer> {
-    let mut v: Vec<&mut dyn Observer> = vec![progress, &mut out.annotator];
-    if let Some(r) = out.recorder.as_mut() {
-        v.push(r);
-    }
-    if let Some(c) = out.console.as_mut() {
-        v.push(c);
-    }
-    if let Some(z) = out.publisher.as_mut() {
-        v.push(z);
-    }
-    v
 }
 
 /// The annotator for `--annotate` (a folder of JPEGs, or a video file) and `--show` (a window).

@@ -179,6 +179,12 @@ impl Publish {
     }
 }
 
+impl diversign_pipeline::session::Outlet for Publish {
+    fn take_controls(&mut self) -> Vec<ControlRequest> {
+        Publish::take_controls(self)
+    }
+}
+
 impl Observer for Publish {
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         #[cfg(feature = "zenoh")]

@@ -476,6 +476,16 @@ impl LiveConsole {
     }
 }
 
+impl diversign_pipeline::session::Outlet for LiveConsole {
+    fn take_controls(&mut self) -> Vec<ControlRequest> {
+        LiveConsole::take_controls(self)
+    }
+
+    fn view(&self) -> Option<&dyn ControlView> {
+        Some(self)
+    }
+}
+
 impl ControlView for LiveConsole {
     /// The run's loop says how recording stands (after a control, or at the start); a new
     /// recording starts with no marks.

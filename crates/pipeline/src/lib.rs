@@ -14,6 +14,7 @@ pub mod annotate;
 pub mod control;
 pub mod latency;
 pub mod record;
+pub mod session;
 pub mod wire;
 
 use diversign_core::image::RgbImage;

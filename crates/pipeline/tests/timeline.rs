@@ -463,3 +463,108 @@ fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
     );
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// An observer that fails on its `n`-th frame (a disk that filled up).
+struct FailAt(usize);
+
+impl Observer for FailAt {
+    fn frame(&mut self, _: &FrameEvent) -> Result<(), PipelineError> {
+        self.0 -= 1;
+        if self.0 == 0 {
+            return Err(PipelineError::Output("disk full".into()));
+        }
+        Ok(())
+    }
+}
+
+/// An outlet that hands the drive one scripted control request before a given frame.
+struct Asks {
+    frames: usize,
+    at: usize,
+    controls: Vec<diversign_pipeline::control::Control>,
+    answer: Option<std::sync::mpsc::Receiver<Result<serde_json::Value, String>>>,
+}
+
+impl Observer for Asks {
+    fn frame(&mut self, _: &FrameEvent) -> Result<(), PipelineError> {
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+impl diversign_pipeline::session::Outlet for Asks {
+    fn take_controls(&mut self) -> Vec<diversign_pipeline::control::ControlRequest> {
+        if self.frames != self.at || self.answer.is_some() {
+            return Vec::new();
+        }
+        let (req, rx) = diversign_pipeline::control::ControlRequest::new(std::mem::take(&mut self.controls));
+        self.answer = Some(rx);
+        vec![req]
+    }
+}
+
+/// The drive loop as `run` uses it: a stop ends the run with its reason and a safety hold; an
+/// outlet's control is applied between frames; an error mid-run finishes the run like a stop
+/// (every other observer hears the end, with why) and is then returned.
+#[test]
+fn a_drive_ends_on_a_stop_applies_controls_and_finishes_an_error_like_a_stop() {
+    use diversign_pipeline::control::{Control, Controller};
+    use diversign_pipeline::session::{drive, Drive};
+    let mut r = start(&script(&[(0.0, 0.5, Shot::Hand("Hold")), (0.5, 3.0, Shot::Hand("Diving"))]));
+    let calls = std::cell::Cell::new(0);
+    let stop = || {
+        calls.set(calls.get() + 1);
+        (calls.get() > 12).then(|| EndReason::Signal("SIGTERM".into()))
+    };
+    let controller =
+        Controller::new(std::env::temp_dir().join("diversign-drive-unused"), serde_json::json!({}));
+    let mut asks = Asks { frames: 0, at: 5, controls: vec![Control::Pause(true)], answer: None };
+    let mut rec = None;
+    let mut log = Vec::new();
+    let end = {
+        let mut d = Drive {
+            observers: vec![&mut r.seen],
+            recorder: &mut rec,
+            outlets: vec![&mut asks],
+            controller: Some(&controller),
+        };
+        drive(&mut r.pipeline, &mut d, &stop, &mut |l| log.push(l)).unwrap()
+    };
+    assert_eq!((end.reason.clone(), end.frames), (EndReason::Signal("SIGTERM".into()), 12));
+    assert_eq!(
+        log,
+        [
+            "control: gesture control paused (vehicle neutral) at 0.40 s",
+            "stopped by a signal (SIGTERM) after 12 frames; finishing the outputs"
+        ]
+    );
+    assert_eq!(
+        asks.answer.unwrap().try_recv().unwrap().unwrap()["done"][0],
+        "gesture control paused: the vehicle is neutral"
+    );
+    assert!(r.pipeline.paused(), "the control was applied");
+    let last = r.seen.commands.last().unwrap();
+    assert_eq!((last.command, last.safety.as_deref()), (Command::Hold, Some("stopped by SIGTERM")));
+
+    let mut r = start(&script(&[(0.0, 1.0, Shot::Hand("Hold"))]));
+    let mut fail = FailAt(4);
+    let mut log = Vec::new();
+    let e = {
+        let mut d = Drive {
+            observers: vec![&mut r.seen, &mut fail],
+            recorder: &mut rec,
+            outlets: vec![],
+            controller: None,
+        };
+        drive(&mut r.pipeline, &mut d, &|| None, &mut |l| log.push(l)).unwrap_err()
+    };
+    assert_eq!(e.to_string(), "disk full");
+    assert_eq!(log, ["error: disk full; the vehicle is sent neutral and the outputs finished"]);
+    assert_eq!(r.seen.ends.len(), 1, "the end is heard once");
+    assert_eq!(r.seen.ends[0].reason, EndReason::Error("disk full".into()));
+    assert_eq!(
+        r.calls().last(),
+        Some(&Call::Stop(0.3, "error: disk full".into())),
+        "the vehicle told to stop, with why"
+    );
+}

@@ -1,0 +1,97 @@
+//! A run driven to its end: before every frame the stop is asked and the controls waiting (from
+//! the console, over Zenoh) are applied; every observer hears every frame; an error mid-run ends
+//! the run like a stop (the vehicle neutral, every observer hears the end and why) and is then
+//! returned. The binary supplies the observers, the outlets and how a stop is noticed (signals).
+
+use crate::control::{ControlRequest, ControlView, Controller};
+use crate::record::Recorder;
+use crate::{EndEvent, EndReason, Observer, Pipeline, PipelineError};
+
+/// An observer that also takes controls from the surface (the console, the Zenoh publisher).
+pub trait Outlet: Observer {
+    /// Controls received since the last call.
+    fn take_controls(&mut self) -> Vec<ControlRequest>;
+    /// Where a control's effect is shown, if it is shown here.
+    fn view(&self) -> Option<&dyn ControlView> {
+        None
+    }
+}
+
+/// What a drive feeds and serves.
+pub struct Drive<'a> {
+    /// Observers of every frame (progress, the annotator).
+    pub observers: Vec<&'a mut dyn Observer>,
+    /// The recording, when there is one (controls can start and stop it).
+    pub recorder: &'a mut Option<Recorder>,
+    /// The console and the publisher.
+    pub outlets: Vec<&'a mut dyn Outlet>,
+    /// Does what controls ask (none: controls are not taken).
+    pub controller: Option<&'a Controller>,
+}
+
+impl Drive<'_> {
+    /// Every observer of one step.
+    fn all(&mut self) -> Vec<&mut dyn Observer> {
+        let mut v: Vec<&mut dyn Observer> = Vec::new();
+        for o in self.observers.iter_mut() {
+            v.push(&mut **o);
+        }
+        if let Some(r) = self.recorder.as_mut() {
+            v.push(r);
+        }
+        for o in self.outlets.iter_mut() {
+            v.push(&mut **o);
+        }
+        v
+    }
+
+    /// Applies the controls waiting; returns what to log.
+    fn controls(&mut self, p: &mut Pipeline) -> Vec<String> {
+        let Some(c) = self.controller else { return Vec::new() };
+        let mut requests = Vec::new();
+        for o in self.outlets.iter_mut() {
+            requests.extend(o.take_controls());
+        }
+        if requests.is_empty() {
+            return Vec::new();
+        }
+        let view = self.outlets.iter().find_map(|o| o.view());
+        c.apply(view, requests, p, self.recorder)
+    }
+}
+
+/// Drives `p` to its end: the source ends, `--max-frames` is reached, or `stop()` names why
+/// (a signal). `log` gets the lines the operator should see. Returns the end; an error mid-run
+/// is returned after the run was finished like a stop.
+pub fn drive(
+    p: &mut Pipeline,
+    d: &mut Drive,
+    stop: &dyn Fn() -> Option<EndReason>,
+    log: &mut dyn FnMut(String),
+) -> Result<EndEvent, PipelineError> {
+    let mut stopped = None;
+    let failed = loop {
+        if let Some(r) = stop() {
+            log(format!("stopped by a signal ({r}) after {} frames; finishing the outputs", p.frames()));
+            stopped = Some(r);
+            break None;
+        }
+        for line in d.controls(p) {
+            log(format!("control: {line}"));
+        }
+        match p.step(&mut d.all()) {
+            Ok(true) => {}
+            Ok(false) => break None,
+            Err(e) => break Some(e),
+        }
+    };
+    if let Some(e) = failed {
+        let reason = EndReason::Error(e.to_string());
+        log(format!("{reason}; the vehicle is sent neutral and the outputs finished"));
+        if let Err(e2) = p.finish(Some(reason), &mut d.all()) {
+            log(format!("finishing after the error: {e2}"));
+        }
+        return Err(e);
+    }
+    p.finish(stopped, &mut d.all())
+}
