@@ -302,10 +302,7 @@ impl LiveConsole {
         let state = LiveState {
             frame: FrameState {
                 running: true,
-                phase: Phase {
-                    state: LogicState { phase: "idle".into(), ..LogicState::default() },
-                    ..Phase::default()
-                },
+                phase: Phase { state: LogicState::default(), ..Phase::default() },
                 recognition: Recognition { label: "NONE".into(), ..Recognition::default() },
                 recording: RecordingView {
                     active: opts.recording.is_some(),

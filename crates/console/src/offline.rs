@@ -341,7 +341,7 @@ impl Browser {
             if let Ok(v) = serde_json::from_str::<StateRecord>(l) {
                 phases.push(PhasePoint {
                     t: v.t,
-                    phase: v.state.phase,
+                    phase: v.state.phase.to_string(),
                     holding: v.state.holding,
                     // As the file shows it (an f32 widened would print 3.200000047).
                     depth: v.pose.and_then(|p| p[2].to_string().parse().ok()),

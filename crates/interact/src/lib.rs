@@ -227,6 +227,39 @@ pub enum Phase {
     },
 }
 
+/// A phase by name, as every message and display names it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PhaseName {
+    /// Waiting for Hold.
+    #[default]
+    Idle,
+    /// Hold seen: a task command may follow until the deadline.
+    Authorised,
+    /// A task gesture is being confirmed.
+    Confirming,
+    /// Following the diver.
+    Tracking,
+}
+
+impl PhaseName {
+    /// `idle`, `authorised`, `confirming`, `tracking`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PhaseName::Idle => "idle",
+            PhaseName::Authorised => "authorised",
+            PhaseName::Confirming => "confirming",
+            PhaseName::Tracking => "tracking",
+        }
+    }
+}
+
+impl std::fmt::Display for PhaseName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// The machine's state, exposed after every event for live display and logs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct State {
@@ -237,13 +270,13 @@ pub struct State {
 }
 
 impl State {
-    /// The phase's name (`idle`, `authorised`, `confirming`, `tracking`).
-    pub fn phase_name(&self) -> &'static str {
+    /// The phase's name.
+    pub fn phase_name(&self) -> PhaseName {
         match self.phase {
-            Phase::Idle => "idle",
-            Phase::Authorised { .. } => "authorised",
-            Phase::Confirming { .. } => "confirming",
-            Phase::Tracking { .. } => "tracking",
+            Phase::Idle => PhaseName::Idle,
+            Phase::Authorised { .. } => PhaseName::Authorised,
+            Phase::Confirming { .. } => PhaseName::Confirming,
+            Phase::Tracking { .. } => PhaseName::Tracking,
         }
     }
 
@@ -272,7 +305,7 @@ impl State {
 #[derive(Clone, Debug, Serialize)]
 pub struct StateView<'a> {
     /// Phase name.
-    pub phase: &'static str,
+    pub phase: PhaseName,
     /// Holding station.
     pub holding: bool,
     /// Authorisation deadline in seconds, when authorised or confirming.

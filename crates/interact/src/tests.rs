@@ -263,7 +263,7 @@ fn state_view_names_the_confirming_gesture() {
     m.step(Timestamp(0), v.label("Hold").unwrap(), &mut out).unwrap();
     m.step(Timestamp(1_000_000), v.label("Surfacing").unwrap(), &mut out).unwrap();
     let view = m.state().view(&v);
-    assert_eq!(view.phase, "confirming");
+    assert_eq!((view.phase, view.phase.as_str()), (PhaseName::Confirming, "confirming"));
     assert_eq!(view.confirming, Some("Surfacing"));
     assert_eq!(view.auth_deadline, Some(5.0));
     assert!(view.holding);

@@ -15,6 +15,7 @@
 
 use crate::{CommandEvent, EndEvent, FrameEvent};
 use diversign_hands::landmark::HandLandmarks;
+pub use diversign_interact::PhaseName;
 use diversign_interact::StateView;
 use diversign_recognize::Hand;
 use diversign_vehicle::{Setpoint, VehicleStatus};
@@ -268,7 +269,7 @@ impl CommandRecord {
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct LogicState {
     /// `idle`, `authorised`, `confirming`, `tracking`.
-    pub phase: String,
+    pub phase: PhaseName,
     /// Holding station.
     pub holding: bool,
     /// Authorisation deadline, seconds on the run's clock, when authorised or confirming.
@@ -288,7 +289,7 @@ pub struct LogicState {
 impl From<&StateView<'_>> for LogicState {
     fn from(s: &StateView<'_>) -> LogicState {
         LogicState {
-            phase: s.phase.to_string(),
+            phase: s.phase,
             holding: s.holding,
             auth_deadline: s.auth_deadline,
             confirming: s.confirming.map(str::to_string),
@@ -504,7 +505,7 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(old.sent, "a line from before `sent` existed was sent");
         let st = LogicState {
-            phase: "confirming".into(),
+            phase: PhaseName::Confirming,
             holding: true,
             auth_deadline: Some(6.0),
             confirming: Some("Surfacing".into()),

@@ -555,7 +555,7 @@ mod tests {
         assert_eq!(
             states[0].state,
             LogicState {
-                phase: "authorised".into(),
+                phase: diversign_pipeline::wire::PhaseName::Authorised,
                 holding: true,
                 auth_deadline: Some(5.1),
                 ..LogicState::default()
