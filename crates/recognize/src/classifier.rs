@@ -22,13 +22,13 @@
 //!   dropped before calibration (Wilson editing), so mislabelled or transitional frames neither
 //!   vote nor widen a gate.
 
+use crate::calibration::CalibrateBy;
 use crate::features::{
     centred, hand_feature, is_pair_shape_dim, is_shape_dim, pair_feature, palm_size, wrist_px, HAND_DIM,
     PAIR_DIM,
 };
 use crate::knn::{Neighbours, Table, K_MAX};
 use crate::landmarks::{Hand, Observation};
-use crate::refset::CalibrateBy;
 use diversign_core::stats::quantile_f32 as quantile;
 
 /// Candidate values of k for the cross-validated choice.

@@ -4,6 +4,7 @@
 
 pub mod audit;
 pub mod augment;
+pub mod calibration;
 pub mod classifier;
 pub mod enroll;
 pub mod features;
