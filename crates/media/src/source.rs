@@ -1,4 +1,4 @@
-//! Frame sources. The source string is URI-like: `frames/` (a folder, sorted, at `fps`),
+//! Still-image sources and the factory of every source. The source string is URI-like: `frames/` (a folder, sorted, at `fps`),
 //! `playlist:FILE` (lines `IMAGE SECONDS`, each still shown for that long at `fps`), or image files.
 //! Timestamps come from the source (frame index / fps, or the stream's PTS), never from processing
 //! time. Video, cameras and streams go through GStreamer (`video` feature, [`crate::video`]).
@@ -8,58 +8,7 @@ use diversign_core::image::RgbImage;
 use diversign_core::Timestamp;
 use std::path::{Path, PathBuf};
 
-/// Errors of the media stage.
-#[derive(Debug, thiserror::Error)]
-pub enum MediaError {
-    /// A source that does not exist or cannot be listed.
-    #[error("{source_name}: {msg}")]
-    Source {
-        /// The source as given.
-        source_name: String,
-        /// What is wrong.
-        msg: String,
-    },
-    /// An image file cannot be read or decoded (the message names it).
-    #[error("{0}")]
-    Image(String),
-    /// A playlist line is wrong.
-    #[error("{file}:{line}: {msg}")]
-    Line {
-        /// The playlist.
-        file: String,
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        msg: String,
-    },
-}
-
-/// One frame.
-pub struct Frame {
-    /// Its time on the source's clock.
-    pub t: Timestamp,
-    /// The decoded image (`None` when the frame could not be decoded: a frame without hands).
-    pub image: Option<RgbImage>,
-    /// Where it came from.
-    pub name: String,
-    /// Why it could not be decoded, or, with an image, what is wrong with it (a damaged JPEG
-    /// decoded as far as it goes).
-    pub error: Option<String>,
-    /// A live source delivered nothing within its timeout (this frame stands for the silence).
-    pub stalled: bool,
-}
-
-/// A source of frames.
-pub trait FrameSource {
-    /// The next frame, or `None` at the end.
-    fn next_frame(&mut self) -> Option<Frame>;
-    /// Frames in total, when known.
-    fn len_hint(&self) -> Option<usize>;
-    /// Frames a live source dropped because processing fell behind (or the network lost them).
-    fn dropped(&self) -> u64 {
-        0
-    }
-}
+pub use crate::frame::{Frame, FrameSource, MediaError};
 
 /// A decoded still (with a note when it is damaged), or why it could not be decoded.
 type Decoded = Result<(RgbImage, Option<String>), String>;

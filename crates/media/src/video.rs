@@ -5,7 +5,7 @@
 //! consumer drops frames and counts them), report a stall when no frame arrives within the timeout,
 //! and restart the pipeline after an error so a stream that comes back is picked up again.
 
-use crate::source::{Frame, FrameSource, MediaError};
+use crate::frame::{Frame, FrameSource, MediaError};
 use crate::SourceSpec;
 use diversign_core::image::RgbImage;
 use diversign_core::Timestamp;

@@ -5,7 +5,7 @@
 //! width and height, as encoders want). A window that cannot keep up drops frames instead of
 //! holding up the pipeline; a file applies back-pressure so that no frame is lost.
 
-use crate::source::MediaError;
+use crate::frame::MediaError;
 use crate::video::bus_error;
 use crate::VIDEO_EXTENSIONS;
 use diversign_core::image::RgbImage;
