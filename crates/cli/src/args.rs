@@ -67,6 +67,20 @@ pub fn positive_seconds(max: f64) -> impl Fn(&str) -> Result<f64, String> + Clon
     range("seconds", Bound::Open(0.0), Bound::Closed(max))
 }
 
+/// A gesture named by a flag, or none (`none`: the feature is off).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GestureOrNone(pub Option<String>);
+
+/// Parses a gesture's name or `none`; the name is checked against the vocabulary once it is
+/// loaded.
+pub fn gesture_or_none(s: &str) -> Result<GestureOrNone, String> {
+    match s.trim() {
+        "" => Err("expected a gesture of the vocabulary, or `none`".into()),
+        "none" => Ok(GestureOrNone(None)),
+        g => Ok(GestureOrNone(Some(g.to_string()))),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,5 +98,8 @@ mod tests {
         assert_eq!(q("1e300"), Err("expected seconds in (0, 3600]".into()));
         assert_eq!(q("inf"), Err("expected seconds in (0, 3600]".into()));
         assert_eq!(range_f32("a radius", Bound::Closed(0.0), Bound::Closed(10.0))("0.5"), Ok(0.5));
+        assert_eq!(gesture_or_none("none"), Ok(GestureOrNone(None)));
+        assert_eq!(gesture_or_none("Surfacing"), Ok(GestureOrNone(Some("Surfacing".into()))));
+        assert!(gesture_or_none(" ").is_err());
     }
 }

@@ -65,8 +65,8 @@ pub struct RunArgs {
     pub record: Option<PathBuf>,
     /// Ask for palm detection at once when this gesture is recognised on one hand (the first half
     /// of a two-hand gesture); `none` to switch it off.
-    #[arg(long, default_value = diversign_pipeline::DEFAULT_DETECT_ON)]
-    pub detect_on: String,
+    #[arg(long, default_value = diversign_pipeline::DEFAULT_DETECT_ON, value_name = "GESTURE", value_parser = crate::args::gesture_or_none)]
+    pub detect_on: crate::args::GestureOrNone,
     /// Write every frame, annotated (landmarks, hand box, label and distance, logic state with the
     /// authorisation countdown, last command): into a video file when the path ends in .mp4, .mkv,
     /// .webm or .avi (feature `video`), otherwise as DIR/<milliseconds>.jpg.
@@ -283,10 +283,10 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         None => Vocabulary::default_set(),
     };
     let refset = load_refset(a.refset.as_deref(), &vocab)?;
-    if vocab.id(&a.detect_on).is_none() && a.detect_on != "none" {
+    if let Some(g) = a.detect_on.0.as_deref().filter(|g| vocab.id(g).is_none()) {
         anyhow::bail!(
             "--detect-on {}: not a gesture of the vocabulary (or `none`)",
-            crate::files::shorten(&a.detect_on)
+            crate::files::shorten(g)
         );
     }
     if let Some(t) = &a.console.token {
@@ -307,13 +307,13 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         max_frames: a.max_frames,
         pace: a.pace,
         condition: a.condition,
-        detect_on: (a.detect_on != "none").then(|| a.detect_on.clone()),
+        detect_on: a.detect_on.0.clone(),
         enhance: a.enhance.enhance.mode(),
     };
     let annotator = annotator(a)?;
     let record_config = json!({"source": a.source, "fps": a.fps, "condition": a.condition.as_str(), "vehicle": a.vehicle.to_string(),
             "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
-            "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on, "diver": a.diver.as_str(),
+            "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on.0.as_deref().unwrap_or("none"), "diver": a.diver.as_str(),
             "annotate": a.annotate, "name": a.console.name, "enhance": a.enhance.enhance.mode().as_str()});
     let recorder = match &a.record {
         Some(d) => Some(Recorder::create(d, &record_config)?),

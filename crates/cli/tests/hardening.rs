@@ -22,6 +22,16 @@ fn out_of_range_values_are_refused_where_they_are_parsed() {
         "invalid value '1e300' for '--stall-timeout <SECONDS>': expected seconds in (0, 3600]",
     );
     fail(&["run", "--source", &pl, "--fps", "1e-300"], "fps 1e-300: expected frames per second");
+    fail(
+        &["run", "--source", &pl, "--detect-on", "Swim"],
+        "--detect-on \"Swim\": not a gesture of the vocabulary (or `none`)",
+    );
+    fail(
+        &["run", "--source", &pl, "--detect-on", ""],
+        "invalid value '' for '--detect-on <GESTURE>': expected a gesture of the vocabulary, or `none`",
+    );
+    let o = run(&["run", "--source", &pl, "--max-frames", "2", "--detect-on", "none"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     fail(&["run", "--source", &pl, "--fps", "1e300"], "expected frames per second in [0.01, 1000]");
     // Counts and sizes with bounds (a huge --max-hands once asked for 103 GB).
     fail(&["run", "--source", &pl, "--max-hands", "4294967297"], "4294967297 is not in 1..=16");
