@@ -49,6 +49,59 @@ pub fn read_utf8(path: &Path) -> Result<String, TextError> {
     utf8(std::fs::read(path)?)
 }
 
+/// Why a user's file could not be taken: it could not be read, it is wrong as a whole, or a line
+/// of it is wrong. Every parser of a user's file says so in these words (the vocabulary here,
+/// the recognizer's and the evaluation's errors wrap it).
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// The file could not be read or written.
+    #[error("{file}: {err}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error (not a `source`: its text is already in the message).
+        err: std::io::Error,
+    },
+    /// The file as a whole is wrong (no line to name).
+    #[error("{file}: {msg}")]
+    Whole {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A line of the file is wrong.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The file.
+        file: String,
+        /// 1-based line number (0 for the file as a whole).
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+impl FileError {
+    /// A line of `file` is wrong.
+    pub fn line(file: &str, line: usize, msg: impl Into<String>) -> FileError {
+        FileError::Line { file: file.to_string(), line, msg: msg.into() }
+    }
+
+    /// `file` could not be read or written.
+    pub fn io(file: &str, err: std::io::Error) -> FileError {
+        FileError::Io { file: file.to_string(), err }
+    }
+
+    /// Reading `file` as text failed: an I/O error, or bytes that are not UTF-8 on a line.
+    pub fn text(file: &str, e: TextError) -> FileError {
+        match e {
+            TextError::Io(err) => FileError::io(file, err),
+            e => FileError::line(file, e.line().unwrap_or(0), e.to_string()),
+        }
+    }
+}
+
 /// Longest value echoed back in a message, characters.
 pub const SHOWN: usize = 80;
 

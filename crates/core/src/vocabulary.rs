@@ -86,35 +86,7 @@ pub fn pair_text(parts: &[String]) -> String {
 pub const DEFAULT_ROTATION_DEG: [f32; 3] = [15.0, 15.0, 15.0];
 
 /// Error reading a vocabulary file.
-#[derive(Debug, thiserror::Error)]
-pub enum VocabularyError {
-    /// The file could not be read.
-    #[error("{file}: {err}")]
-    Io {
-        /// The file.
-        file: String,
-        /// The I/O error (not a `source`: its text is already in the message).
-        err: std::io::Error,
-    },
-    /// The file as a whole is wrong (no line to name).
-    #[error("{file}: {msg}")]
-    Whole {
-        /// The file.
-        file: String,
-        /// What is wrong.
-        msg: String,
-    },
-    /// A line of the file is wrong.
-    #[error("{file}:{line}: {msg}")]
-    Line {
-        /// The file.
-        file: String,
-        /// 1-based line number (0 for the file as a whole).
-        line: usize,
-        /// What is wrong.
-        msg: String,
-    },
-}
+pub type VocabularyError = crate::text::FileError;
 
 /// The set of gestures the system knows.
 #[derive(Clone, Debug, PartialEq)]

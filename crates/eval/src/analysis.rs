@@ -92,11 +92,11 @@ pub fn analyze(
 fn predictions(refset: &RefSet, instances: &[Sample], opts: &Options) -> Result<Vec<String>, EvalError> {
     match &opts.predicted {
         Some(p) if p.len() == instances.len() => Ok(p.clone()),
-        Some(p) => Err(EvalError::Line {
-            file: "instances".into(),
-            line: 0,
-            msg: format!("{} predicted labels for {} instances", p.len(), instances.len()),
-        }),
+        Some(p) => Err(EvalError::line(
+            "instances",
+            0,
+            format!("{} predicted labels for {} instances", p.len(), instances.len()),
+        )),
         None => Ok(predict_names(refset.classifier(), instances)),
     }
 }

@@ -28,40 +28,22 @@ pub use trials::{assign_trials, parse_trials, read_trials, Trial};
 /// the line.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
-    /// A file could not be read or written.
-    #[error("{file}: {err}")]
-    Io {
-        /// The file.
-        file: String,
-        /// The I/O error (not a `source`: its text is already in the message).
-        err: std::io::Error,
-    },
-    /// A line of an input file is wrong.
-    #[error("{file}:{line}: {msg}")]
-    Line {
-        /// The file.
-        file: String,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong.
-        msg: String,
-    },
+    /// A file could not be read, or a line of it is wrong.
+    #[error(transparent)]
+    File(#[from] diversign_core::text::FileError),
 }
 
 impl EvalError {
     pub(crate) fn line(file: &str, line: usize, msg: impl Into<String>) -> Self {
-        EvalError::Line { file: file.to_string(), line, msg: msg.into() }
+        EvalError::File(diversign_core::text::FileError::line(file, line, msg))
     }
 
     pub(crate) fn io(file: &std::path::Path, source: std::io::Error) -> Self {
-        EvalError::Io { file: file.display().to_string(), err: source }
+        EvalError::File(diversign_core::text::FileError::io(&file.display().to_string(), source))
     }
 
     /// Reading `file` as text failed: an I/O error, or bytes that are not UTF-8 on a line.
     pub(crate) fn text(file: &std::path::Path, e: diversign_core::text::TextError) -> Self {
-        match e {
-            diversign_core::text::TextError::Io(err) => EvalError::io(file, err),
-            e => EvalError::line(&file.display().to_string(), e.line().unwrap_or(0), e.to_string()),
-        }
+        EvalError::File(diversign_core::text::FileError::text(&file.display().to_string(), e))
     }
 }

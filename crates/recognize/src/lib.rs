@@ -20,24 +20,9 @@ pub use refset::{CalibrateBy, Calibration, ClassSpec, RefSet};
 /// Errors of the recognizer; every variant names the file and, where it can, the line.
 #[derive(Debug, thiserror::Error)]
 pub enum RecognizeError {
-    /// A file could not be read or written.
-    #[error("{file}: {err}")]
-    Io {
-        /// The file.
-        file: String,
-        /// The I/O error (not a `source`: its text is already in the message).
-        err: std::io::Error,
-    },
-    /// A line of an input file is wrong.
-    #[error("{file}:{line}: {msg}")]
-    Line {
-        /// The file.
-        file: String,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong.
-        msg: String,
-    },
+    /// A file could not be read, or a line of it is wrong.
+    #[error(transparent)]
+    File(#[from] diversign_core::text::FileError),
     /// The input is inconsistent (the message says where).
     #[error("{0}")]
     Invalid(String),
@@ -45,14 +30,11 @@ pub enum RecognizeError {
 
 impl RecognizeError {
     pub(crate) fn line(file: &str, line: usize, msg: impl Into<String>) -> Self {
-        RecognizeError::Line { file: file.to_string(), line, msg: msg.into() }
+        RecognizeError::File(diversign_core::text::FileError::line(file, line, msg))
     }
 
     /// Reading `file` as text failed: an I/O error, or bytes that are not UTF-8 on a line.
     pub(crate) fn text(file: &str, e: diversign_core::text::TextError) -> Self {
-        match e {
-            diversign_core::text::TextError::Io(err) => RecognizeError::Io { file: file.to_string(), err },
-            e => RecognizeError::line(file, e.line().unwrap_or(0), e.to_string()),
-        }
+        RecognizeError::File(diversign_core::text::FileError::text(file, e))
     }
 }

@@ -582,7 +582,7 @@ impl RefSet {
     pub fn save(&self, path: &Path) -> Result<(), RecognizeError> {
         self.check_names()?;
         std::fs::write(path, self.to_text())
-            .map_err(|source| RecognizeError::Io { file: path.display().to_string(), err: source })
+            .map_err(|source| diversign_core::text::FileError::io(&path.display().to_string(), source).into())
     }
 
     /// Reads a reference-set file.
