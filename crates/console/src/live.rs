@@ -410,7 +410,7 @@ impl LiveConsole {
         let q = |p| diversign_core::stats::quantile(&lat, p).unwrap_or(0.0);
         let r4 = |v: f64| (v * 1e4).round() / 1e4;
         FrameState {
-            recognition: Recognition::new(f).without_landmarks(),
+            recognition: Recognition::boxes(f),
             phase: Phase::new(f),
             frames: f.index + 1,
             frames_total: f.frames_total,

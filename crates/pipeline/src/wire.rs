@@ -10,8 +10,8 @@
 //! - distances, gates and ratios have four decimals, boxes a tenth of a pixel, stage times a
 //!   microsecond.
 //!
-//! The recording keeps each hand's landmarks; the console and Zenoh carry only the boxes
-//! ([`Recognition::without_landmarks`]).
+//! The recording keeps each hand's landmarks ([`Recognition::new`]); the console and Zenoh carry
+//! only the boxes ([`Recognition::boxes`]).
 
 use crate::{CommandEvent, EndEvent, FrameEvent};
 use diversign_hands::landmark::HandLandmarks;
@@ -32,10 +32,15 @@ pub fn round3(ms: f64) -> f64 {
     (ms * 1e3).round() / 1e3
 }
 
+/// A box in pixels as recorded and published: to a tenth of a pixel.
+pub fn round_box(b: [f32; 4]) -> [f64; 4] {
+    b.map(|v| (v as f64 * 10.0).round() / 10.0)
+}
+
 /// The box of a hand in pixels `[x0, y0, x1, y1]`, to a tenth of a pixel (landmarks are
 /// normalised to the frame).
 pub fn hand_box(p: &[[f32; 3]; 21], size: (u32, u32)) -> [f64; 4] {
-    Hand { points: *p }.bbox_px(size.0, size.1).map(|v| (v as f64 * 10.0).round() / 10.0)
+    round_box(Hand { points: *p }.bbox_px(size.0, size.1))
 }
 
 /// A `null` read as the type's default.
@@ -190,8 +195,17 @@ pub struct Recognition {
 }
 
 impl Recognition {
-    /// One processed frame, its hands with their landmarks.
+    /// One processed frame, its hands with their landmarks (the recording's line).
     pub fn new(f: &FrameEvent) -> Recognition {
+        Recognition::with_hands(f, |h| HandSample::new(h, f.size))
+    }
+
+    /// One processed frame, its hands as their boxes only (what the console and Zenoh carry).
+    pub fn boxes(f: &FrameEvent) -> Recognition {
+        Recognition::with_hands(f, |h| HandSample::boxed(hand_box(&h.landmarks, f.size)))
+    }
+
+    fn with_hands(f: &FrameEvent, hand: impl Fn(&HandLandmarks) -> HandSample) -> Recognition {
         let d = f.prediction.decision;
         Recognition {
             t: f.t.secs(),
@@ -205,8 +219,8 @@ impl Recognition {
             margin: d.map(|d| d.margin),
             width: f.size.0,
             height: f.size.1,
-            hands: f.hands.iter().map(|h| HandSample::new(h, f.size)).collect(),
-            bbox: f.prediction.bbox.map(|b| b.map(|v| (v as f64 * 10.0).round() / 10.0)),
+            hands: f.hands.iter().map(hand).collect(),
+            bbox: f.prediction.bbox.map(round_box),
             timings_ms: TimingsSample {
                 hands: round3(f.timings.hands),
                 recognize: round3(f.timings.recognize),
@@ -214,14 +228,6 @@ impl Recognition {
             damaged: f.image.and(f.problem).map(str::to_string),
             enhanced: f.enhanced.is_some(),
         }
-    }
-
-    /// The same frame with only the boxes of its hands (what the console and Zenoh carry).
-    pub fn without_landmarks(mut self) -> Recognition {
-        for h in &mut self.hands {
-            *h = HandSample::boxed(h.bbox);
-        }
-        self
     }
 }
 
@@ -481,7 +487,8 @@ mod tests {
             enhanced: true,
         };
         round_trip(&r);
-        let light = round_trip(&r.clone().without_landmarks());
+        let light =
+            round_trip(&Recognition { hands: vec![HandSample::boxed([1.5, 2.0, 30.1, 40.0])], ..r.clone() });
         assert!(light.contains(r#""hands":[{"box":[1.5,2.0,30.1,40.0]}]"#), "{light}");
         // Absent optional fields read back as absent.
         let r: Recognition =

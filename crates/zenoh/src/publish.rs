@@ -238,7 +238,7 @@ impl Drop for Publisher {
 impl Observer for Publisher {
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         let s = Instant::now();
-        self.send(Topic::Recognition, &Recognition::new(f).without_landmarks());
+        self.send(Topic::Recognition, &Recognition::boxes(f));
         for c in f.commands {
             self.send(Topic::Command, &CommandRecord::new(c));
         }
