@@ -121,18 +121,13 @@ impl Vocabulary {
     /// Reads a vocabulary file.
     pub fn load(path: &Path) -> Result<Self, VocabularyError> {
         let file = path.display().to_string();
-        let text = crate::text::read_utf8(path).map_err(|e| match e {
-            crate::text::TextError::Io(err) => VocabularyError::Io { file: file.clone(), err },
-            e => {
-                VocabularyError::Line { file: file.clone(), line: e.line().unwrap_or(0), msg: e.to_string() }
-            }
-        })?;
+        let text = crate::text::read_utf8(path).map_err(|e| VocabularyError::text(&file, e))?;
         Self::parse(&text, &file)
     }
 
     /// Parses vocabulary text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, VocabularyError> {
-        let err = |line: usize, msg: String| VocabularyError::Line { file: file.to_string(), line, msg };
+        let err = |line: usize, msg: String| VocabularyError::line(file, line, msg);
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut columns: Option<usize> = None;
         let mut gestures: Vec<GestureDef> = Vec::new();
