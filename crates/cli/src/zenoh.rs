@@ -142,14 +142,6 @@ pub fn start(a: &PublishArgs, name: &str, info: Value) -> Result<Option<Publish>
 }
 
 impl Publish {
-    /// Controls received over Zenoh since the last call.
-    pub fn take_controls(&self) -> Vec<ControlRequest> {
-        #[cfg(feature = "zenoh")]
-        return self.0.take_controls();
-        #[cfg(not(feature = "zenoh"))]
-        match *self {}
-    }
-
     /// Nanoseconds the observer spent on each frame.
     pub fn frame_ns(&self) -> Vec<u64> {
         #[cfg(feature = "zenoh")]
@@ -181,7 +173,10 @@ impl Publish {
 
 impl diversign_pipeline::session::Outlet for Publish {
     fn take_controls(&mut self) -> Vec<ControlRequest> {
-        Publish::take_controls(self)
+        #[cfg(feature = "zenoh")]
+        return self.0.take_controls();
+        #[cfg(not(feature = "zenoh"))]
+        match *self {}
     }
 }
 

@@ -22,7 +22,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::io::Write;
 use std::net::{SocketAddr, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -351,17 +351,6 @@ impl LiveConsole {
         self.server.as_ref().map(Server::addr)
     }
 
-    /// The controls received since the last call (the run's loop applies and answers them).
-    pub fn take_controls(&self) -> Vec<ControlRequest> {
-        let mut v = Vec::new();
-        loop {
-            match self.controls.try_recv() {
-                Ok(c) => v.push(c),
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return v,
-            }
-        }
-    }
-
     /// Events lost by slow clients, and frames encoded, so far.
     pub fn counters(&self) -> (u64, u64) {
         (
@@ -474,8 +463,9 @@ impl LiveConsole {
 }
 
 impl diversign_pipeline::session::Outlet for LiveConsole {
+    /// The controls posted since the last call (the run's loop applies and answers them).
     fn take_controls(&mut self) -> Vec<ControlRequest> {
-        LiveConsole::take_controls(self)
+        self.controls.try_iter().collect()
     }
 
     fn view(&self) -> Option<&dyn ControlView> {

@@ -182,11 +182,6 @@ impl Publisher {
         }
     }
 
-    /// Controls received over Zenoh (with `--zenoh-control`) since the last call.
-    pub fn take_controls(&self) -> Vec<ControlRequest> {
-        self.controls.try_iter().collect()
-    }
-
     /// The counters.
     pub fn stats(&self) -> &Stats {
         &self.stats
@@ -232,6 +227,13 @@ impl Publisher {
 impl Drop for Publisher {
     fn drop(&mut self) {
         self.close();
+    }
+}
+
+impl diversign_pipeline::session::Outlet for Publisher {
+    /// Controls received over Zenoh (with `--zenoh-control`) since the last call.
+    fn take_controls(&mut self) -> Vec<ControlRequest> {
+        self.controls.try_iter().collect()
     }
 }
 
