@@ -10,7 +10,6 @@ use crate::{key, linked, open, Join, Mode, ZenohError};
 use diversign_pipeline::control::{parse_controls, ControlRequest};
 use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateChange, VehicleSample};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
-use diversign_vehicle::{Setpoint, VehicleStatus};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -115,17 +114,11 @@ pub struct Publisher {
     thread: Option<std::thread::JoinHandle<()>>,
     controls: Receiver<ControlRequest>,
     stats: Arc<Stats>,
+    /// The last `state` sample, and when it went.
     last_state: Option<(Instant, Phase)>,
-    last_vehicle: Option<LastVehicle>,
+    /// The last `vehicle` sample, and when it went.
+    last_vehicle: Option<(Instant, VehicleSample)>,
     frame_ns: Vec<u64>,
-}
-
-/// What the last `vehicle` sample said, and when it went.
-struct LastVehicle {
-    at: Instant,
-    setpoint: Setpoint,
-    pose: Option<[f32; 4]>,
-    status: VehicleStatus,
 }
 
 impl Publisher {
@@ -214,8 +207,8 @@ impl Publisher {
 
     fn vehicle_due(&self, f: &FrameEvent) -> bool {
         match &self.last_vehicle {
-            Some(l) => {
-                let ms = l.at.elapsed().as_millis() as u64;
+            Some((at, l)) => {
+                let ms = at.elapsed().as_millis() as u64;
                 let changed = l.setpoint != f.setpoint || l.pose != f.pose || l.status != f.vehicle;
                 (ms >= VEHICLE_MIN_MS && changed) || ms >= VEHICLE_MAX_MS
             }
@@ -261,12 +254,7 @@ impl Observer for Publisher {
                 status: f.vehicle.clone(),
             };
             self.send(Topic::Vehicle, &v);
-            self.last_vehicle = Some(LastVehicle {
-                at: Instant::now(),
-                setpoint: f.setpoint,
-                pose: f.pose,
-                status: f.vehicle.clone(),
-            });
+            self.last_vehicle = Some((Instant::now(), v));
         }
         if self.frame_ns.len() < 1_000_000 {
             self.frame_ns.push(s.elapsed().as_nanos() as u64);
