@@ -5,6 +5,7 @@ mod args;
 mod bench;
 mod console;
 mod demo;
+mod distance;
 mod enroll;
 mod hands;
 mod refset;
@@ -14,6 +15,7 @@ mod sessions;
 mod sim;
 mod sweep;
 mod underwater;
+mod vehicle;
 mod zenoh;
 
 use anyhow::Result;
@@ -69,6 +71,12 @@ enum Cmd {
     /// SIMULATED underwater views of land photos, and perception on them.
     #[command(subcommand)]
     Underwater(underwater::UnderwaterCmd),
+    /// Hands at working distance: photos shrunk so that a hand is a few tens of pixels wide, on
+    /// land and in SIMULATED waters, MediaPipe's graph beside diversign's.
+    Distance(distance::DistanceArgs),
+    /// The vehicle link on its own: a neutral for a supervisor after a crash.
+    #[command(subcommand)]
+    Vehicle(vehicle::VehicleCmd),
 }
 
 #[derive(Subcommand)]
@@ -128,6 +136,8 @@ fn main() {
         Cmd::Serve(a) => console::serve_dir(a),
         Cmd::Watch(a) => zenoh::watch(a),
         Cmd::Underwater(c) => underwater::run(c),
+        Cmd::Distance(a) => distance::run(a),
+        Cmd::Vehicle(c) => vehicle::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {}", bounded(&format!("{e:#}")));

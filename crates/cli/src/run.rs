@@ -141,6 +141,7 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
     if let Some(t) = &a.console.token {
         diversign_console::live::check_token(t)?;
     }
+    crate::zenoh::check(&a.zenoh, a.console.token.as_deref())?;
     let spec = SourceSpec::parse(&a.source)?;
     let mut tracker = crate::hands::open(&a.perception, false, a.pace || spec.is_live())?;
     tracker.set_selection(a.diver);
@@ -176,7 +177,7 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
     if let serde_json::Value::Object(m) = &mut info {
         m.insert("version".into(), json!(env!("CARGO_PKG_VERSION")));
     }
-    let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, info)?;
+    let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, info, a.console.token.as_deref())?;
     let controlled = console.is_some() || (publisher.is_some() && a.zenoh.zenoh_control);
     let controller = controlled.then(|| Controller::new(a.console.record_root.clone(), record_config));
     let linger = if console.is_some() { a.console.linger } else { 0.0 };

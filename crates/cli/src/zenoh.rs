@@ -70,7 +70,8 @@ pub struct PublishArgs {
     #[arg(long, value_enum)]
     pub publish: Option<PublishTo>,
     /// Apply controls (pause, record, mark) received on diversign/NAME/control; without it they
-    /// are refused.
+    /// are refused. Needs --token: each control must carry it (`"token": "TOKEN"` in its body),
+    /// since any Zenoh peer that joins could send one.
     #[arg(long)]
     pub zenoh_control: bool,
     #[command(flatten)]
@@ -82,9 +83,28 @@ pub struct PublishArgs {
 const NO_ZENOH: &str =
     "this diversign was built without Zenoh: build it with `--features zenoh` (the README's test command does)";
 
+/// Checks the publishing flags against the run's `--token` (before anything is built).
+pub fn check(a: &PublishArgs, token: Option<&str>) -> Result<()> {
+    if a.publish.is_some() && a.zenoh_control && token.is_none() {
+        anyhow::bail!(
+            "--zenoh-control needs --token TOKEN: any Zenoh peer that joins could otherwise pause the \
+             run or give the diver control; each control then carries it (\"token\": \"TOKEN\", or \
+             watch NAME --token TOKEN --control JSON)"
+        );
+    }
+    Ok(())
+}
+
 /// Starts publishing when `--publish zenoh` was given; `info` is what the vehicle's `info`
-/// queryable answers (the run's configuration).
-pub fn start(a: &PublishArgs, name: &str, info: Value) -> Result<Option<Box<dyn Outlet>>> {
+/// queryable answers (the run's configuration); with `--zenoh-control`, controls must carry
+/// `token` (checked by [`check`]).
+pub fn start(
+    a: &PublishArgs,
+    name: &str,
+    info: Value,
+    token: Option<&str>,
+) -> Result<Option<Box<dyn Outlet>>> {
+    check(a, token)?;
     if a.publish.is_none() {
         if a.zenoh_control || a.join.given() {
             anyhow::bail!(
@@ -95,7 +115,7 @@ pub fn start(a: &PublishArgs, name: &str, info: Value) -> Result<Option<Box<dyn 
     }
     #[cfg(not(feature = "zenoh"))]
     {
-        let _ = (name, info);
+        let _ = (name, info, token);
         anyhow::bail!("--publish zenoh: {NO_ZENOH}")
     }
     #[cfg(feature = "zenoh")]
@@ -103,11 +123,12 @@ pub fn start(a: &PublishArgs, name: &str, info: Value) -> Result<Option<Box<dyn 
         use diversign_zenoh::publish::{PublishOptions, Publisher};
         let join = a.join.join();
         let described = join.describe();
-        let opts = PublishOptions { name: name.to_string(), join, accept_control: a.zenoh_control, info };
+        let control_token = token.filter(|_| a.zenoh_control).map(str::to_string);
+        let opts = PublishOptions { name: name.to_string(), join, control_token, info };
         let p = Publisher::start(opts)?;
         eprintln!(
             "zenoh: publishing as diversign/{name}/ ({described}; controls {})",
-            if a.zenoh_control { "accepted" } else { "refused" }
+            if a.zenoh_control { "accepted with the token" } else { "refused" }
         );
         Ok(Some(Box::new(p)))
     }
@@ -140,6 +161,9 @@ pub struct WatchArgs {
     /// started with --zenoh-control.
     #[arg(long, value_name = "JSON")]
     pub control: Option<String>,
+    /// The run's --token, added to --control's body (`"token"`).
+    #[arg(long, value_name = "TOKEN", requires = "control")]
+    pub token: Option<String>,
 }
 
 /// Runs `diversign watch` until interrupted (or --duration, or --exit-when-gone).
@@ -150,6 +174,10 @@ pub fn watch(a: WatchArgs) -> Result<()> {
         }
         diversign_pipeline::control::parse_controls(c.as_bytes())
             .map_err(|e| anyhow::anyhow!("--control {}: {e}", diversign_core::text::quoted(c)))?;
+    }
+    let mut control: Option<Value> = a.control.as_deref().map(serde_json::from_str).transpose()?;
+    if let (Some(Value::Object(m)), Some(t)) = (control.as_mut(), &a.token) {
+        m.insert("token".into(), Value::String(t.clone()));
     }
     #[cfg(not(feature = "zenoh"))]
     anyhow::bail!("watch: {NO_ZENOH}");
@@ -162,7 +190,7 @@ pub fn watch(a: WatchArgs) -> Result<()> {
             status_every: a.status_every,
             exit_when_gone: a.exit_when_gone,
             duration: a.duration,
-            control: a.control.as_deref().map(serde_json::from_str).transpose()?,
+            control,
         };
         let signals =
             diversign_pipeline::stop::Signals::install_for(&diversign_pipeline::stop::INTERRUPTING)?;

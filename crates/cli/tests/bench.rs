@@ -17,8 +17,7 @@ fn bench_data(dir: &std::path::Path) {
     }
     std::fs::copy(fx.join("sparrow/thumbs_up/0.jpg"), dir.join("photos/a.jpg")).unwrap();
     std::fs::copy(fx.join("sparrow/open_palm/0.jpg"), dir.join("photos/b.jpg")).unwrap();
-    std::fs::copy(fx.join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg"), dir.join("empty.jpg"))
-        .unwrap();
+    std::fs::copy(root().join("data/demo/hand-free.jpg"), dir.join("empty.jpg")).unwrap();
 }
 
 #[test]

@@ -139,3 +139,55 @@ fn the_entrypoint_starts_a_run_and_the_console_answers_blueos() {
     );
     assert!(data.join("recordings/rec-002/end.json").exists());
 }
+
+/// The topside unit's `ExecStopPost` (deploy/topside/diversign.service), run as systemd runs it
+/// (`$EXIT_CODE`, `$EXIT_STATUS`): after a SIGKILL or a crash it sends one neutral MANUAL_CONTROL
+/// as 255/193 (read off the wire as MAVLink 2 bytes); after a clean end, nothing.
+#[test]
+fn the_topside_unit_sends_a_neutral_only_after_an_abnormal_end() {
+    let unit = std::fs::read_to_string(root().join("deploy/topside/diversign.service")).unwrap();
+    let line = unit.lines().find_map(|l| l.strip_prefix("ExecStopPost=/bin/sh -c '")).expect("ExecStopPost");
+    let script = line.strip_suffix('\'').unwrap().replace("$$", "$").replace(
+        "/usr/local/bin/diversign",
+        &std::path::Path::new(env!("CARGO_BIN_EXE_diversign")).display().to_string(),
+    );
+    let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = vehicle.local_addr().unwrap().port();
+    for (code, status, neutral) in [
+        ("killed", "KILL", true),
+        ("exited", "143", false),
+        ("dumped", "SEGV", true),
+        ("exited", "0", false),
+        ("exited", "101", true),
+    ] {
+        let out = std::process::Command::new("sh")
+            .args(["-c", &script])
+            .env("EXIT_CODE", code)
+            .env("EXIT_STATUS", status)
+            .env("DIVERSIGN_VEHICLE", format!("mavlink:udpout:127.0.0.1:{port}"))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{code}:{status}: {}", String::from_utf8_lossy(&out.stderr));
+        // The script has ended: whatever it sent is in the socket's queue now.
+        vehicle.set_nonblocking(true).unwrap();
+        let mut got = Vec::new();
+        let mut buf = [0u8; 300];
+        while let Ok(n) = vehicle.recv(&mut buf) {
+            got.push(buf[..n].to_vec());
+        }
+        if !neutral {
+            assert!(got.is_empty(), "{code}:{status}: sent {got:?}");
+            continue;
+        }
+        assert!(!got.is_empty(), "{code}:{status}: nothing sent");
+        for m in &got {
+            // MAVLink 2: magic, length, flags ×2, sequence, system, component, message id (3 LE).
+            assert_eq!((m[0], m[5], m[6]), (0xFD, 255, 193), "{m:?}");
+            assert_eq!(u32::from_le_bytes([m[7], m[8], m[9], 0]), 69, "MANUAL_CONTROL");
+            let mut p = m[10..10 + m[1] as usize].to_vec();
+            p.resize(11, 0); // (MAVLink 2 trims trailing zero bytes)
+            let f = |i: usize| i16::from_le_bytes([p[i], p[i + 1]]);
+            assert_eq!((f(0), f(2), f(4), f(6), p[10]), (0, 0, 500, 0, 1), "x y z r target");
+        }
+    }
+}

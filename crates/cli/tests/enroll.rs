@@ -19,10 +19,7 @@ fn session(dir: &Path) -> String {
             s.push_str(&format!("{} 0.5\n", fixture(&format!("sparrow/{c}/{n}.jpg")).display()));
         }
     }
-    s.push_str(&format!(
-        "{} 2.0\n",
-        fixture("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg").display()
-    ));
+    s.push_str(&format!("{} 2.0\n", root().join("data/demo/hand-free.jpg").display()));
     let p = dir.join("session.txt");
     std::fs::write(&p, s).unwrap();
     format!("playlist:{}", p.display())
@@ -147,11 +144,7 @@ fn bad_captures_and_bad_input_are_refused_with_the_reason() {
     );
     // A source with no hand at all.
     let nohand = dir.join("nohand.txt");
-    std::fs::write(
-        &nohand,
-        format!("{} 3.0\n", fixture("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg").display()),
-    )
-    .unwrap();
+    std::fs::write(&nohand, format!("{} 3.0\n", root().join("data/demo/hand-free.jpg").display())).unwrap();
     fail(
         &["enroll", "--source", &format!("playlist:{}", nohand.display()), "--out", o],
         "the source ended before Hold was captured (no hand in any of its",

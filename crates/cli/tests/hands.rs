@@ -39,7 +39,15 @@ fn hands_writes_the_reference_shape() {
     let x = h["landmarks"][0][0].as_f64().unwrap();
     let y = h["landmarks"][0][1].as_f64().unwrap();
     assert!((x - 0.48539).abs() * 480.0 < 1.0 && (y - 0.88015).abs() * 360.0 < 1.0, "{x} {y}");
-    assert_eq!(lines[1]["hands"].as_array().unwrap().len(), 0, "no hand in that frame");
+    // That drone photo holds one small pointing hand (about 65 px wide in 640 × 480) that
+    // MediaPipe's graph misses; the small-hand search (on by default) finds it.
+    let found = &lines[1]["hands"];
+    assert_eq!(found.as_array().unwrap().len(), 1, "the small hand: {found}");
+    let off = dir.join("off.jsonl");
+    ok(&["hands", "--search", "off", &b, "--out", off.to_str().unwrap()]);
+    let line: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(&off).unwrap().trim()).unwrap();
+    assert_eq!(line["hands"].as_array().unwrap().len(), 0, "MediaPipe's graph finds no hand there");
 }
 
 #[test]

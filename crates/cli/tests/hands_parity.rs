@@ -83,7 +83,10 @@ fn images_in_one_call(model: Model, precision: &str) -> Stats {
         }
     }
     let out = tmp(&format!("images-{}-{precision}", model.name())).join("h.jsonl");
-    let mut args = vec!["hands".to_string(), "--model".into(), model.name().into()];
+    // MediaPipe's graph exactly: the small-hand search (on by default) finds hands MediaPipe
+    // misses, which a parity test cannot compare.
+    let mut args =
+        vec!["hands".to_string(), "--search".into(), "off".into(), "--model".into(), model.name().into()];
     args.extend(["--precision".into(), precision.into()]);
     args.extend(files.iter().cloned());
     args.extend(["--out".into(), out.display().to_string()]);
@@ -121,6 +124,8 @@ fn video_folders(model: Model, precision: &str) -> Stats {
         let dir = fixtures().join(set);
         let o = run(&[
             "hands",
+            "--search",
+            "off",
             "--model",
             model.name(),
             "--precision",

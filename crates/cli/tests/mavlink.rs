@@ -2,8 +2,8 @@
 //! console, against the pymavlink ArduSub peer (`crates/vehicle/tests/fake_ardusub.py`: ArduSub's
 //! mode numbers, its GCS id, COMMAND_ACKs, a BlueOS hub's other heartbeats, the pilot's Cockpit).
 //! One paced run of the bundled demo session, in which the test plays the pilot and the operator:
-//! nothing is sent before control is given; a forwarding joystick refuses it; pause is one neutral
-//! then silence; a mode change by the pilot and the pilot's joystick each make diversign yield at
+//! nothing is sent before control is given; a forwarding joystick refuses it; a pause keeps the
+//! vehicle at station with neutral sticks; a mode change by the pilot and the pilot's joystick each make diversign yield at
 //! once; every command's delivery (withheld, sent, acknowledged, refused) is recorded right.
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
@@ -187,7 +187,6 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     assert!(log.iter().filter(|m| m["type"] == "MANUAL_CONTROL").all(|m| m["obeyed"] == true));
     for (what, a, b) in [
         ("before control was given", t_start - 5.0, at["take 1"]),
-        ("paused (after its one neutral)", at["paused"] + 0.1, at["take 2"]),
         ("after the pilot's mode change", at["pilot mode"] + 0.2, at["take 3"]),
         ("after the pilot's joystick", at["joystick 2"] + 0.2, now()),
     ] {
@@ -195,19 +194,24 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     }
     // In control: a steady stream.
     assert!(count(&mc, at["take 1"] + 0.2, at["pause"]) as f64 >= 10.0 * (at["pause"] - at["take 1"] - 0.4));
-    // Pause: the stream ends with a neutral by the time the control is answered, then silence.
+    // Pause: diversign was the last to command, so it keeps the vehicle at station with neutral
+    // sticks at the control rate (ArduSub's pilot-input failsafe would disarm it 3 s into a
+    // silent pause) and asks no mode, until control is given again.
     let t_of = |m: &Value| m["t"].as_f64().unwrap();
     let paused: Vec<&Value> = log
         .iter()
         .filter(ours)
-        .filter(|m| m["type"] == "MANUAL_CONTROL" && t_of(m) > at["pause"] && t_of(m) < at["take 2"])
+        .filter(|m| m["type"] == "MANUAL_CONTROL" && t_of(m) > at["paused"] + 0.1 && t_of(m) < at["take 2"])
         .collect();
-    let last_mc = paused.last().expect("the neutral after the pause");
-    assert_eq!(
-        (&last_mc["x"], &last_mc["y"], &last_mc["z"], &last_mc["r"]),
-        (&0.into(), &0.into(), &500.into(), &0.into())
+    let span = at["take 2"] - at["paused"] - 0.1;
+    assert!(paused.len() as f64 >= 10.0 * span - 2.0, "{} neutrals in {span:.2} s of pause", paused.len());
+    assert!(
+        paused
+            .iter()
+            .all(|m| (&m["x"], &m["y"], &m["z"], &m["r"]) == (&0.into(), &0.into(), &500.into(), &0.into())),
+        "sticks that were not neutral while paused"
     );
-    assert!(t_of(last_mc) < at["paused"] + 0.1, "still sending after the pause was answered");
+    assert_eq!(count(&cl, at["pause"] + 0.05, at["take 2"]), 0, "a mode asked while paused");
     // Modes: asked once each, answered: ALT_HOLD on taking control (the vehicle was in MANUAL),
     // SURFACE refused at 7.0 s (not repeated), SURFACE accepted at 10.0 s, ALT_HOLD at 12.5 s and
     // on taking control again after the pilot's MANUAL.
@@ -284,4 +288,414 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     assert!(last["frame_age_s"].as_f64().unwrap() < 1.5, "{last}");
     assert!(stderr.contains("control: pilot — the pilot changed the mode to MANUAL"), "{stderr}");
     assert!(stderr.contains("not sent to the vehicle: withheld"), "{stderr}");
+    assert!(
+        stderr.contains("vehicle: first heard at") && stderr.contains("(armed, mode MANUAL)"),
+        "{stderr}"
+    );
+}
+
+/// A playlist in `dir` of the hand fixtures `stills` (path under crates/hands/tests/fixtures,
+/// seconds each), played `times` times over.
+fn playlist(dir: &Path, stills: &[(&str, f64)], times: usize) -> String {
+    let fixtures = root().join("crates/hands/tests/fixtures");
+    let one: String = stills.iter().map(|(p, s)| format!("{} {s}\n", fixtures.join(p).display())).collect();
+    let p = dir.join("session.txt");
+    std::fs::write(&p, one.repeat(times)).unwrap();
+    format!("playlist:{}", p.display())
+}
+
+/// Hold then Diving, over and over: a diver who keeps asking to descend.
+const DESCENDING: [(&str, f64); 2] = [("sparrow/open_palm/0.jpg", 0.6), ("sparrow/thumbs_down/0.jpg", 1.4)];
+
+fn signal(child: &std::process::Child, sig: &str) {
+    let st = std::process::Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
+    assert!(st.success(), "kill {sig}");
+}
+
+/// The fake's log: every message it received and what its pilot did.
+fn peer_log(out: &Path) -> Vec<Value> {
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+fn ours(m: &Value) -> bool {
+    m["sys"] == 255 && m["comp"] == 193
+}
+
+fn neutral(m: &Value) -> bool {
+    m["x"] == 0 && m["y"] == 0 && m["z"] == 500 && m["r"] == 0
+}
+
+fn t_of(m: &Value) -> f64 {
+    m["t"].as_f64().unwrap()
+}
+
+/// Asks for control until it is given (the vehicle is listened to for 1 s first, and a joystick
+/// that just stopped must have been quiet for 1 s); every refusal says one of those reasons.
+fn give_control(addr: &str, token: Option<&str>) -> f64 {
+    let auth = token.map(|t| format!("Bearer {t}"));
+    let headers: Vec<(&str, &str)> =
+        [JSON].into_iter().chain(auth.as_deref().map(|a| ("Authorization", a))).collect();
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let (code, body) = http(addr, "POST", "/api/control", &headers, r#"{"paused": false}"#);
+        if code == 200 {
+            return now();
+        }
+        assert_eq!(code, 409, "{body}");
+        assert!(body.contains("heard for only") || body.contains("joystick"), "{body}");
+        assert!(Instant::now() < until, "control never given: {body}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// A pause with ArduSub's pilot-input failsafe on (3 s without MANUAL_CONTROL from the GCS id
+/// disarms): diversign keeps the vehicle armed at station with neutral sticks through a 5 s
+/// pause, goes silent at once when the pilot's joystick is heard, and the failsafe fires 3 s after
+/// the pilot lets go (so the fake does model it). SIGINT after the takeover: the stop's safety
+/// hold is recorded as withheld, with why, and nothing went over the wire.
+#[test]
+fn a_pause_keeps_the_vehicle_armed_until_the_pilot_takes_over_and_the_stop_record_is_true_to_the_wire() {
+    let py = python();
+    let dir = tmp("keeping");
+    let (trig, out, rec) = (dir.join("pilot"), dir.join("peer.json"), dir.join("rec"));
+    std::fs::create_dir_all(&trig).unwrap();
+    // The pilot flies first (joystick forwarding), in MANUAL.
+    std::fs::write(trig.join("joystick"), "").unwrap();
+    let (mut peer, port, _) = peer::start(
+        &py,
+        &out,
+        Some(&trig),
+        |t0| serde_json::json!({"mode": 19, "pilot_input_failsafe": 3.0, "phases": [{"until": t0 + 150.0, "armed": true}]}),
+    );
+    let src = playlist(&dir, &DESCENDING, 60);
+    let mut run = Child::spawn(&[
+        "run",
+        "--source",
+        &src,
+        "--pace",
+        "--vehicle",
+        &format!("mavlink:udpout:127.0.0.1:{port}"),
+        "--serve",
+        "127.0.0.1:0",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    let addr = run.console_addr();
+    let mut at: std::collections::BTreeMap<&str, f64> = Default::default();
+    let mut pause_state = None::<Value>;
+    let mut step = 0;
+    let until = Instant::now() + Duration::from_secs(100);
+    while step < 7 {
+        assert!(Instant::now() < until, "stuck at step {step}: {at:?} {}", run.stderr.lock().unwrap());
+        let st = get_json(&addr, "/api/state");
+        assert!(st["running"].as_bool().unwrap(), "the run ended at step {step}: {st}");
+        let v = &st["vehicle"];
+        match step {
+            0 if v["heard"] == true => {
+                // The pilot hands over: the joystick stops forwarding.
+                std::fs::remove_file(trig.join("joystick")).unwrap();
+                at.insert("joystick off", now());
+                step += 1;
+            }
+            1 if now() > at["joystick off"] + 1.0 => {
+                at.insert("take", give_control(&addr, None));
+                step += 1;
+            }
+            // Once the diver's descend is on the wire.
+            2 if v["control"] == "diver" && v["sticks"][2].as_i64().is_some_and(|z| z < 500) => {
+                assert_eq!(control(&addr, r#"{"paused": true}"#).0, 200);
+                at.insert("pause", now());
+                step += 1;
+            }
+            3 if now() > at["pause"] + 4.0 => {
+                // Past the 3 s the firmware allows without pilot input.
+                pause_state = Some(st.clone());
+                step += 1;
+            }
+            4 if now() > at["pause"] + 5.0 => {
+                std::fs::write(trig.join("joystick"), "").unwrap();
+                step += 1;
+            }
+            5 if v["control"] == "pilot" => {
+                at.insert("pilot", now());
+                // The pilot lets go: nobody sends MANUAL_CONTROL now, and the failsafe disarms.
+                std::fs::remove_file(trig.join("joystick")).unwrap();
+                step += 1;
+            }
+            6 if v["armed"] == false => {
+                signal(&run.child, "-INT");
+                step += 1;
+            }
+            _ => {}
+        }
+        std::thread::sleep(Duration::from_millis(40));
+    }
+    let (status, stderr) = run.wait(60);
+    std::fs::write(trig.join("stop"), "").unwrap();
+    assert!(peer::wait(&mut peer, 30).success());
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    let log = peer_log(&out);
+    let pilot = |what: &str| -> Vec<f64> {
+        log.iter().filter(|m| m["type"] == "PILOT" && m["what"] == what).map(t_of).collect()
+    };
+    let (on, off, failsafe) = (pilot("joystick on"), pilot("joystick off"), pilot("failsafe"));
+    assert_eq!((on.len(), off.len()), (2, 2), "the pilot's joystick on, off, on, off: {on:?} {off:?}");
+    // The failsafe fired once, 3 s after the pilot let go, not during the pause.
+    assert_eq!(failsafe.len(), 1, "{failsafe:?}");
+    assert!(
+        (off[1] + 2.95..off[1] + 3.6).contains(&failsafe[0]),
+        "failsafe at {} after {}",
+        failsafe[0],
+        off[1]
+    );
+    // Through the pause: neutral sticks at the control rate, no mode request.
+    let mc: Vec<&Value> = log.iter().filter(|m| ours(m) && m["type"] == "MANUAL_CONTROL").collect();
+    let paused: Vec<&&Value> = mc.iter().filter(|m| t_of(m) > at["pause"] + 0.1 && t_of(m) < on[1]).collect();
+    let span = on[1] - at["pause"] - 0.1;
+    assert!(paused.len() as f64 >= 10.0 * span, "{} neutrals in {span:.2} s of pause", paused.len());
+    assert!(paused.iter().all(|m| neutral(m)), "sticks that were not neutral while paused");
+    assert!(mc.iter().any(|m| t_of(m) < at["pause"] && m["z"].as_i64().unwrap() < 500), "never descended");
+    // The pilot's joystick silences it at once, for good.
+    let after: Vec<&Value> =
+        log.iter().filter(|m| ours(m) && m["type"] != "HEARTBEAT" && t_of(m) > on[1] + 0.15).collect();
+    assert!(after.is_empty(), "sent after the pilot's joystick: {after:?}");
+    let ps = pause_state.unwrap();
+    let pv = &ps["vehicle"];
+    assert_eq!(
+        (&pv["control"], &pv["armed"], &pv["keeping_station"]),
+        (&"released".into(), &true.into(), &true.into()),
+        "{ps}"
+    );
+    // The record: the stop's hold went nowhere, and says why.
+    let cmds = lines(&rec.join("commands.jsonl"));
+    let last = cmds.last().unwrap();
+    assert_eq!(last["safety"], "stopped by SIGINT", "{last}");
+    assert_eq!(
+        (&last["command"], &last["delivery"], &last["sent"]),
+        (&"hold".into(), &"withheld".into(), &false.into()),
+        "{last}"
+    );
+    let why = last["why"].as_str().unwrap();
+    assert!(why.contains("pilot") && why.contains("255/240"), "{why}");
+    assert!(stderr.contains("by the operator (console)"), "{stderr}");
+}
+
+/// SIGINT while the diver has control and the vehicle descends: the stop's hold is recorded as
+/// sent, and the last MANUAL_CONTROL on the wire is neutral, nothing after it; the vehicle stayed
+/// armed throughout (the failsafe never fired while diversign commanded).
+#[test]
+fn sigint_in_control_leaves_a_neutral_last_on_the_wire_and_records_the_hold_as_sent() {
+    let py = python();
+    let dir = tmp("sigint-in-control");
+    let (trig, out, rec) = (dir.join("pilot"), dir.join("peer.json"), dir.join("rec"));
+    std::fs::create_dir_all(&trig).unwrap();
+    let (mut peer, port, _) = peer::start(
+        &py,
+        &out,
+        Some(&trig),
+        |t0| serde_json::json!({"mode": 19, "pilot_input_failsafe": 3.0, "phases": [{"until": t0 + 90.0, "armed": true}]}),
+    );
+    let src = playlist(&dir, &DESCENDING, 40);
+    let mut run = Child::spawn(&[
+        "run",
+        "--source",
+        &src,
+        "--pace",
+        "--vehicle",
+        &format!("mavlink:udpout:127.0.0.1:{port}"),
+        "--serve",
+        "127.0.0.1:0",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    let addr = run.console_addr();
+    let until = Instant::now() + Duration::from_secs(60);
+    while get_json(&addr, "/api/state")["vehicle"]["heard"] != true {
+        assert!(Instant::now() < until, "never heard");
+        std::thread::sleep(Duration::from_millis(40));
+    }
+    let take = give_control(&addr, None);
+    let sigint = loop {
+        let st = get_json(&addr, "/api/state");
+        assert!(Instant::now() < until, "never descended: {st}");
+        if st["vehicle"]["sticks"][2].as_i64().is_some_and(|z| z < 500) {
+            signal(&run.child, "-INT");
+            break now();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let (status, stderr) = run.wait(60);
+    let ended = now();
+    std::fs::write(trig.join("stop"), "").unwrap();
+    assert!(peer::wait(&mut peer, 30).success());
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    let log = peer_log(&out);
+    let mc: Vec<&Value> = log.iter().filter(|m| ours(m) && m["type"] == "MANUAL_CONTROL").collect();
+    assert!(
+        mc.iter().any(|m| t_of(m) > take && t_of(m) < sigint && m["z"].as_i64().unwrap() < 500),
+        "{mc:?}"
+    );
+    let last = mc.last().unwrap();
+    assert!(neutral(last), "the last stick on the wire: {last}");
+    assert!((sigint..ended).contains(&t_of(last)), "the neutral at {} (SIGINT at {sigint})", t_of(last));
+    let after: Vec<&Value> =
+        log.iter().filter(|m| ours(m) && m["type"] == "COMMAND_LONG" && t_of(m) > sigint).collect();
+    assert!(after.is_empty(), "{after:?}");
+    assert!(log.iter().all(|m| m["what"] != "failsafe" || t_of(m) > ended), "disarmed while commanded");
+    let cmds = lines(&rec.join("commands.jsonl"));
+    let hold = cmds.last().unwrap();
+    assert_eq!(hold["safety"], "stopped by SIGINT", "{hold}");
+    assert_eq!(
+        (&hold["delivery"], &hold["sent"], &hold["why"]),
+        (&"sent".into(), &true.into(), &Value::Null),
+        "{hold}"
+    );
+}
+
+/// `run --take-control` with the pilot flying in MANUAL, the pilot's joystick first heard 0.4 s
+/// after the vehicle: control is never taken, no MANUAL_CONTROL and no mode request ever go out,
+/// and the log says why.
+#[test]
+fn take_control_at_start_yields_to_a_joystick_heard_in_the_listening_window() {
+    let py = python();
+    let dir = tmp("take-control-joystick");
+    let (trig, out) = (dir.join("pilot"), dir.join("peer.json"));
+    std::fs::create_dir_all(&trig).unwrap();
+    let (mut peer, port, _) = peer::start(
+        &py,
+        &out,
+        Some(&trig),
+        |t0| serde_json::json!({"mode": 19, "joystick_after": 0.4, "phases": [{"until": t0 + 90.0, "armed": true}]}),
+    );
+    let mut run = Child::spawn(&[
+        "run",
+        "--source",
+        &playlist(&dir, &DESCENDING, 40),
+        "--pace",
+        "--vehicle",
+        &format!("mavlink:udpout:127.0.0.1:{port}"),
+        "--take-control",
+    ]);
+    let line = run.wait_line("run --take-control refused", 60);
+    assert!(line.contains("255/240") && line.contains("joystick"), "{line}");
+    // An observation window (not a wait for readiness): nothing may follow the refusal.
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&run.child, "-INT");
+    let (status, stderr) = run.wait(60);
+    std::fs::write(trig.join("stop"), "").unwrap();
+    assert!(peer::wait(&mut peer, 30).success());
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    let log = peer_log(&out);
+    let hb: Vec<f64> = log
+        .iter()
+        .filter(|m| m["type"] == "HEARTBEAT" && m["sys"] == 1 && m["comp"] == 193)
+        .map(t_of)
+        .collect();
+    assert!(hb.len() >= 2, "diversign's presence heartbeats: {hb:?}");
+    let joy = log.iter().find(|m| m["what"] == "joystick on").map(t_of).expect("the pilot's joystick");
+    assert!(joy - hb[0] < 0.9, "the joystick came {:.2} s after diversign was first heard", joy - hb[0]);
+    let commanding: Vec<&Value> = log
+        .iter()
+        .filter(|m| ours(m) && (m["type"] == "MANUAL_CONTROL" || m["type"] == "COMMAND_LONG"))
+        .collect();
+    assert!(commanding.is_empty(), "commanded a vehicle the pilot was flying: {commanding:?}");
+}
+
+/// Giving control while the vehicle has never been heard (a socket that answers nothing) is
+/// refused with 409 and why, and the state stays released.
+#[test]
+fn control_is_refused_while_the_vehicle_has_never_been_heard() {
+    let dir = tmp("never-heard");
+    let mute = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = mute.local_addr().unwrap().port();
+    let run = Child::spawn(&[
+        "run",
+        "--source",
+        &playlist(&dir, &DESCENDING, 40),
+        "--pace",
+        "--vehicle",
+        &format!("mavlink:udpout:127.0.0.1:{port}"),
+        "--serve",
+        "127.0.0.1:0",
+    ]);
+    let addr = run.console_addr();
+    // diversign's presence heartbeat reaches the socket: the link is up, the vehicle silent.
+    mute.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut buf = [0u8; 512];
+    assert!(mute.recv(&mut buf).unwrap() > 0);
+    let (code, body) = control(&addr, r#"{"paused": false}"#);
+    assert_eq!(code, 409, "{body}");
+    assert!(body.contains("never been heard") && body.contains("--vehicle"), "{body}");
+    let st = get_json(&addr, "/api/state");
+    assert_eq!((&st["vehicle"]["control"], &st["paused"]), (&"released".into(), &true.into()), "{st}");
+}
+
+/// The BlueOS entrypoint supervises diversign: when the diversign process is killed (SIGKILL)
+/// while the vehicle descends under the diver's control, a neutral MANUAL_CONTROL is on the wire
+/// within 0.3 s, and the entrypoint exits with the child's status.
+#[test]
+fn the_entrypoint_sends_a_neutral_when_diversign_is_killed() {
+    let py = python();
+    let dir = tmp("entrypoint-kill");
+    let (trig, out, data) = (dir.join("pilot"), dir.join("peer.json"), dir.join("data"));
+    std::fs::create_dir_all(&trig).unwrap();
+    let (mut peer, port, _) = peer::start(
+        &py,
+        &out,
+        Some(&trig),
+        |t0| serde_json::json!({"mode": 19, "phases": [{"until": t0 + 90.0, "armed": true}]}),
+    );
+    let bin = std::path::PathBuf::from(env!("CARGO_BIN_EXE_diversign"));
+    let path = format!("{}:{}", bin.parent().unwrap().display(), std::env::var("PATH").unwrap_or_default());
+    let mut child = std::process::Command::new("sh")
+        .arg(root().join("deploy/blueos/entrypoint.sh"))
+        .args(["--pace", "--take-control"])
+        .env("PATH", path)
+        .env("DIVERSIGN_DATA", &data)
+        .env("DIVERSIGN_TOKEN", "entrypoint-test-token")
+        .env("DIVERSIGN_VEHICLE", format!("mavlink:udpout:127.0.0.1:{port}"))
+        .env("DIVERSIGN_SOURCE", playlist(&dir, &DESCENDING, 40))
+        .env("DIVERSIGN_BIND", "127.0.0.1")
+        .env("DIVERSIGN_PORT", "0")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = collect(child.stderr.take().unwrap());
+    let stdout = collect(child.stdout.take().unwrap());
+    let sh = Child { child, stderr, stdout };
+    let addr = sh.console_addr();
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let st = get_json(&addr, "/api/state");
+        assert!(Instant::now() < until, "never descended: {st}");
+        let v = &st["vehicle"];
+        if v["control"] == "diver" && v["sticks"][2].as_i64().is_some_and(|z| z < 500) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The entrypoint's child is diversign.
+    let shell = sh.child.id();
+    let children = std::fs::read_to_string(format!("/proc/{shell}/task/{shell}/children")).unwrap();
+    let pid = children.split_whitespace().next().expect("the entrypoint's diversign child").to_string();
+    let exe = std::fs::read_link(format!("/proc/{pid}/exe")).unwrap();
+    assert!(exe.ends_with("diversign"), "{exe:?}");
+    assert!(std::process::Command::new("kill").args(["-KILL", &pid]).status().unwrap().success());
+    let killed = now();
+    let mut sh = sh;
+    let (status, stderr) = sh.wait(60);
+    std::fs::write(trig.join("stop"), "").unwrap();
+    assert!(peer::wait(&mut peer, 30).success());
+    assert_eq!(status.code(), Some(137), "128 + SIGKILL: {stderr}");
+    assert!(stderr.contains("died abnormally (exit status 137)"), "{stderr}");
+    assert!(stderr.contains("vehicle: neutral MANUAL_CONTROL sent"), "{stderr}");
+    let log = peer_log(&out);
+    let mc: Vec<&Value> = log.iter().filter(|m| ours(m) && m["type"] == "MANUAL_CONTROL").collect();
+    assert!(mc.iter().any(|m| t_of(m) < killed && m["z"].as_i64().unwrap() < 500), "never descended");
+    // Within 0.3 s of the kill the last stick on the wire is neutral (the fake may still be
+    // reading a stick diversign sent just before it died), and so it stays.
+    let by = mc.iter().rev().find(|m| t_of(m) < killed + 0.3).unwrap();
+    assert!(neutral(by) && t_of(by) > killed, "the last stick 0.3 s after the kill: {by}");
+    assert!(mc.iter().filter(|m| t_of(m) > killed).all(|m| neutral(m)));
 }

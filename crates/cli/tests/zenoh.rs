@@ -2,7 +2,7 @@
 //! scouting is off): two paced runs and a `watch` hear each other and what the shore recorded
 //! replays to the run's own commands; a stalled subscriber does not hold a run back; a publisher
 //! started before any router, the router killed and restarted mid-run; controls over Zenoh
-//! refused without --zenoh-control and applied with it; bad flags; and an independent subscriber
+//! refused without --zenoh-control or the run's token and applied with both; bad flags; and an independent subscriber
 //! (Python eclipse-zenoh) hearing the documented keys and JSON.
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
@@ -177,35 +177,41 @@ fn a_publisher_before_any_router_and_the_router_restarted_mid_run() {
     );
 }
 
+/// Controls over Zenoh: refused without `--zenoh-control`; with it (which needs `--token`),
+/// refused without the run's token in the body (any peer can join a Zenoh network), applied with
+/// it, and the log names where the control came from.
 #[test]
-fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
+fn controls_over_zenoh_are_refused_without_the_flag_or_the_token_and_applied_with_both() {
+    const TOKEN: &str = "zenoh-test-token-0123";
     let dir = tmp("zenoh-control");
-    for (accept, name) in [(false, "delta"), (true, "echo")] {
+    // (name, run's extra flags, watch's token, applied)
+    let cases: [(&str, &[&str], Option<&str>, bool); 3] = [
+        ("delta", &[], None, false),
+        ("echo", &["--zenoh-control", "--token", TOKEN], Some(TOKEN), true),
+        ("foxtrot", &["--zenoh-control", "--token", TOKEN], None, false),
+    ];
+    for (name, extra, token, applied) in cases {
         let p = port();
-        let extra: &[&str] =
-            if accept { &["--zenoh-control", "--max-frames", "120"] } else { &["--max-frames", "120"] };
-        let mut run = Child::spawn(
-            &[
-                &["run", "--source", &playlist(), "--pace", "--vehicle", "sim", "--record"],
-                &[
-                    dir.join(name).to_str().unwrap(),
-                    "--publish",
-                    "zenoh",
-                    "--zenoh-listen",
-                    &ep(p),
-                    "--name",
-                    name,
-                ],
-                extra,
-            ]
-            .concat(),
-        );
+        let (src, rec, endpoint) = (playlist(), dir.join(name).display().to_string(), ep(p));
+        let mut args = vec!["run", "--source", &src, "--pace", "--vehicle", "sim", "--record", &rec];
+        args.extend([
+            "--publish",
+            "zenoh",
+            "--zenoh-listen",
+            &endpoint,
+            "--name",
+            name,
+            "--max-frames",
+            "120",
+        ]);
+        args.extend(extra);
+        let mut run = Child::spawn(&args);
         run.wait_line("zenoh: publishing", 20);
-        let mut w = Child::spawn(&[
+        let mut watch = vec![
             "watch",
             name,
             "--zenoh-connect",
-            &ep(p),
+            &endpoint,
             "--zenoh-listen",
             LOCAL,
             "--control",
@@ -213,21 +219,26 @@ fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
             "--exit-when-gone",
             "--duration",
             "60",
-        ]);
+        ];
+        if let Some(t) = token {
+            watch.extend(["--token", t]);
+        }
+        let mut w = Child::spawn(&watch);
         let (st, err) = run.wait(60);
         assert!(st.success(), "{err}");
         let (sw, ew) = w.wait(30);
         // `watch --control` exits non-zero when the control was refused.
-        assert_eq!(sw.success(), accept, "{ew}");
+        assert_eq!(sw.success(), applied, "{name}: {ew}");
         let out = w.stdout.lock().unwrap().clone();
         let result = out
             .lines()
             .find(|l| l.starts_with(&format!("{name} control ")))
             .unwrap_or_else(|| panic!("{out}\n{ew}"));
         let v: serde_json::Value = serde_json::from_str(result.split_once(" control ").unwrap().1).unwrap();
-        if accept {
+        if applied {
             assert_eq!(v["ok"], true, "{v}");
-            assert!(err.contains("control: gesture control paused"), "{err}");
+            assert!(err.contains("control: gesture control paused (vehicle neutral) at "), "{err}");
+            assert!(err.contains(" by the operator (Zenoh)"), "{err}");
             let marks = lines(&dir.join(name).join("marks.jsonl"));
             assert_eq!(marks[0]["mark"], "diver signals OK");
             // Paused: whatever was commanded after it was logged, not sent.
@@ -238,7 +249,12 @@ fn controls_over_zenoh_are_refused_without_the_flag_and_applied_with_it() {
             assert!(after.iter().all(|c| c["sent"] == false), "{cmds:?}");
         } else {
             assert_eq!(v["ok"], false, "{v}");
-            assert!(v["error"].as_str().unwrap().contains("--zenoh-control"), "{v}");
+            let e = v["error"].as_str().unwrap();
+            if extra.is_empty() {
+                assert!(e.contains("--zenoh-control"), "{v}");
+            } else {
+                assert!(e.contains("need the run's token") && e.contains("--token"), "{v}");
+            }
             assert!(!err.contains("control: gesture control paused"), "{err}");
             assert!(!dir.join(name).join("marks.jsonl").exists());
             assert!(ew.contains("refused it"), "{ew}");
@@ -258,6 +274,8 @@ fn bad_zenoh_flags_are_clear_errors() {
     fail(&with(&["--publish", "zenoh", "--zenoh-listen", "tcp/127.0.0.1:99999"]), "--zenoh-listen");
     fail(&with(&["--publish", "zenoh", "--name", "rov/2"]), "--name");
     fail(&with(&["--zenoh-control"]), "need --publish zenoh");
+    fail(&with(&["--publish", "zenoh", "--zenoh-control"]), "--zenoh-control needs --token TOKEN");
+    fail(&["watch", "rov", "--token", "zenoh-test-token-0123"], "--control");
     fail(&with(&["--publish", "mqtt"]), "invalid value 'mqtt'");
     fail(&["watch", "a/b", "--zenoh-listen", LOCAL], "expected a vehicle name or *");
     fail(&["watch", "--control", "{\"paused\": 1}", "rov"], "--control");

@@ -468,12 +468,6 @@ impl Drop for Server {
     }
 }
 
-/// Whether `a` and `b` are equal, in time independent of where they differ (tokens).
-pub fn same_secret(a: &str, b: &str) -> bool {
-    let (a, b) = (a.as_bytes(), b.as_bytes());
-    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -495,13 +489,6 @@ mod tests {
         for bad in ["", "host", "127.0.0.1:99999", "127.0.0.1:x", "no-such-host.invalid:80"] {
             assert!(resolve(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn secrets() {
-        assert!(same_secret("abc", "abc"));
-        assert!(!same_secret("abc", "abd"));
-        assert!(!same_secret("abc", "abcd"));
     }
 
     #[test]

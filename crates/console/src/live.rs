@@ -9,10 +9,12 @@
 //! latest-value slot (the encoder takes the newest, skipped frames are never encoded). A slow or
 //! stalled browser loses frames; the pipeline does not wait for it.
 
-use crate::http::{same_secret, Handler, Reply, Request, Response, Server};
+use crate::http::{Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
 use diversign_core::image::RgbImage;
-use diversign_pipeline::control::{parse_controls, ControlRequest, ControlView};
+use diversign_pipeline::control::{
+    check_token as authorise, parse_controls, ControlRequest, ControlView, Origin, TokenRefusal,
+};
 use diversign_pipeline::wire::{CommandRecord, EndRecord, LogicState, Phase, Recognition};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
@@ -687,22 +689,20 @@ impl Handler for LiveHandler {
 
 impl LiveHandler {
     fn control(&self, req: &Request) -> Response {
-        if let Some(tok) = &self.shared.token {
-            let given = req
-                .header("authorization")
-                .and_then(|a| a.strip_prefix("Bearer "))
-                .or_else(|| req.header("x-diversign-token"));
-            match given {
-                None => {
-                    return Response::error(
-                        401,
-                        "controls need the console's token (Authorization: Bearer TOKEN)",
-                    )
-                    .with("WWW-Authenticate", "Bearer")
-                }
-                Some(g) if !same_secret(g.trim(), tok) => return Response::error(403, "wrong token"),
-                Some(_) => {}
+        let given = req
+            .header("authorization")
+            .and_then(|a| a.strip_prefix("Bearer "))
+            .or_else(|| req.header("x-diversign-token"));
+        match authorise(given, self.shared.token.as_deref()) {
+            Ok(()) => {}
+            Err(TokenRefusal::Missing) => {
+                return Response::error(
+                    401,
+                    "controls need the console's token (Authorization: Bearer TOKEN)",
+                )
+                .with("WWW-Authenticate", "Bearer")
             }
+            Err(TokenRefusal::Wrong) => return Response::error(403, "wrong token"),
         }
         // A page elsewhere can post text/plain to a loopback port without asking; JSON needs a
         // preflight this console never grants.
@@ -717,7 +717,7 @@ impl LiveHandler {
         if self.shared.closed.load(Ordering::SeqCst) || !lock(&self.shared.state).frame.running {
             return Response::error(409, "the run has ended");
         }
-        let (req, rx) = ControlRequest::new(controls);
+        let (req, rx) = ControlRequest::new(controls, Origin::Console);
         if lock(&self.shared.controls).send(req).is_err() {
             return Response::error(409, "the run has ended");
         }

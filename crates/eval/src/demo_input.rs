@@ -13,7 +13,7 @@ const SESSION: &str = include_str!("../../../data/demo/session.txt");
 /// Where the playlist's images are, relative to `data/demo/`.
 const PHOTO_PREFIX: &str = "../../crates/hands/tests/fixtures/";
 /// The photos the playlist shows (paths under the fixtures folder).
-const PHOTOS: [(&str, &[u8]); 13] = [
+const PHOTOS: [(&str, &[u8]); 12] = [
     (
         "drone/left/027fe9fc-c935-430b-a003-ffe1425efeca_org.jpg",
         include_bytes!("../../hands/tests/fixtures/drone/left/027fe9fc-c935-430b-a003-ffe1425efeca_org.jpg"),
@@ -26,10 +26,6 @@ const PHOTOS: [(&str, &[u8]); 13] = [
         "drone/right/00334ae5-731d-47a2-af55-1ce03744dede_org.jpg",
         include_bytes!("../../hands/tests/fixtures/drone/right/00334ae5-731d-47a2-af55-1ce03744dede_org.jpg"),
     ),
-    (
-        "drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg",
-        include_bytes!("../../hands/tests/fixtures/drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg"),
-    ),
     ("sparrow/horns/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/horns/0.jpg")),
     ("sparrow/open_palm/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/0.jpg")),
     ("sparrow/open_palm/14.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/open_palm/14.jpg")),
@@ -40,6 +36,11 @@ const PHOTOS: [(&str, &[u8]); 13] = [
     ("sparrow/thumbs_down/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/thumbs_down/0.jpg")),
     ("sparrow/thumbs_up/0.jpg", include_bytes!("../../hands/tests/fixtures/sparrow/thumbs_up/0.jpg")),
 ];
+/// Where the playlist's own pictures are, relative to `data/demo/` (the same folder, named from
+/// the root so that a copy of the playlist with `../../` made absolute still finds them).
+const OWN_PREFIX: &str = "../../data/demo/";
+/// Pictures kept beside the playlist (name, bytes): the hand-free filler.
+const OWN: [(&str, &[u8]); 1] = [("hand-free.jpg", include_bytes!("../../../data/demo/hand-free.jpg"))];
 /// The real-clip sessions replayed in the demo's second part.
 const REAL_LOG: &str = include_str!("../../../data/sessions/real/recognitions.jsonl");
 /// Their trial annotations.
@@ -69,8 +70,22 @@ pub fn write(dir: &Path, water: Option<&View>) -> Result<(PathBuf, PathBuf), Eva
             }
         }
     }
+    for (name, bytes) in OWN {
+        mkdir(&photos)?;
+        let p = photos.join(name);
+        match water {
+            None => put(&p, bytes)?,
+            Some(v) => {
+                let bad = |e: String| EvalError::Invalid(format!("{name}: {e}"));
+                let img = diversign_media::image::decode(bytes).map_err(|e| bad(e.to_string()))?;
+                let view = render(&img, v).map_err(|e| bad(e.to_string()))?;
+                let png = diversign_media::annotate::encode_png(&view).map_err(|e| bad(e.to_string()))?;
+                put(&p.with_extension("png"), &png)?;
+            }
+        }
+    }
     let playlist = dir.join("session.txt");
-    let mut text = SESSION.replace(PHOTO_PREFIX, "photos/");
+    let mut text = SESSION.replace(PHOTO_PREFIX, "photos/").replace(OWN_PREFIX, "photos/");
     if water.is_some() {
         text = text.replace(".jpg ", ".png ");
     }
@@ -90,6 +105,9 @@ mod tests {
     fn every_photo_of_the_playlist_is_bundled() {
         for line in SESSION.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')) {
             let path = line.rsplit_once(char::is_whitespace).map(|(p, _)| p.trim()).unwrap_or(line);
+            if OWN.iter().any(|(n, _)| path.strip_prefix(OWN_PREFIX) == Some(*n)) {
+                continue;
+            }
             let name =
                 path.strip_prefix(PHOTO_PREFIX).unwrap_or_else(|| panic!("{path}: not under the fixtures"));
             assert!(PHOTOS.iter().any(|(n, _)| *n == name), "{name} is in session.txt but not bundled");

@@ -5,6 +5,7 @@
 
 pub mod analysis;
 pub mod demo_input;
+pub mod distance;
 pub mod log;
 pub mod metrics;
 pub mod output;

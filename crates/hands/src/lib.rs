@@ -11,6 +11,7 @@ pub mod litert;
 pub mod models;
 pub mod palm;
 pub mod roi;
+pub mod search;
 pub mod settings;
 pub mod tflite;
 pub mod tracker;

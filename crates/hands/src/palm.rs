@@ -176,6 +176,13 @@ impl PalmDetector {
         (pad_x, pad_y)
     }
 
+    /// Puts the square window `win` of `img` (pixels, inside the image) into the input tensor,
+    /// unpadded: [`infer`](Self::infer) with no padding then gives palms in the window's
+    /// coordinates ([`crate::search::to_frame`] maps them to the frame's).
+    pub fn prepare_window(&mut self, img: &RgbImage, win: &PixelRect) {
+        crop_to_tensor(img, win, INPUT, INPUT, Border::Zero, self.backend.input_mut());
+    }
+
     /// Runs the model on the prepared input and decodes the palms with score ≥ `min_score`.
     pub fn infer(&mut self, pad: (f32, f32), min_score: f32) -> Result<Vec<PalmDetection>, HandsError> {
         self.backend.invoke(&mut self.outputs)?;

@@ -68,7 +68,23 @@ pub struct PerceptionSettings {
     /// only; measured against MediaPipe in docs/performance.md, "8-bit models").
     #[cfg_attr(feature = "clap", arg(long, value_enum, default_value_t = Precision::Float))]
     pub precision: Precision,
+    /// The small-hand search: zoom levels of the windows palm detection also looks in while fewer
+    /// hands than --max-hands are found (2 to 4, e.g. `2,3`: windows 1/2 and 1/3 of the frame's
+    /// short side), or `off` for MediaPipe's graph exactly. Image mode runs every window; video
+    /// mode one per palm pass, round robin (docs/perception.md "Hands at a distance").
+    #[cfg_attr(feature = "clap", arg(long, value_name = "ZOOMS|off", default_value = DEFAULT_SEARCH, value_parser = crate::search::Zooms::parse))]
+    pub search: crate::search::Zooms,
+    /// The small-hand search's palm score threshold in its windows.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::MIN_SCORE))]
+    pub search_min_score: f32,
+    /// The hand presence a hand only the small-hand search found needs (the whole frame's hands
+    /// need --min-tracking-confidence).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::MIN_PRESENCE))]
+    pub search_min_presence: f32,
 }
+
+/// The small-hand search's default zoom levels (docs/perception.md "Hands at a distance").
+pub const DEFAULT_SEARCH: &str = "2,3";
 
 impl PerceptionSettings {
     /// The model cache these settings read.
@@ -91,6 +107,8 @@ impl PerceptionSettings {
         for (flag, v) in [
             ("--min-detection-confidence", self.min_detection_confidence),
             ("--min-tracking-confidence", self.min_tracking_confidence),
+            ("--search-min-score", self.search_min_score),
+            ("--search-min-presence", self.search_min_presence),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(HandsError::Settings(format!("{flag} {v}: must be in [0, 1]")));
@@ -106,6 +124,9 @@ impl PerceptionSettings {
             parallel_hands: self.parallel_hands,
             selection: Default::default(),
             precision: self.precision,
+            search: self.search,
+            search_min_score: self.search_min_score,
+            search_min_presence: self.search_min_presence,
         };
         let mut tracker = crate::open(&self.models_dir(), self.model, self.backend, options)?;
         let pin = match self.pin {

@@ -33,6 +33,13 @@ pub struct Options {
     pub selection: Selection,
     /// The models' arithmetic (int8 with LiteRT only).
     pub precision: crate::Precision,
+    /// The small-hand search's zoom levels ([`crate::search`]); off: MediaPipe's graph exactly.
+    pub search: crate::search::Zooms,
+    /// Palm score threshold in the search's windows (they see more clutter up close than the
+    /// whole frame does).
+    pub search_min_score: f32,
+    /// Hand presence threshold of a hand that only the search's windows found.
+    pub search_min_presence: f32,
 }
 
 /// Which hands to track when palm detection finds more than `max_hands` (several people in view).
@@ -92,6 +99,9 @@ impl Default for Options {
             parallel_hands: false,
             selection: Selection::Confidence,
             precision: crate::Precision::Float,
+            search: crate::search::Zooms::OFF,
+            search_min_score: crate::search::MIN_SCORE,
+            search_min_presence: crate::search::MIN_PRESENCE,
         }
     }
 }
@@ -115,6 +125,10 @@ pub struct StageTimes {
     pub post: Duration,
     /// Whether palm detection ran.
     pub palm_ran: bool,
+    /// Small-hand search windows run (prepare, model and decode included in `search`).
+    pub search_windows: u32,
+    /// Time in the small-hand search.
+    pub search: Duration,
 }
 
 /// Palm detector + landmark model + tracking state.
@@ -131,6 +145,13 @@ pub struct HandTracker {
     rects: Vec<NormRect>,
     since_detection: u32,
     detect_now: bool,
+    /// The small-hand search's windows for frames of `windows_for` (width, height), and the next
+    /// one to run in video mode.
+    windows: Vec<crate::image::PixelRect>,
+    windows_for: (u32, u32),
+    next_window: usize,
+    /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
+    searched: Vec<NormRect>,
     /// Stage timings of the last frame.
     pub times: StageTimes,
     /// The runtime's worker threads, one list per model (palm, landmark), for `pin_threads`.
@@ -216,6 +237,10 @@ impl HandTracker {
             rects: Vec::new(),
             since_detection: 0,
             detect_now: false,
+            windows: Vec::new(),
+            windows_for: (0, 0),
+            next_window: 0,
+            searched: Vec::new(),
             times: StageTimes::default(),
             workers: Vec::new(),
             pinned: None,
@@ -264,6 +289,12 @@ impl HandTracker {
         self.options.selection = selection;
     }
 
+    /// Sets the small-hand search's zoom levels (off: MediaPipe's graph exactly).
+    pub fn set_search(&mut self, zooms: crate::search::Zooms) {
+        self.options.search = zooms;
+        self.windows_for = (0, 0);
+    }
+
     /// Forgets the tracked hands (next frame runs palm detection).
     pub fn reset(&mut self) {
         self.prev.clear();
@@ -274,6 +305,46 @@ impl HandTracker {
     /// suggests a two-hand gesture is forming), whatever the cadence.
     pub fn request_detection(&mut self) {
         self.detect_now = true;
+    }
+
+    /// The small-hand search on `img` ([`crate::search`]): in image mode every window, in video
+    /// mode the next one (round robin); their palms are merged into `dets`. Returns the windows
+    /// run.
+    fn search(
+        &mut self,
+        img: &RgbImage,
+        dets: &mut Vec<crate::palm::PalmDetection>,
+    ) -> Result<u32, HandsError> {
+        if self.windows_for != (img.width, img.height) {
+            self.windows = crate::search::windows(img.width, img.height, self.options.search);
+            self.windows_for = (img.width, img.height);
+            self.next_window = 0;
+        }
+        let n = self.windows.len();
+        if n == 0 {
+            return Ok(0);
+        }
+        let (first, count) = if self.options.static_image_mode {
+            (0, n)
+        } else {
+            let k = self.next_window % n;
+            self.next_window = (k + 1) % n;
+            (k, 1)
+        };
+        let mut extra = Vec::new();
+        for i in first..first + count {
+            let win = self.windows[i];
+            self.palm.prepare_window(img, &win);
+            let found = self.palm.infer((0.0, 0.0), self.options.search_min_score)?;
+            extra.extend(
+                found
+                    .into_iter()
+                    .filter(|d| crate::search::whole_in(d, &win, img.width, img.height))
+                    .map(|d| crate::search::to_frame(d, &win, img.width, img.height)),
+            );
+        }
+        crate::search::merge(dets, extra);
+        Ok(count as u32)
     }
 
     /// Processes one image or frame.
@@ -315,6 +386,12 @@ impl HandTracker {
             let s = Instant::now();
             let mut dets = self.palm.infer(pad, self.options.min_detection_confidence)?;
             t.palm_model = s.elapsed();
+            let whole_frame = dets.len();
+            if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
+                let s = Instant::now();
+                t.search_windows = self.search(img, &mut dets)?;
+                t.search = s.elapsed();
+            }
             let s = Instant::now();
             match self.options.selection {
                 Selection::Confidence => {
@@ -327,8 +404,11 @@ impl HandTracker {
                         select_largest_pair(all, prev, self.options.max_hands, img.width, img.height);
                 }
             }
+            self.searched.clear();
+            self.searched.extend(dets.iter().skip(whole_frame).map(|d| d.to_roi(img.width, img.height)));
             t.palm_post = s.elapsed();
         } else {
+            self.searched.clear();
             self.since_detection = self.since_detection.saturating_add(1);
         }
         let s = Instant::now();
@@ -371,6 +451,13 @@ impl HandTracker {
                     hands.extend(h);
                 }
             }
+        }
+        if !self.searched.is_empty() {
+            // A hand only the search's windows found must be surer of itself: the windows look
+            // at clutter up close (faces, knuckles of a fist, patterns) that the whole frame
+            // shows too small to mistake. Once tracked, it is a hand like any other.
+            let (searched, min) = (&self.searched, self.options.search_min_presence);
+            hands.retain(|h| h.presence >= min || !searched.contains(&h.roi));
         }
         let s = Instant::now();
         if !self.options.static_image_mode {

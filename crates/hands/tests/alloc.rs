@@ -87,7 +87,7 @@ fn tracking_and_empty_frames_allocate_nothing() {
     }
     // A real frame without a hand: palm detection runs every frame and finds nothing.
     let empty = diversign_media::image::open(
-        &fixtures().join("drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg"),
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/demo/hand-free.jpg"),
     )
     .unwrap();
     t.reset();
@@ -98,4 +98,17 @@ fn tracking_and_empty_frames_allocate_nothing() {
         assert!(hands.is_empty() && t.times.palm_ran, "frame {i}");
         assert_eq!(n, 0, "empty frame {i}: {n} allocations");
     }
+    // The small-hand search on it (one window a frame, round robin), a whole cycle of its 32
+    // windows: they are cut once for the frame size; a window whose palm the landmark model then
+    // rejects allocates that palm's few small buffers, and nothing grows with the windows.
+    t.set_search(diversign_hands::search::Zooms::parse("2,3").unwrap());
+    t.process_into(&empty, &mut hands).unwrap();
+    let mut most = 0;
+    for i in 0..32 {
+        let (r, n) = count(|| t.process_into(&empty, &mut hands));
+        r.unwrap();
+        assert!(hands.is_empty() && t.times.search_windows == 1, "frame {i}");
+        most = most.max(n);
+    }
+    assert!(most <= 8, "a searching empty frame allocated {most} times");
 }

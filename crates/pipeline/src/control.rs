@@ -26,7 +26,8 @@ pub enum Control {
 /// Longest marker text, characters.
 pub const MAX_MARK: usize = 500;
 
-/// A control body: any of `paused`, `record`, `mark`.
+/// A control body: any of `paused`, `record`, `mark`, and the run's `token` where controls need
+/// one (over Zenoh; over HTTP the `Authorization: Bearer` header carries it instead).
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControlBody {
@@ -39,6 +40,9 @@ pub struct ControlBody {
     /// A marker's text.
     #[serde(default, deserialize_with = "mark")]
     pub mark: Option<String>,
+    /// The run's control token (`--token`).
+    #[serde(default)]
+    pub token: Option<String>,
 }
 
 fn flag<'de, D: Deserializer<'de>>(d: D, name: &str) -> Result<Option<bool>, D::Error> {
@@ -71,8 +75,53 @@ fn mark<'de, D: Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
 }
 
 /// Parses a control body: a JSON object with any of `paused` (bool), `record` (bool), `mark`
-/// (non-empty text); applied in that order.
+/// (non-empty text), applied in that order (a `token` is allowed and not checked here: see
+/// [`parse_authorised`]).
 pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
+    parse_body(body).map(|(c, _)| c)
+}
+
+/// Whether `a` and `b` are equal, in time independent of where they differ (tokens).
+pub fn same_secret(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// Why a control's token is refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TokenRefusal {
+    /// None was given.
+    Missing,
+    /// The one given is not the run's.
+    Wrong,
+}
+
+/// Checks a control's token (`given`) against the run's (`required`; none: controls need none).
+pub fn check_token(given: Option<&str>, required: Option<&str>) -> Result<(), TokenRefusal> {
+    match (required, given) {
+        (None, _) => Ok(()),
+        (Some(_), None) => Err(TokenRefusal::Missing),
+        (Some(r), Some(g)) if same_secret(g.trim(), r) => Ok(()),
+        (Some(_), Some(_)) => Err(TokenRefusal::Wrong),
+    }
+}
+
+/// Parses a control body that must carry the run's `token` in the body (controls over Zenoh),
+/// when `required` is set.
+pub fn parse_authorised(body: &[u8], required: Option<&str>) -> Result<Vec<Control>, String> {
+    let (controls, token) = parse_body(body)?;
+    match check_token(token.as_deref(), required) {
+        Ok(()) => Ok(controls),
+        Err(TokenRefusal::Missing) => {
+            Err("controls need the run's token: add \"token\": \"TOKEN\" (the run's --token) to the \
+             control, e.g. watch NAME --token TOKEN --control JSON"
+                .into())
+        }
+        Err(TokenRefusal::Wrong) => Err("wrong token".into()),
+    }
+}
+
+fn parse_body(body: &[u8]) -> Result<(Vec<Control>, Option<String>), String> {
     let v: Value = serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
     if !v.is_object() {
         return Err("expected a JSON object such as {\"paused\": true}".into());
@@ -92,21 +141,43 @@ pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
     if out.is_empty() {
         return Err("no control given: expected paused, record or mark".into());
     }
-    Ok(out)
+    Ok((out, b.token))
+}
+
+/// Where a control came from: the state and the log name it ("given control by the operator
+/// (Zenoh)").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Origin {
+    /// The console's `POST /api/control` (its page, a Cockpit action, a script).
+    Console,
+    /// `diversign/NAME/control` on Zenoh.
+    Zenoh,
+}
+
+impl Origin {
+    /// Who asked, as the state says it.
+    pub fn by(self) -> &'static str {
+        match self {
+            Origin::Console => "the operator (console)",
+            Origin::Zenoh => "the operator (Zenoh)",
+        }
+    }
 }
 
 /// Controls waiting for the run's loop, with the channel their answer goes back on.
 pub struct ControlRequest {
     /// What to do, in order.
     pub controls: Vec<Control>,
+    /// Where they came from.
+    pub origin: Origin,
     reply: SyncSender<Result<Value, String>>,
 }
 
 impl ControlRequest {
-    /// A request, with the receiver its answer arrives on.
-    pub fn new(controls: Vec<Control>) -> (ControlRequest, Receiver<Result<Value, String>>) {
+    /// A request from `origin`, with the receiver its answer arrives on.
+    pub fn new(controls: Vec<Control>, origin: Origin) -> (ControlRequest, Receiver<Result<Value, String>>) {
         let (reply, rx) = std::sync::mpsc::sync_channel(1);
-        (ControlRequest { controls, reply }, rx)
+        (ControlRequest { controls, origin, reply }, rx)
     }
 
     /// Answers the client: what was done (merged into the reply), or why it was refused.
@@ -175,7 +246,7 @@ impl Controller {
     ) -> Vec<String> {
         let mut log = Vec::new();
         for req in requests {
-            let r = self.apply_one(view, p, rec, &req.controls, &mut log);
+            let r = self.apply_one(view, p, rec, &req.controls, req.origin, &mut log);
             let t = p.last_time().secs();
             req.answer(r.map(|done| json!({ "done": done, "t": t })).map_err(|e| e.to_string()));
         }
@@ -188,6 +259,7 @@ impl Controller {
         p: &mut Pipeline,
         rec: &mut Option<Recorder>,
         controls: &[Control],
+        origin: Origin,
         log: &mut Vec<String>,
     ) -> Result<Vec<String>, PipelineError> {
         // All or nothing: a request that cannot be done whole changes nothing.
@@ -207,12 +279,12 @@ impl Controller {
         for c in controls {
             match c {
                 Control::Pause(b) => {
-                    p.set_paused(*b)?;
+                    p.set_paused(*b, origin.by())?;
                     if let Some(v) = view {
                         v.set_paused(*b);
                     }
                     let what = if *b { "paused (vehicle neutral)" } else { "resumed" };
-                    log.push(format!("gesture control {what} at {t:.2} s"));
+                    log.push(format!("gesture control {what} at {t:.2} s by {}", origin.by()));
                     let what = if *b {
                         "gesture control paused: the vehicle is neutral"
                     } else {
@@ -279,6 +351,18 @@ mod tests {
     #[test]
     fn controls_parse_or_say_why() {
         assert_eq!(parse_controls(br#"{"paused": true}"#), Ok(vec![Control::Pause(true)]));
+        assert!(same_secret("abc", "abc") && !same_secret("abc", "abd") && !same_secret("abc", "abcd"));
+        // Over Zenoh the token travels in the body.
+        let with = br#"{"paused": false, "token": "s3cret-token"}"#;
+        assert_eq!(parse_authorised(with, Some("s3cret-token")), Ok(vec![Control::Pause(false)]));
+        assert_eq!(parse_authorised(with, None), Ok(vec![Control::Pause(false)]));
+        let e = parse_authorised(br#"{"paused": false}"#, Some("s3cret-token")).unwrap_err();
+        assert!(e.contains("need the run's token") && e.contains("--token"), "{e}");
+        assert_eq!(
+            parse_authorised(br#"{"paused": false, "token": "guess-guess"}"#, Some("s3cret-token")),
+            Err("wrong token".to_string())
+        );
+        assert_eq!(check_token(Some("a"), Some("b")), Err(TokenRefusal::Wrong));
         assert_eq!(
             parse_controls(br#"{"mark": " buddy check ", "record": false}"#),
             Ok(vec![Control::Record(false), Control::Mark("buddy check".into())])
@@ -287,7 +371,10 @@ mod tests {
             (&b"{"[..], "the body is not JSON"),
             (b"[1]", "expected a JSON object"),
             (b"{}", "no control given: expected paused, record or mark"),
-            (br#"{"pause": true}"#, "unknown control `pause`, expected one of `paused`, `record`, `mark`"),
+            (
+                br#"{"pause": true}"#,
+                "unknown control `pause`, expected one of `paused`, `record`, `mark`, `token`",
+            ),
             (br#"{"paused": "yes"}"#, "\"paused\" must be true or false"),
             (br#"{"record": 1}"#, "\"record\" must be true or false"),
             (br#"{"mark": "  "}"#, "\"mark\" is empty"),
@@ -305,7 +392,7 @@ mod tests {
 
     #[test]
     fn an_answer_reaches_the_asker() {
-        let (req, rx) = ControlRequest::new(vec![Control::Pause(true)]);
+        let (req, rx) = ControlRequest::new(vec![Control::Pause(true)], Origin::Console);
         assert_eq!(req.controls, vec![Control::Pause(true)]);
         req.answer(Err("the run has ended".into()));
         assert_eq!(rx.try_recv().ok(), Some(Err("the run has ended".to_string())));

@@ -323,6 +323,8 @@ pub struct Pipeline {
     finished: bool,
     withheld: usize,
     paused: bool,
+    /// The pause is the operator's (else the vehicle's: not given yet, released, the pilot's).
+    paused_by_operator: bool,
     paused_why: Option<String>,
     last_image: Option<Timestamp>,
     setpoint: Setpoint,
@@ -379,6 +381,7 @@ impl Pipeline {
             finished: false,
             withheld: 0,
             paused: false,
+            paused_by_operator: false,
             paused_why: None,
             last_image: None,
             setpoint: Setpoint::default(),
@@ -390,9 +393,16 @@ impl Pipeline {
     }
 
     /// A vehicle that is not the diver's (not given yet, released, taken by the pilot) pauses
-    /// gesture control, with the sink's reason.
+    /// gesture control, with the sink's reason; one that became the diver's by itself (a
+    /// `run --take-control` granted once the link was listened to) resumes it, unless the
+    /// operator paused.
     fn follow_control(&mut self) {
         let (c, why) = self.sink.control();
+        if c == Control::Diver && self.paused && !self.paused_by_operator {
+            self.paused = false;
+            self.paused_why = None;
+            return;
+        }
         if c != Control::Diver && !self.paused {
             // The pilot's motion is the pilot's; ours ends here, so that giving control back
             // later does not resume an old ascent or track.
@@ -487,20 +497,24 @@ impl Pipeline {
         self.source.dropped()
     }
 
-    /// Pauses or resumes gesture control. Paused, the logic still runs and its commands are
-    /// logged, but the vehicle is held at neutral, released (a MAVLink vehicle: neutral once, then
-    /// silence) and sent none of them. Resuming gives the diver control: the operator's explicit
-    /// action, refused while a pilot's joystick is forwarding.
-    pub fn set_paused(&mut self, paused: bool) -> Result<(), PipelineError> {
-        if paused && !self.paused {
+    /// Pauses or resumes gesture control (`by`: who asked, e.g. `the operator (console)`).
+    /// Paused, the logic still runs and its commands are logged, but the vehicle is held at
+    /// neutral, released (a MAVLink vehicle: neutral sticks until the pilot's joystick is heard,
+    /// docs/design.md §6) and sent none of them. Resuming gives the diver control: the operator's
+    /// explicit action, refused while the vehicle is not heard or a pilot's joystick is forwarding.
+    pub fn set_paused(&mut self, paused: bool, by: &str) -> Result<(), PipelineError> {
+        if paused {
             let t = self.last_t.unwrap_or_default();
-            // (The stop also releases a MAVLink vehicle: neutral once, then silence.)
-            self.sink.stop(t, "gesture control paused")?;
-            self.paused_why = Some("paused by the operator".into());
-        }
-        if !paused {
-            self.sink.take_control().map_err(PipelineError::Control)?;
+            if !self.paused || !self.paused_by_operator {
+                // (Also drops a `--take-control` still waiting to be granted.)
+                self.sink.pause(t)?;
+                self.paused_why = Some(format!("paused by {by}"));
+            }
+            self.paused_by_operator = true;
+        } else {
+            self.sink.take_control(by).map_err(PipelineError::Control)?;
             self.paused_why = None;
+            self.paused_by_operator = false;
         }
         self.paused = paused;
         Ok(())
@@ -748,7 +762,8 @@ impl Pipeline {
         };
         let t = self.last_t.unwrap_or_default();
         self.finished = true;
-        let setpoint = self.sink.stop(t, &reason.to_string())?;
+        let stopped = self.sink.stop(t, &reason.to_string())?;
+        let setpoint = stopped.setpoint;
         self.setpoint = setpoint;
         let e =
             EndEvent { t, reason: reason.clone(), frames: self.n, setpoint, commands: self.commands.len() };
@@ -760,9 +775,11 @@ impl Pipeline {
                 t,
                 command: Command::Hold,
                 safety: Some(format!("stopped by {reason}")),
-                sent: true,
-                delivery: Delivery::Sent,
-                why: None,
+                // What went over the wire: withheld (with why) when the vehicle was not
+                // diversign's to command.
+                sent: stopped.delivery != Delivery::Withheld,
+                delivery: stopped.delivery,
+                why: stopped.why,
             };
             for o in observers.iter_mut() {
                 if let Err(err) = o.command(&c) {

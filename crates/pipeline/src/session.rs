@@ -184,15 +184,25 @@ pub fn drive(
 pub struct Progress<'a> {
     start: Instant,
     /// The vehicle's control state last said, and whether "not heard" was said.
-    control: Option<diversign_vehicle::control::Control>,
+    control: Option<(diversign_vehicle::control::Control, Option<String>)>,
     unheard_said: bool,
+    /// Whether the vehicle was heard at the last frame, and whether it ever was.
+    heard: Option<bool>,
+    ever_heard: bool,
     log: &'a dyn Fn(String),
 }
 
 impl<'a> Progress<'a> {
     /// Progress from now on, into `log`.
     pub fn new(log: &'a dyn Fn(String)) -> Progress<'a> {
-        Progress { start: Instant::now(), control: None, unheard_said: false, log }
+        Progress {
+            start: Instant::now(),
+            control: None,
+            unheard_said: false,
+            heard: None,
+            ever_heard: false,
+            log,
+        }
     }
 }
 
@@ -212,14 +222,29 @@ impl Observer for Progress<'_> {
             (self.log)(format!("safety: no frame from the source — the vehicle holds station ({why})"));
         }
         let v = &f.vehicle;
+        if v.kind == "mavlink" && v.heard != self.heard {
+            let t = f.t.secs();
+            match (v.heard, self.ever_heard) {
+                (Some(true), false) => (self.log)(format!(
+                    "vehicle: first heard at {t:.2} s ({}, mode {})",
+                    if v.armed == Some(true) { "armed" } else { "disarmed" },
+                    v.reported_mode.as_deref().unwrap_or("unknown")
+                )),
+                (Some(true), true) => (self.log)(format!("vehicle: heard again at {t:.2} s")),
+                (Some(false), true) if self.heard == Some(true) => (self.log)(format!(
+                    "vehicle: lost at {t:.2} s (no autopilot HEARTBEAT): nothing is sent until it is heard again"
+                )),
+                _ => {}
+            }
+            self.ever_heard |= v.heard == Some(true);
+            self.heard = v.heard;
+        }
         if v.kind == "mavlink" {
-            if self.control != Some(v.control) {
-                (self.log)(format!(
-                    "control: {} — {}",
-                    v.control.as_str(),
-                    v.control_why.as_deref().unwrap_or("")
-                ));
-                self.control = Some(v.control);
+            // A change of hands, or of why (a `--take-control` refused keeps the state).
+            let now = (v.control, v.control_why.clone());
+            if self.control.as_ref() != Some(&now) {
+                (self.log)(format!("control: {} — {}", v.control.as_str(), now.1.as_deref().unwrap_or("")));
+                self.control = Some(now);
             }
             if v.heard == Some(false) && !self.unheard_said && self.start.elapsed().as_secs_f64() > 2.0 {
                 (self.log)(

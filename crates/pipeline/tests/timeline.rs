@@ -17,7 +17,7 @@ use diversign_pipeline::{
 };
 use diversign_recognize::RefSet;
 use diversign_vehicle::mavlink::VehicleError;
-use diversign_vehicle::sink::Delivery;
+use diversign_vehicle::sink::{Delivery, Stopped};
 use diversign_vehicle::{CommandSink, Setpoint, VehicleStatus};
 use std::collections::VecDeque;
 use std::path::Path;
@@ -128,11 +128,11 @@ impl CommandSink for RecordingSink {
     fn status(&self) -> VehicleStatus {
         VehicleStatus::default()
     }
-    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Stopped, VehicleError> {
         self.0.lock().unwrap().push(Call::Stop(t.secs(), why.to_string()));
-        Ok(Setpoint::default())
+        Ok(Stopped { setpoint: Setpoint::default(), delivery: Delivery::Sent, why: None })
     }
-    fn take_control(&mut self) -> Result<(), String> {
+    fn take_control(&mut self, _by: &str) -> Result<(), String> {
         self.0.lock().unwrap().push(Call::TakeControl);
         Ok(())
     }
@@ -304,10 +304,10 @@ fn pause_withholds_the_commands_and_resume_gives_control_back() {
         (3.5, 6.0, Shot::Hand("Diving")),
     ]));
     r.step(5); // 0.0–0.4 s: Hold
-    r.pipeline.set_paused(true).unwrap();
+    r.pipeline.set_paused(true, "the operator").unwrap();
     r.step(30); // 0.5–3.4 s: Diving, then Hold, paused
     let paused_calls = r.calls();
-    r.pipeline.set_paused(false).unwrap();
+    r.pipeline.set_paused(false, "the operator").unwrap();
     r.step(usize::MAX);
     let cmds = r.commands();
     assert_eq!(cmds[0], (0.0, Command::Hold, true, None), "{cmds:?}");
@@ -409,7 +409,7 @@ fn every_end_stops_the_vehicle_and_a_stop_is_a_safety_hold() {
 /// touched), take markers, and end with why; a pause withholds the commands that follow.
 #[test]
 fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
-    use diversign_pipeline::control::{Control, ControlRequest, Controller};
+    use diversign_pipeline::control::{Control, ControlRequest, Controller, Origin};
     let root = std::env::temp_dir().join(format!("diversign-controls-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(root.join("rec-001")).unwrap();
@@ -418,7 +418,7 @@ fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
     let mut r = start(&script(&[(0.0, 0.5, Shot::Hand("Hold")), (0.5, 3.0, Shot::Hand("Diving"))]));
     let mut rec = None;
     let ask = |r: &mut Run, rec: &mut Option<_>, controls: Vec<Control>| {
-        let (req, answer) = ControlRequest::new(controls);
+        let (req, answer) = ControlRequest::new(controls, Origin::Console);
         let log = controller.apply(None, vec![req], &mut r.pipeline, rec);
         (answer.try_recv().unwrap(), log)
     };
@@ -497,7 +497,10 @@ impl diversign_pipeline::session::Outlet for Asks {
         if self.frames != self.at || self.answer.is_some() {
             return Vec::new();
         }
-        let (req, rx) = diversign_pipeline::control::ControlRequest::new(std::mem::take(&mut self.controls));
+        let (req, rx) = diversign_pipeline::control::ControlRequest::new(
+            std::mem::take(&mut self.controls),
+            diversign_pipeline::control::Origin::Console,
+        );
         self.answer = Some(rx);
         vec![req]
     }
@@ -534,7 +537,7 @@ fn a_drive_ends_on_a_stop_applies_controls_and_finishes_an_error_like_a_stop() {
     assert_eq!(
         log,
         [
-            "control: gesture control paused (vehicle neutral) at 0.40 s",
+            "control: gesture control paused (vehicle neutral) at 0.40 s by the operator (console)",
             "stopped by a signal (SIGTERM) after 12 frames; finishing the outputs"
         ]
     );

@@ -5,19 +5,29 @@
 //! The rules (docs/design.md §6 "Sharing control with the pilot"):
 //! - diversign moves the vehicle only in [`Control::Diver`], entered only by an explicit action
 //!   ([`Authority::take`]: a console or Cockpit button, a Zenoh control, `run --take-control`);
-//! - it is refused while another ground station's MANUAL_CONTROL was heard within
-//!   [`JOYSTICK_QUIET_S`] (a joystick is forwarding: two streams would fight);
+//! - it is refused until the vehicle has been heard for [`LISTEN_S`] (time to hear whether another
+//!   station's joystick is flying it), and while another ground station's MANUAL_CONTROL was heard
+//!   within [`JOYSTICK_QUIET_S`] (a joystick is forwarding: two streams would fight);
+//!   `run --take-control` asks for it as soon as that window has passed ([`Authority::request_take`]);
 //! - the pilot wins at once ([`Control::Pilot`]): another station's MANUAL_CONTROL, a mode change
 //!   diversign did not ask for, or a disarm ends diversign's control, and only a new explicit
 //!   action gives it back;
-//! - [`Authority::release`] (pause, the end of a run) leaves [`Control::Released`]; the pilot's
-//!   station going silent for [`PILOT_SILENT_S`] does too, so that ArduSub's own GCS failsafe can
-//!   act (diversign's stream would otherwise keep it fed).
+//! - [`Authority::release`] (pause, the end of a run) leaves [`Control::Released`] **keeping
+//!   station**: diversign was the last to command, so it goes on sending neutral sticks (ArduSub's
+//!   pilot-input failsafe would otherwise disarm the vehicle 3 s later) until another station's
+//!   MANUAL_CONTROL is heard, the pilot changes the mode or the vehicle is disarmed, and then goes
+//!   silent at once;
+//! - the pilot's station going silent for [`PILOT_SILENT_S`] releases control and ends the keeping
+//!   too, so that ArduSub's own GCS failsafe can act (diversign's stream would otherwise keep it
+//!   fed).
 
 use serde::{Deserialize, Serialize};
 
 /// Another station's MANUAL_CONTROL heard this recently refuses [`Authority::take`], seconds.
 pub const JOYSTICK_QUIET_S: f64 = 1.0;
+/// The vehicle must have been heard this long before control is given, seconds: the
+/// joystick-quiet window, listened to in full (a joystick forwarding at 25 Hz is heard in it).
+pub const LISTEN_S: f64 = JOYSTICK_QUIET_S;
 /// The pilot's ground station silent this long (after it was heard) releases control, seconds
 /// (ArduSub's FS_GCS_TIMEOUT is 5 s: diversign lets go before it would fire).
 pub const PILOT_SILENT_S: f64 = 3.0;
@@ -51,7 +61,10 @@ impl Control {
 pub enum Handover {
     /// Nothing changed.
     None,
-    /// diversign let go by itself: send neutral once, then nothing.
+    /// diversign let go (pause, stop) but was the last to command: neutral sticks from now on,
+    /// until the pilot is heard.
+    KeepNeutral,
+    /// diversign let go because the pilot's station went silent: send neutral once, then nothing.
     NeutralThenSilence,
     /// The pilot took over: send nothing at all (a neutral would fight the pilot's input).
     Silence,
@@ -72,6 +85,15 @@ pub struct Authority {
     /// asked and an ALT_HOLD asked before the next heartbeat are both diversign's).
     asked: Vec<u32>,
     pilot_heartbeat: Option<f64>,
+    /// Since when the vehicle has been heard without a break (none: not heard now).
+    heard_since: Option<f64>,
+    /// The vehicle was heard at least once.
+    ever_heard: bool,
+    /// Released by diversign after commanding: neutral sticks until the pilot is heard.
+    keeping: bool,
+    /// `run --take-control`: control is taken once the vehicle has been heard for [`LISTEN_S`]
+    /// (by whom, for the state's why).
+    take_pending: Option<String>,
 }
 
 impl Authority {
@@ -99,6 +121,16 @@ impl Authority {
         self.since
     }
 
+    /// Released but keeping station: diversign sends neutral sticks until the pilot is heard.
+    pub fn keeping(&self) -> bool {
+        self.keeping && self.state == Control::Released
+    }
+
+    /// Whether a `run --take-control` is still waiting for the listening window.
+    pub fn take_pending(&self) -> bool {
+        self.take_pending.is_some()
+    }
+
     /// The last other station's MANUAL_CONTROL: when, and its system and component id.
     pub fn other_manual(&self) -> Option<(f64, u8, u8)> {
         self.other_manual
@@ -110,15 +142,35 @@ impl Authority {
         self.since = now;
     }
 
-    /// The operator gives the diver control. Refused (with why) while another station's joystick
-    /// is forwarding.
-    pub fn take(&mut self, now: f64) -> Result<Handover, String> {
+    /// The operator gives the diver control (`by`: who, for the state's why, e.g. `the operator
+    /// (console)`). Refused (with why) while the vehicle is not heard, while another station's
+    /// joystick is forwarding, while the vehicle has been heard for less than [`LISTEN_S`], and
+    /// while the pilot's station is silent.
+    pub fn take(&mut self, now: f64, by: &str) -> Result<Handover, String> {
+        let Some(since) = self.heard_since else {
+            return Err(if self.ever_heard {
+                "the vehicle is not heard (the link is lost): control is given only to a vehicle \
+                 diversign hears"
+                    .to_string()
+            } else {
+                "the vehicle has never been heard: check the MAVLink endpoint (--vehicle) and that \
+                 the autopilot is running; control is given only to a vehicle diversign hears"
+                    .to_string()
+            });
+        };
         if let Some((t, sys, comp)) = self.other_manual.filter(|(t, ..)| now - t < JOYSTICK_QUIET_S) {
             return Err(format!(
                 "another ground station ({sys}/{comp}) sent MANUAL_CONTROL {:.1} s ago: its joystick is \
                  forwarding, and two streams would fight; disconnect the joystick (or turn off its \
                  forwarding in Cockpit) before giving the diver control",
                 (now - t).max(0.0)
+            ));
+        }
+        if now - since < LISTEN_S {
+            return Err(format!(
+                "the vehicle has been heard for only {:.1} s: diversign listens {LISTEN_S:.1} s first, \
+                 to know whether another station's joystick is flying it; try again in a moment",
+                (now - since).max(0.0)
             ));
         }
         if let Some(t) = self.pilot_heartbeat.filter(|t| now - t > PILOT_SILENT_S) {
@@ -128,25 +180,63 @@ impl Authority {
                 now - t
             ));
         }
+        self.take_pending = None;
         if self.state == Control::Diver {
             return Ok(Handover::None);
         }
-        self.set(now, Control::Diver, "given control by the operator".into());
+        self.keeping = false;
+        self.set(now, Control::Diver, format!("given control by {by}"));
         Ok(Handover::Taken)
     }
 
-    /// diversign lets go (pause, the end of the run): neutral once, then silence.
+    /// `run --take-control`: take control (as [`take`](Self::take) by `by`) as soon as the vehicle
+    /// has been heard for [`LISTEN_S`]; until then, and if it is refused then, nothing is sent.
+    pub fn request_take(&mut self, now: f64, by: &str) {
+        self.take_pending = Some(by.to_string());
+        if self.state != Control::Diver {
+            self.set(
+                now,
+                self.state,
+                format!("{by}: waiting to hear the vehicle for {LISTEN_S:.1} s before taking control"),
+            );
+        }
+    }
+
+    /// A pending [`request_take`](Self::request_take) is dropped (the operator paused).
+    pub fn cancel_take(&mut self) {
+        self.take_pending = None;
+    }
+
+    /// diversign lets go (pause, the end of the run). It was the last to command, so it keeps the
+    /// vehicle at station with neutral sticks until another station's MANUAL_CONTROL is heard
+    /// (ArduSub's pilot-input failsafe disarms a vehicle that hears none for 3 s).
     pub fn release(&mut self, now: f64, why: &str) -> Handover {
         if self.state != Control::Diver {
             return Handover::None;
         }
+        self.keeping = true;
         self.set(now, Control::Released, why.to_string());
-        Handover::NeutralThenSilence
+        Handover::KeepNeutral
+    }
+
+    /// The vehicle's heartbeat stopped (the link timed out): control is not given until it has
+    /// been heard again for [`LISTEN_S`].
+    pub fn lost_vehicle(&mut self) {
+        self.heard_since = None;
     }
 
     /// MANUAL_CONTROL for the vehicle from another station (system `sys`, component `comp`).
     pub fn heard_manual_control(&mut self, now: f64, sys: u8, comp: u8) -> Handover {
         self.other_manual = Some((now, sys, comp));
+        if self.keeping() {
+            self.keeping = false;
+            self.set(
+                now,
+                Control::Pilot,
+                format!("the pilot's joystick took over (MANUAL_CONTROL from {sys}/{comp}) while gesture control was released"),
+            );
+            return Handover::Silence;
+        }
         if self.state != Control::Diver {
             return Handover::None;
         }
@@ -182,6 +272,8 @@ impl Authority {
     pub fn heard_vehicle(&mut self, now: f64, mode: u32, name: &str, armed: bool) -> Handover {
         let changed = self.mode.is_some_and(|m| m != mode);
         let disarmed = self.armed == Some(true) && !armed;
+        self.ever_heard = true;
+        self.heard_since.get_or_insert(now);
         self.mode = Some(mode);
         self.armed = Some(armed);
         // The modes asked before the one shown are settled.
@@ -192,6 +284,17 @@ impl Authority {
             }
             None => false,
         };
+        if self.keeping() && (disarmed || (changed && !ours)) {
+            // The pilot (or a failsafe) acted: the keeping ends, silently.
+            self.keeping = false;
+            let why = if disarmed {
+                "the vehicle was disarmed while gesture control was released".to_string()
+            } else {
+                format!("the pilot changed the mode to {name} while gesture control was released")
+            };
+            self.set(now, Control::Pilot, why);
+            return Handover::Silence;
+        }
         if self.state != Control::Diver {
             return Handover::None;
         }
@@ -214,9 +317,32 @@ impl Authority {
         self.pilot_heartbeat = Some(now);
     }
 
-    /// Time passes: the pilot's station silent too long releases control.
+    /// Time passes: the pilot's station silent too long releases control (and ends the keeping);
+    /// a pending `--take-control` is tried once the listening window has passed.
     pub fn tick(&mut self, now: f64) -> Handover {
+        if let Some(by) = self.take_pending.clone() {
+            if self.heard_since.is_some_and(|s| now - s >= LISTEN_S) {
+                self.take_pending = None;
+                match self.take(now, &by) {
+                    Ok(h) => return h,
+                    Err(e) => self.set(now, self.state, format!("{by} refused: {e}")),
+                }
+            }
+        }
         match self.pilot_heartbeat {
+            Some(t) if self.keeping() && now - t > PILOT_SILENT_S => {
+                self.keeping = false;
+                self.set(
+                    now,
+                    Control::Released,
+                    format!(
+                        "the pilot's ground station has been silent for {:.1} s: no longer keeping \
+                         station, so that ArduSub's GCS failsafe can act",
+                        now - t
+                    ),
+                );
+                Handover::Silence
+            }
             Some(t) if self.state == Control::Diver && now - t > PILOT_SILENT_S => {
                 self.set(
                     now,
@@ -238,29 +364,32 @@ impl Authority {
 mod tests {
     use super::*;
 
+    const OP: &str = "the operator (console)";
+
     #[test]
     fn control_is_taken_only_explicitly_and_the_pilot_always_wins() {
         let mut a = Authority::new(0.0);
         assert_eq!(a.state(), Control::Released);
         assert_eq!(a.heard_vehicle(0.5, 19, "MANUAL", true), Handover::None);
-        assert_eq!(a.take(1.0), Ok(Handover::Taken));
-        assert_eq!(a.take(1.1), Ok(Handover::None));
+        assert_eq!(a.take(1.6, OP), Ok(Handover::Taken));
+        assert_eq!(a.why(), "given control by the operator (console)");
+        assert_eq!(a.take(1.7, OP), Ok(Handover::None));
         a.asking(Some(2));
         // Our own mode change is not the pilot's.
-        assert_eq!(a.heard_vehicle(1.5, 2, "ALT_HOLD", true), Handover::None);
+        assert_eq!(a.heard_vehicle(1.8, 2, "ALT_HOLD", true), Handover::None);
         assert_eq!(a.state(), Control::Diver);
         // The pilot's is.
         assert_eq!(a.heard_vehicle(2.0, 19, "MANUAL", true), Handover::Silence);
         assert_eq!(a.state(), Control::Pilot);
         assert!(a.why().contains("MANUAL"), "{}", a.why());
         // Back to the diver, then a joystick.
-        assert_eq!(a.take(3.0), Ok(Handover::Taken));
+        assert_eq!(a.take(3.0, OP), Ok(Handover::Taken));
         assert_eq!(a.heard_manual_control(3.5, 255, 240), Handover::Silence);
         assert!(a.why().contains("255/240"), "{}", a.why());
         // While it streams, control cannot be given; once quiet, it can.
-        let e = a.take(4.0).unwrap_err();
+        let e = a.take(4.0, OP).unwrap_err();
         assert!(e.contains("255/240") && e.contains("joystick"), "{e}");
-        assert_eq!(a.take(3.5 + JOYSTICK_QUIET_S + 0.01), Ok(Handover::Taken));
+        assert_eq!(a.take(3.5 + JOYSTICK_QUIET_S + 0.01, OP), Ok(Handover::Taken));
         // A disarm ends it; re-arming does not give it back.
         assert_eq!(a.heard_vehicle(6.0, 19, "MANUAL", false), Handover::Silence);
         assert_eq!(a.heard_vehicle(7.0, 19, "MANUAL", true), Handover::None);
@@ -268,12 +397,63 @@ mod tests {
     }
 
     #[test]
+    fn control_needs_a_vehicle_heard_for_the_listening_window() {
+        let mut a = Authority::new(0.0);
+        let e = a.take(0.5, OP).unwrap_err();
+        assert!(e.contains("never been heard") && e.contains("--vehicle"), "{e}");
+        a.heard_vehicle(1.0, 19, "MANUAL", true);
+        let e = a.take(1.4, OP).unwrap_err();
+        assert!(e.contains("heard for only 0.4 s") && e.contains("listens 1.0 s"), "{e}");
+        assert_eq!(a.state(), Control::Released);
+        assert_eq!(a.take(1.0 + LISTEN_S, OP), Ok(Handover::Taken));
+        // A lost link: not given again until heard again for the window.
+        a.release(3.0, "paused");
+        a.lost_vehicle();
+        assert!(a.take(3.5, OP).unwrap_err().contains("link is lost"));
+        a.heard_vehicle(4.0, 19, "MANUAL", true);
+        assert!(a.take(4.5, OP).is_err());
+        assert_eq!(a.take(5.0, OP), Ok(Handover::Taken));
+    }
+
+    #[test]
+    fn take_control_at_start_waits_for_the_window_and_yields_to_a_joystick_heard_in_it() {
+        // Nothing heard in the window: taken when it ends, not before.
+        let mut a = Authority::new(0.0);
+        a.request_take(0.0, "run --take-control");
+        assert!(a.take_pending() && a.why().contains("waiting to hear the vehicle"), "{}", a.why());
+        assert_eq!(a.tick(0.5), Handover::None);
+        a.heard_vehicle(0.6, 19, "MANUAL", true);
+        assert_eq!(a.tick(1.5), Handover::None);
+        assert_eq!(a.state(), Control::Released);
+        assert_eq!(a.tick(1.6), Handover::Taken);
+        assert_eq!((a.state(), a.why()), (Control::Diver, "given control by run --take-control"));
+        // The pilot's joystick first heard 0.4 s after the first heartbeat: never taken.
+        let mut a = Authority::new(0.0);
+        a.request_take(0.0, "run --take-control");
+        a.heard_vehicle(0.1, 19, "MANUAL", true);
+        a.heard_manual_control(0.5, 255, 240);
+        a.heard_manual_control(1.05, 255, 240);
+        assert_eq!(a.tick(1.1), Handover::None);
+        assert_eq!(a.state(), Control::Released);
+        assert!(a.why().contains("run --take-control refused") && a.why().contains("255/240"), "{}", a.why());
+        assert!(!a.take_pending());
+        assert_eq!(a.tick(5.0), Handover::None, "not retried once the joystick is quiet");
+        // Paused before the window ends: nothing is taken.
+        let mut a = Authority::new(0.0);
+        a.request_take(0.0, "run --take-control");
+        a.heard_vehicle(0.1, 19, "MANUAL", true);
+        a.cancel_take();
+        assert_eq!(a.tick(2.0), Handover::None);
+        assert_eq!(a.state(), Control::Released);
+    }
+
+    #[test]
     fn every_mode_asked_is_diversigns_until_shown_and_a_disarmed_vehicle_is_waited_for() {
         let mut a = Authority::new(0.0);
         // Given control while disarmed: kept (nothing moves until the pilot arms).
         a.heard_vehicle(0.1, 19, "MANUAL", false);
-        a.take(0.5).unwrap();
-        assert_eq!(a.heard_vehicle(1.0, 19, "MANUAL", false), Handover::None);
+        a.take(1.5, OP).unwrap();
+        assert_eq!(a.heard_vehicle(1.6, 19, "MANUAL", false), Handover::None);
         assert_eq!(a.heard_vehicle(2.0, 19, "MANUAL", true), Handover::None);
         assert_eq!(a.state(), Control::Diver);
         // SURFACE, then ALT_HOLD asked before the next heartbeat: both are diversign's.
@@ -285,28 +465,68 @@ mod tests {
         // SURFACE is settled now: shown again, it is the pilot's.
         assert_eq!(a.heard_vehicle(5.0, 9, "SURFACE", true), Handover::Silence);
         // A refused request is forgotten: the pilot choosing that mode later is seen.
-        a.take(6.0).unwrap();
+        a.take(6.0, OP).unwrap();
         a.asking(Some(4));
         a.forget(4);
         assert_eq!(a.heard_vehicle(7.0, 4, "GUIDED", true), Handover::Silence);
         // A pilot whose station went silent could not take the vehicle back: not taken.
         a.heard_pilot_station(8.0);
-        assert!(a.take(8.0 + PILOT_SILENT_S + 0.5).unwrap_err().contains("silent"));
+        assert!(a.take(8.0 + PILOT_SILENT_S + 0.5, OP).unwrap_err().contains("silent"));
     }
 
     #[test]
-    fn release_sends_neutral_once_and_a_silent_pilot_station_releases() {
+    fn release_keeps_station_until_the_pilot_acts() {
         let mut a = Authority::new(0.0);
         assert_eq!(a.release(0.1, "paused"), Handover::None, "nothing to release");
-        a.take(1.0).unwrap();
-        assert_eq!(a.release(2.0, "gesture control paused"), Handover::NeutralThenSilence);
+        assert!(!a.keeping(), "never commanded: nothing to keep");
+        a.heard_vehicle(0.2, 2, "ALT_HOLD", true);
+        a.take(1.5, OP).unwrap();
+        assert_eq!(a.release(2.0, "gesture control paused"), Handover::KeepNeutral);
         assert_eq!((a.state(), a.why()), (Control::Released, "gesture control paused"));
-        a.take(3.0).unwrap();
+        assert!(a.keeping());
+        // Our own heartbeats and the vehicle's unchanged mode keep it.
+        assert_eq!(a.heard_vehicle(3.0, 2, "ALT_HOLD", true), Handover::None);
+        assert_eq!(a.tick(10.0), Handover::None);
+        assert!(a.keeping());
+        // The pilot's joystick: silent at once.
+        assert_eq!(a.heard_manual_control(11.0, 255, 240), Handover::Silence);
+        assert!(!a.keeping());
+        assert_eq!(a.state(), Control::Pilot);
+        assert!(a.why().contains("255/240") && a.why().contains("released"), "{}", a.why());
+        // A mode change by the pilot while kept.
+        a.take(12.5, OP).unwrap();
+        a.release(13.0, "paused");
+        assert_eq!(a.heard_vehicle(13.5, 19, "MANUAL", true), Handover::Silence);
+        assert!(!a.keeping() && a.why().contains("MANUAL"), "{}", a.why());
+        // A disarm while kept (a failsafe, or the pilot).
+        a.take(14.0, OP).unwrap();
+        a.release(14.5, "paused");
+        assert_eq!(a.heard_vehicle(15.0, 19, "MANUAL", false), Handover::Silence);
+        assert!(!a.keeping() && a.why().contains("disarmed"), "{}", a.why());
+        // Taking control ends the keeping.
+        a.heard_vehicle(15.5, 19, "MANUAL", true);
+        a.take(16.0, OP).unwrap();
+        assert!(!a.keeping());
+    }
+
+    #[test]
+    fn a_silent_pilot_station_releases_and_ends_the_keeping() {
+        let mut a = Authority::new(0.0);
+        a.heard_vehicle(0.0, 2, "ALT_HOLD", true);
+        a.take(3.0, OP).unwrap();
         // No pilot station ever heard: nothing to watch.
         assert_eq!(a.tick(100.0), Handover::None);
         a.heard_pilot_station(100.0);
         assert_eq!(a.tick(100.0 + PILOT_SILENT_S), Handover::None);
         assert_eq!(a.tick(100.0 + PILOT_SILENT_S + 0.1), Handover::NeutralThenSilence);
         assert!(a.why().contains("GCS failsafe"), "{}", a.why());
+        assert!(!a.keeping(), "released by the pilot's silence: nothing kept");
+        // Released by a pause, then the pilot's station goes silent: the keeping ends.
+        a.heard_pilot_station(200.0);
+        a.take(200.5, OP).unwrap();
+        a.release(201.0, "paused");
+        assert!(a.keeping());
+        assert_eq!(a.tick(200.0 + PILOT_SILENT_S + 0.1), Handover::Silence);
+        assert!(!a.keeping() && a.why().contains("GCS failsafe"), "{}", a.why());
     }
 }

@@ -16,5 +16,5 @@ pub mod tracking;
 
 pub use pilot::{HoldMode, Pilot, Profile, Setpoint};
 pub use sim::{Diver, SimConfig, Simulator, VehicleState};
-pub use sink::{open_sink, CommandSink, SinkOptions, VehicleSpec, VehicleStatus};
+pub use sink::{open_sink, CommandSink, SinkOptions, Stopped, VehicleSpec, VehicleStatus};
 pub use tracking::{TrackingController, TrackingGains};

@@ -2,9 +2,14 @@
 //! station (docs/design.md §6 "Sharing control with the pilot").
 //!
 //! - Control is explicit ([`crate::control`]): diversign sends MANUAL_CONTROL and mode requests
-//!   only while the diver has control, which only an operator's action gives; the pilot wins at
-//!   once (another station's MANUAL_CONTROL, a mode change diversign did not ask for, a disarm).
-//!   Released: neutral once, then nothing. Yielded to the pilot: nothing at all.
+//!   only while the diver has control, which only an operator's action gives, and only once the
+//!   vehicle has been heard for [`crate::control::LISTEN_S`]; the pilot wins at once (another
+//!   station's MANUAL_CONTROL, a mode change diversign did not ask for, a disarm).
+//!   Released after commanding (pause, stop): neutral sticks at the control rate, so that ArduSub's
+//!   pilot-input failsafe does not disarm the vehicle, until the pilot is heard; then nothing.
+//!   Yielded to the pilot: nothing at all.
+//! - A setpoint not refreshed for [`SETPOINT_STALE_S`] (the pipeline stopped calling
+//!   [`MavlinkVehicle::set`]) is streamed as neutral.
 //! - Identities: MANUAL_CONTROL and mode requests go out as the GCS id ArduSub obeys (system 255)
 //!   with component 193, not Cockpit's 240 nor QGroundControl's 190 (Cockpit probes those two for
 //!   a rival joystick and would switch the pilot's own off). Its 1 Hz presence heartbeat goes out
@@ -124,6 +129,10 @@ impl Default for MavlinkConfig {
     }
 }
 
+/// A setpoint older than this (seconds since the last [`MavlinkVehicle::set`]) is replaced by
+/// neutral sticks: a stuck pipeline must not leave the vehicle descending.
+pub const SETPOINT_STALE_S: f64 = 2.0;
+
 /// Times a mode request is sent without an answer before it counts as not heard.
 pub const MODE_ATTEMPTS: u32 = 3;
 /// Seconds between two attempts of one mode request.
@@ -182,6 +191,8 @@ pub struct MavlinkStatus {
     pub control: Control,
     /// Why.
     pub control_why: String,
+    /// Released after commanding: neutral sticks go out until the pilot is heard.
+    pub keeping: bool,
     /// Seconds since another station's MANUAL_CONTROL was heard, and its `system/component`.
     pub other_joystick: Option<(f64, String)>,
     /// MANUAL_CONTROL messages sent.
@@ -207,6 +218,8 @@ pub struct MavlinkStatus {
 #[derive(Default)]
 struct Shared {
     setpoint: Setpoint,
+    /// When the setpoint was last set.
+    last_set: Option<Instant>,
     mode: Option<u32>,
     last_heard: Option<Instant>,
     status: MavlinkStatus,
@@ -222,6 +235,11 @@ impl Shared {
     fn apply(&mut self, h: Handover) {
         match h {
             Handover::None => {}
+            Handover::KeepNeutral => {
+                // The keeping stream carries the neutral.
+                self.owe_neutral = false;
+                self.withhold_request();
+            }
             Handover::NeutralThenSilence => {
                 self.owe_neutral = true;
                 self.withhold_request();
@@ -237,6 +255,7 @@ impl Shared {
         }
         self.status.control = self.authority.state();
         self.status.control_why = self.authority.why().to_string();
+        self.status.keeping = self.authority.keeping();
     }
 
     fn withhold_request(&mut self) {
@@ -261,6 +280,74 @@ impl Shared {
             last_sent: None,
         });
     }
+}
+
+/// Sends a neutral MANUAL_CONTROL (`[0, 0, 500, 0]`) as diversign's GCS identity at once, a
+/// few times 20 ms apart (a lost datagram must not lose it), and returns how many went out. For
+/// what supervises diversign: after the process died without its own neutral (SIGKILL, a crash,
+/// the OOM killer), the last stick the vehicle obeyed would otherwise stand until ArduSub's own
+/// pilot-input timeout. A listening connection (`udpin`, `tcpin`) learns where the vehicle is from
+/// its first message, waited for at most `wait`.
+pub fn send_neutral(
+    address: &str,
+    cfg: &MavlinkConfig,
+    copies: u32,
+    wait: Duration,
+) -> Result<u32, VehicleError> {
+    if !valid_address(address) {
+        return Err(VehicleError::Address(address.to_string()));
+    }
+    let mut conn = ::mavlink::connect::<MavMessage>(address)
+        .map_err(|err| VehicleError::Connect { address: address.to_string(), err })?;
+    conn.set_protocol_version(MavlinkVersion::V2);
+    conn.set_allow_recv_any_version(true);
+    let conn: Arc<dyn MavConnection<MavMessage> + Send + Sync> = Arc::new(conn);
+    if address.starts_with("udpin:") || address.starts_with("tcpin:") {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let c = conn.clone();
+        // Detached: it ends with the process once the answer (or the deadline) is in.
+        std::thread::spawn(move || {
+            let _ = tx.send(c.recv().is_ok());
+        });
+        if rx.recv_timeout(wait) != Ok(true) {
+            return Err(VehicleError::Connect {
+                address: address.to_string(),
+                err: std::io::Error::new(
+                    std::io::ErrorKind::TimedOut,
+                    format!(
+                        "nothing heard in {:.1} s, so nowhere to send the neutral to",
+                        wait.as_secs_f64()
+                    ),
+                ),
+            });
+        }
+    }
+    let mc = MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
+        x: NEUTRAL[0],
+        y: NEUTRAL[1],
+        z: NEUTRAL[2],
+        r: NEUTRAL[3],
+        buttons: 0,
+        target: cfg.target_system,
+    });
+    let mut seq = 0u8;
+    let mut sent = 0;
+    for k in 0..copies.max(1) {
+        if k > 0 {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        match conn.send(&header(cfg, cfg.system_id, &mut seq), &mc) {
+            Ok(_) => sent += 1,
+            Err(e) if sent == 0 && k + 1 == copies.max(1) => {
+                return Err(VehicleError::Connect {
+                    address: address.to_string(),
+                    err: std::io::Error::other(e.to_string()),
+                })
+            }
+            Err(_) => {}
+        }
+    }
+    Ok(sent)
 }
 
 /// A running MAVLink link to one vehicle.
@@ -324,9 +411,9 @@ impl MavlinkVehicle {
         let origin = Instant::now();
         let mut sh = Shared { authority: Authority::new(0.0), ..Shared::default() };
         if cfg.take_control {
-            // Nothing heard yet, so nothing can refuse it.
-            let h = sh.authority.take(0.0).unwrap_or(Handover::None);
-            sh.apply(h);
+            // Taken once the vehicle has been heard for the listening window (the send loop's
+            // tick), unless another station's joystick is heard in it.
+            sh.authority.request_take(0.0, "run --take-control");
         }
         sh.apply(Handover::None);
         let shared = Arc::new(Mutex::new(sh));
@@ -359,6 +446,7 @@ impl MavlinkVehicle {
     pub fn set(&self, setpoint: Setpoint, mode: &str) -> Option<u64> {
         let mut s = lock(&self.shared);
         s.setpoint = setpoint.clamped();
+        s.last_set = Some(Instant::now());
         let m = ardusub_mode(mode);
         if m == s.mode {
             return None;
@@ -373,17 +461,23 @@ impl MavlinkVehicle {
         }
     }
 
-    /// Gives the diver control (an operator's explicit action); refused, with why, while another
+    /// Gives the diver control (an operator's explicit action, `by` whom); refused, with why,
+    /// while the vehicle is not heard or not yet for the listening window, or while another
     /// station's joystick is forwarding.
-    pub fn take_control(&self) -> Result<(), String> {
+    pub fn take_control(&self, by: &str) -> Result<(), String> {
         let now = secs(self.origin, Instant::now());
         let mut s = lock(&self.shared);
-        let h = s.authority.take(now)?;
+        let h = s.authority.take(now, by)?;
         s.apply(h);
         Ok(())
     }
 
-    /// diversign lets go: neutral once, then silence.
+    /// A pending `--take-control` is dropped (the operator paused before it was granted).
+    pub fn cancel_take(&self) {
+        lock(&self.shared).authority.cancel_take();
+    }
+
+    /// diversign lets go: neutral sticks until the pilot is heard (see [`crate::control`]).
     pub fn release_control(&self, why: &str) {
         let now = secs(self.origin, Instant::now());
         let mut s = lock(&self.shared);
@@ -522,38 +616,54 @@ fn send_loop(
             last_hb = Some(tick);
         }
         let stopping = stop.load(Ordering::Relaxed);
-        let (setpoint, heard, armed, control, owe_neutral, request) = {
+        let (setpoint, stale, heard, armed, control, keeping, owe_neutral, request) = {
             let mut s = lock(shared);
             let heard =
                 s.last_heard.is_some_and(|t| tick.duration_since(t).as_secs_f64() <= cfg.link_timeout_s);
             s.status.heard = heard;
+            if was_heard && !heard {
+                s.authority.lost_vehicle();
+            }
             let h = s.authority.tick(secs(origin, tick));
             s.apply(h);
+            let stale = s.last_set.is_none_or(|t| tick.duration_since(t).as_secs_f64() > SETPOINT_STALE_S);
             let owe = std::mem::take(&mut s.owe_neutral);
             let due = s.request.as_ref().filter(|r| {
                 r.state == RequestState::Pending
                     && r.last_sent.is_none_or(|t| tick.duration_since(t) >= retry)
             });
             let request = due.map(|r| (r.number, r.attempts, r.id));
-            (s.setpoint, heard, s.status.armed, s.status.control, owe, request)
+            (s.setpoint, stale, heard, s.status.armed, s.status.control, s.authority.keeping(), owe, request)
         };
         let in_control = control == Control::Diver;
-        let refused = if !in_control {
-            Some(format!("control: {}", control.as_str()))
+        let keep = keeping && heard && armed && !stopping;
+        let refused = if keep {
+            Some(
+                "control: released — keeping station with neutral sticks until the pilot's joystick is heard"
+                    .to_string(),
+            )
         } else if !heard {
             Some("vehicle not heard from: not commanding".to_string())
+        } else if !in_control {
+            Some(format!("control: {}", control.as_str()))
         } else if !armed {
             Some("vehicle disarmed: motion refused (diversign never arms)".to_string())
         } else {
             None
         };
-        // What goes out: sticks while in control, heard and armed; one neutral when control was
-        // released, the link lost or the run stops; otherwise nothing.
+        // What goes out: sticks while in control, heard and armed (neutral for a stale setpoint);
+        // neutral sticks while released after commanding, until the pilot is heard; one neutral
+        // when the link is lost or the run stops; otherwise nothing.
         let send = if refused.is_none() && !stopping {
-            sticks_now = toward(sticks_now, sticks(setpoint, cfg.stick_limit), cfg.max_step.max(1));
+            let want = if stale { NEUTRAL } else { sticks(setpoint, cfg.stick_limit) };
+            sticks_now = toward(sticks_now, want, cfg.max_step.max(1));
             Some(sticks_now)
+        } else if keep {
+            sticks_now = NEUTRAL;
+            Some(NEUTRAL)
         } else {
-            let owed = owe_neutral || (in_control && (was_heard && !heard || stopping && heard && armed));
+            let ours = in_control || keeping;
+            let owed = owe_neutral || (ours && (was_heard && !heard || stopping && heard && armed));
             sticks_now = NEUTRAL;
             owed.then_some(NEUTRAL)
         };

@@ -105,6 +105,26 @@ pub struct CommandDelivery {
     pub why: Option<String>,
 }
 
+/// What a sink did when the run stopped or gesture control was paused: the setpoint now in force,
+/// and what became of the stop's hold on the wire (`withheld`, with why, when the vehicle was
+/// not diversign's to command).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stopped {
+    /// The setpoint in force (neutral).
+    pub setpoint: Setpoint,
+    /// What became of the hold.
+    pub delivery: Delivery,
+    /// Why, when withheld.
+    pub why: Option<String>,
+}
+
+impl Stopped {
+    /// A hold that went out (the simulator, the log).
+    pub fn sent(setpoint: Setpoint) -> Stopped {
+        Stopped { setpoint, delivery: Delivery::Sent, why: None }
+    }
+}
+
 /// Commands whose delivery a status lists (the newest).
 pub const DELIVERIES_KEPT: usize = 8;
 
@@ -121,6 +141,10 @@ pub struct VehicleStatus {
     /// Why control is where it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub control_why: Option<String>,
+    /// MAVLink: released after commanding, diversign keeps the vehicle at station with neutral
+    /// sticks until the pilot's joystick is heard.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub keeping_station: Option<bool>,
     /// MAVLink: the vehicle was heard within the link timeout.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub heard: Option<bool>,
@@ -218,15 +242,23 @@ pub trait CommandSink: Send {
     /// The vehicle's status (mode asked for, and what a real vehicle reports).
     fn status(&self) -> VehicleStatus;
     /// The run ends at `t` (`why`: a signal, the end of the source…): the vehicle holds station
-    /// with neutral sticks, and a vehicle shared with a pilot is released. Returns that setpoint.
-    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+    /// with neutral sticks, and a vehicle shared with a pilot is released. Returns that setpoint
+    /// and what became of the hold.
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Stopped, VehicleError> {
         let _ = why;
-        self.command(t, Command::Hold)?;
-        self.update(t, None, 0.0)
+        let (delivery, why) = self.command(t, Command::Hold)?;
+        Ok(Stopped { setpoint: self.update(t, None, 0.0)?, delivery, why })
     }
-    /// The operator gives the diver control. Refused, with why, when a pilot's joystick is
-    /// forwarding. (The simulator and the log have no pilot: always given.)
-    fn take_control(&mut self) -> Result<(), String> {
+    /// The operator pauses gesture control at `t`: as [`stop`](Self::stop), and a MAVLink
+    /// `--take-control` still waiting to be granted is dropped.
+    fn pause(&mut self, t: Timestamp) -> Result<Stopped, VehicleError> {
+        self.stop(t, "gesture control paused")
+    }
+    /// The operator (`by`: who, e.g. `the operator (console)`) gives the diver control. Refused,
+    /// with why, when the vehicle is not heard or a pilot's joystick is forwarding. (The simulator
+    /// and the log have no pilot: always given.)
+    fn take_control(&mut self, by: &str) -> Result<(), String> {
+        let _ = by;
         Ok(())
     }
     /// Who has control now.
@@ -293,13 +325,13 @@ impl CommandSink for LogSink {
         }
     }
 
-    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Stopped, VehicleError> {
         self.pilot.command(t, Command::Hold);
         let sp = self.pilot.setpoint(t, None, 0.0);
         let line = serde_json::json!({"t": t.secs(), "stop": why, "setpoint": sp, "mode": self.pilot.mode()});
         writeln!(self.out, "{line}").and_then(|_| self.out.flush()).map_err(io)?;
         self.last = Some(sp);
-        Ok(sp)
+        Ok(Stopped::sent(sp))
     }
 }
 
@@ -515,6 +547,7 @@ impl CommandSink for MavlinkSink {
             mode: self.pilot.mode().into(),
             control: s.control,
             control_why: Some(s.control_why.clone()),
+            keeping_station: Some(s.keeping),
             heard: Some(s.heard),
             heartbeat_age_s: s.heartbeat_age_s.map(|a| (a * 100.0).round() / 100.0),
             armed: Some(s.armed),
@@ -533,17 +566,37 @@ impl CommandSink for MavlinkSink {
         }
     }
 
-    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Setpoint, VehicleError> {
+    fn stop(&mut self, t: Timestamp, why: &str) -> Result<Stopped, VehicleError> {
+        // What the wire gets: neutral sticks when diversign commands (or keeps) a vehicle it hears
+        // armed; nothing at all when the pilot has it, the link is down or it is disarmed.
+        let s = self.link.status();
+        let withheld = if s.control != Control::Diver && !s.keeping {
+            Some(format!("control: {} — {}", s.control.as_str(), s.control_why))
+        } else if !s.heard {
+            Some("the vehicle is not heard".to_string())
+        } else if !s.armed {
+            Some("the vehicle is disarmed (diversign never arms it)".to_string())
+        } else {
+            None
+        };
         self.pilot.command(t, Command::Hold);
         let sp = self.pilot.setpoint(t, None, 0.0);
         // Released first: the Hold's mode is then only remembered, not asked for.
         self.link.release_control(why);
         self.link.set(sp, self.pilot.mode());
-        Ok(sp)
+        Ok(match withheld {
+            Some(why) => Stopped { setpoint: sp, delivery: Delivery::Withheld, why: Some(why) },
+            None => Stopped::sent(sp),
+        })
     }
 
-    fn take_control(&mut self) -> Result<(), String> {
-        self.link.take_control()
+    fn pause(&mut self, t: Timestamp) -> Result<Stopped, VehicleError> {
+        self.link.cancel_take();
+        self.stop(t, "gesture control paused")
+    }
+
+    fn take_control(&mut self, by: &str) -> Result<(), String> {
+        self.link.take_control(by)
     }
 
     fn control(&self) -> (Control, String) {

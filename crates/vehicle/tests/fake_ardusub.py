@@ -11,7 +11,13 @@ loopback only). It behaves like ArduSub where diversign's safety depends on it:
 - MAV_CMD_DO_SET_MODE answered with COMMAND_ACK: ACCEPTED (and the mode set) when armed and the
   mode is one of ArduSub's; FAILED for GUIDED (no position estimate), when disarmed, and for the
   modes listed in the plan's "refuse_once" the first time each is asked;
-- telemetry: SYS_STATUS (15.8 V, 76 %) and VFR_HUD (depth 3.2 m as altitude -3.2, heading 87).
+- telemetry: SYS_STATUS (15.8 V, 76 %) and VFR_HUD (depth 3.2 m as altitude -3.2, heading 87);
+- with "pilot_input_failsafe": SECONDS in the plan, ArduSub's pilot-input failsafe
+  (FS_PILOT_INPUT = 2, disarm; FS_PILOT_TIMEOUT): armed, and no MANUAL_CONTROL obeyed for that
+  long, it sends STATUSTEXT "Lost manual control" and disarms (for the rest of the run), logged as
+  {"type": "PILOT", "what": "failsafe"}; "joystick_after": SECONDS starts the pilot's joystick
+  that long after diversign is first heard (as a trigger file would), for the timing of a pilot
+  who is already flying; a phase with "cockpit": false stops the pilot's Cockpit heartbeat.
 
 Usage: fake_ardusub.py PORT PLAN_JSON OUT_JSON [TRIGGER_DIR]
 PLAN_JSON: {"phases": [{"until": EPOCH_SECONDS, "armed": bool, "silent": bool}, ...],
@@ -48,9 +54,12 @@ if isinstance(plan, list):
     plan = {"phases": plan}
 phases = plan["phases"]
 refuse_once = set(plan.get("refuse_once", []))
+fs_timeout = plan.get("pilot_input_failsafe")
+joystick_after = plan.get("joystick_after")
+failsafe_disarmed, first_heard = False, None
 MODES = {0, 1, 2, 3, 4, 7, 9, 16, 19}
 log, mode, peer = [], int(plan.get("mode", 2)), False
-last = {"hb": 0.0, "noise": 0.0, "joy": 0.0}
+last = {"hb": 0.0, "noise": 0.0, "joy": 0.0, "input": time.time()}
 
 
 def send_as(sysid, compid, fn):
@@ -72,20 +81,33 @@ while True:
     phase = next((p for p in phases if now < p["until"]), None)
     if phase is None or (trig and os.path.exists(os.path.join(trig, "stop"))):
         break
-    armed = bool(phase.get("armed"))
+    armed = bool(phase.get("armed")) and not failsafe_disarmed
+    if fs_timeout is not None and armed and now - last["input"] > fs_timeout:
+        failsafe_disarmed, armed = True, False
+        log.append({"t": now, "type": "PILOT", "what": "failsafe"})
+        m.mav.statustext_send(mav.MAV_SEVERITY_CRITICAL, b"Lost manual control")
+        heartbeat(armed)
+    joystick = trig and os.path.exists(os.path.join(trig, "joystick"))
+    if joystick_after is not None and first_heard is not None and now - first_heard >= joystick_after:
+        joystick = True
     if peer and not phase.get("silent"):
         if now - last["hb"] >= 1.0:
             heartbeat(armed)
         if now - last["noise"] >= 1.0:
             last["noise"] = now
             send_as(1, 191, lambda: m.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE))
-            send_as(255, 240, lambda: m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE))
+            if phase.get("cockpit", True):
+                send_as(255, 240, lambda: m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE))
             m.mav.sys_status_send(0, 0, 0, 500, 15800, -1, 76, 0, 0, 0, 0, 0, 0)
             m.mav.vfr_hud_send(0.0, 0.0, 87, 0, -3.2, 0.0)
+        if joystick and now - last["joy"] >= 0.04:
+            last["joy"] = now
+            last["input"] = now
+            send_as(255, 240, lambda: m.mav.manual_control_send(1, 0, 0, 500, 0, 0))
+        if bool(joystick) != last.get("joy_on", False):
+            last["joy_on"] = bool(joystick)
+            log.append({"t": now, "type": "PILOT", "what": "joystick on" if joystick else "joystick off"})
         if trig:
-            if os.path.exists(os.path.join(trig, "joystick")) and now - last["joy"] >= 0.04:
-                last["joy"] = now
-                send_as(255, 240, lambda: m.mav.manual_control_send(1, 0, 0, 500, 0, 0))
             mf = os.path.join(trig, "mode")
             if os.path.exists(mf):
                 try:
@@ -101,10 +123,14 @@ while True:
     if msg is None or msg.get_type() == "BAD_DATA":
         continue
     peer = True
+    if first_heard is None:
+        first_heard = now
     rec = {"t": now, "type": msg.get_type(), "sys": msg.get_srcSystem(), "comp": msg.get_srcComponent()}
     if msg.get_type() == "MANUAL_CONTROL":
         rec.update(x=msg.x, y=msg.y, z=msg.z, r=msg.r, target=msg.target, buttons=msg.buttons)
         rec["obeyed"] = msg.get_srcSystem() == 255 and msg.target == 1
+        if rec["obeyed"]:
+            last["input"] = now
     elif msg.get_type() == "COMMAND_LONG":
         rec.update(command=msg.command, param2=msg.param2)
         if msg.command == mav.MAV_CMD_DO_SET_MODE:

@@ -19,7 +19,7 @@ fn armed_vehicle_receives_the_requested_sticks() {
         std::thread::spawn(move || {
             let start = Instant::now();
             let mut last_hb = None::<Instant>;
-            while start.elapsed() < Duration::from_secs(6) {
+            while start.elapsed() < Duration::from_secs(12) {
                 if let Ok((h, m)) = v.recv() {
                     if h.system_id == 255 {
                         got.lock().unwrap_or_else(|e| e.into_inner()).push(m);
@@ -49,9 +49,11 @@ fn armed_vehicle_receives_the_requested_sticks() {
     }
     let cfg = MavlinkConfig { take_control: true, ..MavlinkConfig::default() };
     let link = MavlinkVehicle::connect(&format!("udpout:127.0.0.1:{port}"), cfg).unwrap();
-    link.set(Setpoint { surge: 0.3, sway: -0.2, heave: 0.5, yaw: 0.1 }, "ALT_HOLD");
+    // Set on every frame, as the pipeline does (a setpoint left for 2 s goes neutral); control
+    // is granted once the vehicle has been heard for 1 s.
     let t = Instant::now();
-    while t.elapsed() < Duration::from_millis(2_500) && link.status().last_sticks != [300, -200, 750, 100] {
+    while t.elapsed() < Duration::from_secs(8) && link.status().last_sticks != [300, -200, 750, 100] {
+        link.set(Setpoint { surge: 0.3, sway: -0.2, heave: 0.5, yaw: 0.1 }, "ALT_HOLD");
         std::thread::sleep(Duration::from_millis(20));
     }
     let st = link.status();

@@ -97,10 +97,13 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
         );
     }
     let neutral = |m: &&&Value| m["x"] == 0 && m["y"] == 0 && m["z"] == 500 && m["r"] == 0;
-    let holding: Vec<_> = mc.iter().filter(|m| at(m) > 0.5 && at(m) < 1.4).collect();
+    // (Control is granted once the vehicle has been heard for 1 s: from about 1.0 s.)
+    assert!(mc.iter().all(|m| at(m) >= 0.95), "MANUAL_CONTROL before the listening window: {mc:?}");
+    let holding: Vec<_> = mc.iter().filter(|m| at(m) > 0.5 && at(m) < 1.45).collect();
     assert!(!holding.is_empty() && holding.iter().all(neutral), "neutral while holding");
     assert!(mc.iter().any(|m| at(m) > 2.0 && at(m) < 3.0 && m["z"] == 250), "descend: z = 250");
-    // Modes: ALT_HOLD asked once on taking control (the vehicle was in MANUAL), SURFACE once at
+    // Modes: ALT_HOLD asked once on taking control (the vehicle was in MANUAL; not before the
+    // listening window), SURFACE once at
     // 3.0 s, ALT_HOLD once at 4.0 s; each acknowledged at the first attempt, none repeated.
     let modes: Vec<(f64, f64)> = from("COMMAND_LONG", 255, 193)
         .filter(|m| m["command"] == 176)
@@ -108,7 +111,9 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
         .collect();
     assert_eq!(modes.iter().map(|m| m.1).collect::<Vec<_>>(), [2.0, 9.0, 2.0], "{modes:?}");
     assert!(
-        modes[0].0 < 1.0 && (3.0..3.3).contains(&modes[1].0) && (4.0..4.3).contains(&modes[2].0),
+        (0.95..1.45).contains(&modes[0].0)
+            && (3.0..3.3).contains(&modes[1].0)
+            && (4.0..4.3).contains(&modes[2].0),
         "{modes:?}"
     );
     assert!(statuses.iter().any(|(t, s)| *t > 3.3

@@ -26,7 +26,7 @@ pub fn loopback_fleet(names: &[String]) -> Result<(Watcher, Vec<Publisher>), Zen
         let join =
             Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
         let info = serde_json::json!({});
-        pubs.push(Publisher::start(PublishOptions { name: n.clone(), join, accept_control: false, info })?);
+        pubs.push(Publisher::start(PublishOptions { name: n.clone(), join, control_token: None, info })?);
     }
     let (mut up, until) = (0, Instant::now() + Duration::from_secs(10));
     while up < names.len() {

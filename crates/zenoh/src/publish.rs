@@ -7,7 +7,7 @@
 //! with congestion control `Drop`. The pipeline never waits for the network.
 
 use crate::{key, linked, open, Join, Mode, ZenohError};
-use diversign_pipeline::control::{parse_controls, ControlRequest};
+use diversign_pipeline::control::{parse_authorised, ControlRequest, Origin};
 use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateChange, VehicleSample};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use serde::Serialize;
@@ -90,8 +90,10 @@ pub struct PublishOptions {
     pub name: String,
     /// Where to join.
     pub join: Join,
-    /// Apply controls received on `diversign/NAME/control` (refused otherwise).
-    pub accept_control: bool,
+    /// Apply controls received on `diversign/NAME/control` that carry this token in their body
+    /// (`"token"`, the run's `--token`: Zenoh is open to every peer that joins, so controls over it
+    /// need the same authorisation as the console's); none: every control is refused.
+    pub control_token: Option<String>,
     /// What `diversign/NAME/info` answers (source, condition, vehicle, version).
     pub info: Value,
 }
@@ -336,16 +338,16 @@ impl Link<'_> {
 
     /// A control heard on `…/control`: refused without `--zenoh-control`, else handed to the run.
     fn control(&mut self, body: &[u8], controls: &Sender<ControlRequest>) {
-        if !self.opts.accept_control {
+        let Some(token) = self.opts.control_token.as_deref() else {
             if !self.told_refused {
                 eprintln!("zenoh: a control arrived on {}: {REFUSED}", key(&self.opts.name, "control"));
                 self.told_refused = true;
             }
             return self.result(json!({"ok": false, "error": REFUSED}));
-        }
-        match parse_controls(body) {
+        };
+        match parse_authorised(body, Some(token)) {
             Ok(c) => {
-                let (req, answer) = ControlRequest::new(c);
+                let (req, answer) = ControlRequest::new(c, Origin::Zenoh);
                 if controls.send(req).is_ok() {
                     self.pending.push(answer);
                 }

@@ -117,7 +117,7 @@ pub struct Child {
 }
 
 /// Collects a child's stream, line by line, into a shared string.
-fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sync::Mutex<String>> {
+pub fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sync::Mutex<String>> {
     use std::io::BufRead;
     let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
     let t2 = text.clone();

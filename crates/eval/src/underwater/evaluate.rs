@@ -172,7 +172,7 @@ fn pixels(l: &Landmarks, w: u32, h: u32) -> [[f32; 2]; 21] {
 }
 
 /// For each land hand, the mean landmark error (pixels) of the view hand that is the same hand.
-fn matches(land: &[Landmarks], view: &[Landmarks], w: u32, h: u32) -> Vec<Option<f64>> {
+pub(crate) fn matches(land: &[Landmarks], view: &[Landmarks], w: u32, h: u32) -> Vec<Option<f64>> {
     land.iter()
         .map(|a| {
             let pa = pixels(a, w, h);
@@ -227,7 +227,7 @@ fn recognized(cls: &Classifier, label: &str, hands: &[Landmarks], w: u32, h: u32
 
 /// The largest 4:3 crop (at least 160 × 120) of `img` clear of every hand (each hand's box grown
 /// by a fifth of its size and 20 px), if there is one.
-fn hand_free_crop(img: &RgbImage, hands: &[Landmarks]) -> Option<RgbImage> {
+pub(crate) fn hand_free_crop(img: &RgbImage, hands: &[Landmarks]) -> Option<RgbImage> {
     let (w, h) = (img.width as i64, img.height as i64);
     let boxes: Vec<[i64; 4]> = hands
         .iter()

@@ -47,9 +47,8 @@ pub mod inputs {
     pub const FRAMES: (&str, &str) = ("frames", "crates/hands/tests/fixtures/landmarker_test_video");
     /// Photos with hands (image mode).
     pub const PHOTOS: (&str, &str) = ("photos", "crates/hands/tests/fixtures/sparrow");
-    /// A real frame with no hand in it.
-    pub const EMPTY: (&str, &str) =
-        ("empty.jpg", "crates/hands/tests/fixtures/drone/right/f43ab3a4-c3ff-4178-a349-9b7d7a4d36d6_org.jpg");
+    /// A real frame with no hand in it (the demo's filler: a lab with no one in it).
+    pub const EMPTY: (&str, &str) = ("empty.jpg", "data/demo/hand-free.jpg");
     /// The clip of `bench latency` (a video file).
     pub const CLIP: (&str, &str) =
         ("clip.mp4", "crates/media/tests/fixtures/video/landmarker_test_video.mp4");

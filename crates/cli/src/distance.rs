@@ -1,0 +1,141 @@
+//! `diversign distance`: hands at working distance — the photos shrunk so that their largest
+//! hand is a few tens of pixels wide, on land and in SIMULATED waters, MediaPipe's graph beside
+//! diversign's defaults (docs/perception.md "Hands at a distance").
+
+use crate::hands::{EnhanceArgs, PerceptionArgs};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use diversign_enhance::{Conditioner, Mode};
+use diversign_eval::distance::{self, Plan, System};
+use diversign_eval::underwater::{outputs, View};
+use diversign_hands::search::Zooms;
+use std::cell::RefCell;
+use std::path::PathBuf;
+
+/// Arguments of `diversign distance`.
+#[derive(Args, Debug)]
+pub struct DistanceArgs {
+    /// Land photos: files, or folders searched for .jpg/.jpeg/.png.
+    #[arg(required = true)]
+    pub photos: Vec<PathBuf>,
+    /// The largest hand's width in the shrunk frames, pixels, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![48.0, 34.0, 23.0, 17.0, 12.0])]
+    pub widths: Vec<f32>,
+    /// Where, comma-separated: `land`, or a SIMULATED water TYPE:RANGE (e.g. IB:3, I:2, 1C:2).
+    #[arg(long, value_delimiter = ',', default_values = ["land", "IB:3", "I:2", "1C:2"])]
+    pub water: Vec<String>,
+    /// More small-hand search settings to compare beside the defaults (each a --search value,
+    /// e.g. `2` `2,4`), with the conditioning as --enhance says.
+    #[arg(long, num_args = 1.., value_parser = Zooms::parse)]
+    pub compare_search: Vec<Zooms>,
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+    #[command(flatten)]
+    pub enhance: EnhanceArgs,
+    /// Output folder (distance.json, report.md).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the shrunk land frames (as MediaPipe's graph's full-size hands sized them) as
+    /// PNG under --out/views/WIDTHpx/, with views.jsonl naming each one's photo: for running
+    /// another system (MediaPipe itself: scripts/dev/distance_mediapipe.py) on the same pixels.
+    #[arg(long)]
+    pub views: bool,
+    /// Replace the files of an earlier evaluation in --out.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `diversign distance`.
+pub fn run(a: DistanceArgs) -> Result<()> {
+    if a.widths.is_empty() || a.water.is_empty() {
+        bail!("--widths and --water need at least one value each");
+    }
+    if let Some(w) = a.widths.iter().find(|w| !(w.is_finite() && **w >= 4.0 && **w <= 1000.0)) {
+        bail!("--widths {w}: each width must be 4 to 1000 pixels");
+    }
+    let waters = a
+        .water
+        .iter()
+        .map(|s| match s.trim() {
+            "land" => Ok(None),
+            s => View::parse(s)
+                .map(Some)
+                .with_context(|| format!("--water {s:?} (land, or TYPE:RANGE such as IB:3)")),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    diversign_core::files::out_dir(&a.out, a.force)?;
+    let photos = outputs::photos(&a.photos, &[])?;
+    if photos.is_empty() {
+        bail!("no photos found in {:?}", a.photos);
+    }
+    let tracker = RefCell::new(crate::hands::open(&a.perception, true, false)?);
+    eprintln!("hands at a distance: {} photos, backend {}", photos.len(), tracker.borrow().backend_name());
+    // MediaPipe's graph (its results equal MediaPipe 0.10.14's: docs/perception.md), then
+    // diversign as configured, then the settings compared.
+    let mut settings =
+        vec![("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off)];
+    settings.push((
+        format!("diversign (search {}, conditioning {:?})", a.perception.search, a.enhance.enhance)
+            .to_lowercase(),
+        a.perception.search,
+        a.enhance.enhance,
+    ));
+    for z in &a.compare_search {
+        settings.push((
+            format!("search {z}, conditioning {:?}", a.enhance.enhance).to_lowercase(),
+            *z,
+            a.enhance.enhance,
+        ));
+    }
+    let mut systems: Vec<System> = settings
+        .into_iter()
+        .map(|(name, zooms, mode)| {
+            let mut cond = Conditioner::new(mode);
+            let tracker = &tracker;
+            let mut hands = Vec::new();
+            System {
+                name,
+                perceive: Box::new(move |img| {
+                    let mut t = tracker.borrow_mut();
+                    t.set_search(zooms);
+                    let img = match cond.condition(img) {
+                        Some(c) => c,
+                        None => img,
+                    };
+                    t.process_into(img, &mut hands).map_err(|e| e.to_string())?;
+                    Ok(hands.iter().map(|h| h.landmarks).collect())
+                }),
+            }
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let plan = Plan { widths: a.widths.clone(), waters };
+    let mut index = String::new();
+    let mut save = |i: usize, width: f32, img: &diversign_core::image::RgbImage| -> Result<(), String> {
+        if !a.views {
+            return Ok(());
+        }
+        let rel = format!("views/{width}px/{i:03}.png");
+        let png = diversign_media::annotate::encode_png(img).map_err(|e| e.to_string())?;
+        diversign_core::files::write_new(&a.out.join(&rel), &png, a.force).map_err(|e| e.to_string())?;
+        index.push_str(
+            &serde_json::json!({"view": rel, "photo": photos[i].name, "width_px": width}).to_string(),
+        );
+        index.push('\n');
+        Ok(())
+    };
+    let d = distance::evaluate(&photos, &plan, &mut systems, &mut save, &mut |m| {
+        eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
+    })
+    .map_err(|e| anyhow::anyhow!(e))?;
+    if a.views {
+        diversign_core::files::write_new(&a.out.join("views.jsonl"), index.as_bytes(), a.force)?;
+    }
+    let md = distance::markdown(&d);
+    let json = serde_json::to_string_pretty(&d)?;
+    diversign_core::files::write_new(&a.out.join("distance.json"), json.as_bytes(), a.force)?;
+    diversign_core::files::write_new(&a.out.join("report.md"), md.as_bytes(), a.force)?;
+    println!("{md}");
+    eprintln!("results in {}", a.out.display());
+    Ok(())
+}

@@ -1,0 +1,319 @@
+//! Hands at a distance: land photos shrunk into frames of their own size, so that their largest
+//! hand is a given number of pixels wide (about 48, 34, 23, 17 and 12 px: a hand at 1.5–4 m in
+//! a wide-angle frame), on land and in SIMULATED waters; what each perception system finds of the
+//! hands it finds at full size, the landmark error of the found hands against their full-size
+//! landmarks (as a share of the hand's width), hands reported where there is none (in the
+//! shrunk frames, and in hand-free crops of the photos), and the cost per frame
+//! (docs/perception.md "Hands at a distance").
+//!
+//! The shrink averages the pixels a shrunk pixel covers (a camera's sensor integrates light the
+//! same way) and pastes the result in the middle of a frame of the photo's size filled with the
+//! photo's mean colour.
+
+use crate::underwater::evaluate::{hand_free_crop, matches, Landmarks, Photo};
+use crate::underwater::{render, View};
+use diversign_core::image::RgbImage;
+use serde::Serialize;
+use std::time::Instant;
+
+/// The largest hand's width (the larger side of its landmarks' box), pixels.
+fn width_px(hands: &[Landmarks], w: u32, h: u32) -> f32 {
+    hands
+        .iter()
+        .map(|l| {
+            let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+            for p in l {
+                let q = [p[0] * w as f32, p[1] * h as f32];
+                lo = [lo[0].min(q[0]), lo[1].min(q[1])];
+                hi = [hi[0].max(q[0]), hi[1].max(q[1])];
+            }
+            (hi[0] - lo[0]).max(hi[1] - lo[1])
+        })
+        .fold(0.0, f32::max)
+}
+
+/// `img` shrunk by `k` (< 1) by area averaging, pasted in the middle of a frame of its own size
+/// filled with its mean colour; returns the frame and the shrunk picture's offset, pixels.
+pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [f32; 2]) {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let (sw, sh) = (((w as f32 * k).round() as usize).max(1), ((h as f32 * k).round() as usize).max(1));
+    let n = (w * h).max(1) as f64;
+    let mean: Vec<u8> = (0..3)
+        .map(|c| (img.data.iter().skip(c).step_by(3).map(|&v| v as f64).sum::<f64>() / n).round() as u8)
+        .collect();
+    let mut data: Vec<u8> = mean.iter().copied().cycle().take(w * h * 3).collect();
+    let (ox, oy) = ((w - sw.min(w)) / 2, (h - sh.min(h)) / 2);
+    for y in 0..sh.min(h) {
+        let (ya, yb) = (y * h / sh, ((y + 1) * h / sh).max(y * h / sh + 1));
+        for x in 0..sw.min(w) {
+            let (xa, xb) = (x * w / sw, ((x + 1) * w / sw).max(x * w / sw + 1));
+            let mut acc = [0u32; 3];
+            for yy in ya..yb.min(h) {
+                for xx in xa..xb.min(w) {
+                    let s = (yy * w + xx) * 3;
+                    for c in 0..3 {
+                        acc[c] += img.data[s + c] as u32;
+                    }
+                }
+            }
+            let cnt = ((yb.min(h) - ya) * (xb.min(w) - xa)).max(1) as u32;
+            let d = ((oy + y) * w + ox + x) * 3;
+            for c in 0..3 {
+                data[d + c] = ((acc[c] + cnt / 2) / cnt) as u8;
+            }
+        }
+    }
+    let frame = RgbImage { width: img.width, height: img.height, data };
+    // The shrunk picture spans sw/w of the frame: a pixel x of the photo lands at ox + x·sw/w.
+    (frame, [ox as f32, oy as f32])
+}
+
+/// Landmarks of `hands` in a `w × h` photo after [`shrink_into_frame`] by `k`.
+fn shrunk_landmarks(hands: &[Landmarks], k: f32, offset: [f32; 2], w: u32, h: u32) -> Vec<Landmarks> {
+    let (sw, sh) = (((w as f32 * k).round()).max(1.0), ((h as f32 * k).round()).max(1.0));
+    hands
+        .iter()
+        .map(|l| {
+            l.map(|p| [(offset[0] + p[0] * sw) / w as f32, (offset[1] + p[1] * sh) / h as f32, p[2] * k])
+        })
+        .collect()
+}
+
+/// A perception system under evaluation: its name and how it finds hands in one image (image
+/// mode, conditioning included).
+pub struct System<'a> {
+    /// Its name in the tables.
+    pub name: String,
+    /// Finds the hands in one image.
+    pub perceive: Box<dyn FnMut(&RgbImage) -> Result<Vec<Landmarks>, String> + 'a>,
+}
+
+/// What to evaluate.
+pub struct Plan {
+    /// Hand widths, pixels (the largest hand of each photo shrunk to each).
+    pub widths: Vec<f32>,
+    /// Where: `None` on land, else a SIMULATED water view of the shrunk frame.
+    pub waters: Vec<Option<View>>,
+}
+
+/// One (system, water, width) cell.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    /// The system.
+    pub system: String,
+    /// `land`, or the water and range (`IB at 3 m`, SIMULATED).
+    pub water: String,
+    /// The largest hand's width in the shrunk frame, pixels.
+    pub width_px: f32,
+    /// Photos shrunk to it (those whose largest hand was wider at full size).
+    pub frames: usize,
+    /// The hands the system found at full size in those photos.
+    pub hands: usize,
+    /// Those it found again in the shrunk frames.
+    pub found: usize,
+    /// `found / hands`.
+    pub fraction: Option<f64>,
+    /// Median landmark error of the found hands against their full-size landmarks (shrunk),
+    /// per cent of the hand's width.
+    pub landmark_error_pct: Option<f64>,
+    /// Shrunk frames with a hand reported where there is none.
+    pub false_frames: usize,
+    /// Mean time per frame of the system, milliseconds (perception and conditioning; not the
+    /// shrink or the render).
+    pub ms_per_frame: f64,
+}
+
+/// Hand-free frames (crops of the photos clear of every hand found at full size).
+#[derive(Clone, Debug, Serialize)]
+pub struct HandFree {
+    /// The system.
+    pub system: String,
+    /// `land` or the water.
+    pub water: String,
+    /// Frames.
+    pub frames: usize,
+    /// Frames with a hand reported.
+    pub with_hand: usize,
+}
+
+/// The evaluation.
+#[derive(Clone, Debug, Serialize)]
+pub struct Distance {
+    /// What this is.
+    pub note: &'static str,
+    /// Photos.
+    pub photos: usize,
+    /// One row per system × water × width.
+    pub rows: Vec<Row>,
+    /// Hand-free frames per system × water.
+    pub hand_free: Vec<HandFree>,
+}
+
+/// Says what the numbers are.
+pub const NOTE: &str = "land photos shrunk into frames of their own size (area average, the rest \
+     filled with the photo's mean colour) so that their largest hand is width_px wide; waters are \
+     SIMULATED (the underwater renderer); found = the hands a system found at full size, found \
+     again (median landmark within half the hand's size of where it should be)";
+
+fn water_name(w: &Option<View>) -> String {
+    match w {
+        None => "land".into(),
+        Some(v) => format!("{} at {} m", v.water, v.range_m),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    (!v.is_empty()).then(|| v[v.len() / 2])
+}
+
+/// A shrunk land frame as the first system made it: the photo's index, the hand width and the
+/// frame (for other systems to be run on the very same pixels, e.g. MediaPipe itself).
+pub type SaveView<'a> = dyn FnMut(usize, f32, &RgbImage) -> Result<(), String> + 'a;
+
+/// Runs the evaluation; `progress` hears a line per finished system × water; `save` gets the
+/// first system's shrunk land frames.
+pub fn evaluate(
+    photos: &[Photo],
+    plan: &Plan,
+    systems: &mut [System],
+    save: &mut SaveView,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Distance, String> {
+    let mut rows = Vec::new();
+    let mut hand_free = Vec::new();
+    for (si, s) in systems.iter_mut().enumerate() {
+        let full: Vec<Vec<Landmarks>> =
+            photos.iter().map(|p| (s.perceive)(&p.image)).collect::<Result<_, _>>()?;
+        let crops: Vec<RgbImage> = photos
+            .iter()
+            .zip(&full)
+            .filter_map(|(p, hands)| {
+                if hands.is_empty() {
+                    Some(p.image.clone())
+                } else {
+                    hand_free_crop(&p.image, hands)
+                }
+            })
+            .collect();
+        for water in &plan.waters {
+            let view = |img: &RgbImage| -> Result<RgbImage, String> {
+                match water {
+                    None => Ok(img.clone()),
+                    Some(v) => render(img, v).map_err(|e| e.to_string()),
+                }
+            };
+            for &width in &plan.widths {
+                let mut row = Row {
+                    system: s.name.clone(),
+                    water: water_name(water),
+                    width_px: width,
+                    frames: 0,
+                    hands: 0,
+                    found: 0,
+                    fraction: None,
+                    landmark_error_pct: None,
+                    false_frames: 0,
+                    ms_per_frame: 0.0,
+                };
+                let mut errors = Vec::new();
+                let mut spent = 0.0;
+                for (pi, (p, hands)) in photos.iter().zip(&full).enumerate() {
+                    let (w, h) = (p.image.width, p.image.height);
+                    let wf = width_px(hands, w, h);
+                    if hands.is_empty() || wf <= width {
+                        continue;
+                    }
+                    let k = width / wf;
+                    let (frame, offset) = shrink_into_frame(&p.image, k);
+                    let expected = shrunk_landmarks(hands, k, offset, w, h);
+                    if si == 0 && water.is_none() {
+                        save(pi, width, &frame)?;
+                    }
+                    let frame = view(&frame)?;
+                    let t = Instant::now();
+                    let got = (s.perceive)(&frame)?;
+                    spent += t.elapsed().as_secs_f64();
+                    row.frames += 1;
+                    row.hands += hands.len();
+                    for (m, e) in matches(&expected, &got, w, h).into_iter().zip(&expected) {
+                        if let Some(px) = m {
+                            row.found += 1;
+                            let hw = width_px(std::slice::from_ref(e), w, h).max(1.0) as f64;
+                            errors.push(100.0 * px / hw);
+                        }
+                    }
+                    row.false_frames += matches(&got, &expected, w, h).iter().any(Option::is_none) as usize;
+                }
+                row.fraction = (row.hands > 0).then(|| row.found as f64 / row.hands as f64);
+                row.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
+                row.ms_per_frame =
+                    if row.frames > 0 { (spent * 1e4 / row.frames as f64).round() / 10.0 } else { 0.0 };
+                rows.push(row);
+            }
+            let mut free =
+                HandFree { system: s.name.clone(), water: water_name(water), frames: 0, with_hand: 0 };
+            for c in &crops {
+                let v = view(c)?;
+                free.frames += 1;
+                free.with_hand += !(s.perceive)(&v)?.is_empty() as usize;
+            }
+            hand_free.push(free);
+            progress(&format!("{}: {}", s.name, water_name(water)));
+        }
+    }
+    Ok(Distance { note: NOTE, photos: photos.len(), rows, hand_free })
+}
+
+/// The evaluation as Markdown tables.
+pub fn markdown(d: &Distance) -> String {
+    let mut out = format!("Hands at a distance ({} photos; {}).\n\n", d.photos, d.note);
+    out.push_str("| system | where | hand px | frames | found / full-size | landmark error (% of width) | frames with a false hand | ms/frame |\n");
+    out.push_str("|---|---|---:|---:|---:|---:|---:|---:|\n");
+    for r in &d.rows {
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} ({}/{}) | {} | {} | {:.1} |\n",
+            r.system,
+            r.water,
+            r.width_px,
+            r.frames,
+            r.fraction.map_or("–".into(), |f| format!("{f:.2}")),
+            r.found,
+            r.hands,
+            r.landmark_error_pct.map_or("–".into(), |e| format!("{e:.1}")),
+            r.false_frames,
+            r.ms_per_frame
+        ));
+    }
+    out.push_str("\n| system | where | hand-free frames | with a hand |\n|---|---|---:|---:|\n");
+    for f in &d.hand_free {
+        out.push_str(&format!("| {} | {} | {} | {} |\n", f.system, f.water, f.frames, f.with_hand));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shrunk_photo_sits_in_the_middle_and_its_landmarks_follow() {
+        // A 40 × 20 picture: white left half, black right half.
+        let mut data = Vec::new();
+        for _y in 0..20 {
+            for x in 0..40 {
+                data.extend_from_slice(if x < 20 { &[255u8; 3] } else { &[0u8; 3] });
+            }
+        }
+        let img = RgbImage { width: 40, height: 20, data };
+        let (f, off) = shrink_into_frame(&img, 0.5);
+        assert_eq!((f.width, f.height, off), (40, 20, [10.0, 5.0]));
+        let px = |x: usize, y: usize| f.data[(y * 40 + x) * 3];
+        assert_eq!((px(0, 0), px(12, 8), px(27, 8)), (128, 255, 0), "mean fill, white, black");
+        let hand: Landmarks = [[0.25, 0.5, 0.1]; 21];
+        let s = shrunk_landmarks(&[hand], 0.5, off, 40, 20);
+        // Photo (10, 10) → frame (10 + 5, 5 + 5).
+        assert!((s[0][0][0] * 40.0 - 15.0).abs() < 1e-4 && (s[0][0][1] * 20.0 - 10.0).abs() < 1e-4);
+        assert!((width_px(&[[[0.1, 0.1, 0.0]; 21]], 40, 20)).abs() < 1e-6);
+    }
+}

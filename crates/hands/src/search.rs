@@ -1,0 +1,266 @@
+//! The small-hand search: palm detection on overlapping square windows of the frame at two or
+//! more zoom levels, beside MediaPipe's one pass over the whole frame. The palm model sees its
+//! input at 192×192, so in a 640×480 frame a hand 20 px wide is 6 px to it, and is lost; in a
+//! window a third of the frame's height it is 24 px. Windows' detections are mapped back to the
+//! frame and merged with the whole frame's (docs/perception.md "Hands at a distance").
+//!
+//! Scheduling (in [`crate::tracker`]): the windows run only while fewer hands than `max_hands` are
+//! found or tracked; in image mode all of them, in video mode one window per palm pass, round
+//! robin, so that a searching frame costs two palm passes and a tracked frame nothing more.
+
+use crate::image::PixelRect;
+use crate::palm::PalmDetection;
+use std::fmt;
+
+/// The palm score threshold in the windows by default (docs/perception.md "Hands at a distance").
+pub const MIN_SCORE: f32 = 0.5;
+/// The hand presence a hand only the search found needs by default (chosen on the drone photos,
+/// the development set of docs/perception.md "Hands at a distance").
+pub const MIN_PRESENCE: f32 = 0.8;
+/// The largest zoom level (a window a quarter of the frame's short side).
+pub const MAX_ZOOM: u32 = 4;
+/// Neighbouring windows overlap by at least this fraction of their side, so that a hand smaller
+/// than that is whole in one of them.
+pub const OVERLAP: f32 = 0.25;
+/// A window's palm overlapping a palm found already (the whole frame's, or a window's with a
+/// higher score) by more than this IoU, or covering more than [`SAME_PALM_COVER`] of the smaller
+/// of the two, is that palm.
+const SAME_PALM_IOU: f32 = 0.3;
+const SAME_PALM_COVER: f32 = 0.5;
+/// A window's palm wider than this fraction of the window is a large palm's part: the whole
+/// frame's pass sees a palm that large.
+const MAX_IN_WINDOW: f32 = 0.4;
+
+/// Zoom levels of the search: zoom `z` cuts windows `1/z` of the frame's short side. Empty: no
+/// search (MediaPipe's graph exactly).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Zooms(u8);
+
+impl Zooms {
+    /// No search.
+    pub const OFF: Zooms = Zooms(0);
+
+    /// The given levels (each in 2..=[`MAX_ZOOM`]).
+    pub fn new(levels: &[u32]) -> Result<Zooms, String> {
+        let mut bits = 0u8;
+        for &z in levels {
+            if !(2..=MAX_ZOOM).contains(&z) {
+                return Err(format!(
+                    "zoom {z}: each level must be 2 to {MAX_ZOOM} (windows 1/z of the frame)"
+                ));
+            }
+            bits |= 1 << z;
+        }
+        Ok(Zooms(bits))
+    }
+
+    /// Parses `off` or a comma-separated list of levels (`2,3`).
+    pub fn parse(s: &str) -> Result<Zooms, String> {
+        let s = s.trim();
+        if s == "off" || s == "none" {
+            return Ok(Zooms::OFF);
+        }
+        let mut levels = Vec::new();
+        for part in s.split(',') {
+            let z: u32 = part.trim().parse().map_err(|_| {
+                format!("{part:?}: expected zoom levels such as 2,3 (2 to {MAX_ZOOM}), or off")
+            })?;
+            levels.push(z);
+        }
+        Zooms::new(&levels)
+    }
+
+    /// Whether the search is off.
+    pub fn is_off(self) -> bool {
+        self.0 == 0
+    }
+
+    /// The levels, smallest first.
+    pub fn levels(self) -> impl Iterator<Item = u32> {
+        (2..=MAX_ZOOM).filter(move |z| self.0 & (1 << z) != 0)
+    }
+}
+
+impl fmt::Display for Zooms {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.is_off() {
+            return f.write_str("off");
+        }
+        let l: Vec<String> = self.levels().map(|z| z.to_string()).collect();
+        f.write_str(&l.join(","))
+    }
+}
+
+/// Starts of `n` windows of `side` along a length `len`, evenly spread from 0 to `len - side`.
+fn starts(len: f32, side: f32) -> Vec<f32> {
+    if len <= side {
+        return vec![0.0];
+    }
+    let stride = side * (1.0 - OVERLAP);
+    let n = ((len - side) / stride).ceil() as usize + 1;
+    (0..n).map(|i| i as f32 * (len - side) / (n - 1) as f32).collect()
+}
+
+/// The search windows of a `w`×`h` frame: squares, zoom level by level, row by row.
+pub fn windows(w: u32, h: u32, zooms: Zooms) -> Vec<PixelRect> {
+    let (wf, hf) = (w as f32, h as f32);
+    let mut out = Vec::new();
+    for z in zooms.levels() {
+        let side = wf.min(hf) / z as f32;
+        if side < 8.0 {
+            continue;
+        }
+        for y0 in starts(hf, side) {
+            for x0 in starts(wf, side) {
+                out.push(PixelRect {
+                    cx: x0 + side / 2.0,
+                    cy: y0 + side / 2.0,
+                    w: side,
+                    h: side,
+                    rotation: 0.0,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Whether a palm found in window `win` (coordinates normalised to the window) is one to keep:
+/// not wider than [`MAX_IN_WINDOW`] of it, and not cut by one of its edges inside the frame (a
+/// palm small enough for the search is whole in a neighbouring window, thanks to [`OVERLAP`]).
+pub fn whole_in(d: &PalmDetection, win: &PixelRect, w: u32, h: u32) -> bool {
+    let (x0, y0) = (win.cx - win.w / 2.0, win.cy - win.h / 2.0);
+    let inner_left = x0 > 0.5;
+    let inner_top = y0 > 0.5;
+    let inner_right = x0 + win.w < w as f32 - 0.5;
+    let inner_bottom = y0 + win.h < h as f32 - 0.5;
+    d.width <= MAX_IN_WINDOW
+        && d.height <= MAX_IN_WINDOW
+        && !(inner_left && d.xmin < 0.0)
+        && !(inner_top && d.ymin < 0.0)
+        && !(inner_right && d.xmin + d.width > 1.0)
+        && !(inner_bottom && d.ymin + d.height > 1.0)
+}
+
+/// A palm found in window `win` (coordinates normalised to the window) in the `w`×`h` frame's
+/// normalised coordinates.
+pub fn to_frame(mut d: PalmDetection, win: &PixelRect, w: u32, h: u32) -> PalmDetection {
+    let (x0, y0) = (win.cx - win.w / 2.0, win.cy - win.h / 2.0);
+    let (wf, hf) = (w as f32, h as f32);
+    d.xmin = (x0 + d.xmin * win.w) / wf;
+    d.ymin = (y0 + d.ymin * win.h) / hf;
+    d.width = d.width * win.w / wf;
+    d.height = d.height * win.h / hf;
+    for k in &mut d.keypoints {
+        k[0] = (x0 + k[0] * win.w) / wf;
+        k[1] = (y0 + k[1] * win.h) / hf;
+    }
+    d
+}
+
+/// Whether two palms (frame coordinates) are one.
+fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
+    let iou = crate::roi::box_iou([a.xmin, a.ymin, a.width, a.height], [b.xmin, b.ymin, b.width, b.height]);
+    let ix = ((a.xmin + a.width).min(b.xmin + b.width) - a.xmin.max(b.xmin)).max(0.0);
+    let iy = ((a.ymin + a.height).min(b.ymin + b.height) - a.ymin.max(b.ymin)).max(0.0);
+    let smaller = (a.width * a.height).min(b.width * b.height);
+    iou > SAME_PALM_IOU || (smaller > 0.0 && ix * iy / smaller > SAME_PALM_COVER)
+}
+
+/// Adds the windows' palms (`extra`, frame coordinates) to the palms found already (`found`,
+/// kept as they are, first): best score first, each one that is not a palm already there.
+pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
+    extra.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut added = Vec::new();
+    for d in extra {
+        if found.iter().chain(&added).all(|f| !same(f, &d)) {
+            added.push(d);
+        }
+    }
+    found.extend(added);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zooms_parse_or_say_why() {
+        assert_eq!(Zooms::parse("2,3").unwrap().levels().collect::<Vec<_>>(), [2, 3]);
+        assert_eq!(Zooms::parse(" 3, 2 ").unwrap().to_string(), "2,3");
+        assert!(Zooms::parse("off").unwrap().is_off());
+        let e = Zooms::parse("5").unwrap_err();
+        assert!(e.contains("2 to 4"), "{e}");
+        let e = Zooms::parse("2,x").unwrap_err();
+        assert!(e.contains("\"x\"") && e.contains("off"), "{e}");
+        assert!(Zooms::parse("1").is_err() && Zooms::parse("").is_err());
+    }
+
+    #[test]
+    fn windows_cover_the_frame_with_overlap() {
+        let w = windows(640, 480, Zooms::parse("2,3").unwrap());
+        // Zoom 2: 240 px windows, 4 × 3; zoom 3: 160 px, 5 × 4.
+        assert_eq!(w.len(), 12 + 20);
+        for z in [240.0f32, 160.0] {
+            let level: Vec<&PixelRect> = w.iter().filter(|r| r.w == z).collect();
+            // Every pixel of the frame lies in a window of each level, and a hand a quarter of
+            // the window wide lies whole in one.
+            for (x, y) in [(0.0, 0.0), (639.0, 479.0), (320.0, 240.0), (100.0, 400.0)] {
+                let hand = z * OVERLAP;
+                let whole = level.iter().any(|r| {
+                    let (x0, y0) = (r.cx - r.w / 2.0, r.cy - r.h / 2.0);
+                    let (hx, hy) = (
+                        (x - hand / 2.0).clamp(0.0, 640.0 - hand),
+                        (y - hand / 2.0).clamp(0.0, 480.0 - hand),
+                    );
+                    hx >= x0 - 1e-3
+                        && hy >= y0 - 1e-3
+                        && hx + hand <= x0 + r.w + 1e-3
+                        && hy + hand <= y0 + r.h + 1e-3
+                });
+                assert!(whole, "zoom {z}: a {hand} px hand at {x},{y}");
+            }
+            assert!(level.iter().all(|r| r.cx - r.w / 2.0 >= 0.0 && r.cx + r.w / 2.0 <= 640.0 + 1e-3));
+        }
+        assert!(windows(640, 480, Zooms::OFF).is_empty());
+    }
+
+    fn palm(x: f32, y: f32, s: f32, score: f32) -> PalmDetection {
+        PalmDetection { score, xmin: x, ymin: y, width: s, height: s, keypoints: [[x, y]; 7] }
+    }
+
+    #[test]
+    fn a_window_palm_maps_to_the_frame_and_merges_without_duplicates() {
+        let win = PixelRect { cx: 400.0, cy: 300.0, w: 160.0, h: 160.0, rotation: 0.0 };
+        let d = to_frame(palm(0.5, 0.25, 0.1, 0.9), &win, 640, 480);
+        // Window origin (320, 220): x = 320 + 80 = 400 px, y = 220 + 40 = 260 px, 16 px wide.
+        assert!((d.xmin * 640.0 - 400.0).abs() < 1e-3 && (d.ymin * 480.0 - 260.0).abs() < 1e-3);
+        assert!((d.width * 640.0 - 16.0).abs() < 1e-3 && (d.height * 480.0 - 16.0).abs() < 1e-3);
+        assert!((d.keypoints[3][0] * 640.0 - 400.0).abs() < 1e-3);
+        let mut found = vec![palm(0.1, 0.1, 0.2, 0.6)];
+        // Two windows saw the same small palm, and one saw the big one again.
+        merge(
+            &mut found,
+            vec![palm(0.6, 0.6, 0.05, 0.7), palm(0.602, 0.6, 0.05, 0.8), palm(0.11, 0.1, 0.2, 0.99)],
+        );
+        assert_eq!(found.len(), 2, "{found:?}");
+        assert_eq!(found[0].score, 0.6, "the whole frame's palm is kept as it was");
+        assert_eq!(found[1].score, 0.8, "the best of the duplicates");
+        // A small box inside a found one (a window saw part of that hand) is that hand.
+        merge(&mut found, vec![palm(0.15, 0.15, 0.05, 0.95)]);
+        assert_eq!(found.len(), 2, "{found:?}");
+    }
+
+    #[test]
+    fn palms_cut_by_an_inner_window_edge_or_too_large_are_dropped() {
+        // A window in the middle of the frame: every edge is inside the frame.
+        let mid = PixelRect { cx: 320.0, cy: 240.0, w: 160.0, h: 160.0, rotation: 0.0 };
+        assert!(whole_in(&palm(0.4, 0.4, 0.2, 0.9), &mid, 640, 480));
+        assert!(!whole_in(&palm(-0.05, 0.4, 0.2, 0.9), &mid, 640, 480), "cut by the left edge");
+        assert!(!whole_in(&palm(0.3, 0.9, 0.2, 0.9), &mid, 640, 480), "cut by the bottom edge");
+        assert!(!whole_in(&palm(0.2, 0.2, 0.5, 0.9), &mid, 640, 480), "larger than the search looks for");
+        // At the frame's corner, the frame's own edges cut nothing a neighbour would see whole.
+        let corner = PixelRect { cx: 80.0, cy: 80.0, w: 160.0, h: 160.0, rotation: 0.0 };
+        assert!(whole_in(&palm(-0.05, -0.02, 0.2, 0.9), &corner, 640, 480));
+    }
+}
