@@ -17,7 +17,7 @@ pub struct BenchHandsArgs {
     /// Photos for the image-mode run (default: the bundled sparrow photos).
     #[arg(long)]
     pub photos: Option<PathBuf>,
-    /// A frame with no hand in it, for the no-hand scenario (default: the bundled drone frame).
+    /// A frame with no hand in it, for the no-hand scenario (default: the demo's hand-free frame).
     /// Without --frames, --photos and --empty the inputs come from $DIVERSIGN_BENCH_DATA or the
     /// checkout the binary was built from.
     #[arg(long)]

@@ -10,7 +10,7 @@
 //! same way) and pastes the result in the middle of a frame of the photo's size filled with the
 //! photo's mean colour.
 
-use crate::underwater::evaluate::{hand_free_crop, matches, Landmarks, Photo};
+use crate::underwater::evaluate::{hand_free_crop, matches, Landmarks, Perceive, Photo};
 use crate::underwater::{render, View};
 use diversign_core::image::RgbImage;
 use serde::Serialize;
@@ -51,8 +51,8 @@ pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [f32; 2]) {
             for yy in ya..yb.min(h) {
                 for xx in xa..xb.min(w) {
                     let s = (yy * w + xx) * 3;
-                    for c in 0..3 {
-                        acc[c] += img.data[s + c] as u32;
+                    for (c, a) in acc.iter_mut().enumerate() {
+                        *a += img.data[s + c] as u32;
                     }
                 }
             }
@@ -85,7 +85,7 @@ pub struct System<'a> {
     /// Its name in the tables.
     pub name: String,
     /// Finds the hands in one image.
-    pub perceive: Box<dyn FnMut(&RgbImage) -> Result<Vec<Landmarks>, String> + 'a>,
+    pub perceive: Box<Perceive<'a>>,
 }
 
 /// What to evaluate.

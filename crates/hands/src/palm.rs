@@ -230,6 +230,25 @@ impl PalmDetector {
         Ok(dets)
     }
 
+    /// Where the last [`infer`](Self::infer) with padding `pad` saw palm-like evidence: the
+    /// centres (image-normalised) of the anchors whose score reached `min_score`, however far below
+    /// the detection threshold (for the small-hand search to look closer there).
+    pub fn hot_spots(&self, pad: (f32, f32), min_score: f32, out: &mut Vec<[f32; 2]>) {
+        out.clear();
+        let Some(scores) = self.outputs.get(1).filter(|s| s.len() == NUM_BOXES) else { return };
+        let Some(boxes) = self.outputs.first().filter(|b| b.len() == NUM_BOXES * NUM_COORDS) else { return };
+        let raw_min = (min_score / (1.0 - min_score)).ln();
+        let (px, py) = pad;
+        let (sx, sy) = (1.0 - 2.0 * px, 1.0 - 2.0 * py);
+        let scale = INPUT as f32;
+        for (i, (a, &raw)) in self.anchors.iter().zip(scores.iter()).enumerate() {
+            if raw >= raw_min {
+                let r = &boxes[i * NUM_COORDS..i * NUM_COORDS + 2];
+                out.push([((r[0] / scale + a.x) - px) / sx, ((r[1] / scale + a.y) - py) / sy]);
+            }
+        }
+    }
+
     /// Letterbox, run, decode: palms with score ≥ `min_score`, best first.
     pub fn detect(&mut self, img: &RgbImage, min_score: f32) -> Result<Vec<PalmDetection>, HandsError> {
         let pad = self.prepare(img);

@@ -17,6 +17,9 @@ pub const MIN_SCORE: f32 = 0.5;
 /// The hand presence a hand only the search found needs by default (chosen on the drone photos,
 /// the development set of docs/perception.md "Hands at a distance").
 pub const MIN_PRESENCE: f32 = 0.8;
+/// Image mode's guide by default: windows holding an anchor that scored at least this in the
+/// whole frame's pass (0: every window).
+pub const GUIDE: f32 = 0.0;
 /// The largest zoom level (a window a quarter of the frame's short side).
 pub const MAX_ZOOM: u32 = 4;
 /// Neighbouring windows overlap by at least this fraction of their side, so that a hand smaller

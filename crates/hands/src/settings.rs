@@ -81,6 +81,10 @@ pub struct PerceptionSettings {
     /// need --min-tracking-confidence).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::MIN_PRESENCE))]
     pub search_min_presence: f32,
+    /// Image mode: search only the windows where the whole frame's palm pass saw an anchor score
+    /// at least this (0: every window).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::GUIDE))]
+    pub search_guide: f32,
 }
 
 /// The small-hand search's default zoom levels (docs/perception.md "Hands at a distance").
@@ -109,6 +113,7 @@ impl PerceptionSettings {
             ("--min-tracking-confidence", self.min_tracking_confidence),
             ("--search-min-score", self.search_min_score),
             ("--search-min-presence", self.search_min_presence),
+            ("--search-guide", self.search_guide),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(HandsError::Settings(format!("{flag} {v}: must be in [0, 1]")));
@@ -127,6 +132,7 @@ impl PerceptionSettings {
             search: self.search,
             search_min_score: self.search_min_score,
             search_min_presence: self.search_min_presence,
+            search_guide: self.search_guide,
         };
         let mut tracker = crate::open(&self.models_dir(), self.model, self.backend, options)?;
         let pin = match self.pin {

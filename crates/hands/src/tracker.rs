@@ -40,6 +40,10 @@ pub struct Options {
     pub search_min_score: f32,
     /// Hand presence threshold of a hand that only the search's windows found.
     pub search_min_presence: f32,
+    /// Image mode: only the windows holding an anchor of the whole frame's pass that scored at
+    /// least this (far below the detection threshold: where a small hand shows faintly); 0: every
+    /// window.
+    pub search_guide: f32,
 }
 
 /// Which hands to track when palm detection finds more than `max_hands` (several people in view).
@@ -102,6 +106,7 @@ impl Default for Options {
             search: crate::search::Zooms::OFF,
             search_min_score: crate::search::MIN_SCORE,
             search_min_presence: crate::search::MIN_PRESENCE,
+            search_guide: crate::search::GUIDE,
         }
     }
 }
@@ -152,6 +157,8 @@ pub struct HandTracker {
     next_window: usize,
     /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
     searched: Vec<NormRect>,
+    /// The whole frame's faint palm evidence, for a guided search (kept between frames).
+    hot: Vec<[f32; 2]>,
     /// Stage timings of the last frame.
     pub times: StageTimes,
     /// The runtime's worker threads, one list per model (palm, landmark), for `pin_threads`.
@@ -241,6 +248,7 @@ impl HandTracker {
             windows_for: (0, 0),
             next_window: 0,
             searched: Vec::new(),
+            hot: Vec::new(),
             times: StageTimes::default(),
             workers: Vec::new(),
             pinned: None,
@@ -313,6 +321,7 @@ impl HandTracker {
     fn search(
         &mut self,
         img: &RgbImage,
+        pad: (f32, f32),
         dets: &mut Vec<crate::palm::PalmDetection>,
     ) -> Result<u32, HandsError> {
         if self.windows_for != (img.width, img.height) {
@@ -331,9 +340,22 @@ impl HandTracker {
             self.next_window = (k + 1) % n;
             (k, 1)
         };
+        let guided = self.options.static_image_mode && self.options.search_guide > 0.0;
+        if guided {
+            self.palm.hot_spots(pad, self.options.search_guide, &mut self.hot);
+        }
+        let (fw, fh) = (img.width as f32, img.height as f32);
         let mut extra = Vec::new();
+        let mut ran = 0;
         for i in first..first + count {
             let win = self.windows[i];
+            let inside = |p: &[f32; 2]| {
+                (p[0] * fw - win.cx).abs() <= win.w / 2.0 && (p[1] * fh - win.cy).abs() <= win.h / 2.0
+            };
+            if guided && !self.hot.iter().any(inside) {
+                continue;
+            }
+            ran += 1;
             self.palm.prepare_window(img, &win);
             let found = self.palm.infer((0.0, 0.0), self.options.search_min_score)?;
             extra.extend(
@@ -344,7 +366,7 @@ impl HandTracker {
             );
         }
         crate::search::merge(dets, extra);
-        Ok(count as u32)
+        Ok(ran)
     }
 
     /// Processes one image or frame.
@@ -389,7 +411,7 @@ impl HandTracker {
             let whole_frame = dets.len();
             if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
                 let s = Instant::now();
-                t.search_windows = self.search(img, &mut dets)?;
+                t.search_windows = self.search(img, pad, &mut dets)?;
                 t.search = s.elapsed();
             }
             let s = Instant::now();
