@@ -17,8 +17,8 @@
 //!   MAV_TYPE_ONBOARD_CONTROLLER), which ArduSub's GCS failsafe does not count, so the loss of the
 //!   pilot's station is not hidden by diversign.
 //! - The vehicle is the autopilot's HEARTBEAT (its system id, component 1: BlueOS's other
-//!   services heartbeat as system 1 too): armed flag, mode, link liveness; SYS_STATUS (battery)
-//!   and VFR_HUD (depth, heading) are its telemetry.
+//!   services heartbeat as system 1 too): armed flag, mode, link liveness; SYS_STATUS (battery),
+//!   GLOBAL_POSITION_INT or AHRS2 (depth) and VFR_HUD (heading) are its telemetry.
 //! - MANUAL_CONTROL streamed at a steady rate (20 Hz default) while in control, heard and armed:
 //!   x = surge, y = sway, r = yaw in [-1000, 1000], **z = heave in [0, 1000] with 500 neutral**;
 //!   every output clamped and rate-limited. diversign never arms the vehicle.
@@ -209,8 +209,16 @@ pub struct MavlinkStatus {
     pub last_sticks: [i16; 4],
     /// Battery voltage (V) and remaining charge (%, -1 unknown) from the vehicle's SYS_STATUS.
     pub battery: Option<(f32, i8)>,
-    /// Depth (m, down positive) and heading (degrees) from the vehicle's VFR_HUD.
-    pub depth_heading: Option<(f32, i16)>,
+    /// Depth (m, down positive) from the depth sensor as the pilot's tools read it: minus
+    /// GLOBAL_POSITION_INT's `relative_alt` (QGroundControl's; valid with or without an EKF
+    /// origin), else minus AHRS2's `altitude` (Cockpit's default; it adds home's altitude once a
+    /// home is set). Never VFR_HUD's `alt`: that is above mean sea level,
+    /// includes the origin's altitude and is 0 without an origin (the usual BlueROV2).
+    pub depth_m: Option<f32>,
+    /// Where `depth_m` came from (`GLOBAL_POSITION_INT.relative_alt`, `AHRS2.altitude`).
+    pub depth_source: Option<&'static str>,
+    /// Heading (degrees) from the vehicle's VFR_HUD.
+    pub heading_deg: Option<i16>,
     /// The last mode request.
     pub mode_request: Option<ModeRequest>,
 }
@@ -572,8 +580,20 @@ fn receive(shared: &Mutex<Shared>, cfg: &MavlinkConfig, origin: Instant, h: &Mav
             s.status.battery = Some((ss.voltage_battery as f32 / 1000.0, ss.battery_remaining));
         }
         MavMessage::VFR_HUD(v) if from_vehicle => {
-            // ArduSub reports depth as a negative altitude.
-            s.status.depth_heading = Some((-v.alt, v.heading));
+            s.status.heading_deg = Some(v.heading);
+        }
+        MavMessage::GLOBAL_POSITION_INT(g) if from_vehicle => {
+            // ArduSub's relative altitude: the depth sensor's, negative under water, in mm.
+            s.status.depth_m = Some(-(g.relative_alt as f32) / 1000.0);
+            s.status.depth_source = Some("GLOBAL_POSITION_INT.relative_alt");
+        }
+        MavMessage::AHRS2(a)
+            if from_vehicle && s.status.depth_source != Some("GLOBAL_POSITION_INT.relative_alt") =>
+        {
+            // Cockpit's default: the secondary estimate's altitude (the barometer's, plus home's
+            // altitude once a home is set: second choice).
+            s.status.depth_m = Some(-a.altitude);
+            s.status.depth_source = Some("AHRS2.altitude");
         }
         _ => {}
     }

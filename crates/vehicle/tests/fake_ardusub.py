@@ -11,7 +11,9 @@ loopback only). It behaves like ArduSub where diversign's safety depends on it:
 - MAV_CMD_DO_SET_MODE answered with COMMAND_ACK: ACCEPTED (and the mode set) when armed and the
   mode is one of ArduSub's; FAILED for GUIDED (no position estimate), when disarmed, and for the
   modes listed in the plan's "refuse_once" the first time each is asked;
-- telemetry: SYS_STATUS (15.8 V, 76 %) and VFR_HUD (depth 3.2 m as altitude -3.2, heading 87);
+- telemetry as a BlueROV2 without an EKF origin sends it: SYS_STATUS (15.8 V, 76 %), VFR_HUD
+  (heading 87, altitude 0: no origin), GLOBAL_POSITION_INT (relative_alt -3200 mm: 3.2 m deep)
+  and AHRS2 (altitude -3.2);
 - with "pilot_input_failsafe": SECONDS in the plan, ArduSub's pilot-input failsafe
   (FS_PILOT_INPUT = 2, disarm; FS_PILOT_TIMEOUT): armed, and no MANUAL_CONTROL obeyed for that
   long, it sends STATUSTEXT "Lost manual control" and disarms (for the rest of the run), logged as
@@ -99,7 +101,12 @@ while True:
             if phase.get("cockpit", True):
                 send_as(255, 240, lambda: m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE))
             m.mav.sys_status_send(0, 0, 0, 500, 15800, -1, 76, 0, 0, 0, 0, 0, 0)
-            m.mav.vfr_hud_send(0.0, 0.0, 87, 0, -3.2, 0.0)
+            # As ArduSub on a BlueROV2 without an EKF origin (no GPS): VFR_HUD's altitude (above
+            # mean sea level) is 0; the depth sensor's depth is in GLOBAL_POSITION_INT's
+            # relative_alt (mm, negative under water) and AHRS2's altitude (Cockpit's default).
+            m.mav.vfr_hud_send(0.0, 0.0, 87, 0, 0.0, 0.0)
+            m.mav.global_position_int_send(int((now % 4e6) * 1000), 0, 0, 0, -3200, 0, 0, 0, 8700)
+            m.mav.ahrs2_send(0.0, 0.0, 1.52, -3.2, 0, 0)
         if joystick and now - last["joy"] >= 0.04:
             last["joy"] = now
             last["input"] = now

@@ -122,9 +122,14 @@ fn ardusub_peer_sees_presence_sticks_acked_modes_and_silence_after_a_disarm() {
         && s.mode_request
             .as_ref()
             .is_some_and(|r| r.mode == "SURFACE" && r.state == RequestState::Acknowledged)));
-    // Depth, heading and battery from the autopilot's telemetry.
     let (_, late) = statuses.iter().find(|(t, _)| *t > 3.0).unwrap();
-    assert_eq!((late.depth_heading, late.battery), (Some((3.2, 87)), Some((15.8, 76))));
+    // Depth as Cockpit reads it, from the depth sensor's relative altitude: the fake, like a
+    // BlueROV2 without an EKF origin, reports VFR_HUD's altitude as 0.
+    assert_eq!(
+        (late.depth_m, late.depth_source, late.heading_deg),
+        (Some(3.2), Some("GLOBAL_POSITION_INT.relative_alt"), Some(87))
+    );
+    assert_eq!(late.battery, Some((15.8, 76)));
     // The disarm (in the peer's next heartbeat, at most 1 s after 4.5 s) ends diversign's
     // control: silence from then on, no neutral stream, and the status says why.
     let last = mc.iter().map(|m| at(m)).fold(0.0, f64::max);
