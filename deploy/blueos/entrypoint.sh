@@ -25,8 +25,8 @@ diversign run \
   --record-root "$DATA/recordings" --name "${DIVERSIGN_NAME:-rov}" \
   "$@" &
 child=$!
-trap 'kill -TERM "$child" 2>/dev/null' TERM INT
-trap 'kill -HUP "$child" 2>/dev/null' HUP
+trap 'kill -TERM "$child" 2>/dev/null || :' TERM INT
+trap 'kill -HUP "$child" 2>/dev/null || :' HUP
 status=0
 while :; do
   if wait "$child"; then status=0; else status=$?; fi

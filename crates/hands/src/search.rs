@@ -104,11 +104,29 @@ fn starts(len: f32, side: f32) -> Vec<f32> {
     (0..n).map(|i| i as f32 * (len - side) / (n - 1) as f32).collect()
 }
 
-/// The search windows of a `w`×`h` frame: squares, zoom level by level, row by row.
+/// Most windows a frame is searched with: a frame of an extreme aspect ratio (thousands of
+/// windows at its short side's scale) drops its highest zoom levels, and is not searched at all
+/// when even the lowest would exceed this.
+pub const MAX_WINDOWS: usize = 64;
+
+/// The search windows of a `w`×`h` frame: squares, zoom level by level, row by row; at most
+/// [`MAX_WINDOWS`] (the highest zoom levels dropped first).
 pub fn windows(w: u32, h: u32, zooms: Zooms) -> Vec<PixelRect> {
+    let mut levels: Vec<u32> = zooms.levels().collect();
+    while !levels.is_empty() {
+        let out = windows_at(w, h, &levels);
+        if out.len() <= MAX_WINDOWS {
+            return out;
+        }
+        levels.pop();
+    }
+    Vec::new()
+}
+
+fn windows_at(w: u32, h: u32, levels: &[u32]) -> Vec<PixelRect> {
     let (wf, hf) = (w as f32, h as f32);
     let mut out = Vec::new();
-    for z in zooms.levels() {
+    for &z in levels {
         let side = wf.min(hf) / z as f32;
         if side < 8.0 {
             continue;
@@ -226,6 +244,14 @@ mod tests {
             assert!(level.iter().all(|r| r.cx - r.w / 2.0 >= 0.0 && r.cx + r.w / 2.0 <= 640.0 + 1e-3));
         }
         assert!(windows(640, 480, Zooms::OFF).is_empty());
+        // Extreme aspect ratios: bounded, the highest zooms dropped first, then nothing.
+        assert_eq!(
+            windows(1000, 300, Zooms::parse("2,3").unwrap()).len(),
+            27,
+            "zoom 2 only: 9 × 3 (with 3: 79)"
+        );
+        assert!(windows(4000, 100, Zooms::parse("2,3").unwrap()).is_empty());
+        assert!(windows(1, 1, Zooms::parse("2,3").unwrap()).is_empty(), "windows under 8 px");
     }
 
     fn palm(x: f32, y: f32, s: f32, score: f32) -> PalmDetection {

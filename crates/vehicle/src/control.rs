@@ -89,8 +89,12 @@ pub struct Authority {
     heard_since: Option<f64>,
     /// The vehicle was heard at least once.
     ever_heard: bool,
+    /// The link was lost at least once.
+    lost_once: bool,
     /// Released by diversign after commanding: neutral sticks until the pilot is heard.
     keeping: bool,
+    /// Sticks went out since control was last given (a release keeps station only then).
+    commanded: bool,
     /// `run --take-control`: control is taken once the vehicle has been heard for [`LISTEN_S`]
     /// (by whom, for the state's why).
     take_pending: Option<String>,
@@ -185,6 +189,7 @@ impl Authority {
             return Ok(Handover::None);
         }
         self.keeping = false;
+        self.commanded = false;
         self.set(now, Control::Diver, format!("given control by {by}"));
         Ok(Handover::Taken)
     }
@@ -214,15 +219,33 @@ impl Authority {
         if self.state != Control::Diver {
             return Handover::None;
         }
-        self.keeping = true;
+        // Never having sent a stick (given control while disarmed or unheard), diversign is not
+        // what keeps the vehicle armed: it lets go silently.
+        self.keeping = self.commanded;
         self.set(now, Control::Released, why.to_string());
-        Handover::KeepNeutral
+        if self.keeping {
+            Handover::KeepNeutral
+        } else {
+            Handover::Silence
+        }
+    }
+
+    /// The link sent diversign's sticks (in control).
+    pub fn sent_sticks(&mut self) {
+        self.commanded |= self.state == Control::Diver;
+    }
+
+    /// Heard again after the link was lost, but not yet for [`LISTEN_S`]: diversign does not
+    /// command (a joystick that started during the outage must have the chance to be heard).
+    pub fn relistening(&self, now: f64) -> bool {
+        self.lost_once && self.heard_since.is_some_and(|s| now - s < LISTEN_S)
     }
 
     /// The vehicle's heartbeat stopped (the link timed out): control is not given until it has
     /// been heard again for [`LISTEN_S`].
     pub fn lost_vehicle(&mut self) {
         self.heard_since = None;
+        self.lost_once = true;
     }
 
     /// MANUAL_CONTROL for the vehicle from another station (system `sys`, component `comp`).
@@ -251,8 +274,10 @@ impl Authority {
     /// A mode diversign asks for (so that the change it causes is not taken for the pilot's).
     pub fn asking(&mut self, mode: Option<u32>) {
         let Some(m) = mode else { return };
-        if self.state != Control::Diver {
+        if self.state != Control::Diver && !self.keeping() {
             // Not in control: nothing is sent, so only the latest counts once control is given.
+            // (Keeping station just after a release, a mode asked before it may still be on its
+            // way to the vehicle's heartbeat: it stays diversign's.)
             self.asked.clear();
         }
         self.asked.retain(|a| *a != m);
@@ -413,6 +438,11 @@ mod tests {
         a.heard_vehicle(4.0, 19, "MANUAL", true);
         assert!(a.take(4.5, OP).is_err());
         assert_eq!(a.take(5.0, OP), Ok(Handover::Taken));
+        // In control through a loss: not commanding until heard again for the window.
+        a.lost_vehicle();
+        a.heard_vehicle(6.0, 19, "MANUAL", true);
+        assert!(a.relistening(6.5) && !a.relistening(7.0));
+        assert_eq!(a.state(), Control::Diver);
     }
 
     #[test]
@@ -480,8 +510,19 @@ mod tests {
         assert_eq!(a.release(0.1, "paused"), Handover::None, "nothing to release");
         assert!(!a.keeping(), "never commanded: nothing to keep");
         a.heard_vehicle(0.2, 2, "ALT_HOLD", true);
+        // Given control but never a stick sent (disarmed, say): a release lets go silently.
+        a.take(1.2, OP).unwrap();
+        assert_eq!(a.release(1.3, "paused"), Handover::Silence);
+        assert!(!a.keeping());
         a.take(1.5, OP).unwrap();
+        a.sent_sticks();
+        // A SURFACE asked just before the pause is still diversign's when the vehicle shows it.
+        a.asking(Some(9));
         assert_eq!(a.release(2.0, "gesture control paused"), Handover::KeepNeutral);
+        a.asking(Some(2));
+        assert_eq!(a.heard_vehicle(2.1, 9, "SURFACE", true), Handover::None);
+        assert!(a.keeping());
+        assert_eq!(a.heard_vehicle(2.2, 2, "ALT_HOLD", true), Handover::None);
         assert_eq!((a.state(), a.why()), (Control::Released, "gesture control paused"));
         assert!(a.keeping());
         // Our own heartbeats and the vehicle's unchanged mode keep it.
@@ -495,11 +536,13 @@ mod tests {
         assert!(a.why().contains("255/240") && a.why().contains("released"), "{}", a.why());
         // A mode change by the pilot while kept.
         a.take(12.5, OP).unwrap();
+        a.sent_sticks();
         a.release(13.0, "paused");
         assert_eq!(a.heard_vehicle(13.5, 19, "MANUAL", true), Handover::Silence);
         assert!(!a.keeping() && a.why().contains("MANUAL"), "{}", a.why());
         // A disarm while kept (a failsafe, or the pilot).
         a.take(14.0, OP).unwrap();
+        a.sent_sticks();
         a.release(14.5, "paused");
         assert_eq!(a.heard_vehicle(15.0, 19, "MANUAL", false), Handover::Silence);
         assert!(!a.keeping() && a.why().contains("disarmed"), "{}", a.why());
@@ -524,6 +567,7 @@ mod tests {
         // Released by a pause, then the pilot's station goes silent: the keeping ends.
         a.heard_pilot_station(200.0);
         a.take(200.5, OP).unwrap();
+        a.sent_sticks();
         a.release(201.0, "paused");
         assert!(a.keeping());
         assert_eq!(a.tick(200.0 + PILOT_SILENT_S + 0.1), Handover::Silence);

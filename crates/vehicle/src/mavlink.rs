@@ -553,7 +553,11 @@ fn receive(shared: &Mutex<Shared>, cfg: &MavlinkConfig, origin: Instant, h: &Mav
         MavMessage::HEARTBEAT(hb) if hb.mavtype == apm::MavType::MAV_TYPE_GCS => {
             s.authority.heard_pilot_station(t);
         }
-        MavMessage::MANUAL_CONTROL(mc) if mc.target == cfg.target_system => {
+        // Only the GCS id's MANUAL_CONTROL moves ArduSub (and feeds its pilot-input failsafe):
+        // another id's is dropped by the firmware, so it is no pilot's takeover either.
+        MavMessage::MANUAL_CONTROL(mc)
+            if mc.target == cfg.target_system && h.system_id == cfg.system_id as u32 =>
+        {
             let hand = s.authority.heard_manual_control(t, h.system_id as u8, h.component_id);
             s.apply(hand);
             // A neutral still owed from a release would land in the pilot's stream: dropped.
@@ -636,7 +640,7 @@ fn send_loop(
             last_hb = Some(tick);
         }
         let stopping = stop.load(Ordering::Relaxed);
-        let (setpoint, stale, heard, armed, control, keeping, owe_neutral, request) = {
+        let (setpoint, stale, heard, armed, control, keeping, relistening, owe_neutral, request) = {
             let mut s = lock(shared);
             let heard =
                 s.last_heard.is_some_and(|t| tick.duration_since(t).as_secs_f64() <= cfg.link_timeout_s);
@@ -653,11 +657,18 @@ fn send_loop(
                     && r.last_sent.is_none_or(|t| tick.duration_since(t) >= retry)
             });
             let request = due.map(|r| (r.number, r.attempts, r.id));
-            (s.setpoint, stale, heard, s.status.armed, s.status.control, s.authority.keeping(), owe, request)
+            let relistening = s.authority.relistening(secs(origin, tick));
+            let keeping = s.authority.keeping();
+            (s.setpoint, stale, heard, s.status.armed, s.status.control, keeping, relistening, owe, request)
         };
         let in_control = control == Control::Diver;
-        let keep = keeping && heard && armed && !stopping;
-        let refused = if keep {
+        let keep = keeping && heard && armed && !stopping && !relistening;
+        let refused = if relistening && (in_control || keeping) {
+            Some(format!(
+                "vehicle heard again after the link was lost: listening {:.1} s before commanding",
+                crate::control::LISTEN_S
+            ))
+        } else if keep {
             Some(
                 "control: released — keeping station with neutral sticks until the pilot's joystick is heard"
                     .to_string(),
@@ -700,11 +711,16 @@ fn send_loop(
                 let mut s = lock(shared);
                 s.status.manual_sent += 1;
                 s.status.last_sticks = st;
+                if refused.is_none() {
+                    s.authority.sent_sticks();
+                }
             }
         } else {
             lock(shared).status.last_sticks = NEUTRAL;
         }
-        if let Some((m, attempts, id)) = request.filter(|_| in_control && heard && armed && !stopping) {
+        if let Some((m, attempts, id)) =
+            request.filter(|_| in_control && heard && armed && !stopping && !relistening)
+        {
             let mut s = lock(shared);
             // Checked again under the lock: the pilot may have taken over, or a newer request
             // replaced this one, since the snapshot.
