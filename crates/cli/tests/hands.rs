@@ -133,6 +133,19 @@ fn bad_images_and_models_give_clear_errors() {
         "diversign models fetch --dir",
     );
     fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--model", "huge", "--out", o], "--model");
+    fail(
+        &["hands", &fixture("sparrow/peace/0.jpg"), "--threads", "0", "--out", o],
+        "--threads 0: use at least 1",
+    );
+    fail(
+        &["hands", &fixture("sparrow/peace/0.jpg"), "--redetect-every", "0", "--out", o],
+        "--redetect-every 0: use 1",
+    );
+    let lm = root().join("data/landmarks/sparrow/landmarks.csv").display().to_string();
+    fail(
+        &["classify", "--refset", "/nonexistent/set.csv", "--landmarks", &lm, "--out", o],
+        "/nonexistent/set.csv: no such file; make a set with `diversign enroll`",
+    );
     fail(&["hands", &fixture("sparrow/peace/0.jpg"), "--max-hands", "0", "--out", o], "--max-hands");
     fail(&["hands", "--video", "/nonexistent/clip", "--out", o], "no such file or folder");
     if !cfg!(feature = "video") {

@@ -179,3 +179,15 @@ fn corrupt_frames_and_bad_sources() {
         "invalid value 'tallest' for '--diver",
     );
 }
+
+/// The progress line counts against what the run will process: `--max-frames 60` of the demo's
+/// 235 frames says 50/60.
+#[test]
+fn progress_counts_against_max_frames() {
+    let playlist = format!("playlist:{}", root().join("data/demo/session.txt").display());
+    let o = run(&["run", "--source", &playlist, "--vehicle", "sim", "--max-frames", "60"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("  50/60 frames,"), "{err}");
+    assert!(!err.contains("/235 frames"), "{err}");
+}

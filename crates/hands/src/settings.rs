@@ -108,6 +108,14 @@ impl PerceptionSettings {
         if self.max_hands == 0 {
             return Err(HandsError::Settings("--max-hands must be at least 1".into()));
         }
+        if self.threads == 0 {
+            return Err(HandsError::Settings("--threads 0: use at least 1 thread per model".into()));
+        }
+        if self.redetect_every == Some(0) {
+            return Err(HandsError::Settings(
+                "--redetect-every 0: use 1 (look for missing hands on every frame) or more".into(),
+            ));
+        }
         for (flag, v) in [
             ("--min-detection-confidence", self.min_detection_confidence),
             ("--min-tracking-confidence", self.min_tracking_confidence),

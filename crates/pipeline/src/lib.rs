@@ -620,7 +620,11 @@ impl Pipeline {
             last_command: self.commands.last(),
             timings,
             dropped: self.source.dropped(),
-            frames_total: self.source.len_hint(),
+            // What this run will process: the source's length, cut by --max-frames.
+            frames_total: match (self.source.len_hint(), self.config.max_frames) {
+                (Some(n), Some(m)) => Some(n.min(m)),
+                (n, _) => n,
+            },
             paused: self.paused,
             paused_why: self.paused_why.as_deref(),
             frame_age_s: self.last_image.map_or(0.0, |l| (frame.t.0 - l.0).max(0) as f64 / 1e6),

@@ -23,7 +23,12 @@ pub fn load_file(path: Option<&Path>) -> Result<RefSet, RecognizeError> {
         Some(p) => (RefSet::load(p), format!("reference set {}", p.display())),
         None => (RefSet::parse(BUNDLED, BUNDLED_NAME), "the bundled reference set".to_string()),
     };
-    r.map_err(|e| RecognizeError::Invalid(format!("loading {what}: {e}")))
+    r.map_err(|e| match path {
+        Some(p) if !p.exists() => RecognizeError::Invalid(format!(
+            "loading {what}: no such file; make a set with `diversign enroll` (a diver's own) or              `diversign refset build` (from landmark CSVs), or leave --refset out for the bundled one"
+        )),
+        _ => RecognizeError::Invalid(format!("loading {what}: {e}")),
+    })
 }
 
 /// A reference set (default: the bundled one) whose classes are checked against the vocabulary.
