@@ -149,7 +149,8 @@ pub struct WatchArgs {
     /// Seconds between two status lines per vehicle.
     #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = crate::args::positive_seconds(3600.0))]
     pub status_every: f64,
-    /// End when every vehicle heard has ended or gone (for scripts).
+    /// End when every vehicle heard has ended or gone (for scripts); with no vehicle heard in
+    /// 30 s, end with an error.
     #[arg(long)]
     pub exit_when_gone: bool,
     /// End after this many seconds.

@@ -449,3 +449,16 @@ fn bench_zenoh_reads_every_sample_of_a_small_fleet() {
         "invalid value '0' for '--fps <FPS>': expected frames a second in (0, 240]",
     );
 }
+
+/// `watch --exit-when-gone` with nothing to hear: it says where it tries, and ends with an error
+/// after 30 s instead of waiting forever.
+#[test]
+fn exit_when_gone_with_no_vehicle_ever_heard_ends_with_an_error() {
+    let p = port();
+    let mut w =
+        Child::spawn(&["watch", "--exit-when-gone", "--zenoh-connect", &ep(p), "--zenoh-listen", LOCAL]);
+    let (st, err) = w.wait(90);
+    assert!(!st.success(), "{err}");
+    assert!(err.contains("no vehicle heard in 30 s"), "{err}");
+    assert!(err.contains("no router or peer reachable yet (") && err.contains(&ep(p)), "{err}");
+}

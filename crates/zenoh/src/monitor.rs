@@ -105,7 +105,10 @@ pub fn watch(o: &WatchOptions, stop: &dyn Fn() -> bool, p: &mut Printer) -> Resu
         let now = Instant::now();
         if now >= linked_told && fleet.vehicles.is_empty() {
             if w.linked() == 0 {
-                (p.log)("watch: no router or peer reachable yet; still listening".into());
+                (p.log)(format!(
+                    "watch: no router or peer reachable yet ({}); still listening",
+                    o.join.describe()
+                ));
             }
             linked_told = now + Duration::from_secs(3600);
         }
@@ -117,6 +120,13 @@ pub fn watch(o: &WatchOptions, stop: &dyn Fn() -> bool, p: &mut Printer) -> Resu
         }
         if done(o, &fleet, &mut gone_since, now) {
             break;
+        }
+        if o.exit_when_gone && fleet.vehicles.is_empty() && now.duration_since(start) >= NOBODY_HEARD {
+            return Err(ZenohError::Setup(format!(
+                "watch --exit-when-gone: no vehicle heard in {} s ({}): nothing to follow to its end",
+                NOBODY_HEARD.as_secs(),
+                o.join.describe()
+            )));
         }
     }
     fleet.finish(&mut events);
@@ -131,6 +141,10 @@ pub fn watch(o: &WatchOptions, stop: &dyn Fn() -> bool, p: &mut Printer) -> Resu
     }
     fleet.control_verdict(&o.name).map_err(ZenohError::Control)
 }
+
+/// `--exit-when-gone` with no vehicle heard this long ends the watch with an error (a script
+/// waiting on it must not wait forever).
+pub const NOBODY_HEARD: Duration = Duration::from_secs(30);
 
 /// Whether the watch is over: a control sent and answered is what a `watch --control` was for
 /// (unless it also records or follows the fleet to its end); with `exit_when_gone`, everything
