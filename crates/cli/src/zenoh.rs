@@ -97,14 +97,13 @@ pub fn check(a: &PublishArgs, token: Option<&str>) -> Result<()> {
 
 /// Starts publishing when `--publish zenoh` was given; `info` is what the vehicle's `info`
 /// queryable answers (the run's configuration); with `--zenoh-control`, controls must carry
-/// `token` (checked by [`check`]).
+/// `token` (the caller ran [`check`] first, before anything was built).
 pub fn start(
     a: &PublishArgs,
     name: &str,
     info: Value,
     token: Option<&str>,
 ) -> Result<Option<Box<dyn Outlet>>> {
-    check(a, token)?;
     if a.publish.is_none() {
         if a.zenoh_control || a.join.given() {
             anyhow::bail!(

@@ -156,11 +156,8 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     };
     assert_eq!(step, 9, "the run ended before the test's steps: {at:?}");
     let (status, stderr) = run.wait(60);
-    std::fs::write(trig.join("stop"), "").unwrap();
-    // (The stop trigger ends it; bounded all the same.)
-    assert!(peer::wait(&mut peer, 30).success());
+    let log = stop_peer(&mut peer, &trig, &out);
     assert!(status.success(), "{stderr}");
-    let log: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
 
     // Before control was given: presence heartbeats only, nothing that commands.
     let released = released_state.unwrap();
@@ -197,7 +194,6 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
     // Pause: diversign was the last to command, so it keeps the vehicle at station with neutral
     // sticks at the control rate (ArduSub's pilot-input failsafe would disarm it 3 s into a
     // silent pause) and asks no mode, until control is given again.
-    let t_of = |m: &Value| m["t"].as_f64().unwrap();
     let paused: Vec<&Value> = log
         .iter()
         .filter(ours)
@@ -205,12 +201,7 @@ fn the_pilot_always_wins_and_every_command_says_what_became_of_it() {
         .collect();
     let span = at["take 2"] - at["paused"] - 0.1;
     assert!(paused.len() as f64 >= 10.0 * span - 2.0, "{} neutrals in {span:.2} s of pause", paused.len());
-    assert!(
-        paused
-            .iter()
-            .all(|m| (&m["x"], &m["y"], &m["z"], &m["r"]) == (&0.into(), &0.into(), &500.into(), &0.into())),
-        "sticks that were not neutral while paused"
-    );
+    assert!(paused.iter().all(|m| neutral(m)), "sticks that were not neutral while paused");
     assert_eq!(count(&cl, at["pause"] + 0.05, at["take 2"]), 0, "a mode asked while paused");
     // Modes: asked once each, answered: ALT_HOLD on taking control (the vehicle was in MANUAL),
     // SURFACE refused at 7.0 s (not repeated), SURFACE accepted at 10.0 s, ALT_HOLD at 12.5 s and
@@ -307,14 +298,26 @@ fn playlist(dir: &Path, stills: &[(&str, f64)], times: usize) -> String {
 /// Hold then Diving, over and over: a diver who keeps asking to descend.
 const DESCENDING: [(&str, f64); 2] = [("sparrow/open_palm/0.jpg", 0.6), ("sparrow/thumbs_down/0.jpg", 1.4)];
 
+/// `diversign run` of the descending diver (`times` times over, a playlist in `dir`), paced,
+/// against the fake on `port`, with `extra` flags.
+fn descending_run(dir: &Path, times: usize, port: u16, extra: &[&str]) -> Child {
+    let (src, vehicle) = (playlist(dir, &DESCENDING, times), format!("mavlink:udpout:127.0.0.1:{port}"));
+    let mut args = vec!["run", "--source", &src, "--pace", "--vehicle", &vehicle];
+    args.extend(extra);
+    Child::spawn(&args)
+}
+
+/// Ends the fake (the stop trigger in its folder `trig`, bounded all the same) and reads its log
+/// `out`: every message it received and what its pilot did.
+fn stop_peer(peer: &mut std::process::Child, trig: &Path, out: &Path) -> Vec<Value> {
+    std::fs::write(trig.join("stop"), "").unwrap();
+    assert!(peer::wait(peer, 30).success());
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
 fn signal(child: &std::process::Child, sig: &str) {
     let st = std::process::Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
     assert!(st.success(), "kill {sig}");
-}
-
-/// The fake's log: every message it received and what its pilot did.
-fn peer_log(out: &Path) -> Vec<Value> {
-    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
 }
 
 fn ours(m: &Value) -> bool {
@@ -331,13 +334,10 @@ fn t_of(m: &Value) -> f64 {
 
 /// Asks for control until it is given (the vehicle is listened to for 1 s first, and a joystick
 /// that just stopped must have been quiet for 1 s); every refusal says one of those reasons.
-fn give_control(addr: &str, token: Option<&str>) -> f64 {
-    let auth = token.map(|t| format!("Bearer {t}"));
-    let headers: Vec<(&str, &str)> =
-        [JSON].into_iter().chain(auth.as_deref().map(|a| ("Authorization", a))).collect();
+fn give_control(addr: &str) -> f64 {
     let until = Instant::now() + Duration::from_secs(30);
     loop {
-        let (code, body) = http(addr, "POST", "/api/control", &headers, r#"{"paused": false}"#);
+        let (code, body) = control(addr, r#"{"paused": false}"#);
         if code == 200 {
             return now();
         }
@@ -367,19 +367,8 @@ fn a_pause_keeps_the_vehicle_armed_until_the_pilot_takes_over_and_the_stop_recor
         Some(&trig),
         |t0| serde_json::json!({"mode": 19, "pilot_input_failsafe": 3.0, "phases": [{"until": t0 + 150.0, "armed": true}]}),
     );
-    let src = playlist(&dir, &DESCENDING, 60);
-    let mut run = Child::spawn(&[
-        "run",
-        "--source",
-        &src,
-        "--pace",
-        "--vehicle",
-        &format!("mavlink:udpout:127.0.0.1:{port}"),
-        "--serve",
-        "127.0.0.1:0",
-        "--record",
-        rec.to_str().unwrap(),
-    ]);
+    let mut run =
+        descending_run(&dir, 60, port, &["--serve", "127.0.0.1:0", "--record", rec.to_str().unwrap()]);
     let addr = run.console_addr();
     let mut at: std::collections::BTreeMap<&str, f64> = Default::default();
     let mut pause_state = None::<Value>;
@@ -398,7 +387,7 @@ fn a_pause_keeps_the_vehicle_armed_until_the_pilot_takes_over_and_the_stop_recor
                 step += 1;
             }
             1 if now() > at["joystick off"] + 1.0 => {
-                at.insert("take", give_control(&addr, None));
+                at.insert("take", give_control(&addr));
                 step += 1;
             }
             // Once the diver's descend is on the wire.
@@ -431,10 +420,8 @@ fn a_pause_keeps_the_vehicle_armed_until_the_pilot_takes_over_and_the_stop_recor
         std::thread::sleep(Duration::from_millis(40));
     }
     let (status, stderr) = run.wait(60);
-    std::fs::write(trig.join("stop"), "").unwrap();
-    assert!(peer::wait(&mut peer, 30).success());
+    let log = stop_peer(&mut peer, &trig, &out);
     assert_eq!(status.code(), Some(130), "{stderr}");
-    let log = peer_log(&out);
     let pilot = |what: &str| -> Vec<f64> {
         log.iter().filter(|m| m["type"] == "PILOT" && m["what"] == what).map(t_of).collect()
     };
@@ -495,26 +482,15 @@ fn sigint_in_control_leaves_a_neutral_last_on_the_wire_and_records_the_hold_as_s
         Some(&trig),
         |t0| serde_json::json!({"mode": 19, "pilot_input_failsafe": 3.0, "phases": [{"until": t0 + 90.0, "armed": true}]}),
     );
-    let src = playlist(&dir, &DESCENDING, 40);
-    let mut run = Child::spawn(&[
-        "run",
-        "--source",
-        &src,
-        "--pace",
-        "--vehicle",
-        &format!("mavlink:udpout:127.0.0.1:{port}"),
-        "--serve",
-        "127.0.0.1:0",
-        "--record",
-        rec.to_str().unwrap(),
-    ]);
+    let mut run =
+        descending_run(&dir, 40, port, &["--serve", "127.0.0.1:0", "--record", rec.to_str().unwrap()]);
     let addr = run.console_addr();
     let until = Instant::now() + Duration::from_secs(60);
     while get_json(&addr, "/api/state")["vehicle"]["heard"] != true {
         assert!(Instant::now() < until, "never heard");
         std::thread::sleep(Duration::from_millis(40));
     }
-    let take = give_control(&addr, None);
+    let take = give_control(&addr);
     let sigint = loop {
         let st = get_json(&addr, "/api/state");
         assert!(Instant::now() < until, "never descended: {st}");
@@ -526,10 +502,8 @@ fn sigint_in_control_leaves_a_neutral_last_on_the_wire_and_records_the_hold_as_s
     };
     let (status, stderr) = run.wait(60);
     let ended = now();
-    std::fs::write(trig.join("stop"), "").unwrap();
-    assert!(peer::wait(&mut peer, 30).success());
+    let log = stop_peer(&mut peer, &trig, &out);
     assert_eq!(status.code(), Some(130), "{stderr}");
-    let log = peer_log(&out);
     let mc: Vec<&Value> = log.iter().filter(|m| ours(m) && m["type"] == "MANUAL_CONTROL").collect();
     assert!(
         mc.iter().any(|m| t_of(m) > take && t_of(m) < sigint && m["z"].as_i64().unwrap() < 500),
@@ -567,25 +541,15 @@ fn take_control_at_start_yields_to_a_joystick_heard_in_the_listening_window() {
         Some(&trig),
         |t0| serde_json::json!({"mode": 19, "joystick_after": 0.4, "phases": [{"until": t0 + 90.0, "armed": true}]}),
     );
-    let mut run = Child::spawn(&[
-        "run",
-        "--source",
-        &playlist(&dir, &DESCENDING, 40),
-        "--pace",
-        "--vehicle",
-        &format!("mavlink:udpout:127.0.0.1:{port}"),
-        "--take-control",
-    ]);
+    let mut run = descending_run(&dir, 40, port, &["--take-control"]);
     let line = run.wait_line("run --take-control refused", 60);
     assert!(line.contains("255/240") && line.contains("joystick"), "{line}");
     // An observation window (not a wait for readiness): nothing may follow the refusal.
     std::thread::sleep(Duration::from_millis(1500));
     signal(&run.child, "-INT");
     let (status, stderr) = run.wait(60);
-    std::fs::write(trig.join("stop"), "").unwrap();
-    assert!(peer::wait(&mut peer, 30).success());
+    let log = stop_peer(&mut peer, &trig, &out);
     assert_eq!(status.code(), Some(130), "{stderr}");
-    let log = peer_log(&out);
     let hb: Vec<f64> = log
         .iter()
         .filter(|m| m["type"] == "HEARTBEAT" && m["sys"] == 1 && m["comp"] == 193)
@@ -608,16 +572,7 @@ fn control_is_refused_while_the_vehicle_has_never_been_heard() {
     let dir = tmp("never-heard");
     let mute = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = mute.local_addr().unwrap().port();
-    let run = Child::spawn(&[
-        "run",
-        "--source",
-        &playlist(&dir, &DESCENDING, 40),
-        "--pace",
-        "--vehicle",
-        &format!("mavlink:udpout:127.0.0.1:{port}"),
-        "--serve",
-        "127.0.0.1:0",
-    ]);
+    let run = descending_run(&dir, 40, port, &["--serve", "127.0.0.1:0"]);
     let addr = run.console_addr();
     // diversign's presence heartbeat reaches the socket: the link is up, the vehicle silent.
     mute.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
@@ -647,8 +602,8 @@ fn the_entrypoint_sends_a_neutral_when_diversign_is_killed() {
     );
     let bin = std::path::PathBuf::from(env!("CARGO_BIN_EXE_diversign"));
     let path = format!("{}:{}", bin.parent().unwrap().display(), std::env::var("PATH").unwrap_or_default());
-    let mut child = std::process::Command::new("sh")
-        .arg(root().join("deploy/blueos/entrypoint.sh"))
+    let mut cmd = std::process::Command::new("sh");
+    cmd.arg(root().join("deploy/blueos/entrypoint.sh"))
         .args(["--pace", "--take-control"])
         .env("PATH", path)
         .env("DIVERSIGN_DATA", &data)
@@ -656,14 +611,8 @@ fn the_entrypoint_sends_a_neutral_when_diversign_is_killed() {
         .env("DIVERSIGN_VEHICLE", format!("mavlink:udpout:127.0.0.1:{port}"))
         .env("DIVERSIGN_SOURCE", playlist(&dir, &DESCENDING, 40))
         .env("DIVERSIGN_BIND", "127.0.0.1")
-        .env("DIVERSIGN_PORT", "0")
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stderr = collect(child.stderr.take().unwrap());
-    let stdout = collect(child.stdout.take().unwrap());
-    let sh = Child { child, stderr, stdout };
+        .env("DIVERSIGN_PORT", "0");
+    let mut sh = Child::start(cmd);
     let addr = sh.console_addr();
     let until = Instant::now() + Duration::from_secs(60);
     loop {
@@ -683,14 +632,11 @@ fn the_entrypoint_sends_a_neutral_when_diversign_is_killed() {
     assert!(exe.ends_with("diversign"), "{exe:?}");
     assert!(std::process::Command::new("kill").args(["-KILL", &pid]).status().unwrap().success());
     let killed = now();
-    let mut sh = sh;
     let (status, stderr) = sh.wait(60);
-    std::fs::write(trig.join("stop"), "").unwrap();
-    assert!(peer::wait(&mut peer, 30).success());
+    let log = stop_peer(&mut peer, &trig, &out);
     assert_eq!(status.code(), Some(137), "128 + SIGKILL: {stderr}");
     assert!(stderr.contains("died abnormally (exit status 137)"), "{stderr}");
     assert!(stderr.contains("vehicle: neutral MANUAL_CONTROL sent"), "{stderr}");
-    let log = peer_log(&out);
     let mc: Vec<&Value> = log.iter().filter(|m| ours(m) && m["type"] == "MANUAL_CONTROL").collect();
     assert!(mc.iter().any(|m| t_of(m) < killed && m["z"].as_i64().unwrap() < 500), "never descended");
     // Within 0.3 s of the kill the last stick on the wire is neutral (the fake may still be

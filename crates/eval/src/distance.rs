@@ -33,8 +33,9 @@ fn width_px(hands: &[Landmarks], w: u32, h: u32) -> f32 {
 }
 
 /// `img` shrunk by `k` (< 1) by area averaging, pasted in the middle of a frame of its own size
-/// filled with its mean colour; returns the frame and the shrunk picture's offset, pixels.
-pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [f32; 2]) {
+/// filled with its mean colour; returns the frame and where the shrunk picture lies in it (its
+/// offset and size, pixels).
+pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [[f32; 2]; 2]) {
     let (w, h) = (img.width as usize, img.height as usize);
     let (sw, sh) = (((w as f32 * k).round() as usize).max(1), ((h as f32 * k).round() as usize).max(1));
     let n = (w * h).max(1) as f64;
@@ -64,17 +65,24 @@ pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [f32; 2]) {
         }
     }
     let frame = RgbImage { width: img.width, height: img.height, data };
-    // The shrunk picture spans sw/w of the frame: a pixel x of the photo lands at ox + x·sw/w.
-    (frame, [ox as f32, oy as f32])
+    (frame, [[ox as f32, oy as f32], [sw as f32, sh as f32]])
 }
 
-/// Landmarks of `hands` in a `w × h` photo after [`shrink_into_frame`] by `k`.
-fn shrunk_landmarks(hands: &[Landmarks], k: f32, offset: [f32; 2], w: u32, h: u32) -> Vec<Landmarks> {
-    let (sw, sh) = (((w as f32 * k).round()).max(1.0), ((h as f32 * k).round()).max(1.0));
+/// Landmarks of `hands` (image-normalised in a `w × h` photo) after [`shrink_into_frame`] by `k`
+/// put the photo at `[offset, size]` of the frame: a photo point x lands at offset + x·size.
+fn shrunk_landmarks(
+    hands: &[Landmarks],
+    k: f32,
+    [offset, size]: [[f32; 2]; 2],
+    w: u32,
+    h: u32,
+) -> Vec<Landmarks> {
     hands
         .iter()
         .map(|l| {
-            l.map(|p| [(offset[0] + p[0] * sw) / w as f32, (offset[1] + p[1] * sh) / h as f32, p[2] * k])
+            l.map(|p| {
+                [(offset[0] + p[0] * size[0]) / w as f32, (offset[1] + p[1] * size[1]) / h as f32, p[2] * k]
+            })
         })
         .collect()
 }
@@ -225,8 +233,8 @@ pub fn evaluate(
                         continue;
                     }
                     let k = width / wf;
-                    let (frame, offset) = shrink_into_frame(&p.image, k);
-                    let expected = shrunk_landmarks(hands, k, offset, w, h);
+                    let (frame, placed) = shrink_into_frame(&p.image, k);
+                    let expected = shrunk_landmarks(hands, k, placed, w, h);
                     if si == 0 && water.is_none() {
                         save(pi, width, &frame)?;
                     }
@@ -307,7 +315,7 @@ mod tests {
         }
         let img = RgbImage { width: 40, height: 20, data };
         let (f, off) = shrink_into_frame(&img, 0.5);
-        assert_eq!((f.width, f.height, off), (40, 20, [10.0, 5.0]));
+        assert_eq!((f.width, f.height, off), (40, 20, [[10.0, 5.0], [20.0, 10.0]]));
         let px = |x: usize, y: usize| f.data[(y * 40 + x) * 3];
         assert_eq!((px(0, 0), px(12, 8), px(27, 8)), (128, 255, 0), "mean fill, white, black");
         let hand: Landmarks = [[0.25, 0.5, 0.1]; 21];

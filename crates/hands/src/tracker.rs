@@ -437,7 +437,17 @@ impl HandTracker {
         let mut rects = std::mem::take(&mut self.rects);
         associate(&mut rects, palm_rects.drain(..).chain(prev.drain(..)));
         t.post += s.elapsed();
-        let min_presence = self.options.min_tracking_confidence;
+        // A hand only the search's windows found must be surer of itself: the windows look at
+        // clutter up close (faces, knuckles of a fist, patterns) that the whole frame shows too
+        // small to mistake. Once tracked, it is a hand like any other.
+        let (searched, o) = (&self.searched, &self.options);
+        let min_presence = |r: &NormRect| {
+            if searched.contains(r) {
+                o.search_min_presence
+            } else {
+                o.min_tracking_confidence
+            }
+        };
         match (&mut self.pair, rects.as_slice()) {
             (Some(pair), [r0, r1]) => {
                 // Two hands: one core each, crop and model.
@@ -449,10 +459,10 @@ impl HandTracker {
                             crate::affinity::run_on(cpu);
                         }
                         let pad = b.prepare(img, r1);
-                        b.infer(r1, pad, min_presence)
+                        b.infer(r1, pad, min_presence(r1))
                     });
                     let pad = a.prepare(img, r0);
-                    let ha = a.infer(r0, pad, min_presence);
+                    let ha = a.infer(r0, pad, min_presence(r0));
                     let hb = other
                         .join()
                         .unwrap_or_else(|_| Err(HandsError::Inference("landmark thread panicked".into())));
@@ -468,18 +478,11 @@ impl HandTracker {
                     let pad = self.landmarker.prepare(img, r);
                     t.crop += s.elapsed();
                     let s = Instant::now();
-                    let h = self.landmarker.infer(r, pad, min_presence)?;
+                    let h = self.landmarker.infer(r, pad, min_presence(r))?;
                     t.landmark_model += s.elapsed();
                     hands.extend(h);
                 }
             }
-        }
-        if !self.searched.is_empty() {
-            // A hand only the search's windows found must be surer of itself: the windows look
-            // at clutter up close (faces, knuckles of a fist, patterns) that the whole frame
-            // shows too small to mistake. Once tracked, it is a hand like any other.
-            let (searched, min) = (&self.searched, self.options.search_min_presence);
-            hands.retain(|h| h.presence >= min || !searched.contains(&h.roi));
         }
         let s = Instant::now();
         if !self.options.static_image_mode {

@@ -82,7 +82,7 @@ pub fn parse_controls(body: &[u8]) -> Result<Vec<Control>, String> {
 }
 
 /// Whether `a` and `b` are equal, in time independent of where they differ (tokens).
-pub fn same_secret(a: &str, b: &str) -> bool {
+fn same_secret(a: &str, b: &str) -> bool {
     let (a, b) = (a.as_bytes(), b.as_bytes());
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }

@@ -302,14 +302,7 @@ pub fn send_neutral(
     copies: u32,
     wait: Duration,
 ) -> Result<u32, VehicleError> {
-    if !valid_address(address) {
-        return Err(VehicleError::Address(address.to_string()));
-    }
-    let mut conn = ::mavlink::connect::<MavMessage>(address)
-        .map_err(|err| VehicleError::Connect { address: address.to_string(), err })?;
-    conn.set_protocol_version(MavlinkVersion::V2);
-    conn.set_allow_recv_any_version(true);
-    let conn: Arc<dyn MavConnection<MavMessage> + Send + Sync> = Arc::new(conn);
+    let conn = Arc::new(open(address)?);
     if address.starts_with("udpin:") || address.starts_with("tcpin:") {
         let (tx, rx) = std::sync::mpsc::channel();
         let c = conn.clone();
@@ -330,32 +323,34 @@ pub fn send_neutral(
             });
         }
     }
-    let mc = MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
-        x: NEUTRAL[0],
-        y: NEUTRAL[1],
-        z: NEUTRAL[2],
-        r: NEUTRAL[3],
-        buttons: 0,
-        target: cfg.target_system,
-    });
+    let mc = manual_control(NEUTRAL, cfg.target_system);
     let mut seq = 0u8;
-    let mut sent = 0;
+    let (mut sent, mut failed) = (0, None);
     for k in 0..copies.max(1) {
         if k > 0 {
             std::thread::sleep(Duration::from_millis(20));
         }
         match conn.send(&header(cfg, cfg.system_id, &mut seq), &mc) {
             Ok(_) => sent += 1,
-            Err(e) if sent == 0 && k + 1 == copies.max(1) => {
-                return Err(VehicleError::Connect {
-                    address: address.to_string(),
-                    err: std::io::Error::other(e.to_string()),
-                })
-            }
-            Err(_) => {}
+            Err(e) => failed = Some(e.to_string()),
         }
     }
-    Ok(sent)
+    match failed.filter(|_| sent == 0) {
+        Some(e) => Err(VehicleError::Connect { address: address.to_string(), err: std::io::Error::other(e) }),
+        None => Ok(sent),
+    }
+}
+
+/// MANUAL_CONTROL of sticks `[x, y, z, r]` for system `target`, no buttons.
+fn manual_control(st: [i16; 4], target: u8) -> MavMessage {
+    MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
+        x: st[0],
+        y: st[1],
+        z: st[2],
+        r: st[3],
+        buttons: 0,
+        target,
+    })
 }
 
 /// A running MAVLink link to one vehicle.
@@ -397,6 +392,18 @@ fn toward(cur: [i16; 4], want: [i16; 4], step: i16) -> [i16; 4] {
     o
 }
 
+/// Opens `address` (checked first) speaking MAVLink 2, hearing either version.
+fn open(address: &str) -> Result<impl MavConnection<MavMessage> + 'static, VehicleError> {
+    if !valid_address(address) {
+        return Err(VehicleError::Address(address.to_string()));
+    }
+    let mut conn = ::mavlink::connect::<MavMessage>(address)
+        .map_err(|err| VehicleError::Connect { address: address.to_string(), err })?;
+    conn.set_protocol_version(MavlinkVersion::V2);
+    conn.set_allow_recv_any_version(true);
+    Ok(conn)
+}
+
 fn lock(m: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
@@ -408,14 +415,7 @@ fn secs(origin: Instant, t: Instant) -> f64 {
 impl MavlinkVehicle {
     /// Opens `address` and starts the heartbeat/control and receive threads.
     pub fn connect(address: &str, cfg: MavlinkConfig) -> Result<Self, VehicleError> {
-        if !valid_address(address) {
-            return Err(VehicleError::Address(address.to_string()));
-        }
-        let mut conn = ::mavlink::connect::<MavMessage>(address)
-            .map_err(|err| VehicleError::Connect { address: address.to_string(), err })?;
-        conn.set_protocol_version(MavlinkVersion::V2);
-        conn.set_allow_recv_any_version(true);
-        let conn = Arc::new(conn);
+        let conn = Arc::new(open(address)?);
         let origin = Instant::now();
         let mut sh = Shared { authority: Authority::new(0.0), ..Shared::default() };
         if cfg.take_control {
@@ -699,14 +699,7 @@ fn send_loop(
             owed.then_some(NEUTRAL)
         };
         if let Some(st) = send {
-            let mc = MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
-                x: st[0],
-                y: st[1],
-                z: st[2],
-                r: st[3],
-                buttons: 0,
-                target: cfg.target_system,
-            });
+            let mc = manual_control(st, cfg.target_system);
             if conn.send(&header(&cfg, cfg.system_id, &mut seq), &mc).is_ok() {
                 let mut s = lock(shared);
                 s.status.manual_sent += 1;

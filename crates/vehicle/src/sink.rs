@@ -457,19 +457,23 @@ impl MavlinkSink {
     }
 }
 
+/// Why nothing of diversign's reaches the vehicle now, if nothing does: the control state (unless
+/// `keeping_counts` and diversign keeps station), the link, the vehicle disarmed.
+fn withheld_why(s: &crate::mavlink::MavlinkStatus, keeping_counts: bool) -> Option<String> {
+    if s.control != Control::Diver && !(keeping_counts && s.keeping) {
+        Some(format!("control: {} — {}", s.control.as_str(), s.control_why))
+    } else if !s.heard {
+        Some("the vehicle is not heard".to_string())
+    } else if !s.armed {
+        Some("the vehicle is disarmed (diversign never arms it)".to_string())
+    } else {
+        None
+    }
+}
+
 impl CommandSink for MavlinkSink {
     fn command(&mut self, t: Timestamp, c: Command) -> Result<(Delivery, Option<String>), VehicleError> {
-        let s = self.link.status();
-        let withheld = if s.control != Control::Diver {
-            Some(format!("control: {} — {}", s.control.as_str(), s.control_why))
-        } else if !s.heard {
-            Some("the vehicle is not heard".to_string())
-        } else if !s.armed {
-            Some("the vehicle is disarmed (diversign never arms it)".to_string())
-        } else {
-            None
-        };
-        if let Some(why) = withheld {
+        if let Some(why) = withheld_why(&self.link.status(), false) {
             // Not applied either: a withheld command must not act later (when the link returns).
             return Ok(self.deliveries.push(t, c, Delivery::Withheld, Some(why)));
         }
@@ -569,16 +573,7 @@ impl CommandSink for MavlinkSink {
     fn stop(&mut self, t: Timestamp, why: &str) -> Result<Stopped, VehicleError> {
         // What the wire gets: neutral sticks when diversign commands (or keeps) a vehicle it hears
         // armed; nothing at all when the pilot has it, the link is down or it is disarmed.
-        let s = self.link.status();
-        let withheld = if s.control != Control::Diver && !s.keeping {
-            Some(format!("control: {} — {}", s.control.as_str(), s.control_why))
-        } else if !s.heard {
-            Some("the vehicle is not heard".to_string())
-        } else if !s.armed {
-            Some("the vehicle is disarmed (diversign never arms it)".to_string())
-        } else {
-            None
-        };
+        let withheld = withheld_why(&self.link.status(), true);
         self.pilot.command(t, Command::Hold);
         let sp = self.pilot.setpoint(t, None, 0.0);
         // Released first: the Hold's mode is then only remembered, not asked for.

@@ -117,7 +117,7 @@ pub struct Child {
 }
 
 /// Collects a child's stream, line by line, into a shared string.
-pub fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sync::Mutex<String>> {
+fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sync::Mutex<String>> {
     use std::io::BufRead;
     let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
     let t2 = text.clone();
@@ -134,12 +134,15 @@ pub fn collect(r: impl std::io::Read + Send + 'static) -> std::sync::Arc<std::sy
 impl Child {
     /// Starts `diversign args`.
     pub fn spawn(args: &[&str]) -> Child {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_diversign"))
-            .args(args)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_diversign"));
+        cmd.args(args);
+        Child::start(cmd)
+    }
+
+    /// Starts `cmd` (a script that runs diversign, say), its output collected.
+    pub fn start(mut cmd: Command) -> Child {
+        let mut child =
+            cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
         let stderr = collect(child.stderr.take().unwrap());
         let stdout = collect(child.stdout.take().unwrap());
         Child { child, stderr, stdout }
