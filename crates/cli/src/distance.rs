@@ -32,7 +32,17 @@ pub struct DistanceArgs {
     pub perception: PerceptionArgs,
     #[command(flatten)]
     pub enhance: EnhanceArgs,
-    /// Output folder (distance.json, report.md).
+    /// Landmark CSVs whose `label` and `group` (source/file) name the gesture of each photo (for
+    /// the gesture columns; photos without one count for hands only).
+    #[arg(long, num_args = 1..)]
+    pub labels: Vec<PathBuf>,
+    /// Reference set of the gesture columns (default: the bundled one).
+    #[arg(long)]
+    pub refset: Option<PathBuf>,
+    #[command(flatten)]
+    pub gate: diversign_recognize::QualityGate,
+    /// Output folder (distance.json, report.md, frames.jsonl: what the recognizer made of every
+    /// labelled frame).
     #[arg(long)]
     pub out: PathBuf,
     /// Also write the shrunk land frames (as MediaPipe's graph's full-size hands sized them) as
@@ -53,6 +63,7 @@ pub fn run(a: DistanceArgs) -> Result<()> {
     if let Some(w) = a.widths.iter().find(|w| !(w.is_finite() && **w >= 4.0 && **w <= 1000.0)) {
         bail!("--widths {w}: each width must be 4 to 1000 pixels");
     }
+    a.gate.check()?;
     let waters = a
         .water
         .iter()
@@ -64,7 +75,9 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     diversign_core::files::out_dir(&a.out, a.force)?;
-    let photos = outputs::photos(&a.photos, &[])?;
+    let photos = outputs::photos(&a.photos, &a.labels)?;
+    let vocab = diversign_core::Vocabulary::default_set();
+    let refset = crate::refset::load_refset(a.refset.as_deref(), &vocab)?;
     if photos.is_empty() {
         bail!("no photos found in {:?}", a.photos);
     }
@@ -103,13 +116,13 @@ pub fn run(a: DistanceArgs) -> Result<()> {
                         None => img,
                     };
                     t.process_into(img, &mut hands).map_err(|e| e.to_string())?;
-                    Ok(hands.iter().map(|h| h.landmarks).collect())
+                    Ok(hands.iter().map(crate::hands::seen).collect())
                 }),
             }
         })
         .collect();
     let t0 = std::time::Instant::now();
-    let plan = Plan { widths: a.widths.clone(), waters };
+    let plan = Plan { widths: a.widths.clone(), waters, gate: a.gate };
     let mut index = String::new();
     let mut save = |i: usize, width: f32, img: &diversign_core::image::RgbImage| -> Result<(), String> {
         if !a.views {
@@ -124,13 +137,19 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         index.push('\n');
         Ok(())
     };
-    let d = distance::evaluate(&photos, &plan, &mut systems, &mut save, &mut |m| {
+    let d = distance::evaluate(&photos, &plan, refset.classifier(), &mut systems, &mut save, &mut |m| {
         eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
     })
     .map_err(|e| anyhow::anyhow!(e))?;
     if a.views {
         diversign_core::files::write_new(&a.out.join("views.jsonl"), index.as_bytes(), a.force)?;
     }
+    let mut lines = String::new();
+    for f in &d.frames {
+        lines.push_str(&serde_json::to_string(f)?);
+        lines.push('\n');
+    }
+    diversign_core::files::write_new(&a.out.join("frames.jsonl"), lines.as_bytes(), a.force)?;
     let md = distance::markdown(&d);
     let json = serde_json::to_string_pretty(&d)?;
     diversign_core::files::write_new(&a.out.join("distance.json"), json.as_bytes(), a.force)?;

@@ -57,6 +57,14 @@ pub fn open(
     Ok(p.open(static_mode, paced, &mut |n| eprintln!("{n}"))?)
 }
 
+/// A found hand as the evaluations take it: its landmarks and the landmark model's scores.
+pub fn seen(h: &diversign_hands::landmark::HandLandmarks) -> diversign_eval::underwater::evaluate::Seen {
+    diversign_eval::underwater::evaluate::Seen {
+        landmarks: h.landmarks,
+        quality: diversign_recognize::HandQuality { presence: h.presence, handedness: h.handedness_score },
+    }
+}
+
 /// `--enhance`: image conditioning for water before perception.
 #[derive(Args, Debug, Clone, Copy, Default)]
 pub struct EnhanceArgs {

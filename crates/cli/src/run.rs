@@ -92,6 +92,8 @@ pub struct RunArgs {
     #[command(flatten)]
     pub enhance: crate::hands::EnhanceArgs,
     #[command(flatten)]
+    pub gate: diversign_recognize::QualityGate,
+    #[command(flatten)]
     pub console: ServeArgs,
     #[command(flatten)]
     pub zenoh: crate::zenoh::PublishArgs,
@@ -142,6 +144,7 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         diversign_console::live::check_token(t)?;
     }
     crate::zenoh::check(&a.zenoh, a.console.token.as_deref())?;
+    a.gate.check()?;
     let spec = SourceSpec::parse(&a.source)?;
     let mut tracker = crate::hands::open(&a.perception, false, a.pace || spec.is_live())?;
     tracker.set_selection(a.diver);
@@ -159,13 +162,14 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         condition: a.condition,
         detect_on: a.detect_on.0.clone(),
         enhance: a.enhance.enhance,
+        gate: a.gate,
     };
     let annotator =
         Annotator::for_outputs(a.annotate.as_deref(), a.annotate_width, a.show.as_deref(), a.force)?;
     let record_config = json!({"source": a.source, "fps": a.fps, "condition": a.condition.as_str(), "vehicle": a.vehicle.to_string(),
             "refset": a.refset, "backend": tracker.backend_name(), "pinned": tracker.pinned().map(|p| p.to_string()), "max_hands": a.perception.max_hands,
             "redetect_every": a.perception.redetect_every, "detect_on": a.detect_on.0.as_deref().unwrap_or("none"), "diver": a.diver.as_str(),
-            "annotate": a.annotate, "name": a.console.name, "enhance": a.enhance.enhance.as_str()});
+            "annotate": a.annotate, "name": a.console.name, "enhance": a.enhance.enhance.as_str(), "gate": a.gate});
     let recorder = match &a.record {
         Some(d) => Some(Recorder::create(d, &record_config)?),
         None => None,

@@ -17,7 +17,7 @@ pub enum UnderwaterCmd {
     Render(RenderArgs),
     /// Perception on SIMULATED underwater views of land photos: hands found, landmark error,
     /// gestures, false hands, per water type and range, conditioning off beside auto.
-    Evaluate(EvaluateArgs),
+    Evaluate(Box<EvaluateArgs>),
 }
 
 /// The view's parameters besides water and range.
@@ -95,6 +95,8 @@ pub struct EvaluateArgs {
     #[arg(long)]
     pub refset: Option<PathBuf>,
     #[command(flatten)]
+    pub gate: diversign_recognize::QualityGate,
+    #[command(flatten)]
     pub perception: PerceptionArgs,
     /// Output folder (underwater.json, underwater.csv, report.md, views.jpg, views-auto.jpg).
     #[arg(long)]
@@ -112,7 +114,7 @@ fn parse_water(s: &str) -> Result<Water, String> {
 pub fn run(c: UnderwaterCmd) -> Result<()> {
     match c {
         UnderwaterCmd::Render(a) => render_cmd(a),
-        UnderwaterCmd::Evaluate(a) => evaluate_cmd(a),
+        UnderwaterCmd::Evaluate(a) => evaluate_cmd(*a),
     }
 }
 
@@ -146,6 +148,7 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<()> {
         .filter(|s| !s.is_empty())
         .map(|s| View::parse(s).map(|v| (v.water, v.range_m)).with_context(|| format!("--ablate {s:?}")))
         .collect::<Result<Vec<_>>>()?;
+    a.gate.check()?;
     diversign_core::files::out_dir(&a.out, a.force)?;
     let photos = outputs::photos(&a.photos, &a.labels)?;
     let vocab = diversign_core::Vocabulary::default_set();
@@ -164,11 +167,12 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<()> {
         variants: Variant::compared(),
         ablations: Variant::ablations(),
         ablate_at,
+        gate: a.gate,
     };
     let mut hands = Vec::new();
-    let mut perceive = |img: &RgbImage| -> Result<Vec<evaluate::Landmarks>, String> {
+    let mut perceive = |img: &RgbImage| -> Result<Vec<evaluate::Seen>, String> {
         tracker.process_into(img, &mut hands).map_err(|e| e.to_string())?;
-        Ok(hands.iter().map(|h| h.landmarks).collect())
+        Ok(hands.iter().map(crate::hands::seen).collect())
     };
     let t0 = std::time::Instant::now();
     let e = evaluate::evaluate(&photos, &plan, refset.classifier(), &mut perceive, &mut |m| {

@@ -1,7 +1,10 @@
 //! Hands at a distance, through the binary (needs `diversign models fetch`): `diversign distance`
 //! on two real photos shrunk so that their hand is 17 px wide — MediaPipe's graph loses both
 //! hands, the small-hand search (the default) finds both, with their landmarks where the
-//! full-size landmarks say; the video mode's search through `hands --video`; bad flags.
+//! full-size landmarks say; the video mode's search through `hands --video`; the landmark-quality
+//! gate on a shrunk fist that the references would take for a thumbs-up, through `distance` and
+//! `run`; bad flags.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 mod common;
 use common::{fail, ok, root, tmp};
@@ -78,6 +81,93 @@ fn the_search_finds_hands_mediapipe_s_graph_loses_at_17_px() {
         "--force",
     ]);
     assert!(std::fs::read_to_string(&v).unwrap().lines().all(|l| l.contains("\"hands\":[]")));
+}
+
+/// The row of the system whose name starts with `system` in `out`/distance.json.
+fn row(out: &std::path::Path, system: &str) -> serde_json::Value {
+    let d: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let rows = d["rows"].as_array().unwrap();
+    rows.iter().find(|r| r["system"].as_str().unwrap().starts_with(system)).unwrap().clone()
+}
+
+#[test]
+fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
+    // A fist (drone `emergency`, a shape outside the vocabulary) shrunk to a 23 px hand: the
+    // bundled references take its landmarks (the larger of its two hands) for a thumbs-up, but
+    // the landmark model cannot tell which hand it is (handedness 0.81), and the gate's default
+    // bar is 0.85.
+    let dir = tmp("distance-gate");
+    let photo = fixture("drone/emergency/2a528749-6861-40f9-beeb-72535fc40f96_org.jpg");
+    let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
+    let args = |out: &str| -> Vec<String> {
+        [
+            "distance", &photo, "--labels", &labels, "--widths", "23", "--water", "land", "--views", "--out",
+            out,
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let gated = dir.join("gated");
+    ok(&common::strs(&args(gated.to_str().unwrap())));
+    let r = row(&gated, "diversign");
+    assert_eq!(
+        (&r["found"], &r["unknown_frames"], &r["unknown_accepted"], &r["poor_frames"], &r["gesture_wrong"]),
+        (&2.into(), &1.into(), &0.into(), &1.into(), &0.into()),
+        "{r}"
+    );
+    let frames = common::lines(&gated.join("frames.jsonl"));
+    let shrunk = frames
+        .iter()
+        .find(|f| f["system"].as_str().unwrap().starts_with("diversign") && f["width_px"] == 23.0)
+        .unwrap();
+    assert_eq!(
+        (&shrunk["label"], &shrunk["ungated"], &shrunk["gated"]),
+        (&"fist".into(), &"Surfacing".into(), &"REJECT".into()),
+        "{shrunk}"
+    );
+    assert_eq!(shrunk["poor"], "landmarks unsure (handedness 0.81)", "{shrunk}");
+    // The bar off: the same frame is a wrong command.
+    let open = dir.join("open");
+    let mut a = args(open.to_str().unwrap());
+    a.extend(["--gate-min-handedness".into(), "0".into()]);
+    ok(&common::strs(&a));
+    let r = row(&open, "diversign");
+    assert_eq!(
+        (&r["unknown_accepted"], &r["gesture_wrong"], &r["poor_frames"]),
+        (&1.into(), &1.into(), &0.into()),
+        "{r}"
+    );
+
+    // The same view through `run`: REJECT, and the recording says why.
+    let view = gated.join("views/23px/000.png");
+    let recs = common::record(&view, &dir.join("rec"));
+    assert_eq!(recs.len(), 1);
+    assert_eq!(
+        (&recs[0]["label"], &recs[0]["candidate"]),
+        (&"REJECT".into(), &"Surfacing".into()),
+        "{}",
+        recs[0]
+    );
+    assert_eq!(recs[0]["poor"], "landmarks unsure (handedness 0.81)");
+    let rec = dir.join("rec-open");
+    ok(&[
+        "run",
+        "--source",
+        view.to_str().unwrap(),
+        "--vehicle",
+        "log",
+        "--record",
+        rec.to_str().unwrap(),
+        "--gate-min-handedness",
+        "0",
+    ]);
+    let recs = common::lines(&rec.join("recognitions.jsonl"));
+    assert_eq!((&recs[0]["label"], recs[0].get("poor")), (&"Surfacing".into(), None), "{}", recs[0]);
+    fail(
+        &["run", "--source", view.to_str().unwrap(), "--gate-min-handedness", "2"],
+        "--gate-min-handedness 2: must be 0 to 1",
+    );
 }
 
 #[test]

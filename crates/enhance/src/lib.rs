@@ -91,12 +91,20 @@ impl Default for Parts {
 /// How a frame is judged to look underwater (thresholds on [`FrameStats`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Detect {
-    /// A frame with `cast` below this and `haze` above `min_haze` looks underwater.
+    /// A frame with `cast` below this, `haze` above `min_haze` and `dark` below
+    /// `max_dark_veiled` (its darks not neutral) looks underwater.
     pub max_cast: f32,
     /// See `max_cast`.
     pub min_haze: f32,
-    /// A frame with `cast` below this looks underwater whatever its haze (deep, clear water).
+    /// See `max_cast`.
+    pub max_dark_veiled: f32,
+    /// A frame with `cast` below this and `dark` below `max_dark` looks underwater whatever its
+    /// haze (deep, clear water)…
     pub strong_cast: f32,
+    /// See `strong_cast`.
+    pub max_dark: f32,
+    /// …and one with `cast` below this and `dark` below `max_dark_veiled`, whatever its haze.
+    pub extreme_cast: f32,
     /// Frames darker than this (green and blue means, linear) are never judged.
     pub min_level: f32,
     /// Weight of a new frame in the stream's running evidence.
@@ -111,11 +119,18 @@ impl Default for Detect {
     fn default() -> Self {
         // On the repository's land photos and frames the cast is ≥ 0.91; the generator's views
         // (docs/underwater.md) stay ≤ 0.85 from 1 m of range in every water type, with haze
-        // ≥ 0.07 in all but the clearest oceanic water (which has the strong cast instead).
+        // ≥ 0.07 in all but the clearest oceanic water (which has the strong cast instead), and
+        // their darkest 2 % tinted ≤ 0.82 (≤ 0.57 where the cast is under 0.6). Land photos in
+        // front of a blue wall (docs/underwater.md "When auto says water") reach a cast of 0.32
+        // but keep their darks near-neutral (a tint of 0.45 and more); real underwater photos
+        // have casts of 0.01–0.4.
         Detect {
             max_cast: 0.84,
             min_haze: 0.06,
+            max_dark_veiled: 0.9,
             strong_cast: 0.6,
+            max_dark: 0.45,
+            extreme_cast: 0.3,
             min_level: 0.01,
             smoothing: 0.2,
             on_at: 0.6,
@@ -148,6 +163,9 @@ pub struct Settings {
     pub noisy_at: f32,
     /// Weight of a new frame's black and white points in a stream.
     pub param_smoothing: f32,
+    /// The stretch's toe below the black point, as a share of it (0: levels under the black
+    /// point are clipped to black).
+    pub toe: f32,
     /// When a frame looks underwater.
     pub detect: Detect,
 }
@@ -165,6 +183,7 @@ impl Default for Settings {
             luma_max: 2.5,
             noisy_at: 0.7,
             param_smoothing: 0.5,
+            toe: 0.0,
             detect: Detect::default(),
         }
     }
@@ -183,7 +202,14 @@ pub struct FrameStats {
     pub cast: f32,
     /// Veil: the larger green/blue black point over the larger green/blue white point.
     pub haze: f32,
+    /// Tint of the darkest samples ([`DARK_SHARE`] of them, by luma): their mean red over the
+    /// larger of their mean green and blue. Water veils the dark parts of a scene in its own
+    /// blue-green; on land they stay near-neutral, whatever colour the wall behind is.
+    pub dark: f32,
 }
+
+/// The share of a frame's samples, darkest first, whose tint is [`FrameStats::dark`].
+pub const DARK_SHARE: f32 = 0.02;
 
 /// What the conditioning did with the last frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -214,15 +240,17 @@ const LUMA16: [u32; 3] = [54, 183, 19];
 /// Side of the thumbnail's blocks.
 const BLOCK: usize = 4;
 
-/// Per-channel histograms of 8-bit (sRGB) levels.
+/// Per-channel histograms of 8-bit (sRGB) levels, and the colour of the samples by their luma.
 struct Histogram {
     counts: [[u32; 256]; 3],
     n: u64,
+    /// Per luma level (0–255): samples, and their summed 8-bit levels per channel.
+    by_luma: Box<[(u32, [u32; 3]); 256]>,
 }
 
 impl Histogram {
     fn new() -> Histogram {
-        Histogram { counts: [[0; 256]; 3], n: 0 }
+        Histogram { counts: [[0; 256]; 3], n: 0, by_luma: Box::new([(0, [0; 3]); 256]) }
     }
 
     #[inline]
@@ -231,6 +259,35 @@ impl Histogram {
         self.counts[1][g as usize] += 1;
         self.counts[2][b as usize] += 1;
         self.n += 1;
+        let y = (LUMA16[0] * r as u32 + LUMA16[1] * g as u32 + LUMA16[2] * b as u32) >> 8;
+        let e = &mut self.by_luma[y.min(255) as usize];
+        e.0 += 1;
+        e.1[0] += r as u32;
+        e.1[1] += g as u32;
+        e.1[2] += b as u32;
+    }
+
+    /// The tint of the darkest `q` of the samples (by luma): their mean red over the larger of
+    /// their mean green and blue, in linear light (1 when they are black).
+    fn dark_tint(&self, q: f32, dec: &[f32; 256]) -> f32 {
+        let want = ((q as f64 * self.n as f64).ceil() as u64).max(1);
+        let (mut n, mut sum) = (0u64, [0u64; 3]);
+        for (k, s) in self.by_luma.iter() {
+            if n >= want {
+                break;
+            }
+            n += *k as u64;
+            for c in 0..3 {
+                sum[c] += s[c] as u64;
+            }
+        }
+        let lin = sum.map(|v| dec[((v as f64 / n.max(1) as f64).round() as usize).min(255)]);
+        let gb = lin[1].max(lin[2]);
+        if gb > 1e-3 {
+            lin[0] / gb
+        } else {
+            1.0
+        }
     }
 
     /// The level below which a fraction `q` of the samples of channel `c` lie.
@@ -260,15 +317,20 @@ impl Histogram {
             white,
             cast: if gb > 0.0 { mean[0] / gb } else { 1.0 },
             haze: black[1].max(black[2]) / white[1].max(white[2]).max(1e-4),
+            dark: self.dark_tint(DARK_SHARE, dec),
         }
     }
 }
 
 impl Detect {
-    /// Whether a frame with these statistics looks underwater.
+    /// Whether a frame with these statistics looks underwater: a red deficit with a veil, a
+    /// strong red deficit with darks tinted as water tints them, or a red deficit no land scene
+    /// shows with darks that are not neutral.
     pub fn looks_underwater(&self, s: &FrameStats) -> bool {
         s.mean[1].max(s.mean[2]) >= self.min_level
-            && ((s.cast < self.max_cast && s.haze > self.min_haze) || s.cast < self.strong_cast)
+            && ((s.cast < self.max_cast && s.haze > self.min_haze && s.dark < self.max_dark_veiled)
+                || (s.cast < self.strong_cast && s.dark < self.max_dark)
+                || (s.cast < self.extreme_cast && s.dark < self.max_dark_veiled))
     }
 }
 
@@ -515,7 +577,7 @@ impl Conditioner {
         let mut table = [[0u8; 256]; 3];
         for (c, t) in table.iter_mut().enumerate() {
             for (v, o) in t.iter_mut().enumerate() {
-                let lin = ((self.decode[v] - black[c]) * gain[c]).clamp(0.0, 1.0);
+                let lin = stretch_level(self.decode[v], black[c], gain[c], s.toe).clamp(0.0, 1.0);
                 *o = (linear_to_srgb(lin) * 255.0 + 0.5) as u8;
             }
         }
@@ -573,6 +635,19 @@ impl Conditioner {
         // input).
         compose(&b.luma, &b.chroma_half, (hw, hh), (tw, th), &mut b.planes, &mut self.out);
     }
+}
+
+/// One linear level `v` stretched from black point `b` by `gain`: `(v − b) · gain`, except that
+/// below `b + τ` (τ = `toe` · b) a power toe `gain · τ · (v / (b + τ))^((b + τ) / τ)` takes over,
+/// which meets the line with the same slope and keeps the levels under the black point apart
+/// instead of clipping them to 0 (`toe` 0: clipped).
+fn stretch_level(v: f32, b: f32, gain: f32, toe: f32) -> f32 {
+    let tau = toe * b;
+    if tau <= 1e-6 || v >= b + tau {
+        return (v - b) * gain;
+    }
+    let p = (b + tau) / tau;
+    gain * tau * (v.max(0.0) / (b + tau)).powf(p)
 }
 
 /// `v` rounded to the nearest level, clamped to 0–255: clamped first (a NaN becomes 0), then

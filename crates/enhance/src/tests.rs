@@ -80,6 +80,63 @@ fn auto_leaves_every_land_photo_and_frame_untouched() {
     assert!(off.condition(&imgs[0].1).is_none());
 }
 
+/// `img` shrunk by an integer `k` (block means) into the middle of a frame of its size painted
+/// `wall` (sRGB): a person in front of a coloured wall, farther away.
+fn on_wall(img: &RgbImage, k: usize, wall: [u8; 3]) -> RgbImage {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let (sw, sh) = (w / k, h / k);
+    let (ox, oy) = ((w - sw) / 2, (h - sh) / 2);
+    let mut data: Vec<u8> = wall.iter().copied().cycle().take(w * h * 3).collect();
+    for y in 0..sh {
+        for x in 0..sw {
+            for c in 0..3 {
+                let mut acc = 0u32;
+                for yy in 0..k {
+                    for xx in 0..k {
+                        acc += img.data[((y * k + yy) * w + x * k + xx) * 3 + c] as u32;
+                    }
+                }
+                data[((oy + y) * w + ox + x) * 3 + c] = (acc / (k * k) as u32) as u8;
+            }
+        }
+    }
+    RgbImage::new(img.width, img.height, data).unwrap()
+}
+
+#[test]
+fn a_blue_wall_behind_a_person_on_land_is_not_water() {
+    // Walls a signing video or a pool hall has: pale blue, sky blue, pool tile, cyan, grey-blue;
+    // the person a third or a half of the frame's side. The wall pulls the frame's red mean down
+    // to a third of its green-blue (what open water does), but the darks stay near-neutral.
+    let walls = [[170u8, 200, 230], [135, 206, 235], [120, 180, 210], [180, 225, 225], [165, 185, 200]];
+    let imgs = land_images();
+    let (mut frames, mut judged) = (0, Vec::new());
+    let mut c = Conditioner::new(Mode::Auto);
+    for (name, img) in imgs.iter().step_by(4) {
+        for wall in walls {
+            for k in [2, 3] {
+                let f = on_wall(img, k, wall);
+                frames += 1;
+                if c.condition(&f).is_some() {
+                    judged.push(format!("{name} {wall:?} 1/{k}: {:?}", c.report().stats));
+                }
+            }
+        }
+    }
+    assert!(frames >= 450, "{frames}");
+    assert!(judged.is_empty(), "{} of {frames} judged underwater: {judged:#?}", judged.len());
+    // The same photos in clear, deep-looking water (red at 15 %, a faint blue veil: the cast of
+    // the strong branch without the haze) are water.
+    let mut missed = Vec::new();
+    for (name, img) in imgs.iter().step_by(4) {
+        let water = veiled(img, [0.15, 0.55, 0.7], [0.0, 0.012, 0.02]);
+        if c.condition(&water).is_none() {
+            missed.push(format!("{name}: {:?}", c.report().stats));
+        }
+    }
+    assert!(missed.is_empty(), "{missed:#?}");
+}
+
 #[test]
 fn a_veiled_photo_is_judged_underwater_and_brought_back() {
     let land = diversign_media::image::open(&fixtures().join("sparrow/thumbs_up/0.jpg")).unwrap();

@@ -10,9 +10,13 @@
 //! same way) and pastes the result in the middle of a frame of the photo's size filled with the
 //! photo's mean colour.
 
-use crate::underwater::evaluate::{hand_free_crop, matches, Landmarks, Perceive, Photo};
+use crate::underwater::evaluate::{
+    hand_free_crop, landmarks, matches, predict, Landmarks, Perceive, Photo, Seen,
+};
 use crate::underwater::{render, View};
 use diversign_core::image::RgbImage;
+use diversign_recognize::features::{centred, palm_size};
+use diversign_recognize::{Classifier, Hand, Outcome, QualityGate};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -102,6 +106,8 @@ pub struct Plan {
     pub widths: Vec<f32>,
     /// Where: `None` on land, else a SIMULATED water view of the shrunk frame.
     pub waters: Vec<Option<View>>,
+    /// The landmark-quality gate in front of the recognizer.
+    pub gate: QualityGate,
 }
 
 /// One (system, water, width) cell.
@@ -129,6 +135,57 @@ pub struct Row {
     /// Mean time per frame of the system, milliseconds (perception and conditioning; not the
     /// shrink or the render).
     pub ms_per_frame: f64,
+    /// Frames of a vocabulary gesture that the recognizer gets right at full size.
+    pub gesture_frames: usize,
+    /// Of those, recognized right in the shrunk frame (through the quality gate).
+    pub gesture_right: usize,
+    /// Labelled frames recognized as another gesture of the vocabulary: a wrong command.
+    pub gesture_wrong: usize,
+    /// Frames of a shape outside the vocabulary with a hand found in the shrunk frame.
+    pub unknown_frames: usize,
+    /// Of those, accepted as a gesture.
+    pub unknown_accepted: usize,
+    /// Frames whose hand the quality gate judged poor.
+    pub poor_frames: usize,
+    /// `gesture_right` without the gate.
+    pub gesture_right_ungated: usize,
+    /// `unknown_accepted` without the gate.
+    pub unknown_accepted_ungated: usize,
+}
+
+/// What the recognizer made of one frame (full size or shrunk), for studying the quality gate.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameRecord {
+    /// The system.
+    pub system: String,
+    /// `land` or the water.
+    pub water: String,
+    /// The target hand width, pixels (`None`: the photo at full size).
+    pub width_px: Option<f32>,
+    /// The photo.
+    pub photo: String,
+    /// Its label.
+    pub label: Option<String>,
+    /// Whether the label is a class of the recognizer.
+    pub known: bool,
+    /// Hands found.
+    pub hands: usize,
+    /// The outcome without the gate (a class, `REJECT`, `NONE`).
+    pub ungated: String,
+    /// The outcome through the gate.
+    pub gated: String,
+    /// Why the gate judged the hand poor.
+    pub poor: Option<String>,
+    /// The decision's gate ratio (without the gate).
+    pub gate_ratio: Option<f32>,
+    /// The hand used: its presence and handedness scores.
+    pub presence: Option<f32>,
+    /// See `presence`.
+    pub handedness: Option<f32>,
+    /// Its palm size, pixels.
+    pub palm_px: Option<f32>,
+    /// Its landmarks' box, larger side over palm size.
+    pub spread: Option<f32>,
 }
 
 /// Hand-free frames (crops of the photos clear of every hand found at full size).
@@ -155,6 +212,9 @@ pub struct Distance {
     pub rows: Vec<Row>,
     /// Hand-free frames per system × water.
     pub hand_free: Vec<HandFree>,
+    /// What the recognizer made of every labelled frame (not in distance.json: frames.jsonl).
+    #[serde(skip)]
+    pub frames: Vec<FrameRecord>,
 }
 
 /// Says what the numbers are.
@@ -179,20 +239,81 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 /// frame (for other systems to be run on the very same pixels, e.g. MediaPipe itself).
 pub type SaveView<'a> = dyn FnMut(usize, f32, &RgbImage) -> Result<(), String> + 'a;
 
-/// Runs the evaluation; `progress` hears a line per finished system × water; `save` gets the
-/// first system's shrunk land frames.
+/// The recognizer's reading of one frame: the outcome through the gate and without, and a record.
+struct Reading {
+    gated: Outcome,
+    ungated: Outcome,
+    record: FrameRecord,
+}
+
+fn outcome_name(cls: &Classifier, o: Outcome) -> String {
+    match o {
+        Outcome::Class(c) => cls.classes[c as usize].clone(),
+        Outcome::Reject => "REJECT".into(),
+        Outcome::None => "NONE".into(),
+    }
+}
+
+/// What `cls` makes of `seen` in a `w × h` frame, without and through `gate`.
+fn read(cls: &Classifier, gate: &QualityGate, seen: &[Seen], w: u32, h: u32, record: FrameRecord) -> Reading {
+    let ungated = predict(cls, &QualityGate::OFF, seen, w, h);
+    let gated = predict(cls, gate, seen, w, h);
+    let mut record = FrameRecord {
+        hands: seen.len(),
+        ungated: outcome_name(cls, ungated.outcome),
+        gated: outcome_name(cls, gated.outcome),
+        poor: gated.poor.map(|p| p.to_string()),
+        gate_ratio: ungated.decision.map(|d| d.gate_ratio),
+        ..record
+    };
+    if let Some(i) = ungated.hands[0] {
+        let s = &seen[i];
+        let p = centred(&Hand { points: s.landmarks }, w, h);
+        let palm = palm_size(&p);
+        record.presence = Some(s.quality.presence);
+        record.handedness = Some(s.quality.handedness);
+        record.palm_px = Some(palm);
+        record.spread = Some(width_px(std::slice::from_ref(&s.landmarks), w, h) / palm.max(1e-3));
+    }
+    Reading { gated: gated.outcome, ungated: ungated.outcome, record }
+}
+
+/// Whether outcome `o` is `label`.
+fn is(cls: &Classifier, o: Outcome, label: &str) -> bool {
+    matches!(o, Outcome::Class(c) if cls.classes[c as usize] == label)
+}
+
+/// Runs the evaluation; `cls` reads the labelled photos' frames through `plan.gate`; `progress`
+/// hears a line per finished system × water; `save` gets the first system's shrunk land frames.
 pub fn evaluate(
     photos: &[Photo],
     plan: &Plan,
+    cls: &Classifier,
     systems: &mut [System],
     save: &mut SaveView,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Distance, String> {
     let mut rows = Vec::new();
     let mut hand_free = Vec::new();
+    let mut frames = Vec::new();
     for (si, s) in systems.iter_mut().enumerate() {
-        let full: Vec<Vec<Landmarks>> =
+        let seen_full: Vec<Vec<Seen>> =
             photos.iter().map(|p| (s.perceive)(&p.image)).collect::<Result<_, _>>()?;
+        let full: Vec<Vec<Landmarks>> = seen_full.iter().map(|v| landmarks(v)).collect();
+        // Per photo: whether the recognizer gets its vocabulary gesture right at full size.
+        let mut right_full = Vec::new();
+        for (p, seen) in photos.iter().zip(&seen_full) {
+            let record = frames_template(&s.name, p, cls);
+            let known = record.known;
+            let r = read(cls, &plan.gate, seen, p.image.width, p.image.height, record);
+            right_full.push(match &p.label {
+                Some(l) if known && !seen.is_empty() => is(cls, r.gated, l),
+                _ => false,
+            });
+            if p.label.is_some() {
+                frames.push(r.record);
+            }
+        }
         let crops: Vec<RgbImage> = photos
             .iter()
             .zip(&full)
@@ -223,6 +344,14 @@ pub fn evaluate(
                     landmark_error_pct: None,
                     false_frames: 0,
                     ms_per_frame: 0.0,
+                    gesture_frames: 0,
+                    gesture_right: 0,
+                    gesture_wrong: 0,
+                    unknown_frames: 0,
+                    unknown_accepted: 0,
+                    poor_frames: 0,
+                    gesture_right_ungated: 0,
+                    unknown_accepted_ungated: 0,
                 };
                 let mut errors = Vec::new();
                 let mut spent = 0.0;
@@ -240,8 +369,9 @@ pub fn evaluate(
                     }
                     let frame = view(&frame)?;
                     let t = Instant::now();
-                    let got = (s.perceive)(&frame)?;
+                    let seen = (s.perceive)(&frame)?;
                     spent += t.elapsed().as_secs_f64();
+                    let got = landmarks(&seen);
                     row.frames += 1;
                     row.hands += hands.len();
                     for (m, e) in matches(&expected, &got, w, h).into_iter().zip(&expected) {
@@ -252,6 +382,28 @@ pub fn evaluate(
                         }
                     }
                     row.false_frames += matches(&got, &expected, w, h).iter().any(Option::is_none) as usize;
+                    let Some(label) = &p.label else { continue };
+                    let record = FrameRecord {
+                        water: water_name(water),
+                        width_px: Some(width),
+                        ..frames_template(&s.name, p, cls)
+                    };
+                    let r = read(cls, &plan.gate, &seen, w, h, record);
+                    let known = r.record.known;
+                    row.poor_frames += r.record.poor.is_some() as usize;
+                    row.gesture_wrong +=
+                        matches!(r.gated, Outcome::Class(_) if !is(cls, r.gated, label)) as usize;
+                    if known && right_full[pi] {
+                        row.gesture_frames += 1;
+                        row.gesture_right += is(cls, r.gated, label) as usize;
+                        row.gesture_right_ungated += is(cls, r.ungated, label) as usize;
+                    }
+                    if !known && !seen.is_empty() {
+                        row.unknown_frames += 1;
+                        row.unknown_accepted += matches!(r.gated, Outcome::Class(_)) as usize;
+                        row.unknown_accepted_ungated += matches!(r.ungated, Outcome::Class(_)) as usize;
+                    }
+                    frames.push(r.record);
                 }
                 row.fraction = (row.hands > 0).then(|| row.found as f64 / row.hands as f64);
                 row.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
@@ -270,7 +422,28 @@ pub fn evaluate(
             progress(&format!("{}: {}", s.name, water_name(water)));
         }
     }
-    Ok(Distance { note: NOTE, photos: photos.len(), rows, hand_free })
+    Ok(Distance { note: NOTE, photos: photos.len(), rows, hand_free, frames })
+}
+
+/// A frame record of photo `p` with its label and nothing read yet.
+fn frames_template(system: &str, p: &Photo, cls: &Classifier) -> FrameRecord {
+    FrameRecord {
+        system: system.into(),
+        water: "land".into(),
+        width_px: None,
+        photo: p.name.clone(),
+        label: p.label.clone(),
+        known: p.label.as_ref().is_some_and(|l| cls.classes.contains(l)),
+        hands: 0,
+        ungated: String::new(),
+        gated: String::new(),
+        poor: None,
+        gate_ratio: None,
+        presence: None,
+        handedness: None,
+        palm_px: None,
+        spread: None,
+    }
 }
 
 /// The evaluation as Markdown tables.
@@ -291,6 +464,29 @@ pub fn markdown(d: &Distance) -> String {
             r.landmark_error_pct.map_or("–".into(), |e| format!("{e:.1}")),
             r.false_frames,
             r.ms_per_frame
+        ));
+    }
+    out.push_str(
+        "\nGestures (the recognizer through the landmark-quality gate; without it in brackets): \
+         right = of the frames it reads right at full size; wrong = labelled frames read as another \
+         gesture; unknown = frames of a shape outside the vocabulary with a hand found.\n\n\
+         | system | where | hand px | gestures right | wrong | unknown accepted | judged poor |\n\
+         |---|---|---:|---:|---:|---:|---:|\n",
+    );
+    for r in d.rows.iter().filter(|r| r.gesture_frames + r.unknown_frames > 0) {
+        out.push_str(&format!(
+            "| {} | {} | {} | {}/{} ({}) | {} | {}/{} ({}) | {} |\n",
+            r.system,
+            r.water,
+            r.width_px,
+            r.gesture_right,
+            r.gesture_frames,
+            r.gesture_right_ungated,
+            r.gesture_wrong,
+            r.unknown_accepted,
+            r.unknown_frames,
+            r.unknown_accepted_ungated,
+            r.poor_frames
         ));
     }
     out.push_str("\n| system | where | hand-free frames | with a hand |\n|---|---|---:|---:|\n");

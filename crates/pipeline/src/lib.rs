@@ -28,7 +28,9 @@ use diversign_hands::tracker::HandTracker;
 use diversign_hands::HandsError;
 use diversign_interact::{Condition, Machine, Settings, StateView};
 use diversign_media::{FrameSource, SourceSpec};
-use diversign_recognize::{Decision, Hand, Observation, Outcome, Prediction, RefSet};
+use diversign_recognize::{
+    Decision, Hand, HandQuality, Observation, Outcome, Prediction, QualityGate, RefSet,
+};
 use diversign_vehicle::control::Control;
 use diversign_vehicle::sink::Delivery;
 use diversign_vehicle::{CommandSink, Setpoint, VehicleStatus};
@@ -115,6 +117,8 @@ pub struct Config {
     pub detect_on: Option<String>,
     /// Image conditioning for water before perception (docs/underwater.md).
     pub enhance: diversign_enhance::Mode,
+    /// The landmark-quality gate in front of the recognizer (docs/recognition.md).
+    pub gate: QualityGate,
 }
 
 /// Default clock of folders and playlists, frames per second.
@@ -141,6 +145,7 @@ impl Config {
             condition: Condition::Formed,
             detect_on: Some(DEFAULT_DETECT_ON.to_string()),
             enhance: diversign_enhance::Mode::Auto,
+            gate: QualityGate::default(),
         }
     }
 }
@@ -674,8 +679,17 @@ impl Pipeline {
             height: h,
             hands: self.hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
         };
+        let poor: Vec<_> = obs
+            .hands
+            .iter()
+            .zip(&self.hands)
+            .map(|(hand, l)| {
+                let q = HandQuality { presence: l.presence, handedness: l.handedness_score };
+                self.config.gate.judge(hand, Some(&q), w, h)
+            })
+            .collect();
         let cls = self.refset.classifier();
-        let pred = cls.classify(&obs);
+        let pred = cls.classify_with(&obs, &poor);
         let label = match pred.outcome {
             Outcome::Class(c) => self.vocab.label(&cls.classes[c as usize]).unwrap_or(Label::Reject),
             Outcome::Reject => Label::Reject,

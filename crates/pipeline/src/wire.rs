@@ -192,6 +192,9 @@ pub struct Recognition {
     /// The frame was conditioned for water before perception (absent: it was not).
     #[serde(skip_serializing_if = "is_false", default)]
     pub enhanced: bool,
+    /// Why the landmark-quality gate made the frame `REJECT` (absent: it did not).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub poor: Option<String>,
 }
 
 impl Recognition {
@@ -227,6 +230,7 @@ impl Recognition {
             },
             damaged: f.image.and(f.problem).map(str::to_string),
             enhanced: f.enhanced.is_some(),
+            poor: f.prediction.poor.map(|p| p.to_string()),
         }
     }
 }
@@ -485,6 +489,7 @@ mod tests {
             timings_ms: TimingsSample { hands: 12.5, recognize: 0.25 },
             damaged: Some("truncated".into()),
             enhanced: true,
+            poor: Some("landmarks unsure (handedness 0.81)".into()),
         };
         round_trip(&r);
         let light =
@@ -493,7 +498,7 @@ mod tests {
         // Absent optional fields read back as absent.
         let r: Recognition =
             serde_json::from_str(r#"{"t":0.5,"frame":0,"label":"NONE"}"#).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((r.hands.len(), r.candidate, r.enhanced), (0, None, false));
+        assert_eq!((r.hands.len(), r.candidate, r.enhanced, r.poor), (0, None, false, None));
     }
 
     #[test]

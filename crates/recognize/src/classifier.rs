@@ -29,6 +29,7 @@ use crate::features::{
 };
 use crate::knn::{Neighbours, Table, K_MAX};
 use crate::landmarks::{Hand, Observation};
+use crate::quality::Poor;
 use diversign_core::stats::quantile_f32 as quantile;
 
 /// Candidate values of k for the cross-validated choice.
@@ -155,6 +156,8 @@ pub struct Prediction {
     pub hands: [Option<usize>; 2],
     /// Box of the hands used, pixels `[x0, y0, x1, y1]`.
     pub bbox: Option<[f32; 4]>,
+    /// Why the hand used was judged too poor to classify (then the outcome is `REJECT`).
+    pub poor: Option<Poor>,
 }
 
 /// A KNN classifier over single-hand and two-hand reference tables.
@@ -609,9 +612,23 @@ impl Classifier {
     /// `gate_ratio` wins. Nothing accepted: `REJECT` (with the best candidate's decision); no
     /// hand: `NONE`.
     pub fn classify(&self, obs: &Observation) -> Prediction {
+        self.classify_with(obs, &[])
+    }
+
+    /// [`Classifier::classify`] with the landmark-quality gate's verdict per hand (`poor[i]` for
+    /// `obs.hands[i]`; missing entries are good): a poor hand is never accepted, alone or in a
+    /// pair, and when the frame comes out `REJECT` on a poor hand the prediction says why.
+    pub fn classify_with(&self, obs: &Observation, poor: &[Option<Poor>]) -> Prediction {
+        let poor_of = |i: usize| poor.get(i).copied().flatten();
         let mut scratch = Vec::new();
         let mut counts = Vec::new();
-        let none = Prediction { outcome: Outcome::None, decision: None, hands: [None, None], bbox: None };
+        let none = Prediction {
+            outcome: Outcome::None,
+            decision: None,
+            hands: [None, None],
+            bbox: None,
+            poor: None,
+        };
         if obs.hands.is_empty() {
             return none;
         }
@@ -627,7 +644,11 @@ impl Classifier {
             }
             b
         };
-        if order.len() == 2 && !self.pair.is_empty() {
+        if order.len() == 2
+            && !self.pair.is_empty()
+            && poor_of(order[0]).is_none()
+            && poor_of(order[1]).is_none()
+        {
             if let Ok(f) = pair_feature(&obs.hands[order[0]], &obs.hands[order[1]], w, h) {
                 if let Some(d) = self.decide(true, &f, &mut scratch, &mut counts) {
                     if d.accepted {
@@ -636,6 +657,7 @@ impl Classifier {
                             decision: Some(d),
                             hands: [Some(order[0]), Some(order[1])],
                             bbox: Some(union(&order)),
+                            poor: None,
                         };
                     }
                 }
@@ -646,7 +668,8 @@ impl Classifier {
         let (mut accepted, mut n_accepted) = ([None::<(Decision, usize)>; 2], 0);
         for &i in &order {
             let Ok(f) = hand_feature(&obs.hands[i], w, h) else { continue };
-            if let Some(d) = self.decide(false, &f, &mut scratch, &mut counts) {
+            if let Some(mut d) = self.decide(false, &f, &mut scratch, &mut counts) {
+                d.accepted &= poor_of(i).is_none();
                 if d.accepted {
                     accepted[n_accepted] = Some((d, i));
                     n_accepted += 1;
@@ -681,6 +704,7 @@ impl Classifier {
                         decision: Some(d),
                         hands: [Some(order[0]), Some(order[1])],
                         bbox: Some(union(&order)),
+                        poor: None,
                     };
                 }
             }
@@ -691,12 +715,14 @@ impl Classifier {
                 decision: Some(d),
                 hands: [Some(i), None],
                 bbox: Some(union(&[i])),
+                poor: if d.accepted { None } else { poor_of(i) },
             },
             None => Prediction {
                 outcome: Outcome::Reject,
                 decision: None,
                 hands: [Some(order[0]), None],
                 bbox: Some(union(&order[..1])),
+                poor: poor_of(order[0]),
             },
         }
     }

@@ -10,12 +10,14 @@ pub mod enroll;
 pub mod features;
 pub mod knn;
 pub mod landmarks;
+pub mod quality;
 pub mod refset;
 pub mod select;
 
 pub use augment::{Augmentation, ClassAugment};
 pub use classifier::{Classifier, Decision, Gate, Outcome, Prediction};
 pub use landmarks::{read_samples, Hand, Observation, Sample};
+pub use quality::{HandQuality, Poor, QualityGate};
 pub use refset::{CalibrateBy, Calibration, ClassSpec, RefSet};
 
 /// Errors of the recognizer; every variant names the file and, where it can, the line.

@@ -8,11 +8,37 @@
 use super::{render, View, Water};
 use diversign_core::image::RgbImage;
 use diversign_enhance::{Conditioner, Mode, Parts, Settings};
-use diversign_recognize::{Classifier, Hand, Observation, Outcome};
+use diversign_recognize::{Classifier, Hand, HandQuality, Observation, Outcome, Prediction, QualityGate};
 use serde::Serialize;
 
 /// One hand's 21 landmarks, image-normalised as perception returns them.
 pub type Landmarks = [[f32; 3]; 21];
+
+/// One hand as perception reports it: its landmarks and what the landmark model says of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seen {
+    /// The landmarks.
+    pub landmarks: Landmarks,
+    /// The landmark model's scores.
+    pub quality: HandQuality,
+}
+
+/// The landmarks of `seen`.
+pub fn landmarks(seen: &[Seen]) -> Vec<Landmarks> {
+    seen.iter().map(|s| s.landmarks).collect()
+}
+
+/// The recognizer's prediction on these hands of a `w × h` image, through the quality `gate`.
+pub fn predict(cls: &Classifier, gate: &QualityGate, hands: &[Seen], w: u32, h: u32) -> Prediction {
+    let obs = Observation {
+        width: w,
+        height: h,
+        hands: hands.iter().map(|s| Hand { points: s.landmarks }).collect(),
+    };
+    let poor: Vec<_> =
+        obs.hands.iter().zip(hands).map(|(hand, s)| gate.judge(hand, Some(&s.quality), w, h)).collect();
+    cls.classify_with(&obs, &poor)
+}
 
 /// A land photo to evaluate on.
 pub struct Photo {
@@ -77,6 +103,8 @@ pub struct Plan {
     pub ablations: Vec<Variant>,
     /// Where the ablations run.
     pub ablate_at: Vec<(Water, f32)>,
+    /// The landmark-quality gate in front of the recognizer.
+    pub gate: QualityGate,
 }
 
 /// One (water, range, variant) cell.
@@ -199,7 +227,7 @@ pub(crate) fn matches(land: &[Landmarks], view: &[Landmarks], w: u32, h: u32) ->
 
 /// What the recognizer makes of a photo's hands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Verdict {
+pub(crate) enum Verdict {
     /// Its gesture (or `REJECT` for a shape outside the vocabulary).
     Right,
     /// `REJECT` or `NONE` for a gesture: a missed command, not a wrong one.
@@ -208,11 +236,18 @@ enum Verdict {
     Wrong,
 }
 
-/// The recognizer's verdict on these hands for a photo labelled `label`.
-fn verdict(cls: &Classifier, label: &str, hands: &[Landmarks], w: u32, h: u32) -> Verdict {
-    let obs = Observation { width: w, height: h, hands: hands.iter().map(|p| Hand { points: *p }).collect() };
+/// The recognizer's verdict (through the quality `gate`) on these hands for a photo labelled
+/// `label`.
+pub(crate) fn verdict(
+    cls: &Classifier,
+    gate: &QualityGate,
+    label: &str,
+    hands: &[Seen],
+    w: u32,
+    h: u32,
+) -> Verdict {
     let known = cls.classes.iter().any(|c| c == label);
-    match cls.classify(&obs).outcome {
+    match predict(cls, gate, hands, w, h).outcome {
         Outcome::Class(c) if cls.classes[c as usize] == label => Verdict::Right,
         Outcome::Class(_) => Verdict::Wrong,
         _ if known => Verdict::Unsure,
@@ -221,8 +256,8 @@ fn verdict(cls: &Classifier, label: &str, hands: &[Landmarks], w: u32, h: u32) -
 }
 
 /// Whether the recognizer gets `label` right on these hands.
-fn recognized(cls: &Classifier, label: &str, hands: &[Landmarks], w: u32, h: u32) -> bool {
-    verdict(cls, label, hands, w, h) == Verdict::Right
+fn recognized(cls: &Classifier, gate: &QualityGate, label: &str, hands: &[Seen], w: u32, h: u32) -> bool {
+    verdict(cls, gate, label, hands, w, h) == Verdict::Right
 }
 
 /// The largest 4:3 crop (at least 160 × 120) of `img` clear of every hand (each hand's box grown
@@ -267,14 +302,10 @@ fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 }
 
 /// Perception as the evaluation calls it: image-normalised landmarks of the hands in an image.
-pub type Perceive<'a> = dyn FnMut(&RgbImage) -> Result<Vec<Landmarks>, String> + 'a;
+pub type Perceive<'a> = dyn FnMut(&RgbImage) -> Result<Vec<Seen>, String> + 'a;
 
 /// `c` on `view`, then perception on what it made; whether it conditioned.
-fn seen(
-    c: &mut Conditioner,
-    view: &RgbImage,
-    perceive: &mut Perceive,
-) -> Result<(bool, Vec<Landmarks>), String> {
+fn seen(c: &mut Conditioner, view: &RgbImage, perceive: &mut Perceive) -> Result<(bool, Vec<Seen>), String> {
     match c.condition(view) {
         Some(d) => Ok((true, perceive(d)?)),
         None => Ok((false, perceive(view)?)),
@@ -295,12 +326,13 @@ pub fn evaluate(
     let mut scenes = Vec::new();
     let mut free = Vec::new();
     for p in photos {
-        let hands = perceive(&p.image)?;
+        let seen = perceive(&p.image)?;
+        let hands = landmarks(&seen);
         land.hands += hands.len();
         land.auto_conditioned += auto.condition(&p.image).is_some() as usize;
         let land_right = match (&p.label, hands.is_empty()) {
             (Some(l), false) if cls.classes.contains(l) => {
-                Some(recognized(cls, l, &hands, p.image.width, p.image.height))
+                Some(recognized(cls, &plan.gate, l, &seen, p.image.width, p.image.height))
             }
             _ => None,
         };
@@ -373,12 +405,14 @@ fn cell(
             r.views += 1;
             r.conditioned += conditioned as usize;
             r.land_hands += s.hands.len();
-            for e in matches(&s.hands, &hands, s.image.width, s.image.height).into_iter().flatten() {
+            for e in
+                matches(&s.hands, &landmarks(&hands), s.image.width, s.image.height).into_iter().flatten()
+            {
                 r.found += 1;
                 errors[k].push(e);
             }
             let Some(label) = &s.label else { continue };
-            let v = verdict(cls, label, &hands, s.image.width, s.image.height);
+            let v = verdict(cls, &plan.gate, label, &hands, s.image.width, s.image.height);
             r.gesture_wrong += (v == Verdict::Wrong) as usize;
             if let Some(right) = s.land_right {
                 r.gesture_photos += 1;
