@@ -163,9 +163,6 @@ pub struct Settings {
     pub noisy_at: f32,
     /// Weight of a new frame's black and white points in a stream.
     pub param_smoothing: f32,
-    /// The stretch's toe below the black point, as a share of it (0: levels under the black
-    /// point are clipped to black).
-    pub toe: f32,
     /// When a frame looks underwater.
     pub detect: Detect,
 }
@@ -183,7 +180,6 @@ impl Default for Settings {
             luma_max: 2.5,
             noisy_at: 0.7,
             param_smoothing: 0.5,
-            toe: 0.0,
             detect: Detect::default(),
         }
     }
@@ -577,7 +573,7 @@ impl Conditioner {
         let mut table = [[0u8; 256]; 3];
         for (c, t) in table.iter_mut().enumerate() {
             for (v, o) in t.iter_mut().enumerate() {
-                let lin = stretch_level(self.decode[v], black[c], gain[c], s.toe).clamp(0.0, 1.0);
+                let lin = ((self.decode[v] - black[c]) * gain[c]).clamp(0.0, 1.0);
                 *o = (linear_to_srgb(lin) * 255.0 + 0.5) as u8;
             }
         }
@@ -635,19 +631,6 @@ impl Conditioner {
         // input).
         compose(&b.luma, &b.chroma_half, (hw, hh), (tw, th), &mut b.planes, &mut self.out);
     }
-}
-
-/// One linear level `v` stretched from black point `b` by `gain`: `(v − b) · gain`, except that
-/// below `b + τ` (τ = `toe` · b) a power toe `gain · τ · (v / (b + τ))^((b + τ) / τ)` takes over,
-/// which meets the line with the same slope and keeps the levels under the black point apart
-/// instead of clipping them to 0 (`toe` 0: clipped).
-fn stretch_level(v: f32, b: f32, gain: f32, toe: f32) -> f32 {
-    let tau = toe * b;
-    if tau <= 1e-6 || v >= b + tau {
-        return (v - b) * gain;
-    }
-    let p = (b + tau) / tau;
-    gain * tau * (v.max(0.0) / (b + tau)).powf(p)
 }
 
 /// `v` rounded to the nearest level, clamped to 0–255: clamped first (a NaN becomes 0), then
