@@ -164,7 +164,15 @@ pub struct WatchArgs {
     /// The run's --token, added to --control's body (`"token"`).
     #[arg(long, value_name = "TOKEN", requires = "control")]
     pub token: Option<String>,
+    /// The most vehicles followed and recorded at once (names come from the network): a new name
+    /// beyond them takes the place of the one heard of least recently among those gone, or is
+    /// not followed (said once). A gone vehicle's recording files are closed until it is back.
+    #[arg(long, default_value_t = MAX_VEHICLES, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u16).range(1..=4096), usize::from))]
+    pub max_vehicles: usize,
 }
+
+/// `watch --max-vehicles` by default.
+const MAX_VEHICLES: usize = 64;
 
 /// Runs `diversign watch` until interrupted (or --duration, or --exit-when-gone).
 pub fn watch(a: WatchArgs) -> Result<()> {
@@ -191,6 +199,7 @@ pub fn watch(a: WatchArgs) -> Result<()> {
             exit_when_gone: a.exit_when_gone,
             duration: a.duration,
             control,
+            max_vehicles: a.max_vehicles,
         };
         let signals =
             diversign_pipeline::stop::Signals::install_for(&diversign_pipeline::stop::INTERRUPTING)?;

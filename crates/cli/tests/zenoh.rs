@@ -462,3 +462,71 @@ fn exit_when_gone_with_no_vehicle_ever_heard_ends_with_an_error() {
     assert!(err.contains("no vehicle heard in 30 s"), "{err}");
     assert!(err.contains("no router or peer reachable yet (") && err.contains(&ep(p)), "{err}");
 }
+
+/// The files of `pid` open under `dir` (its /proc fd links).
+fn open_files_under(pid: u32, dir: &Path) -> usize {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .map(|fds| {
+            fds.filter_map(|e| std::fs::read_link(e.ok()?.path()).ok()).filter(|p| p.starts_with(dir)).count()
+        })
+        .unwrap_or(0)
+}
+
+/// Polls `cond` every 50 ms for at most `secs`; says `what` when it never holds.
+fn until(secs: u64, what: &str, mut cond: impl FnMut() -> bool) {
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while !cond() {
+        assert!(std::time::Instant::now() < end, "{what} not within {secs} s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn strangers_publishing_under_many_names_are_bounded_and_gone_ones_hold_no_files() {
+    // Six names from a stranger on the network, a watcher that follows at most three: three are
+    // recorded, the rest refused with one warning; when the strangers go, their files close.
+    let py = std::env::var("DIVERSIGN_ZENOH_PYTHON").unwrap_or_else(|_| "python3".into());
+    let dir = tmp("zenoh-strangers");
+    let (drop, done, rec) = (dir.join("drop"), dir.join("done"), dir.join("rec"));
+    let p = port();
+    let mut cmd = std::process::Command::new(&py);
+    cmd.arg(root().join("crates/cli/tests/zenoh_strangers.py")).args([
+        &ep(p),
+        "6",
+        drop.to_str().unwrap(),
+        done.to_str().unwrap(),
+        "120",
+    ]);
+    let strangers = Child::start(cmd);
+    until(60, "the strangers' tokens", || strangers.stdout.lock().unwrap().contains("declared"));
+    let mut w = Child::spawn(&[
+        "watch",
+        "--record",
+        rec.to_str().unwrap(),
+        "--max-vehicles",
+        "3",
+        "--zenoh-connect",
+        &ep(p),
+        "--zenoh-listen",
+        LOCAL,
+    ]);
+    let warning = w.wait_line("the most this watcher follows at once", 60);
+    assert!(
+        warning.contains("3 vehicles are followed") && warning.contains("raise --max-vehicles"),
+        "{warning}"
+    );
+    let pid = w.child.id();
+    until(60, "three recordings with their files open", || open_files_under(pid, &rec) == 9);
+    let recorded = || std::fs::read_dir(&rec).unwrap().count();
+    assert_eq!(recorded(), 3);
+    std::fs::write(&drop, "").unwrap();
+    until(60, "the gone strangers' files closed", || open_files_under(pid, &rec) == 0);
+    assert_eq!(w.stderr.lock().unwrap().matches("is closed until it is back").count(), 3);
+    assert_eq!(recorded(), 3, "no other name recorded");
+    assert_eq!(w.stderr.lock().unwrap().matches("the most this watcher follows at once").count(), 1);
+    std::fs::write(&done, "").unwrap();
+    signal(&w, "-INT");
+    let (st, err) = w.wait(60);
+    assert_eq!(st.code(), Some(0), "{err}");
+    assert_eq!(err.matches("stopped recording into").count(), 3, "{err}");
+}

@@ -50,6 +50,19 @@ impl Recorder {
         })
     }
 
+    /// Opens again a recording [`Recorder::create`] made in `dir` whose files were closed (its
+    /// writer went away for a while): every record is appended after the last one; nothing is
+    /// created or overwritten.
+    pub fn reopen(dir: &Path) -> std::io::Result<Recorder> {
+        let again = |f: &str| OpenOptions::new().append(true).open(dir.join(f));
+        Ok(Recorder {
+            dir: dir.to_path_buf(),
+            recognitions: again("recognitions.jsonl")?,
+            commands: again("commands.jsonl")?,
+            states: again("states.jsonl")?,
+        })
+    }
+
     /// The recording's folder.
     pub fn dir(&self) -> &Path {
         &self.dir

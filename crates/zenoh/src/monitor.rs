@@ -28,6 +28,8 @@ pub struct WatchOptions {
     pub duration: Option<f64>,
     /// A control to send to the vehicle once it is up (then end, unless recording or following).
     pub control: Option<Value>,
+    /// The most vehicles followed (and recorded) at once.
+    pub max_vehicles: usize,
 }
 
 /// Where a watch's output goes: commands and control answers, and the operator's log lines.
@@ -84,7 +86,7 @@ pub fn watch(o: &WatchOptions, stop: &dyn Fn() -> bool, p: &mut Printer) -> Resu
         format!("diversign/{}/", o.name)
     };
     (p.log)(format!("watch: listening for {whom} ({}); Ctrl-C ends", o.join.describe()));
-    let mut fleet = Fleet::new(o.record.clone(), o.control.clone());
+    let mut fleet = Fleet::new(o.record.clone(), o.control.clone()).with_max_vehicles(o.max_vehicles);
     // A status line every `status_every` seconds (2 s when that is not a positive duration).
     let every = Duration::try_from_secs_f64(o.status_every)
         .ok()

@@ -39,6 +39,10 @@ pub struct Vehicle {
     last_t: Option<f64>,
     /// The recording, with `--record`.
     pub recording: Option<diversign_media::Recorder>,
+    /// A recording of this run whose files were closed while the vehicle was gone.
+    pub suspended: Option<PathBuf>,
+    /// When the fleet last heard of it (its count of things heard).
+    last_heard: u64,
     state: Option<Phase>,
     vehicle: Option<VehicleSample>,
     recognition: Option<Recognition>,
@@ -282,7 +286,17 @@ pub struct Fleet {
     pub control_answer: Option<Value>,
     /// Vehicles and topics whose unreadable samples were warned about.
     warned: BTreeSet<(String, Topic)>,
+    /// The most vehicles followed at once.
+    max_vehicles: usize,
+    /// New names not followed because `max_vehicles` were.
+    pub refused: u64,
+    /// Things heard so far (the clock of `Vehicle::last_heard`).
+    heard: u64,
 }
+
+/// The most vehicles a watcher follows at once by default (names come from the network: a
+/// stranger publishing under many names must not exhaust memory or file descriptors).
+pub const MAX_VEHICLES: usize = 64;
 
 /// One line about a vehicle's `info`: ` (source → condition → vehicle)`.
 fn summary(info: &Value) -> String {
@@ -299,24 +313,88 @@ impl Fleet {
     /// A fleet that records each run under `record` (when given) and sends `control` to the
     /// vehicle once it is up (when given).
     pub fn new(record: Option<PathBuf>, control: Option<Value>) -> Fleet {
-        Fleet { record, control, ..Fleet::default() }
+        Fleet { record, control, max_vehicles: MAX_VEHICLES, ..Fleet::default() }
+    }
+
+    /// Follows at most `n` (≥ 1) vehicles at once: a new name beyond them replaces the one heard
+    /// of least recently among those gone, or is not followed (said once).
+    pub fn with_max_vehicles(mut self, n: usize) -> Fleet {
+        self.max_vehicles = n.max(1);
+        self
+    }
+
+    /// Whether `name` is followed, making room for it when it is new: the vehicle heard of least
+    /// recently among those gone (not up, no open recording) is forgotten; with none, the name
+    /// is refused (told once).
+    fn admit(&mut self, name: &str, events: &mut Vec<Event>) -> bool {
+        self.heard += 1;
+        if let Some(v) = self.vehicles.get_mut(name) {
+            v.last_heard = self.heard;
+            return true;
+        }
+        if self.vehicles.len() >= self.max_vehicles {
+            let oldest = self
+                .vehicles
+                .values()
+                .filter(|v| !v.up && v.recording.is_none())
+                .min_by_key(|v| v.last_heard)
+                .map(|v| v.name.clone());
+            match oldest {
+                Some(o) => {
+                    if let Some(d) = self.vehicles.remove(&o).and_then(|v| v.suspended) {
+                        events.push(Event::Note(format!(
+                            "{o}: forgotten for {name}; its recording {} ends cut",
+                            d.display()
+                        )));
+                    }
+                }
+                None => {
+                    if self.refused == 0 {
+                        events.push(Event::Warning(format!(
+                            "{} vehicles are followed, the most this watcher follows at once: {name} and any other new name are not (raise --max-vehicles)",
+                            self.max_vehicles
+                        )));
+                    }
+                    self.refused += 1;
+                    return false;
+                }
+            }
+        }
+        let mut v = Vehicle::new(name);
+        v.last_heard = self.heard;
+        self.vehicles.insert(name.to_string(), v);
+        true
     }
 
     /// Takes in what the watcher heard; tells `events` what the owner should know.
     pub fn hear(&mut self, shore: &dyn Shore, h: Heard, events: &mut Vec<Event>) -> Result<(), ZenohError> {
         match h {
-            Heard::Up(name) => self.up(shore, name, events),
+            Heard::Up(name) => {
+                if !self.admit(&name, events) {
+                    return Ok(());
+                }
+                self.up(shore, name, events)
+            }
             Heard::Down(name) => {
                 if let Some(v) = self.vehicles.get_mut(&name) {
                     v.up = false;
                     let why = if v.ended { "gone (its run ended)" } else { "gone (link lost)" };
                     events.push(Event::Note(format!("{name} is {why}")));
+                    // Its files are closed until it is back (a gone vehicle holds no descriptor).
+                    if let Some(r) = v.recording.take() {
+                        events.push(Event::Note(format!(
+                            "{name}: its recording {} is closed until it is back",
+                            r.dir().display()
+                        )));
+                        v.suspended = Some(r.dir().to_path_buf());
+                    }
                 }
                 Ok(())
             }
             Heard::Sample { name, message } => self.sample(shore, name, &message, events),
             Heard::Unreadable { name, topic, why } => {
-                if self.warned.insert((name.clone(), topic)) {
+                // Names come from the network: the warnings remembered are bounded too.
+                if self.warned.len() < 4 * self.max_vehicles && self.warned.insert((name.clone(), topic)) {
                     events.push(Event::Warning(format!(
                         "{name}: a {} sample is not the message this watcher reads ({why}); is the vehicle running another version of diversign? Such samples are skipped (counted as lost)",
                         topic.name()
@@ -333,21 +411,23 @@ impl Fleet {
         let run = run_id(info.as_ref());
         // The same run heard again (a router came back), or samples heard before the token.
         let same = v.run.is_none() || run.is_none() || v.run == run;
-        let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some());
+        let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some() || v.suspended.is_some());
         v.up = true;
         let what = if continuing { "back" } else { "up" };
         events
             .push(Event::Note(format!("{name} is {what}{}", info.as_ref().map(summary).unwrap_or_default())));
         if !continuing {
-            if let Some(r) = v.recording.take() {
+            let last = v.recording.take().map(|r| r.dir().to_path_buf()).or(v.suspended.take());
+            if let Some(d) = last {
                 events.push(Event::Note(format!(
                     "{name}: a new run; the last one's recording {} ends cut",
-                    r.dir().display()
+                    d.display()
                 )));
             }
             v.new_run();
             v.run = None;
         }
+        resume_recording(v, events)?;
         if v.run.is_none() {
             v.run = run;
         }
@@ -367,15 +447,28 @@ impl Fleet {
         message: &Message,
         events: &mut Vec<Event>,
     ) -> Result<(), ZenohError> {
+        if !self.admit(&name, events) {
+            return Ok(());
+        }
         let record = self.record.as_deref();
         let v = self.vehicles.entry(name.clone()).or_insert_with(|| Vehicle::new(&name));
         let is_end = matches!(message, Message::End(_));
+        if !v.ended {
+            // Samples of a run whose recording was closed while it was gone.
+            resume_recording(v, events)?;
+        }
         if v.ended && !is_end {
             // A new run under the same name, heard before its token.
             v.new_run();
             adopt_run(shore, record, v, events)?;
         }
-        if record.is_some() && v.recording.is_none() && !v.ended && v.frames == 0 && v.commands == 0 {
+        if record.is_some()
+            && v.recording.is_none()
+            && v.suspended.is_none()
+            && !v.ended
+            && v.frames == 0
+            && v.commands == 0
+        {
             // Samples before the token: the run's configuration is asked for now.
             adopt_run(shore, record, v, events)?;
         }
@@ -423,11 +516,11 @@ impl Fleet {
     /// The watch ends: recordings of runs still going are closed, and said so.
     pub fn finish(&mut self, events: &mut Vec<Event>) {
         for v in self.vehicles.values_mut() {
-            if let Some(r) = v.recording.take() {
+            if let Some(d) = v.recording.take().map(|r| r.dir().to_path_buf()).or(v.suspended.take()) {
                 events.push(Event::Note(format!(
                     "{} stopped recording into {} before the run ended",
                     v.name,
-                    r.dir().display()
+                    d.display()
                 )));
             }
         }
@@ -459,6 +552,19 @@ fn adopt_run(
     let info = shore.info(&v.name);
     v.run = run_id(info.as_ref());
     begin_recording(record, v, info, events)
+}
+
+/// Opens again the recording of `v` closed while it was gone.
+fn resume_recording(v: &mut Vehicle, events: &mut Vec<Event>) -> Result<(), ZenohError> {
+    let Some(dir) = v.suspended.take() else { return Ok(()) };
+    let r = diversign_media::Recorder::reopen(&dir).map_err(|error| ZenohError::Record {
+        name: v.name.clone(),
+        dir: dir.display().to_string(),
+        error,
+    })?;
+    events.push(Event::Note(format!("recording {} into {} again", v.name, dir.display())));
+    v.recording = Some(r);
+    Ok(())
 }
 
 fn begin_recording(
@@ -591,6 +697,58 @@ mod tests {
     }
 
     #[test]
+    fn names_from_the_network_are_bounded_and_a_gone_vehicle_holds_no_open_file() {
+        let root = std::env::temp_dir().join(format!("diversign-fleet-bound-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let shore = FakeShore { run: "a".into(), sent: Default::default() };
+        let mut fleet = Fleet::new(Some(root.clone()), None).with_max_vehicles(2);
+        let mut ev = Vec::new();
+        let mut hear =
+            |fleet: &mut Fleet, h: Heard| fleet.hear(&shore, h, &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        let frame = |name: &str, t: f64| Heard::Sample {
+            name: name.into(),
+            message: Box::new(msg(
+                "recognition",
+                json!({"t": t, "frame": (t * 10.0) as u64, "label": "NONE"}),
+            )),
+        };
+        for n in ["rov", "s1", "s2", "s3"] {
+            hear(&mut fleet, Heard::Up(n.into()));
+            hear(&mut fleet, frame(n, 0.0));
+        }
+        assert_eq!(fleet.vehicles.keys().collect::<Vec<_>>(), ["rov", "s1"]);
+        assert_eq!(fleet.refused, 4, "s2 and s3, up and one sample each");
+        // s1 goes: its files are closed; a new name takes its place (it is gone, not recording).
+        hear(&mut fleet, Heard::Down("s1".into()));
+        assert!(fleet.vehicles["s1"].recording.is_none() && fleet.vehicles["s1"].suspended.is_some());
+        hear(&mut fleet, Heard::Up("s4".into()));
+        assert_eq!(fleet.vehicles.keys().collect::<Vec<_>>(), ["rov", "s4"]);
+        // The real vehicle is gone for a while and back: the same recording goes on, appended.
+        hear(&mut fleet, Heard::Down("rov".into()));
+        assert!(fleet.vehicles["rov"].recording.is_none());
+        hear(&mut fleet, frame("rov", 0.1));
+        hear(&mut fleet, Heard::Up("rov".into()));
+        hear(&mut fleet, frame("rov", 0.2));
+        assert!(fleet.vehicles["rov"].recording.is_some());
+        let lines = std::fs::read_to_string(root.join("rov/recognitions.jsonl")).unwrap_or_default();
+        assert_eq!(lines.lines().count(), 3, "{lines}");
+        let warnings: Vec<&Event> = ev.iter().filter(|e| matches!(e, Event::Warning(_))).collect();
+        assert_eq!(
+            warnings,
+            [&Event::Warning(
+                "2 vehicles are followed, the most this watcher follows at once: s2 and any other new name are not (raise --max-vehicles)".into()
+            )]
+        );
+        assert!(
+            ev.contains(&Event::Note(format!(
+                "s1: forgotten for s4; its recording {} ends cut",
+                root.join("s1").display()
+            ))),
+            "{ev:#?}"
+        );
+    }
+
+    #[test]
     fn the_fleet_tells_a_run_heard_again_from_a_new_run_and_records_each() {
         let root = std::env::temp_dir().join(format!("diversign-fleet-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
@@ -636,7 +794,9 @@ mod tests {
                 format!("recording rov into {rov}"),
                 "sent rov the control {\"paused\":true}".to_string(),
                 "rov is gone (link lost)".to_string(),
+                format!("rov: its recording {rov} is closed until it is back"),
                 "rov is back (cam → formed → sim)".to_string(),
+                format!("recording rov into {rov} again"),
                 "rov is up (cam → formed → sim)".to_string(),
                 format!("rov: a new run; the last one's recording {rov} ends cut"),
                 format!("recording rov into {rov2}"),
