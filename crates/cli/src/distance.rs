@@ -122,7 +122,8 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         })
         .collect();
     let t0 = std::time::Instant::now();
-    let plan = Plan { widths: a.widths.clone(), waters, gate: a.gate };
+    let gestures = vocab.gestures().iter().map(|g| g.name.clone()).collect();
+    let plan = Plan { widths: a.widths.clone(), waters, gate: a.gate, gestures };
     let mut index = String::new();
     let mut save = |i: usize, width: f32, img: &diversign_core::image::RgbImage| -> Result<(), String> {
         if !a.views {

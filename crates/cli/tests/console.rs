@@ -413,6 +413,35 @@ fn the_page_plays_along_in_headless_chromium() {
     drop(run);
 }
 
+/// Issue 36, item 6: while the diver does not have control, the page says so where the logic's
+/// phase was, and shows no countdown: nothing the logic does then is a command, and it starts again
+/// from idle when control is given back.
+#[test]
+fn a_paused_run_shows_who_has_the_vehicle_not_the_logic_s_phase() {
+    let browser = chromium();
+    let dir = tmp("chromium-paused");
+    let run =
+        Child::spawn(&["run", "--source", &playlist(), "--pace", "--serve", "127.0.0.1:0", "--linger", "60"]);
+    let addr = run.console_addr();
+    let until = Instant::now() + Duration::from_secs(120);
+    while get_json(&addr, "/api/state")["commands_total"].as_u64().unwrap() < 1 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (code, body) = http(&addr, "POST", "/api/control", &[JSON], r#"{"paused": true}"#);
+    assert_eq!(code, 200, "{body}");
+    let st = get_json(&addr, "/api/state");
+    assert_eq!(st["paused"], true, "{st}");
+    for url in [format!("http://{addr}/?video=off"), format!("http://{addr}/?compact=1&video=off")] {
+        let o = headless(&browser, &dir.join("profile"), &["--dump-dom"], &url);
+        let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert_eq!(element_text(&dom, "phase").as_deref(), Some("paused: gesture control off"), "{url}");
+        assert_eq!(element_text(&dom, "ov-phase").as_deref(), Some("paused: gesture control off"), "{url}");
+        assert!(!dom.contains("class=\"countdown\""), "no countdown while paused: {url}");
+        assert!(dom.contains("<body class=\"") && dom.contains("paused"), "the paused banner: {url}");
+    }
+    drop(run);
+}
+
 #[test]
 fn tokens_addresses_and_ports_are_checked() {
     let pl = playlist();

@@ -108,6 +108,9 @@ pub struct Plan {
     pub waters: Vec<Option<View>>,
     /// The landmark-quality gate in front of the recognizer.
     pub gate: QualityGate,
+    /// The vocabulary's gestures: a photo labelled one of them that the reference set lacks is
+    /// neither a gesture to get right nor a shape outside the vocabulary, and is not counted.
+    pub gestures: Vec<String>,
 }
 
 /// One (system, water, width) cell.
@@ -168,6 +171,8 @@ pub struct FrameRecord {
     pub label: Option<String>,
     /// Whether the label is a class of the recognizer.
     pub known: bool,
+    /// Whether the label is a shape outside the vocabulary.
+    pub unknown: bool,
     /// Hands found.
     pub hands: usize,
     /// The outcome without the gate (a class, `REJECT`, `NONE`).
@@ -303,7 +308,7 @@ pub fn evaluate(
         // Per photo: whether the recognizer gets its vocabulary gesture right at full size.
         let mut right_full = Vec::new();
         for (p, seen) in photos.iter().zip(&seen_full) {
-            let record = frames_template(&s.name, p, cls);
+            let record = frames_template(&s.name, p, cls, &plan.gestures);
             let known = record.known;
             let r = read(cls, &plan.gate, seen, p.image.width, p.image.height, record);
             right_full.push(match &p.label {
@@ -386,10 +391,10 @@ pub fn evaluate(
                     let record = FrameRecord {
                         water: water_name(water),
                         width_px: Some(width),
-                        ..frames_template(&s.name, p, cls)
+                        ..frames_template(&s.name, p, cls, &plan.gestures)
                     };
                     let r = read(cls, &plan.gate, &seen, w, h, record);
-                    let known = r.record.known;
+                    let (known, unknown) = (r.record.known, r.record.unknown);
                     row.poor_frames += r.record.poor.is_some() as usize;
                     row.gesture_wrong +=
                         matches!(r.gated, Outcome::Class(_) if !is(cls, r.gated, label)) as usize;
@@ -398,7 +403,7 @@ pub fn evaluate(
                         row.gesture_right += is(cls, r.gated, label) as usize;
                         row.gesture_right_ungated += is(cls, r.ungated, label) as usize;
                     }
-                    if !known && !seen.is_empty() {
+                    if unknown && !seen.is_empty() {
                         row.unknown_frames += 1;
                         row.unknown_accepted += matches!(r.gated, Outcome::Class(_)) as usize;
                         row.unknown_accepted_ungated += matches!(r.ungated, Outcome::Class(_)) as usize;
@@ -426,7 +431,7 @@ pub fn evaluate(
 }
 
 /// A frame record of photo `p` with its label and nothing read yet.
-fn frames_template(system: &str, p: &Photo, cls: &Classifier) -> FrameRecord {
+fn frames_template(system: &str, p: &Photo, cls: &Classifier, gestures: &[String]) -> FrameRecord {
     FrameRecord {
         system: system.into(),
         water: "land".into(),
@@ -434,6 +439,7 @@ fn frames_template(system: &str, p: &Photo, cls: &Classifier) -> FrameRecord {
         photo: p.name.clone(),
         label: p.label.clone(),
         known: p.label.as_ref().is_some_and(|l| cls.classes.contains(l)),
+        unknown: p.label.as_ref().is_some_and(|l| !gestures.contains(l)),
         hands: 0,
         ungated: String::new(),
         gated: String::new(),
@@ -469,7 +475,7 @@ pub fn markdown(d: &Distance) -> String {
     out.push_str(
         "\nGestures (the recognizer through the landmark-quality gate; without it in brackets): \
          right = of the frames it reads right at full size; wrong = labelled frames read as another \
-         gesture; unknown = frames of a shape outside the vocabulary with a hand found.\n\n\
+         gesture; unknown = frames of a shape outside the vocabulary with a hand found (a gesture of the vocabulary the references lack counts in neither).\n\n\
          | system | where | hand px | gestures right | wrong | unknown accepted | judged poor |\n\
          |---|---|---:|---:|---:|---:|---:|\n",
     );

@@ -406,6 +406,7 @@ impl Pipeline {
         if c == Control::Diver && self.paused && !self.paused_by_operator {
             self.paused = false;
             self.paused_why = None;
+            self.restart_logic();
             return;
         }
         if c != Control::Diver && !self.paused {
@@ -415,7 +416,15 @@ impl Pipeline {
             let _ = self.sink.stop(t, &why);
             self.paused = true;
             self.paused_why = Some(why);
+            self.restart_logic();
         }
+    }
+
+    /// Control changed hands: the logic starts again from idle, so that nothing the diver signed
+    /// before (an authorisation, a confirmation under way, a track) carries over the handover in
+    /// either direction (docs/design.md §6).
+    fn restart_logic(&mut self) {
+        self.machine = Machine::new(&self.vocab, &self.settings, self.config.condition);
     }
 
     /// Perception (backend name, pinning).
@@ -503,6 +512,7 @@ impl Pipeline {
     }
 
     /// Pauses or resumes gesture control (`by`: who asked, e.g. `the operator (console)`).
+    /// Either way the logic starts again from idle: no authorisation carries over a handover.
     /// Paused, the logic still runs and its commands are logged, but the vehicle is held at
     /// neutral, released (a MAVLink vehicle: neutral sticks until the pilot's joystick is heard,
     /// docs/design.md §6) and sent none of them. Resuming gives the diver control: the operator's
@@ -520,6 +530,9 @@ impl Pipeline {
             self.sink.take_control(by).map_err(PipelineError::Control)?;
             self.paused_why = None;
             self.paused_by_operator = false;
+        }
+        if paused != self.paused {
+            self.restart_logic();
         }
         self.paused = paused;
         Ok(())

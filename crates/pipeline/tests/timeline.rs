@@ -294,18 +294,18 @@ fn a_silence_holds_the_vehicle_once_and_a_new_silence_again() {
 
 /// Paused, the logic still runs and its commands are logged but withheld with why; the vehicle is
 /// stopped once at the pause and told nothing else; resuming gives the diver control again and
-/// the next command reaches the vehicle.
+/// the next command authorised after it reaches the vehicle.
 #[test]
 fn pause_withholds_the_commands_and_resume_gives_control_back() {
     let mut r = start(&script(&[
-        (0.0, 0.5, Shot::Hand("Hold")),
-        (0.5, 3.0, Shot::Hand("Diving")),
+        (0.0, 1.0, Shot::Hand("Hold")),
+        (1.0, 3.0, Shot::Hand("Diving")),
         (3.0, 3.5, Shot::Hand("Hold")),
         (3.5, 6.0, Shot::Hand("Diving")),
     ]));
     r.step(5); // 0.0–0.4 s: Hold
     r.pipeline.set_paused(true, "the operator").unwrap();
-    r.step(30); // 0.5–3.4 s: Diving, then Hold, paused
+    r.step(25); // 0.5–2.9 s: Hold (authorised again, paused: the logic restarted), Diving
     let paused_calls = r.calls();
     r.pipeline.set_paused(false, "the operator").unwrap();
     r.step(usize::MAX);
@@ -327,7 +327,40 @@ fn pause_withholds_the_commands_and_resume_gives_control_back() {
     let after = &r.calls()[paused_calls.len()..];
     assert_eq!(after[0], Call::TakeControl);
     assert!(after.iter().any(|c| matches!(c, Call::Command(t, Command::Descend) if *t > 3.5)), "{after:?}");
-    assert!(r.seen.frames.iter().filter(|f| f.3).count() == 30, "30 frames reported paused");
+    assert!(r.seen.frames.iter().filter(|f| f.3).count() == 25, "25 frames reported paused");
+}
+
+/// An authorisation made before a handover does not carry over it: the diver's Hold, then the
+/// operator pauses and gives control back at once; the Diving that follows is not a command
+/// until the diver holds again. Nor does one made while the diver did not have control.
+#[test]
+fn no_authorisation_carries_over_a_handover() {
+    let mut r = start(&script(&[
+        (0.0, 0.5, Shot::Hand("Hold")),
+        (0.5, 2.5, Shot::Hand("Diving")),
+        (2.5, 3.0, Shot::Hand("Hold")),
+        (3.0, 5.0, Shot::Hand("Diving")),
+        (5.0, 5.5, Shot::Hand("Hold")),
+        (5.5, 7.5, Shot::Hand("Diving")),
+    ]));
+    r.step(5); // 0.0–0.4 s: Hold, authorised
+    r.pipeline.set_paused(true, "the operator").unwrap();
+    r.pipeline.set_paused(false, "the operator").unwrap();
+    r.step(25); // 0.5–2.9 s: Diving (not authorised since the handover), then Hold
+    r.pipeline.set_paused(true, "the operator").unwrap();
+    r.step(22); // 3.0–5.1 s: Diving, paused (withheld), then Hold while paused
+    r.pipeline.set_paused(false, "the operator").unwrap();
+    r.step(usize::MAX); // 5.2–7.4 s: the rest of the Hold, Diving
+    let cmds = r.commands();
+    let descends: Vec<_> = cmds.iter().filter(|c| c.1 == Command::Descend).collect();
+    // The Diving at 0.5 s is no command (its Hold was before a handover); the one at 3.0 s,
+    // authorised by the Hold at 2.5 s, comes while paused (withheld); the one at 5.5 s was
+    // authorised by a Hold made while paused, which does not count either, unless it goes on
+    // after the resume: the only descend sent is authorised after the last handover.
+    let sent: Vec<_> = descends.iter().filter(|c| c.2).collect();
+    assert!(descends.iter().all(|c| c.0 > 2.5), "nothing from the Hold before the first handover: {cmds:?}");
+    assert_eq!(sent.len(), 1, "{cmds:?}");
+    assert!(sent[0].0 > 5.5, "{cmds:?}");
 }
 
 /// A track survives a dropout shorter than its persistence and ends at the persistence after the
@@ -415,7 +448,9 @@ fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
     std::fs::create_dir_all(root.join("rec-001")).unwrap();
     std::fs::write(root.join("rec-001/mine.txt"), "the user's").unwrap();
     let controller = Controller::new(root.clone(), serde_json::json!({"source": "scripted"}));
-    let mut r = start(&script(&[(0.0, 0.5, Shot::Hand("Hold")), (0.5, 3.0, Shot::Hand("Diving"))]));
+    // (The Hold goes on after the pause: the logic restarts at a handover, and the diver
+    // authorises again while paused.)
+    let mut r = start(&script(&[(0.0, 1.0, Shot::Hand("Hold")), (1.0, 3.0, Shot::Hand("Diving"))]));
     let mut rec = None;
     let ask = |r: &mut Run, rec: &mut Option<_>, controls: Vec<Control>| {
         let (req, answer) = ControlRequest::new(controls, Origin::Console);
