@@ -382,6 +382,28 @@ mod properties {
         })
     }
 
+    /// A random stream of runs: each label held for 0.1–3 s at 10 frames a second (so that
+    /// gestures are formed and confirmed, which a stream of single frames rarely does).
+    fn runs() -> impl Strategy<Value = Vec<(i64, Label)>> {
+        let n = Vocabulary::default_set().len() as u16;
+        let label = prop_oneof![
+            3 => (0..n).prop_map(|g| Label::Gesture(GestureId(g))),
+            1 => Just(Label::Reject),
+            1 => Just(Label::None),
+        ];
+        proptest::collection::vec((1usize..30, label), 0..40).prop_map(|v| {
+            let mut t = 0;
+            let mut out = Vec::new();
+            for (frames, l) in v {
+                for _ in 0..frames {
+                    out.push((t, l));
+                    t += 100_000;
+                }
+            }
+            out
+        })
+    }
+
     fn replay(cond: Condition, s: &[(i64, Label)]) -> Vec<CommandEvent> {
         let v = vocab();
         let mut m = Machine::new(&v, &Settings::from_vocabulary(&v), cond);
@@ -405,6 +427,41 @@ mod properties {
                     prop_assert!(ok, "task {:?} at {} with no Hold in the preceding 5 s", e.command, e.t);
                 }
             }
+        }
+
+        #[test]
+        fn formed_never_issues_a_task_without_a_recent_hold(s in runs()) {
+            // `formed` (the default of `run`): every task command follows a Hold recognition
+            // within the authorisation window (plus the time to form and confirm a gesture).
+            let v = vocab();
+            let set = Settings::from_vocabulary(&v);
+            let reach = set.auth_window_us + set.form_us + set.confirm_us.iter().max().copied().unwrap_or(0);
+            let holds: Vec<i64> = s.iter()
+                .filter(|(_, l)| matches!(l, Label::Gesture(g) if v.command(*g) == Command::Hold))
+                .map(|(t, _)| *t).collect();
+            let cmds = replay(Formed, &s);
+            for e in &cmds {
+                if e.command.is_task() {
+                    let ok = holds.iter().any(|&h| h <= e.t.0 && e.t.0 - h <= reach);
+                    prop_assert!(ok, "task {:?} at {} with no Hold in the preceding {} µs", e.command, e.t, reach);
+                }
+            }
+        }
+
+        #[test]
+        fn runs_of_gestures_do_give_formed_commands(s in runs()) {
+            // (That the property above is not empty: a run of Hold then a task gesture, each held
+            // 1.5 s, is a Hold and the task command under `formed`.)
+            let v = vocab();
+            let hold = v.iter().find(|(id, _)| v.command(*id) == Command::Hold).map(|(id, _)| id).unwrap();
+            let task = v.iter().find(|(id, _)| v.command(*id).is_task()).map(|(id, _)| id).unwrap();
+            let mut lead: Vec<(i64, Label)> = (0..15).map(|i| (i * 100_000, Label::Gesture(hold))).collect();
+            lead.extend((15..30).map(|i| (i * 100_000, Label::Gesture(task))));
+            let off = 3_000_000 + 1_000_000;
+            lead.extend(s.iter().map(|&(t, l)| (t + off, l)));
+            let cmds = replay(Formed, &lead);
+            prop_assert!(cmds.iter().any(|e| e.command == Command::Hold && e.t.0 < 1_500_000), "{cmds:?}");
+            prop_assert!(cmds.iter().any(|e| e.command.is_task() && e.t.0 < 3_000_000), "{cmds:?}");
         }
 
         #[test]
