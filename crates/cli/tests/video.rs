@@ -83,14 +83,8 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
                 .expect("gst-launch-1.0 (Debian gstreamer1.0-tools) runs")
         }
     };
-    let t = std::thread::spawn(move || {
-        std::thread::sleep(std::time::Duration::from_millis(1500));
-        assert!(sender().success());
-        std::thread::sleep(std::time::Duration::from_millis(1500));
-        assert!(sender().success());
-    });
     let src = format!("rtp://127.0.0.1:{port}");
-    let o = run(&[
+    let mut run = Child::spawn(&[
         "run",
         "--source",
         &src,
@@ -98,27 +92,62 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
         "log",
         "--stall-timeout",
         "0.5",
-        "--max-frames",
-        "250",
         "--record",
         rec.to_str().unwrap(),
     ]);
-    t.join().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("safety: no frame from the source"), "{err}");
-    let cmds = lines(&rec.join("commands.jsonl"));
-    assert!(cmds.iter().any(|c| c["command"] == "hold" && c["safety"].is_string()), "{cmds:?}");
-    let recs = lines(&rec.join("recognitions.jsonl"));
-    let with_hands: Vec<f64> = recs
-        .iter()
-        .filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty()))
-        .filter_map(|r| r["t"].as_f64())
-        .collect();
-    assert!(with_hands.len() >= 100, "frames from the stream were processed: {}", with_hands.len());
-    // Frames with hands both before and after the gap: the stream came back without a restart.
-    let gap = with_hands.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
-    assert!(gap >= 1.0, "the sender's pause shows as a gap in the frames: {gap} s");
+    // Each step waits for the event it needs (a busy machine processes fewer frames, later):
+    // the source is open once its silence has made the vehicle hold station.
+    run.wait_line("safety: no frame from the source", 120);
+    assert!(sender().success());
+    let with_hands = |rec: &Path| -> Vec<f64> {
+        std::fs::read_to_string(rec.join("recognitions.jsonl"))
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter(|r| r["hands"].as_array().is_some_and(|h| !h.is_empty()))
+            .filter_map(|r| r["t"].as_f64())
+            .collect()
+    };
+    let before = with_hands(&rec).len();
+    assert!(before >= 10, "frames from the stream were processed: {before}");
+    // The sender stopped: the silence makes the vehicle hold station again …
+    let holds = |rec: &Path| {
+        lines(&rec.join("commands.jsonl"))
+            .iter()
+            .filter(|c| c["command"] == "hold" && c["safety"].is_string())
+            .count()
+    };
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while holds(&rec) < 2 {
+        assert!(
+            std::time::Instant::now() < until,
+            "no second safety hold: {:?}",
+            lines(&rec.join("commands.jsonl"))
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    // … and the stream comes back without a restart.
+    assert!(sender().success());
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while with_hands(&rec).len() < before + 10 {
+        assert!(
+            std::time::Instant::now() < until,
+            "frames after the gap: {}",
+            with_hands(&rec).len() - before
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    signal_int(&run.child);
+    let (st, err) = run.wait(60);
+    assert_eq!(st.code(), Some(130), "{err}");
+    let t = with_hands(&rec);
+    let gap = t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    assert!(gap >= 0.5, "the sender's pause shows as a gap in the frames: {gap} s");
+}
+
+/// SIGINT to `c`.
+fn signal_int(c: &std::process::Child) {
+    assert!(Command::new("kill").args(["-INT", &c.id().to_string()]).status().unwrap().success());
 }
 
 #[test]
@@ -161,6 +190,16 @@ fn annotated_video_files_and_the_live_window() {
     fail(&["run", "--source", video().to_str().unwrap(), "--show", "nosuchsink"], "nosuchsink");
 }
 
+/// Waits (at most `secs`) until the recording in `rec` holds `n` frames.
+fn wait_recorded(rec: &std::path::Path, n: usize, secs: u64) {
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    let count = || std::fs::read_to_string(rec.join("recognitions.jsonl")).map_or(0, |t| t.lines().count());
+    while count() < n {
+        assert!(std::time::Instant::now() < until, "{} frames recorded after {secs} s", count());
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
 #[test]
 fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
     let dir = tmp("sigint");
@@ -173,7 +212,9 @@ fn ctrl_c_ends_a_run_cleanly_with_its_outputs_complete() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(3));
+    // The signal comes once frames are being recorded (not after a fixed time: on a busy machine
+    // the first frame can take seconds).
+    wait_recorded(&rec, 10, 120);
     let killed = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
     let o = child.wait_with_output().unwrap();
@@ -242,7 +283,7 @@ fn sigterm_exits_143_with_the_vehicle_neutral() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(3));
+    wait_recorded(&rec, 10, 120);
     assert!(std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
