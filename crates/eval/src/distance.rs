@@ -142,7 +142,8 @@ pub struct Row {
     pub gesture_frames: usize,
     /// Of those, recognized right in the shrunk frame (through the quality gate).
     pub gesture_right: usize,
-    /// Labelled frames recognized as another gesture of the vocabulary: a wrong command.
+    /// Frames of a gesture of the references, or of a shape outside the vocabulary, recognized as
+    /// another gesture: a wrong command.
     pub gesture_wrong: usize,
     /// Frames of a shape outside the vocabulary with a hand found in the shrunk frame.
     pub unknown_frames: usize,
@@ -396,8 +397,10 @@ pub fn evaluate(
                     let r = read(cls, &plan.gate, &seen, w, h, record);
                     let (known, unknown) = (r.record.known, r.record.unknown);
                     row.poor_frames += r.record.poor.is_some() as usize;
-                    row.gesture_wrong +=
-                        matches!(r.gated, Outcome::Class(_) if !is(cls, r.gated, label)) as usize;
+                    // (A gesture of the vocabulary the references lack is neither right nor wrong.)
+                    row.gesture_wrong += ((known || unknown)
+                        && matches!(r.gated, Outcome::Class(_) if !is(cls, r.gated, label)))
+                        as usize;
                     if known && right_full[pi] {
                         row.gesture_frames += 1;
                         row.gesture_right += is(cls, r.gated, label) as usize;
