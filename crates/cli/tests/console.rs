@@ -649,9 +649,16 @@ fn slow_clients_are_dropped_at_the_head_deadline_and_one_address_cannot_take_eve
             }
         })
     };
-    std::thread::sleep(Duration::from_millis(300));
-    // The address has all its slots: one more is refused at once, with why.
-    let (code, body) = http(&addr, "GET", "/api/state", &[], "");
+    // The address has all its slots once the server has taken the slow clients in (waited for,
+    // not assumed after a fixed time): one more is then refused at once, with why.
+    let taken = Instant::now() + Duration::from_secs(10);
+    let (code, body) = loop {
+        let (code, body) = http(&addr, "GET", "/api/state", &[], "");
+        if code == 503 || Instant::now() > taken {
+            break (code, body);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
     assert_eq!(code, 503, "{body}");
     assert!(body.contains("too many connections from your address"), "{body}");
     // At the deadline every slow client is answered 408 and dropped …
