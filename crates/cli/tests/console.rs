@@ -424,7 +424,8 @@ fn a_paused_run_shows_who_has_the_vehicle_not_the_logic_s_phase() {
         Child::spawn(&["run", "--source", &playlist(), "--pace", "--serve", "127.0.0.1:0", "--linger", "60"]);
     let addr = run.console_addr();
     let until = Instant::now() + Duration::from_secs(120);
-    while get_json(&addr, "/api/state")["commands_total"].as_u64().unwrap() < 1 && Instant::now() < until {
+    while get_json(&addr, "/api/state")["commands_total"].as_u64().unwrap() < 1 {
+        assert!(Instant::now() < until, "no command within 120 s");
         std::thread::sleep(Duration::from_millis(50));
     }
     let (code, body) = http(&addr, "POST", "/api/control", &[JSON], r#"{"paused": true}"#);
@@ -437,7 +438,9 @@ fn a_paused_run_shows_who_has_the_vehicle_not_the_logic_s_phase() {
         assert_eq!(element_text(&dom, "phase").as_deref(), Some("paused: gesture control off"), "{url}");
         assert_eq!(element_text(&dom, "ov-phase").as_deref(), Some("paused: gesture control off"), "{url}");
         assert!(!dom.contains("class=\"countdown\""), "no countdown while paused: {url}");
-        assert!(dom.contains("<body class=\"") && dom.contains("paused"), "the paused banner: {url}");
+        let body = &dom[dom.find("<body").unwrap()..];
+        let tag = &body[..body.find('>').unwrap()];
+        assert!(tag.contains("class=\"") && tag.contains("paused"), "the paused banner: {tag}");
     }
     drop(run);
 }

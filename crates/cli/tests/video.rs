@@ -98,6 +98,20 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
     // Each step waits for the event it needs (a busy machine processes fewer frames, later):
     // the source is open once its silence has made the vehicle hold station.
     run.wait_line("safety: no frame from the source", 120);
+    let holds = |rec: &Path| -> Vec<f64> {
+        lines(&rec.join("commands.jsonl"))
+            .iter()
+            .filter(|c| c["command"] == "hold" && c["safety"].is_string())
+            .filter_map(|c| c["t"].as_f64())
+            .collect()
+    };
+    // (One hold per silence: the one before the stream, once it is in the recording.)
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while holds(&rec).is_empty() {
+        assert!(std::time::Instant::now() < until, "the first safety hold is not recorded");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let seen = holds(&rec).len();
     assert!(sender().success());
     let with_hands = |rec: &Path| -> Vec<f64> {
         std::fs::read_to_string(rec.join("recognitions.jsonl"))
@@ -110,31 +124,20 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
     };
     let before = with_hands(&rec).len();
     assert!(before >= 10, "frames from the stream were processed: {before}");
-    // The sender stopped: the silence makes the vehicle hold station again …
-    let holds = |rec: &Path| {
-        lines(&rec.join("commands.jsonl"))
-            .iter()
-            .filter(|c| c["command"] == "hold" && c["safety"].is_string())
-            .count()
-    };
+    // The sender stopped: the silence makes the vehicle hold station again (one more safety hold
+    // than before the stream) …
     let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while holds(&rec) < 2 {
-        assert!(
-            std::time::Instant::now() < until,
-            "no second safety hold: {:?}",
-            lines(&rec.join("commands.jsonl"))
-        );
+    while holds(&rec).len() <= seen {
+        assert!(std::time::Instant::now() < until, "no safety hold after the stream: {:?}", holds(&rec));
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    // … and the stream comes back without a restart.
+    let silence = holds(&rec)[seen];
+    // … and the stream comes back without a restart: frames with hands after that hold.
     assert!(sender().success());
+    let after = |rec: &Path| with_hands(rec).iter().filter(|&&t| t > silence).count();
     let until = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while with_hands(&rec).len() < before + 10 {
-        assert!(
-            std::time::Instant::now() < until,
-            "frames after the gap: {}",
-            with_hands(&rec).len() - before
-        );
+    while after(&rec) < 10 {
+        assert!(std::time::Instant::now() < until, "frames after the gap: {}", after(&rec));
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     signal_int(&run.child);

@@ -30,6 +30,9 @@ def main():
             session.put(f"diversign/{m}/recognition", json.dumps({"t": frame * 0.2, "frame": frame, "label": "NONE"}))
         frame += 1
         time.sleep(0.2)
+    # The last samples reach the watcher before the tokens go (else a refused name's late sample
+    # could take a gone one's place: right, but not what the test counts).
+    time.sleep(1.0)
     for t in tokens:
         t.undeclare()
     print("dropped", flush=True)

@@ -103,8 +103,10 @@ pub struct Detect {
     pub strong_cast: f32,
     /// See `strong_cast`.
     pub max_dark: f32,
-    /// …and one with `cast` below this and `dark` below `max_dark_veiled`, whatever its haze.
+    /// …and one with `cast` below this and `dark` below `max_dark_extreme`, whatever its haze.
     pub extreme_cast: f32,
+    /// See `extreme_cast`.
+    pub max_dark_extreme: f32,
     /// Frames darker than this (green and blue means, linear) are never judged.
     pub min_level: f32,
     /// Weight of a new frame in the stream's running evidence.
@@ -122,8 +124,9 @@ impl Default for Detect {
         // ≥ 0.07 in all but the clearest oceanic water (which has the strong cast instead), and
         // their darkest 2 % tinted ≤ 0.82 (≤ 0.57 where the cast is under 0.6). Land photos in
         // front of a blue wall (docs/underwater.md "When auto says water") reach a cast of 0.32
-        // but keep their darks near-neutral (a tint of 0.45 and more); real underwater photos
-        // have casts of 0.01–0.4.
+        // but keep their darks near-neutral (a tint of 0.45 and more, 0.84 where the cast is
+        // under 0.3); real underwater photos have casts of 0.01–0.4. Black (luma under 8) carries
+        // no tint and is left out of it.
         Detect {
             max_cast: 0.84,
             min_haze: 0.06,
@@ -131,6 +134,7 @@ impl Default for Detect {
             strong_cast: 0.6,
             max_dark: 0.45,
             extreme_cast: 0.3,
+            max_dark_extreme: 0.8,
             min_level: 0.01,
             smoothing: 0.2,
             on_at: 0.6,
@@ -198,14 +202,17 @@ pub struct FrameStats {
     pub cast: f32,
     /// Veil: the larger green/blue black point over the larger green/blue white point.
     pub haze: f32,
-    /// Tint of the darkest samples ([`DARK_SHARE`] of them, by luma): their mean red over the
-    /// larger of their mean green and blue. Water veils the dark parts of a scene in its own
+    /// Tint of the darkest samples that are not black ([`DARK_SHARE`] of them, by luma): their
+    /// mean red over the larger of their mean green and blue. Water veils the dark parts of a scene in its own
     /// blue-green; on land they stay near-neutral, whatever colour the wall behind is.
     pub dark: f32,
 }
 
-/// The share of a frame's samples, darkest first, whose tint is [`FrameStats::dark`].
+/// The share of a frame's samples that are not black, darkest first, whose tint is
+/// [`FrameStats::dark`].
 pub const DARK_SHARE: f32 = 0.02;
+/// Samples of a luma (8-bit, as video codes it) under this are black: they carry no tint.
+pub const DARK_FLOOR: usize = 8;
 
 /// What the conditioning did with the last frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -263,12 +270,15 @@ impl Histogram {
         e.1[2] += b as u32;
     }
 
-    /// The tint of the darkest `q` of the samples (by luma): their mean red over the larger of
-    /// their mean green and blue, in linear light (1 when they are black).
+    /// The tint of the darkest `q` of the samples (by luma) that are not black: their mean red
+    /// over the larger of their mean green and blue, in linear light. Black samples (luma under
+    /// [`DARK_FLOOR`]: letterbox bars, a housing's vignette, a black wetsuit, crushed video
+    /// blacks) carry no tint and are left out; 1 (neutral) when nothing else is dark.
     fn dark_tint(&self, q: f32, dec: &[f32; 256]) -> f32 {
-        let want = ((q as f64 * self.n as f64).ceil() as u64).max(1);
+        let lit: u64 = self.by_luma[DARK_FLOOR..].iter().map(|(k, _)| *k as u64).sum();
+        let want = ((q as f64 * lit as f64).ceil() as u64).max(1);
         let (mut n, mut sum) = (0u64, [0u64; 3]);
-        for (k, s) in self.by_luma.iter() {
+        for (k, s) in self.by_luma[DARK_FLOOR..].iter() {
             if n >= want {
                 break;
             }
@@ -326,7 +336,7 @@ impl Detect {
         s.mean[1].max(s.mean[2]) >= self.min_level
             && ((s.cast < self.max_cast && s.haze > self.min_haze && s.dark < self.max_dark_veiled)
                 || (s.cast < self.strong_cast && s.dark < self.max_dark)
-                || (s.cast < self.extreme_cast && s.dark < self.max_dark_veiled))
+                || (s.cast < self.extreme_cast && s.dark < self.max_dark_extreme))
     }
 }
 

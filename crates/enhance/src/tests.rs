@@ -135,6 +135,27 @@ fn a_blue_wall_behind_a_person_on_land_is_not_water() {
         }
     }
     assert!(missed.is_empty(), "{missed:#?}");
+    // Black carries no tint: the same waters with black bars over a tenth of the frame at the top
+    // and the bottom (a letterbox, a housing's vignette, a black wetsuit) are still water.
+    let barred = |img: &RgbImage| {
+        let mut out = img.clone();
+        let (w, h) = (img.width as usize, img.height as usize);
+        for y in (0..h / 10).chain(h - h / 10..h) {
+            out.data[y * w * 3..(y + 1) * w * 3].fill(0);
+        }
+        out
+    };
+    for (name, img) in imgs.iter().step_by(4) {
+        for water in [
+            veiled(img, [0.15, 0.55, 0.7], [0.0, 0.012, 0.02]),
+            veiled(img, [0.2, 0.45, 0.35], [0.06, 0.22, 0.16]),
+        ] {
+            if c.condition(&barred(&water)).is_none() {
+                missed.push(format!("{name} with bars: {:?}", c.report().stats));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{missed:#?}");
 }
 
 #[test]

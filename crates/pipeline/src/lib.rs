@@ -313,6 +313,9 @@ pub struct Pipeline {
     vocab: Vocabulary,
     refset: RefSet,
     machine: Machine,
+    /// A track the last handover ended, at this time: its `track_end` goes out with the next
+    /// frame's commands.
+    handover_end: Option<Timestamp>,
     tracker: Box<dyn Perception>,
     conditioner: diversign_enhance::Conditioner,
     sink: Box<dyn CommandSink>,
@@ -371,6 +374,7 @@ impl Pipeline {
             vocab,
             refset,
             machine,
+            handover_end: None,
             tracker,
             conditioner,
             sink,
@@ -423,7 +427,11 @@ impl Pipeline {
     /// Control changed hands: the logic starts again from idle, so that nothing the diver signed
     /// before (an authorisation, a confirmation under way, a track) carries over the handover in
     /// either direction (docs/design.md §6).
+    /// A track under way ends with it: its `track_end` is issued with the next frame's commands.
     fn restart_logic(&mut self) {
+        if self.machine.state().phase_name() == diversign_interact::PhaseName::Tracking {
+            self.handover_end = Some(self.last_t.unwrap_or_default());
+        }
         self.machine = Machine::new(&self.vocab, &self.settings, self.config.condition);
     }
 
@@ -568,7 +576,11 @@ impl Pipeline {
             (c.delivery, c.why) = self.sink.command(c.t, c.command)?;
             c.sent = c.delivery != Delivery::Withheld;
         } else {
-            c.why = self.paused_why.clone().or_else(|| Some("gesture control paused".into()));
+            c.why = c
+                .why
+                .take()
+                .or_else(|| self.paused_why.clone())
+                .or_else(|| Some("gesture control paused".into()));
         }
         if !c.sent {
             self.withheld += 1;
@@ -719,6 +731,19 @@ impl Pipeline {
     fn decide(&mut self, frame: &diversign_media::Frame, label: Label) -> Result<(), PipelineError> {
         self.issued.clear();
         self.out.clear();
+        if let Some(t) = self.handover_end.take() {
+            // The track the handover ended (the logic restarted from idle).
+            // (Withheld: the vehicle's motion already ended at the handover, by the stop or the
+            // pause, or was never sent.)
+            self.issue(CommandEvent {
+                t,
+                command: Command::TrackEnd,
+                safety: None,
+                sent: false,
+                delivery: Delivery::Withheld,
+                why: Some(self.paused_why.clone().unwrap_or_else(|| "control changed hands".into())),
+            })?;
+        }
         self.machine.step(frame.t, label, &mut self.out)?;
         if frame.stalled {
             // docs/design.md §3 safety: the source went silent, so the vehicle holds station (once

@@ -358,9 +358,22 @@ fn no_authorisation_carries_over_a_handover() {
     // authorised by a Hold made while paused, which does not count either, unless it goes on
     // after the resume: the only descend sent is authorised after the last handover.
     let sent: Vec<_> = descends.iter().filter(|c| c.2).collect();
-    assert!(descends.iter().all(|c| c.0 > 2.5), "nothing from the Hold before the first handover: {cmds:?}");
+    assert!(descends.iter().all(|c| c.0 > 5.0), "nothing from a Hold before a handover: {cmds:?}");
     assert_eq!(sent.len(), 1, "{cmds:?}");
     assert!(sent[0].0 > 5.5, "{cmds:?}");
+    // A Hold made wholly while paused authorises nothing after the resume.
+    let mut r = start(&script(&[
+        (0.0, 0.5, Shot::Hand("Hold")),
+        (0.5, 1.0, Shot::Empty),
+        (1.0, 3.0, Shot::Hand("Diving")),
+    ]));
+    r.pipeline.set_paused(true, "the operator").unwrap();
+    r.step(9); // 0.0–0.8 s: the Hold, paused
+    r.pipeline.set_paused(false, "the operator").unwrap();
+    r.step(usize::MAX);
+    let cmds = r.commands();
+    assert!(cmds.iter().all(|c| c.1 != Command::Descend), "{cmds:?}");
+    assert!(cmds.iter().any(|c| c.1 == Command::Hold && !c.2), "the Hold was seen, withheld: {cmds:?}");
 }
 
 /// A track survives a dropout shorter than its persistence and ends at the persistence after the

@@ -43,6 +43,8 @@ pub struct Vehicle {
     pub suspended: Option<PathBuf>,
     /// When the fleet last heard of it (its count of things heard).
     last_heard: u64,
+    /// Its liveliness token was seen at least once.
+    seen_up: bool,
     state: Option<Phase>,
     vehicle: Option<VehicleSample>,
     recognition: Option<Recognition>,
@@ -292,6 +294,9 @@ pub struct Fleet {
     pub refused: u64,
     /// Things heard so far (the clock of `Vehicle::last_heard`).
     heard: u64,
+    /// Names forgotten to make room (bounded like the vehicles): refused later, they are warned
+    /// about again.
+    forgotten: BTreeSet<String>,
 }
 
 /// The most vehicles a watcher follows at once by default (names come from the network: a
@@ -333,15 +338,23 @@ impl Fleet {
             return true;
         }
         if self.vehicles.len() >= self.max_vehicles {
+            // The one to forget: among those not up now, first those never seen up (a name that
+            // only ever sent samples, which no token will ever report gone), then the one heard
+            // of least recently; its recording, open or closed, ends cut (said).
             let oldest = self
                 .vehicles
                 .values()
-                .filter(|v| !v.up && v.recording.is_none())
-                .min_by_key(|v| v.last_heard)
+                .filter(|v| !v.up)
+                .min_by_key(|v| (v.seen_up, v.last_heard))
                 .map(|v| v.name.clone());
             match oldest {
                 Some(o) => {
-                    if let Some(d) = self.vehicles.remove(&o).and_then(|v| v.suspended) {
+                    if self.forgotten.len() < self.max_vehicles {
+                        self.forgotten.insert(o.clone());
+                    }
+                    let gone = self.vehicles.remove(&o);
+                    let dir = gone.and_then(|v| v.recording.map(|r| r.dir().to_path_buf()).or(v.suspended));
+                    if let Some(d) = dir {
                         events.push(Event::Note(format!(
                             "{o}: forgotten for {name}; its recording {} ends cut",
                             d.display()
@@ -349,11 +362,13 @@ impl Fleet {
                     }
                 }
                 None => {
-                    if self.refused == 0 {
+                    // Told once, and again for a name that was followed before.
+                    if self.refused == 0 || self.forgotten.contains(name) {
                         events.push(Event::Warning(format!(
                             "{} vehicles are followed, the most this watcher follows at once: {name} and any other new name are not (raise --max-vehicles)",
                             self.max_vehicles
                         )));
+                        self.forgotten.remove(name);
                     }
                     self.refused += 1;
                     return false;
@@ -363,6 +378,7 @@ impl Fleet {
         let mut v = Vehicle::new(name);
         v.last_heard = self.heard;
         self.vehicles.insert(name.to_string(), v);
+        self.forgotten.remove(name);
         true
     }
 
@@ -413,6 +429,7 @@ impl Fleet {
         let same = v.run.is_none() || run.is_none() || v.run == run;
         let continuing = !v.ended && same && (v.frames > 0 || v.recording.is_some() || v.suspended.is_some());
         v.up = true;
+        v.seen_up = true;
         let what = if continuing { "back" } else { "up" };
         events
             .push(Event::Note(format!("{name} is {what}{}", info.as_ref().map(summary).unwrap_or_default())));
@@ -746,6 +763,26 @@ mod tests {
             ))),
             "{ev:#?}"
         );
+        // A name that only sends samples (no token: never reported gone) is forgotten before the
+        // real vehicle whose link blinked; the real one, back, is followed still.
+        let mut fleet = Fleet::new(Some(root.join("b")), None).with_max_vehicles(2);
+        let mut ev = Vec::new();
+        let mut hear =
+            |fleet: &mut Fleet, h: Heard| fleet.hear(&shore, h, &mut ev).unwrap_or_else(|e| panic!("{e}"));
+        hear(&mut fleet, Heard::Up("rov".into()));
+        hear(&mut fleet, frame("x", 0.0));
+        hear(&mut fleet, Heard::Down("rov".into()));
+        hear(&mut fleet, Heard::Up("y".into()));
+        assert_eq!(fleet.vehicles.keys().collect::<Vec<_>>(), ["rov", "y"]);
+        hear(&mut fleet, Heard::Up("rov".into()));
+        assert!(fleet.vehicles["rov"].up && fleet.vehicles["rov"].recording.is_some());
+        // x again, with both followed up: refused, and warned about (it was followed once);
+        // z after it: not warned again.
+        hear(&mut fleet, frame("x", 0.1));
+        hear(&mut fleet, frame("z", 0.1));
+        let warned: Vec<&Event> = ev.iter().filter(|e| matches!(e, Event::Warning(_))).collect();
+        assert_eq!(warned.len(), 1, "{warned:?}");
+        assert!(matches!(warned[0], Event::Warning(w) if w.contains(": x and any other")), "{warned:?}");
     }
 
     #[test]
