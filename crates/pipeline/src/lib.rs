@@ -704,15 +704,12 @@ impl Pipeline {
             height: h,
             hands: self.hands.iter().map(|h| Hand { points: h.landmarks }).collect(),
         };
-        let poor: Vec<_> = obs
+        let quality: Vec<HandQuality> = self
             .hands
             .iter()
-            .zip(&self.hands)
-            .map(|(hand, l)| {
-                let q = HandQuality { presence: l.presence, handedness: l.handedness_score };
-                self.config.gate.judge(hand, Some(&q), w, h)
-            })
+            .map(|l| HandQuality { presence: l.presence, handedness: l.handedness_score })
             .collect();
+        let poor = self.config.gate.judge_all(&obs, &quality);
         let cls = self.refset.classifier();
         let pred = cls.classify_with(&obs, &poor);
         let label = match pred.outcome {

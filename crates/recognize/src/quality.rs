@@ -5,7 +5,7 @@
 //! "Poor landmarks are REJECT").
 
 use crate::features::{centred, palm_size};
-use crate::{Hand, RecognizeError};
+use crate::{Hand, Observation, RecognizeError};
 use serde::{Deserialize, Serialize};
 
 /// What perception says of one hand besides its landmarks.
@@ -74,6 +74,17 @@ impl QualityGate {
             }
         }
         Ok(())
+    }
+
+    /// [`QualityGate::judge`] for every hand of `obs`, `quality[i]` being perception's scores of
+    /// `obs.hands[i]` (missing entries: none known): what [`crate::Classifier::classify_with`]
+    /// takes.
+    pub fn judge_all(&self, obs: &Observation, quality: &[HandQuality]) -> Vec<Option<Poor>> {
+        obs.hands
+            .iter()
+            .enumerate()
+            .map(|(i, hand)| self.judge(hand, quality.get(i), obs.width, obs.height))
+            .collect()
     }
 
     /// Why `hand` (with perception's `quality`, in a `width × height` image) is poor, or `None`.

@@ -35,9 +35,8 @@ pub fn predict(cls: &Classifier, gate: &QualityGate, hands: &[Seen], w: u32, h: 
         height: h,
         hands: hands.iter().map(|s| Hand { points: s.landmarks }).collect(),
     };
-    let poor: Vec<_> =
-        obs.hands.iter().zip(hands).map(|(hand, s)| gate.judge(hand, Some(&s.quality), w, h)).collect();
-    cls.classify_with(&obs, &poor)
+    let quality: Vec<HandQuality> = hands.iter().map(|s| s.quality).collect();
+    cls.classify_with(&obs, &gate.judge_all(&obs, &quality))
 }
 
 /// A land photo to evaluate on.
