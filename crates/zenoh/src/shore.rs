@@ -154,6 +154,11 @@ impl Vehicle {
         Ok(())
     }
 
+    /// Closes its recording, open or closed while it was gone; returns the recording's folder.
+    fn close_recording(&mut self) -> Option<PathBuf> {
+        self.recording.take().map(|r| r.dir().to_path_buf()).or(self.suspended.take())
+    }
+
     /// A new run begins under this name: its own counts start again.
     pub fn new_run(&mut self) {
         self.ended = false;
@@ -353,7 +358,7 @@ impl Fleet {
                         self.forgotten.insert(o.clone());
                     }
                     let gone = self.vehicles.remove(&o);
-                    let dir = gone.and_then(|v| v.recording.map(|r| r.dir().to_path_buf()).or(v.suspended));
+                    let dir = gone.and_then(|mut v| v.close_recording());
                     if let Some(d) = dir {
                         events.push(Event::Note(format!(
                             "{o}: forgotten for {name}; its recording {} ends cut",
@@ -434,7 +439,7 @@ impl Fleet {
         events
             .push(Event::Note(format!("{name} is {what}{}", info.as_ref().map(summary).unwrap_or_default())));
         if !continuing {
-            let last = v.recording.take().map(|r| r.dir().to_path_buf()).or(v.suspended.take());
+            let last = v.close_recording();
             if let Some(d) = last {
                 events.push(Event::Note(format!(
                     "{name}: a new run; the last one's recording {} ends cut",
@@ -533,7 +538,7 @@ impl Fleet {
     /// The watch ends: recordings of runs still going are closed, and said so.
     pub fn finish(&mut self, events: &mut Vec<Event>) {
         for v in self.vehicles.values_mut() {
-            if let Some(d) = v.recording.take().map(|r| r.dir().to_path_buf()).or(v.suspended.take()) {
+            if let Some(d) = v.close_recording() {
                 events.push(Event::Note(format!(
                     "{} stopped recording into {} before the run ended",
                     v.name,
@@ -571,14 +576,15 @@ fn adopt_run(
     begin_recording(record, v, info, events)
 }
 
+/// A recording of `v` in `dir` failed.
+fn record_error(v: &Vehicle, dir: &Path, error: std::io::Error) -> ZenohError {
+    ZenohError::Record { name: v.name.clone(), dir: dir.display().to_string(), error }
+}
+
 /// Opens again the recording of `v` closed while it was gone.
 fn resume_recording(v: &mut Vehicle, events: &mut Vec<Event>) -> Result<(), ZenohError> {
     let Some(dir) = v.suspended.take() else { return Ok(()) };
-    let r = diversign_media::Recorder::reopen(&dir).map_err(|error| ZenohError::Record {
-        name: v.name.clone(),
-        dir: dir.display().to_string(),
-        error,
-    })?;
+    let r = diversign_media::Recorder::reopen(&dir).map_err(|e| record_error(v, &dir, e))?;
     events.push(Event::Note(format!("recording {} into {} again", v.name, dir.display())));
     v.recording = Some(r);
     Ok(())
@@ -599,11 +605,7 @@ fn begin_recording(
     if let Value::Object(m) = &mut config {
         m.insert("recorded_by".into(), json!("diversign watch"));
     }
-    let r = diversign_media::Recorder::create(&dir, &config).map_err(|error| ZenohError::Record {
-        name: v.name.clone(),
-        dir: dir.display().to_string(),
-        error,
-    })?;
+    let r = diversign_media::Recorder::create(&dir, &config).map_err(|e| record_error(v, &dir, e))?;
     events.push(Event::Note(format!("recording {} into {}", v.name, dir.display())));
     v.recording = Some(r);
     Ok(())
