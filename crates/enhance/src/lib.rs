@@ -248,12 +248,12 @@ struct Histogram {
     counts: [[u32; 256]; 3],
     n: u64,
     /// Per luma level (0–255): samples, and their summed 8-bit levels per channel.
-    by_luma: Box<[(u32, [u32; 3]); 256]>,
+    by_luma: [(u32, [u32; 3]); 256],
 }
 
 impl Histogram {
     fn new() -> Histogram {
-        Histogram { counts: [[0; 256]; 3], n: 0, by_luma: Box::new([(0, [0; 3]); 256]) }
+        Histogram { counts: [[0; 256]; 3], n: 0, by_luma: [(0, [0; 3]); 256] }
     }
 
     #[inline]
