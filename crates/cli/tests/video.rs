@@ -106,11 +106,7 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
             .collect()
     };
     // (One hold per silence: the one before the stream, once it is in the recording.)
-    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while holds(&rec).is_empty() {
-        assert!(std::time::Instant::now() < until, "the first safety hold is not recorded");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    until(60, || !holds(&rec).is_empty(), || "the first safety hold is not recorded".into());
     let seen = holds(&rec).len();
     assert!(sender().success());
     let with_hands = |rec: &Path| -> Vec<f64> {
@@ -126,20 +122,12 @@ fn rtp_stream_that_stops_and_returns_triggers_the_safety_hold_then_resumes() {
     assert!(before >= 10, "frames from the stream were processed: {before}");
     // The sender stopped: the silence makes the vehicle hold station again (one more safety hold
     // than before the stream) …
-    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while holds(&rec).len() <= seen {
-        assert!(std::time::Instant::now() < until, "no safety hold after the stream: {:?}", holds(&rec));
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    until(60, || holds(&rec).len() > seen, || format!("no safety hold after the stream: {:?}", holds(&rec)));
     let silence = holds(&rec)[seen];
     // … and the stream comes back without a restart: frames with hands after that hold.
     assert!(sender().success());
     let after = |rec: &Path| with_hands(rec).iter().filter(|&&t| t > silence).count();
-    let until = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while after(&rec) < 10 {
-        assert!(std::time::Instant::now() < until, "frames after the gap: {}", after(&rec));
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    until(120, || after(&rec) >= 10, || format!("frames after the gap: {}", after(&rec)));
     signal_int(&run.child);
     let (st, err) = run.wait(60);
     assert_eq!(st.code(), Some(130), "{err}");
@@ -195,12 +183,8 @@ fn annotated_video_files_and_the_live_window() {
 
 /// Waits (at most `secs`) until the recording in `rec` holds `n` frames.
 fn wait_recorded(rec: &std::path::Path, n: usize, secs: u64) {
-    let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
     let count = || std::fs::read_to_string(rec.join("recognitions.jsonl")).map_or(0, |t| t.lines().count());
-    while count() < n {
-        assert!(std::time::Instant::now() < until, "{} frames recorded after {secs} s", count());
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    until(secs, || count() >= n, || format!("{} frames recorded", count()));
 }
 
 #[test]

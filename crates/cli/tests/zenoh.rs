@@ -472,15 +472,6 @@ fn open_files_under(pid: u32, dir: &Path) -> usize {
         .unwrap_or(0)
 }
 
-/// Polls `cond` every 50 ms for at most `secs`; says `what` when it never holds.
-fn until(secs: u64, what: &str, mut cond: impl FnMut() -> bool) {
-    let end = std::time::Instant::now() + std::time::Duration::from_secs(secs);
-    while !cond() {
-        assert!(std::time::Instant::now() < end, "{what} not within {secs} s");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-}
-
 #[test]
 fn strangers_publishing_under_many_names_are_bounded_and_gone_ones_hold_no_files() {
     // Six names from a stranger on the network, a watcher that follows at most three: three are
@@ -498,7 +489,7 @@ fn strangers_publishing_under_many_names_are_bounded_and_gone_ones_hold_no_files
         "120",
     ]);
     let strangers = Child::start(cmd);
-    until(60, "the strangers' tokens", || strangers.stdout.lock().unwrap().contains("declared"));
+    until(60, || strangers.stdout.lock().unwrap().contains("declared"), || "no strangers' tokens".into());
     let mut w = Child::spawn(&[
         "watch",
         "--record",
@@ -516,11 +507,19 @@ fn strangers_publishing_under_many_names_are_bounded_and_gone_ones_hold_no_files
         "{warning}"
     );
     let pid = w.child.id();
-    until(60, "three recordings with their files open", || open_files_under(pid, &rec) == 9);
+    until(
+        60,
+        || open_files_under(pid, &rec) == 9,
+        || format!("files open: {}, not 9", open_files_under(pid, &rec)),
+    );
     let recorded = || std::fs::read_dir(&rec).unwrap().count();
     assert_eq!(recorded(), 3);
     std::fs::write(&drop, "").unwrap();
-    until(60, "the gone strangers' files closed", || open_files_under(pid, &rec) == 0);
+    until(
+        60,
+        || open_files_under(pid, &rec) == 0,
+        || format!("the gone strangers' files still open: {}", open_files_under(pid, &rec)),
+    );
     assert_eq!(w.stderr.lock().unwrap().matches("is closed until it is back").count(), 3);
     assert_eq!(recorded(), 3, "no other name recorded");
     assert_eq!(w.stderr.lock().unwrap().matches("the most this watcher follows at once").count(), 1);

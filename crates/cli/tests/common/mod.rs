@@ -76,6 +76,16 @@ pub fn record(source: &Path, rec: &Path) -> Vec<serde_json::Value> {
     lines(&rec.join("recognitions.jsonl"))
 }
 
+/// Polls `cond` every 20 ms until it holds; fails after `secs` saying `what` (the state then:
+/// evaluated only on failure).
+pub fn until(secs: u64, mut cond: impl FnMut() -> bool, what: impl Fn() -> String) {
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while !cond() {
+        assert!(std::time::Instant::now() < end, "{} (after {secs} s)", what());
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// One HTTP request to a console on `addr` (`HOST:PORT`); returns the status and the body.
 pub fn http(addr: &str, method: &str, path: &str, headers: &[(&str, &str)], body: &str) -> (u16, String) {
     use std::io::{Read, Write};
