@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use diversign_core::image::RgbImage;
 use diversign_eval::underwater::evaluate::{self, Plan, Variant};
 use diversign_eval::underwater::outputs;
-use diversign_eval::underwater::{View, Water};
+use diversign_eval::underwater::{self, View, Water};
 use std::path::PathBuf;
 
 /// `diversign underwater` subcommands.
@@ -29,6 +29,15 @@ pub struct ViewArgs {
     /// Veiling light relative to the ambient light (0–4).
     #[arg(long, default_value_t = 0.8, allow_negative_numbers = true)]
     pub veil: f32,
+    /// Shift of the veiling light's colour (−1–1): positive greener, negative bluer.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub veil_tint: f32,
+    /// Scale on the water type's attenuation (0.25–4).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub attenuation: f32,
+    /// Multiple of the default camera's sensor noise (shot 1e-3, read 2e-5).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub noise: f32,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -37,13 +46,29 @@ pub struct ViewArgs {
 impl ViewArgs {
     /// The view at `water` and `range` with these parameters, checked.
     fn checked(&self, water: Water, range: f32) -> Result<View, diversign_eval::underwater::UnderwaterError> {
-        let v = View { depth_m: self.depth, veil: self.veil, seed: self.seed, ..View::new(water, range) };
+        let d = View::new(water, range);
+        let v = View {
+            depth_m: self.depth,
+            veil: self.veil,
+            veil_tint: self.veil_tint,
+            attenuation: self.attenuation,
+            shot_noise: d.shot_noise * self.noise,
+            read_noise: d.read_noise * self.noise,
+            seed: self.seed,
+            ..d
+        };
         v.check()?;
         Ok(v)
     }
 
     /// [`ViewArgs::checked`], a parameter out of range named by its flag.
     fn view(&self, water: Water, range: f32) -> Result<View> {
+        if !(self.noise.is_finite() && (0.0..=50.0).contains(&self.noise)) {
+            bail!(
+                "--noise {}: must be in [0, 50] (a multiple of the default camera's sensor noise)",
+                self.noise
+            );
+        }
         self.checked(water, range).map_err(|e| anyhow::anyhow!("--{e}"))
     }
 }
@@ -91,6 +116,15 @@ pub struct EvaluateArgs {
     pub ablate: Vec<String>,
     #[command(flatten)]
     pub view: ViewArgs,
+    /// Waters that differ from the defaults, one parameter at a time: `standard` (veil 0.4–1.6,
+    /// veil tint ±0.5, attenuation ×0.8–1.2, blur 0–4 px/m, noise ×0.5–2, ambient after 0–15 m,
+    /// gain up to 4–16×) or NAME=V1,V2,… (NAME: veil, veil-tint, attenuation, blur, noise, depth,
+    /// gain); repeatable. Each runs at the --vary-at cells, beside the defaults.
+    #[arg(long)]
+    pub vary: Vec<String>,
+    /// Where the --vary departures run, TYPE:RANGE, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values = ["IB:3", "I:2", "1C:2"])]
+    pub vary_at: Vec<String>,
     /// Reference set of the gesture accuracy (default: the bundled one).
     #[arg(long)]
     pub refset: Option<PathBuf>,
@@ -142,12 +176,25 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<()> {
     for &r in &a.ranges {
         a.view.view(a.water[0], r).with_context(|| format!("--ranges {r}"))?;
     }
-    let ablate_at = a
-        .ablate
-        .iter()
-        .filter(|s| !s.is_empty())
-        .map(|s| View::parse(s).map(|v| (v.water, v.range_m)).with_context(|| format!("--ablate {s:?}")))
-        .collect::<Result<Vec<_>>>()?;
+    let cells = |flag: &str, specs: &[String]| {
+        specs
+            .iter()
+            .filter(|s| !s.is_empty())
+            .map(|s| View::parse(s).map(|v| (v.water, v.range_m)).with_context(|| format!("{flag} {s:?}")))
+            .collect::<Result<Vec<_>>>()
+    };
+    let ablate_at = cells("--ablate", &a.ablate)?;
+    let depart_at = cells("--vary-at", &a.vary_at)?;
+    let mut departures = Vec::new();
+    for spec in &a.vary {
+        departures.extend(underwater::departures(&base, spec).with_context(|| format!("--vary {spec:?}"))?);
+    }
+    if !departures.is_empty() {
+        if depart_at.is_empty() {
+            bail!("--vary needs at least one --vary-at cell");
+        }
+        departures.insert(0, underwater::Departure { name: "default".into(), view: base });
+    }
     a.gate.check()?;
     diversign_core::files::out_dir(&a.out, a.force)?;
     let photos = outputs::photos(&a.photos, &a.labels)?;
@@ -167,6 +214,8 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<()> {
         variants: Variant::compared(),
         ablations: Variant::ablations(),
         ablate_at,
+        departures,
+        depart_at,
         gate: a.gate,
     };
     let mut hands = Vec::new();

@@ -144,6 +144,10 @@ fn evaluate_compares_conditioning_off_and_auto_and_says_it_is_a_simulation() {
         "2",
         "--ablate",
         "",
+        "--vary",
+        "veil=1.6",
+        "--vary-at",
+        "1C:2",
         "--out",
         o.to_str().unwrap(),
     ]);
@@ -160,8 +164,30 @@ fn evaluate_compares_conditioning_off_and_auto_and_says_it_is_a_simulation() {
     let f = |r: &serde_json::Value| r["found_rate"].as_f64().unwrap();
     assert!(f(auto) >= 0.8 && f(auto) > f(off) + 0.4, "off {} auto {}", f(off), f(auto));
     assert!(auto["gesture_view"].as_u64().unwrap() > off["gesture_view"].as_u64().unwrap());
+    // The departures: the defaults again (the same views: the main table's numbers), then the
+    // brighter veil, which costs hands but leaves the conditioning far ahead of none.
+    let deps = json["departures"].as_array().unwrap();
+    let names: Vec<(&str, &str)> =
+        deps.iter().map(|r| (r["view"].as_str().unwrap(), r["variant"].as_str().unwrap())).collect();
+    assert_eq!(names, [("default", "off"), ("default", "auto"), ("veil 1.6", "off"), ("veil 1.6", "auto")]);
+    assert_eq!(
+        (deps[0]["found"].clone(), deps[1]["found"].clone()),
+        (off["found"].clone(), auto["found"].clone())
+    );
+    assert!(
+        f(&deps[3]) >= 0.5 && f(&deps[3]) > f(&deps[2]) + 0.4,
+        "veil 1.6: {} {}",
+        f(&deps[2]),
+        f(&deps[3])
+    );
+    assert!(f(&deps[3]) <= f(auto), "a brighter veil is not easier");
     let md = std::fs::read_to_string(o.join("report.md")).unwrap();
     assert!(md.contains("SIMULATED") && md.contains("| 1C | 2 m | auto |") && md.contains("views.jpg"));
+    assert!(
+        md.contains("## Waters that differ from the renderer's defaults") && md.contains("| veil 1.6 | **")
+    );
+    let csv = std::fs::read_to_string(o.join("underwater.csv")).unwrap();
+    assert!(csv.lines().any(|l| l.starts_with("departure,\"veil 1.6\",1C,2,\"auto\"")), "{csv}");
     for f in ["views.jpg", "views-auto.jpg", "underwater.csv"] {
         assert!(o.join(f).metadata().unwrap().len() > 100, "{f}");
     }
@@ -183,6 +209,18 @@ fn bad_water_ranges_and_modes_are_named() {
     r(&["--water", "3C", "--range", "2", "--depth", "-3"], "depth -3: must be in [0, 60] m");
     r(&["--water", "3C", "--range", "-1"], "range -1: must be in (0, 20] m");
     r(&["--water", "3C", "--range", "2", "--veil", "9"], "veil 9: must be in [0, 4]");
+    r(&["--water", "3C", "--range", "2", "--attenuation", "5"], "attenuation 5: must be in [0.25, 4]");
+    r(&["--water", "3C", "--range", "2", "--veil-tint", "2"], "veil tint 2: must be in [-1, 1]");
+    r(&["--water", "3C", "--range", "2", "--noise", "-1"], "--noise -1: must be in [0, 50]");
+    let e = |extra: &[&str], needle: &str| {
+        let mut args = vec!["underwater", "evaluate", photo.as_str(), "--out", o.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        fail(&args, needle);
+    };
+    e(&["--vary", "fog=1"], "--vary \"fog=1\": \"fog=1\": expected standard or NAME=V1,V2");
+    e(&["--vary", "veil=0.4,9"], "--vary \"veil=0.4,9\": veil 9: must be in [0, 4]");
+    e(&["--vary", "veil=1", "--vary-at", ""], "--vary needs at least one --vary-at cell");
+    e(&["--vary", "veil=1", "--vary-at", "1C"], "--vary-at \"1C\"");
     fail(&["demo", "--water", "3C", "--out", o.to_str().unwrap()], "expected TYPE:RANGE");
     fail(&["demo", "--water", "9Z:2", "--out", o.to_str().unwrap()], "unknown water type \"9Z\"");
     fail(

@@ -5,7 +5,7 @@
 //! on land. Everything here is a simulation (`super::render`); the numbers say how the
 //! conditioning copes with the model's water, not with a real sea.
 
-use super::{render, View, Water};
+use super::{render, Departure, View, Water};
 use diversign_core::image::RgbImage;
 use diversign_enhance::{Conditioner, Mode, Parts, Settings};
 use diversign_recognize::{Classifier, Hand, HandQuality, Observation, Outcome, Prediction, QualityGate};
@@ -102,6 +102,10 @@ pub struct Plan {
     pub ablations: Vec<Variant>,
     /// Where the ablations run.
     pub ablate_at: Vec<(Water, f32)>,
+    /// Waters that differ from the renderer's defaults, one parameter at a time.
+    pub departures: Vec<Departure>,
+    /// Where the departures run (with the main table's variants).
+    pub depart_at: Vec<(Water, f32)>,
     /// The landmark-quality gate in front of the recognizer.
     pub gate: QualityGate,
 }
@@ -115,6 +119,8 @@ pub struct Row {
     pub range_m: f32,
     /// Variant.
     pub variant: String,
+    /// The view's departure from the renderer's defaults (`default` for none).
+    pub view: String,
     /// Hands found on land in these photos.
     pub land_hands: usize,
     /// Of those, found in the view (same hand: median landmark distance under half its size).
@@ -180,6 +186,8 @@ pub struct Evaluation {
     pub rows: Vec<Row>,
     /// The ablations.
     pub ablations: Vec<Row>,
+    /// The departures from the renderer's defaults.
+    pub departures: Vec<Row>,
 }
 
 /// The note every output carries.
@@ -350,95 +358,119 @@ pub fn evaluate(
     }
     land.hand_free_scenes = free.len();
     let mut rows = Vec::new();
+    let default = Departure { name: "default".into(), view: plan.base };
+    let ctx = Context { scenes: &scenes, free: &free, gate: &plan.gate, cls };
     for &water in &plan.waters {
         for &range in &plan.ranges {
-            rows.extend(cell(&scenes, &free, plan, water, range, &plan.variants, cls, perceive)?);
+            rows.extend(ctx.cell(&default, water, range, &plan.variants, perceive)?);
             progress(&format!("{water} at {range} m"));
         }
     }
     let mut ablations = Vec::new();
     for &(water, range) in &plan.ablate_at {
-        ablations.extend(cell(&scenes, &free, plan, water, range, &plan.ablations, cls, perceive)?);
+        ablations.extend(ctx.cell(&default, water, range, &plan.ablations, perceive)?);
         progress(&format!("ablations: {water} at {range} m"));
     }
-    Ok(Evaluation { note: NOTE, view: plan.base, land, rows, ablations })
+    let mut departures = Vec::new();
+    for d in &plan.departures {
+        for &(water, range) in &plan.depart_at {
+            departures.extend(ctx.cell(d, water, range, &plan.variants, perceive)?);
+        }
+        progress(&format!("{}", d.name));
+    }
+    Ok(Evaluation { note: NOTE, view: plan.base, land, rows, ablations, departures })
 }
 
-/// The rows of one (water, range) for each variant: every photo and hand-free scene rendered once.
-#[allow(clippy::too_many_arguments)]
-fn cell(
-    scenes: &[Scene],
-    free: &[(RgbImage, usize)],
-    plan: &Plan,
-    water: Water,
-    range: f32,
-    variants: &[Variant],
-    cls: &Classifier,
-    perceive: &mut Perceive,
-) -> Result<Vec<Row>, String> {
-    let mut conds: Vec<Conditioner> =
-        variants.iter().map(|v| Conditioner::with_settings(v.mode, v.settings)).collect();
-    let mut rows: Vec<Row> = variants
-        .iter()
-        .map(|v| Row { water: water.to_string(), range_m: range, variant: v.name.clone(), ..Row::default() })
-        .collect();
-    let mut errors: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
-    // Each view's seed follows from the plan's, the scene and the cell, so any one view can be
-    // rendered again on its own.
-    let seed = |i: usize, hand_free: bool| {
-        plan.base.seed
-            ^ ((i as u64) << 20)
-            ^ ((hand_free as u64) << 40)
-            ^ ((range * 100.0) as u64) << 44
-            ^ water as u64
-    };
-    for (i, s) in scenes.iter().enumerate() {
-        if s.hands.is_empty() {
-            continue;
-        }
-        let v = View { water, range_m: range, seed: seed(i, false), ..plan.base };
-        let view = render(&s.image, &v).map_err(|e| e.to_string())?;
-        for (k, c) in conds.iter_mut().enumerate() {
-            let (conditioned, hands) = seen(c, &view, perceive)?;
-            let r = &mut rows[k];
-            r.views += 1;
-            r.conditioned += conditioned as usize;
-            r.land_hands += s.hands.len();
-            for e in
-                matches(&s.hands, &landmarks(&hands), s.image.width, s.image.height).into_iter().flatten()
-            {
-                r.found += 1;
-                errors[k].push(e);
+/// What every cell is evaluated on.
+struct Context<'a> {
+    scenes: &'a [Scene],
+    free: &'a [(RgbImage, usize)],
+    gate: &'a QualityGate,
+    cls: &'a Classifier,
+}
+
+impl Context<'_> {
+    /// The rows of one (water, range) of the view `base` for each variant: every photo and hand-free
+    /// scene rendered once.
+    fn cell(
+        &self,
+        base: &Departure,
+        water: Water,
+        range: f32,
+        variants: &[Variant],
+        perceive: &mut Perceive,
+    ) -> Result<Vec<Row>, String> {
+        let Context { scenes, free, gate, cls } = *self;
+        let mut conds: Vec<Conditioner> =
+            variants.iter().map(|v| Conditioner::with_settings(v.mode, v.settings)).collect();
+        let mut rows: Vec<Row> = variants
+            .iter()
+            .map(|v| Row {
+                water: water.to_string(),
+                range_m: range,
+                variant: v.name.clone(),
+                view: base.name.clone(),
+                ..Row::default()
+            })
+            .collect();
+        let mut errors: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+        // Each view's seed follows from the plan's, the scene and the cell, so any one view can be
+        // rendered again on its own.
+        let seed = |i: usize, hand_free: bool| {
+            base.view.seed
+                ^ ((i as u64) << 20)
+                ^ ((hand_free as u64) << 40)
+                ^ ((range * 100.0) as u64) << 44
+                ^ water as u64
+        };
+        for (i, s) in scenes.iter().enumerate() {
+            if s.hands.is_empty() {
+                continue;
             }
-            let Some(label) = &s.label else { continue };
-            let v = verdict(cls, &plan.gate, label, &hands, s.image.width, s.image.height);
-            r.gesture_wrong += (v == Verdict::Wrong) as usize;
-            if let Some(right) = s.land_right {
-                r.gesture_photos += 1;
-                r.gesture_land += right as usize;
-                r.gesture_view += (v == Verdict::Right) as usize;
+            let v = View { water, range_m: range, seed: seed(i, false), ..base.view };
+            let view = render(&s.image, &v).map_err(|e| e.to_string())?;
+            for (k, c) in conds.iter_mut().enumerate() {
+                let (conditioned, hands) = seen(c, &view, perceive)?;
+                let r = &mut rows[k];
+                r.views += 1;
+                r.conditioned += conditioned as usize;
+                r.land_hands += s.hands.len();
+                for e in
+                    matches(&s.hands, &landmarks(&hands), s.image.width, s.image.height).into_iter().flatten()
+                {
+                    r.found += 1;
+                    errors[k].push(e);
+                }
+                let Some(label) = &s.label else { continue };
+                let v = verdict(cls, gate, label, &hands, s.image.width, s.image.height);
+                r.gesture_wrong += (v == Verdict::Wrong) as usize;
+                if let Some(right) = s.land_right {
+                    r.gesture_photos += 1;
+                    r.gesture_land += right as usize;
+                    r.gesture_view += (v == Verdict::Right) as usize;
+                }
             }
         }
-    }
-    for (i, (img, n)) in free.iter().enumerate() {
-        let v = View { water, range_m: range, seed: seed(i, true), ..plan.base };
-        let view = render(img, &v).map_err(|e| e.to_string())?;
-        for (k, c) in conds.iter_mut().enumerate() {
-            let (_, hands) = seen(c, &view, perceive)?;
-            let r = &mut rows[k];
-            r.hand_free_scenes += 1;
-            r.hand_free_land += n;
-            r.hand_free_view += hands.len();
+        for (i, (img, n)) in free.iter().enumerate() {
+            let v = View { water, range_m: range, seed: seed(i, true), ..base.view };
+            let view = render(img, &v).map_err(|e| e.to_string())?;
+            for (k, c) in conds.iter_mut().enumerate() {
+                let (_, hands) = seen(c, &view, perceive)?;
+                let r = &mut rows[k];
+                r.hand_free_scenes += 1;
+                r.hand_free_land += n;
+                r.hand_free_view += hands.len();
+            }
         }
+        for (r, e) in rows.iter_mut().zip(errors.iter_mut()) {
+            e.sort_by(f64::total_cmp);
+            r.found_rate = r.found as f64 / r.land_hands.max(1) as f64;
+            r.error_median_px = quantile(e, 0.5);
+            r.error_p90_px = quantile(e, 0.9);
+            r.gesture_vs_land = r.gesture_view as f64 / r.gesture_land.max(1) as f64;
+        }
+        Ok(rows)
     }
-    for (r, e) in rows.iter_mut().zip(errors.iter_mut()) {
-        e.sort_by(f64::total_cmp);
-        r.found_rate = r.found as f64 / r.land_hands.max(1) as f64;
-        r.error_median_px = quantile(e, 0.5);
-        r.error_p90_px = quantile(e, 0.9);
-        r.gesture_vs_land = r.gesture_view as f64 / r.gesture_land.max(1) as f64;
-    }
-    Ok(rows)
 }
 
 fn px(v: Option<f64>) -> String {
@@ -473,7 +505,54 @@ fn table(rows: &[Row]) -> String {
     s
 }
 
-/// The evaluation as Markdown: what was run, land, the main table, the ablations.
+/// The departures as one table: a row per departure, a column per cell, each entry the hands found
+/// / land and the gestures right / land of every variant after the first, then the first's found
+/// (the unconditioned view) in brackets.
+fn departure_table(rows: &[Row]) -> String {
+    let mut cells: Vec<(String, f32)> = Vec::new();
+    let mut views: Vec<&str> = Vec::new();
+    let mut variants: Vec<&str> = Vec::new();
+    for r in rows {
+        if !cells.iter().any(|c| c.0 == r.water && c.1 == r.range_m) {
+            cells.push((r.water.clone(), r.range_m));
+        }
+        if !views.contains(&r.view.as_str()) {
+            views.push(&r.view);
+        }
+        if !variants.contains(&r.variant.as_str()) {
+            variants.push(&r.variant);
+        }
+    }
+    let mut s = String::from("| view |");
+    for (w, r) in &cells {
+        s.push_str(&format!(" {w} {r} m |"));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(cells.len()));
+    s.push('\n');
+    for v in views {
+        s.push_str(&format!("| {v} |"));
+        for (w, r) in &cells {
+            let at = |variant: &str| {
+                rows.iter().find(|x| x.view == v && x.variant == variant && &x.water == w && x.range_m == *r)
+            };
+            let mut e: Vec<String> = variants
+                .iter()
+                .skip(1)
+                .filter_map(|k| at(k))
+                .map(|x| format!("**{:.2}** · {:.2}", x.found_rate, x.gesture_vs_land))
+                .collect();
+            if let Some(x) = variants.first().and_then(|k| at(k)) {
+                e.push(format!("({:.2})", x.found_rate));
+            }
+            s.push_str(&format!(" {} |", e.join(" ")));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The evaluation as Markdown: what was run, land, the main table, the ablations, the departures.
 pub fn markdown(e: &Evaluation) -> String {
     let v = &e.view;
     let l = &e.land;
@@ -492,6 +571,10 @@ pub fn markdown(e: &Evaluation) -> String {
             "\n## Ablations (each part of the conditioning left out in turn, conditioning forced on)\n\n",
         );
         s.push_str(&table(&e.ablations));
+    }
+    if !e.departures.is_empty() {
+        s.push_str("\n## Waters that differ from the renderer's defaults (one parameter at a time)\n\nEach entry: **hands found / land** · gestures right / land with the conditioning (`auto`), then (hands found / land without it, as MediaPipe). Every row's other parameters are the defaults above.\n\n");
+        s.push_str(&departure_table(&e.departures));
     }
     s
 }

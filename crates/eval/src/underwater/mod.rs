@@ -185,6 +185,9 @@ pub enum UnderwaterError {
         /// The domain.
         why: &'static str,
     },
+    /// A `--vary` spec that does not parse.
+    #[error("{0:?}: expected standard or NAME=V1,V2,… with NAME one of veil, veil-tint, attenuation, blur, noise, depth, gain and numbers for values")]
+    Vary(String),
     /// A `TYPE:RANGE` spec that does not parse.
     #[error("{0:?}: expected TYPE:RANGE, a Jerlov type and a range in metres (for example 3C:2)")]
     Spec(String),
@@ -218,6 +221,12 @@ pub struct View {
     pub max_gain: f32,
     /// Forward-scatter blur: σ in pixels (at 640 px of width) per metre of range and unit of `b`.
     pub blur_per_m: f32,
+    /// Scale on the water type's attenuation `β^D` and `β^B` (0.25–4; 1 is the type's own): the
+    /// same Jerlov type with more or less in it.
+    pub attenuation: f32,
+    /// Shift of the veiling light's colour (−1–1; 0 is the type's own): positive greener (green up,
+    /// blue down by half the value each), negative bluer.
+    pub veil_tint: f32,
     /// Seed of the noise.
     pub seed: u64,
 }
@@ -235,6 +244,8 @@ impl View {
             read_noise: 2e-5,
             max_gain: 8.0,
             blur_per_m: 2.0,
+            attenuation: 1.0,
+            veil_tint: 0.0,
             seed: 0,
         }
     }
@@ -283,8 +294,91 @@ impl View {
         if !within(self.blur_per_m, 0.0, 20.0) {
             return bad("blur", self.blur_per_m, "must be in [0, 20] px per metre");
         }
+        if !within(self.attenuation, 0.25, 4.0) {
+            return bad("attenuation", self.attenuation, "must be in [0.25, 4] (a scale on the type's own)");
+        }
+        if !within(self.veil_tint, -1.0, 1.0) {
+            return bad("veil tint", self.veil_tint, "must be in [-1, 1] (0: the type's own colour)");
+        }
         Ok(())
     }
+
+    /// The veiling light's colour: the type's, shifted by `veil_tint`, largest channel 1.
+    pub fn veil_colour(&self) -> [f32; 3] {
+        let c = self.water.coefficients().veil_colour;
+        let t = self.veil_tint;
+        let c = [c[0], c[1] * (1.0 + 0.5 * t), c[2] * (1.0 - 0.5 * t)];
+        let m = c.iter().fold(f32::MIN, |a, &b| a.max(b)).max(1e-6);
+        c.map(|x| x / m)
+    }
+}
+
+/// The parameters a departure from the renderer's defaults may change (`--vary NAME=…`).
+pub const VARIED: [&str; 7] = ["veil", "veil-tint", "attenuation", "blur", "noise", "depth", "gain"];
+
+/// The standard departures (`--vary standard`): each parameter on its own over a plausible range
+/// around the defaults — veil brightness 0.4–1.6, veil colour bluer and greener, attenuation
+/// ±20 % (within a Jerlov type; the next type is 1.4× the last), forward scatter none to double,
+/// sensor noise half to double, ambient light after 0–15 m of water, camera gain up to 4–16×.
+pub const STANDARD: [&str; 7] = [
+    "veil=0.4,1.2,1.6",
+    "veil-tint=-0.5,0.5",
+    "attenuation=0.8,1.2",
+    "blur=0,4",
+    "noise=0.5,2",
+    "depth=0,5,15",
+    "gain=4,16",
+];
+
+/// One departure from the renderer's defaults: what it changes, and the view it makes (its water
+/// and range are replaced per cell).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Departure {
+    /// What it changes, as the tables show it (`veil 1.6`, `noise ×2`).
+    pub name: String,
+    /// The view.
+    pub view: View,
+}
+
+/// The departures from `base` that `spec` names: `standard` (every one of [`STANDARD`]) or
+/// `NAME=V1,V2,…` with `NAME` one of [`VARIED`] (`noise` a multiple of the base's sensor noise,
+/// `gain` the camera's largest gain); every view checked.
+pub fn departures(base: &View, spec: &str) -> Result<Vec<Departure>, UnderwaterError> {
+    if spec.trim() == "standard" {
+        let mut out = Vec::new();
+        for s in STANDARD {
+            out.extend(departures(base, s)?);
+        }
+        return Ok(out);
+    }
+    let bad = || UnderwaterError::Vary(spec.to_string());
+    let (name, values) = spec.split_once('=').ok_or_else(bad)?;
+    let name = name.trim();
+    if !VARIED.contains(&name) {
+        return Err(bad());
+    }
+    let mut out = Vec::new();
+    for v in values.split(',') {
+        let x: f32 = v.trim().parse().map_err(|_| bad())?;
+        if !x.is_finite() {
+            return Err(bad());
+        }
+        let (label, view) = match name {
+            "veil" => (format!("veil {x}"), View { veil: x, ..*base }),
+            "veil-tint" => (format!("veil tint {x:+}"), View { veil_tint: x, ..*base }),
+            "attenuation" => (format!("attenuation ×{x}"), View { attenuation: x, ..*base }),
+            "blur" => (format!("forward-scatter blur {x} px/m"), View { blur_per_m: x, ..*base }),
+            "noise" => (
+                format!("noise ×{x}"),
+                View { shot_noise: base.shot_noise * x, read_noise: base.read_noise * x, ..*base },
+            ),
+            "depth" => (format!("ambient after {x} m"), View { depth_m: x, ..*base }),
+            _ => (format!("gain up to {x}×"), View { max_gain: x, ..*base }),
+        };
+        view.check()?;
+        out.push(Departure { name: label, view });
+    }
+    Ok(out)
 }
 
 /// A standard normal draw (Box–Muller).
@@ -303,10 +397,12 @@ pub fn render(img: &RgbImage, v: &View) -> Result<RgbImage, UnderwaterError> {
     let (w, h) = (img.width as usize, img.height as usize);
     let z = v.range_m;
     let ambient = [0, 1, 2].map(|c| (-k.kd[c] * v.depth_m).exp());
-    let direct = [0, 1, 2].map(|c| ambient[c] * (-k.beta_d[c] * z).exp());
+    let a = v.attenuation;
+    let direct = [0, 1, 2].map(|c| ambient[c] * (-a * k.beta_d[c] * z).exp());
     let ambient_luma: f32 = (0..3).map(|c| LUMA[c] * ambient[c]).sum();
+    let veil_colour = v.veil_colour();
     let backscatter =
-        [0, 1, 2].map(|c| v.veil * k.veil_colour[c] * ambient_luma * (1.0 - (-k.beta_b[c] * z).exp()));
+        [0, 1, 2].map(|c| v.veil * veil_colour[c] * ambient_luma * (1.0 - (-a * k.beta_b[c] * z).exp()));
     let dec = srgb_decode_table();
     // The direct signal, per channel plane, with its forward-scattered part blurred.
     let mut planes: [Vec<f32>; 3] =
@@ -317,8 +413,8 @@ pub fn render(img: &RgbImage, v: &View) -> Result<RgbImage, UnderwaterError> {
         .map(|p| (0..3).map(|c| LUMA[c] * dec[p[c] as usize]).sum::<f32>())
         .sum::<f32>()
         / (w * h) as f32;
-    let scattered = 1.0 - (-0.7 * k.scattering * z).exp();
-    let sigma = v.blur_per_m * k.scattering * z * w as f32 / 640.0;
+    let scattered = 1.0 - (-0.7 * a * k.scattering * z).exp();
+    let sigma = v.blur_per_m * a * k.scattering * z * w as f32 / 640.0;
     if scattered > 0.01 && sigma >= 0.3 {
         let mut tmp = Vec::new();
         for p in planes.iter_mut() {
@@ -329,10 +425,23 @@ pub fn render(img: &RgbImage, v: &View) -> Result<RgbImage, UnderwaterError> {
             }
         }
     }
-    // Exposure: the camera's gain brings the view's mean luminance back to the land photo's.
+    // Exposure: the camera's gain brings the view's mean luminance back to the land photo's, and
+    // never lets the highlights clip: a veil brighter than the land exposure can hold is exposed
+    // down until the brightest 0.5 % of the view's samples just fit.
     let view_mean: f32 =
         (0..3).map(|c| LUMA[c] * (planes[c].iter().sum::<f32>() / (w * h) as f32 + backscatter[c])).sum();
-    let gain = (land_mean / view_mean.max(1e-6)).clamp(1.0, v.max_gain);
+    let mut bright: Vec<f32> = (0..w * h)
+        .step_by(7)
+        .map(|i| (0..3).fold(0.0f32, |m, c| m.max(planes[c][i] + backscatter[c])))
+        .collect();
+    let top = if bright.is_empty() {
+        0.0
+    } else {
+        let k = ((bright.len() - 1) as f32 * 0.995) as usize;
+        *bright.select_nth_unstable_by(k, f32::total_cmp).1
+    };
+    let floor = (1.0 / top.max(1e-6)).min(1.0);
+    let gain = (land_mean / view_mean.max(1e-6)).clamp(floor, v.max_gain);
     let mut rng = SplitMix64(v.seed ^ 0x005E_ED0F_0CEA);
     let mut data = vec![0u8; w * h * 3];
     for i in 0..w * h {
@@ -449,5 +558,68 @@ mod tests {
         let b = render(&img, &View { seed: 1, ..v }).unwrap();
         assert!(a.data != b.data);
         assert!(render(&img, &View { range_m: 30.0, ..v }).is_err());
+    }
+    #[test]
+    fn departures_change_one_parameter_and_bad_specs_are_named() {
+        let base = View::new(Water::C1, 2.0);
+        let all = departures(&base, "standard").unwrap();
+        assert_eq!(all.len(), 16, "{:?}", all.iter().map(|d| &d.name).collect::<Vec<_>>());
+        let v = departures(&base, "veil=0.4,1.6").unwrap();
+        assert_eq!(v.iter().map(|d| d.name.as_str()).collect::<Vec<_>>(), ["veil 0.4", "veil 1.6"]);
+        assert_eq!(v[1].view, View { veil: 1.6, ..base });
+        let n = departures(&base, "noise=2").unwrap();
+        assert_eq!((n[0].view.shot_noise, n[0].view.read_noise), (2e-3, 4e-5));
+        for (spec, needle) in [
+            ("fog=1", "expected standard or NAME=V1,V2"),
+            ("veil", "expected standard or NAME=V1,V2"),
+            ("veil=x", "expected standard or NAME=V1,V2"),
+            ("veil=9", "veil 9: must be in [0, 4]"),
+            ("attenuation=5", "attenuation 5: must be in [0.25, 4]"),
+            ("veil-tint=-2", "veil tint -2: must be in [-1, 1]"),
+        ] {
+            let e = departures(&base, spec).unwrap_err().to_string();
+            assert!(e.contains(needle), "{spec}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_greener_veil_is_greener_and_more_attenuation_is_darker() {
+        let quiet = View { shot_noise: 0.0, read_noise: 0.0, max_gain: 1.0, ..View::new(Water::IB, 3.0) };
+        let px = |v: &View| {
+            let i = render(&grey(0), v).unwrap();
+            [i.data[0] as f32, i.data[1] as f32, i.data[2] as f32]
+        };
+        let (own, green, blue) =
+            (px(&quiet), px(&View { veil_tint: 0.8, ..quiet }), px(&View { veil_tint: -0.8, ..quiet }));
+        assert!(
+            green[1] / green[2] > own[1] / own[2] && own[1] / own[2] > blue[1] / blue[2],
+            "{own:?} {green:?} {blue:?}"
+        );
+        // The veil on black grows with attenuation (more scattering between camera and subject),
+        // the grey scene's direct signal falls.
+        let thick = View { attenuation: 2.0, ..quiet };
+        assert!(px(&thick)[2] > own[2], "{:?} {own:?}", px(&thick));
+        let direct = |v: &View| render(&grey(200), &View { veil: 0.0, ..*v }).unwrap().data[1];
+        assert!(direct(&thick) < direct(&quiet));
+    }
+
+    #[test]
+    fn a_bright_veil_is_exposed_down_not_clipped() {
+        // Veil 4 at 1C 3 m on a bright scene: left at the land exposure most of the frame would be
+        // white; the camera exposes down until the brightest 0.5 % fit.
+        let mut data = vec![200u8; 64 * 48 * 3];
+        for (i, p) in data.chunks_exact_mut(3).enumerate() {
+            p[1] = (i % 256) as u8;
+        }
+        let img = RgbImage::new(64, 48, data).unwrap();
+        let v = View { veil: 4.0, shot_noise: 0.0, read_noise: 0.0, ..View::new(Water::C1, 3.0) };
+        let out = render(&img, &v).unwrap();
+        let white = out.data.iter().filter(|&&x| x == 255).count();
+        assert!(white * 50 < out.data.len(), "{white} of {} samples clipped", out.data.len());
+        // A default view of the same scene, which does not clip, keeps the land exposure (the
+        // rule changes nothing there).
+        let d =
+            render(&img, &View { shot_noise: 0.0, read_noise: 0.0, ..View::new(Water::C1, 2.0) }).unwrap();
+        assert!(d.data.iter().all(|&x| x < 255));
     }
 }

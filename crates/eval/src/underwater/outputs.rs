@@ -75,14 +75,15 @@ pub fn labels_for(files: &[PathBuf], csvs: &[PathBuf]) -> Result<Vec<Option<Stri
         .collect())
 }
 
-/// The evaluation as CSV, the main table's rows then the ablations'.
+/// The evaluation as CSV, the main table's rows, then the ablations', then the departures'.
 pub fn csv(e: &Evaluation) -> String {
-    let mut csv = String::from("table,water,range_m,variant,land_hands,found,found_rate,error_median_px,error_p90_px,gesture_land,gesture_view,gesture_wrong,gesture_vs_land,hand_free_scenes,hand_free_land,hand_free_view,conditioned,views\n");
+    let mut csv = String::from("table,view,water,range_m,variant,land_hands,found,found_rate,error_median_px,error_p90_px,gesture_land,gesture_view,gesture_wrong,gesture_vs_land,hand_free_scenes,hand_free_land,hand_free_view,conditioned,views\n");
     let num = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_default();
-    for (t, rows) in [("main", &e.rows), ("ablation", &e.ablations)] {
+    for (t, rows) in [("main", &e.rows), ("ablation", &e.ablations), ("departure", &e.departures)] {
         for r in rows.iter() {
             csv.push_str(&format!(
-                "{t},{},{},\"{}\",{},{},{:.4},{},{},{},{},{},{:.4},{},{},{},{},{}\n",
+                "{t},\"{}\",{},{},\"{}\",{},{},{:.4},{},{},{},{},{},{:.4},{},{},{},{},{}\n",
+                r.view,
                 r.water,
                 r.range_m,
                 r.variant,
