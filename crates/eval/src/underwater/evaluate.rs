@@ -376,7 +376,7 @@ pub fn evaluate(
         for &(water, range) in &plan.depart_at {
             departures.extend(ctx.cell(d, water, range, &plan.variants, perceive)?);
         }
-        progress(&format!("{}", d.name));
+        progress(&d.name);
     }
     Ok(Evaluation { note: NOTE, view: plan.base, land, rows, ablations, departures })
 }
