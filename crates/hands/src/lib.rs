@@ -15,6 +15,7 @@ pub mod search;
 pub mod settings;
 pub mod tflite;
 pub mod tracker;
+pub mod xnnpack;
 
 /// Errors of the perception stage.
 #[derive(Debug, thiserror::Error)]
@@ -66,15 +67,18 @@ pub enum BackendKind {
     LiteRt,
     /// Pure-Rust tract (3–4× LiteRT's time; docs/performance.md).
     Tract,
+    /// The system's XNNPACK (Debian's `libxnnpack0`), the models built as its subgraphs.
+    Xnnpack,
 }
 
 impl BackendKind {
-    /// Parses `auto`, `tract` or `litert`.
+    /// Parses `auto`, `tract`, `litert` or `xnnpack`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {
             "auto" => Some(BackendKind::Auto),
             "tract" => Some(BackendKind::Tract),
             "litert" => Some(BackendKind::LiteRt),
+            "xnnpack" => Some(BackendKind::Xnnpack),
             _ => None,
         }
     }
@@ -130,6 +134,7 @@ pub fn backend_for(
             let lib = litert::LiteRt::load(&models::litert_library(dir)?)?;
             Box::new(litert::LiteRtBackend::new(&lib, bytes, threads)?)
         }
+        BackendKind::Xnnpack => Box::new(xnnpack::XnnpackBackend::new(bytes, threads)?),
     })
 }
 

@@ -160,7 +160,7 @@ impl PerceptionSettings {
             note(format!("backend auto: {why}; using tract (3–4× LiteRT's time{hint})"));
         }
         if self.precision == Precision::Int8 && tracker.backend_name() != "litert" {
-            note("--precision int8 needs LiteRT: tract runs the float models".into());
+            note(format!("--precision int8 needs LiteRT: {} runs the float models", tracker.backend_name()));
         }
         Ok(tracker)
     }

@@ -16,26 +16,26 @@ use flatbuffers::{FlatBufferBuilder, WIPOffset};
 use tract_tflite::tflite::{self, BuiltinOperator as B, BuiltinOptions as O, TensorType};
 
 #[derive(Clone, Debug)]
-struct Tensor {
-    name: String,
-    shape: Vec<i32>,
-    ty: TensorType,
-    data: Option<Vec<u8>>,
+pub(crate) struct Tensor {
+    pub(crate) name: String,
+    pub(crate) shape: Vec<i32>,
+    pub(crate) ty: TensorType,
+    pub(crate) data: Option<Vec<u8>>,
     /// Quantization parameters (written for the int8 models; the float models carry none).
-    quant: Option<Quant>,
+    pub(crate) quant: Option<Quant>,
 }
 
 /// A quantized tensor's parameters: one scale and zero point per channel of dimension `dim`, or
 /// one of each for the whole tensor.
 #[derive(Clone, Debug)]
-struct Quant {
+pub(crate) struct Quant {
     scale: Vec<f32>,
     zero: Vec<i64>,
     dim: i32,
 }
 
 #[derive(Clone, Debug)]
-enum Opts {
+pub(crate) enum Opts {
     None,
     Conv {
         padding: tflite::Padding,
@@ -91,14 +91,14 @@ enum Opts {
 }
 
 #[derive(Clone, Debug)]
-struct Op {
-    code: B,
-    inputs: Vec<i32>,
-    outputs: Vec<i32>,
-    opts: Opts,
+pub(crate) struct Op {
+    pub(crate) code: B,
+    pub(crate) inputs: Vec<i32>,
+    pub(crate) outputs: Vec<i32>,
+    pub(crate) opts: Opts,
 }
 
-fn bad(msg: impl Into<String>) -> HandsError {
+pub(crate) fn bad(msg: impl Into<String>) -> HandsError {
     HandsError::Model(msg.into())
 }
 
@@ -212,17 +212,17 @@ fn opcode(model: &tflite::Model, op: &tflite::Operator) -> Result<B, HandsError>
 
 /// A model's first subgraph as the rewrites take it: tensors with their constant data, operators,
 /// and the subgraph's inputs and outputs.
-struct Graph {
-    tensors: Vec<Tensor>,
-    ops: Vec<Op>,
-    inputs: Vec<i32>,
-    outputs: Vec<i32>,
+pub(crate) struct Graph {
+    pub(crate) tensors: Vec<Tensor>,
+    pub(crate) ops: Vec<Op>,
+    pub(crate) inputs: Vec<i32>,
+    pub(crate) outputs: Vec<i32>,
 }
 
 impl Graph {
     /// Parses `bytes` (a `.tflite` flatbuffer); an unreadable model or one without a subgraph is
     /// an error.
-    fn parse(bytes: &[u8]) -> Result<Graph, HandsError> {
+    pub(crate) fn parse(bytes: &[u8]) -> Result<Graph, HandsError> {
         let model = tflite::root_as_model(bytes).map_err(|e| bad(format!("not a TFLite flatbuffer: {e}")))?;
         let subgraphs = model.subgraphs().ok_or_else(|| bad("no subgraphs"))?;
         if subgraphs.is_empty() {
@@ -292,13 +292,13 @@ fn read_ops(model: &tflite::Model, sub: &tflite::SubGraph) -> Result<Vec<Op>, Ha
 }
 
 /// The `k`-th of an operator's tensor indices, checked against the tensor count.
-fn tensor_at(ix: &[i32], k: usize, n: usize) -> Result<usize, HandsError> {
+pub(crate) fn tensor_at(ix: &[i32], k: usize, n: usize) -> Result<usize, HandsError> {
     let i = *ix.get(k).ok_or_else(|| bad(format!("an operator without its tensor {k}")))?;
     usize::try_from(i).ok().filter(|&i| i < n).ok_or_else(|| bad(format!("tensor index {i} out of range")))
 }
 
 /// DEQUANTIZE of an fp16 constant: the output becomes the fp32 constant (the op goes).
-fn dequantize(tensors: &mut [Tensor], op: &Op) -> Result<(), HandsError> {
+pub(crate) fn dequantize(tensors: &mut [Tensor], op: &Op) -> Result<(), HandsError> {
     let (i, o) = (tensor_at(&op.inputs, 0, tensors.len())?, tensor_at(&op.outputs, 0, tensors.len())?);
     let src = tensors[i].data.clone().ok_or_else(|| bad("DEQUANTIZE of a non-constant"))?;
     if tensors[i].ty != TensorType::FLOAT16 {
@@ -574,7 +574,7 @@ fn serialize(tensors: &[Tensor], ops: &[Op], inputs: &[i32], outputs: &[i32]) ->
 }
 
 /// Little-endian f32 values of a constant's bytes.
-fn floats(data: &[u8]) -> Vec<f32> {
+pub(crate) fn floats(data: &[u8]) -> Vec<f32> {
     data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
 }
 

@@ -1,0 +1,51 @@
+//! The float models alone on each backend, on a fixed input, one thread and two: LiteRT (the
+//! baseline, Google's runtime with its own XNNPACK), the system's XNNPACK (`--backend xnnpack`,
+//! Debian's libxnnpack0) and tract. Needs `diversign models fetch` and Debian's libxnnpack0.
+//! `cargo bench -p diversign-hands --bench backends`.
+#![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
+
+use divan::Bencher;
+use diversign_hands::{backend_for, models, BackendKind};
+
+fn main() {
+    divan::main();
+}
+
+const MODELS: [&str; 4] =
+    ["palm_detection_full", "hand_landmark_full", "palm_detection_lite", "hand_landmark_lite"];
+
+fn run(b: Bencher, name: &str, kind: BackendKind, threads: usize) {
+    let dir = models::default_dir();
+    let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
+    let mut be = backend_for(&bytes, &dir, kind, threads).unwrap();
+    let n: usize = be.input_shape().iter().product();
+    let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
+    let mut out = Vec::new();
+    be.run(&input, &mut out).unwrap();
+    b.bench_local(|| be.run(&input, &mut out).unwrap());
+}
+
+#[divan::bench(args = MODELS)]
+fn litert_1(b: Bencher, name: &str) {
+    run(b, name, BackendKind::LiteRt, 1);
+}
+
+#[divan::bench(args = MODELS)]
+fn xnnpack_1(b: Bencher, name: &str) {
+    run(b, name, BackendKind::Xnnpack, 1);
+}
+
+#[divan::bench(args = MODELS)]
+fn tract_1(b: Bencher, name: &str) {
+    run(b, name, BackendKind::Tract, 1);
+}
+
+#[divan::bench(args = MODELS)]
+fn litert_2(b: Bencher, name: &str) {
+    run(b, name, BackendKind::LiteRt, 2);
+}
+
+#[divan::bench(args = MODELS)]
+fn xnnpack_2(b: Bencher, name: &str) {
+    run(b, name, BackendKind::Xnnpack, 2);
+}

@@ -1,0 +1,834 @@
+//! The XNNPACK backend: the hand models built as XNNPACK subgraphs from the TFLite flatbuffer that
+//! diversign parses itself ([`crate::tflite`]), run by the system's `libXNNPACK` — Debian's
+//! package (`libxnnpack0` on bookworm, `libxnnpack0.20241108` on trixie), loaded at run time like
+//! LiteRT, so that a build has no native link dependency.
+//!
+//! Only the part of XNNPACK's C subgraph API that both Debian versions (the 2022-02-16 and the
+//! 2024-11-08 snapshots) declare identically is used. The two pieces bookworm's lacks are done
+//! otherwise: MEAN over height and width is a depthwise convolution with weights 1/(h·w), and a
+//! CONCATENATION whose result is a model output is done here after the run (the palm model's two
+//! concatenations are its outputs); a concatenation inside a model needs the newer library.
+
+use crate::backend::Backend;
+use crate::tflite::{bad, dequantize, floats, tensor_at, Graph, Opts};
+use crate::HandsError;
+use std::collections::HashMap;
+use std::ffi::{c_int, c_void};
+use std::sync::{Arc, OnceLock};
+use tract_tflite::tflite::{ActivationFunctionType as Act, BuiltinOperator as B, Padding, TensorType};
+
+type Status = c_int;
+type Handle = *mut c_void;
+
+/// `xnn_datatype_fp32`.
+const FP32: c_int = 1;
+const EXTERNAL_INPUT: u32 = 0x1;
+const EXTERNAL_OUTPUT: u32 = 0x2;
+const INVALID_ID: u32 = u32::MAX;
+/// `XNN_FLAG_TENSORFLOW_SAME_PADDING`.
+const SAME_PADDING: u32 = 0x4;
+/// `XNN_FLAG_TENSORFLOW_RESHAPE_2D`.
+const RESHAPE_2D: u32 = 0x4;
+/// `XNN_FLAG_TENSORFLOW_LEGACY_MODE`.
+const LEGACY_MODE: u32 = 0x4;
+/// `XNN_FLAG_ALIGN_CORNERS`.
+const ALIGN_CORNERS: u32 = 0x8;
+/// XNNPACK may read this many bytes past the end of a tensor (`XNN_EXTRA_BYTES`), in floats.
+const EXTRA: usize = 4;
+
+/// The shared object names tried, newest first, with the Debian package that ships each.
+pub const LIBRARIES: [(&str, &str); 2] = [
+    ("libXNNPACK.so.0.20241108", "libxnnpack0.20241108 (trixie)"),
+    ("libXNNPACK.so.0", "libxnnpack0 (bookworm)"),
+];
+
+/// The environment variable naming a `libXNNPACK` to load instead of the system's.
+pub const LIBRARY_VAR: &str = "DIVERSIGN_XNNPACK_LIBRARY";
+
+/// `struct xnn_external_value`.
+#[repr(C)]
+struct ExternalValue {
+    id: u32,
+    data: *mut c_void,
+}
+
+type DefineTensor =
+    unsafe extern "C" fn(Handle, c_int, usize, *const usize, *const c_void, u32, u32, *mut u32) -> Status;
+type DefineConv = unsafe extern "C" fn(
+    Handle,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    usize,
+    usize,
+    f32,
+    f32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+) -> Status;
+type DefineDepthwise = unsafe extern "C" fn(
+    Handle,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    usize,
+    f32,
+    f32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+) -> Status;
+type DefinePool = unsafe extern "C" fn(
+    Handle,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    u32,
+    f32,
+    f32,
+    u32,
+    u32,
+    u32,
+) -> Status;
+
+/// The functions of `libXNNPACK` diversign calls (declarations of `xnnpack.h`, the same in both
+/// Debian versions), and pthreadpool's, for threads.
+struct Api {
+    _lib: libloading::Library,
+    _pool_lib: Option<libloading::Library>,
+    /// The shared object loaded and its package.
+    name: &'static str,
+    create_subgraph: unsafe extern "C" fn(u32, u32, *mut Handle) -> Status,
+    delete_subgraph: unsafe extern "C" fn(Handle) -> Status,
+    tensor: DefineTensor,
+    conv: DefineConv,
+    depthwise: DefineDepthwise,
+    fully_connected: unsafe extern "C" fn(Handle, f32, f32, u32, u32, u32, u32, u32) -> Status,
+    prelu: unsafe extern "C" fn(Handle, u32, u32, u32, u32) -> Status,
+    max_pool: DefinePool,
+    pad: unsafe extern "C" fn(Handle, *const usize, *const usize, f32, u32, u32, u32) -> Status,
+    resize: unsafe extern "C" fn(Handle, usize, usize, u32, u32, u32) -> Status,
+    add2: unsafe extern "C" fn(Handle, f32, f32, u32, u32, u32, u32) -> Status,
+    sigmoid: unsafe extern "C" fn(Handle, u32, u32, u32) -> Status,
+    reshape: unsafe extern "C" fn(Handle, usize, *const usize, u32, u32, u32) -> Status,
+    concat2: Option<unsafe extern "C" fn(Handle, i32, u32, u32, u32, u32) -> Status>,
+    create_runtime: unsafe extern "C" fn(Handle, Handle, u32, *mut Handle) -> Status,
+    setup_runtime: unsafe extern "C" fn(Handle, usize, *const ExternalValue) -> Status,
+    invoke_runtime: unsafe extern "C" fn(Handle) -> Status,
+    delete_runtime: unsafe extern "C" fn(Handle) -> Status,
+    pool_create: Option<unsafe extern "C" fn(usize) -> Handle>,
+    pool_destroy: Option<unsafe extern "C" fn(Handle)>,
+}
+
+// SAFETY: the function pointers and libraries are immutable once loaded; XNNPACK's subgraph and
+// runtime calls take their own objects, which each backend owns.
+unsafe impl Send for Api {}
+// SAFETY: as above: nothing in `Api` is mutated after loading.
+unsafe impl Sync for Api {}
+
+/// What the run-time loading of `libXNNPACK` says when it fails.
+fn missing(tried: &[String]) -> HandsError {
+    HandsError::Model(format!(
+        "the XNNPACK backend needs the system's libXNNPACK, not found ({}): install Debian's package — `apt-get install libxnnpack0` on bookworm, `apt-get install libxnnpack0.20241108` on trixie — or use --backend litert or tract",
+        tried.join("; ")
+    ))
+}
+
+impl Api {
+    fn load() -> Result<Api, HandsError> {
+        let mut tried = Vec::new();
+        // A library elsewhere (built from Debian's source package, say): that one only.
+        if let Some(path) = std::env::var_os(LIBRARY_VAR).filter(|p| !p.is_empty()) {
+            let path = path.to_string_lossy().into_owned();
+            // SAFETY: as below.
+            return match unsafe { libloading::Library::new(&path) } {
+                Ok(lib) => Api::from(lib, Box::leak(path.into_boxed_str()), LIBRARY_VAR),
+                Err(e) => Err(missing(&[format!("{path} (from {LIBRARY_VAR}): {e}")])),
+            };
+        }
+        for (file, package) in LIBRARIES {
+            // SAFETY: loading libXNNPACK runs no initialiser with preconditions (it needs
+            // `xnn_initialize`, called below).
+            match unsafe { libloading::Library::new(file) } {
+                Ok(lib) => return Api::from(lib, file, package),
+                Err(e) => tried.push(format!("{file}: {e}")),
+            }
+        }
+        Err(missing(&tried))
+    }
+
+    fn from(lib: libloading::Library, file: &'static str, package: &str) -> Result<Api, HandsError> {
+        let err = |e: libloading::Error| {
+            HandsError::Model(format!(
+                "{file} ({package}) lacks a function diversign needs: {e}; this is not a supported libXNNPACK (supported: Debian's 2022-02-16 and 2024-11-08 snapshots, packages libxnnpack0 and libxnnpack0.20241108)"
+            ))
+        };
+        macro_rules! sym {
+            ($name:literal) => {{
+                // SAFETY: the symbol's type is its `xnnpack.h` declaration, the same in both
+                // supported versions.
+                *unsafe { lib.get($name) }.map_err(err)?
+            }};
+        }
+        let initialize: unsafe extern "C" fn(*const c_void) -> Status = sym!(b"xnn_initialize\0");
+        // SAFETY: a null allocator selects XNNPACK's default one; the call is idempotent.
+        let s = unsafe { initialize(std::ptr::null()) };
+        if s != 0 {
+            return Err(HandsError::Model(format!(
+                "{file}: xnn_initialize failed (status {s}: this CPU is not supported by XNNPACK)"
+            )));
+        }
+        // pthreadpool is XNNPACK's own dependency, so it is there whenever XNNPACK loads.
+        // SAFETY: loading libpthreadpool has no preconditions.
+        let pool_lib = unsafe { libloading::Library::new("libpthreadpool.so.0") }.ok();
+        // SAFETY: the declarations of pthreadpool.h.
+        let pool_create =
+            pool_lib.as_ref().and_then(|l| unsafe { l.get(b"pthreadpool_create\0") }.ok().map(|f| *f));
+        // SAFETY: as above.
+        let pool_destroy =
+            pool_lib.as_ref().and_then(|l| unsafe { l.get(b"pthreadpool_destroy\0") }.ok().map(|f| *f));
+        Ok(Api {
+            name: file,
+            create_subgraph: sym!(b"xnn_create_subgraph\0"),
+            delete_subgraph: sym!(b"xnn_delete_subgraph\0"),
+            tensor: sym!(b"xnn_define_tensor_value\0"),
+            conv: sym!(b"xnn_define_convolution_2d\0"),
+            depthwise: sym!(b"xnn_define_depthwise_convolution_2d\0"),
+            fully_connected: sym!(b"xnn_define_fully_connected\0"),
+            prelu: sym!(b"xnn_define_prelu\0"),
+            max_pool: sym!(b"xnn_define_max_pooling_2d\0"),
+            pad: sym!(b"xnn_define_static_constant_pad\0"),
+            resize: sym!(b"xnn_define_static_resize_bilinear_2d\0"),
+            add2: sym!(b"xnn_define_add2\0"),
+            sigmoid: sym!(b"xnn_define_sigmoid\0"),
+            reshape: sym!(b"xnn_define_static_reshape\0"),
+            // SAFETY: as `sym!`; only the 2024 library has it, so optional.
+            concat2: unsafe { lib.get(b"xnn_define_concatenate2\0") }.ok().map(|f| *f),
+            create_runtime: sym!(b"xnn_create_runtime_v2\0"),
+            setup_runtime: sym!(b"xnn_setup_runtime\0"),
+            invoke_runtime: sym!(b"xnn_invoke_runtime\0"),
+            delete_runtime: sym!(b"xnn_delete_runtime\0"),
+            pool_create,
+            pool_destroy,
+            _pool_lib: pool_lib,
+            _lib: lib,
+        })
+    }
+}
+
+/// The process's `libXNNPACK`, loaded once.
+fn api() -> Result<Arc<Api>, HandsError> {
+    static API: OnceLock<Result<Arc<Api>, String>> = OnceLock::new();
+    API.get_or_init(|| Api::load().map(Arc::new).map_err(|e| e.to_string()))
+        .clone()
+        .map_err(HandsError::Model)
+}
+
+/// The shared object the XNNPACK backend loads, or why it cannot.
+pub fn library() -> Result<&'static str, HandsError> {
+    api().map(|a| a.name)
+}
+
+fn check(what: &str, s: Status) -> Result<(), HandsError> {
+    if s == 0 {
+        Ok(())
+    } else {
+        Err(HandsError::Model(format!("XNNPACK: {what} failed (status {s})")))
+    }
+}
+
+/// The output bounds of a fused activation.
+fn bounds(act: Act) -> Result<(f32, f32), HandsError> {
+    Ok(match act {
+        Act::NONE => (f32::NEG_INFINITY, f32::INFINITY),
+        Act::RELU => (0.0, f32::INFINITY),
+        Act::RELU6 => (0.0, 6.0),
+        Act::RELU_N1_TO_1 => (-1.0, 1.0),
+        other => {
+            return Err(bad(format!("fused activation {other:?} is not supported by the XNNPACK backend")))
+        }
+    })
+}
+
+/// How one of the model's outputs is made from what the runtime writes.
+enum Output {
+    /// One runtime output, as it is.
+    Direct(usize),
+    /// Runtime outputs concatenated: along an axis, each part `outer` blocks of its own `inner`.
+    Concat { parts: Vec<(usize, usize)>, outer: usize },
+}
+
+/// A model built as an XNNPACK runtime.
+pub struct XnnpackBackend {
+    api: Arc<Api>,
+    runtime: Handle,
+    pool: Handle,
+    shape: Vec<usize>,
+    /// The input tensor (`EXTRA` floats longer than the model's input).
+    input: Vec<f32>,
+    input_len: usize,
+    /// What the runtime writes (each `EXTRA` floats longer than its tensor), and their lengths.
+    raw: Vec<Vec<f32>>,
+    raw_len: Vec<usize>,
+    outputs: Vec<Output>,
+    /// Constant data the runtime may still point to.
+    _consts: Vec<Box<[f32]>>,
+}
+
+// SAFETY: the runtime and thread pool are owned by this backend and used from one thread at a
+// time (`&mut self`); XNNPACK objects have no thread affinity.
+unsafe impl Send for XnnpackBackend {}
+
+impl Drop for XnnpackBackend {
+    fn drop(&mut self) {
+        // SAFETY: both were created by this backend and are deleted once.
+        unsafe {
+            (self.api.delete_runtime)(self.runtime);
+            if !self.pool.is_null() {
+                if let Some(d) = self.api.pool_destroy {
+                    d(self.pool);
+                }
+            }
+        }
+    }
+}
+
+/// A subgraph under construction: the TFLite tensors given XNNPACK value ids as they are needed.
+struct Builder<'a> {
+    api: &'a Api,
+    sub: Handle,
+    g: &'a Graph,
+    ids: HashMap<usize, u32>,
+    /// Tensors given external ids (input 0, the runtime's outputs 1…).
+    external: HashMap<usize, u32>,
+    consts: Vec<Box<[f32]>>,
+}
+
+impl Builder<'_> {
+    fn dims(&self, t: usize) -> Result<Vec<usize>, HandsError> {
+        self.g.tensors[t]
+            .shape
+            .iter()
+            .map(|&d| usize::try_from(d).map_err(|_| bad(format!("tensor {t} has a dynamic dimension"))))
+            .collect()
+    }
+
+    /// A static fp32 tensor of `dims` holding `data`.
+    fn constant(&mut self, dims: &[usize], data: Vec<f32>) -> Result<u32, HandsError> {
+        let mut data = data;
+        data.extend([0.0; EXTRA]);
+        let data = data.into_boxed_slice();
+        let mut id = 0;
+        // SAFETY: `dims` and `data` outlive the call; `data` is kept alive with the runtime.
+        let s = unsafe {
+            (self.api.tensor)(
+                self.sub,
+                FP32,
+                dims.len(),
+                dims.as_ptr(),
+                data.as_ptr() as *const c_void,
+                INVALID_ID,
+                0,
+                &mut id,
+            )
+        };
+        check("a constant tensor", s)?;
+        self.consts.push(data);
+        Ok(id)
+    }
+
+    /// An internal fp32 value of `dims`.
+    fn internal(&mut self, dims: &[usize]) -> Result<u32, HandsError> {
+        let mut id = 0;
+        // SAFETY: `dims` outlives the call; no data.
+        let s = unsafe {
+            (self.api.tensor)(
+                self.sub,
+                FP32,
+                dims.len(),
+                dims.as_ptr(),
+                std::ptr::null(),
+                INVALID_ID,
+                0,
+                &mut id,
+            )
+        };
+        check("a tensor", s)?;
+        Ok(id)
+    }
+
+    /// The value id of TFLite tensor `t`, defined on first use (a constant, an external value or
+    /// an internal one).
+    fn value(&mut self, t: usize) -> Result<u32, HandsError> {
+        if let Some(&id) = self.ids.get(&t) {
+            return Ok(id);
+        }
+        let dims = self.dims(t)?;
+        let tensor = &self.g.tensors[t];
+        let id = if let Some(data) = &tensor.data {
+            if tensor.ty != TensorType::FLOAT32 {
+                return Err(bad(format!("constant tensor {} is {:?}, not fp32", tensor.name, tensor.ty)));
+            }
+            self.constant(&dims, floats(data))?
+        } else if let Some(&ext) = self.external.get(&t) {
+            let flags = if ext == 0 { EXTERNAL_INPUT } else { EXTERNAL_OUTPUT };
+            let mut id = 0;
+            // SAFETY: `dims` outlives the call; external values get their data at setup.
+            let s = unsafe {
+                (self.api.tensor)(
+                    self.sub,
+                    FP32,
+                    dims.len(),
+                    dims.as_ptr(),
+                    std::ptr::null(),
+                    ext,
+                    flags,
+                    &mut id,
+                )
+            };
+            check("an external tensor", s)?;
+            id
+        } else {
+            self.internal(&dims)?
+        };
+        self.ids.insert(t, id);
+        Ok(id)
+    }
+
+    /// The constant int32 data of tensor `t`.
+    fn ints(&self, t: usize) -> Result<Vec<i32>, HandsError> {
+        let d = self.g.tensors[t].data.as_ref().ok_or_else(|| bad(format!("tensor {t} is not constant")))?;
+        Ok(d.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+
+    /// Defines one operator.
+    fn op(&mut self, k: usize) -> Result<(), HandsError> {
+        let op = &self.g.ops[k];
+        let n = self.g.tensors.len();
+        let input = |i: usize| tensor_at(&op.inputs, i, n);
+        let out_t = tensor_at(&op.outputs, 0, n)?;
+        let api = self.api;
+        let sub = self.sub;
+        match (op.code, &op.opts) {
+            (B::CONV_2D, Opts::Conv { padding, sw, sh, act, dw, dh }) => {
+                let (x, w) = (self.value(input(0)?)?, input(1)?);
+                let wd = self.dims(w)?;
+                let [o, kh, kw, i] = wd[..] else { return Err(bad("CONV_2D filter is not 4D")) };
+                let w = self.value(w)?;
+                let b = self.bias(op.inputs.get(2).copied())?;
+                let y = self.value(out_t)?;
+                let (lo, hi) = bounds(*act)?;
+                let flags = if *padding == Padding::SAME { SAME_PADDING } else { 0 };
+                // SAFETY: every id was defined in `sub`; plain values otherwise.
+                let s = unsafe {
+                    (api.conv)(
+                        sub, 0, 0, 0, 0, kh as u32, kw as u32, *sh as u32, *sw as u32, *dh as u32,
+                        *dw as u32, 1, i, o, lo, hi, x, w, b, y, flags,
+                    )
+                };
+                check("CONV_2D", s)
+            }
+            (B::DEPTHWISE_CONV_2D, Opts::Depthwise { padding, sw, sh, mult, act, dw, dh }) => {
+                let xt = input(0)?;
+                let c = *self.dims(xt)?.get(3).ok_or_else(|| bad("DEPTHWISE_CONV_2D input is not 4D"))?;
+                let x = self.value(xt)?;
+                let wt = input(1)?;
+                let wd = self.dims(wt)?;
+                let [1, kh, kw, _] = wd[..] else {
+                    return Err(bad("DEPTHWISE_CONV_2D filter is not [1,h,w,c]"));
+                };
+                let w = self.value(wt)?;
+                let b = self.bias(op.inputs.get(2).copied())?;
+                let y = self.value(out_t)?;
+                let (lo, hi) = bounds(*act)?;
+                let flags = if *padding == Padding::SAME { SAME_PADDING } else { 0 };
+                // SAFETY: as for CONV_2D.
+                let s = unsafe {
+                    (api.depthwise)(
+                        sub,
+                        0,
+                        0,
+                        0,
+                        0,
+                        kh as u32,
+                        kw as u32,
+                        *sh as u32,
+                        *sw as u32,
+                        *dh as u32,
+                        *dw as u32,
+                        *mult as u32,
+                        c,
+                        lo,
+                        hi,
+                        x,
+                        w,
+                        b,
+                        y,
+                        flags,
+                    )
+                };
+                check("DEPTHWISE_CONV_2D", s)
+            }
+            (B::FULLY_CONNECTED, Opts::FullyConnected { act, .. }) => {
+                let xt = input(0)?;
+                let flat = self.dims(xt)?.len() != 2;
+                let x = self.value(xt)?;
+                let w = self.value(input(1)?)?;
+                let b = self.bias(op.inputs.get(2).copied())?;
+                let y = self.value(out_t)?;
+                let (lo, hi) = bounds(*act)?;
+                let flags = if flat { RESHAPE_2D } else { 0 };
+                // SAFETY: as for CONV_2D.
+                check("FULLY_CONNECTED", unsafe { (api.fully_connected)(sub, lo, hi, x, w, b, y, flags) })
+            }
+            (B::MAX_POOL_2D, Opts::Pool { padding, sw, sh, fw, fh, act }) => {
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                let (lo, hi) = bounds(*act)?;
+                let flags = if *padding == Padding::SAME { SAME_PADDING } else { 0 };
+                // SAFETY: as for CONV_2D.
+                let s = unsafe {
+                    (api.max_pool)(
+                        sub, 0, 0, 0, 0, *fh as u32, *fw as u32, *sh as u32, *sw as u32, 1, 1, lo, hi, x, y,
+                        flags,
+                    )
+                };
+                check("MAX_POOL_2D", s)
+            }
+            (B::PAD, _) => {
+                let p = self.ints(input(1)?)?;
+                let pre: Vec<usize> = p.iter().step_by(2).map(|&v| v.max(0) as usize).collect();
+                let post: Vec<usize> = p.iter().skip(1).step_by(2).map(|&v| v.max(0) as usize).collect();
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                // SAFETY: `pre` and `post` hold one entry per dimension and outlive the call.
+                check("PAD", unsafe { (api.pad)(sub, pre.as_ptr(), post.as_ptr(), 0.0, x, y, 0) })
+            }
+            (B::RESIZE_BILINEAR, Opts::Resize { align, half }) => {
+                let od = self.dims(out_t)?;
+                let [_, h, w, _] = od[..] else { return Err(bad("RESIZE_BILINEAR output is not 4D")) };
+                let flags = match (align, half) {
+                    (true, _) => ALIGN_CORNERS,
+                    (false, true) => 0,
+                    (false, false) => LEGACY_MODE,
+                };
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                // SAFETY: as for CONV_2D.
+                check("RESIZE_BILINEAR", unsafe { (api.resize)(sub, h, w, x, y, flags) })
+            }
+            (B::ADD, Opts::Add { act }) => {
+                let (a, b) = (self.value(input(0)?)?, self.value(input(1)?)?);
+                let y = self.value(out_t)?;
+                let (lo, hi) = bounds(*act)?;
+                // SAFETY: as for CONV_2D.
+                check("ADD", unsafe { (api.add2)(sub, lo, hi, a, b, y, 0) })
+            }
+            (B::LOGISTIC, _) => {
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                // SAFETY: as for CONV_2D.
+                check("LOGISTIC", unsafe { (api.sigmoid)(sub, x, y, 0) })
+            }
+            (B::RESHAPE, _) => {
+                let od = self.dims(out_t)?;
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                // SAFETY: `od` outlives the call.
+                check("RESHAPE", unsafe { (api.reshape)(sub, od.len(), od.as_ptr(), x, y, 0) })
+            }
+            (B::PRELU, _) => {
+                // XNNPACK wants the slope as one value per channel.
+                let at = input(1)?;
+                let slope = floats(
+                    self.g.tensors[at].data.as_ref().ok_or_else(|| bad("PRELU slope is not constant"))?,
+                );
+                let a = self.constant(&[slope.len()], slope)?;
+                let x = self.value(input(0)?)?;
+                let y = self.value(out_t)?;
+                // SAFETY: as for CONV_2D.
+                check("PRELU", unsafe { (api.prelu)(sub, x, a, y, 0) })
+            }
+            (B::MEAN, _) => self.mean(input(0)?, input(1)?, out_t),
+            (B::CONCATENATION, Opts::Concat { axis, act }) => {
+                let concat2 = api.concat2.ok_or_else(|| {
+                    bad(format!(
+                        "{} has no concatenation inside a graph (the palm and landmark models' own are done outside it); this model needs Debian trixie's libxnnpack0.20241108",
+                        api.name
+                    ))
+                })?;
+                if op.inputs.len() != 2 || *act != Act::NONE {
+                    return Err(bad(
+                        "CONCATENATION of other than two inputs is not supported by the XNNPACK backend",
+                    ));
+                }
+                let (a, b) = (self.value(input(0)?)?, self.value(input(1)?)?);
+                let y = self.value(out_t)?;
+                // SAFETY: as for CONV_2D.
+                check("CONCATENATION", unsafe { concat2(sub, *axis, a, b, y, 0) })
+            }
+            (code, _) => Err(bad(format!("operator {code:?} is not supported by the XNNPACK backend"))),
+        }
+    }
+
+    /// The value id of an optional bias input (`-1`: none).
+    fn bias(&mut self, t: Option<i32>) -> Result<u32, HandsError> {
+        match t {
+            Some(i) if i >= 0 => self.value(tensor_at(&[i], 0, self.g.tensors.len())?),
+            _ => Ok(INVALID_ID),
+        }
+    }
+
+    /// MEAN over height and width of an NHWC tensor, as a depthwise convolution whose weights are
+    /// all 1/(h·w) (then reshaped when the mean drops those dimensions).
+    fn mean(&mut self, xt: usize, axes: usize, out_t: usize) -> Result<(), HandsError> {
+        let xd = self.dims(xt)?;
+        let [1, h, w, c] = xd[..] else { return Err(bad("MEAN of other than a [1,h,w,c] tensor")) };
+        let mut ax = self.ints(axes)?;
+        ax.iter_mut().for_each(|a| *a = if *a < 0 { *a + 4 } else { *a });
+        ax.sort_unstable();
+        if ax != [1, 2] {
+            return Err(bad(format!(
+                "MEAN over axes {ax:?}: the XNNPACK backend averages height and width only"
+            )));
+        }
+        let x = self.value(xt)?;
+        let wgt = self.constant(&[1, h, w, c], vec![1.0 / (h * w) as f32; h * w * c])?;
+        let od = self.dims(out_t)?;
+        let four = od.len() == 4;
+        let pooled = if four { self.value(out_t)? } else { self.internal(&[1, 1, 1, c])? };
+        let (inf, api, sub) = (f32::INFINITY, self.api, self.sub);
+        // SAFETY: as for CONV_2D.
+        let s = unsafe {
+            (api.depthwise)(
+                sub, 0, 0, 0, 0, h as u32, w as u32, 1, 1, 1, 1, 1, c, -inf, inf, x, wgt, INVALID_ID, pooled,
+                0,
+            )
+        };
+        check("MEAN", s)?;
+        if !four {
+            let y = self.value(out_t)?;
+            // SAFETY: `od` outlives the call.
+            check("MEAN's reshape", unsafe { (api.reshape)(sub, od.len(), od.as_ptr(), pooled, y, 0) })?;
+        }
+        Ok(())
+    }
+}
+
+impl XnnpackBackend {
+    /// Builds the model `bytes` (a float `.tflite`) as an XNNPACK runtime on `threads` threads.
+    pub fn new(bytes: &[u8], threads: usize) -> Result<XnnpackBackend, HandsError> {
+        let api = api()?;
+        let mut g = Graph::parse(bytes)?;
+        // fp16 constants are folded to fp32; the DEQUANTIZE operators go.
+        let ops = std::mem::take(&mut g.ops);
+        for op in ops {
+            if op.code == B::DEQUANTIZE {
+                dequantize(&mut g.tensors, &op)?;
+            } else {
+                g.ops.push(op);
+            }
+        }
+        let n = g.tensors.len();
+        let [input_t] = g.inputs[..] else { return Err(bad("a model with other than one input")) };
+        let input_t = tensor_at(&[input_t], 0, n)?;
+        // The model's outputs: a concatenation producing one is done after the run, on its inputs.
+        let mut external: HashMap<usize, u32> = HashMap::from([(input_t, 0)]);
+        let mut raw_tensors: Vec<usize> = Vec::new();
+        let mut plan: Vec<Result<usize, (Vec<usize>, i32)>> = Vec::new();
+        let mut skip: Vec<usize> = Vec::new();
+        for &o in &g.outputs {
+            let o = tensor_at(&[o], 0, n)?;
+            let producer = g.ops.iter().position(|op| op.outputs.first().copied() == Some(o as i32));
+            let concat = producer.filter(|&p| g.ops[p].code == B::CONCATENATION);
+            let mut raw = |t: usize, raw_tensors: &mut Vec<usize>| -> usize {
+                if let Some(&e) = external.get(&t) {
+                    return e as usize - 1;
+                }
+                raw_tensors.push(t);
+                external.insert(t, raw_tensors.len() as u32);
+                raw_tensors.len() - 1
+            };
+            match concat {
+                Some(p) => {
+                    let Opts::Concat { axis, act: Act::NONE } = g.ops[p].opts else {
+                        return Err(bad("an output CONCATENATION with a fused activation"));
+                    };
+                    let parts = g.ops[p]
+                        .inputs
+                        .iter()
+                        .map(|&i| tensor_at(&[i], 0, n).map(|t| raw(t, &mut raw_tensors)))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    plan.push(Err((parts, axis)));
+                    skip.push(p);
+                }
+                None => plan.push(Ok(raw(o, &mut raw_tensors))),
+            }
+        }
+        let externals = 1 + raw_tensors.len() as u32;
+        let mut sub: Handle = std::ptr::null_mut();
+        // SAFETY: `sub` receives a new subgraph, deleted below.
+        check("creating a subgraph", unsafe { (api.create_subgraph)(externals, 0, &mut sub) })?;
+        let mut b = Builder { api: &api, sub, g: &g, ids: HashMap::new(), external, consts: Vec::new() };
+        let built = (|| {
+            b.value(input_t)?;
+            for &t in &raw_tensors {
+                if g.tensors[t].data.is_some() {
+                    return Err(bad("a model output that is a constant"));
+                }
+                b.value(t)?;
+            }
+            for k in 0..g.ops.len() {
+                if !skip.contains(&k) {
+                    b.op(k)?;
+                }
+            }
+            Ok(())
+        })();
+        let consts = std::mem::take(&mut b.consts);
+        let pool = match (threads > 1, api.pool_create) {
+            // SAFETY: a new pool of `threads` threads, destroyed with the backend.
+            (true, Some(create)) => unsafe { create(threads) },
+            _ => std::ptr::null_mut(),
+        };
+        let mut runtime: Handle = std::ptr::null_mut();
+        let made = built.and_then(|()| {
+            // SAFETY: `sub` is complete; the runtime copies (packs) what it needs from it.
+            check("creating the runtime", unsafe { (api.create_runtime)(sub, pool, 0, &mut runtime) })
+        });
+        // SAFETY: the subgraph is no longer needed once the runtime exists (or failed).
+        unsafe { (api.delete_subgraph)(sub) };
+        if let Err(e) = made {
+            if !pool.is_null() {
+                if let Some(d) = api.pool_destroy {
+                    // SAFETY: created above, destroyed once.
+                    unsafe { d(pool) };
+                }
+            }
+            return Err(e);
+        }
+        let dims =
+            |t: usize| -> Vec<usize> { g.tensors[t].shape.iter().map(|&d| d.max(0) as usize).collect() };
+        let shape = dims(input_t);
+        let input_len: usize = shape.iter().product();
+        let raw_len: Vec<usize> = raw_tensors.iter().map(|&t| dims(t).iter().product()).collect();
+        let outputs = plan
+            .into_iter()
+            .map(|p| match p {
+                Ok(r) => Ok(Output::Direct(r)),
+                Err((parts, axis)) => {
+                    let first = dims(raw_tensors[parts[0]]);
+                    let axis = if axis < 0 { axis + first.len() as i32 } else { axis } as usize;
+                    if axis >= first.len() {
+                        return Err(bad("CONCATENATION axis out of range"));
+                    }
+                    let outer: usize = first[..axis].iter().product();
+                    Ok(Output::Concat {
+                        parts: parts
+                            .into_iter()
+                            .map(|r| (r, dims(raw_tensors[r])[axis..].iter().product()))
+                            .collect(),
+                        outer,
+                    })
+                }
+            })
+            .collect::<Result<Vec<_>, HandsError>>();
+        let mut backend = XnnpackBackend {
+            api: api.clone(),
+            runtime,
+            pool,
+            shape,
+            input: vec![0.0; input_len + EXTRA],
+            input_len,
+            raw: raw_len.iter().map(|&l| vec![0.0; l + EXTRA]).collect(),
+            raw_len,
+            outputs: Vec::new(),
+            _consts: consts,
+        };
+        backend.outputs = outputs?;
+        backend.setup()?;
+        Ok(backend)
+    }
+
+    /// Tells the runtime where its input and outputs are (they never move).
+    fn setup(&mut self) -> Result<(), HandsError> {
+        let mut ext = vec![ExternalValue { id: 0, data: self.input.as_mut_ptr() as *mut c_void }];
+        for (i, r) in self.raw.iter_mut().enumerate() {
+            ext.push(ExternalValue { id: i as u32 + 1, data: r.as_mut_ptr() as *mut c_void });
+        }
+        // SAFETY: every external id of the runtime is given a buffer of its size plus
+        // `XNN_EXTRA_BYTES`, owned by this backend and never reallocated.
+        check("setting up the runtime", unsafe {
+            (self.api.setup_runtime)(self.runtime, ext.len(), ext.as_ptr())
+        })
+    }
+
+    /// The shared object this backend runs on.
+    pub fn library(&self) -> &'static str {
+        self.api.name
+    }
+}
+
+impl Backend for XnnpackBackend {
+    fn input_mut(&mut self) -> &mut [f32] {
+        &mut self.input[..self.input_len]
+    }
+
+    fn invoke(&mut self, outputs: &mut Vec<Vec<f32>>) -> Result<(), HandsError> {
+        // SAFETY: the runtime was set up with buffers this backend owns.
+        let s = unsafe { (self.api.invoke_runtime)(self.runtime) };
+        if s != 0 {
+            return Err(HandsError::Inference(format!("XNNPACK: running the model failed (status {s})")));
+        }
+        outputs.resize(self.outputs.len(), Vec::new());
+        for (o, plan) in outputs.iter_mut().zip(&self.outputs) {
+            o.clear();
+            match plan {
+                Output::Direct(r) => o.extend_from_slice(&self.raw[*r][..self.raw_len[*r]]),
+                Output::Concat { parts, outer } => {
+                    for k in 0..*outer {
+                        for &(r, inner) in parts {
+                            o.extend_from_slice(&self.raw[r][k * inner..(k + 1) * inner]);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn input_shape(&self) -> &[usize] {
+        &self.shape
+    }
+
+    fn name(&self) -> &'static str {
+        "xnnpack"
+    }
+}
