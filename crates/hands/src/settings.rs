@@ -47,7 +47,7 @@ pub struct PerceptionSettings {
     /// Model cache.
     #[cfg_attr(feature = "clap", arg(long))]
     pub models: Option<PathBuf>,
-    /// CPU threads per model (LiteRT backend; default: the CPUs available, at most 4).
+    /// CPU threads per model (LiteRT and XNNPACK backends; default: the CPUs available, at most 4).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = default_threads()))]
     pub threads: usize,
     /// Video mode: look for missing hands every N frames (1 = every frame, MediaPipe's behaviour;
