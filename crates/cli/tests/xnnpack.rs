@@ -1,6 +1,6 @@
 //! `--backend xnnpack` through the binary: the system's XNNPACK (Debian's libxnnpack0, installed
 //! by `scripts/setup-xnnpack`) against LiteRT on the repository's fixtures — the same hands, the
-//! same landmarks to within 0.05 px — and what a user is told when the library is missing or is
+//! same landmarks to within 0.001 px (the issue asked 0.05; measured 0.00002) — and what a user is told when the library is missing or is
 //! not one diversign supports. Needs `diversign models fetch`.
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
@@ -101,7 +101,7 @@ fn xnnpack_gives_litert_s_hands_on_the_fixtures() {
     let (n, mean, max) = agree(&x, &l);
     eprintln!("images: {n} hands, mean {mean:.5} px, max {max:.5} px");
     assert!(n >= 90, "{n} hands compared");
-    assert!(mean <= 0.05 && max <= 0.5, "mean {mean} px, max {max} px");
+    assert!(mean <= 0.001 && max <= 0.01, "mean {mean} px, max {max} px");
     // Tracking over the two clips' frames. Each frame's models agree as closely as above (the
     // same frames in image mode: next), but a tracked frame's crop comes from the last frame's
     // landmarks, so a difference of 1e-8 in a crop's position is fed back and grows — most on an
@@ -124,14 +124,14 @@ fn xnnpack_gives_litert_s_hands_on_the_fixtures() {
         let (_, li) = hands(&format!("li-{set}"), "litert", &["--search", "off"], &frames);
         let (n, mean, max) = agree(&xi, &li);
         eprintln!("{set}, frame by frame: {n} hands, mean {mean:.5} px, max {max:.5} px");
-        assert!(n >= 30 && mean <= 0.05 && max <= 0.5, "{set}: {n} hands, mean {mean}, max {max}");
+        assert!(n >= 30 && mean <= 0.001 && max <= 0.01, "{set}: {n} hands, mean {mean}, max {max}");
     }
     // The defaults (the small-hand search on) on a few photos.
     let few: Vec<String> = files.iter().step_by(12).cloned().collect();
     let (_, x) = hands("x-search", "xnnpack", &[], &few);
     let (_, l) = hands("l-search", "litert", &[], &few);
     let (n, mean, max) = agree(&x, &l);
-    assert!(n >= 5 && mean <= 0.05 && max <= 0.5, "search on: {n} hands, mean {mean}, max {max}");
+    assert!(n >= 5 && mean <= 0.001 && max <= 0.01, "search on: {n} hands, mean {mean}, max {max}");
 }
 
 #[test]

@@ -91,8 +91,8 @@ pub enum Precision {
     /// 32-bit floats: MediaPipe's own models, as published.
     #[default]
     Float,
-    /// 8-bit integers: models diversign derives from the float ones (LiteRT only; tract runs the
-    /// float models). No faster on x86 with AVX2; meant for ARM (docs/performance.md).
+    /// 8-bit integers: models diversign derives from the float ones (LiteRT only; tract and
+    /// XNNPACK run the float models). No faster on x86 with AVX2; meant for ARM (docs/performance.md).
     Int8,
 }
 
@@ -105,7 +105,7 @@ pub fn model_files(kind: ModelKind) -> (&'static str, &'static str) {
 }
 
 /// Loads a model with the chosen backend (`Auto` resolved already), `threads` CPU threads, in
-/// `precision` (int8 with LiteRT only: tract gets the float model).
+/// `precision` (int8 with LiteRT only: tract and XNNPACK get the float model).
 pub fn load_backend(
     dir: &Path,
     name: &str,

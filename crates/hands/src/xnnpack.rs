@@ -4,10 +4,13 @@
 //! LiteRT, so that a build has no native link dependency.
 //!
 //! Only the part of XNNPACK's C subgraph API that both Debian versions (the 2022-02-16 and the
-//! 2024-11-08 snapshots) declare identically is used. The two pieces bookworm's lacks are done
-//! otherwise: MEAN over height and width is a depthwise convolution with weights 1/(h·w), and a
-//! CONCATENATION whose result is a model output is done here after the run (the palm model's two
-//! concatenations are its outputs); a concatenation inside a model needs the newer library.
+//! 2024-11-08 snapshots) declare identically is used (the 2024 headers mark add2, prelu and
+//! sigmoid deprecated, still exported). MEAN over height and width is a depthwise convolution
+//! with weights 1/(h·w): global average pooling exists in both but its output shape differs
+//! between them. bookworm's has no concatenation: one whose result is a model output (the palm
+//! model's two) is done here after the run; one inside a model needs the newer library. Every
+//! operator's declared output shape is checked against what XNNPACK computes from its inputs,
+//! since the runtime's buffers are sized from the declarations.
 
 use crate::backend::Backend;
 use crate::tflite::{bad, dequantize, floats, tensor_at, Graph, Opts};
@@ -122,7 +125,6 @@ type DefinePool = unsafe extern "C" fn(
 /// Debian versions), and pthreadpool's, for threads.
 struct Api {
     _lib: libloading::Library,
-    _pool_lib: Option<libloading::Library>,
     /// The shared object loaded and its package.
     name: &'static str,
     create_subgraph: unsafe extern "C" fn(u32, u32, *mut Handle) -> Status,
@@ -146,12 +148,6 @@ struct Api {
     pool_create: Option<unsafe extern "C" fn(usize) -> Handle>,
     pool_destroy: Option<unsafe extern "C" fn(Handle)>,
 }
-
-// SAFETY: the function pointers and libraries are immutable once loaded; XNNPACK's subgraph and
-// runtime calls take their own objects, which each backend owns.
-unsafe impl Send for Api {}
-// SAFETY: as above: nothing in `Api` is mutated after loading.
-unsafe impl Sync for Api {}
 
 /// What the run-time loading of `libXNNPACK` says when it fails.
 fn missing(tried: &[String]) -> HandsError {
@@ -202,18 +198,15 @@ impl Api {
         let s = unsafe { initialize(std::ptr::null()) };
         if s != 0 {
             return Err(HandsError::Model(format!(
-                "{file}: xnn_initialize failed (status {s}: this CPU is not supported by XNNPACK)"
+                "{file}: xnn_initialize failed (status {s}; 5 is a CPU XNNPACK does not support)"
             )));
         }
-        // pthreadpool is XNNPACK's own dependency, so it is there whenever XNNPACK loads.
-        // SAFETY: loading libpthreadpool has no preconditions.
-        let pool_lib = unsafe { libloading::Library::new("libpthreadpool.so.0") }.ok();
+        // pthreadpool is XNNPACK's own dependency: looked up through XNNPACK's handle, so that it
+        // is the one this XNNPACK was linked with.
         // SAFETY: the declarations of pthreadpool.h.
-        let pool_create =
-            pool_lib.as_ref().and_then(|l| unsafe { l.get(b"pthreadpool_create\0") }.ok().map(|f| *f));
+        let pool_create = unsafe { lib.get(b"pthreadpool_create\0") }.ok().map(|f| *f);
         // SAFETY: as above.
-        let pool_destroy =
-            pool_lib.as_ref().and_then(|l| unsafe { l.get(b"pthreadpool_destroy\0") }.ok().map(|f| *f));
+        let pool_destroy = unsafe { lib.get(b"pthreadpool_destroy\0") }.ok().map(|f| *f);
         Ok(Api {
             name: file,
             create_subgraph: sym!(b"xnn_create_subgraph\0"),
@@ -237,7 +230,6 @@ impl Api {
             delete_runtime: sym!(b"xnn_delete_runtime\0"),
             pool_create,
             pool_destroy,
-            _pool_lib: pool_lib,
             _lib: lib,
         })
     }
@@ -254,6 +246,44 @@ fn api() -> Result<Arc<Api>, HandsError> {
 /// The shared object the XNNPACK backend loads, or why it cannot.
 pub fn library() -> Result<&'static str, HandsError> {
     api().map(|a| a.name)
+}
+
+/// The number of elements of a tensor of `dims`; one too large for memory is an error.
+fn count(dims: &[usize]) -> Result<usize, HandsError> {
+    dims.iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .filter(|&n| n <= 1 << 28)
+        .ok_or_else(|| bad(format!("a tensor of {dims:?} is too large")))
+}
+
+/// The output size of a window `k` (dilated by `dil`) moved by `stride` over `n` samples.
+fn window(n: usize, k: usize, stride: i32, dil: i32, padding: Padding) -> Result<usize, HandsError> {
+    let (s, d) = (usize::try_from(stride).unwrap_or(0), usize::try_from(dil).unwrap_or(0));
+    if s == 0 || d == 0 || k == 0 {
+        return Err(bad(format!("a window {k} with stride {stride} and dilation {dil}")));
+    }
+    let span =
+        (k - 1).checked_mul(d).and_then(|v| v.checked_add(1)).ok_or_else(|| bad("a window too large"))?;
+    if padding == Padding::SAME {
+        Ok(n.div_ceil(s))
+    } else if n >= span {
+        Ok((n - span) / s + 1)
+    } else {
+        Err(bad(format!("a window of {span} over {n} samples")))
+    }
+}
+
+/// NumPy broadcasting of two shapes, as ADD does.
+fn broadcast(a: &[usize], b: &[usize]) -> Result<Vec<usize>, HandsError> {
+    let n = a.len().max(b.len());
+    let at = |s: &[usize], i: usize| if i + s.len() >= n { s[i + s.len() - n] } else { 1 };
+    (0..n)
+        .map(|i| match (at(a, i), at(b, i)) {
+            (x, y) if x == y || y == 1 => Ok(x),
+            (1, y) => Ok(y),
+            _ => Err(bad(format!("ADD of {a:?} and {b:?}"))),
+        })
+        .collect()
 }
 
 fn check(what: &str, s: Status) -> Result<(), HandsError> {
@@ -396,7 +426,20 @@ impl Builder<'_> {
             if tensor.ty != TensorType::FLOAT32 {
                 return Err(bad(format!("constant tensor {} is {:?}, not fp32", tensor.name, tensor.ty)));
             }
-            self.constant(&dims, floats(data))?
+            let v = floats(data);
+            if v.len() != count(&dims)? {
+                return Err(bad(format!(
+                    "constant tensor {} holds {} values for its shape {dims:?}",
+                    tensor.name,
+                    v.len()
+                )));
+            }
+            self.constant(&dims, v)?
+        } else if tensor.ty != TensorType::FLOAT32 {
+            return Err(bad(format!(
+                "tensor {} is {:?}: the XNNPACK backend runs fp32 models",
+                tensor.name, tensor.ty
+            )));
         } else if let Some(&ext) = self.external.get(&t) {
             let flags = if ext == 0 { EXTERNAL_INPUT } else { EXTERNAL_OUTPUT };
             let mut id = 0;
@@ -424,8 +467,21 @@ impl Builder<'_> {
 
     /// The constant int32 data of tensor `t`.
     fn ints(&self, t: usize) -> Result<Vec<i32>, HandsError> {
+        if self.g.tensors[t].ty != TensorType::INT32 {
+            return Err(bad(format!("tensor {t} is {:?}, not int32", self.g.tensors[t].ty)));
+        }
         let d = self.g.tensors[t].data.as_ref().ok_or_else(|| bad(format!("tensor {t} is not constant")))?;
         Ok(d.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+
+    /// Checks that tensor `t` is declared with `want`, the shape XNNPACK will compute for it (its
+    /// buffers are sized from the declaration).
+    fn expect(&self, t: usize, want: &[usize], what: &str) -> Result<(), HandsError> {
+        let got = self.dims(t)?;
+        if got != want {
+            return Err(bad(format!("{what}: output declared {got:?}, computes to {want:?}")));
+        }
+        Ok(())
     }
 
     /// Defines one operator.
@@ -438,9 +494,18 @@ impl Builder<'_> {
         let sub = self.sub;
         match (op.code, &op.opts) {
             (B::CONV_2D, Opts::Conv { padding, sw, sh, act, dw, dh }) => {
-                let (x, w) = (self.value(input(0)?)?, input(1)?);
+                let (xt, w) = (input(0)?, input(1)?);
                 let wd = self.dims(w)?;
                 let [o, kh, kw, i] = wd[..] else { return Err(bad("CONV_2D filter is not 4D")) };
+                let xd = self.dims(xt)?;
+                let [nb, ih, iw, ic] = xd[..] else { return Err(bad("CONV_2D input is not 4D")) };
+                if ic != i {
+                    return Err(bad(format!("CONV_2D input has {ic} channels, filter {i}")));
+                }
+                let oh = window(ih, kh, *sh, *dh, *padding)?;
+                let ow = window(iw, kw, *sw, *dw, *padding)?;
+                self.expect(out_t, &[nb, oh, ow, o], "CONV_2D")?;
+                let x = self.value(xt)?;
                 let w = self.value(w)?;
                 let b = self.bias(op.inputs.get(2).copied())?;
                 let y = self.value(out_t)?;
@@ -457,13 +522,20 @@ impl Builder<'_> {
             }
             (B::DEPTHWISE_CONV_2D, Opts::Depthwise { padding, sw, sh, mult, act, dw, dh }) => {
                 let xt = input(0)?;
-                let c = *self.dims(xt)?.get(3).ok_or_else(|| bad("DEPTHWISE_CONV_2D input is not 4D"))?;
-                let x = self.value(xt)?;
+                let xd = self.dims(xt)?;
+                let [nb, ih, iw, c] = xd[..] else { return Err(bad("DEPTHWISE_CONV_2D input is not 4D")) };
                 let wt = input(1)?;
                 let wd = self.dims(wt)?;
-                let [1, kh, kw, _] = wd[..] else {
+                let [1, kh, kw, fc] = wd[..] else {
                     return Err(bad("DEPTHWISE_CONV_2D filter is not [1,h,w,c]"));
                 };
+                if c == 0 || Some(fc) != c.checked_mul(usize::try_from(*mult).unwrap_or(0)) {
+                    return Err(bad(format!("DEPTHWISE_CONV_2D filter has {fc} channels for {c} × {mult}")));
+                }
+                let oh = window(ih, kh, *sh, *dh, *padding)?;
+                let ow = window(iw, kw, *sw, *dw, *padding)?;
+                self.expect(out_t, &[nb, oh, ow, fc], "DEPTHWISE_CONV_2D")?;
+                let x = self.value(xt)?;
                 let w = self.value(wt)?;
                 let b = self.bias(op.inputs.get(2).copied())?;
                 let y = self.value(out_t)?;
@@ -498,7 +570,15 @@ impl Builder<'_> {
             }
             (B::FULLY_CONNECTED, Opts::FullyConnected { act, .. }) => {
                 let xt = input(0)?;
-                let flat = self.dims(xt)?.len() != 2;
+                let xd = self.dims(xt)?;
+                let wd = self.dims(input(1)?)?;
+                let [units, inputs] = wd[..] else { return Err(bad("FULLY_CONNECTED weights are not 2D")) };
+                let n = count(&xd)?;
+                if inputs == 0 || n % inputs != 0 {
+                    return Err(bad(format!("FULLY_CONNECTED of {n} values by {inputs}-wide weights")));
+                }
+                self.expect(out_t, &[n / inputs, units], "FULLY_CONNECTED")?;
+                let flat = xd.len() != 2;
                 let x = self.value(xt)?;
                 let w = self.value(input(1)?)?;
                 let b = self.bias(op.inputs.get(2).copied())?;
@@ -509,7 +589,14 @@ impl Builder<'_> {
                 check("FULLY_CONNECTED", unsafe { (api.fully_connected)(sub, lo, hi, x, w, b, y, flags) })
             }
             (B::MAX_POOL_2D, Opts::Pool { padding, sw, sh, fw, fh, act }) => {
-                let x = self.value(input(0)?)?;
+                let xt = input(0)?;
+                let xd = self.dims(xt)?;
+                let [nb, ih, iw, c] = xd[..] else { return Err(bad("MAX_POOL_2D input is not 4D")) };
+                let (kh, kw) = (usize::try_from(*fh).unwrap_or(0), usize::try_from(*fw).unwrap_or(0));
+                let oh = window(ih, kh, *sh, 1, *padding)?;
+                let ow = window(iw, kw, *sw, 1, *padding)?;
+                self.expect(out_t, &[nb, oh, ow, c], "MAX_POOL_2D")?;
+                let x = self.value(xt)?;
                 let y = self.value(out_t)?;
                 let (lo, hi) = bounds(*act)?;
                 let flags = if *padding == Padding::SAME { SAME_PADDING } else { 0 };
@@ -523,10 +610,17 @@ impl Builder<'_> {
                 check("MAX_POOL_2D", s)
             }
             (B::PAD, _) => {
+                let xt = input(0)?;
+                let xd = self.dims(xt)?;
                 let p = self.ints(input(1)?)?;
-                let pre: Vec<usize> = p.iter().step_by(2).map(|&v| v.max(0) as usize).collect();
-                let post: Vec<usize> = p.iter().skip(1).step_by(2).map(|&v| v.max(0) as usize).collect();
-                let x = self.value(input(0)?)?;
+                if p.len() != 2 * xd.len() || p.iter().any(|&v| v < 0) {
+                    return Err(bad(format!("PAD paddings {p:?} for a {}-D input", xd.len())));
+                }
+                let pre: Vec<usize> = p.iter().step_by(2).map(|&v| v as usize).collect();
+                let post: Vec<usize> = p.iter().skip(1).step_by(2).map(|&v| v as usize).collect();
+                let want: Vec<usize> = (0..xd.len()).map(|i| xd[i] + pre[i] + post[i]).collect();
+                self.expect(out_t, &want, "PAD")?;
+                let x = self.value(xt)?;
                 let y = self.value(out_t)?;
                 // SAFETY: `pre` and `post` hold one entry per dimension and outlive the call.
                 check("PAD", unsafe { (api.pad)(sub, pre.as_ptr(), post.as_ptr(), 0.0, x, y, 0) })
@@ -534,6 +628,9 @@ impl Builder<'_> {
             (B::RESIZE_BILINEAR, Opts::Resize { align, half }) => {
                 let od = self.dims(out_t)?;
                 let [_, h, w, _] = od[..] else { return Err(bad("RESIZE_BILINEAR output is not 4D")) };
+                let xd = self.dims(input(0)?)?;
+                let [nb, _, _, c] = xd[..] else { return Err(bad("RESIZE_BILINEAR input is not 4D")) };
+                self.expect(out_t, &[nb, h, w, c], "RESIZE_BILINEAR")?;
                 let flags = match (align, half) {
                     (true, _) => ALIGN_CORNERS,
                     (false, true) => 0,
@@ -545,6 +642,8 @@ impl Builder<'_> {
                 check("RESIZE_BILINEAR", unsafe { (api.resize)(sub, h, w, x, y, flags) })
             }
             (B::ADD, Opts::Add { act }) => {
+                let want = broadcast(&self.dims(input(0)?)?, &self.dims(input(1)?)?)?;
+                self.expect(out_t, &want, "ADD")?;
                 let (a, b) = (self.value(input(0)?)?, self.value(input(1)?)?);
                 let y = self.value(out_t)?;
                 let (lo, hi) = bounds(*act)?;
@@ -552,6 +651,7 @@ impl Builder<'_> {
                 check("ADD", unsafe { (api.add2)(sub, lo, hi, a, b, y, 0) })
             }
             (B::LOGISTIC, _) => {
+                self.expect(out_t, &self.dims(input(0)?)?, "LOGISTIC")?;
                 let x = self.value(input(0)?)?;
                 let y = self.value(out_t)?;
                 // SAFETY: as for CONV_2D.
@@ -559,6 +659,9 @@ impl Builder<'_> {
             }
             (B::RESHAPE, _) => {
                 let od = self.dims(out_t)?;
+                if count(&od)? != count(&self.dims(input(0)?)?)? {
+                    return Err(bad("RESHAPE changes the number of elements"));
+                }
                 let x = self.value(input(0)?)?;
                 let y = self.value(out_t)?;
                 // SAFETY: `od` outlives the call.
@@ -567,10 +670,19 @@ impl Builder<'_> {
             (B::PRELU, _) => {
                 // XNNPACK wants the slope as one value per channel.
                 let at = input(1)?;
-                let slope = floats(
-                    self.g.tensors[at].data.as_ref().ok_or_else(|| bad("PRELU slope is not constant"))?,
-                );
-                let a = self.constant(&[slope.len()], slope)?;
+                let xd = self.dims(input(0)?)?;
+                let c = *xd.last().ok_or_else(|| bad("PRELU of a scalar"))?;
+                self.expect(out_t, &xd, "PRELU")?;
+                let data =
+                    self.g.tensors[at].data.as_ref().ok_or_else(|| bad("PRELU slope is not constant"))?;
+                let mut slope = floats(data);
+                if slope.len() == 1 {
+                    slope = vec![slope[0]; c];
+                }
+                if slope.len() != c {
+                    return Err(bad(format!("PRELU slope of {} values for {c} channels", slope.len())));
+                }
+                let a = self.constant(&[c], slope)?;
                 let x = self.value(input(0)?)?;
                 let y = self.value(out_t)?;
                 // SAFETY: as for CONV_2D.
@@ -584,9 +696,14 @@ impl Builder<'_> {
                         api.name
                     ))
                 })?;
-                if op.inputs.len() != 2 || *act != Act::NONE {
+                if op.inputs.len() != 2 {
                     return Err(bad(
                         "CONCATENATION of other than two inputs is not supported by the XNNPACK backend",
+                    ));
+                }
+                if *act != Act::NONE {
+                    return Err(bad(
+                        "CONCATENATION with a fused activation is not supported by the XNNPACK backend",
                     ));
                 }
                 let (a, b) = (self.value(input(0)?)?, self.value(input(1)?)?);
@@ -620,8 +737,12 @@ impl Builder<'_> {
             )));
         }
         let x = self.value(xt)?;
-        let wgt = self.constant(&[1, h, w, c], vec![1.0 / (h * w) as f32; h * w * c])?;
+        let n = count(&[h, w, c])?;
+        let wgt = self.constant(&[1, h, w, c], vec![1.0 / (h * w).max(1) as f32; n])?;
         let od = self.dims(out_t)?;
+        if od != [1, 1, 1, c] && od != [1, c] {
+            return Err(bad(format!("MEAN output declared {od:?} for {c} channels")));
+        }
         let four = od.len() == 4;
         let pooled = if four { self.value(out_t)? } else { self.internal(&[1, 1, 1, c])? };
         let (inf, api, sub) = (f32::INFINITY, self.api, self.sub);
@@ -668,13 +789,16 @@ impl XnnpackBackend {
             let o = tensor_at(&[o], 0, n)?;
             let producer = g.ops.iter().position(|op| op.outputs.first().copied() == Some(o as i32));
             let concat = producer.filter(|&p| g.ops[p].code == B::CONCATENATION);
-            let mut raw = |t: usize, raw_tensors: &mut Vec<usize>| -> usize {
-                if let Some(&e) = external.get(&t) {
-                    return e as usize - 1;
+            let mut raw = |t: usize, raw_tensors: &mut Vec<usize>| -> Result<usize, HandsError> {
+                match external.get(&t) {
+                    Some(0) => Err(bad("a model output that is its input")),
+                    Some(&e) => Ok(e as usize - 1),
+                    None => {
+                        raw_tensors.push(t);
+                        external.insert(t, raw_tensors.len() as u32);
+                        Ok(raw_tensors.len() - 1)
+                    }
                 }
-                raw_tensors.push(t);
-                external.insert(t, raw_tensors.len() as u32);
-                raw_tensors.len() - 1
             };
             match concat {
                 Some(p) => {
@@ -684,12 +808,15 @@ impl XnnpackBackend {
                     let parts = g.ops[p]
                         .inputs
                         .iter()
-                        .map(|&i| tensor_at(&[i], 0, n).map(|t| raw(t, &mut raw_tensors)))
+                        .map(|&i| tensor_at(&[i], 0, n).and_then(|t| raw(t, &mut raw_tensors)))
                         .collect::<Result<Vec<_>, _>>()?;
+                    if parts.is_empty() {
+                        return Err(bad("a CONCATENATION of nothing"));
+                    }
                     plan.push(Err((parts, axis)));
                     skip.push(p);
                 }
-                None => plan.push(Ok(raw(o, &mut raw_tensors))),
+                None => plan.push(Ok(raw(o, &mut raw_tensors)?)),
             }
         }
         let externals = 1 + raw_tensors.len() as u32;
@@ -737,29 +864,47 @@ impl XnnpackBackend {
         let dims =
             |t: usize| -> Vec<usize> { g.tensors[t].shape.iter().map(|&d| d.max(0) as usize).collect() };
         let shape = dims(input_t);
-        let input_len: usize = shape.iter().product();
-        let raw_len: Vec<usize> = raw_tensors.iter().map(|&t| dims(t).iter().product()).collect();
+        let input_len = count(&shape);
+        let raw_len: Result<Vec<usize>, HandsError> = raw_tensors.iter().map(|&t| count(&dims(t))).collect();
         let outputs = plan
             .into_iter()
             .map(|p| match p {
                 Ok(r) => Ok(Output::Direct(r)),
                 Err((parts, axis)) => {
                     let first = dims(raw_tensors[parts[0]]);
-                    let axis = if axis < 0 { axis + first.len() as i32 } else { axis } as usize;
-                    if axis >= first.len() {
-                        return Err(bad("CONCATENATION axis out of range"));
+                    let rank = first.len() as i32;
+                    let axis = if axis < 0 { axis + rank } else { axis };
+                    let axis = usize::try_from(axis)
+                        .ok()
+                        .filter(|&a| a < first.len())
+                        .ok_or_else(|| bad("CONCATENATION axis out of range"))?;
+                    let outer = count(&first[..axis])?;
+                    let mut out = Vec::new();
+                    for r in parts {
+                        let d = dims(raw_tensors[r]);
+                        if d.len() != first.len() || d[..axis] != first[..axis] {
+                            return Err(bad(format!("CONCATENATION of {first:?} and {d:?}")));
+                        }
+                        out.push((r, count(&d[axis..])?));
                     }
-                    let outer: usize = first[..axis].iter().product();
-                    Ok(Output::Concat {
-                        parts: parts
-                            .into_iter()
-                            .map(|r| (r, dims(raw_tensors[r])[axis..].iter().product()))
-                            .collect(),
-                        outer,
-                    })
+                    Ok(Output::Concat { parts: out, outer })
                 }
             })
             .collect::<Result<Vec<_>, HandsError>>();
+        let (input_len, raw_len) = match (input_len, raw_len) {
+            (Ok(i), Ok(r)) => (i, r),
+            (Err(e), _) | (_, Err(e)) => {
+                // SAFETY: created above, deleted once (the backend that would own it is not made).
+                unsafe { (api.delete_runtime)(runtime) };
+                if !pool.is_null() {
+                    if let Some(d) = api.pool_destroy {
+                        // SAFETY: as above.
+                        unsafe { d(pool) };
+                    }
+                }
+                return Err(e);
+            }
+        };
         let mut backend = XnnpackBackend {
             api: api.clone(),
             runtime,
@@ -830,5 +975,43 @@ impl Backend for XnnpackBackend {
 
     fn name(&self) -> &'static str {
         "xnnpack"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn window_sizes_follow_tensorflow() {
+        // SAME: ceil(n / stride); VALID: the windows that fit.
+        assert_eq!(window(192, 3, 2, 1, Padding::SAME).unwrap(), 96);
+        assert_eq!(window(7, 7, 1, 1, Padding::VALID).unwrap(), 1);
+        assert_eq!(window(224, 3, 2, 1, Padding::VALID).unwrap(), 111);
+        let e = window(2, 3, 1, 1, Padding::VALID).unwrap_err().to_string();
+        assert!(e.contains("a window of 3 over 2 samples"), "{e}");
+        assert!(window(8, 3, 0, 1, Padding::SAME).is_err());
+    }
+
+    #[test]
+    fn shapes_broadcast_and_sizes_are_bounded() {
+        assert_eq!(broadcast(&[1, 12, 12, 256], &[256]).unwrap(), vec![1, 12, 12, 256]);
+        assert_eq!(broadcast(&[1, 1, 1, 8], &[1, 4, 4, 1]).unwrap(), vec![1, 4, 4, 8]);
+        let e = broadcast(&[1, 4], &[1, 5]).unwrap_err().to_string();
+        assert!(e.contains("ADD of [1, 4] and [1, 5]"), "{e}");
+        assert_eq!(count(&[1, 192, 192, 3]).unwrap(), 110_592);
+        let e = count(&[1 << 20, 1 << 20]).unwrap_err().to_string();
+        assert!(e.contains("too large"), "{e}");
+        assert!(count(&[usize::MAX, 2]).is_err());
+    }
+
+    #[test]
+    fn garbage_is_an_error_not_a_panic() {
+        // (Needs the system's libXNNPACK, as the backend does: scripts/setup-xnnpack.)
+        let e =
+            XnnpackBackend::new(b"not a model at all", 1).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("not a TFLite flatbuffer"), "{e}");
+        let e = XnnpackBackend::new(&[0u8; 64], 2).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.starts_with("model: "), "{e}");
     }
 }
