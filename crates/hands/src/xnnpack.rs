@@ -307,6 +307,42 @@ fn bounds(act: Act) -> Result<(f32, f32), HandsError> {
     })
 }
 
+/// The dimensions of tensor `t` of `g`; a dynamic one is an error.
+fn dims(g: &Graph, t: usize) -> Result<Vec<usize>, HandsError> {
+    g.tensors[t]
+        .shape
+        .iter()
+        .map(|&d| usize::try_from(d).map_err(|_| bad(format!("tensor {t} has a dynamic dimension"))))
+        .collect()
+}
+
+/// A pthreadpool of XNNPACK's, destroyed when dropped (null: XNNPACK runs on the caller's thread).
+struct Pool {
+    api: Arc<Api>,
+    ptr: Handle,
+}
+
+impl Pool {
+    /// A pool of `threads` threads, or none for one thread or without pthreadpool.
+    fn new(api: &Arc<Api>, threads: usize) -> Pool {
+        let ptr = match (threads > 1, api.pool_create) {
+            // SAFETY: a new pool of `threads` threads, destroyed by `drop`.
+            (true, Some(create)) => unsafe { create(threads) },
+            _ => std::ptr::null_mut(),
+        };
+        Pool { api: api.clone(), ptr }
+    }
+}
+
+impl Drop for Pool {
+    fn drop(&mut self) {
+        if let (false, Some(d)) = (self.ptr.is_null(), self.api.pool_destroy) {
+            // SAFETY: created by `Pool::new`, destroyed once.
+            unsafe { d(self.ptr) };
+        }
+    }
+}
+
 /// How one of the model's outputs is made from what the runtime writes.
 enum Output {
     /// One runtime output, as it is.
@@ -319,7 +355,8 @@ enum Output {
 pub struct XnnpackBackend {
     api: Arc<Api>,
     runtime: Handle,
-    pool: Handle,
+    /// Dropped after the runtime that uses it (fields drop after `Drop::drop`).
+    _pool: Pool,
     shape: Vec<usize>,
     /// The input tensor (`EXTRA` floats longer than the model's input).
     input: Vec<f32>,
@@ -338,15 +375,8 @@ unsafe impl Send for XnnpackBackend {}
 
 impl Drop for XnnpackBackend {
     fn drop(&mut self) {
-        // SAFETY: both were created by this backend and are deleted once.
-        unsafe {
-            (self.api.delete_runtime)(self.runtime);
-            if !self.pool.is_null() {
-                if let Some(d) = self.api.pool_destroy {
-                    d(self.pool);
-                }
-            }
-        }
+        // SAFETY: created by this backend and deleted once; its pool outlives it.
+        unsafe { (self.api.delete_runtime)(self.runtime) };
     }
 }
 
@@ -363,11 +393,7 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn dims(&self, t: usize) -> Result<Vec<usize>, HandsError> {
-        self.g.tensors[t]
-            .shape
-            .iter()
-            .map(|&d| usize::try_from(d).map_err(|_| bad(format!("tensor {t} has a dynamic dimension"))))
-            .collect()
+        dims(self.g, t)
     }
 
     /// A static fp32 tensor of `dims` holding `data`.
@@ -819,6 +845,35 @@ impl XnnpackBackend {
                 None => plan.push(Ok(raw(o, &mut raw_tensors)?)),
             }
         }
+        // What the runtime's buffers and the outputs will be, before any native object exists.
+        let shape = dims(&g, input_t)?;
+        let input_len = count(&shape)?;
+        let raw_len = raw_tensors.iter().map(|&t| count(&dims(&g, t)?)).collect::<Result<Vec<_>, _>>()?;
+        let outputs = plan
+            .into_iter()
+            .map(|p| match p {
+                Ok(r) => Ok(Output::Direct(r)),
+                Err((parts, axis)) => {
+                    let first = dims(&g, raw_tensors[parts[0]])?;
+                    let rank = first.len() as i32;
+                    let axis = if axis < 0 { axis + rank } else { axis };
+                    let axis = usize::try_from(axis)
+                        .ok()
+                        .filter(|&a| a < first.len())
+                        .ok_or_else(|| bad("CONCATENATION axis out of range"))?;
+                    let outer = count(&first[..axis])?;
+                    let mut out = Vec::new();
+                    for r in parts {
+                        let d = dims(&g, raw_tensors[r])?;
+                        if d.len() != first.len() || d[..axis] != first[..axis] {
+                            return Err(bad(format!("CONCATENATION of {first:?} and {d:?}")));
+                        }
+                        out.push((r, count(&d[axis..])?));
+                    }
+                    Ok(Output::Concat { parts: out, outer })
+                }
+            })
+            .collect::<Result<Vec<_>, HandsError>>()?;
         let externals = 1 + raw_tensors.len() as u32;
         let mut sub: Handle = std::ptr::null_mut();
         // SAFETY: `sub` receives a new subgraph, deleted below.
@@ -840,84 +895,27 @@ impl XnnpackBackend {
             Ok(())
         })();
         let consts = std::mem::take(&mut b.consts);
-        let pool = match (threads > 1, api.pool_create) {
-            // SAFETY: a new pool of `threads` threads, destroyed with the backend.
-            (true, Some(create)) => unsafe { create(threads) },
-            _ => std::ptr::null_mut(),
-        };
         let mut runtime: Handle = std::ptr::null_mut();
-        let made = built.and_then(|()| {
+        let made = built.map(|()| Pool::new(&api, threads)).and_then(|pool| {
             // SAFETY: `sub` is complete; the runtime copies (packs) what it needs from it.
-            check("creating the runtime", unsafe { (api.create_runtime)(sub, pool, 0, &mut runtime) })
+            check("creating the runtime", unsafe { (api.create_runtime)(sub, pool.ptr, 0, &mut runtime) })
+                .map(|()| pool)
         });
         // SAFETY: the subgraph is no longer needed once the runtime exists (or failed).
         unsafe { (api.delete_subgraph)(sub) };
-        if let Err(e) = made {
-            if !pool.is_null() {
-                if let Some(d) = api.pool_destroy {
-                    // SAFETY: created above, destroyed once.
-                    unsafe { d(pool) };
-                }
-            }
-            return Err(e);
-        }
-        let dims =
-            |t: usize| -> Vec<usize> { g.tensors[t].shape.iter().map(|&d| d.max(0) as usize).collect() };
-        let shape = dims(input_t);
-        let input_len = count(&shape);
-        let raw_len: Result<Vec<usize>, HandsError> = raw_tensors.iter().map(|&t| count(&dims(t))).collect();
-        let outputs = plan
-            .into_iter()
-            .map(|p| match p {
-                Ok(r) => Ok(Output::Direct(r)),
-                Err((parts, axis)) => {
-                    let first = dims(raw_tensors[parts[0]]);
-                    let rank = first.len() as i32;
-                    let axis = if axis < 0 { axis + rank } else { axis };
-                    let axis = usize::try_from(axis)
-                        .ok()
-                        .filter(|&a| a < first.len())
-                        .ok_or_else(|| bad("CONCATENATION axis out of range"))?;
-                    let outer = count(&first[..axis])?;
-                    let mut out = Vec::new();
-                    for r in parts {
-                        let d = dims(raw_tensors[r]);
-                        if d.len() != first.len() || d[..axis] != first[..axis] {
-                            return Err(bad(format!("CONCATENATION of {first:?} and {d:?}")));
-                        }
-                        out.push((r, count(&d[axis..])?));
-                    }
-                    Ok(Output::Concat { parts: out, outer })
-                }
-            })
-            .collect::<Result<Vec<_>, HandsError>>();
-        let (input_len, raw_len) = match (input_len, raw_len) {
-            (Ok(i), Ok(r)) => (i, r),
-            (Err(e), _) | (_, Err(e)) => {
-                // SAFETY: created above, deleted once (the backend that would own it is not made).
-                unsafe { (api.delete_runtime)(runtime) };
-                if !pool.is_null() {
-                    if let Some(d) = api.pool_destroy {
-                        // SAFETY: as above.
-                        unsafe { d(pool) };
-                    }
-                }
-                return Err(e);
-            }
-        };
+        let pool = made?;
         let mut backend = XnnpackBackend {
             api: api.clone(),
             runtime,
-            pool,
+            _pool: pool,
             shape,
             input: vec![0.0; input_len + EXTRA],
             input_len,
             raw: raw_len.iter().map(|&l| vec![0.0; l + EXTRA]).collect(),
             raw_len,
-            outputs: Vec::new(),
+            outputs,
             _consts: consts,
         };
-        backend.outputs = outputs?;
         backend.setup()?;
         Ok(backend)
     }
