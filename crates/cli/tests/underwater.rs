@@ -4,30 +4,10 @@
 //! water producing its commands through `run`.
 
 mod common;
-use common::{fail, lines, ok, root, tmp};
+use common::{fail, fixture_photos, lines, ok, root, tmp};
 
 fn fixture(rel: &str) -> String {
     root().join("crates/hands/tests/fixtures").join(rel).display().to_string()
-}
-
-/// Every photo of the perception fixtures.
-fn fixture_photos() -> Vec<String> {
-    let mut out = Vec::new();
-    for dir in ["sparrow", "drone", "stills"] {
-        let mut stack = vec![root().join("crates/hands/tests/fixtures").join(dir)];
-        while let Some(d) = stack.pop() {
-            for e in std::fs::read_dir(&d).expect("fixture folder") {
-                let p = e.expect("fixture entry").path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else if p.extension().is_some_and(|e| e == "jpg" || e == "png") {
-                    out.push(p.display().to_string());
-                }
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

@@ -14,26 +14,6 @@ fn fixtures() -> PathBuf {
     root().join("crates/hands/tests/fixtures")
 }
 
-/// Every photo of the perception fixtures, in name order.
-fn photos() -> Vec<String> {
-    let mut files = Vec::new();
-    for set in ["sparrow", "drone", "stills"] {
-        let mut stack = vec![fixtures().join(set)];
-        while let Some(d) = stack.pop() {
-            for e in std::fs::read_dir(&d).unwrap() {
-                let p = e.unwrap().path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else if p.extension().is_some_and(|x| x == "jpg") {
-                    files.push(p.display().to_string());
-                }
-            }
-        }
-    }
-    files.sort();
-    files
-}
-
 /// `hands` with `backend` and `extra` on `inputs`: stderr, and the output lines.
 fn hands(name: &str, backend: &str, extra: &[&str], inputs: &[String]) -> (String, Vec<Value>) {
     let out = tmp(name).join("h.jsonl");
@@ -92,9 +72,9 @@ fn distances(a: &[Value], b: &[Value]) -> Vec<f64> {
 
 #[test]
 fn xnnpack_gives_litert_s_hands_on_the_fixtures() {
-    // Image mode, MediaPipe's graph (no small-hand search): 83 photos.
-    let files = photos();
-    assert_eq!(files.len(), 83, "the perception fixtures' photos");
+    // Image mode, MediaPipe's graph (no small-hand search): 84 photos (83 JPEG, one PNG).
+    let files = fixture_photos();
+    assert_eq!(files.len(), 84, "the perception fixtures' photos");
     let (err, x) = hands("x-images", "xnnpack", &["--search", "off"], &files);
     assert!(err.contains("backend: xnnpack"), "{err}");
     let (_, l) = hands("l-images", "litert", &["--search", "off"], &files);

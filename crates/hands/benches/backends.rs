@@ -4,6 +4,8 @@
 //! `cargo bench -p diversign-hands --bench backends`.
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
+mod common;
+
 use divan::Bencher;
 use diversign_hands::{backend_for, models, BackendKind};
 
@@ -17,12 +19,7 @@ const MODELS: [&str; 4] =
 fn run(b: Bencher, name: &str, kind: BackendKind, threads: usize) {
     let dir = models::default_dir();
     let bytes = models::load(&dir, &format!("{name}.tflite")).unwrap();
-    let mut be = backend_for(&bytes, &dir, kind, threads).unwrap();
-    let n: usize = be.input_shape().iter().product();
-    let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
-    let mut out = Vec::new();
-    be.run(&input, &mut out).unwrap();
-    b.bench_local(|| be.run(&input, &mut out).unwrap());
+    common::bench_model(b, backend_for(&bytes, &dir, kind, threads).unwrap().as_mut());
 }
 
 #[divan::bench(args = MODELS)]

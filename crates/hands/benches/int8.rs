@@ -4,8 +4,9 @@
 //! fetch` (the models and the LiteRT runtime). `cargo bench -p diversign-hands --bench int8`.
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
+mod common;
+
 use divan::Bencher;
-use diversign_hands::backend::Backend;
 use diversign_hands::litert::{LiteRt, LiteRtBackend};
 use diversign_hands::models;
 
@@ -35,12 +36,7 @@ fn run(b: Bencher, name: &str, version: Version) {
         }
         Version::Int8 => models::load_int8(&dir, &file).unwrap(),
     };
-    let mut be = LiteRtBackend::new(&rt, &bytes, 2).unwrap();
-    let n: usize = be.input_shape().iter().product();
-    let input: Vec<f32> = (0..n).map(|i| ((i as u64 * 7919) % 256) as f32 / 255.0).collect();
-    let mut out = Vec::new();
-    be.run(&input, &mut out).unwrap();
-    b.bench_local(|| be.run(&input, &mut out).unwrap());
+    common::bench_model(b, &mut LiteRtBackend::new(&rt, &bytes, 2).unwrap());
 }
 
 #[divan::bench(args = MODELS)]

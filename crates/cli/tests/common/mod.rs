@@ -51,6 +51,26 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// Every photo (JPEG and PNG) of the perception fixtures (sparrow, drone, stills), in name order.
+pub fn fixture_photos() -> Vec<String> {
+    let mut out = Vec::new();
+    for dir in ["sparrow", "drone", "stills"] {
+        let mut stack = vec![root().join("crates/hands/tests/fixtures").join(dir)];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).expect("fixture folder") {
+                let p = e.expect("fixture entry").path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.extension().is_some_and(|e| e == "jpg" || e == "png") {
+                    out.push(p.display().to_string());
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
 /// Every line of a JSONL file, parsed.
 pub fn lines(p: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(p).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
