@@ -145,6 +145,10 @@ pub fn hands(a: HandsArgs) -> Result<()> {
         0 => String::new(),
         n => format!(", {n} conditioned for water"),
     };
-    eprintln!("wrote {} ({} {what}{conditioned})", a.out.display(), done.count);
+    let person = match done.person_without_hand {
+        0 => String::new(),
+        n => format!(", {n} with a diver in view but no hand found"),
+    };
+    eprintln!("wrote {} ({} {what}{conditioned}{person})", a.out.display(), done.count);
     Ok(())
 }

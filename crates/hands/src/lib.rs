@@ -11,9 +11,11 @@ pub mod landmark;
 pub mod litert;
 pub mod models;
 pub mod palm;
+pub mod pose;
 pub mod roi;
 pub mod search;
 pub mod settings;
+pub mod ssd;
 pub mod tflite;
 pub mod tracker;
 pub mod xnnpack;
@@ -217,5 +219,12 @@ pub fn open(
         t = t.with_parallel_pair(a, b);
     }
     t.backend_note = why.map(|w| format!("LiteRT not used: {w}"));
+    if options.person_every > 0 {
+        // One thread: it runs only on frames without a hand, beside nothing else.
+        match load_backend(dir, pose::MODEL, kind, 1, Precision::Float).and_then(pose::PersonDetector::new) {
+            Ok(p) => t = t.with_person(p),
+            Err(e) => t.person_note = Some(format!("no person detection ({e})")),
+        }
+    }
     Ok(t)
 }

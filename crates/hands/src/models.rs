@@ -13,8 +13,8 @@ pub const WHEEL_PLATFORM: &str = "manylinux_2_17_x86_64";
 /// Python version of the wheel.
 pub const WHEEL_PYTHON: &str = "3.11";
 
-/// `(file name, path inside the wheel, SHA-256)` of every model (digests from `models.sha256`).
-pub const MODELS: [(&str, &str, &str); 4] = [
+/// `(file name, path inside the wheel, SHA-256)` of every model (the digests of the files in the pinned wheel).
+pub const MODELS: [(&str, &str, &str); 5] = [
     (
         "hand_landmark_full.tflite",
         "mediapipe/modules/hand_landmark/hand_landmark_full.tflite",
@@ -34,6 +34,11 @@ pub const MODELS: [(&str, &str, &str); 4] = [
         "palm_detection_lite.tflite",
         "mediapipe/modules/palm_detection/palm_detection_lite.tflite",
         "e9a4aaddf90dda56a87235303cf00e4c2d3fb28725f68fd88772997dac905c18",
+    ),
+    (
+        "pose_detection.tflite",
+        "mediapipe/modules/pose_detection/pose_detection.tflite",
+        "9ba9dd3d42efaaba86b4ff0122b06f29c4122e756b329d89dca1e297fd8f866c",
     ),
 ];
 
@@ -257,7 +262,7 @@ fn install(dl: &Path, dir: &Path, name: &str, digest: &str, origin: &str) -> Res
     std::fs::rename(&tmp, &dst).map_err(|e| HandsError::Io { file: dst.display().to_string(), err: e })
 }
 
-/// Downloads the pinned wheels with `python` (`python3 -m pip download …`), extracts the four
+/// Downloads the pinned wheels with `python` (`python3 -m pip download …`), extracts the
 /// models (and, with `litert`, the LiteRT library where LiteRT has a build for this architecture:
 /// [`litert_target`]) into `dir`, and verifies them. What is already there and intact is not
 /// fetched again. Returns the files fetched.

@@ -192,13 +192,24 @@ fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
 /// kept as they are, first): best score first, each one that is not a palm already there.
 pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
     extra.sort_by(|a, b| b.score.total_cmp(&a.score));
-    let mut added = Vec::new();
+    let mut added: Vec<PalmDetection> = Vec::new();
     for d in extra {
-        if found.iter().chain(&added).all(|f| !same(f, &d)) {
+        if let Some(f) = found.iter_mut().find(|f| same(f, &d)) {
+            if std::env::var_os("DS_REPLACE").is_some() && d.score > f.score && box_iou(f, &d) > SAME_PALM_IOU
+            {
+                *f = d;
+            }
+            continue;
+        }
+        if added.iter().all(|f| !same(f, &d)) {
             added.push(d);
         }
     }
     found.extend(added);
+}
+
+fn box_iou(a: &PalmDetection, b: &PalmDetection) -> f32 {
+    crate::roi::box_iou([a.xmin, a.ymin, a.width, a.height], [b.xmin, b.ymin, b.width, b.height])
 }
 
 #[cfg(test)]

@@ -100,7 +100,17 @@ pub struct PerceptionSettings {
     /// at least this (0: every window).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::GUIDE))]
     pub search_guide: f32,
+    /// With no hand found, look for a person (MediaPipe's pose detector) every N frames — image
+    /// mode: on every image without a hand — to say "a diver is in view but no hand is found"
+    /// (dark gloves, hands too small or hidden: docs/perception.md); 0: never. A frame with a hand
+    /// costs nothing more.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = PERSON_EVERY))]
+    pub person_every: u32,
 }
+
+/// How often, in frames without a hand, the person detector runs by default (a third of a second
+/// at 30 frames/s).
+pub const PERSON_EVERY: u32 = 10;
 
 /// Palm re-detection cadence, frames, of a run that issues commands (`run`, `demo`, `bench
 /// latency`) unless `--redetect-every` says otherwise: with the pipeline's `detect_on` trigger
@@ -131,6 +141,7 @@ impl Default for PerceptionSettings {
             search_min_score: crate::search::MIN_SCORE,
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
+            person_every: PERSON_EVERY,
         }
     }
 }
@@ -199,6 +210,7 @@ impl PerceptionSettings {
             search_min_score: self.search_min_score,
             search_min_presence: self.search_min_presence,
             search_guide: self.search_guide,
+            person_every: self.person_every,
         };
         if self.threads.is_none() && self.threads() < default_threads(false) {
             note(format!(
@@ -222,6 +234,9 @@ impl PerceptionSettings {
             let hint =
                 if models::litert_target().is_some() { "; `diversign models fetch` gets LiteRT" } else { "" };
             note(format!("backend auto: {why}; using tract (3–4× LiteRT's time{hint})"));
+        }
+        if let Some(why) = &tracker.person_note {
+            note(format!("warning: {why}: a diver in view without a hand found will not be reported"));
         }
         if self.precision == Precision::Int8 && tracker.backend_name() != "litert" {
             note(format!("--precision int8 needs LiteRT: {} runs the float models", tracker.backend_name()));

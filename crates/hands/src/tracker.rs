@@ -44,6 +44,9 @@ pub struct Options {
     /// least this (far below the detection threshold: where a small hand shows faintly); 0: every
     /// window.
     pub search_guide: f32,
+    /// With no hand found, look for a person (a diver) every this many frames (image mode: on
+    /// every image without a hand); 0: never. Needs [`HandTracker::with_person`].
+    pub person_every: u32,
 }
 
 /// Which hands to track when palm detection finds more than `max_hands` (several people in view).
@@ -107,6 +110,7 @@ impl Default for Options {
             search_min_score: crate::search::MIN_SCORE,
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
+            person_every: 0,
         }
     }
 }
@@ -134,6 +138,10 @@ pub struct StageTimes {
     pub search_windows: u32,
     /// Time in the small-hand search.
     pub search: Duration,
+    /// Whether the person detector ran (no hand found, and its turn).
+    pub person_ran: bool,
+    /// Time in the person detector.
+    pub person: Duration,
 }
 
 /// Palm detector + landmark model + tracking state.
@@ -167,6 +175,13 @@ pub struct HandTracker {
     pinned: Option<crate::affinity::Pinned>,
     /// Why the backend is not the one asked for (`auto` fell back to tract), for the user.
     pub backend_note: Option<String>,
+    /// The person detector, when loaded, what it last saw while no hand was found, and the frames
+    /// since it last ran.
+    person: Option<crate::pose::PersonDetector>,
+    person_seen: Option<crate::pose::PersonSeen>,
+    since_person: u32,
+    /// Why the person detector is not there although `person_every` asks for it, for the user.
+    pub person_note: Option<String>,
 }
 
 /// Size of a rect in pixels: the geometric mean of its sides.
@@ -253,7 +268,23 @@ impl HandTracker {
             workers: Vec::new(),
             pinned: None,
             backend_note: None,
+            person: None,
+            person_seen: None,
+            since_person: u32::MAX,
+            person_note: None,
         }
+    }
+
+    /// Adds the person detector, run as `person_every` says while no hand is found.
+    pub fn with_person(mut self, person: crate::pose::PersonDetector) -> Self {
+        self.person = Some(person);
+        self
+    }
+
+    /// A person in view while no hand is found: what the person detector saw on its last run, as
+    /// long as no hand has been found since (`None` with a hand in view, or with the detector off).
+    pub fn person(&self) -> Option<crate::pose::PersonSeen> {
+        self.person_seen
     }
 
     /// Records the runtime's worker threads, one list per model (see [`crate::affinity`]).
@@ -490,7 +521,36 @@ impl HandTracker {
         }
         (self.prev, self.palm_rects, self.rects) = (prev, palm_rects, rects);
         t.post += s.elapsed();
+        self.look_for_person(img, hands.is_empty(), &mut t)?;
         self.times = t;
+        Ok(())
+    }
+
+    /// With no hand found, the person detector on its turn (every `person_every` frames, the first
+    /// frame without a hand at once; image mode: every image): what it sees stands until a hand is
+    /// found or it runs again. A frame with a hand costs nothing here.
+    fn look_for_person(
+        &mut self,
+        img: &RgbImage,
+        no_hand: bool,
+        t: &mut StageTimes,
+    ) -> Result<(), HandsError> {
+        let every = self.options.person_every;
+        let Some(detector) = self.person.as_mut().filter(|_| every > 0) else { return Ok(()) };
+        if !no_hand {
+            self.person_seen = None;
+            self.since_person = u32::MAX;
+            return Ok(());
+        }
+        if self.options.static_image_mode || self.since_person.saturating_add(1) >= every {
+            let s = Instant::now();
+            self.person_seen = detector.best(img, crate::pose::MIN_SCORE)?;
+            self.since_person = 0;
+            t.person_ran = true;
+            t.person = s.elapsed();
+        } else {
+            self.since_person += 1;
+        }
         Ok(())
     }
 }

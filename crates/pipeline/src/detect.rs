@@ -47,6 +47,13 @@ pub fn hand_json(h: &HandLandmarks) -> Value {
     })
 }
 
+/// A person in view on an image or frame where no hand was found ("a diver is in view but no hand
+/// is found"): the detector's score, the body's centre (image-normalised) and size (pixels).
+pub fn person_json(p: &diversign_hands::pose::PersonSeen) -> Value {
+    json!({"score": round(p.score), "center": [round(p.center[0]), round(p.center[1])],
+           "body_px": (p.body_px as f64 * 10.0).round() / 10.0})
+}
+
 /// What a detection did.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Detected {
@@ -56,6 +63,8 @@ pub struct Detected {
     pub conditioned: usize,
     /// Frames that could not be decoded (streams).
     pub failures: usize,
+    /// Images or frames with a person in view and no hand found.
+    pub person_without_hand: usize,
 }
 
 /// The hands of each of `images` (image mode) into `out` (replaced only if `force`); warnings
@@ -86,6 +95,10 @@ pub fn images(
         if conditioned.is_some() {
             line["enhanced"] = true.into();
             done.conditioned += 1;
+        }
+        if let Some(p) = tracker.person() {
+            line["person"] = person_json(&p);
+            done.person_without_hand += 1;
         }
         text.push_str(&line.to_string());
         text.push('\n');
@@ -145,6 +158,10 @@ pub fn stream(
         if frame.image.is_some() && cond.report().applied {
             line["enhanced"] = true.into();
             done.conditioned += 1;
+        }
+        if let Some(p) = tracker.person().filter(|_| frame.image.is_some()) {
+            line["person"] = person_json(&p);
+            done.person_without_hand += 1;
         }
         writeln!(w, "{line}").and_then(|_| w.flush()).map_err(wrote)?;
         done.count += 1;
