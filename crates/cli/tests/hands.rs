@@ -239,3 +239,33 @@ fn int8_runs_on_litert_and_tract_says_it_runs_float() {
         "invalid value 'int4' for '--precision",
     );
 }
+
+/// The first frames of MediaPipe's thumbs-up clip show the person before the hand rises into
+/// view: `hands` reports the person on the frame without a hand, not on the frame with one, and
+/// `--person-every 0` turns it off.
+#[test]
+fn a_person_in_view_without_a_hand_is_reported() {
+    let dir = tmp("person");
+    let out = dir.join("h.jsonl");
+    let (before, with) = (fixture("gesture_test_video/0020.jpg"), fixture("gesture_test_video/0030.jpg"));
+    let o = run(&["hands", &before, &with, "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("(2 images, 1 with a diver in view but no hand found)"), "{err}");
+    let l = lines(&out);
+    assert_eq!(l.len(), 2);
+    assert_eq!(l[0]["hands"].as_array().unwrap().len(), 0);
+    let p = &l[0]["person"];
+    assert!(p["score"].as_f64().unwrap() > 0.8, "{p}");
+    // The whole body's circle: far larger than the 1280 × 720 frame (a close-up).
+    assert!(p["body_px"].as_f64().unwrap() > 2000.0, "{p}");
+    let c = p["center"].as_array().unwrap();
+    assert!((0.3..0.6).contains(&c[0].as_f64().unwrap()), "the hips below the frame, mid-width: {p}");
+    assert!(!l[1]["hands"].as_array().unwrap().is_empty());
+    assert!(l[1].get("person").is_none(), "a frame with a hand has no person line: {}", l[1]);
+    let off = dir.join("off.jsonl");
+    let o = run(&["hands", &before, "--out", off.to_str().unwrap(), "--person-every", "0"]);
+    assert!(o.status.success());
+    assert!(lines(&off)[0].get("person").is_none());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("diver in view"));
+}

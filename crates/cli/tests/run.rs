@@ -5,6 +5,7 @@
 
 mod common;
 use common::*;
+use std::path::Path;
 
 #[test]
 fn demo_session_runs_end_to_end_and_replays_exactly() {
@@ -190,4 +191,39 @@ fn progress_counts_against_max_frames() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("  50/60 frames,"), "{err}");
     assert!(!err.contains("/235 frames"), "{err}");
+}
+
+/// A run over the thumbs-up clip's frames: the person is seen before the hand rises; the log says
+/// so once, the recording carries the person on the frames without a hand (the detector's sight
+/// held between its runs) and on none with a hand, and the hand's arrival ends it.
+#[test]
+fn a_run_says_when_a_diver_is_in_view_but_no_hand_is_found() {
+    let rec = tmp("person-run");
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hands/tests/fixtures/gesture_test_video");
+    let o = run(&[
+        "run",
+        "--source",
+        source.to_str().unwrap(),
+        "--vehicle",
+        "sim",
+        "--record",
+        rec.join("r").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let said: Vec<&str> = err.lines().filter(|l| l.contains("a diver is in view but no hand is found")).collect();
+    assert_eq!(said.len(), 1, "{err}");
+    assert!(said[0].starts_with("perception: ") && said[0].contains(" at 0.00 s (body "), "{}", said[0]);
+    let recs = lines(&rec.join("r/recognitions.jsonl"));
+    assert_eq!(recs.len(), 40);
+    let first_hand = recs.iter().position(|r| !r["hands"].as_array().unwrap().is_empty()).unwrap();
+    assert!(first_hand >= 2, "the hand rises into view after a few frames: {first_hand}");
+    for r in &recs[..first_hand] {
+        assert!(r["person"]["score"].as_f64().unwrap() > 0.8, "{r}");
+    }
+    let with_hand = recs.iter().filter(|r| !r["hands"].as_array().unwrap().is_empty()).count();
+    assert!(with_hand >= 30, "{with_hand}");
+    for r in recs.iter().filter(|r| !r["hands"].as_array().unwrap().is_empty()) {
+        assert!(r.get("person").is_none(), "{r}");
+    }
 }

@@ -189,14 +189,18 @@ fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
 }
 
 /// Adds the windows' palms (`extra`, frame coordinates) to the palms found already (`found`,
-/// kept as they are, first): best score first, each one that is not a palm already there.
+/// first, in their places): best score first, each one that is not a palm already there. A
+/// window's palm that is one found already, box for box (IoU above [`SAME_PALM_IOU`]), and scores
+/// higher takes its place: the window saw the palm larger (on the development photos of
+/// docs/perception.md this found 1 more hand in 56 at each of 48, 34, 23 and 17 px, with smaller
+/// landmark errors). A smaller box inside a found one (a window's view of a part of that hand)
+/// never replaces it.
 pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
     extra.sort_by(|a, b| b.score.total_cmp(&a.score));
     let mut added: Vec<PalmDetection> = Vec::new();
     for d in extra {
         if let Some(f) = found.iter_mut().find(|f| same(f, &d)) {
-            if std::env::var_os("DS_REPLACE").is_some() && d.score > f.score && box_iou(f, &d) > SAME_PALM_IOU
-            {
+            if d.score > f.score && box_iou(f, &d) > SAME_PALM_IOU {
                 *f = d;
             }
             continue;
@@ -284,11 +288,17 @@ mod tests {
             vec![palm(0.6, 0.6, 0.05, 0.7), palm(0.602, 0.6, 0.05, 0.8), palm(0.11, 0.1, 0.2, 0.99)],
         );
         assert_eq!(found.len(), 2, "{found:?}");
-        assert_eq!(found[0].score, 0.6, "the whole frame's palm is kept as it was");
+        assert_eq!(found[0].score, 0.99, "the window's surer view of the big palm takes its place");
+        assert_eq!(found[0].xmin, 0.11);
         assert_eq!(found[1].score, 0.8, "the best of the duplicates");
-        // A small box inside a found one (a window saw part of that hand) is that hand.
-        merge(&mut found, vec![palm(0.15, 0.15, 0.05, 0.95)]);
+        // A weaker view of a found palm changes nothing.
+        merge(&mut found, vec![palm(0.1, 0.1, 0.2, 0.7)]);
+        assert_eq!((found.len(), found[0].score), (2, 0.99), "{found:?}");
+        // A small box inside a found one (a window saw part of that hand) is that hand, and does
+        // not replace it however sure.
+        merge(&mut found, vec![palm(0.15, 0.15, 0.05, 0.999)]);
         assert_eq!(found.len(), 2, "{found:?}");
+        assert_eq!((found[0].score, found[0].width), (0.99, 0.2));
     }
 
     #[test]

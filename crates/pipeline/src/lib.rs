@@ -82,6 +82,10 @@ pub trait Perception {
     fn pinned(&self) -> Option<String> {
         None
     }
+    /// A person in view while no hand is found (the person detector's last sight), if any.
+    fn person(&self) -> Option<diversign_hands::pose::PersonSeen> {
+        None
+    }
 }
 
 impl Perception for HandTracker {
@@ -99,6 +103,9 @@ impl Perception for HandTracker {
     }
     fn pinned(&self) -> Option<String> {
         HandTracker::pinned(self).map(|p| p.to_string())
+    }
+    fn person(&self) -> Option<diversign_hands::pose::PersonSeen> {
+        HandTracker::person(self)
     }
 }
 
@@ -211,6 +218,8 @@ pub struct FrameEvent<'a> {
     pub stalled: bool,
     /// The hands found.
     pub hands: &'a [HandLandmarks],
+    /// No hand is found but a person (a diver) is in view: what the person detector saw.
+    pub person: Option<diversign_hands::pose::PersonSeen>,
     /// The recognizer's prediction.
     pub prediction: Prediction,
     /// The label handed to the logic.
@@ -669,6 +678,7 @@ impl Pipeline {
             problem: frame.error.as_deref(),
             stalled: frame.stalled,
             hands: &self.hands,
+            person: frame.image.as_ref().and_then(|_| self.tracker.person()),
             prediction: pred,
             label,
             label_name: self.vocab.label_name(label),

@@ -189,8 +189,14 @@ pub struct Progress<'a> {
     /// Whether the vehicle was heard at the last frame, and whether it ever was.
     heard: Option<bool>,
     ever_heard: bool,
+    /// Whether the last frame had a person in view and no hand, and when that was last said.
+    person: bool,
+    person_said: Option<f64>,
     log: &'a dyn Fn(String),
 }
+
+/// "A diver is in view but no hand is found" is said at most once in this many seconds.
+pub const PERSON_SAID_EVERY_S: f64 = 5.0;
 
 impl<'a> Progress<'a> {
     /// Progress from now on, into `log`.
@@ -201,6 +207,8 @@ impl<'a> Progress<'a> {
             unheard_said: false,
             heard: None,
             ever_heard: false,
+            person: false,
+            person_said: None,
             log,
         }
     }
@@ -220,6 +228,22 @@ impl Observer for Progress<'_> {
         }
         if let Some(why) = f.commands.iter().find_map(|c| c.safety.as_deref()) {
             (self.log)(format!("safety: no frame from the source — the vehicle holds station ({why})"));
+        }
+        match (&f.person, self.person) {
+            (Some(p), false) => {
+                let t = f.t.secs();
+                if self.person_said.is_none_or(|s| t - s >= PERSON_SAID_EVERY_S) {
+                    (self.log)(format!(
+                        "perception: a diver is in view but no hand is found at {t:.2} s (body {:.0} px, \
+                         score {:.2}): dark gloves, or hands too small or hidden",
+                        p.body_px, p.score
+                    ));
+                    self.person_said = Some(t);
+                }
+                self.person = true;
+            }
+            (None, true) => self.person = false,
+            _ => {}
         }
         let v = &f.vehicle;
         if v.kind == "mavlink" && v.heard != self.heard {

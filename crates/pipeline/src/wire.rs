@@ -58,6 +58,23 @@ fn yes() -> bool {
     true
 }
 
+/// A person in view on a frame where no hand is found (a diver whose hands are gloved in black,
+/// too small or hidden): what the person detector saw.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PersonSample {
+    /// The detector's score (0.5–1).
+    pub score: f64,
+    /// The diameter of the circle around the whole body, pixels (a tenth of a pixel).
+    pub body_px: f64,
+}
+
+impl PersonSample {
+    /// What perception reported.
+    pub fn new(p: &diversign_hands::pose::PersonSeen) -> PersonSample {
+        PersonSample { score: round4(p.score), body_px: (p.body_px as f64 * 10.0).round() / 10.0 }
+    }
+}
+
 /// One hand of a [`Recognition`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct HandSample {
@@ -195,6 +212,10 @@ pub struct Recognition {
     /// Why the landmark-quality gate made the frame `REJECT` (absent: it did not).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub poor: Option<String>,
+    /// No hand is found but a person (a diver) is in view (absent: a hand is found, nobody is
+    /// seen, or the person detector is off).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub person: Option<PersonSample>,
 }
 
 impl Recognition {
@@ -231,6 +252,7 @@ impl Recognition {
             damaged: f.image.and(f.problem).map(str::to_string),
             enhanced: f.enhanced.is_some(),
             poor: f.prediction.poor.map(|p| p.to_string()),
+            person: f.person.as_ref().map(PersonSample::new),
         }
     }
 }

@@ -68,6 +68,7 @@ fn recognitions_are_the_golden_lines() {
         damaged: None,
         enhanced: true,
         poor: Some("landmarks unsure (handedness 0.81)".into()),
+        person: None,
     };
     let boxes =
         Recognition { hands: vec![HandSample::boxed(round_box([1.04, 2.0, 30.15, 40.0]))], ..full.clone() };
@@ -79,7 +80,18 @@ fn recognitions_are_the_golden_lines() {
         damaged: Some("a JPEG cut short".into()),
         ..Recognition::default()
     };
-    check("recognition.jsonl", &[full, boxes, empty]);
+    // No hand found, a diver in view (the person detector's score and body size).
+    let person = Recognition {
+        t: 2.5,
+        frame: 9,
+        name: "frame 9".into(),
+        label: "NONE".into(),
+        width: 1280,
+        height: 720,
+        person: Some(PersonSample { score: round4(0.838_884_4), body_px: 2566.9 }),
+        ..Recognition::default()
+    };
+    check("recognition.jsonl", &[full, boxes, empty, person]);
 }
 
 #[test]
