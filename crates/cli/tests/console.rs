@@ -937,3 +937,46 @@ fn clicks_on_the_page_in_chromium_pause_the_vehicle_and_record() {
     page.close();
     drop(run);
 }
+
+/// The console says "a diver is in view but no hand is found" where the hand count goes, from
+/// the state it serves: a run over the thumbs-up clip's first frames (the person in view, the
+/// hand not yet risen), its final state read from `/api/state` and from the page headless
+/// Chromium renders.
+#[test]
+fn the_console_says_a_diver_is_in_view_when_no_hand_is_found() {
+    let browser = chromium();
+    let dir = tmp("person-console");
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let clip = root().join("crates/hands/tests/fixtures/gesture_test_video");
+    for n in 20..24 {
+        let name = format!("00{n}.jpg");
+        std::fs::copy(clip.join(&name), frames.join(&name)).unwrap();
+    }
+    let run = Child::spawn(&[
+        "run",
+        "--source",
+        frames.to_str().unwrap(),
+        "--serve",
+        "127.0.0.1:0",
+        "--linger",
+        "60",
+    ]);
+    let addr = run.console_addr();
+    let until = Instant::now() + Duration::from_secs(60);
+    while get_json(&addr, "/api/state")["running"] != false && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let st = get_json(&addr, "/api/state");
+    assert_eq!(st["running"], false, "{st}");
+    assert_eq!(st["hands"].as_array().map(Vec::len), Some(0), "{st}");
+    let body = st["person"]["body_px"].as_f64().unwrap_or_else(|| panic!("no person in {st}"));
+    let o = headless(&browser, &dir.join("profile"), &["--dump-dom"], &format!("http://{addr}/?video=off"));
+    let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(
+        element_text(&dom, "hands").as_deref(),
+        Some(format!("a diver is in view but no hand is found (body {body:.0} px)").as_str()),
+        "{dom}"
+    );
+    run.wait_line("perception: a diver is in view but no hand is found at 0.00 s", 5);
+}
