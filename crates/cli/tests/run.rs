@@ -211,7 +211,8 @@ fn a_run_says_when_a_diver_is_in_view_but_no_hand_is_found() {
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    let said: Vec<&str> = err.lines().filter(|l| l.contains("a diver is in view but no hand is found")).collect();
+    let said: Vec<&str> =
+        err.lines().filter(|l| l.contains("a diver is in view but no hand is found")).collect();
     assert_eq!(said.len(), 1, "{err}");
     assert!(said[0].starts_with("perception: ") && said[0].contains(" at 0.00 s (body "), "{}", said[0]);
     let recs = lines(&rec.join("r/recognitions.jsonl"));

@@ -514,6 +514,7 @@ mod tests {
             damaged: Some("truncated".into()),
             enhanced: true,
             poor: Some("landmarks unsure (handedness 0.81)".into()),
+            person: Some(PersonSample { score: 0.8389, body_px: 2566.9 }),
         };
         round_trip(&r);
         let light =
@@ -522,7 +523,7 @@ mod tests {
         // Absent optional fields read back as absent.
         let r: Recognition =
             serde_json::from_str(r#"{"t":0.5,"frame":0,"label":"NONE"}"#).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((r.hands.len(), r.candidate, r.enhanced, r.poor), (0, None, false, None));
+        assert_eq!((r.hands.len(), r.candidate, r.enhanced, r.poor, r.person), (0, None, false, None, None));
     }
 
     #[test]
