@@ -93,10 +93,12 @@ fn row(out: &std::path::Path, system: &str) -> serde_json::Value {
 
 #[test]
 fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
-    // A fist (drone `emergency`, a shape outside the vocabulary) shrunk to a 23 px hand: the
-    // bundled references take its landmarks (the larger of its two hands) for a thumbs-up, but
-    // the landmark model cannot tell which hand it is (handedness 0.81), and the gate's default
-    // bar is 0.85.
+    // A fist (drone `emergency`, a shape outside the vocabulary) shrunk to a 23 px hand. Seen
+    // through the whole frame's palm box (video mode, one search window per frame: `run` below)
+    // the bundled references take its landmarks (the larger of its two hands) for a thumbs-up,
+    // but the landmark model cannot tell which hand it is (handedness 0.81), and the gate's
+    // default bar is 0.85. In image mode (`distance`) every window runs and a window's surer box
+    // of that palm takes its place: landmarks the references refuse themselves, gate or not.
     let dir = tmp("distance-gate");
     let photo = fixture("drone/emergency/2a528749-6861-40f9-beeb-72535fc40f96_org.jpg");
     let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
@@ -113,7 +115,7 @@ fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
     let r = row(&gated, "diversign");
     assert_eq!(
         (&r["found"], &r["unknown_frames"], &r["unknown_accepted"], &r["poor_frames"], &r["gesture_wrong"]),
-        (&2.into(), &1.into(), &0.into(), &1.into(), &0.into()),
+        (&2.into(), &1.into(), &0.into(), &0.into(), &0.into()),
         "{r}"
     );
     let frames = common::lines(&gated.join("frames.jsonl"));
@@ -122,19 +124,39 @@ fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
         .find(|f| f["system"].as_str().unwrap().starts_with("diversign") && f["width_px"] == 23.0)
         .unwrap();
     assert_eq!(
-        (&shrunk["label"], &shrunk["ungated"], &shrunk["gated"]),
-        (&"fist".into(), &"Surfacing".into(), &"REJECT".into()),
+        (&shrunk["label"], &shrunk["ungated"], &shrunk["gated"], &shrunk["poor"]),
+        (&"fist".into(), &"REJECT".into(), &"REJECT".into(), &serde_json::Value::Null),
         "{shrunk}"
     );
-    assert_eq!(shrunk["poor"], "landmarks unsure (handedness 0.81)", "{shrunk}");
-    // The bar off: the same frame is a wrong command.
-    let open = dir.join("open");
-    let mut a = args(open.to_str().unwrap());
-    a.extend(["--gate-min-handedness".into(), "0".into()]);
-    ok(&common::strs(&a));
-    let r = row(&open, "diversign");
+    // The gate in `distance`: a `left` shrunk to 12 px, read right by the references, but its
+    // handedness 0.83 is under the bar: REJECT, said why; with the bar off, the gesture.
+    let left = fixture("drone/left/1c619037-e9ca-4ed4-a281-8e83b7be7fd4_org.jpg");
+    let at12 = |out: &std::path::Path, bar: &str| {
+        ok(&[
+            "distance",
+            &left,
+            "--labels",
+            &labels,
+            "--widths",
+            "12",
+            "--water",
+            "land",
+            "--out",
+            out.to_str().unwrap(),
+            "--gate-min-handedness",
+            bar,
+        ]);
+        row(out, "diversign")
+    };
+    let r = at12(&dir.join("left-gated"), "0.85");
     assert_eq!(
-        (&r["unknown_accepted"], &r["gesture_wrong"], &r["poor_frames"]),
+        (&r["found"], &r["gesture_right"], &r["poor_frames"]),
+        (&1.into(), &0.into(), &1.into()),
+        "{r}"
+    );
+    let r = at12(&dir.join("left-open"), "0");
+    assert_eq!(
+        (&r["found"], &r["gesture_right"], &r["poor_frames"]),
         (&1.into(), &1.into(), &0.into()),
         "{r}"
     );
