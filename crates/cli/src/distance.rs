@@ -85,24 +85,31 @@ pub fn run(a: DistanceArgs) -> Result<()> {
     eprintln!("hands at a distance: {} photos, backend {}", photos.len(), tracker.borrow().backend_name());
     // MediaPipe's graph (its results equal MediaPipe 0.10.14's: docs/perception.md), then
     // diversign as configured, then the settings compared.
+    let body = a.perception.hands_from_body;
+    let with_body = if body { ", hands from the body" } else { "" };
     let mut settings =
-        vec![("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off)];
+        vec![("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off, false)];
     settings.push((
-        format!("diversign (search {}, conditioning {:?})", a.perception.search, a.enhance.enhance)
-            .to_lowercase(),
+        format!(
+            "diversign (search {}, conditioning {:?}{with_body})",
+            a.perception.search, a.enhance.enhance
+        )
+        .to_lowercase(),
         a.perception.search,
         a.enhance.enhance,
+        body,
     ));
     for z in &a.compare_search {
         settings.push((
-            format!("search {z}, conditioning {:?}", a.enhance.enhance).to_lowercase(),
+            format!("search {z}, conditioning {:?}{with_body}", a.enhance.enhance).to_lowercase(),
             *z,
             a.enhance.enhance,
+            body,
         ));
     }
     let mut systems: Vec<System> = settings
         .into_iter()
-        .map(|(name, zooms, mode)| {
+        .map(|(name, zooms, mode, body)| {
             let mut cond = Conditioner::new(mode);
             let tracker = &tracker;
             let mut hands = Vec::new();
@@ -111,6 +118,7 @@ pub fn run(a: DistanceArgs) -> Result<()> {
                 perceive: Box::new(move |img| {
                     let mut t = tracker.borrow_mut();
                     t.set_search(zooms);
+                    t.set_body_hands(body);
                     let img = match cond.condition(img) {
                         Some(c) => c,
                         None => img,

@@ -205,3 +205,83 @@ fn bad_distance_and_search_flags_are_clear_errors() {
         "--search-min-presence 1.5: must be in [0, 1]",
     );
 }
+
+/// Hands from the body (MediaPipe Holistic's way): a drone photo shrunk to a 23 px hand, where
+/// MediaPipe's graph finds no hand (only the person), gives both hands through the person's pose,
+/// where the small-hand search finds them; a bad value is named; on tract (no person model) it is
+/// off, and the start says so.
+#[test]
+fn hands_from_the_body_find_the_hands_the_palm_detector_loses() {
+    let dir = tmp("body-hands");
+    let photo = fixture("drone/closer/00563275-6798-425b-b5df-a0cf1d315270_org.jpg");
+    let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
+    let views = dir.join("views");
+    ok(&[
+        "distance",
+        &photo,
+        "--labels",
+        &labels,
+        "--widths",
+        "23",
+        "--water",
+        "land",
+        "--views",
+        "--out",
+        views.to_str().unwrap(),
+    ]);
+    let view = views.join("views/23px/000.png").display().to_string();
+    let hands = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let out = dir.join(name);
+        let mut a = vec!["hands", view.as_str(), "--out", out.to_str().unwrap()];
+        a.extend(extra);
+        ok(&a);
+        common::lines(&out).remove(0)
+    };
+    let graph = hands("graph.jsonl", &["--search", "off"]);
+    assert_eq!(graph["hands"].as_array().unwrap().len(), 0, "{graph}");
+    assert!(graph["person"]["score"].as_f64().unwrap() > 0.9, "{graph}");
+    let body = hands("body.jsonl", &["--search", "off", "--hands-from-body", "on"]);
+    let search = hands("search.jsonl", &[]);
+    let wrists = |l: &serde_json::Value| -> Vec<[f64; 2]> {
+        let mut w: Vec<[f64; 2]> = l["hands"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| [h["landmarks"][0][0].as_f64().unwrap(), h["landmarks"][0][1].as_f64().unwrap()])
+            .collect();
+        w.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        w
+    };
+    let (b, s) = (wrists(&body), wrists(&search));
+    assert_eq!((b.len(), s.len()), (2, 2), "body {body}\nsearch {search}");
+    for (p, q) in b.iter().zip(&s) {
+        // 640 × 480: the same wrists within 3 px.
+        let d = ((p[0] - q[0]) * 640.0).hypot((p[1] - q[1]) * 480.0);
+        assert!(d < 3.0, "wrist {p:?} from the body, {q:?} from the search: {d} px");
+    }
+    for h in body["hands"].as_array().unwrap() {
+        assert!(h["presence"].as_f64().unwrap() >= 0.8, "the search's presence bar: {h}");
+    }
+    assert!(body.get("person").is_none(), "hands found: no person line: {body}");
+    fail(
+        &["hands", &view, "--out", "x.jsonl", "--hands-from-body", "maybe"],
+        "\"maybe\": expected on or off",
+    );
+    let out = dir.join("tract.jsonl");
+    let o = common::run(&[
+        "hands",
+        &view,
+        "--out",
+        out.to_str().unwrap(),
+        "--search",
+        "off",
+        "--hands-from-body",
+        "on",
+        "--backend",
+        "tract",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("no person detection") && err.contains("--hands-from-body is off"), "{err}");
+    assert_eq!(common::lines(&out)[0]["hands"].as_array().unwrap().len(), 0);
+}

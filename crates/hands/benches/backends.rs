@@ -1,8 +1,8 @@
 //! The float models alone on each backend, on a fixed input, one thread and two: LiteRT (the
 //! baseline, Google's runtime with its own XNNPACK), the system's XNNPACK (`--backend xnnpack`,
 //! Debian's libxnnpack0) and tract. Needs `diversign models fetch` and Debian's libxnnpack0.
-//! `cargo bench -p diversign-hands --bench backends`. The person detector (`pose_detection`) on
-//! LiteRT only: tract cannot run it, and it is timed beside the palm model.
+//! `cargo bench -p diversign-hands --bench backends`. The person detector and the body's models
+//! on LiteRT only: tract cannot run them, and they are timed beside the palm model.
 #![allow(clippy::unwrap_used)] // tests and benchmarks: a failed unwrap is a failed test
 
 mod common;
@@ -48,9 +48,10 @@ fn xnnpack_2(b: Bencher, name: &str) {
     run(b, name, BackendKind::Xnnpack, 2);
 }
 
-/// The person detector (run only on frames without a hand), beside `litert_1`'s palm model as
-/// the baseline of the same run.
-#[divan::bench]
-fn person_litert_1(b: Bencher) {
-    run(b, "pose_detection", BackendKind::LiteRt, 1);
+/// The person detector (run only on frames without a hand) and the models of hands from the body
+/// (the pose landmark model, the hand re-crop model), beside `litert_1`'s palm model as the
+/// baseline of the same run.
+#[divan::bench(args = ["pose_detection", "pose_landmark_full", "hand_recrop"])]
+fn person_litert_1(b: Bencher, name: &str) {
+    run(b, name, BackendKind::LiteRt, 1);
 }

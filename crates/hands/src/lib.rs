@@ -4,6 +4,7 @@
 
 pub mod affinity;
 pub mod backend;
+pub mod body;
 pub mod calibrate;
 pub mod digest;
 pub mod image;
@@ -219,12 +220,18 @@ pub fn open(
         t = t.with_parallel_pair(a, b);
     }
     t.backend_note = why.map(|w| format!("LiteRT not used: {w}"));
-    if options.person_every > 0 {
+    if options.person_every > 0 || options.body_hands {
         // One thread: it runs only on frames without a hand, beside nothing else.
         match load_backend(dir, pose::MODEL, kind, 1, Precision::Float).and_then(pose::PersonDetector::new) {
             Ok(p) => t = t.with_person(p),
             Err(e) => t.person_note = Some(format!("no person detection ({e})")),
         }
+    }
+    if options.body_hands && t.person_note.is_none() {
+        let body = load_backend(dir, body::POSE_MODEL, kind, threads, Precision::Float).and_then(|p| {
+            body::BodyHands::new(p, load_backend(dir, body::RECROP_MODEL, kind, 1, Precision::Float)?)
+        })?;
+        t = t.with_body(body);
     }
     Ok(t)
 }

@@ -14,7 +14,7 @@ pub const WHEEL_PLATFORM: &str = "manylinux_2_17_x86_64";
 pub const WHEEL_PYTHON: &str = "3.11";
 
 /// `(file name, path inside the wheel, SHA-256)` of every model (the digests of the files in the pinned wheel).
-pub const MODELS: [(&str, &str, &str); 5] = [
+pub const MODELS: [(&str, &str, &str); 7] = [
     (
         "hand_landmark_full.tflite",
         "mediapipe/modules/hand_landmark/hand_landmark_full.tflite",
@@ -39,6 +39,16 @@ pub const MODELS: [(&str, &str, &str); 5] = [
         "pose_detection.tflite",
         "mediapipe/modules/pose_detection/pose_detection.tflite",
         "9ba9dd3d42efaaba86b4ff0122b06f29c4122e756b329d89dca1e297fd8f866c",
+    ),
+    (
+        "pose_landmark_full.tflite",
+        "mediapipe/modules/pose_landmark/pose_landmark_full.tflite",
+        "e9a5c5cb17f736fafd4c2ec1da3b3d331d6edbe8a0d32395855aeb2cdfd64b9f",
+    ),
+    (
+        "hand_recrop.tflite",
+        "mediapipe/modules/holistic_landmark/hand_recrop.tflite",
+        "67d996ce96f9d36fe17d2693022c6da93168026ab2f028f9e2365398d8ac7d5d",
     ),
 ];
 

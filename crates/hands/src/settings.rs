@@ -106,6 +106,21 @@ pub struct PerceptionSettings {
     /// costs nothing more.
     #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = PERSON_EVERY))]
     pub person_every: u32,
+    /// Hands from the body (MediaPipe Holistic's way): while fewer hands than --max-hands are
+    /// found on a palm pass, the person detector, the pose landmark model and a hand region from
+    /// each wrist; those hands need --search-min-presence (docs/perception.md "Hands from the
+    /// body"). LiteRT only.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "on|off", default_value = "off", action = clap::ArgAction::Set, value_parser = parse_on_off))]
+    pub hands_from_body: bool,
+}
+
+/// `on` or `off`.
+pub fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("{s:?}: expected on or off")),
+    }
 }
 
 /// How often, in frames without a hand, the person detector runs by default (a third of a second
@@ -142,6 +157,7 @@ impl Default for PerceptionSettings {
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
             person_every: PERSON_EVERY,
+            hands_from_body: false,
         }
     }
 }
@@ -211,6 +227,7 @@ impl PerceptionSettings {
             search_min_presence: self.search_min_presence,
             search_guide: self.search_guide,
             person_every: self.person_every,
+            body_hands: self.hands_from_body,
         };
         if self.threads.is_none() && self.threads() < default_threads(false) {
             note(format!(
@@ -236,7 +253,8 @@ impl PerceptionSettings {
             note(format!("backend auto: {why}; using tract (3–4× LiteRT's time{hint})"));
         }
         if let Some(why) = &tracker.person_note {
-            note(format!("warning: {why}: a diver in view without a hand found will not be reported"));
+            let body = if self.hands_from_body { ", and --hands-from-body is off" } else { "" };
+            note(format!("warning: {why}: a diver in view without a hand found will not be reported{body}"));
         }
         if self.precision == Precision::Int8 && tracker.backend_name() != "litert" {
             note(format!("--precision int8 needs LiteRT: {} runs the float models", tracker.backend_name()));

@@ -47,6 +47,10 @@ pub struct Options {
     /// With no hand found, look for a person (a diver) every this many frames (image mode: on
     /// every image without a hand); 0: never. Needs [`HandTracker::with_person`].
     pub person_every: u32,
+    /// Hands from the body while fewer than `max_hands` are found on a palm pass: the person
+    /// detector, the pose landmark model and a hand region from each wrist ([`crate::body`]);
+    /// the regions' hands need `search_min_presence`. Needs [`HandTracker::with_body`].
+    pub body_hands: bool,
 }
 
 /// Which hands to track when palm detection finds more than `max_hands` (several people in view).
@@ -111,11 +115,14 @@ impl Default for Options {
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
             person_every: 0,
+            body_hands: false,
         }
     }
 }
 
 const ASSOCIATION_IOU: f32 = 0.5;
+/// A hand region from the body overlapping a hand found already by more than this is that hand.
+const BODY_SAME_HAND_IOU: f32 = 0.3;
 
 /// Time spent per stage on the last frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -142,6 +149,11 @@ pub struct StageTimes {
     pub person_ran: bool,
     /// Time in the person detector.
     pub person: Duration,
+    /// Hand regions the body gave (hands from the body), and the time it took (person
+    /// detector included when it ran for it).
+    pub body_regions: u32,
+    /// See `body_regions`.
+    pub body: Duration,
 }
 
 /// Palm detector + landmark model + tracking state.
@@ -180,6 +192,13 @@ pub struct HandTracker {
     person: Option<crate::pose::PersonDetector>,
     person_seen: Option<crate::pose::PersonSeen>,
     since_person: u32,
+    /// The pose landmark and re-crop models (hands from the body), and their regions of this
+    /// frame (kept between frames: no allocation).
+    body: Option<crate::body::BodyHands>,
+    body_rois: Vec<NormRect>,
+    /// The person the body's search saw on this frame, if it ran (the person detector is then
+    /// not run again for the "diver in view" report).
+    body_person: Option<Option<crate::pose::PersonSeen>>,
     /// Why the person detector is not there although `person_every` asks for it, for the user.
     pub person_note: Option<String>,
 }
@@ -272,7 +291,50 @@ impl HandTracker {
             person_seen: None,
             since_person: u32::MAX,
             person_note: None,
+            body: None,
+            body_rois: Vec::new(),
+            body_person: None,
         }
+    }
+
+    /// Adds the pose landmark and re-crop models (hands from the body: `body_hands`).
+    pub fn with_body(mut self, body: crate::body::BodyHands) -> Self {
+        self.body = Some(body);
+        self
+    }
+
+    /// Hands from the body on this frame ([`crate::body`]): while fewer than `max_hands` hands
+    /// are found or tracked, the best person's hand regions that are not a hand found already go
+    /// into `rects` and `searched` (they need the search's presence bar).
+    fn body_search(
+        &mut self,
+        img: &RgbImage,
+        have: usize,
+        rects: &mut Vec<NormRect>,
+        t: &mut StageTimes,
+    ) -> Result<(), HandsError> {
+        let (Some(person), Some(body)) = (self.person.as_mut(), self.body.as_mut()) else { return Ok(()) };
+        if !self.options.body_hands || have >= self.options.max_hands {
+            return Ok(());
+        }
+        let s = Instant::now();
+        let best = person.detect(img, crate::pose::MIN_SCORE)?.into_iter().next();
+        self.body_person = Some(best.map(|d| crate::pose::PersonSeen::new(&d, img.width, img.height)));
+        if let Some(d) = best {
+            body.hand_rois(img, &d, &mut self.body_rois)?;
+            for r in &self.body_rois {
+                if have + t.body_regions as usize >= self.options.max_hands {
+                    break;
+                }
+                if rects.iter().chain(&self.prev).all(|e| e.iou(r) <= BODY_SAME_HAND_IOU) {
+                    rects.push(*r);
+                    self.searched.push(*r);
+                    t.body_regions += 1;
+                }
+            }
+        }
+        t.body = s.elapsed();
+        Ok(())
     }
 
     /// Adds the person detector, run as `person_every` says while no hand is found.
@@ -332,6 +394,11 @@ impl HandTracker {
     pub fn set_search(&mut self, zooms: crate::search::Zooms) {
         self.options.search = zooms;
         self.windows_for = (0, 0);
+    }
+
+    /// Turns hands from the body on or off (it needs [`HandTracker::with_body`] to do anything).
+    pub fn set_body_hands(&mut self, on: bool) {
+        self.options.body_hands = on;
     }
 
     /// Forgets the tracked hands (next frame runs palm detection).
@@ -411,6 +478,7 @@ impl HandTracker {
     /// palm detection) this allocates nothing: every buffer is kept from frame to frame.
     pub fn process_into(&mut self, img: &RgbImage, hands: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
         hands.clear();
+        self.body_person = None;
         let _hold = self.pinned.as_ref().map(|p| p.hold());
         let spare = self.pinned.as_ref().map(|p| p.spare());
         let mut t = StageTimes::default();
@@ -460,6 +528,11 @@ impl HandTracker {
             self.searched.clear();
             self.searched.extend(dets.iter().skip(whole_frame).map(|d| d.to_roi(img.width, img.height)));
             t.palm_post = s.elapsed();
+            let have = palm_rects.len() + prev.len();
+            self.prev = prev;
+            let found = self.body_search(img, have, &mut palm_rects, &mut t);
+            prev = std::mem::take(&mut self.prev);
+            found?;
         } else {
             self.searched.clear();
             self.since_detection = self.since_detection.saturating_add(1);
@@ -542,7 +615,11 @@ impl HandTracker {
             self.since_person = u32::MAX;
             return Ok(());
         }
-        if self.options.static_image_mode || self.since_person.saturating_add(1) >= every {
+        if let Some(seen) = self.body_person.take() {
+            // The body's search ran the person detector on this very frame.
+            self.person_seen = seen;
+            self.since_person = 0;
+        } else if self.options.static_image_mode || self.since_person.saturating_add(1) >= every {
             let s = Instant::now();
             self.person_seen = detector.best(img, crate::pose::MIN_SCORE)?;
             self.since_person = 0;
