@@ -20,6 +20,9 @@ pub fn overlay_lines(f: &FrameEvent) -> Vec<String> {
     if f.enhanced.is_some() {
         v[0].push_str("  WATER-CONDITIONED");
     }
+    if f.person.is_some() {
+        v[0].push_str("  DIVER IN VIEW, NO HAND");
+    }
     if let (Some(d), Some(c)) = (f.prediction.decision, f.candidate) {
         v[0].push_str(&format!("  NEAREST {c} D={:.3} VOTES {}", d.distance, d.margin));
     }

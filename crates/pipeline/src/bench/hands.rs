@@ -54,8 +54,9 @@ pub struct Report {
 struct Run {
     /// Per-frame totals, ms, pooled over all rounds.
     totals: Vec<f64>,
-    /// Per stage (palm letterbox, palm model, palm decode, crop, landmark model, post, search).
-    stages: [Vec<Duration>; 7],
+    /// Per stage (palm letterbox, palm model, palm decode, crop, landmark model, post, search,
+    /// person detector and hands from the body).
+    stages: [Vec<Duration>; 8],
     palm_frames: usize,
     /// Small-hand search windows run.
     search_windows: usize,
@@ -71,7 +72,7 @@ impl Run {
 }
 
 /// The stages' names, in [`Run::stages`]' order.
-const STAGES: [&str; 7] = [
+const STAGES: [&str; 8] = [
     "palm letterbox",
     "palm model",
     "palm decode+NMS",
@@ -79,6 +80,7 @@ const STAGES: [&str; 7] = [
     "landmark model",
     "post + tracking",
     "small-hand search",
+    "person / body",
 ];
 
 /// Decoded frames and a tracker, kept across rounds so that rounds time only `process()`.
@@ -142,7 +144,16 @@ impl Ours {
                 run.palm_frames += t.palm_ran as usize;
                 run.search_windows += t.search_windows as usize;
             }
-            let stages = [t.palm_prep, t.palm_model, t.palm_post, t.crop, t.landmark_model, t.post, t.search];
+            let stages = [
+                t.palm_prep,
+                t.palm_model,
+                t.palm_post,
+                t.crop,
+                t.landmark_model,
+                t.post,
+                t.search,
+                t.person + t.body,
+            ];
             run.gap.push(total.saturating_sub(stages.iter().sum()));
             for (k, d) in stages.into_iter().enumerate() {
                 run.stages[k].push(d);
@@ -396,7 +407,7 @@ struct StagesRow {
     /// The scenario's name when it missed its ratio target.
     missed: Option<&'static str>,
     /// The stages' medians, ms, in [`STAGES`]' order.
-    stages: [f64; 7],
+    stages: [f64; 8],
 }
 
 /// One row of the `process()`-only table (and the scenario's stage medians into `details`).
