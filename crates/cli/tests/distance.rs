@@ -259,29 +259,20 @@ fn hands_from_the_body_find_the_hands_the_palm_detector_loses() {
         let d = ((p[0] - q[0]) * 640.0).hypot((p[1] - q[1]) * 480.0);
         assert!(d < 3.0, "wrist {p:?} from the body, {q:?} from the search: {d} px");
     }
-    for h in body["hands"].as_array().unwrap() {
-        assert!(h["presence"].as_f64().unwrap() >= 0.8, "the search's presence bar: {h}");
-    }
+    // The body's hands need the search's presence bar: at 1 none is sure enough.
+    let strict =
+        hands("strict.jsonl", &["--search", "off", "--hands-from-body", "on", "--search-min-presence", "1"]);
+    assert_eq!(strict["hands"].as_array().unwrap().len(), 0, "{strict}");
     assert!(body.get("person").is_none(), "hands found: no person line: {body}");
     fail(
         &["hands", &view, "--out", "x.jsonl", "--hands-from-body", "maybe"],
         "\"maybe\": expected on or off",
     );
+    // Asked for where it cannot run (tract has no person model): an error, nothing written.
     let out = dir.join("tract.jsonl");
-    let o = common::run(&[
-        "hands",
-        &view,
-        "--out",
-        out.to_str().unwrap(),
-        "--search",
-        "off",
-        "--hands-from-body",
-        "on",
-        "--backend",
-        "tract",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    assert!(err.contains("no person detection") && err.contains("--hands-from-body is off"), "{err}");
-    assert_eq!(common::lines(&out)[0]["hands"].as_array().unwrap().len(), 0);
+    fail(
+        &["hands", &view, "--out", out.to_str().unwrap(), "--hands-from-body", "on", "--backend", "tract"],
+        "--hands-from-body on needs the person detector, and the tract backend has no person detection",
+    );
+    assert!(!out.exists());
 }

@@ -3,7 +3,9 @@
 //! and its index and pinky landmarks (HandDetectionsFromPoseToRectsCalculator), refined by the
 //! hand re-crop model (`hand_recrop.tflite`); the hand landmark model then runs on those regions
 //! as on a palm's. A body is far larger than its hands, so this finds hands too small for the
-//! palm detector (docs/perception.md "Hands from the body").
+//! palm detector (docs/perception.md "Hands from the body"). Unlike MediaPipe's pose graph, the
+//! pose landmarks are used as the model gives them, without its refinement from the heatmap
+//! output (RefineLandmarksFromHeatmapCalculator).
 
 use crate::backend::Backend;
 use crate::image::{crop_to_tensor, Border, RgbImage};

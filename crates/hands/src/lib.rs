@@ -227,7 +227,15 @@ pub fn open(
             Err(e) => t.person_note = Some(format!("no person detection ({e})")),
         }
     }
-    if options.body_hands && t.person_note.is_none() {
+    if options.body_hands {
+        // Asked for by name: without it the option would do nothing, so that is an error.
+        if let Some(why) = &t.person_note {
+            return Err(HandsError::Settings(format!(
+                "--hands-from-body on needs the person detector, and the {} backend has {why}; use \
+                 --backend litert",
+                format!("{kind:?}").to_lowercase()
+            )));
+        }
         let body = load_backend(dir, body::POSE_MODEL, kind, threads, Precision::Float).and_then(|p| {
             body::BodyHands::new(p, load_backend(dir, body::RECROP_MODEL, kind, 1, Precision::Float)?)
         })?;

@@ -197,11 +197,14 @@ fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
 /// never replaces it.
 pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
     extra.sort_by(|a, b| b.score.total_cmp(&a.score));
+    // Sameness is judged against the palms as found (a replacement's box must not let another
+    // view of the same palm through as a new one) and against what replaced them.
+    let original = found.clone();
     let mut added: Vec<PalmDetection> = Vec::new();
     for d in extra {
-        if let Some(f) = found.iter_mut().find(|f| same(f, &d)) {
-            if d.score > f.score && box_iou(f, &d) > SAME_PALM_IOU {
-                *f = d;
+        if let Some(k) = original.iter().zip(found.iter()).position(|(o, f)| same(o, &d) || same(f, &d)) {
+            if d.score > found[k].score && box_iou(&original[k], &d) > SAME_PALM_IOU {
+                found[k] = d;
             }
             continue;
         }
@@ -299,6 +302,12 @@ mod tests {
         merge(&mut found, vec![palm(0.15, 0.15, 0.05, 0.999)]);
         assert_eq!(found.len(), 2, "{found:?}");
         assert_eq!((found[0].score, found[0].width), (0.99, 0.2));
+        // A surer view shifted one way replaces the palm; a weaker one shifted the other way,
+        // still the palm as found though no longer like its replacement, adds nothing.
+        let mut one = vec![palm(0.5, 0.5, 0.2, 0.6)];
+        merge(&mut one, vec![palm(0.58, 0.5, 0.2, 0.9), palm(0.42, 0.5, 0.2, 0.8)]);
+        assert_eq!(one.len(), 1, "{one:?}");
+        assert_eq!((one[0].score, one[0].xmin), (0.9, 0.58));
     }
 
     #[test]

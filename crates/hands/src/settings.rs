@@ -104,7 +104,7 @@ pub struct PerceptionSettings {
     /// mode: on every image without a hand — to say "a diver is in view but no hand is found"
     /// (dark gloves, hands too small or hidden: docs/perception.md); 0: never. A frame with a hand
     /// costs nothing more.
-    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = PERSON_EVERY))]
+    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = PERSON_EVERY, value_parser = clap::value_parser!(u32).range(0..=10_000)))]
     pub person_every: u32,
     /// Hands from the body (MediaPipe Holistic's way): while fewer hands than --max-hands are
     /// found on a palm pass, the person detector, the pose landmark model and a hand region from
@@ -253,8 +253,7 @@ impl PerceptionSettings {
             note(format!("backend auto: {why}; using tract (3–4× LiteRT's time{hint})"));
         }
         if let Some(why) = &tracker.person_note {
-            let body = if self.hands_from_body { ", and --hands-from-body is off" } else { "" };
-            note(format!("warning: {why}: a diver in view without a hand found will not be reported{body}"));
+            note(format!("warning: {why}: a diver in view without a hand found will not be reported"));
         }
         if self.precision == Precision::Int8 && tracker.backend_name() != "litert" {
             note(format!("--precision int8 needs LiteRT: {} runs the float models", tracker.backend_name()));

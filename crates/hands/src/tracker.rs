@@ -405,6 +405,9 @@ impl HandTracker {
     pub fn reset(&mut self) {
         self.prev.clear();
         self.since_detection = 0;
+        // A person seen before the break is not seen after it until the detector looks again.
+        self.person_seen = None;
+        self.since_person = u32::MAX;
     }
 
     /// Asks for palm detection on the next frame (for example when the tracked hand's pose
@@ -528,7 +531,9 @@ impl HandTracker {
             self.searched.clear();
             self.searched.extend(dets.iter().skip(whole_frame).map(|d| d.to_roi(img.width, img.height)));
             t.palm_post = s.elapsed();
-            let have = palm_rects.len() + prev.len();
+            // Hands found or tracked, each once (a re-detection of a tracked hand is that hand).
+            let have = prev.len()
+                + palm_rects.iter().filter(|r| prev.iter().all(|p| p.iou(r) <= ASSOCIATION_IOU)).count();
             self.prev = prev;
             let found = self.body_search(img, have, &mut palm_rects, &mut t);
             prev = std::mem::take(&mut self.prev);
