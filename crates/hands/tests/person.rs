@@ -4,6 +4,7 @@
 //! runs it).
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
+use diversign_hands::image::RgbImage;
 use diversign_hands::pose::{PersonDetector, PersonSeen, MIN_SCORE, MODEL};
 use diversign_hands::tracker::Options;
 use diversign_hands::{load_backend, models, BackendKind, ModelKind, Precision};
@@ -84,4 +85,27 @@ fn tract_cannot_run_the_person_model_and_the_tracker_says_so() {
     assert!(note.contains("no person detection") && note.contains("DepthToSpace"), "{note:?}");
     let t = diversign_hands::open(&dir, ModelKind::Full, BackendKind::LiteRt, options).unwrap();
     assert_eq!(t.person_note, None);
+}
+
+/// A person seen before a break in the stream (a frame without an image resets tracking) is not
+/// reported after it until the detector has looked again: a grey frame after the reset has no
+/// person, although the detector's cadence (every 10 frames) would not have run it yet.
+#[test]
+fn a_reset_forgets_the_person_seen() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let dir = models::default_dir();
+    let options = Options { person_every: 10, ..Options::default() };
+    let mut t = diversign_hands::open(&dir, ModelKind::Full, BackendKind::LiteRt, options).unwrap();
+    let person = diversign_media::image::open(&fixtures.join("gesture_test_video/0020.jpg")).unwrap();
+    assert!(t.process(&person).unwrap().is_empty());
+    assert!(t.person().is_some_and(|p| p.score > 0.8), "{:?}", t.person());
+    let grey = RgbImage { width: person.width, height: person.height, data: vec![128; person.data.len()] };
+    // Without a reset the sighting stands between the detector's runs…
+    assert!(t.process(&grey).unwrap().is_empty());
+    assert!(t.person().is_some(), "held until the detector runs again");
+    // …after one it is gone, and the detector looks at once.
+    t.reset();
+    assert!(t.process(&grey).unwrap().is_empty());
+    assert_eq!(t.person(), None);
+    assert!(t.times.person_ran, "the detector ran on the first frame after the reset");
 }
