@@ -10,7 +10,7 @@
 use crate::backend::Backend;
 use crate::image::{crop_to_tensor, Border, RgbImage};
 use crate::pose::PersonDetection;
-use crate::roi::{normalize_radians, rotation_to_vertical, NormRect};
+use crate::roi::{rotation_to, NormRect};
 use crate::HandsError;
 use std::f32::consts::PI;
 
@@ -36,19 +36,30 @@ pub struct BodyHands {
     outputs: Vec<Vec<f32>>,
 }
 
-/// The region MediaPipe's AlignmentPointsRectsCalculator makes of two points (pixels): centred on
-/// the first, a square twice their distance, rotated so that the first → second points at
-/// `target` radians.
-fn aligned(p0: [f32; 2], p1: [f32; 2], target: f32, w: u32, h: u32) -> NormRect {
-    let (x0, y0, x1, y1) = (p0[0] * w as f32, p0[1] * h as f32, p1[0] * w as f32, p1[1] * h as f32);
-    let size = 2.0 * ((x1 - x0).powi(2) + (y1 - y0).powi(2)).sqrt();
+/// A square region centred on `center`, twice its distance to `edge` wide (in pixels), turned by
+/// `rotation` (image-normalised points of a `w`×`h` image).
+fn square(center: [f32; 2], edge: [f32; 2], rotation: f32, w: u32, h: u32) -> NormRect {
+    let (dx, dy) = (edge[0] * w as f32 - center[0] * w as f32, edge[1] * h as f32 - center[1] * h as f32);
+    let size = 2.0 * (dx * dx + dy * dy).sqrt();
     NormRect {
-        x_center: p0[0],
-        y_center: p0[1],
+        x_center: center[0],
+        y_center: center[1],
         width: size / w as f32,
         height: size / h as f32,
-        rotation: normalize_radians(target - (-(y1 - y0)).atan2(x1 - x0)),
+        rotation,
     }
+}
+
+/// The rotation that turns `from` → `to` (image-normalised points of a `w`×`h` image) to `target`.
+fn turn(from: [f32; 2], to: [f32; 2], target: f32, w: u32, h: u32) -> f32 {
+    let (w, h) = (w as f32, h as f32);
+    rotation_to(from[0] * w, from[1] * h, to[0] * w, to[1] * h, target)
+}
+
+/// MediaPipe's AlignmentPointsRectsCalculator on two points: centred on the first, a square twice
+/// their distance, rotated so that first → second points at `target` radians.
+fn aligned(p0: [f32; 2], p1: [f32; 2], target: f32, w: u32, h: u32) -> NormRect {
+    square(p0, p1, turn(p0, p1, target, w, h), w, h)
 }
 
 /// A point of a square model input (`INPUT` pixels, no letterbox: the regions are square in
@@ -114,13 +125,7 @@ impl BodyHands {
             // HandDetectionsFromPoseToRects: centred on an estimate of the middle finger, twice
             // its distance to the wrist, wrist → middle upright; then × 2.7, shifted up 0.1.
             let middle = [(2.0 * index[0] + pinky[0]) / 3.0, (2.0 * index[1] + pinky[1]) / 3.0];
-            let mut r = aligned(middle, wrist, 0.0, w, h);
-            r.rotation = rotation_to_vertical(
-                wrist[0] * w as f32,
-                wrist[1] * h as f32,
-                middle[0] * w as f32,
-                middle[1] * h as f32,
-            );
+            let r = square(middle, wrist, turn(wrist, middle, PI / 2.0, w, h), w, h);
             *region = Some(r.transform(w, h, 2.7, 0.0, -0.1, true));
         }
         for r in regions.into_iter().flatten() {

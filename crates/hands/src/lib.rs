@@ -233,7 +233,7 @@ pub fn open(
             return Err(HandsError::Settings(format!(
                 "--hands-from-body on needs the person detector, and the {} backend has {why}; use \
                  --backend litert",
-                format!("{kind:?}").to_lowercase()
+                t.backend_name()
             )));
         }
         let body = load_backend(dir, body::POSE_MODEL, kind, threads, Precision::Float).and_then(|p| {

@@ -99,7 +99,13 @@ pub fn box_iou(a: [f32; 4], b: [f32; 4]) -> f32 {
 
 /// Rotation that makes the vector from `(x0, y0)` to `(x1, y1)` (pixels) point up.
 pub fn rotation_to_vertical(x0: f32, y0: f32, x1: f32, y1: f32) -> f32 {
-    normalize_radians(PI * 0.5 - (-(y1 - y0)).atan2(x1 - x0))
+    rotation_to(x0, y0, x1, y1, PI * 0.5)
+}
+
+/// Rotation that turns the vector from `(x0, y0)` to `(x1, y1)` (pixels) to `target` radians
+/// (MediaPipe's `rotation_vector_target_angle`; π/2 is up).
+pub fn rotation_to(x0: f32, y0: f32, x1: f32, y1: f32, target: f32) -> f32 {
+    normalize_radians(target - (-(y1 - y0)).atan2(x1 - x0))
 }
 
 /// Landmarks that make the tracking ROI: wrist, and the MCP/PIP joints of every finger

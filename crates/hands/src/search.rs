@@ -181,7 +181,7 @@ pub fn to_frame(mut d: PalmDetection, win: &PixelRect, w: u32, h: u32) -> PalmDe
 
 /// Whether two palms (frame coordinates) are one.
 fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
-    let iou = crate::roi::box_iou([a.xmin, a.ymin, a.width, a.height], [b.xmin, b.ymin, b.width, b.height]);
+    let iou = a.iou(b);
     let ix = ((a.xmin + a.width).min(b.xmin + b.width) - a.xmin.max(b.xmin)).max(0.0);
     let iy = ((a.ymin + a.height).min(b.ymin + b.height) - a.ymin.max(b.ymin)).max(0.0);
     let smaller = (a.width * a.height).min(b.width * b.height);
@@ -203,7 +203,7 @@ pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
     let mut added: Vec<PalmDetection> = Vec::new();
     for d in extra {
         if let Some(k) = original.iter().zip(found.iter()).position(|(o, f)| same(o, &d) || same(f, &d)) {
-            if d.score > found[k].score && box_iou(&original[k], &d) > SAME_PALM_IOU {
+            if d.score > found[k].score && original[k].iou(&d) > SAME_PALM_IOU {
                 found[k] = d;
             }
             continue;
@@ -213,10 +213,6 @@ pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
         }
     }
     found.extend(added);
-}
-
-fn box_iou(a: &PalmDetection, b: &PalmDetection) -> f32 {
-    crate::roi::box_iou([a.xmin, a.ymin, a.width, a.height], [b.xmin, b.ymin, b.width, b.height])
 }
 
 #[cfg(test)]

@@ -51,7 +51,7 @@ pub fn hand_json(h: &HandLandmarks) -> Value {
 /// is found"): the detector's score, the body's centre (image-normalised) and size (pixels).
 pub fn person_json(p: &diversign_hands::pose::PersonSeen) -> Value {
     json!({"score": round(p.score), "center": [round(p.center[0]), round(p.center[1])],
-           "body_px": (p.body_px as f64 * 10.0).round() / 10.0})
+           "body_px": crate::wire::round1(p.body_px)})
 }
 
 /// What a detection did.

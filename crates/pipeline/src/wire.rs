@@ -32,9 +32,14 @@ pub fn round3(ms: f64) -> f64 {
     (ms * 1e3).round() / 1e3
 }
 
+/// A length in pixels as recorded and published: to a tenth of a pixel.
+pub fn round1(v: f32) -> f64 {
+    (v as f64 * 10.0).round() / 10.0
+}
+
 /// A box in pixels as recorded and published: to a tenth of a pixel.
 pub fn round_box(b: [f32; 4]) -> [f64; 4] {
-    b.map(|v| (v as f64 * 10.0).round() / 10.0)
+    b.map(round1)
 }
 
 /// The box of a hand in pixels `[x0, y0, x1, y1]`, to a tenth of a pixel (landmarks are
@@ -71,7 +76,7 @@ pub struct PersonSample {
 impl PersonSample {
     /// What perception reported.
     pub fn new(p: &diversign_hands::pose::PersonSeen) -> PersonSample {
-        PersonSample { score: round4(p.score), body_px: (p.body_px as f64 * 10.0).round() / 10.0 }
+        PersonSample { score: round4(p.score), body_px: round1(p.body_px) }
     }
 }
 
