@@ -93,12 +93,10 @@ fn row(out: &std::path::Path, system: &str) -> serde_json::Value {
 
 #[test]
 fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
-    // A fist (drone `emergency`, a shape outside the vocabulary) shrunk to a 23 px hand. Seen
-    // through the whole frame's palm box (video mode, one search window per frame: `run` below)
-    // the bundled references take its landmarks (the larger of its two hands) for a thumbs-up,
-    // but the landmark model cannot tell which hand it is (handedness 0.81), and the gate's
-    // default bar is 0.85. In image mode (`distance`) every window runs and a window's surer box
-    // of that palm takes its place: landmarks the references refuse themselves, gate or not.
+    // A fist (drone `emergency`, a shape outside the vocabulary) shrunk to a 23 px hand: the
+    // bundled references take its landmarks (the larger of its two hands, through the whole
+    // frame's palm box, in image mode as in video mode) for a thumbs-up, but the landmark model
+    // cannot tell which hand it is (handedness 0.81), and the gate's default bar is 0.85.
     let dir = tmp("distance-gate");
     let photo = fixture("drone/emergency/2a528749-6861-40f9-beeb-72535fc40f96_org.jpg");
     let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
@@ -115,7 +113,7 @@ fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
     let r = row(&gated, "diversign");
     assert_eq!(
         (&r["found"], &r["unknown_frames"], &r["unknown_accepted"], &r["poor_frames"], &r["gesture_wrong"]),
-        (&2.into(), &1.into(), &0.into(), &0.into(), &0.into()),
+        (&2.into(), &1.into(), &0.into(), &1.into(), &0.into()),
         "{r}"
     );
     let frames = common::lines(&gated.join("frames.jsonl"));
@@ -124,12 +122,24 @@ fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
         .find(|f| f["system"].as_str().unwrap().starts_with("diversign") && f["width_px"] == 23.0)
         .unwrap();
     assert_eq!(
-        (&shrunk["label"], &shrunk["ungated"], &shrunk["gated"], &shrunk["poor"]),
-        (&"fist".into(), &"REJECT".into(), &"REJECT".into(), &serde_json::Value::Null),
+        (&shrunk["label"], &shrunk["ungated"], &shrunk["gated"]),
+        (&"fist".into(), &"Surfacing".into(), &"REJECT".into()),
         "{shrunk}"
     );
-    // The gate in `distance`: a `left` shrunk to 12 px, read right by the references, but its
-    // handedness 0.83 is under the bar: REJECT, said why; with the bar off, the gesture.
+    assert_eq!(shrunk["poor"], "landmarks unsure (handedness 0.81)", "{shrunk}");
+    // The bar off: the same frame is a wrong command.
+    let open = dir.join("open");
+    let mut a = args(open.to_str().unwrap());
+    a.extend(["--gate-min-handedness".into(), "0".into()]);
+    ok(&common::strs(&a));
+    let r = row(&open, "diversign");
+    assert_eq!(
+        (&r["unknown_accepted"], &r["gesture_wrong"], &r["poor_frames"]),
+        (&1.into(), &1.into(), &0.into()),
+        "{r}"
+    );
+    // Another: a `left` shrunk to 12 px, read right by the references, but its handedness 0.83 is
+    // under the bar: REJECT, said why; with the bar off, the gesture.
     let left = fixture("drone/left/1c619037-e9ca-4ed4-a281-8e83b7be7fd4_org.jpg");
     let at12 = |out: &std::path::Path, bar: &str| {
         ok(&[
@@ -190,6 +200,43 @@ fn a_shrunk_fist_read_as_thumbs_up_is_reject_through_the_quality_gate() {
         &["run", "--source", view.to_str().unwrap(), "--gate-min-handedness", "2"],
         "--gate-min-handedness 2: must be 0 to 1",
     );
+}
+
+#[test]
+fn a_window_s_side_view_of_a_palm_the_whole_frame_found_leaves_that_hand_as_it_is() {
+    // A clip frame shrunk to a 48 px hand: MediaPipe's graph finds it (a weak palm, 0.51, whose
+    // hand is sure, presence 0.94). A window sees the same palm from the side, box beside box
+    // (their IoU is small) but with nearly the same hand region; kept as another palm, it took
+    // that region in the tracker's association and, short of the search's presence bar, lost the
+    // hand (found 0 before the fix). The search must leave MediaPipe's hand as it is.
+    let dir = tmp("distance-side-view");
+    let out = dir.join("d");
+    ok(&[
+        "distance",
+        &fixture("gesture_test_video/0025.jpg"),
+        "--widths",
+        "48",
+        "--water",
+        "land",
+        "--views",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (mp, ours) = (row(&out, "mediapipe graph"), row(&out, "diversign"));
+    assert_eq!((&mp["hands"], &mp["found"]), (&1.into(), &1.into()), "{mp}");
+    assert_eq!(
+        (&ours["hands"], &ours["found"], &ours["false_frames"]),
+        (&1.into(), &1.into(), &0.into()),
+        "{ours}"
+    );
+    // Through `hands`: the defaults give MediaPipe's hand exactly.
+    let view = out.join("views/48px/000.png").display().to_string();
+    let (on, off) = (dir.join("on.jsonl"), dir.join("off.jsonl"));
+    ok(&["hands", &view, "--out", on.to_str().unwrap()]);
+    ok(&["hands", &view, "--search", "off", "--out", off.to_str().unwrap()]);
+    let (on, off) = (common::lines(&on), common::lines(&off));
+    assert_eq!(off[0]["hands"].as_array().unwrap().len(), 1, "{}", off[0]);
+    assert_eq!(on[0]["hands"], off[0]["hands"]);
 }
 
 #[test]

@@ -51,6 +51,53 @@ fn hands_writes_the_reference_shape() {
 }
 
 #[test]
+fn the_search_adds_hands_and_leaves_mediapipe_s_as_they_are() {
+    // The drone and sparrow photos (81): every hand MediaPipe's graph (`--search off`) finds, the
+    // defaults give byte for byte; the search only adds hands the whole frame lost.
+    let dir = tmp("search-parity");
+    let mut photos: Vec<String> = Vec::new();
+    for set in ["drone", "sparrow"] {
+        for gesture in std::fs::read_dir(fixture(set)).unwrap() {
+            let gesture = gesture.unwrap().path();
+            if gesture.is_dir() {
+                for p in std::fs::read_dir(gesture).unwrap() {
+                    photos.push(p.unwrap().path().display().to_string());
+                }
+            }
+        }
+    }
+    photos.sort();
+    assert_eq!(photos.len(), 81);
+    let read = |flags: &[&str], name: &str| {
+        let out = dir.join(name);
+        let mut a: Vec<&str> = vec!["hands"];
+        a.extend(photos.iter().map(String::as_str));
+        a.extend(flags);
+        a.extend(["--out", out.to_str().unwrap()]);
+        ok(&a);
+        lines(&out)
+    };
+    let (on, off) = (read(&[], "on.jsonl"), read(&["--search", "off"], "off.jsonl"));
+    assert_eq!((on.len(), off.len()), (81, 81));
+    let count =
+        |v: &[serde_json::Value]| -> usize { v.iter().map(|l| l["hands"].as_array().unwrap().len()).sum() };
+    let (n_on, n_off) = (count(&on), count(&off));
+    assert!(n_off >= 90, "MediaPipe's graph finds most hands at full size: {n_off}");
+    assert!(n_on > n_off, "the search adds the small ones: {n_on} vs {n_off}");
+    for (a, b) in on.iter().zip(&off) {
+        assert_eq!(a["file"], b["file"]);
+        for h in b["hands"].as_array().unwrap() {
+            assert!(
+                a["hands"].as_array().unwrap().contains(h),
+                "{}: MediaPipe's hand at {} is not in the defaults' output",
+                b["file"],
+                h["landmarks"][0]
+            );
+        }
+    }
+}
+
+#[test]
 fn video_mode_over_a_frame_folder() {
     let dir = tmp("video");
     let frames = dir.join("frames");

@@ -21,6 +21,17 @@ fn port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// A loopback port nothing listens on, for good: below the system's ephemeral range, where no
+/// other test's listener (port 0, or [`port`]) can land meanwhile — [`port`] lets its port go,
+/// and a router another test starts may take it (seen once: the "routerless" watcher heard that
+/// test's vehicle).
+fn dead_port() -> u16 {
+    [1u16, 7, 9, 13, 17, 19]
+        .into_iter()
+        .find(|&p| std::net::TcpStream::connect(("127.0.0.1", p)).is_err())
+        .expect("a low loopback port without a listener")
+}
+
 fn ep(p: u16) -> String {
     format!("tcp/127.0.0.1:{p}")
 }
@@ -288,7 +299,7 @@ fn bad_zenoh_flags_are_clear_errors() {
 
 #[test]
 fn a_client_without_its_router_goes_on_and_says_so() {
-    let dead = ep(port());
+    let dead = ep(dead_port());
     let src = playlist();
     let t = Instant::now();
     let o = run(&[

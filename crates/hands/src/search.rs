@@ -30,6 +30,9 @@ pub const OVERLAP: f32 = 0.25;
 /// of the two, is that palm.
 const SAME_PALM_IOU: f32 = 0.3;
 const SAME_PALM_COVER: f32 = 0.5;
+/// Two palms whose hand regions overlap by more than this IoU are one hand: the tracker's
+/// association threshold (MediaPipe's `AssociationNormRectCalculator`, 0.5).
+const SAME_HAND_IOU: f32 = 0.5;
 /// A window's palm wider than this fraction of the window is a large palm's part: the whole
 /// frame's pass sees a palm that large.
 const MAX_IN_WINDOW: f32 = 0.4;
@@ -179,40 +182,76 @@ pub fn to_frame(mut d: PalmDetection, win: &PixelRect, w: u32, h: u32) -> PalmDe
     d
 }
 
-/// Whether two palms (frame coordinates) are one.
-fn same(a: &PalmDetection, b: &PalmDetection) -> bool {
+/// Whether two palms (frame coordinates) are one: their boxes overlap (IoU above
+/// [`SAME_PALM_IOU`], or one covers more than [`SAME_PALM_COVER`] of the smaller), or the hand
+/// regions the landmark model would crop from them do (IoU above [`SAME_HAND_IOU`]: the tracker
+/// would make them one hand, the later one winning, so a window's side view of a palm found
+/// already would take that palm's region and lose its hand).
+fn same(a: &PalmDetection, b: &PalmDetection, w: u32, h: u32) -> bool {
     let iou = a.iou(b);
     let ix = ((a.xmin + a.width).min(b.xmin + b.width) - a.xmin.max(b.xmin)).max(0.0);
     let iy = ((a.ymin + a.height).min(b.ymin + b.height) - a.ymin.max(b.ymin)).max(0.0);
     let smaller = (a.width * a.height).min(b.width * b.height);
-    iou > SAME_PALM_IOU || (smaller > 0.0 && ix * iy / smaller > SAME_PALM_COVER)
+    iou > SAME_PALM_IOU
+        || (smaller > 0.0 && ix * iy / smaller > SAME_PALM_COVER)
+        || a.to_roi(w, h).iou(&b.to_roi(w, h)) > SAME_HAND_IOU
 }
 
-/// Adds the windows' palms (`extra`, frame coordinates) to the palms found already (`found`,
-/// first, in their places): best score first, each one that is not a palm already there. A
-/// window's palm that is one found already, box for box (IoU above [`SAME_PALM_IOU`]), and scores
-/// higher takes its place: the window saw the palm larger (on the development photos of
-/// docs/perception.md this found 1 more hand in 56 at each of 48, 34, 23 and 17 px, with smaller
-/// landmark errors). A smaller box inside a found one (a window's view of a part of that hand)
-/// never replaces it.
-pub fn merge(found: &mut Vec<PalmDetection>, mut extra: Vec<PalmDetection>) {
+/// Whether two hands' landmarks (image-normalised) are one hand: their boxes overlap as two
+/// palms' do in [`same`] (IoU above [`SAME_PALM_IOU`], or one covering more than
+/// [`SAME_PALM_COVER`] of the smaller). Two palms of one hand seen from different windows can
+/// give two landmark sets of it (a fist at 48 px: one of the two inside the other).
+pub fn same_hand(a: &[[f32; 3]; 21], b: &[[f32; 3]; 21]) -> bool {
+    let bounds = |l: &[[f32; 3]; 21]| {
+        l.iter().fold([f32::MAX, f32::MAX, f32::MIN, f32::MIN], |m, p| {
+            [m[0].min(p[0]), m[1].min(p[1]), m[2].max(p[0]), m[3].max(p[1])]
+        })
+    };
+    let (a, b) = (bounds(a), bounds(b));
+    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let area = |m: [f32; 4]| (m[2] - m[0]).max(0.0) * (m[3] - m[1]).max(0.0);
+    let (inter, smaller) = (ix * iy, area(a).min(area(b)));
+    let union = area(a) + area(b) - inter;
+    (union > 0.0 && inter / union > SAME_PALM_IOU) || (smaller > 0.0 && inter / smaller > SAME_PALM_COVER)
+}
+
+/// A window's surer view of a palm found already: the landmark model tries it only when the palm
+/// as found gives no hand ([`merge`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alternate {
+    /// Index of the palm found already in `found`.
+    pub of: usize,
+    /// The window's view of it (frame coordinates).
+    pub palm: PalmDetection,
+}
+
+/// Adds the windows' palms (`extra`, frame coordinates of a `w`×`h` frame) to the palms found
+/// already (`found`, first, in their places and untouched): best score first, each one that is
+/// not a palm already there ([`same`]). A window's view of a found palm that matches it box for
+/// box (IoU above [`SAME_PALM_IOU`]) and scores higher is returned as that palm's [`Alternate`]:
+/// where the whole frame's palm gives a hand it is MediaPipe's hand exactly, and only where it
+/// gives none is the window's view tried (docs/perception.md "The merge").
+pub fn merge(
+    found: &mut Vec<PalmDetection>,
+    mut extra: Vec<PalmDetection>,
+    w: u32,
+    h: u32,
+) -> Vec<Alternate> {
     extra.sort_by(|a, b| b.score.total_cmp(&a.score));
-    // Sameness is judged against the palms as found (a replacement's box must not let another
-    // view of the same palm through as a new one) and against what replaced them.
-    let original = found.clone();
-    let mut added: Vec<PalmDetection> = Vec::new();
+    let whole = found.len();
+    let mut alternates: Vec<Alternate> = Vec::new();
     for d in extra {
-        if let Some(k) = original.iter().zip(found.iter()).position(|(o, f)| same(o, &d) || same(f, &d)) {
-            if d.score > found[k].score && original[k].iou(&d) > SAME_PALM_IOU {
-                found[k] = d;
+        if let Some(k) = found.iter().position(|f| same(f, &d, w, h)) {
+            let first = alternates.iter().all(|a| a.of != k);
+            if k < whole && first && d.score > found[k].score && found[k].iou(&d) > SAME_PALM_IOU {
+                alternates.push(Alternate { of: k, palm: d });
             }
             continue;
         }
-        if added.iter().all(|f| !same(f, &d)) {
-            added.push(d);
-        }
+        found.push(d);
     }
-    found.extend(added);
+    alternates
 }
 
 #[cfg(test)]
@@ -281,29 +320,67 @@ mod tests {
         assert!((d.width * 640.0 - 16.0).abs() < 1e-3 && (d.height * 480.0 - 16.0).abs() < 1e-3);
         assert!((d.keypoints[3][0] * 640.0 - 400.0).abs() < 1e-3);
         let mut found = vec![palm(0.1, 0.1, 0.2, 0.6)];
-        // Two windows saw the same small palm, and one saw the big one again.
-        merge(
+        // Two windows saw the same small palm, and one saw the big one again, surer.
+        let alt = merge(
             &mut found,
             vec![palm(0.6, 0.6, 0.05, 0.7), palm(0.602, 0.6, 0.05, 0.8), palm(0.11, 0.1, 0.2, 0.99)],
+            640,
+            480,
         );
         assert_eq!(found.len(), 2, "{found:?}");
-        assert_eq!(found[0].score, 0.99, "the window's surer view of the big palm takes its place");
-        assert_eq!(found[0].xmin, 0.11);
+        assert_eq!(found[0], palm(0.1, 0.1, 0.2, 0.6), "the whole frame's palm stays as found");
+        assert_eq!(
+            alt,
+            vec![Alternate { of: 0, palm: palm(0.11, 0.1, 0.2, 0.99) }],
+            "its surer view is a second try"
+        );
         assert_eq!(found[1].score, 0.8, "the best of the duplicates");
-        // A weaker view of a found palm changes nothing.
-        merge(&mut found, vec![palm(0.1, 0.1, 0.2, 0.7)]);
-        assert_eq!((found.len(), found[0].score), (2, 0.99), "{found:?}");
-        // A small box inside a found one (a window saw part of that hand) is that hand, and does
-        // not replace it however sure.
-        merge(&mut found, vec![palm(0.15, 0.15, 0.05, 0.999)]);
-        assert_eq!(found.len(), 2, "{found:?}");
-        assert_eq!((found[0].score, found[0].width), (0.99, 0.2));
-        // A surer view shifted one way replaces the palm; a weaker one shifted the other way,
-        // still the palm as found though no longer like its replacement, adds nothing.
+        // A weaker view of a found palm is nothing, not even an alternate.
+        let mut again = found.clone();
+        assert!(merge(&mut again, vec![palm(0.1, 0.1, 0.2, 0.5)], 640, 480).is_empty());
+        assert_eq!(again, found);
+        // A small box inside a found one (a window saw part of that hand) is that hand, and is
+        // not an alternate however sure.
+        assert!(merge(&mut again, vec![palm(0.15, 0.15, 0.05, 0.999)], 640, 480).is_empty());
+        assert_eq!(again, found);
+        // Of two surer views, the surest is the alternate; a window palm is never another's.
         let mut one = vec![palm(0.5, 0.5, 0.2, 0.6)];
-        merge(&mut one, vec![palm(0.58, 0.5, 0.2, 0.9), palm(0.42, 0.5, 0.2, 0.8)]);
+        let alt = merge(&mut one, vec![palm(0.58, 0.5, 0.2, 0.8), palm(0.42, 0.5, 0.2, 0.9)], 640, 480);
         assert_eq!(one.len(), 1, "{one:?}");
-        assert_eq!((one[0].score, one[0].xmin), (0.9, 0.58));
+        assert_eq!(alt.iter().map(|a| (a.of, a.palm.xmin)).collect::<Vec<_>>(), vec![(0, 0.42)]);
+    }
+
+    #[test]
+    fn a_palm_beside_a_found_one_whose_hand_region_is_that_hand_is_that_hand() {
+        // A held-out clip's case: the whole frame's palm and a window's palm side by side, boxes
+        // hardly overlapping, but the hand regions (2.6 times the palm) mostly the same. Kept, it
+        // would take the found palm's region in association, and its hand with it.
+        let whole = PalmDetection {
+            score: 0.51,
+            xmin: 0.465,
+            ymin: 0.600,
+            width: 0.040,
+            height: 0.071,
+            keypoints: [
+                [0.48, 0.64],
+                [0.47, 0.61],
+                [0.46, 0.61],
+                [0.46, 0.62],
+                [0.49, 0.62],
+                [0.47, 0.63],
+                [0.47, 0.64],
+            ],
+        };
+        let beside = PalmDetection { score: 0.79, xmin: 0.441, ..whole };
+        assert!(whole.iou(&beside) < SAME_PALM_IOU, "the boxes alone are not one palm");
+        assert!(whole.to_roi(1280, 720).iou(&beside.to_roi(1280, 720)) > SAME_HAND_IOU);
+        let mut found = vec![whole];
+        let alt = merge(&mut found, vec![beside], 1280, 720);
+        assert_eq!((found.len(), alt.len()), (1, 0), "one hand, the whole frame's");
+        // A palm well away is another hand.
+        let far = PalmDetection { xmin: 0.2, ..beside };
+        merge(&mut found, vec![far], 1280, 720);
+        assert_eq!(found.len(), 2);
     }
 
     #[test]

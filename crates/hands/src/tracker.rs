@@ -177,6 +177,9 @@ pub struct HandTracker {
     next_window: usize,
     /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
     searched: Vec<NormRect>,
+    /// This frame's whole-frame hand ROIs with a window's surer view of the same palm, tried
+    /// when the first gives no hand ([`crate::search::Alternate`]; kept between frames).
+    alternates: Vec<(NormRect, NormRect)>,
     /// The whole frame's faint palm evidence, for a guided search (kept between frames).
     hot: Vec<[f32; 2]>,
     /// Stage timings of the last frame.
@@ -255,6 +258,43 @@ pub fn select_largest_pair(
     (new, keep_tracked)
 }
 
+/// The landmark model's result on region `r`, or — when it gave no hand and a window saw the
+/// same palm surer ([`crate::search::Alternate`]) — its result on that view's region, which needs
+/// the search's presence bar `min_presence`.
+fn second_try(
+    lm: &mut HandLandmarker,
+    img: &RgbImage,
+    r: &NormRect,
+    first: Result<Option<HandLandmarks>, HandsError>,
+    alternates: &[(NormRect, NormRect)],
+    min_presence: f32,
+) -> Result<Option<HandLandmarks>, HandsError> {
+    match (first?, alternates.iter().find(|(p, _)| p == r)) {
+        (None, Some((_, alt))) => {
+            let pad = lm.prepare(img, alt);
+            lm.infer(alt, pad, min_presence)
+        }
+        (h, _) => Ok(h),
+    }
+}
+
+/// Drops the hands the search found (their region in `searched`: windows or the body) whose
+/// landmarks are a hand kept already ([`crate::search::same_hand`]): the whole frame's hands
+/// first, MediaPipe's as they are, then the search's in order. Runs on search frames only.
+fn drop_search_duplicates(hands: &mut Vec<HandLandmarks>, searched: &[NormRect]) {
+    let from_search = |h: &HandLandmarks| searched.contains(&h.roi);
+    let mut keep: Vec<bool> = hands.iter().map(|h| !from_search(h)).collect();
+    for i in 0..hands.len() {
+        if keep[i] {
+            continue;
+        }
+        let kept = |j: usize| keep[j] && crate::search::same_hand(&hands[j].landmarks, &hands[i].landmarks);
+        keep[i] = !(0..hands.len()).any(kept);
+    }
+    let mut k = keep.into_iter();
+    hands.retain(|_| k.next().unwrap_or(true));
+}
+
 /// Fills `out` (cleared first, its buffer reused) with `rects` kept free of overlaps above the
 /// threshold: each new rect replaces the ones it overlaps.
 pub fn associate(out: &mut Vec<NormRect>, rects: impl IntoIterator<Item = NormRect>) {
@@ -282,6 +322,7 @@ impl HandTracker {
             windows_for: (0, 0),
             next_window: 0,
             searched: Vec::new(),
+            alternates: Vec::new(),
             hot: Vec::new(),
             times: StageTimes::default(),
             workers: Vec::new(),
@@ -417,8 +458,8 @@ impl HandTracker {
     }
 
     /// The small-hand search on `img` ([`crate::search`]): in image mode every window, in video
-    /// mode the next one (round robin); their palms are merged into `dets`. Returns the windows
-    /// run.
+    /// mode the next one (round robin); their palms are merged into `dets`, the surer views of
+    /// palms found already into `alternates`. Returns the windows run.
     fn search(
         &mut self,
         img: &RgbImage,
@@ -466,7 +507,10 @@ impl HandTracker {
                     .map(|d| crate::search::to_frame(d, &win, img.width, img.height)),
             );
         }
-        crate::search::merge(dets, extra);
+        let (w, h) = (img.width, img.height);
+        for a in crate::search::merge(dets, extra, w, h) {
+            self.alternates.push((dets[a.of].to_roi(w, h), a.palm.to_roi(w, h)));
+        }
         Ok(ran)
     }
 
@@ -511,6 +555,7 @@ impl HandTracker {
             let mut dets = self.palm.infer(pad, self.options.min_detection_confidence)?;
             t.palm_model = s.elapsed();
             let whole_frame = dets.len();
+            self.alternates.clear();
             if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
                 let s = Instant::now();
                 t.search_windows = self.search(img, pad, &mut dets)?;
@@ -540,6 +585,7 @@ impl HandTracker {
             found?;
         } else {
             self.searched.clear();
+            self.alternates.clear();
             self.since_detection = self.since_detection.saturating_add(1);
         }
         let s = Instant::now();
@@ -549,7 +595,7 @@ impl HandTracker {
         // A hand only the search's windows found must be surer of itself: the windows look at
         // clutter up close (faces, knuckles of a fist, patterns) that the whole frame shows too
         // small to mistake. Once tracked, it is a hand like any other.
-        let (searched, o) = (&self.searched, &self.options);
+        let (searched, alternates, o) = (&self.searched, &self.alternates, &self.options);
         let min_presence = |r: &NormRect| {
             if searched.contains(r) {
                 o.search_min_presence
@@ -568,10 +614,12 @@ impl HandTracker {
                             crate::affinity::run_on(cpu);
                         }
                         let pad = b.prepare(img, r1);
-                        b.infer(r1, pad, min_presence(r1))
+                        let hb = b.infer(r1, pad, min_presence(r1));
+                        second_try(b, img, r1, hb, alternates, o.search_min_presence)
                     });
                     let pad = a.prepare(img, r0);
                     let ha = a.infer(r0, pad, min_presence(r0));
+                    let ha = second_try(a, img, r0, ha, alternates, o.search_min_presence);
                     let hb = other
                         .join()
                         .unwrap_or_else(|_| Err(HandsError::Inference("landmark thread panicked".into())));
@@ -587,13 +635,17 @@ impl HandTracker {
                     let pad = self.landmarker.prepare(img, r);
                     t.crop += s.elapsed();
                     let s = Instant::now();
-                    let h = self.landmarker.infer(r, pad, min_presence(r))?;
+                    let h = self.landmarker.infer(r, pad, min_presence(r));
+                    let h = second_try(&mut self.landmarker, img, r, h, alternates, o.search_min_presence)?;
                     t.landmark_model += s.elapsed();
                     hands.extend(h);
                 }
             }
         }
         let s = Instant::now();
+        if !self.searched.is_empty() {
+            drop_search_duplicates(hands, &self.searched);
+        }
         if !self.options.static_image_mode {
             prev.extend(hands.iter().map(|h| rect_from_landmarks(&h.landmarks, img.width, img.height)));
         }
@@ -644,6 +696,48 @@ mod tests {
     fn rect(x: f32, y: f32, size: f32) -> NormRect {
         // On a 1000 × 1000 image, so normalised sizes × 1000 are pixels.
         NormRect { x_center: x, y_center: y, width: size, height: size, rotation: 0.0 }
+    }
+
+    /// A hand whose 21 landmarks fill the box from (x, y), `s` wide and tall, found in `roi`.
+    fn hand_in(x: f32, y: f32, s: f32, roi: NormRect) -> HandLandmarks {
+        let mut landmarks = [[0f32; 3]; 21];
+        for (i, l) in landmarks.iter_mut().enumerate() {
+            let t = i as f32 / 20.0;
+            *l = [x + s * t, y + s * (1.0 - t) * (i % 2) as f32, 0.0];
+        }
+        HandLandmarks {
+            landmarks,
+            world_landmarks: [[0.0; 3]; 21],
+            handedness: "Left",
+            handedness_score: 0.9,
+            presence: 0.9,
+            roi,
+        }
+    }
+
+    #[test]
+    fn a_hand_the_search_found_twice_or_found_again_is_one_hand() {
+        let (whole, w1, w2, w3) =
+            (rect(0.5, 0.5, 0.2), rect(0.48, 0.5, 0.15), rect(0.2, 0.2, 0.1), rect(0.21, 0.2, 0.1));
+        let mut hands = vec![
+            hand_in(0.45, 0.45, 0.1, whole),
+            // The whole frame's hand again, from a window: a smaller set of landmarks inside it.
+            hand_in(0.46, 0.46, 0.05, w1),
+            // A hand only the search found, twice (two windows).
+            hand_in(0.15, 0.15, 0.1, w2),
+            hand_in(0.152, 0.15, 0.1, w3),
+        ];
+        drop_search_duplicates(&mut hands, &[w1, w2, w3]);
+        assert_eq!(
+            hands.iter().map(|h| h.roi).collect::<Vec<_>>(),
+            vec![whole, w2],
+            "MediaPipe's, then the first of the search's"
+        );
+        // Hands apart are all kept, and the whole frame's are never dropped, even two alike.
+        let mut apart =
+            vec![hand_in(0.1, 0.1, 0.1, whole), hand_in(0.1, 0.1, 0.1, whole), hand_in(0.6, 0.6, 0.1, w2)];
+        drop_search_duplicates(&mut apart, &[w2]);
+        assert_eq!(apart.len(), 3);
     }
 
     #[test]
