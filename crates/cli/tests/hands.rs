@@ -84,6 +84,39 @@ fn the_search_adds_hands_and_leaves_mediapipe_s_as_they_are() {
     let (n_on, n_off) = (count(&on), count(&off));
     assert!(n_off >= 90, "MediaPipe's graph finds most hands at full size: {n_off}");
     assert!(n_on > n_off, "the search adds the small ones: {n_on} vs {n_off}");
+    // The search adds no hand twice: none of its hands (those MediaPipe's graph does not give)
+    // has a landmark box overlapping another hand's by more than half the smaller (what the
+    // tracker's dedupe judges one hand; MediaPipe's graph itself gives one such pair here).
+    let bounds = |h: &serde_json::Value| {
+        let pts: Vec<(f64, f64)> = h["landmarks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+            .collect();
+        let (xs, ys) = (pts.iter().map(|p| p.0), pts.iter().map(|p| p.1));
+        [
+            xs.clone().fold(1e9, f64::min),
+            ys.clone().fold(1e9, f64::min),
+            xs.fold(-1e9, f64::max),
+            ys.fold(-1e9, f64::max),
+        ]
+    };
+    let mut added = 0;
+    for (l, m) in on.iter().zip(&off) {
+        let (hs, theirs) = (l["hands"].as_array().unwrap(), m["hands"].as_array().unwrap());
+        for (i, a) in hs.iter().enumerate().filter(|(_, h)| !theirs.contains(h)) {
+            added += 1;
+            for b in hs.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, b)| b) {
+                let (a, b) = (bounds(a), bounds(b));
+                let inter =
+                    (a[2].min(b[2]) - a[0].max(b[0])).max(0.0) * (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+                let smaller = ((a[2] - a[0]) * (a[3] - a[1])).min((b[2] - b[0]) * (b[3] - b[1]));
+                assert!(inter <= 0.5 * smaller, "{}: the search gave a hand twice", l["file"]);
+            }
+        }
+    }
+    assert_eq!(added, n_on - n_off, "every hand beyond MediaPipe's is the search's");
     for (a, b) in on.iter().zip(&off) {
         assert_eq!(a["file"], b["file"]);
         for h in b["hands"].as_array().unwrap() {

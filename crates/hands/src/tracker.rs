@@ -280,7 +280,8 @@ fn second_try(
 
 /// Drops the hands the search found (their region in `searched`: windows or the body) whose
 /// landmarks are a hand kept already ([`crate::search::same_hand`]): the whole frame's hands
-/// first, MediaPipe's as they are, then the search's in order. Runs on search frames only.
+/// first, MediaPipe's as they are, then the search's in order. Runs on frames where the search's
+/// windows or the body gave a region (with `--search off`, the body's hands too).
 fn drop_search_duplicates(hands: &mut Vec<HandLandmarks>, searched: &[NormRect]) {
     let from_search = |h: &HandLandmarks| searched.contains(&h.roi);
     let mut keep: Vec<bool> = hands.iter().map(|h| !from_search(h)).collect();
