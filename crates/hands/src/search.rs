@@ -182,38 +182,35 @@ pub fn to_frame(mut d: PalmDetection, win: &PixelRect, w: u32, h: u32) -> PalmDe
     d
 }
 
-/// Whether two palms (frame coordinates) are one: their boxes overlap (IoU above
-/// [`SAME_PALM_IOU`], or one covers more than [`SAME_PALM_COVER`] of the smaller), or the hand
-/// regions the landmark model would crop from them do (IoU above [`SAME_HAND_IOU`]: the tracker
-/// would make them one hand, the later one winning, so a window's side view of a palm found
-/// already would take that palm's region and lose its hand).
+/// Whether two boxes `[x_min, y_min, width, height]` are one thing's: IoU above
+/// [`SAME_PALM_IOU`], or one covering more than [`SAME_PALM_COVER`] of the smaller.
+fn boxes_overlap(a: [f32; 4], b: [f32; 4]) -> bool {
+    let ix = ((a[0] + a[2]).min(b[0] + b[2]) - a[0].max(b[0])).max(0.0);
+    let iy = ((a[1] + a[3]).min(b[1] + b[3]) - a[1].max(b[1])).max(0.0);
+    let smaller = (a[2] * a[3]).min(b[2] * b[3]);
+    crate::roi::box_iou(a, b) > SAME_PALM_IOU || (smaller > 0.0 && ix * iy / smaller > SAME_PALM_COVER)
+}
+
+/// Whether two palms (frame coordinates) are one: their boxes overlap ([`boxes_overlap`]), or
+/// the hand regions the landmark model would crop from them do (IoU above [`SAME_HAND_IOU`]: the
+/// tracker would make them one hand, the later one winning, so a window's side view of a palm
+/// found already would take that palm's region and lose its hand).
 fn same(a: &PalmDetection, b: &PalmDetection, w: u32, h: u32) -> bool {
-    let iou = a.iou(b);
-    let ix = ((a.xmin + a.width).min(b.xmin + b.width) - a.xmin.max(b.xmin)).max(0.0);
-    let iy = ((a.ymin + a.height).min(b.ymin + b.height) - a.ymin.max(b.ymin)).max(0.0);
-    let smaller = (a.width * a.height).min(b.width * b.height);
-    iou > SAME_PALM_IOU
-        || (smaller > 0.0 && ix * iy / smaller > SAME_PALM_COVER)
-        || a.to_roi(w, h).iou(&b.to_roi(w, h)) > SAME_HAND_IOU
+    let bx = |d: &PalmDetection| [d.xmin, d.ymin, d.width, d.height];
+    boxes_overlap(bx(a), bx(b)) || a.to_roi(w, h).iou(&b.to_roi(w, h)) > SAME_HAND_IOU
 }
 
 /// Whether two hands' landmarks (image-normalised) are one hand: their boxes overlap as two
-/// palms' do in [`same`] (IoU above [`SAME_PALM_IOU`], or one covering more than
-/// [`SAME_PALM_COVER`] of the smaller). Two palms of one hand seen from different windows can
-/// give two landmark sets of it (a fist at 48 px: one of the two inside the other).
+/// palms' do ([`boxes_overlap`]). Two palms of one hand seen from different windows can give two
+/// landmark sets of it (a fist at 48 px: one of the two inside the other).
 pub fn same_hand(a: &[[f32; 3]; 21], b: &[[f32; 3]; 21]) -> bool {
     let bounds = |l: &[[f32; 3]; 21]| {
-        l.iter().fold([f32::MAX, f32::MAX, f32::MIN, f32::MIN], |m, p| {
+        let m = l.iter().fold([f32::MAX, f32::MAX, f32::MIN, f32::MIN], |m, p| {
             [m[0].min(p[0]), m[1].min(p[1]), m[2].max(p[0]), m[3].max(p[1])]
-        })
+        });
+        [m[0], m[1], m[2] - m[0], m[3] - m[1]]
     };
-    let (a, b) = (bounds(a), bounds(b));
-    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let area = |m: [f32; 4]| (m[2] - m[0]).max(0.0) * (m[3] - m[1]).max(0.0);
-    let (inter, smaller) = (ix * iy, area(a).min(area(b)));
-    let union = area(a) + area(b) - inter;
-    (union > 0.0 && inter / union > SAME_PALM_IOU) || (smaller > 0.0 && inter / smaller > SAME_PALM_COVER)
+    boxes_overlap(bounds(a), bounds(b))
 }
 
 /// A window's surer view of a palm found already: the landmark model tries it only when the palm
