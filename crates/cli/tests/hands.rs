@@ -52,22 +52,12 @@ fn hands_writes_the_reference_shape() {
 
 #[test]
 fn the_search_adds_hands_and_leaves_mediapipe_s_as_they_are() {
-    // The drone and sparrow photos (81): every hand MediaPipe's graph (`--search off`) finds, the
-    // defaults give byte for byte; the search only adds hands the whole frame lost.
+    // The perception fixtures' photos (84: drone, sparrow, stills): every hand MediaPipe's graph
+    // (`--search off`) finds, the defaults give byte for byte; the search only adds hands the
+    // whole frame lost.
     let dir = tmp("search-parity");
-    let mut photos: Vec<String> = Vec::new();
-    for set in ["drone", "sparrow"] {
-        for gesture in std::fs::read_dir(fixture(set)).unwrap() {
-            let gesture = gesture.unwrap().path();
-            if gesture.is_dir() {
-                for p in std::fs::read_dir(gesture).unwrap() {
-                    photos.push(p.unwrap().path().display().to_string());
-                }
-            }
-        }
-    }
-    photos.sort();
-    assert_eq!(photos.len(), 81);
+    let photos = fixture_photos();
+    assert_eq!(photos.len(), 84);
     let read = |flags: &[&str], name: &str| {
         let out = dir.join(name);
         let mut a: Vec<&str> = vec!["hands"];
@@ -78,7 +68,7 @@ fn the_search_adds_hands_and_leaves_mediapipe_s_as_they_are() {
         lines(&out)
     };
     let (on, off) = (read(&[], "on.jsonl"), read(&["--search", "off"], "off.jsonl"));
-    assert_eq!((on.len(), off.len()), (81, 81));
+    assert_eq!((on.len(), off.len()), (84, 84));
     let count =
         |v: &[serde_json::Value]| -> usize { v.iter().map(|l| l["hands"].as_array().unwrap().len()).sum() };
     let (n_on, n_off) = (count(&on), count(&off));
