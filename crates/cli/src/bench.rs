@@ -122,7 +122,7 @@ fn latency_pass(a: &BenchLatencyArgs, source: &str, extra: Extra) -> Result<late
     spec.vehicle = diversign_vehicle::VehicleSpec::Log(Some("/dev/null".into()));
     spec.force = true;
     let built = spec.build(&mut |n| eprintln!("{n}"))?;
-    let pipeline = built.pipeline;
+    let (pipeline, info) = (built.pipeline, built.info);
     let mut out = crate::run::Outputs { session: built.session, console: None, publisher: None };
     let mut _kept = Vec::new();
     let mut _subscriber = None;
@@ -130,7 +130,7 @@ fn latency_pass(a: &BenchLatencyArgs, source: &str, extra: Extra) -> Result<late
         Extra::Nothing => {}
         Extra::Console(clients) => {
             let serve = crate::console::ServeArgs { serve: Some("127.0.0.1:0".into()), ..Default::default() };
-            out.console = crate::console::start(&serve, &pipeline, "log:/dev/null", None)?;
+            out.console = crate::console::start(&serve, &pipeline, &info, None)?;
             let addr = out.console.as_ref().and_then(|c| c.addr()).context("the console did not start")?;
             _kept = diversign_console::load::clients(addr, clients);
             std::thread::sleep(Duration::from_millis(300));

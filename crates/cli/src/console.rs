@@ -31,16 +31,16 @@ pub struct ServeArgs {
     pub name: String,
 }
 
-/// Starts the live console for a pipeline when `--serve` was given.
+/// Starts the live console for a pipeline described by `info` when `--serve` was given.
 pub fn start(
     a: &ServeArgs,
     p: &Pipeline,
-    vehicle: &str,
+    info: &RunInfo,
     recording: Option<String>,
 ) -> Result<Option<LiveConsole>> {
     let Some(addr) = &a.serve else { return Ok(None) };
     let addr = diversign_console::http::resolve(addr).context("--serve")?;
-    let info = RunInfo::of(p, vehicle, &a.name, env!("CARGO_PKG_VERSION"));
+    let info = info.clone();
     let windows = Windows::of(p);
     let recordings = Some(a.record_root.clone());
     let opts = LiveOptions { token: a.token.clone(), video_width: 640, info, windows, recording, recordings };

@@ -110,7 +110,7 @@ fn photo_session(a: &DemoArgs) -> RunSpec {
 fn real_sessions(a: &DemoArgs, built: Built, sessions: &Path) -> Result<PathBuf> {
     let Built { pipeline, mut session, info } = built;
     let recording = session.recorder.as_ref().map(|r| r.dir().display().to_string());
-    let console = crate::console::start(&a.console, &pipeline, "sim", recording)?;
+    let console = crate::console::start(&a.console, &pipeline, &info, recording)?;
     session.controller = console.as_ref().map(|_| Controller::new(a.console.record_root.clone(), info));
     session.linger = a.console.linger;
     let cmds =

@@ -14,7 +14,6 @@ use diversign_pipeline::session::{Outlet, Session};
 use diversign_pipeline::stop::{signal_name, Signals};
 use diversign_pipeline::{Config, EndReason, Pipeline};
 use diversign_vehicle::VehicleSpec;
-use serde_json::json;
 use std::path::PathBuf;
 
 /// Arguments of `diversign run`.
@@ -158,17 +157,12 @@ fn build(a: &RunArgs) -> Result<(Pipeline, Outputs)> {
         diversign_console::live::check_token(t)?;
     }
     crate::zenoh::check(&a.zenoh, a.console.token.as_deref())?;
-    let Built { pipeline: p, mut session, info: record_config } =
-        spec(a)?.build(&mut |n| eprintln!("{n}"))?;
+    let Built { pipeline: p, mut session, info } = spec(a)?.build(&mut |n| eprintln!("{n}"))?;
     let recording = session.recorder.as_ref().map(|r| r.dir().display().to_string());
-    let console = crate::console::start(&a.console, &p, &a.vehicle.to_string(), recording)?;
-    let mut info = record_config.clone();
-    if let serde_json::Value::Object(m) = &mut info {
-        m.insert("version".into(), json!(env!("CARGO_PKG_VERSION")));
-    }
-    let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, info, a.console.token.as_deref())?;
+    let console = crate::console::start(&a.console, &p, &info, recording)?;
+    let publisher = crate::zenoh::start(&a.zenoh, &a.console.name, &info, a.console.token.as_deref())?;
     let controlled = console.is_some() || (publisher.is_some() && a.zenoh.zenoh_control);
-    session.controller = controlled.then(|| Controller::new(a.console.record_root.clone(), record_config));
+    session.controller = controlled.then(|| Controller::new(a.console.record_root.clone(), info));
     session.linger = if console.is_some() { a.console.linger } else { 0.0 };
     Ok((p, Outputs { session, console, publisher }))
 }

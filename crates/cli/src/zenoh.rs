@@ -5,6 +5,7 @@
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use diversign_pipeline::session::Outlet;
+use diversign_pipeline::wire::RunInfo;
 use serde_json::Value;
 use std::path::PathBuf;
 
@@ -111,7 +112,7 @@ pub fn check(a: &PublishArgs, token: Option<&str>) -> Result<()> {
 pub fn start(
     a: &PublishArgs,
     name: &str,
-    info: Value,
+    info: &RunInfo,
     token: Option<&str>,
 ) -> Result<Option<Box<dyn Outlet>>> {
     if a.publish.is_none() {
@@ -121,7 +122,8 @@ pub fn start(
     let join = a.join.join();
     let described = join.describe();
     let control_token = token.filter(|_| a.zenoh_control).map(str::to_string);
-    let opts = diversign_zenoh::PublishOptions { name: name.to_string(), join, control_token, info };
+    let opts =
+        diversign_zenoh::PublishOptions { name: name.to_string(), join, control_token, info: info.clone() };
     let p = built(diversign_zenoh::front::start_publisher(opts), "--publish zenoh")?;
     eprintln!(
         "zenoh: publishing as diversign/{name}/ ({described}; controls {})",

@@ -15,9 +15,10 @@ use diversign_core::image::RgbImage;
 use diversign_pipeline::control::{
     check_token as authorise, parse_controls, ControlRequest, ControlView, Origin, TokenRefusal,
 };
-use diversign_pipeline::wire::{CommandRecord, EndRecord, LogicState, Phase, Recognition};
+use diversign_pipeline::wire::{self, CommandRecord, EndRecord, LogicState, Phase, Recognition};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
+pub use diversign_wire::{GestureCard, RunInfo};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, VecDeque};
@@ -39,38 +40,6 @@ pub const MAX_VIDEO_CLIENTS: usize = 8;
 /// How long a control waits for the run's loop to take it.
 pub const CONTROL_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// What the page shows about the run.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct RunInfo {
-    /// The source.
-    pub source: String,
-    /// The vehicle sink.
-    pub vehicle: String,
-    /// The interaction condition.
-    pub condition: String,
-    /// The hands backend.
-    pub backend: String,
-    /// diversign's version.
-    pub version: String,
-    /// The vehicle's name (`--name`).
-    pub name: String,
-    /// The gesture card: what each gesture of the run's vocabulary means.
-    pub gestures: Vec<GestureCard>,
-}
-
-/// One line of the console's gesture card.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct GestureCard {
-    /// The gesture's name.
-    pub gesture: String,
-    /// The command it asks for.
-    pub command: String,
-    /// Hands it uses.
-    pub hands: u8,
-    /// What it looks like.
-    pub shape: String,
-}
-
 /// The logic's time windows, seconds (for the countdown bars).
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Windows {
@@ -80,33 +49,6 @@ pub struct Windows {
     pub tracking_s: f64,
     /// Confirmation time per gesture.
     pub confirm_s: BTreeMap<String, f64>,
-}
-
-impl RunInfo {
-    /// What the page shows about the run of `p`: its source, vehicle, condition, backend, the
-    /// vehicle's `name`, this build's `version`, and a card per gesture.
-    pub fn of(p: &diversign_pipeline::Pipeline, vehicle: &str, name: &str, version: &str) -> RunInfo {
-        let gestures = p
-            .vocabulary()
-            .gestures()
-            .iter()
-            .map(|g| GestureCard {
-                gesture: g.name.clone(),
-                command: g.command.to_string(),
-                hands: g.hands,
-                shape: g.shape.clone(),
-            })
-            .collect();
-        RunInfo {
-            source: p.config().source.to_string(),
-            vehicle: vehicle.to_string(),
-            condition: p.config().condition.to_string(),
-            backend: p.perception().backend_name().to_string(),
-            version: version.to_string(),
-            name: name.to_string(),
-            gestures,
-        }
-    }
 }
 
 impl Windows {
@@ -468,8 +410,8 @@ impl LiveConsole {
         let q = |p| diversign_core::stats::quantile(&lat, p).unwrap_or(0.0);
         let r4 = |v: f64| (v * 1e4).round() / 1e4;
         FrameState {
-            recognition: Recognition::boxes(f),
-            phase: Phase::new(f),
+            recognition: wire::recognition_boxes(f),
+            phase: wire::phase(f),
             frames: f.index + 1,
             frames_total: f.frames_total,
             countdowns: self.countdowns(f),
@@ -504,7 +446,7 @@ impl LiveConsole {
 
     fn push_commands<'a>(&self, cmds: impl Iterator<Item = &'a CommandEvent>) {
         for c in cmds {
-            let item = CommandRecord::new(c);
+            let item = wire::command(c);
             {
                 let mut s = lock(&self.shared.state);
                 s.commands.push_back(item.clone());
@@ -593,7 +535,7 @@ impl Observer for LiveConsole {
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        let end = EndRecord::new(e);
+        let end = wire::end(e);
         {
             let mut s = lock(&self.shared.state);
             s.frame.running = false;

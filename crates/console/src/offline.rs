@@ -9,8 +9,8 @@
 
 use crate::http::{Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
-use diversign_pipeline::wire::{CommandRecord, StateRecord};
-use serde::{Deserialize, Serialize};
+use diversign_wire::{files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord};
+use serde::Serialize;
 use serde_json::{json, Value};
 use std::io::{BufRead, Read, Write};
 use std::net::SocketAddr;
@@ -84,34 +84,36 @@ impl<T> Thinner<T> {
 }
 
 /// One frame of a timeline.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct TimelinePoint {
     /// Seconds.
     pub t: f64,
     /// The label handed to the logic.
     pub label: String,
     /// The class decided about.
-    #[serde(default)]
     pub candidate: Option<String>,
     /// Distance over the class's gates.
-    #[serde(default)]
     pub gate_ratio: Option<f64>,
     /// The frame's name.
-    #[serde(default)]
     pub name: Option<String>,
-    /// Recordings made before the one schema (2026-12-22) named the frame in `frame`.
-    #[serde(default, skip_serializing)]
-    frame: Option<Value>,
 }
 
 impl TimelinePoint {
-    /// A recording's line: the frame's name from `name`, or from an older recording's `frame`.
+    /// A recording's line, read as the wire's [`LabelLine`]: the frame's name from `name`, or
+    /// from an older recording's `frame`.
     fn read(line: &str) -> Result<TimelinePoint, serde_json::Error> {
-        let mut p: TimelinePoint = serde_json::from_str(line)?;
-        if let (None, Some(Value::String(s))) = (&p.name, p.frame.take()) {
-            p.name = Some(s);
-        }
-        Ok(p)
+        use serde::de::Error as _;
+        let l: LabelLine = serde_json::from_str(line)?;
+        let t = l.t.as_ref().and_then(Value::as_f64).ok_or_else(|| serde_json::Error::missing_field("t"))?;
+        let name = l.frame_name();
+        let label = l.label.ok_or_else(|| serde_json::Error::missing_field("label"))?.into_owned();
+        Ok(TimelinePoint {
+            t,
+            label,
+            candidate: l.candidate.map(|c| c.into_owned()),
+            gate_ratio: l.gate_ratio,
+            name,
+        })
     }
 }
 
@@ -178,7 +180,7 @@ fn skip_line(r: &mut impl BufRead) -> std::io::Result<()> {
     }
 }
 
-fn read_json(path: &Path) -> Option<Value> {
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
     let meta = std::fs::metadata(path).ok()?;
     if meta.len() > 1024 * 1024 {
         return None;
@@ -246,7 +248,7 @@ impl Browser {
                 let p = e.path();
                 if ft.is_dir() && depth < MAX_DEPTH {
                     stack.push((p, depth + 1));
-                } else if ft.is_file() && name == "recognitions.jsonl" {
+                } else if ft.is_file() && name == files::RECOGNITIONS {
                     sessions.push(self.rel(&dir));
                 } else if ft.is_file() && name.ends_with(".html") {
                     reports.push(self.rel(&p));
@@ -282,9 +284,7 @@ impl Browser {
         if let Some(parent) = dir.parent() {
             cands.push(parent.join("annotated"));
         }
-        if let Some(a) =
-            read_json(&dir.join("config.json")).and_then(|c| c["annotate"].as_str().map(PathBuf::from))
-        {
+        if let Some(a) = read_json::<RunInfo>(&dir.join(files::CONFIG)).and_then(|c| c.annotate) {
             cands.push(if a.is_absolute() { a } else { self.root.join(a) });
         }
         cands
@@ -308,28 +308,28 @@ impl Browser {
 
     /// A recording's summary.
     pub fn summary(&self, id: &str, dir: &Path) -> SessionSummary {
-        let config = read_json(&dir.join("config.json"));
+        let config: Option<RunInfo> = read_json(&dir.join(files::CONFIG));
         let recording = config.is_some();
-        let config = config.unwrap_or(Value::Null);
-        let end = read_json(&dir.join("end.json"));
+        let config = config.unwrap_or_default();
+        let end: Option<EndRecord> = read_json(&dir.join(files::END));
         let (mut first, mut last) = (None, None);
-        let (frames, _) = read_lines(&dir.join("recognitions.jsonl"), |l| {
-            if let Some(t) = serde_json::from_str::<Value>(l).ok().and_then(|v| v["t"].as_f64()) {
+        let (frames, _) = read_lines(&dir.join(files::RECOGNITIONS), |l| {
+            if let Some(t) = serde_json::from_str::<LabelLine>(l).ok().and_then(|v| v.t?.as_f64()) {
                 first.get_or_insert(t);
                 last = Some(t);
             }
         });
-        let (commands, _) = read_lines(&dir.join("commands.jsonl"), |_| {});
-        let s = |k: &str| config[k].as_str().map(str::to_string);
+        let (commands, _) = read_lines(&dir.join(files::COMMANDS), |_| {});
+        let s = |v: &str| (!v.is_empty()).then(|| v.to_string());
         SessionSummary {
             id: id.to_string(),
-            source: s("source"),
-            condition: s("condition"),
-            vehicle: s("vehicle"),
+            source: s(&config.source),
+            condition: s(&config.condition),
+            vehicle: s(&config.vehicle),
             frames,
             span_s: first.zip(last).map(|(a, b)| [a, b]),
             commands,
-            end: end.and_then(|e| e["reason"].as_str().map(str::to_string)),
+            end: end.map(|e| e.reason.to_string()),
             annotated: self.frames(dir).len(),
             recording,
         }
@@ -339,12 +339,12 @@ impl Browser {
     pub fn session(&self, id: &str, dir: &Path) -> Value {
         let mut timeline = Thinner::new(MAX_POINTS);
         let mut unparsed = 0;
-        let (_, too_long) = read_lines(&dir.join("recognitions.jsonl"), |l| match TimelinePoint::read(l) {
+        let (_, too_long) = read_lines(&dir.join(files::RECOGNITIONS), |l| match TimelinePoint::read(l) {
             Ok(p) => timeline.push(p),
             Err(_) => unparsed += 1,
         });
         let mut phases = Thinner::new(MAX_POINTS);
-        read_lines(&dir.join("states.jsonl"), |l| {
+        read_lines(&dir.join(files::STATES), |l| {
             if let Ok(v) = serde_json::from_str::<StateRecord>(l) {
                 phases.push(PhasePoint {
                     t: v.t,
@@ -356,7 +356,7 @@ impl Browser {
             }
         });
         let mut commands: Vec<CommandRecord> = Vec::new();
-        read_lines(&dir.join("commands.jsonl"), |l| {
+        read_lines(&dir.join(files::COMMANDS), |l| {
             if commands.len() < 10_000 {
                 if let Ok(v) = serde_json::from_str(l) {
                     commands.push(v);
@@ -364,17 +364,18 @@ impl Browser {
             }
         });
         let mut marks = Vec::new();
-        read_lines(&dir.join("marks.jsonl"), |l| {
+        read_lines(&dir.join(files::MARKS), |l| {
             if marks.len() < 10_000 {
-                if let Ok(v) = serde_json::from_str::<Value>(l) {
+                if let Ok(v) = serde_json::from_str::<MarkRecord>(l) {
                     marks.push(v);
                 }
             }
         });
         json!({
             "summary": self.summary(id, dir),
-            "config": read_json(&dir.join("config.json")),
-            "end": read_json(&dir.join("end.json")),
+            // The files as they are (an older recording's fields too).
+            "config": read_json::<Value>(&dir.join(files::CONFIG)),
+            "end": read_json::<Value>(&dir.join(files::END)),
             "timeline": timeline.points,
             "thinned_every": timeline.stride,
             "unreadable_lines": unparsed + too_long,
@@ -663,7 +664,7 @@ mod tests {
         assert_eq!(new.name.as_deref(), Some("0001.jpg"));
         assert!(!serde_json::to_string(&new).unwrap_or_default().contains("\"frame\""), "not served back");
         // An old shore recording's state line before the vehicle was heard: a neutral setpoint.
-        let st: diversign_pipeline::wire::StateRecord = serde_json::from_str(
+        let st: StateRecord = serde_json::from_str(
             r#"{"t":0.1,"state":{"phase":"idle","holding":false},"setpoint":null,"pose":null}"#,
         )
         .unwrap_or_else(|e| panic!("{e}"));

@@ -1,4 +1,6 @@
-//! Recognition logs: JSONL, one object per frame, `{"t": seconds, "label": …, "session": …}`.
+//! Recognition logs: JSONL, one object per frame, `{"t": seconds, "label": …, "session": …}` —
+//! a recording's `recognitions.jsonl`, or any recognizer's log — each line read as the wire's
+//! [`LabelLine`] (the fields of a recognition a replay takes).
 //!
 //! Extra fields are allowed and ignored here. Frames are grouped by `session` (a string or number;
 //! absent means the one unnamed session) in order of first appearance; time may not go backwards
@@ -6,9 +8,8 @@
 
 use crate::EvalError;
 use diversign_core::{Label, Timestamp, Vocabulary};
-use serde::Deserialize;
+use diversign_wire::LabelLine;
 use serde_json::Value;
-use std::borrow::Cow;
 use std::path::Path;
 
 /// One frame of a recognition log.
@@ -57,20 +58,6 @@ pub struct LogOptions {
     pub unknown_label_as_reject: bool,
 }
 
-#[derive(Deserialize)]
-struct RawFrame<'a> {
-    #[serde(default)]
-    t: Option<Value>,
-    #[serde(default, borrow)]
-    label: Option<Cow<'a, str>>,
-    #[serde(default)]
-    session: Option<Value>,
-    #[serde(default, borrow)]
-    candidate: Option<Cow<'a, str>>,
-    #[serde(default)]
-    gate_ratio: Option<f64>,
-}
-
 /// Reads a recognition log file.
 pub fn read_log(path: &Path, vocab: &Vocabulary, opts: LogOptions) -> Result<RecognitionLog, EvalError> {
     let text = diversign_core::text::read_utf8(path).map_err(|e| EvalError::text(path, e))?;
@@ -98,7 +85,7 @@ pub fn parse_log(
         if raw.trim().is_empty() {
             continue;
         }
-        let rec: RawFrame = match serde_json::from_str(raw) {
+        let rec: LabelLine = match serde_json::from_str(raw) {
             Ok(r) => r,
             Err(e) if unterminated && line == n_lines && cut_short(&e, raw) => {
                 warnings.push(format!(

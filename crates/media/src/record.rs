@@ -4,7 +4,6 @@
 //! flushed at once, so a killed process leaves valid files up to the last complete line.
 
 use serde::Serialize;
-use serde_json::Value;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -25,7 +24,7 @@ fn open(p: &Path) -> std::io::Result<File> {
 impl Recorder {
     /// Creates `dir`, which must not exist or be empty (a recording never mixes with other files
     /// or overwrites them), and writes `config`.
-    pub fn create(dir: &Path, config: &Value) -> std::io::Result<Recorder> {
+    pub fn create(dir: &Path, config: &impl serde::Serialize) -> std::io::Result<Recorder> {
         std::fs::create_dir_all(dir)?;
         if let Some(first) = std::fs::read_dir(dir)?.next() {
             let name = first?.file_name().to_string_lossy().into_owned();

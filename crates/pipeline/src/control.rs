@@ -6,6 +6,7 @@
 
 use crate::record::Recorder;
 use crate::{EndEvent, EndReason, Observer, Pipeline, PipelineError};
+use diversign_wire::RunInfo;
 use serde::de::{Deserializer, Error as _};
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -203,12 +204,12 @@ pub trait ControlView {
 /// them, writes markers.
 pub struct Controller {
     root: PathBuf,
-    config: Value,
+    config: RunInfo,
 }
 
 impl Controller {
     /// Recordings into new folders under `root`, each with `config`.
-    pub fn new(root: PathBuf, config: Value) -> Controller {
+    pub fn new(root: PathBuf, config: RunInfo) -> Controller {
         Controller { root, config }
     }
 
@@ -223,11 +224,11 @@ impl Controller {
             let dir = self.root.join(format!("rec-{k:03}"));
             match std::fs::create_dir(&dir) {
                 Ok(()) => {
-                    let mut cfg = self.config.clone();
-                    if let Value::Object(m) = &mut cfg {
-                        m.insert("started_at_s".into(), json!(t));
-                        m.insert("started_by".into(), json!("console"));
-                    }
+                    let cfg = RunInfo {
+                        started_at_s: Some(t),
+                        started_by: Some("console".into()),
+                        ..self.config.clone()
+                    };
                     return Recorder::create(&dir, &cfg);
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,

@@ -257,41 +257,7 @@ pub struct FrameEvent<'a> {
     pub frame_age_s: f64,
 }
 
-/// Why a run (or a recording of it) ended. Written as text in end.json, on the console and on
-/// Zenoh (its `Display`); programs match on the variant.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum EndReason {
-    /// The source had no more frames.
-    EndOfSource,
-    /// `--max-frames` frames were processed.
-    MaxFrames,
-    /// A signal stopped the run (`SIGINT`, `SIGTERM`, `SIGHUP`, or `signal N`).
-    Signal(String),
-    /// An error ended the run (its message).
-    Error(String),
-    /// The operator stopped a recording from the console (the run goes on).
-    RecordingStopped,
-}
-
-impl EndReason {
-    /// A stop from outside the source (a signal, an error): the vehicle's neutral is then also a
-    /// safety hold in the commands.
-    pub fn is_stop(&self) -> bool {
-        matches!(self, EndReason::Signal(_) | EndReason::Error(_))
-    }
-}
-
-impl std::fmt::Display for EndReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            EndReason::EndOfSource => f.write_str("end of the source"),
-            EndReason::MaxFrames => f.write_str("--max-frames reached"),
-            EndReason::Signal(s) => f.write_str(s),
-            EndReason::Error(e) => write!(f, "error: {e}"),
-            EndReason::RecordingStopped => f.write_str("recording stopped from the console"),
-        }
-    }
-}
+pub use diversign_wire::EndReason;
 
 /// How a run ended.
 #[derive(Clone, Debug, PartialEq)]

@@ -13,10 +13,9 @@
 //! - `marks.jsonl`: operator's markers ([`MarkRecord`]);
 //! - `config.json` at the start, `end.json` at the end ([`EndRecord`]).
 
-use crate::wire::{CommandRecord, EndRecord, MarkRecord, Recognition, StateRecord};
+use crate::wire::{self, EndReason, EndRecord, MarkRecord, RunInfo};
 use crate::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::Setpoint;
-use serde_json::Value;
 use std::path::Path;
 
 fn out(e: std::io::Error) -> PipelineError {
@@ -36,7 +35,7 @@ pub struct Recorder {
 
 impl Recorder {
     /// Creates the recording in `dir` (new or empty) with `config`.
-    pub fn create(dir: &Path, config: &Value) -> Result<Recorder, PipelineError> {
+    pub fn create(dir: &Path, config: &RunInfo) -> Result<Recorder, PipelineError> {
         let rec = diversign_media::Recorder::create(dir, config)
             .map_err(|e| PipelineError::Output(format!("recording into {}: {e}", dir.display())))?;
         Ok(Recorder { rec, active: true, ended: false, last: (0.0, 0, 0) })
@@ -60,19 +59,19 @@ impl Observer for Recorder {
             return Ok(());
         }
         for c in f.commands {
-            self.rec.command(&CommandRecord::new(c)).map_err(out)?;
+            self.rec.command(&wire::command(c)).map_err(out)?;
         }
-        self.rec.recognition(&Recognition::new(f)).map_err(out)?;
-        self.rec.state(&StateRecord::new(f)).map_err(out)
+        self.rec.recognition(&wire::recognition(f)).map_err(out)?;
+        self.rec.state(&wire::state(f)).map_err(out)
     }
 
     fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
-        self.rec.command(&CommandRecord::new(c)).map_err(out)
+        self.rec.command(&wire::command(c)).map_err(out)
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
         self.ended = true;
-        self.rec.end(&EndRecord::new(e)).map_err(out)
+        self.rec.end(&wire::end(e)).map_err(out)
     }
 }
 
@@ -83,12 +82,11 @@ impl Drop for Recorder {
             let (t, frames, commands) = self.last;
             let e = EndRecord {
                 t,
-                reason: "the run was cut short (a panic or an unhandled error): the vehicle was sent \
-                         neutral"
-                    .into(),
+                reason: EndReason::CutShort,
                 frames,
                 setpoint: Setpoint::default(),
                 commands,
+                heard_by_watch: None,
             };
             let _ = self.rec.end(&e);
         }

@@ -15,7 +15,8 @@ use diversign_hands::PerceptionSettings;
 use diversign_media::{Decoding, SourceSpec};
 use diversign_recognize::RefSet;
 use diversign_vehicle::{open_sink, Profile, SinkOptions, VehicleSpec};
-use serde_json::{json, Map, Value};
+use diversign_wire::{GestureCard, RunInfo};
+use serde_json::{Map, Value};
 use std::path::PathBuf;
 
 /// Everything a run is made of, typed: the source and how it is decoded, perception, the
@@ -138,9 +139,8 @@ pub struct Built {
     /// The recording (`record`) and the annotated frames; no controller, no linger (the caller
     /// adds them when it serves controls).
     pub session: Session,
-    /// The run's description: `config.json`, and with the version added the console's and
-    /// Zenoh's `info`.
-    pub info: Value,
+    /// The run's description: `config.json`, the console's and Zenoh's `info`.
+    pub info: RunInfo,
 }
 
 impl Loaded {
@@ -172,18 +172,45 @@ impl Loaded {
     }
 }
 
-/// The run's description (config.json).
-fn describe(spec: &RunSpec, loaded: &Loaded) -> Value {
+/// The run's description (config.json, the console's and Zenoh's `info`).
+fn describe(spec: &RunSpec, loaded: &Loaded) -> RunInfo {
     let (t, p) = (&loaded.tracker, &loaded.perception);
     let c = &spec.config;
-    let mut info = json!({"source": c.source.to_string(), "fps": c.fps, "condition": c.condition.as_str(),
-        "vehicle": spec.vehicle.to_string(), "refset": spec.refset, "backend": t.backend_name(),
-        "pinned": t.pinned().map(|p| p.to_string()), "max_hands": p.max_hands,
-        "redetect_every": p.redetect_every, "detect_on": c.detect_on.as_deref().unwrap_or("none"),
-        "diver": spec.diver.as_str(), "annotate": spec.annotate, "name": spec.name, "enhance": c.enhance.as_str(),
-        "gate": c.gate, "decoder": c.decoding.decoder.as_str(), "decode_width": c.decoding.decode_width});
-    if let Value::Object(m) = &mut info {
-        m.extend(spec.described.clone());
+    let gestures = loaded
+        .vocab
+        .gestures()
+        .iter()
+        .map(|g| GestureCard {
+            gesture: g.name.clone(),
+            command: g.command.to_string(),
+            hands: g.hands,
+            shape: g.shape.clone(),
+        })
+        .collect();
+    RunInfo {
+        source: c.source.to_string(),
+        fps: c.fps,
+        condition: c.condition.as_str().to_string(),
+        vehicle: spec.vehicle.to_string(),
+        refset: spec.refset.clone(),
+        backend: t.backend_name().to_string(),
+        pinned: t.pinned().map(|p| p.to_string()),
+        max_hands: p.max_hands,
+        redetect_every: p.redetect_every,
+        detect_on: c.detect_on.as_deref().unwrap_or("none").to_string(),
+        diver: spec.diver.as_str().to_string(),
+        annotate: spec.annotate.clone(),
+        name: spec.name.clone(),
+        enhance: c.enhance.as_str().to_string(),
+        gate: c.gate,
+        decoder: c.decoding.decoder.as_str().to_string(),
+        decode_width: c.decoding.decode_width,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        gestures,
+        started_at_s: None,
+        started_by: None,
+        run: None,
+        recorded_by: None,
+        more: spec.described.clone(),
     }
-    info
 }

@@ -59,7 +59,13 @@ fn a_built_run_records_its_description_with_the_run_defaults() {
     assert!(built.session.recorder.is_some() && built.session.controller.is_none());
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("rec/config.json")).unwrap()).unwrap();
-    assert_eq!(config, built.info, "config.json is the run's description");
+    // Through text, as the file is written (`to_value` would widen the gate's f32s).
+    let described: serde_json::Value =
+        serde_json::from_str(&serde_json::to_string(&built.info).unwrap()).unwrap();
+    assert_eq!(config, described, "config.json is the run's description");
+    let typed: diversign_pipeline::wire::RunInfo = serde_json::from_value(config.clone()).unwrap();
+    assert_eq!(typed, built.info, "and reads back as it");
+    assert_eq!(typed.gestures.len(), 7, "with the bundled vocabulary's gesture card");
     assert_eq!(config["source"].as_str(), Some(d.join("frames").to_str().unwrap()));
     assert_eq!(config["redetect_every"].as_u64(), Some(5), "a run's re-detection cadence");
     assert_eq!(config["condition"].as_str(), Some("formed"));

@@ -14,6 +14,7 @@ use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::roi::NormRect;
 use diversign_hands::HandsError;
 use diversign_media::{Frame, FrameSource, SourceSpec};
+use diversign_pipeline::wire::RunInfo;
 use diversign_pipeline::{
     CommandEvent, Config, EndEvent, EndReason, FrameEvent, Observer, Perception, Pipeline, PipelineError,
 };
@@ -534,7 +535,8 @@ fn controls_are_all_or_nothing_and_recordings_never_touch_a_users_folder() {
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(root.join("rec-001")).unwrap();
     std::fs::write(root.join("rec-001/mine.txt"), "the user's").unwrap();
-    let controller = Controller::new(root.clone(), serde_json::json!({"source": "scripted"}));
+    let controller =
+        Controller::new(root.clone(), RunInfo { source: "scripted".into(), ..RunInfo::default() });
     // (The Hold goes on after the pause: the logic restarts at a handover, and the diver
     // authorises again while paused.)
     let mut r = start(&script(&[(0.0, 1.0, Shot::Hand("Hold")), (1.0, 3.0, Shot::Hand("Diving"))]));
@@ -641,8 +643,7 @@ fn a_drive_ends_on_a_stop_applies_controls_and_finishes_an_error_like_a_stop() {
         calls.set(calls.get() + 1);
         (calls.get() > 12).then(|| EndReason::Signal("SIGTERM".into()))
     };
-    let controller =
-        Controller::new(std::env::temp_dir().join("diversign-drive-unused"), serde_json::json!({}));
+    let controller = Controller::new(std::env::temp_dir().join("diversign-drive-unused"), RunInfo::default());
     let mut asks = Asks { frames: 0, at: 5, controls: vec![Operator::Pause(true)], answer: None };
     let mut rec = None;
     let mut log = Vec::new();

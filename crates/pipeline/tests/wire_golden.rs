@@ -148,10 +148,11 @@ fn commands_states_ends_and_marks_are_the_golden_lines() {
         "end.jsonl",
         &[EndRecord {
             t: 9.0,
-            reason: "end of the source".into(),
+            reason: EndReason::EndOfSource,
             frames: 90,
             setpoint: Setpoint::default(),
             commands: 3,
+            heard_by_watch: None,
         }],
     );
     check("mark.jsonl", &[MarkRecord { t: 1.0, mark: "buddy in view".into() }]);

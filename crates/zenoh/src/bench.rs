@@ -5,7 +5,7 @@
 use crate::publish::{PublishOptions, Publisher, Topic};
 use crate::watch::{Heard, Message, Watcher};
 use crate::{Join, Mode, ZenohError};
-use diversign_pipeline::wire::{EndRecord, HandSample, Recognition};
+use diversign_pipeline::wire::{EndReason, EndRecord, HandSample, Recognition, RunInfo};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
@@ -25,7 +25,7 @@ pub fn loopback_fleet(names: &[String]) -> Result<(Watcher, Vec<Publisher>), Zen
     for n in names {
         let join =
             Join { mode: Mode::Peer, connect: vec![ep.clone()], listen: vec!["tcp/127.0.0.1:0".into()] };
-        let info = serde_json::json!({});
+        let info = RunInfo { name: n.clone(), ..RunInfo::default() };
         pubs.push(Publisher::start(PublishOptions { name: n.clone(), join, control_token: None, info })?);
     }
     let (mut up, until) = (0, Instant::now() + Duration::from_secs(10));
@@ -119,10 +119,11 @@ pub fn fleet(vehicles: usize, fps: f64, seconds: f64) -> Result<FleetFigures, Ze
                 }
                 let end = EndRecord {
                     t: frames as f64 / fps,
-                    reason: "bench".into(),
+                    reason: EndReason::Other("bench".into()),
                     frames: frames as usize,
                     setpoint: Default::default(),
                     commands: 0,
+                    heard_by_watch: None,
                 };
                 p.send(Topic::End, &end);
                 let dropped = p.stats().dropped.load(std::sync::atomic::Ordering::Relaxed);

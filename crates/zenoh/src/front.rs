@@ -4,6 +4,7 @@
 
 use crate::{Join, ZenohError};
 use diversign_pipeline::session::Outlet;
+use diversign_pipeline::wire::RunInfo;
 use serde_json::Value;
 use std::io::Write;
 use std::path::PathBuf;
@@ -19,8 +20,9 @@ pub struct PublishOptions {
     /// (`"token"`, the run's `--token`: Zenoh is open to every peer that joins, so controls over it
     /// need the same authorisation as the console's); none: every control is refused.
     pub control_token: Option<String>,
-    /// What `diversign/NAME/info` answers (source, condition, vehicle, version).
-    pub info: Value,
+    /// What `diversign/NAME/info` answers: the run's description (with `run`, the session's id,
+    /// set when it is published).
+    pub info: RunInfo,
 }
 
 /// What a watch listens to, records and sends.

@@ -8,7 +8,7 @@
 
 use crate::{key, linked, open, Join, Mode, ZenohError};
 use diversign_pipeline::control::{parse_authorised, ControlRequest, Origin};
-use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateChange, VehicleSample};
+use diversign_pipeline::wire::{self, Phase, RunInfo, StateChange, VehicleSample};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -235,11 +235,11 @@ impl diversign_pipeline::session::Outlet for Publisher {
 impl Observer for Publisher {
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         let s = Instant::now();
-        self.send(Topic::Recognition, &Recognition::boxes(f));
+        self.send(Topic::Recognition, &wire::recognition_boxes(f));
         for c in f.commands {
-            self.send(Topic::Command, &CommandRecord::new(c));
+            self.send(Topic::Command, &wire::command(c));
         }
-        let phase = Phase::new(f);
+        let phase = wire::phase(f);
         let due = match &self.last_state {
             Some((at, last)) => *last != phase || at.elapsed() >= Duration::from_millis(STATE_MAX_MS),
             None => true,
@@ -265,12 +265,12 @@ impl Observer for Publisher {
     }
 
     fn command(&mut self, c: &CommandEvent) -> Result<(), PipelineError> {
-        self.send(Topic::Command, &CommandRecord::new(c));
+        self.send(Topic::Command, &wire::command(c));
         Ok(())
     }
 
     fn end(&mut self, e: &EndEvent) -> Result<(), PipelineError> {
-        self.send(Topic::End, &EndRecord::new(e));
+        self.send(Topic::End, &wire::end(e));
         Ok(())
     }
 }
@@ -390,10 +390,7 @@ fn declare_info(
     session: &zenoh::Session,
     opts: &PublishOptions,
 ) -> zenoh::Result<zenoh::query::Queryable<()>> {
-    let mut info = opts.info.clone();
-    if let Value::Object(m) = &mut info {
-        m.insert("run".into(), json!(session.zid().to_string()));
-    }
+    let info = RunInfo { run: Some(session.zid().to_string()), ..opts.info.clone() };
     let info = serde_json::to_vec(&info).unwrap_or_default();
     session
         .declare_queryable(key(&opts.name, "info"))

@@ -9,9 +9,10 @@
 use crate::publish::Topic;
 use crate::watch::{Heard, Message, Watcher};
 use crate::ZenohError;
-use diversign_pipeline::wire::{CommandRecord, EndRecord, Phase, Recognition, StateRecord, VehicleSample};
-use serde::Serialize;
-use serde_json::{json, Value};
+use diversign_pipeline::wire::{
+    CommandRecord, EndRecord, HeardByWatch, Phase, Recognition, RunInfo, StateRecord, VehicleSample,
+};
+use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -50,27 +51,6 @@ pub struct Vehicle {
     recognition: Option<Recognition>,
     last_command: Option<(f64, diversign_core::Command)>,
     recent_t: std::collections::VecDeque<f64>,
-}
-
-/// What a watcher's recording says, in `end.json`, of what it heard of the run.
-#[derive(Clone, Debug, Serialize)]
-pub struct HeardByWatch {
-    /// Frames heard.
-    pub frames: u64,
-    /// The first frame heard's number.
-    pub first_frame: Option<u64>,
-    /// Frames the run had that were not heard.
-    pub missing: u64,
-}
-
-/// `end.json` of a shore recording: the run's end, with what the watcher heard of it.
-#[derive(Clone, Debug, Serialize)]
-pub struct ShoreEnd<'a> {
-    /// The run's own end.
-    #[serde(flatten)]
-    pub end: &'a EndRecord,
-    /// What the watcher heard.
-    pub heard_by_watch: HeardByWatch,
 }
 
 /// The first free folder for `name` under `root`: `NAME`, then `NAME-2`, `NAME-3`, …
@@ -138,7 +118,7 @@ impl Vehicle {
                         first_frame: self.first_frame,
                         missing: self.missing(e),
                     };
-                    r.end(&ShoreEnd { end: e, heard_by_watch: heard })?;
+                    r.end(&EndRecord { heard_by_watch: Some(heard), ..e.clone() })?;
                 }
             }
             Message::ControlResult(_) => {}
@@ -242,13 +222,13 @@ impl Vehicle {
 /// What a watcher does for the fleet: ask a vehicle what it runs, send it a control.
 pub trait Shore {
     /// The vehicle's `info` (its configuration and `run` id), if it answers.
-    fn info(&self, name: &str) -> Option<Value>;
+    fn info(&self, name: &str) -> Option<RunInfo>;
     /// Publishes a control to the vehicle.
     fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError>;
 }
 
 impl Shore for Watcher {
-    fn info(&self, name: &str) -> Option<Value> {
+    fn info(&self, name: &str) -> Option<RunInfo> {
         Watcher::info(self, name, Duration::from_secs(2))
     }
 
@@ -309,14 +289,14 @@ pub struct Fleet {
 pub const MAX_VEHICLES: usize = 64;
 
 /// One line about a vehicle's `info`: ` (source → condition → vehicle)`.
-fn summary(info: &Value) -> String {
-    let s = |k: &str| info[k].as_str().unwrap_or("?").to_string();
-    format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
+fn summary(info: &RunInfo) -> String {
+    let s = |v: &str| if v.is_empty() { "?".to_string() } else { v.to_string() };
+    format!(" ({} → {} → {})", s(&info.source), s(&info.condition), s(&info.vehicle))
 }
 
 /// The run id a vehicle's `info` carries.
-fn run_id(info: Option<&Value>) -> Option<String> {
-    info.and_then(|i| i["run"].as_str().map(str::to_string))
+fn run_id(info: Option<&RunInfo>) -> Option<String> {
+    info.and_then(|i| i.run.clone())
 }
 
 impl Fleet {
@@ -593,7 +573,7 @@ fn resume_recording(v: &mut Vehicle, events: &mut Vec<Event>) -> Result<(), Zeno
 fn begin_recording(
     record: Option<&Path>,
     v: &mut Vehicle,
-    info: Option<Value>,
+    info: Option<RunInfo>,
     events: &mut Vec<Event>,
 ) -> Result<(), ZenohError> {
     let Some(root) = record else { return Ok(()) };
@@ -601,10 +581,10 @@ fn begin_recording(
         return Ok(());
     }
     let dir = free_dir(root, &v.name);
-    let mut config = info.unwrap_or_else(|| json!({"name": v.name}));
-    if let Value::Object(m) = &mut config {
-        m.insert("recorded_by".into(), json!("diversign watch"));
-    }
+    let config = RunInfo {
+        recorded_by: Some("diversign watch".into()),
+        ..info.unwrap_or_else(|| RunInfo { name: v.name.clone(), ..RunInfo::default() })
+    };
     let r = diversign_media::Recorder::create(&dir, &config).map_err(|e| record_error(v, &dir, e))?;
     events.push(Event::Note(format!("recording {} into {}", v.name, dir.display())));
     v.recording = Some(r);
@@ -615,6 +595,7 @@ fn begin_recording(
 mod tests {
     use super::*;
     use diversign_pipeline::wire::{HandSample, LogicState};
+    use serde_json::json;
 
     fn msg(topic: &str, v: serde_json::Value) -> Message {
         let t = topic.parse().unwrap_or_else(|e| panic!("{e}"));
@@ -706,8 +687,14 @@ mod tests {
     }
 
     impl Shore for FakeShore {
-        fn info(&self, _: &str) -> Option<Value> {
-            Some(json!({"source": "cam", "condition": "formed", "vehicle": "sim", "run": *self.run.borrow()}))
+        fn info(&self, _: &str) -> Option<RunInfo> {
+            Some(RunInfo {
+                source: "cam".into(),
+                condition: "formed".into(),
+                vehicle: "sim".into(),
+                run: Some(self.run.borrow().to_string()),
+                ..RunInfo::default()
+            })
         }
         fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError> {
             self.sent.borrow_mut().push((name.to_string(), body.clone()));

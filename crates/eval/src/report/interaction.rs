@@ -3,8 +3,9 @@
 //! frames (the label of every frame in the trial window as a strip, with the commands of the last
 //! condition on it).
 
-use super::{esc, json_file, jsonl, label_colour, legend, link, pct, Section};
+use super::{esc, json_file, jsonl, label_colour, legend, lines, link, pct, Section};
 use crate::EvalError;
+use diversign_wire::{CommandRecord, LabelLine};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -32,7 +33,7 @@ pub(crate) fn conditions(dir: &Path) -> Vec<(String, PathBuf)> {
         .map(|c| (c.to_string(), dir.join(c)))
         .collect();
     if v.is_empty() && dir.join("metrics.json").is_file() {
-        let c = json_file(&dir.join("metrics.json"))
+        let c = json_file::<Value>(&dir.join("metrics.json"))
             .and_then(|m| m["condition"].as_str().map(str::to_string))
             .unwrap_or_else(|| "replay".into());
         v.push((c, dir.to_path_buf()));
@@ -105,7 +106,7 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
          incorrect output: trials with a task command other than the intended one; task success: the intended command and no other. \
          The paper's figures are from other divers and water; they are the reference, not a target.</p>",
     );
-    let replay = json_file(&dir.join("replay.json"));
+    let replay = json_file::<Value>(&dir.join("replay.json"));
     b.push_str(&trials_table(&conds, replay.as_ref())?);
     b.push_str("<p>Files: ");
     for name in ["comparison.csv", "comparison.md"] {
@@ -151,11 +152,11 @@ struct Strips {
     commands: BTreeMap<String, Vec<(f64, String)>>,
 }
 
-fn session_of(v: &Value) -> String {
-    match &v["session"] {
-        Value::String(s) => s.clone(),
-        Value::Null => String::new(),
-        v => v.to_string(),
+fn session_of(session: Option<&Value>) -> String {
+    match session {
+        Some(Value::String(s)) => s.clone(),
+        None | Some(Value::Null) => String::new(),
+        Some(v) => v.to_string(),
     }
 }
 
@@ -164,17 +165,17 @@ fn strips(replay: Option<&Value>, last: Option<&PathBuf>) -> Result<Option<Strip
         return Ok(None);
     };
     let mut labels: BTreeMap<String, Vec<(f64, String)>> = BTreeMap::new();
-    jsonl(&log, 1_100_000, |v| {
-        if let (Some(t), Some(l)) = (v["t"].as_f64(), v["label"].as_str()) {
-            labels.entry(session_of(&v)).or_default().push((t, l.to_string()));
+    lines(&log, 1_100_000, |l| {
+        let Ok(v) = serde_json::from_str::<LabelLine>(l) else { return false };
+        if let (Some(t), Some(l)) = (v.t.as_ref().and_then(Value::as_f64), v.label.as_deref()) {
+            labels.entry(session_of(v.session.as_ref())).or_default().push((t, l.to_string()));
         }
+        true
     })?;
     let mut commands: BTreeMap<String, Vec<(f64, String)>> = BTreeMap::new();
     if let Some(d) = last.filter(|d| d.join("commands.jsonl").is_file()) {
-        jsonl(&d.join("commands.jsonl"), 1_100_000, |v| {
-            if let (Some(t), Some(c)) = (v["t"].as_f64(), v["command"].as_str()) {
-                commands.entry(session_of(&v)).or_default().push((t, c.to_string()));
-            }
+        jsonl(&d.join("commands.jsonl"), 1_100_000, |c: CommandRecord| {
+            commands.entry(session_of(c.session.as_ref())).or_default().push((c.t, c.command.to_string()));
         })?;
     }
     Ok(Some(Strips { labels, commands }))

@@ -198,12 +198,18 @@ pub(crate) fn legend(labels: &[&str]) -> String {
 }
 
 /// Reads a JSONL file line by line (at most `max` lines, each at most 4 MiB), calling `each` with
-/// every parsed line; a line that does not parse is skipped and counted.
-pub(crate) fn jsonl(
+/// every line that parses as a `T`; a line that does not is skipped and counted.
+pub(crate) fn jsonl<T: serde::de::DeserializeOwned>(
     path: &Path,
     max: usize,
-    mut each: impl FnMut(serde_json::Value),
+    mut each: impl FnMut(T),
 ) -> Result<usize, EvalError> {
+    lines(path, max, |l| serde_json::from_str(l).map(&mut each).is_ok())
+}
+
+/// Reads a JSONL file line by line (at most `max` lines, each at most 4 MiB), calling `each` with
+/// every line that is not blank; a line `each` says it could not read is counted.
+pub(crate) fn lines(path: &Path, max: usize, mut each: impl FnMut(&str) -> bool) -> Result<usize, EvalError> {
     use std::io::BufRead;
     let f = std::fs::File::open(path).map_err(|e| EvalError::io(path, e))?;
     let mut r = std::io::BufReader::new(f);
@@ -217,17 +223,16 @@ pub(crate) fn jsonl(
             break;
         }
         n += 1;
-        match serde_json::from_str(line.trim()) {
-            Ok(v) => each(v),
-            Err(_) if line.trim().is_empty() => {}
-            Err(_) => bad += 1,
+        let l = line.trim();
+        if !l.is_empty() && !each(l) {
+            bad += 1;
         }
     }
     Ok(bad)
 }
 
-/// A small JSON file, or `None` when absent or unreadable.
-pub(crate) fn json_file(path: &Path) -> Option<serde_json::Value> {
+/// A small JSON file read as a `T`, or `None` when absent or unreadable.
+pub(crate) fn json_file<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
     if std::fs::metadata(path).ok()?.len() > 64 << 20 {
         return None;
     }

@@ -1,10 +1,12 @@
 //! The report's section for a recorded run: what ran, the labels over time with the commands, the
 //! vehicle, and the camera's annotated frame at each command.
 
-use super::{esc, json_file, jsonl, link, Section};
+use super::{esc, json_file, jsonl, lines, link, Section};
 use crate::plot::{strip_svg, svg_styled, Chart, Lane, Series, Style};
 use crate::EvalError;
 use diversign_core::palette::{label_color, LABEL_COLORS};
+use diversign_vehicle::Setpoint;
+use diversign_wire::{files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -35,13 +37,13 @@ fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
 
 /// The folder of a recording's annotated frames: `annotated/` inside or beside it (the demo's
 /// layout), or the folder its config names.
-pub(crate) fn annotated_dir(dir: &Path, config: &Value) -> Option<PathBuf> {
+pub(crate) fn annotated_dir(dir: &Path, config: &RunInfo) -> Option<PathBuf> {
     let mut c = vec![dir.join("annotated")];
     if let Some(p) = dir.parent() {
         c.push(p.join("annotated"));
     }
-    if let Some(a) = config["annotate"].as_str() {
-        c.push(PathBuf::from(a));
+    if let Some(a) = &config.annotate {
+        c.push(a.clone());
     }
     c.into_iter().find(|p| p.is_dir())
 }
@@ -70,48 +72,36 @@ fn annotated_frames(dir: &Path) -> Vec<(i64, PathBuf)> {
 
 /// The section for the recording in `dir`.
 pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, EvalError> {
-    let config = json_file(&dir.join("config.json")).unwrap_or(Value::Null);
-    let end = json_file(&dir.join("end.json"));
+    let config: RunInfo = json_file(&dir.join(files::CONFIG)).unwrap_or_default();
+    let end: Option<EndRecord> = json_file(&dir.join(files::END));
     let mut frames = Vec::new();
-    let bad = jsonl(&dir.join("recognitions.jsonl"), MAX_LINES, |v| {
-        if let Some(t) = v["t"].as_f64() {
-            frames.push(Frame {
-                t,
-                label: v["label"].as_str().unwrap_or("?").to_string(),
-                hands: v["hands"].as_array().map_or(0, Vec::len),
-            });
+    let bad = lines(&dir.join(files::RECOGNITIONS), MAX_LINES, |l| {
+        let Ok(v) = serde_json::from_str::<LabelLine>(l) else { return false };
+        if let Some(t) = v.t.as_ref().and_then(Value::as_f64) {
+            frames.push(Frame { t, label: v.label.as_deref().unwrap_or("?").to_string(), hands: v.hands.0 });
         }
+        true
     })?;
-    let mut states: Vec<(f64, Value)> = Vec::new();
-    if dir.join("states.jsonl").is_file() {
-        jsonl(&dir.join("states.jsonl"), MAX_LINES, |v| {
-            if let Some(t) = v["t"].as_f64() {
-                states.push((t, v));
-            }
-        })?;
+    let mut states: Vec<StateRecord> = Vec::new();
+    if dir.join(files::STATES).is_file() {
+        jsonl(&dir.join(files::STATES), MAX_LINES, |v| states.push(v))?;
     }
     let mut cmds = Vec::new();
-    if dir.join("commands.jsonl").is_file() {
-        jsonl(&dir.join("commands.jsonl"), MAX_LINES, |v| {
-            let note = match (v["safety"].as_str(), v["sent"].as_bool()) {
+    if dir.join(files::COMMANDS).is_file() {
+        jsonl(&dir.join(files::COMMANDS), MAX_LINES, |c: CommandRecord| {
+            let note = match (&c.safety, c.sent) {
                 (Some(s), _) => format!("safety: {s}"),
-                (None, Some(false)) => "gesture control paused: logged, not sent".into(),
+                (None, false) => "gesture control paused: logged, not sent".into(),
                 _ => String::new(),
             };
-            cmds.push(Cmd {
-                t: v["t"].as_f64().unwrap_or(0.0),
-                command: v["command"].as_str().unwrap_or("?").to_string(),
-                note,
-            });
+            cmds.push(Cmd { t: c.t, command: c.command.to_string(), note });
         })?;
     }
     let mut marks = Vec::new();
-    if dir.join("marks.jsonl").is_file() {
-        jsonl(&dir.join("marks.jsonl"), 10_000, |v| {
-            marks.push((v["t"].as_f64().unwrap_or(0.0), v["mark"].as_str().unwrap_or("").to_string()))
-        })?;
+    if dir.join(files::MARKS).is_file() {
+        jsonl(&dir.join(files::MARKS), 10_000, |m: MarkRecord| marks.push((m.t, m.mark)))?;
     }
-    let s = |k: &str| config[k].as_str().map(str::to_string).unwrap_or_else(|| "–".into());
+    let s = |v: &str| if v.is_empty() { "–".to_string() } else { v.to_string() };
     let (t0, t1) = (frames.first().map_or(0.0, |f| f.t), frames.last().map_or(0.0, |f| f.t));
     let duration = t1 - t0;
     let with_hands = frames.iter().filter(|f| f.hands > 0).count();
@@ -119,28 +109,28 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
     for f in &frames {
         *counts.entry(f.label.as_str()).or_default() += 1;
     }
-    let ended = end
-        .as_ref()
-        .and_then(|e| e["reason"].as_str().map(str::to_string))
-        .unwrap_or_else(|| "not cleanly (no end.json: the run was cut)".into());
-    // A recording made from the shore (`diversign watch --record`) says what it did not hear.
-    let heard = end.as_ref().map(|e| &e["heard_by_watch"]);
-    let ended = match heard.and_then(|h| h["missing"].as_u64()).filter(|m| *m > 0) {
-        Some(m) => format!(
-            "{ended}; recorded from the shore, partial: {m} of the run's {} frames not heard (from frame {})",
-            end.as_ref().and_then(|e| e["frames"].as_u64()).unwrap_or(0),
-            heard.and_then(|h| h["first_frame"].as_u64()).map_or("?".to_string(), |f| f.to_string())
-        ),
-        None => ended,
+    let ended = match &end {
+        None => "not cleanly (no end.json: the run was cut)".to_string(),
+        // A recording made from the shore (`diversign watch --record`) says what it did not hear.
+        Some(e) => match e.heard_by_watch.filter(|h| h.missing > 0) {
+            Some(h) => format!(
+                "{}; recorded from the shore, partial: {} of the run's {} frames not heard (from frame {})",
+                e.reason,
+                h.missing,
+                e.frames,
+                h.first_frame.map_or("?".to_string(), |f| f.to_string())
+            ),
+            None => e.reason.to_string(),
+        },
     };
     let cmd_names: Vec<&str> = cmds.iter().map(|c| c.command.as_str()).collect();
     let summary = format!(
         "ran <code>{}</code> for {duration:.1} s ({} frames, {} backend, <i>{}</i> logic → {}): {} command(s){}; ended: {}.",
-        esc(&s("source")),
+        esc(&s(&config.source)),
         frames.len(),
-        esc(&s("backend")),
-        esc(&s("condition")),
-        esc(&s("vehicle")),
+        esc(&s(&config.backend)),
+        esc(&s(&config.condition)),
+        esc(&s(&config.vehicle)),
         cmds.len(),
         if cmd_names.is_empty() { String::new() } else { format!(" — {}", esc(&cmd_names.join(", "))) },
         esc(&ended)
@@ -151,10 +141,10 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
         "<table><tr><th>source</th><td>{}</td></tr><tr><th>hands backend</th><td>{}</td></tr><tr><th>logic</th><td>{}</td></tr>\
          <tr><th>vehicle</th><td>{}</td></tr><tr><th>time</th><td>{t0:.2} – {t1:.2} s ({duration:.1} s, {} frames)</td></tr>\
          <tr><th>hands in view</th><td>{}</td></tr><tr><th>labels</th><td>{}</td></tr><tr><th>commands</th><td>{}</td></tr><tr><th>ended</th><td>{}</td></tr>{}</table>",
-        esc(&s("source")),
-        esc(&s("backend")),
-        esc(&s("condition")),
-        esc(&s("vehicle")),
+        esc(&s(&config.source)),
+        esc(&s(&config.backend)),
+        esc(&s(&config.condition)),
+        esc(&s(&config.vehicle)),
         frames.len(),
         super::pct(with_hands, frames.len()),
         esc(&counts.iter().map(|(l, n)| format!("{l} {n}")).collect::<Vec<_>>().join(", ")),
@@ -166,9 +156,7 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
     b.push_str(&vehicle(&states));
     b.push_str(&commands_table(dir, &config, &cmds, &marks, out_dir));
     b.push_str("<p>Files: ");
-    for f in
-        ["recognitions.jsonl", "commands.jsonl", "states.jsonl", "marks.jsonl", "config.json", "end.json"]
-    {
+    for f in [files::RECOGNITIONS, files::COMMANDS, files::STATES, files::MARKS, files::CONFIG, files::END] {
         let p = dir.join(f);
         if p.is_file() {
             let _ = write!(b, "<a href=\"{}\">{f}</a> ", esc(&link(out_dir, &p)));
@@ -224,12 +212,12 @@ fn timeline(frames: &[Frame], cmds: &[Cmd]) -> String {
     format!("<figure>{svg}<figcaption>The label handed to the logic on every frame, one row per label in its colour (the same in the console and the browser); dashed lines: the commands it issued.</figcaption></figure>")
 }
 
-fn vehicle(states: &[(f64, Value)]) -> String {
+fn vehicle(states: &[StateRecord]) -> String {
     if states.is_empty() {
         return String::new();
     }
-    let get = |f: &dyn Fn(&Value) -> Option<f64>| -> Vec<(f64, f64)> {
-        thin(&states.iter().filter_map(|(t, v)| Some((*t, f(v)?))).collect::<Vec<_>>(), MAX_POINTS)
+    let get = |f: &dyn Fn(&StateRecord) -> Option<f64>| -> Vec<(f64, f64)> {
+        thin(&states.iter().filter_map(|v| Some((v.t, f(v)?))).collect::<Vec<_>>(), MAX_POINTS)
     };
     let chart = |title: &str, y_label: &str, series: Vec<Series>, y_down: bool| {
         let ch =
@@ -237,14 +225,14 @@ fn vehicle(states: &[(f64, Value)]) -> String {
         let style = Style { y_down, height: 300.0 };
         format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg_styled(&ch, &series, &style))
     };
-    if states.iter().any(|(_, v)| v["pose"].is_array()) {
-        let depth = Series { name: "depth".into(), points: get(&|v| v["pose"].get(2)?.as_f64()) };
-        let north = Series { name: "north".into(), points: get(&|v| v["pose"].get(0)?.as_f64()) };
-        let east = Series { name: "east".into(), points: get(&|v| v["pose"].get(1)?.as_f64()) };
-        let heading = Series {
-            name: "heading".into(),
-            points: get(&|v| Some(v["pose"].get(3)?.as_f64()?.to_degrees())),
-        };
+    // An f32 as the file shows it (widened, 3.2 would plot as 3.200000047).
+    let shown = |v: f32| v.to_string().parse::<f64>().ok();
+    if states.iter().any(|v| v.pose.is_some()) {
+        let depth = Series { name: "depth".into(), points: get(&|v| shown(v.pose?[2])) };
+        let north = Series { name: "north".into(), points: get(&|v| shown(v.pose?[0])) };
+        let east = Series { name: "east".into(), points: get(&|v| shown(v.pose?[1])) };
+        let heading =
+            Series { name: "heading".into(), points: get(&|v| Some(shown(v.pose?[3])?.to_degrees())) };
         [
             chart("Simulated vehicle: depth (surface at the top)", "depth (m, down)", vec![depth], true),
             chart("Simulated vehicle: position from the start", "m", vec![north, east], false),
@@ -252,14 +240,19 @@ fn vehicle(states: &[(f64, Value)]) -> String {
         ]
         .concat()
     } else {
-        let axis = |a: &'static str| Series {
+        let axis = |a: &'static str, f: fn(&Setpoint) -> f32| Series {
             name: a.to_string(),
-            points: get(&|v: &Value| v["setpoint"][a].as_f64()),
+            points: get(&|v: &StateRecord| shown(f(&v.setpoint))),
         };
         chart(
             "Setpoints sent to the vehicle",
             "setpoint (−1 … 1, unitless)",
-            vec![axis("surge"), axis("sway"), axis("heave"), axis("yaw")],
+            vec![
+                axis("surge", |s| s.surge),
+                axis("sway", |s| s.sway),
+                axis("heave", |s| s.heave),
+                axis("yaw", |s| s.yaw),
+            ],
             false,
         )
     }
@@ -267,7 +260,7 @@ fn vehicle(states: &[(f64, Value)]) -> String {
 
 fn commands_table(
     dir: &Path,
-    config: &Value,
+    config: &RunInfo,
     cmds: &[Cmd],
     marks: &[(f64, String)],
     out_dir: &Path,

@@ -1,0 +1,126 @@
+//! What a replay, the report and the recordings browser read of a recognition line:
+//! [`LabelLine`], the few fields of a [`crate::Recognition`] that any recognizer's log carries,
+//! read leniently enough that every log and recording ever written still opens.
+
+use serde::de::{Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::Deserialize;
+use serde_json::Value;
+use std::borrow::Cow;
+use std::fmt;
+
+/// A line of a recognition log as the replay reads it: `t` and `label` (required by the reader),
+/// the `session` it belongs to (logs that hold several), and the recognizer's `candidate` and
+/// `gate_ratio` where it logged them. These are [`crate::Recognition`]'s fields of the same
+/// names; every other field of a line is ignored, so that a log written by another recognizer
+/// (a label and a time per frame) replays too. `t` and `session` are kept as they were written,
+/// for the reader to say what is wrong with them.
+#[derive(Debug, Default, Deserialize)]
+pub struct LabelLine<'a> {
+    /// Seconds (the reader requires a number).
+    #[serde(default)]
+    pub t: Option<Value>,
+    /// The label handed to the logic (a gesture, `REJECT`, `NONE`).
+    #[serde(default, borrow)]
+    pub label: Option<Cow<'a, str>>,
+    /// The session: a string or a number; absent, the one unnamed session.
+    #[serde(default)]
+    pub session: Option<Value>,
+    /// The class the recognizer's decision was about.
+    #[serde(default, borrow)]
+    pub candidate: Option<Cow<'a, str>>,
+    /// Distance over that class's gate (≤ 1 accepted).
+    #[serde(default)]
+    pub gate_ratio: Option<f64>,
+    /// The frame's name.
+    #[serde(default, borrow)]
+    pub name: Option<Cow<'a, str>>,
+    /// The frame's index; in recordings made before the one schema (2026-12-22), its name.
+    #[serde(default)]
+    pub frame: Option<Value>,
+    /// How many hands were found: a recording's list of hands, or a session log's count.
+    #[serde(default)]
+    pub hands: HandsSeen,
+}
+
+impl LabelLine<'_> {
+    /// The frame's name: `name`, or an older recording's `frame` when that is a string.
+    pub fn frame_name(&self) -> Option<String> {
+        match (&self.name, &self.frame) {
+            (Some(n), _) => Some(n.to_string()),
+            (None, Some(Value::String(s))) => Some(s.clone()),
+            _ => None,
+        }
+    }
+}
+
+/// The number of hands a line says were found: the length of a recording's `hands` list (each
+/// hand skipped over, not built), or the count a session log writes; 0 when absent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HandsSeen(pub usize);
+
+impl<'de> Deserialize<'de> for HandsSeen {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<HandsSeen, D::Error> {
+        struct Count;
+        impl<'de> Visitor<'de> for Count {
+            type Value = HandsSeen;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a list of hands or a count")
+            }
+            fn visit_u64<E: serde::de::Error>(self, n: u64) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(usize::try_from(n).unwrap_or(usize::MAX)))
+            }
+            fn visit_unit<E: serde::de::Error>(self) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<HandsSeen, A::Error> {
+                let mut n = 0;
+                while seq.next_element::<IgnoredAny>()?.is_some() {
+                    n += 1;
+                }
+                Ok(HandsSeen(n))
+            }
+        }
+        d.deserialize_any(Count)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{HandSample, Recognition};
+
+    #[test]
+    fn a_recorded_recognition_reads_as_the_line_a_replay_takes() {
+        let r = Recognition {
+            t: 1.25,
+            frame: 7,
+            label: "REJECT".into(),
+            candidate: Some("Hold".into()),
+            gate_ratio: Some(1.1604),
+            hands: vec![HandSample::boxed([1.5, 2.0, 30.1, 40.0])],
+            ..Recognition::default()
+        };
+        let text = serde_json::to_string(&r).unwrap_or_else(|e| panic!("{e}"));
+        let line: LabelLine = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(line.t.as_ref().and_then(Value::as_f64), Some(r.t));
+        assert_eq!(line.label.as_deref(), Some("REJECT"));
+        assert_eq!((line.candidate.as_deref(), line.gate_ratio), (Some("Hold"), Some(1.1604)));
+        assert_eq!(line.session, None);
+        assert_eq!((line.hands, line.frame_name()), (HandsSeen(1), Some(String::new())));
+    }
+
+    #[test]
+    fn older_recordings_and_session_logs_read_too() {
+        let old: LabelLine = serde_json::from_str(
+            r#"{"t":0.5,"frame":"a.jpg","label":"Hold","hands":[{"box":[0,0,1,1]},{"box":[2,2,3,3]}]}"#,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((old.frame_name().as_deref(), old.hands), (Some("a.jpg"), HandsSeen(2)));
+        let log: LabelLine =
+            serde_json::from_str(r#"{"t":0.1,"session":"real-a","label":"Hold","hands":2,"clip":"x"}"#)
+                .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((log.hands, log.session), (HandsSeen(2), Some(Value::from("real-a"))));
+        let bad = serde_json::from_str::<LabelLine>(r#"{"t":0,"label":"Hold","hands":"two"}"#).err();
+        assert!(bad.is_some_and(|e| e.to_string().contains("expected a list of hands or a count")));
+    }
+}
