@@ -191,3 +191,51 @@ fn a_recorded_runs_report_draws_labels_on_a_time_axis_and_depth_downward() {
     assert!(h.contains(">depth (m, down)</text>") && h.contains(">heading (°)</text>"));
     assert!(!h.contains("m / rad"), "no axis mixes metres and radians");
 }
+
+/// Issue 34, item 1: the report reads a recording through the wire's types — one made before the
+/// one schema (the frame named in `frame`, a config.json with fields missing) from the shore
+/// (end.json says what the watcher did not hear), with a line that is no record at all.
+#[test]
+fn the_report_reads_an_older_shore_recording_through_the_wire_types() {
+    let dir = tmp("report-wire");
+    let rec = dir.join("rov");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("config.json"), r#"{"source":"rtp://0.0.0.0:5600","condition":"formed","vehicle":"mavlink:udpout:127.0.0.1:14550","backend":"litert","old_field":3}"#).unwrap();
+    let mut recs = String::new();
+    for (i, l) in ["NONE", "Hold", "Hold", "Hold", "Diving", "Diving", "Diving", "NONE"].iter().enumerate() {
+        let hands = if *l == "NONE" { "[]" } else { r#"[{"box":[1,2,30,40]}]"# };
+        recs += &format!(
+            "{{\"t\":{},\"frame\":\"{i:04}.jpg\",\"label\":\"{l}\",\"hands\":{hands}}}\n",
+            0.5 + i as f64 / 10.0
+        );
+    }
+    recs += "{not a record}\n";
+    std::fs::write(rec.join("recognitions.jsonl"), recs).unwrap();
+    std::fs::write(
+        rec.join("commands.jsonl"),
+        concat!(
+            "{\"t\":0.8,\"command\":\"hold\",\"session\":null}\n",
+            "{\"t\":1.1,\"command\":\"descend\",\"session\":null,\"sent\":false}\n",
+            "{\"t\":1.2,\"command\":\"hold\",\"session\":null,\"safety\":\"stopped by SIGINT\",\"sent\":false,\"delivery\":\"withheld\"}\n",
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        rec.join("end.json"),
+        r#"{"t":1.2,"reason":"SIGINT","frames":14,"setpoint":{"surge":0.0,"sway":0.0,"heave":0.0,"yaw":0.0},"commands":3,"heard_by_watch":{"frames":8,"first_frame":5,"missing":6}}"#,
+    )
+    .unwrap();
+    let html = dir.join("r.html");
+    ok(&["report", rec.to_str().unwrap(), "--out", html.to_str().unwrap()]);
+    let h = std::fs::read_to_string(&html).unwrap();
+    assert!(
+        h.contains("ran <code>rtp://0.0.0.0:5600</code> for 0.7 s (8 frames, litert backend, <i>formed</i> logic → mavlink:udpout:127.0.0.1:14550): 3 command(s) — hold, descend, hold; ended: SIGINT; recorded from the shore, partial: 6 of the run's 14 frames not heard (from frame 5)."),
+        "{}",
+        &h[h.find("ran <code>").map_or(0, |i| i)..].chars().take(400).collect::<String>()
+    );
+    assert!(h.contains("<tr><th>hands in view</th><td>75.00% (6/8)"), "6 of 8 frames with a hand");
+    assert!(h.contains("<tr><th>unreadable lines</th><td>1</td></tr>"));
+    assert!(
+        h.contains("gesture control paused: logged, not sent") && h.contains("safety: stopped by SIGINT")
+    );
+}
