@@ -15,7 +15,7 @@ use diversign_core::image::RgbImage;
 use diversign_pipeline::control::{
     check_token as authorise, parse_controls, ControlRequest, ControlView, Origin, TokenRefusal,
 };
-use diversign_pipeline::wire::{self, CommandRecord, EndRecord, LogicState, Phase, Recognition};
+use diversign_pipeline::wire::{self, CommandRecord, EndRecord, LogicState, MarkRecord, Phase, Recognition};
 use diversign_pipeline::{CommandEvent, EndEvent, FrameEvent, Observer, PipelineError};
 use diversign_vehicle::{Setpoint, VehicleStatus};
 pub use diversign_wire::{GestureCard, RunInfo};
@@ -499,7 +499,7 @@ impl ControlView for LiveConsole {
     /// A marker was written.
     fn marked(&self, text: &str, t: f64) {
         lock(&self.shared.state).frame.recording.marks += 1;
-        self.shared.broadcast("mark", &json!({"t": t, "mark": text}));
+        self.shared.broadcast("mark", &MarkRecord { t, mark: text.to_string() });
     }
 
     /// The run's loop says whether gesture control is paused.

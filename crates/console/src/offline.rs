@@ -308,9 +308,9 @@ impl Browser {
 
     /// A recording's summary.
     pub fn summary(&self, id: &str, dir: &Path) -> SessionSummary {
-        let config: Option<RunInfo> = read_json(&dir.join(files::CONFIG));
-        let recording = config.is_some();
-        let config = config.unwrap_or_default();
+        // A run's recording has the config.json a run writes first, whatever this build reads in it.
+        let recording = dir.join(files::CONFIG).is_file();
+        let config: RunInfo = read_json(&dir.join(files::CONFIG)).unwrap_or_default();
         let end: Option<EndRecord> = read_json(&dir.join(files::END));
         let (mut first, mut last) = (None, None);
         let (frames, _) = read_lines(&dir.join(files::RECOGNITIONS), |l| {

@@ -2,7 +2,8 @@
 //! a recording's `recognitions.jsonl`, or any recognizer's log — each line read as the wire's
 //! [`LabelLine`] (the fields of a recognition a replay takes).
 //!
-//! Extra fields are allowed and ignored here. Frames are grouped by `session` (a string or number;
+//! Other fields are allowed and ignored here (those the view reads besides, a frame's name and its
+//! hands, are read past whatever their type). Frames are grouped by `session` (a string or number;
 //! absent means the one unnamed session) in order of first appearance; time may not go backwards
 //! within a session.
 

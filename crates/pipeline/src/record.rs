@@ -1,6 +1,7 @@
 //! The recorder: an [`Observer`] that appends and flushes one record per line into a recording
 //! folder, in the [`crate::wire`] schema (a replay reads `recognitions.jsonl` through
-//! `diversign_eval::log`, which takes `t`, `label`, `session`, `candidate` and `gate_ratio`):
+//! `diversign_eval::log`, as the wire's `LabelLine`: `t`, `label`, `session`, `candidate`,
+//! `gate_ratio`, and for the report and the browser the frame's name and its hands):
 //!
 //! - `recognitions.jsonl`: one [`Recognition`] per frame (the replay format), hands with their
 //!   landmarks;

@@ -211,6 +211,7 @@ fn describe(spec: &RunSpec, loaded: &Loaded) -> RunInfo {
         started_by: None,
         run: None,
         recorded_by: None,
-        more: spec.described.clone(),
+        more: Map::new(),
     }
+    .with_more(&spec.described)
 }

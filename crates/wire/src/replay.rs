@@ -31,9 +31,9 @@ pub struct LabelLine<'a> {
     /// Distance over that class's gate (≤ 1 accepted).
     #[serde(default)]
     pub gate_ratio: Option<f64>,
-    /// The frame's name.
-    #[serde(default, borrow)]
-    pub name: Option<Cow<'a, str>>,
+    /// The frame's name (kept as written: a line whose `name` is not a text still replays).
+    #[serde(default)]
+    pub name: Option<Value>,
     /// The frame's index; in recordings made before the one schema (2026-12-22), its name.
     #[serde(default)]
     pub frame: Option<Value>,
@@ -46,7 +46,7 @@ impl LabelLine<'_> {
     /// The frame's name: `name`, or an older recording's `frame` when that is a string.
     pub fn frame_name(&self) -> Option<String> {
         match (&self.name, &self.frame) {
-            (Some(n), _) => Some(n.to_string()),
+            (Some(Value::String(n)), _) => Some(n.clone()),
             (None, Some(Value::String(s))) => Some(s.clone()),
             _ => None,
         }
@@ -54,7 +54,8 @@ impl LabelLine<'_> {
 }
 
 /// The number of hands a line says were found: the length of a recording's `hands` list (each
-/// hand skipped over, not built), or the count a session log writes; 0 when absent.
+/// hand skipped over, not built), or the count a session log writes; 0 when absent or anything
+/// else (a field the replay does not use must not stop a log from replaying).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct HandsSeen(pub usize);
 
@@ -70,6 +71,22 @@ impl<'de> Deserialize<'de> for HandsSeen {
                 Ok(HandsSeen(usize::try_from(n).unwrap_or(usize::MAX)))
             }
             fn visit_unit<E: serde::de::Error>(self) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_i64<E: serde::de::Error>(self, _: i64) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_f64<E: serde::de::Error>(self, _: f64) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_bool<E: serde::de::Error>(self, _: bool) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_str<E: serde::de::Error>(self, _: &str) -> Result<HandsSeen, E> {
+                Ok(HandsSeen(0))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<HandsSeen, A::Error> {
+                while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {}
                 Ok(HandsSeen(0))
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<HandsSeen, A::Error> {
@@ -120,7 +137,15 @@ mod tests {
             serde_json::from_str(r#"{"t":0.1,"session":"real-a","label":"Hold","hands":2,"clip":"x"}"#)
                 .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((log.hands, log.session), (HandsSeen(2), Some(Value::from("real-a"))));
-        let bad = serde_json::from_str::<LabelLine>(r#"{"t":0,"label":"Hold","hands":"two"}"#).err();
-        assert!(bad.is_some_and(|e| e.to_string().contains("expected a list of hands or a count")));
+        // Fields the replay does not use, of another type than diversign writes, are read past.
+        for odd in [r#""two""#, "2.5", "-1", "true", r#"{"n":2}"#] {
+            let line = format!(r#"{{"t":0,"label":"Hold","hands":{odd},"name":7}}"#);
+            let l: LabelLine = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line}: {e}"));
+            assert_eq!(
+                (l.hands, l.frame_name(), l.label.as_deref()),
+                (HandsSeen(0), None, Some("Hold")),
+                "{line}"
+            );
+        }
     }
 }

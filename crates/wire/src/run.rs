@@ -63,9 +63,50 @@ pub struct RunInfo {
     /// Who made the recording when it was not the run itself (`diversign watch`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recorded_by: Option<String>,
-    /// More that a caller says of the run (the demo's `demo` and `water`).
+    /// More that a caller says of the run (the demo's `demo` and `water`); a key that is one of
+    /// the fields above is not written twice ([`RunInfo::FIELDS`], [`RunInfo::with_more`]).
     #[serde(flatten)]
     pub more: Map<String, Value>,
+}
+
+impl RunInfo {
+    /// The names of the typed fields, as written.
+    pub const FIELDS: [&'static str; 23] = [
+        "source",
+        "fps",
+        "condition",
+        "vehicle",
+        "refset",
+        "backend",
+        "pinned",
+        "max_hands",
+        "redetect_every",
+        "detect_on",
+        "diver",
+        "annotate",
+        "name",
+        "enhance",
+        "gate",
+        "decoder",
+        "decode_width",
+        "version",
+        "gestures",
+        "started_at_s",
+        "started_by",
+        "run",
+        "recorded_by",
+    ];
+
+    /// The description with a caller's `more`, less any key that names a typed field (which the
+    /// typed field says; a JSON object with a key twice is not one reader agrees on).
+    pub fn with_more(mut self, more: &Map<String, Value>) -> RunInfo {
+        self.more = more
+            .iter()
+            .filter(|(k, _)| !Self::FIELDS.contains(&k.as_str()))
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        self
+    }
 }
 
 /// One line of the gesture card.
@@ -85,6 +126,29 @@ pub struct GestureCard {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_typed_fields_are_the_fields_written_and_a_caller_cannot_write_one_twice() {
+        let every = RunInfo {
+            started_at_s: Some(1.0),
+            started_by: Some("console".into()),
+            run: Some("z".into()),
+            recorded_by: Some("w".into()),
+            ..RunInfo::default()
+        };
+        let text = serde_json::to_string(&every).unwrap_or_else(|e| panic!("{e}"));
+        let v: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+        let keys: Vec<&str> =
+            v.as_object().map(|m| m.keys().map(String::as_str).collect()).unwrap_or_default();
+        assert_eq!(keys, RunInfo::FIELDS);
+        let mut more = Map::new();
+        more.insert("source".into(), "elsewhere".into());
+        more.insert("demo".into(), true.into());
+        let info = RunInfo { source: "cam".into(), ..RunInfo::default() }.with_more(&more);
+        let text = serde_json::to_string(&info).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(text.matches("\"source\"").count(), 1, "{text}");
+        assert!(text.contains(r#""source":"cam""#) && text.ends_with(r#""demo":true}"#), "{text}");
+    }
 
     #[test]
     fn a_description_comes_back_as_it_went_and_an_old_one_still_reads() {

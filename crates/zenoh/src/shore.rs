@@ -10,7 +10,7 @@ use crate::publish::Topic;
 use crate::watch::{Heard, Message, Watcher};
 use crate::ZenohError;
 use diversign_pipeline::wire::{
-    CommandRecord, EndRecord, HeardByWatch, Phase, Recognition, RunInfo, StateRecord, VehicleSample,
+    CommandRecord, EndRecord, HeardByWatch, Phase, Recognition, StateRecord, VehicleSample,
 };
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
@@ -221,14 +221,16 @@ impl Vehicle {
 
 /// What a watcher does for the fleet: ask a vehicle what it runs, send it a control.
 pub trait Shore {
-    /// The vehicle's `info` (its configuration and `run` id), if it answers.
-    fn info(&self, name: &str) -> Option<RunInfo>;
+    /// The vehicle's `info` (its description and `run` id), if it answers: as it came, untyped,
+    /// because the vehicle may run another version of diversign, whose description this build's
+    /// [`RunInfo`](diversign_pipeline::wire::RunInfo) must neither fill in with its own defaults nor refuse.
+    fn info(&self, name: &str) -> Option<Value>;
     /// Publishes a control to the vehicle.
     fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError>;
 }
 
 impl Shore for Watcher {
-    fn info(&self, name: &str) -> Option<RunInfo> {
+    fn info(&self, name: &str) -> Option<Value> {
         Watcher::info(self, name, Duration::from_secs(2))
     }
 
@@ -289,14 +291,14 @@ pub struct Fleet {
 pub const MAX_VEHICLES: usize = 64;
 
 /// One line about a vehicle's `info`: ` (source → condition → vehicle)`.
-fn summary(info: &RunInfo) -> String {
-    let s = |v: &str| if v.is_empty() { "?".to_string() } else { v.to_string() };
-    format!(" ({} → {} → {})", s(&info.source), s(&info.condition), s(&info.vehicle))
+fn summary(info: &Value) -> String {
+    let s = |k: &str| info[k].as_str().unwrap_or("?").to_string();
+    format!(" ({} → {} → {})", s("source"), s("condition"), s("vehicle"))
 }
 
-/// The run id a vehicle's `info` carries.
-fn run_id(info: Option<&RunInfo>) -> Option<String> {
-    info.and_then(|i| i.run.clone())
+/// The run id a vehicle's `info` carries ([`diversign_pipeline::wire::RunInfo::run`]).
+fn run_id(info: Option<&Value>) -> Option<String> {
+    info.and_then(|i| i["run"].as_str().map(str::to_string))
 }
 
 impl Fleet {
@@ -573,7 +575,7 @@ fn resume_recording(v: &mut Vehicle, events: &mut Vec<Event>) -> Result<(), Zeno
 fn begin_recording(
     record: Option<&Path>,
     v: &mut Vehicle,
-    info: Option<RunInfo>,
+    info: Option<Value>,
     events: &mut Vec<Event>,
 ) -> Result<(), ZenohError> {
     let Some(root) = record else { return Ok(()) };
@@ -581,10 +583,11 @@ fn begin_recording(
         return Ok(());
     }
     let dir = free_dir(root, &v.name);
-    let config = RunInfo {
-        recorded_by: Some("diversign watch".into()),
-        ..info.unwrap_or_else(|| RunInfo { name: v.name.clone(), ..RunInfo::default() })
-    };
+    // The vehicle's description as it came (see [`Shore::info`]), with who recorded it.
+    let mut config = info.unwrap_or_else(|| serde_json::json!({"name": v.name}));
+    if let Value::Object(m) = &mut config {
+        m.insert("recorded_by".into(), "diversign watch".into());
+    }
     let r = diversign_media::Recorder::create(&dir, &config).map_err(|e| record_error(v, &dir, e))?;
     events.push(Event::Note(format!("recording {} into {}", v.name, dir.display())));
     v.recording = Some(r);
@@ -687,14 +690,8 @@ mod tests {
     }
 
     impl Shore for FakeShore {
-        fn info(&self, _: &str) -> Option<RunInfo> {
-            Some(RunInfo {
-                source: "cam".into(),
-                condition: "formed".into(),
-                vehicle: "sim".into(),
-                run: Some(self.run.borrow().to_string()),
-                ..RunInfo::default()
-            })
+        fn info(&self, _: &str) -> Option<Value> {
+            Some(json!({"source": "cam", "condition": "formed", "vehicle": "sim", "run": *self.run.borrow()}))
         }
         fn control(&self, name: &str, body: &Value) -> Result<(), ZenohError> {
             self.sent.borrow_mut().push((name.to_string(), body.clone()));

@@ -6,7 +6,7 @@
 
 use crate::publish::Topic;
 use crate::{key, open, Join, ZenohError};
-use diversign_pipeline::wire::{CommandRecord, EndRecord, Recognition, RunInfo, StateChange, VehicleSample};
+use diversign_pipeline::wire::{CommandRecord, EndRecord, Recognition, StateChange, VehicleSample};
 use serde_json::Value;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, TrySendError};
@@ -161,7 +161,7 @@ impl Watcher {
     }
 
     /// What a vehicle says it runs (`diversign/NAME/info`), asked now (at most `timeout`).
-    pub fn info(&self, name: &str, timeout: Duration) -> Option<RunInfo> {
+    pub fn info(&self, name: &str, timeout: Duration) -> Option<Value> {
         let replies = self.session.get(key(name, "info")).timeout(timeout).wait().ok()?;
         let reply = replies.recv().ok()?;
         let sample = reply.result().ok()?;

@@ -5,7 +5,7 @@
 
 use super::{esc, json_file, jsonl, label_colour, legend, lines, link, pct, Section};
 use crate::EvalError;
-use diversign_wire::{CommandRecord, LabelLine};
+use diversign_wire::{files, CommandRecord, LabelLine};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -173,8 +173,8 @@ fn strips(replay: Option<&Value>, last: Option<&PathBuf>) -> Result<Option<Strip
         true
     })?;
     let mut commands: BTreeMap<String, Vec<(f64, String)>> = BTreeMap::new();
-    if let Some(d) = last.filter(|d| d.join("commands.jsonl").is_file()) {
-        jsonl(&d.join("commands.jsonl"), 1_100_000, |c: CommandRecord| {
+    if let Some(d) = last.filter(|d| d.join(files::COMMANDS).is_file()) {
+        jsonl(&d.join(files::COMMANDS), 1_100_000, |c: CommandRecord| {
             commands.entry(session_of(c.session.as_ref())).or_default().push((c.t, c.command.to_string()));
         })?;
     }

@@ -110,6 +110,7 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
         *counts.entry(f.label.as_str()).or_default() += 1;
     }
     let ended = match &end {
+        None if dir.join(files::END).is_file() => "unknown (end.json is not an end record)".to_string(),
         None => "not cleanly (no end.json: the run was cut)".to_string(),
         // A recording made from the shore (`diversign watch --record`) says what it did not hear.
         Some(e) => match e.heard_by_watch.filter(|h| h.missing > 0) {
