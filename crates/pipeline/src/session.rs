@@ -246,7 +246,7 @@ impl Observer for Progress<'_> {
             _ => {}
         }
         let v = &f.vehicle;
-        if v.kind == "mavlink" && v.heard != self.heard {
+        if v.kind == diversign_vehicle::SinkKind::Mavlink && v.heard != self.heard {
             let t = f.t.secs();
             match (v.heard, self.ever_heard) {
                 (Some(true), false) => (self.log)(format!(
@@ -263,7 +263,7 @@ impl Observer for Progress<'_> {
             self.ever_heard |= v.heard == Some(true);
             self.heard = v.heard;
         }
-        if v.kind == "mavlink" {
+        if v.kind == diversign_vehicle::SinkKind::Mavlink {
             // A change of hands, or of why (a `--take-control` refused keeps the state).
             let now = (v.control, v.control_why.clone());
             if self.control.as_ref() != Some(&now) {

@@ -103,7 +103,7 @@ pub fn state(f: &FrameEvent) -> StateRecord {
         state: LogicState::from(&f.state),
         setpoint: f.setpoint,
         pose: f.pose,
-        vehicle: (f.vehicle.kind == "mavlink").then(|| f.vehicle.clone()),
+        vehicle: (f.vehicle.kind == diversign_vehicle::SinkKind::Mavlink).then(|| f.vehicle.clone()),
         paused: f.paused.then(|| f.paused_why.unwrap_or("paused").to_string()),
     }
 }

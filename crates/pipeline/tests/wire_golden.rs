@@ -133,8 +133,8 @@ fn commands_states_ends_and_marks_are_the_golden_lines() {
         setpoint: Setpoint { heave: -0.5, ..Setpoint::default() },
         pose: None,
         status: VehicleStatus {
-            kind: "mavlink".into(),
-            mode: "ALT_HOLD".into(),
+            kind: diversign_vehicle::SinkKind::Mavlink,
+            mode: diversign_vehicle::ArduMode::AltHold,
             control: Control::Diver,
             armed: Some(true),
             heard: Some(true),

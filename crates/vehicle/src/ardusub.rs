@@ -3,14 +3,16 @@
 
 use std::fmt;
 
-/// An ArduSub flight mode (the ones ArduSub 4.x has).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// An ArduSub flight mode (the ones ArduSub 4.x has). On the wire, its name (`ALT_HOLD`); the
+/// default is ALT_HOLD, where diversign keeps station unless told otherwise.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum ArduMode {
     /// STABILIZE (0).
     Stabilize,
     /// ACRO (1).
     Acro,
     /// ALT_HOLD (2): holds depth; what diversign keeps station in by default.
+    #[default]
     AltHold,
     /// AUTO (3).
     Auto,
@@ -78,6 +80,25 @@ impl fmt::Display for ArduMode {
     }
 }
 
+impl serde::Serialize for ArduMode {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for ArduMode {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<ArduMode, D::Error> {
+        let name = String::deserialize(d)?;
+        ArduMode::parse(&name).ok_or_else(|| {
+            let known: Vec<&str> = TABLE.iter().map(|(_, n, _)| *n).collect();
+            serde::de::Error::custom(format!(
+                "unknown ArduSub mode {name:?} (expected one of {})",
+                known.join(", ")
+            ))
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,5 +129,20 @@ mod tests {
         assert_eq!(ArduMode::PosHold.to_string(), "POSHOLD");
         assert_eq!(ArduMode::name_of(5), "MODE_5");
         assert_eq!(ArduMode::parse("ALT HOLD"), None);
+    }
+
+    #[test]
+    fn a_mode_is_its_name_on_the_wire_and_another_name_is_refused() {
+        for m in [ArduMode::AltHold, ArduMode::PosHold, ArduMode::Surface] {
+            let text = serde_json::to_string(&m).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(text, format!("\"{}\"", m.name()));
+            assert_eq!(serde_json::from_str::<ArduMode>(&text).ok(), Some(m));
+        }
+        let e =
+            serde_json::from_str::<ArduMode>("\"HOVER\"").err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(
+            e.starts_with("unknown ArduSub mode \"HOVER\" (expected one of STABILIZE, ACRO, ALT_HOLD"),
+            "{e}"
+        );
     }
 }

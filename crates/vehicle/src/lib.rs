@@ -18,5 +18,5 @@ pub mod tracking;
 pub use ardusub::ArduMode;
 pub use helm::{Helm, HoldMode, Profile, Setpoint};
 pub use sim::{Diver, SimConfig, Simulator, VehicleState};
-pub use sink::{open_sink, CommandSink, SinkOptions, Stopped, VehicleSpec, VehicleStatus};
+pub use sink::{open_sink, CommandSink, SinkKind, SinkOptions, Stopped, VehicleSpec, VehicleStatus};
 pub use tracking::{TrackingController, TrackingGains};

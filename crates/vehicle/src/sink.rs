@@ -7,6 +7,7 @@ use crate::helm::{Helm, Profile, Setpoint};
 use crate::mavlink::Severity;
 use crate::mavlink::{MavlinkConfig, MavlinkVehicle, RequestState, VehicleError};
 use crate::sim::{Diver, SimConfig, Simulator};
+use crate::ArduMode;
 use diversign_core::{Command, Timestamp};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
@@ -129,14 +130,27 @@ impl Stopped {
 /// Commands whose delivery a status lists (the newest).
 pub const DELIVERIES_KEPT: usize = 8;
 
+/// Which sink a status is of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SinkKind {
+    /// The simulator (the default sink).
+    #[default]
+    Sim,
+    /// A log of setpoints.
+    Log,
+    /// A MAVLink vehicle (ArduSub).
+    Mavlink,
+}
+
 /// What a sink can say about the vehicle, for a console, a publisher and the recording.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct VehicleStatus {
     /// `sim`, `log` or `mavlink`.
-    pub kind: Cow<'static, str>,
+    pub kind: SinkKind,
     /// The flight mode diversign asks for (`ALT_HOLD`, `POSHOLD`, `SURFACE`).
-    pub mode: Cow<'static, str>,
+    pub mode: ArduMode,
     /// Who may move the vehicle: `diver` (diversign), `pilot` (took over), `released`.
     pub control: Control,
     /// Why control is where it is.
@@ -319,8 +333,8 @@ impl CommandSink for LogSink {
 
     fn status(&self) -> VehicleStatus {
         VehicleStatus {
-            kind: "log".into(),
-            mode: self.helm.mode().name().into(),
+            kind: SinkKind::Log,
+            mode: self.helm.mode(),
             control: Control::Diver,
             ..VehicleStatus::default()
         }
@@ -373,8 +387,8 @@ impl CommandSink for SimSink {
 
     fn status(&self) -> VehicleStatus {
         VehicleStatus {
-            kind: "sim".into(),
-            mode: self.helm.mode().name().into(),
+            kind: SinkKind::Sim,
+            mode: self.helm.mode(),
             control: Control::Diver,
             ..VehicleStatus::default()
         }
@@ -570,8 +584,8 @@ impl CommandSink for MavlinkSink {
             }
         }
         VehicleStatus {
-            kind: "mavlink".into(),
-            mode: self.helm.mode().name().into(),
+            kind: SinkKind::Mavlink,
+            mode: self.helm.mode(),
             control: s.control,
             control_why: Some(s.control_why.clone()),
             keeping_station: Some(s.keeping),

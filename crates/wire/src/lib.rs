@@ -24,7 +24,7 @@ mod run;
 pub use diversign_interact::PhaseName;
 use diversign_interact::StateView;
 pub use diversign_vehicle::sink::Delivery;
-use diversign_vehicle::{Setpoint, VehicleStatus};
+use diversign_vehicle::{Setpoint, SinkKind, VehicleStatus};
 pub use end::{EndReason, EndRecord, HeardByWatch};
 pub use replay::{HandsSeen, LabelLine};
 pub use run::{GestureCard, RunInfo};
@@ -349,7 +349,7 @@ impl StateRecord {
             state: phase.state.clone(),
             setpoint: vehicle.setpoint,
             pose: vehicle.pose,
-            vehicle: (vehicle.status.kind == "mavlink").then(|| vehicle.status.clone()),
+            vehicle: (vehicle.status.kind == SinkKind::Mavlink).then(|| vehicle.status.clone()),
             paused: phase.paused.then(|| phase.paused_why.clone().unwrap_or_else(|| "paused".into())),
         }
     }
@@ -460,8 +460,8 @@ mod tests {
         let text = round_trip(&ch);
         assert!(text.starts_with(r#"{"t":1.6,"phase":"confirming","holding":true"#), "flattened: {text}");
         let status = VehicleStatus {
-            kind: "mavlink".into(),
-            mode: "ALT_HOLD".into(),
+            kind: diversign_vehicle::SinkKind::Mavlink,
+            mode: diversign_vehicle::ArduMode::AltHold,
             control: Control::Diver,
             armed: Some(true),
             depth_m: Some(3.2),

@@ -195,7 +195,7 @@ impl Vehicle {
         }
         if let Some(v) = &self.vehicle {
             let vs = &v.status;
-            s += &format!(", {}", vs.reported_mode.as_deref().unwrap_or(&vs.mode));
+            s += &format!(", {}", vs.reported_mode.as_deref().unwrap_or(vs.mode.name()));
             if vs.armed == Some(true) {
                 s += " armed";
             }
