@@ -312,16 +312,38 @@ pub struct Pipeline {
     safety_held: bool,
     finished: bool,
     withheld: usize,
-    paused: bool,
-    /// The pause is the operator's (else the vehicle's: not given yet, released, the pilot's).
-    paused_by_operator: bool,
-    paused_why: Option<String>,
+    /// Whether gesture control is paused, by whom and why: the one place the pipeline keeps it
+    /// (who has the vehicle is the sink's; the pipeline keeps the sink's reason only to act once
+    /// when it changes).
+    paused: Paused,
     last_image: Option<Timestamp>,
     setpoint: Setpoint,
     settings: Settings,
     /// Stage times of every frame (a live source's silences left out).
     pub latency: latency::Latency,
     silences: usize,
+}
+
+/// Whether gesture control is paused, and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Paused {
+    /// Not paused: the diver commands the vehicle.
+    No,
+    /// The operator paused (`paused by …`); only the operator resumes.
+    ByOperator(String),
+    /// The vehicle is not the diver's (not given yet, released, taken by the pilot): the sink's
+    /// reason; resumed when the sink says the vehicle is the diver's again.
+    ByVehicle(String),
+}
+
+impl Paused {
+    /// Why, when paused.
+    fn why(&self) -> Option<&str> {
+        match self {
+            Paused::No => None,
+            Paused::ByOperator(w) | Paused::ByVehicle(w) => Some(w),
+        }
+    }
 }
 
 impl Pipeline {
@@ -378,9 +400,7 @@ impl Pipeline {
             safety_held: false,
             finished: false,
             withheld: 0,
-            paused: false,
-            paused_by_operator: false,
-            paused_why: None,
+            paused: Paused::No,
             last_image: None,
             setpoint: Setpoint::default(),
             settings,
@@ -397,19 +417,17 @@ impl Pipeline {
     /// operator paused.
     fn follow_control(&mut self) {
         let (c, why) = self.sink.control();
-        if c == Control::Diver && self.paused && !self.paused_by_operator {
-            self.paused = false;
-            self.paused_why = None;
+        if c == Control::Diver && matches!(self.paused, Paused::ByVehicle(_)) {
+            self.paused = Paused::No;
             self.restart_logic();
             return;
         }
-        if c != Control::Diver && !self.paused {
+        if c != Control::Diver && self.paused == Paused::No {
             // The pilot's motion is the pilot's; ours ends here, so that giving control back
             // later does not resume an old ascent or track.
             let t = self.last_t.unwrap_or_default();
             let _ = self.sink.stop(t, &why);
-            self.paused = true;
-            self.paused_why = Some(why);
+            self.paused = Paused::ByVehicle(why);
             self.restart_logic();
         }
     }
@@ -528,34 +546,32 @@ impl Pipeline {
     /// docs/design.md §6) and sent none of them. Resuming gives the diver control: the operator's
     /// explicit action, refused while the vehicle is not heard or a pilot's joystick is forwarding.
     pub fn set_paused(&mut self, paused: bool, by: &str) -> Result<(), PipelineError> {
+        let was_paused = self.paused();
         if paused {
             let t = self.last_t.unwrap_or_default();
-            if !self.paused || !self.paused_by_operator {
+            if !matches!(self.paused, Paused::ByOperator(_)) {
                 // (Also drops a `--take-control` still waiting to be granted.)
                 self.sink.pause(t)?;
-                self.paused_why = Some(format!("paused by {by}"));
+                self.paused = Paused::ByOperator(format!("paused by {by}"));
             }
-            self.paused_by_operator = true;
         } else {
             self.sink.take_control(by).map_err(PipelineError::Control)?;
-            self.paused_why = None;
-            self.paused_by_operator = false;
+            self.paused = Paused::No;
         }
-        if paused != self.paused {
+        if paused != was_paused {
             self.restart_logic();
         }
-        self.paused = paused;
         Ok(())
     }
 
     /// Whether gesture control is paused.
     pub fn paused(&self) -> bool {
-        self.paused
+        self.paused != Paused::No
     }
 
     /// Why gesture control is paused.
     pub fn paused_why(&self) -> Option<&str> {
-        self.paused_why.as_deref()
+        self.paused.why()
     }
 
     /// The last frame's time (zero before the first frame).
@@ -581,7 +597,7 @@ impl Pipeline {
             c.why = c
                 .why
                 .take()
-                .or_else(|| self.paused_why.clone())
+                .or_else(|| self.paused.why().map(str::to_string))
                 .or_else(|| Some("gesture control paused".into()));
         }
         if !c.sent {
@@ -663,8 +679,8 @@ impl Pipeline {
                 (Some(n), Some(m)) => Some(n.min(m)),
                 (n, _) => n,
             },
-            paused: self.paused,
-            paused_why: self.paused_why.as_deref(),
+            paused: self.paused(),
+            paused_why: self.paused.why(),
             frame_age_s: self.last_image.map_or(0.0, |l| (frame.t.0 - l.0).max(0) as f64 / 1e6),
         };
         for o in observers.iter_mut() {
@@ -746,7 +762,7 @@ impl Pipeline {
                 safety: None,
                 sent: false,
                 delivery: Delivery::Withheld,
-                why: Some(self.paused_why.clone().unwrap_or_else(|| "control changed hands".into())),
+                why: Some(self.paused.why().unwrap_or("control changed hands").to_string()),
             })?;
         }
         self.machine.step(frame.t, label, &mut self.out)?;
@@ -774,7 +790,7 @@ impl Pipeline {
                 t: c.t,
                 command: c.command,
                 safety: None,
-                sent: !self.paused,
+                sent: !self.paused(),
                 delivery: Delivery::Withheld,
                 why: None,
             })?;
@@ -799,7 +815,7 @@ impl Pipeline {
         });
         let dt = self.last_t.map_or(0.0, |l| (t.0 - l.0) as f32 / 1e6);
         self.last_t = Some(t);
-        let setpoint = if self.paused {
+        let setpoint = if self.paused() {
             self.sink.update(t, None, dt).map(|_| Setpoint::default())?
         } else {
             self.sink.update(t, error, dt)?
