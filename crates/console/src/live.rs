@@ -382,9 +382,9 @@ impl LiveConsole {
                 window_s: self.windows.authorisation_s,
             });
         }
-        if let (Some(g), Some(since)) = (st.confirming, st.confirming_since) {
+        if let (Some(g), Some(at)) = (st.confirming, f.confirms_at) {
             let w = self.windows.confirm_s.get(g).copied().unwrap_or(0.0);
-            v.push(Countdown { what: "confirmation", left_s: ms(since + w - t), window_s: w });
+            v.push(Countdown { what: "confirmation", left_s: ms(at - t), window_s: w });
         }
         if let Some(tu) = st.tracking_until {
             v.push(Countdown { what: "tracking", left_s: ms(tu - t), window_s: self.windows.tracking_s });

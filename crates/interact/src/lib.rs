@@ -441,6 +441,17 @@ impl Machine {
         State { phase: self.phase, holding: self.holding }
     }
 
+    /// When the gesture being confirmed is confirmed if it holds (its first recognition plus its
+    /// confirmation time under this machine's condition); `None` when nothing is being confirmed.
+    pub fn confirms_at(&self) -> Option<Timestamp> {
+        match self.phase {
+            Phase::Confirming { gesture, since, .. } => {
+                Some(since.plus(self.rules[gesture.0 as usize].confirm_us))
+            }
+            _ => None,
+        }
+    }
+
     /// Applies one frame's label at time `t`, appending any commands to `out`.
     #[inline]
     pub fn step(

@@ -520,3 +520,26 @@ mod properties {
         }
     }
 }
+
+#[test]
+fn the_machine_says_when_a_confirmation_completes_and_it_completes_then() {
+    let v = vocab();
+    let mut m = Machine::new(&v, &Settings::from_vocabulary(&v), Full);
+    let mut out = Vec::new();
+    let at = |s: f64| Timestamp::from_secs(s).unwrap();
+    m.step(at(0.0), v.label("Hold").unwrap(), &mut out).unwrap();
+    assert_eq!(m.confirms_at(), None, "authorised: nothing is being confirmed");
+    m.step(at(1.0), v.label("Surfacing").unwrap(), &mut out).unwrap();
+    let due = m.confirms_at().expect("Surfacing is being confirmed");
+    assert!(due > at(1.0), "{due:?}");
+    // Just before the moment it says, nothing; at it, the command.
+    let mut t = 1.0;
+    while at(t + 1.0 / 30.0) < due {
+        t += 1.0 / 30.0;
+        m.step(at(t), v.label("Surfacing").unwrap(), &mut out).unwrap();
+    }
+    assert_eq!(out.iter().map(|e| e.command).collect::<Vec<_>>(), [Command::Hold]);
+    m.step(due, v.label("Surfacing").unwrap(), &mut out).unwrap();
+    assert_eq!(out.last().map(|e| (e.t, e.command)), Some((due, Command::Ascend)));
+    assert_eq!(m.confirms_at(), None);
+}

@@ -232,6 +232,8 @@ pub struct FrameEvent<'a> {
     pub commands: &'a [CommandEvent],
     /// The logic's state after the frame.
     pub state: StateView<'a>,
+    /// When the gesture being confirmed will be, if it holds (seconds; the logic's own figure).
+    pub confirms_at: Option<f64>,
     /// The vehicle's setpoint after the frame.
     pub setpoint: Setpoint,
     /// The vehicle's pose, when the sink knows it (the simulator).
@@ -667,6 +669,7 @@ impl Pipeline {
             candidate,
             commands: &self.issued,
             state: self.machine.state().view(&self.vocab),
+            confirms_at: self.machine.confirms_at().map(Timestamp::secs),
             setpoint,
             pose: self.sink.pose(),
             vehicle: self.sink.status(),
