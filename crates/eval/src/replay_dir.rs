@@ -120,8 +120,14 @@ fn with_states(
     for s in &log.sessions {
         let mut out = Vec::new();
         crate::replay_session(vocab, settings, c, &s.frames, &log.file, &mut out, |f, st| {
-            let line = json!({"t": f.t.secs(), "session": s.value, "label": vocab.label_name(f.label), "state": st.view(vocab)});
-            if let Err(e) = writeln!(w, "{line}") {
+            let line = diversign_wire::ReplayState {
+                t: f.t.secs(),
+                session: s.value.clone(),
+                label: vocab.label_name(f.label).to_string(),
+                state: diversign_wire::LogicState::from(&st.view(vocab)),
+            };
+            let text = serde_json::to_string(&line).unwrap_or_default();
+            if let Err(e) = writeln!(w, "{text}") {
                 err.get_or_insert(e);
             }
         })?;

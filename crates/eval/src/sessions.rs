@@ -11,7 +11,7 @@
 use crate::scoring::SplitMix64;
 use diversign_core::{NONE, REJECT};
 use diversign_recognize::{Classifier, Outcome, Sample};
-use serde_json::json;
+use diversign_wire::SessionLine;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -127,34 +127,43 @@ pub fn assemble(clips: &[Clip], plan: &Plan, cls: &Classifier) -> Result<Assembl
             |s: Option<(usize, &Sample)>, truth: &str, clip: &str, k: &mut u64, log: &mut String| {
                 let t = *k as f64 * plan.frame_period;
                 *k += 1;
-                let mut line = json!({"t": (t * 1e6).round() / 1e6, "session": session, "label": NONE});
+                let mut line = SessionLine {
+                    t: (t * 1e6).round() / 1e6,
+                    session,
+                    label: NONE,
+                    distance: None,
+                    margin: None,
+                    candidate: None,
+                    gate_ratio: None,
+                    hands: None,
+                    clip_frame: None,
+                    truth,
+                    clip,
+                };
                 let visible = s.map_or(0, |(_, s)| s.obs.hands.len());
                 let seen = cadence.step(visible, plan.redetect_every);
                 if let Some((idx, s)) = s.filter(|_| seen > 0) {
                     let mut obs = s.obs.clone();
                     obs.hands.truncate(seen);
                     let p = cls.classify(&obs);
-                    let label = match p.outcome {
+                    line.label = match p.outcome {
                         Outcome::Class(c) => cls.classes[c as usize].as_str(),
                         Outcome::Reject => REJECT,
                         Outcome::None => NONE,
                     };
-                    line["label"] = json!(label);
-                    if plan.detect_on.iter().any(|d| d == label) {
+                    if plan.detect_on.iter().any(|d| d == line.label) {
                         cadence.requested = true;
                     }
                     if let Some(d) = p.decision {
-                        line["distance"] = json!((d.distance as f64 * 1e4).round() / 1e4);
-                        line["margin"] = json!(d.margin);
-                        line["candidate"] = json!(cls.classes[d.class as usize]);
-                        line["gate_ratio"] = json!((d.gate_ratio as f64 * 1e4).round() / 1e4);
+                        line.distance = Some((d.distance as f64 * 1e4).round() / 1e4);
+                        line.margin = Some(d.margin);
+                        line.candidate = Some(cls.classes[d.class as usize].as_str());
+                        line.gate_ratio = Some((d.gate_ratio as f64 * 1e4).round() / 1e4);
                     }
-                    line["hands"] = json!(seen);
-                    line["clip_frame"] = json!(idx);
+                    line.hands = Some(seen);
+                    line.clip_frame = Some(idx);
                 }
-                line["truth"] = json!(truth);
-                line["clip"] = json!(clip);
-                let _ = writeln!(log, "{line}");
+                let _ = writeln!(log, "{}", serde_json::to_string(&line).unwrap_or_default());
             };
         let seconds = |rng: &mut SplitMix64, lo: f64, hi: f64| -> usize {
             let f = lo + (hi - lo) * (rng.next_u64() % 1000) as f64 / 1000.0;

@@ -1,6 +1,8 @@
 //! What a replay, the report and the recordings browser read of a recognition line:
 //! [`LabelLine`], the few fields of a [`crate::Recognition`] that any recognizer's log carries,
-//! read leniently enough that every log and recording ever written still opens.
+//! read leniently enough that every log and recording ever written still opens; and what the
+//! evaluation writes besides a recording's records: a session log's line ([`SessionLine`], the
+//! real-clip sessions) and a replay's state line ([`ReplayState`]).
 
 use serde::de::{Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::Deserialize;
@@ -99,6 +101,53 @@ impl<'de> Deserialize<'de> for HandsSeen {
         }
         d.deserialize_any(Count)
     }
+}
+
+/// A line of an assembled session log (the real-clip sessions `data/sessions`): a recognition as
+/// a replay reads it ([`LabelLine`]'s fields), with what the session was made of.
+#[derive(Clone, Debug, serde::Serialize, PartialEq)]
+pub struct SessionLine<'a> {
+    /// Seconds on the session's clock (to the microsecond).
+    pub t: f64,
+    /// The session.
+    pub session: &'a str,
+    /// The label handed to the logic.
+    pub label: &'a str,
+    /// Distance to the nearest reference of the candidate class (four decimals).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    /// Vote margin.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub margin: Option<u32>,
+    /// The class the recognizer's decision was about.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub candidate: Option<&'a str>,
+    /// Distance over that class's gate (four decimals).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate_ratio: Option<f64>,
+    /// Hands the recognizer was given (a count, where a recording lists them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hands: Option<usize>,
+    /// The frame of the clip it came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clip_frame: Option<usize>,
+    /// What the diver was doing (the clip's label, or `NONE`).
+    pub truth: &'a str,
+    /// The clip (empty when nothing was in view).
+    pub clip: &'a str,
+}
+
+/// A replay's `states.jsonl` line: the logic's state after a frame of a session.
+#[derive(Clone, Debug, serde::Serialize, Deserialize, PartialEq)]
+pub struct ReplayState {
+    /// Seconds.
+    pub t: f64,
+    /// The session, as the log named it.
+    pub session: Value,
+    /// The frame's label.
+    pub label: String,
+    /// The logic's state after it.
+    pub state: crate::LogicState,
 }
 
 #[cfg(test)]
