@@ -5,6 +5,7 @@ use crate::scoring::pct;
 use crate::{compute_metrics, EvalError, Metrics, RecognitionLog, ReplayResult, SessionRun, Trial};
 use diversign_core::Vocabulary;
 use diversign_interact::Condition;
+use diversign_wire::ReplayCommand;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
@@ -19,14 +20,14 @@ fn create(path: &Path) -> Result<BufWriter<std::fs::File>, EvalError> {
     std::fs::File::create(path).map(BufWriter::new).map_err(|e| EvalError::io(path, e))
 }
 
-/// Writes `{"t", "command", "session"}` lines, session by session, in time order.
+/// Writes the replay's commands ([`ReplayCommand`] lines), session by session, in time order.
 pub fn write_commands(path: &Path, log: &RecognitionLog, result: &ReplayResult) -> Result<(), EvalError> {
     let mut w = create(path)?;
     let io = |e| EvalError::io(path, e);
     for (s, cmds) in log.sessions.iter().zip(&result.commands) {
         for c in cmds {
-            let line = json!({"t": c.t.secs(), "command": c.command.as_str(), "session": s.value});
-            writeln!(w, "{line}").map_err(io)?;
+            let line = ReplayCommand { t: c.t.secs(), command: c.command, session: s.value.clone() };
+            writeln!(w, "{}", serde_json::to_string(&line).unwrap_or_default()).map_err(io)?;
         }
     }
     w.flush().map_err(io)

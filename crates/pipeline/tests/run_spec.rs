@@ -66,6 +66,21 @@ fn a_built_run_records_its_description_with_the_run_defaults() {
     let typed: diversign_pipeline::wire::RunInfo = serde_json::from_value(config.clone()).unwrap();
     assert_eq!(typed, built.info, "and reads back as it");
     assert_eq!(typed.gestures.len(), 7, "with the bundled vocabulary's gesture card");
+    // The recorder (media's) writes the files the wire's readers look for, by their names.
+    let mut written: Vec<String> = std::fs::read_dir(d.join("rec"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    let f = diversign_pipeline::wire::files::CONFIG;
+    let mut named = vec![
+        f,
+        diversign_pipeline::wire::files::RECOGNITIONS,
+        diversign_pipeline::wire::files::COMMANDS,
+        diversign_pipeline::wire::files::STATES,
+    ];
+    named.sort();
+    assert_eq!(written, named, "a recording begins with its description and three record files");
     assert_eq!(config["source"].as_str(), Some(d.join("frames").to_str().unwrap()));
     assert_eq!(config["redetect_every"].as_u64(), Some(5), "a run's re-detection cadence");
     assert_eq!(config["condition"].as_str(), Some("formed"));

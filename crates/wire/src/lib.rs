@@ -26,7 +26,7 @@ use diversign_interact::StateView;
 pub use diversign_vehicle::sink::Delivery;
 use diversign_vehicle::{Setpoint, SinkKind, VehicleStatus};
 pub use end::{EndReason, EndRecord, HeardByWatch};
-pub use replay::{HandsSeen, LabelLine, ReplayState, SessionLine};
+pub use replay::{HandsSeen, LabelLine, ReplayCommand, ReplayState, SessionLine};
 pub use run::{GestureCard, RunInfo};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;

@@ -137,6 +137,18 @@ pub struct SessionLine<'a> {
     pub clip: &'a str,
 }
 
+/// A replay's `commands.jsonl` line: a [`crate::CommandRecord`]'s first three fields — a replay
+/// sends nothing, so it has no delivery — and it reads back as one.
+#[derive(Clone, Debug, serde::Serialize, Deserialize, PartialEq)]
+pub struct ReplayCommand {
+    /// Seconds.
+    pub t: f64,
+    /// The command.
+    pub command: diversign_core::Command,
+    /// The session, as the log named it.
+    pub session: Value,
+}
+
 /// A replay's `states.jsonl` line: the logic's state after a frame of a session.
 #[derive(Clone, Debug, serde::Serialize, Deserialize, PartialEq)]
 pub struct ReplayState {
@@ -173,6 +185,19 @@ mod tests {
         assert_eq!((line.candidate.as_deref(), line.gate_ratio), (Some("Hold"), Some(1.1604)));
         assert_eq!(line.session, None);
         assert_eq!((line.hands, line.frame_name()), (HandsSeen(1), Some(String::new())));
+    }
+
+    #[test]
+    fn a_replay_s_command_line_is_a_command_record_s_first_fields() {
+        let c = ReplayCommand {
+            t: 2.5,
+            command: diversign_core::Command::Descend,
+            session: Value::from("real-a"),
+        };
+        let text = serde_json::to_string(&c).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(text, r#"{"t":2.5,"command":"descend","session":"real-a"}"#);
+        let r: crate::CommandRecord = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((r.t, r.command, r.session, r.delivery), (c.t, c.command, Some(c.session), None));
     }
 
     #[test]
