@@ -9,7 +9,9 @@
 
 use crate::http::{Handler, Reply, Request, Response, Server};
 use crate::ConsoleError;
-use diversign_wire::{files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord};
+use diversign_wire::{
+    as_written, files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord,
+};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::io::{BufRead, Read, Write};
@@ -104,7 +106,7 @@ impl TimelinePoint {
     fn read(line: &str) -> Result<TimelinePoint, serde_json::Error> {
         use serde::de::Error as _;
         let l: LabelLine = serde_json::from_str(line)?;
-        let t = l.t.as_ref().and_then(Value::as_f64).ok_or_else(|| serde_json::Error::missing_field("t"))?;
+        let t = l.seconds().ok_or_else(|| serde_json::Error::missing_field("t"))?;
         let name = l.frame_name();
         let label = l.label.ok_or_else(|| serde_json::Error::missing_field("label"))?.into_owned();
         Ok(TimelinePoint {
@@ -314,7 +316,7 @@ impl Browser {
         let end: Option<EndRecord> = read_json(&dir.join(files::END));
         let (mut first, mut last) = (None, None);
         let (frames, _) = read_lines(&dir.join(files::RECOGNITIONS), |l| {
-            if let Some(t) = serde_json::from_str::<LabelLine>(l).ok().and_then(|v| v.t?.as_f64()) {
+            if let Some(t) = serde_json::from_str::<LabelLine>(l).ok().and_then(|v| v.seconds()) {
                 first.get_or_insert(t);
                 last = Some(t);
             }
@@ -350,8 +352,7 @@ impl Browser {
                     t: v.t,
                     phase: v.state.phase.to_string(),
                     holding: v.state.holding,
-                    // As the file shows it (an f32 widened would print 3.200000047).
-                    depth: v.pose.and_then(|p| p[2].to_string().parse().ok()),
+                    depth: v.pose.map(|p| as_written(p[2])),
                 });
             }
         });

@@ -98,14 +98,15 @@ pub fn phase(f: &FrameEvent) -> Phase {
 
 /// The `states.jsonl` line of a frame.
 pub fn state(f: &FrameEvent) -> StateRecord {
-    StateRecord {
-        t: f.t.secs(),
-        state: LogicState::from(&f.state),
-        setpoint: f.setpoint,
-        pose: f.pose,
-        vehicle: (f.vehicle.kind == diversign_vehicle::SinkKind::Mavlink).then(|| f.vehicle.clone()),
-        paused: f.paused.then(|| f.paused_why.unwrap_or("paused").to_string()),
-    }
+    StateRecord::of(
+        f.t.secs(),
+        LogicState::from(&f.state),
+        f.setpoint,
+        f.pose,
+        &f.vehicle,
+        f.paused,
+        f.paused_why,
+    )
 }
 
 /// The end of a run.

@@ -62,6 +62,12 @@ pub fn round1(v: f32) -> f64 {
     (v as f64 * 10.0).round() / 10.0
 }
 
+/// An `f32` of a record as the file shows it, read as an `f64` (widened, 3.2 would be
+/// 3.200000047): the shortest decimal that is the `f32`, as JSON writes it.
+pub fn as_written(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(v as f64)
+}
+
 /// A box in pixels as recorded and published: to a tenth of a pixel.
 pub fn round_box(b: [f32; 4]) -> [f64; 4] {
     b.map(round1)
@@ -342,16 +348,39 @@ pub struct StateRecord {
 }
 
 impl StateRecord {
-    /// The line a shore watcher makes of the latest state and vehicle samples.
-    pub fn heard(t: f64, phase: &Phase, vehicle: &VehicleSample) -> StateRecord {
+    /// The line of the logic's `state` and the vehicle at `t`: a vehicle's status kept only for a
+    /// MAVLink vehicle, and when gesture control is `paused`, why (`paused` when nobody said).
+    pub fn of(
+        t: f64,
+        state: LogicState,
+        setpoint: Setpoint,
+        pose: Option<[f32; 4]>,
+        status: &VehicleStatus,
+        paused: bool,
+        why: Option<&str>,
+    ) -> StateRecord {
         StateRecord {
             t,
-            state: phase.state.clone(),
-            setpoint: vehicle.setpoint,
-            pose: vehicle.pose,
-            vehicle: (vehicle.status.kind == SinkKind::Mavlink).then(|| vehicle.status.clone()),
-            paused: phase.paused.then(|| phase.paused_why.clone().unwrap_or_else(|| "paused".into())),
+            state,
+            setpoint,
+            pose,
+            vehicle: (status.kind == SinkKind::Mavlink).then(|| status.clone()),
+            paused: paused.then(|| why.unwrap_or("paused").to_string()),
         }
+    }
+
+    /// The line a shore watcher makes of the latest state and vehicle samples.
+    pub fn heard(t: f64, phase: &Phase, vehicle: &VehicleSample) -> StateRecord {
+        let v = vehicle;
+        StateRecord::of(
+            t,
+            phase.state.clone(),
+            v.setpoint,
+            v.pose,
+            &v.status,
+            phase.paused,
+            phase.paused_why.as_deref(),
+        )
     }
 }
 

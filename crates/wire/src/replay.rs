@@ -45,6 +45,11 @@ pub struct LabelLine<'a> {
 }
 
 impl LabelLine<'_> {
+    /// `t`, when it is a number (a reader that must say what is wrong with it reads `t` itself).
+    pub fn seconds(&self) -> Option<f64> {
+        self.t.as_ref().and_then(Value::as_f64)
+    }
+
     /// The frame's name: `name`, or an older recording's `frame` when that is a string.
     pub fn frame_name(&self) -> Option<String> {
         match (&self.name, &self.frame) {
@@ -180,7 +185,7 @@ mod tests {
         };
         let text = serde_json::to_string(&r).unwrap_or_else(|e| panic!("{e}"));
         let line: LabelLine = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(line.t.as_ref().and_then(Value::as_f64), Some(r.t));
+        assert_eq!(line.seconds(), Some(r.t));
         assert_eq!(line.label.as_deref(), Some("REJECT"));
         assert_eq!((line.candidate.as_deref(), line.gate_ratio), (Some("Hold"), Some(1.1604)));
         assert_eq!(line.session, None);

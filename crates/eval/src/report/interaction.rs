@@ -167,7 +167,7 @@ fn strips(replay: Option<&Value>, last: Option<&PathBuf>) -> Result<Option<Strip
     let mut labels: BTreeMap<String, Vec<(f64, String)>> = BTreeMap::new();
     lines(&log, 1_100_000, |l| {
         let Ok(v) = serde_json::from_str::<LabelLine>(l) else { return false };
-        if let (Some(t), Some(l)) = (v.t.as_ref().and_then(Value::as_f64), v.label.as_deref()) {
+        if let (Some(t), Some(l)) = (v.seconds(), v.label.as_deref()) {
             labels.entry(session_of(v.session.as_ref())).or_default().push((t, l.to_string()));
         }
         true

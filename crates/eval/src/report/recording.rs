@@ -6,8 +6,9 @@ use crate::plot::{strip_svg, svg_styled, Chart, Lane, Series, Style};
 use crate::EvalError;
 use diversign_core::palette::{label_color, LABEL_COLORS};
 use diversign_vehicle::Setpoint;
-use diversign_wire::{files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord};
-use serde_json::Value;
+use diversign_wire::{
+    as_written, files, CommandRecord, EndRecord, LabelLine, MarkRecord, RunInfo, StateRecord,
+};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -77,7 +78,7 @@ pub(crate) fn section(dir: &Path, id: &str, out_dir: &Path) -> Result<Section, E
     let mut frames = Vec::new();
     let bad = lines(&dir.join(files::RECOGNITIONS), MAX_LINES, |l| {
         let Ok(v) = serde_json::from_str::<LabelLine>(l) else { return false };
-        if let Some(t) = v.t.as_ref().and_then(Value::as_f64) {
+        if let Some(t) = v.seconds() {
             frames.push(Frame { t, label: v.label.as_deref().unwrap_or("?").to_string(), hands: v.hands.0 });
         }
         true
@@ -226,14 +227,12 @@ fn vehicle(states: &[StateRecord]) -> String {
         let style = Style { y_down, height: 300.0 };
         format!("<figure>{}<figcaption>{title}.</figcaption></figure>", svg_styled(&ch, &series, &style))
     };
-    // An f32 as the file shows it (widened, 3.2 would plot as 3.200000047).
-    let shown = |v: f32| v.to_string().parse::<f64>().ok();
     if states.iter().any(|v| v.pose.is_some()) {
-        let depth = Series { name: "depth".into(), points: get(&|v| shown(v.pose?[2])) };
-        let north = Series { name: "north".into(), points: get(&|v| shown(v.pose?[0])) };
-        let east = Series { name: "east".into(), points: get(&|v| shown(v.pose?[1])) };
+        let depth = Series { name: "depth".into(), points: get(&|v| Some(as_written(v.pose?[2]))) };
+        let north = Series { name: "north".into(), points: get(&|v| Some(as_written(v.pose?[0]))) };
+        let east = Series { name: "east".into(), points: get(&|v| Some(as_written(v.pose?[1]))) };
         let heading =
-            Series { name: "heading".into(), points: get(&|v| Some(shown(v.pose?[3])?.to_degrees())) };
+            Series { name: "heading".into(), points: get(&|v| Some(as_written(v.pose?[3]).to_degrees())) };
         [
             chart("Simulated vehicle: depth (surface at the top)", "depth (m, down)", vec![depth], true),
             chart("Simulated vehicle: position from the start", "m", vec![north, east], false),
@@ -243,7 +242,7 @@ fn vehicle(states: &[StateRecord]) -> String {
     } else {
         let axis = |a: &'static str, f: fn(&Setpoint) -> f32| Series {
             name: a.to_string(),
-            points: get(&|v: &StateRecord| shown(f(&v.setpoint))),
+            points: get(&|v: &StateRecord| Some(as_written(f(&v.setpoint)))),
         };
         chart(
             "Setpoints sent to the vehicle",
