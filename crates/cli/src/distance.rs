@@ -115,15 +115,12 @@ pub fn run(a: DistanceArgs) -> Result<()> {
             let mut hands = Vec::new();
             System {
                 name,
-                perceive: Box::new(move |img| {
+                perceive: Box::new(move |img, _| {
                     let mut t = tracker.borrow_mut();
                     t.set_search(zooms);
                     t.set_body_hands(body);
-                    let img = match cond.condition(img) {
-                        Some(c) => c,
-                        None => img,
-                    };
-                    t.process_into(img, &mut hands).map_err(|e| e.to_string())?;
+                    diversign_pipeline::see(&mut cond, &mut *t, img, &mut hands)
+                        .map_err(|e| e.to_string())?;
                     Ok(hands.iter().map(crate::hands::seen).collect())
                 }),
             }

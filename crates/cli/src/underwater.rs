@@ -219,8 +219,10 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<()> {
         gate: a.gate,
     };
     let mut hands = Vec::new();
-    let mut perceive = |img: &RgbImage| -> Result<Vec<evaluate::Seen>, String> {
-        tracker.process_into(img, &mut hands).map_err(|e| e.to_string())?;
+    let mut perceive = |img: &RgbImage,
+                        fine: Option<&mut dyn diversign_core::image::LazyImage>|
+     -> Result<Vec<evaluate::Seen>, String> {
+        tracker.process_views(img, fine, &mut hands).map_err(|e| e.to_string())?;
         Ok(hands.iter().map(crate::hands::seen).collect())
     };
     let t0 = std::time::Instant::now();

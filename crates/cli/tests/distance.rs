@@ -1,7 +1,8 @@
 //! Hands at a distance, through the binary (needs `diversign models fetch`): `diversign distance`
 //! on two real photos shrunk so that their hand is 17 px wide — MediaPipe's graph loses both
 //! hands, the small-hand search (the default) finds both, with their landmarks where the
-//! full-size landmarks say; the video mode's search through `hands --video`; the landmark-quality
+//! full-size landmarks say; 23 px hands in SIMULATED pool water found through the conditioning's
+//! fine view; the video mode's search through `hands --video`; the landmark-quality
 //! gate on a shrunk fist that the references would take for a thumbs-up, through `distance` and
 //! `run`; bad flags.
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
@@ -322,4 +323,41 @@ fn hands_from_the_body_find_the_hands_the_palm_detector_loses() {
         "--hands-from-body on needs the person detector, and the tract backend has no person detection",
     );
     assert!(!out.exists());
+}
+
+/// Three development photos (a diving, a hold and a surfacing sign) shrunk so that their hand is
+/// 23 px wide, in SIMULATED pool water at 3 m: the conditioning's half-resolution blur wipes out
+/// such a hand (the build before the fine view found none of the four hands, nor does MediaPipe's
+/// graph); through the fine view (the stretch alone at full resolution, where the search and the
+/// small hand's crop look) all four are found and the three gestures read right, with no false
+/// hand in the photos' hand-free crops.
+#[test]
+fn a_23_px_hand_in_pool_water_at_3_m_is_found_through_the_fine_view() {
+    let out = tmp("distance-fine").join("d");
+    let photos = [
+        fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
+        fixture("drone/palm/01453c01-f0ca-4c41-b93b-541ed0c3aea3_org.jpg"),
+        fixture("drone/up/0015e013-862d-4c9f-8ab0-b1009a911c66_org.jpg"),
+    ];
+    let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
+    let mut args = vec!["distance"];
+    args.extend(photos.iter().map(String::as_str));
+    args.extend(["--labels", &labels, "--water", "IB:3", "--widths", "23", "--out", out.to_str().unwrap()]);
+    ok(&args);
+    let (mp, ours) = (row(&out, "mediapipe graph"), row(&out, "diversign (search 2,3"));
+    assert_eq!(
+        (&mp["water"], &mp["hands"], &mp["found"]),
+        (&"IB at 3 m".into(), &4.into(), &0.into()),
+        "{mp}"
+    );
+    assert_eq!(
+        (&ours["hands"], &ours["found"], &ours["false_frames"]),
+        (&4.into(), &4.into(), &0.into()),
+        "{ours}"
+    );
+    assert_eq!(
+        (&ours["gesture_frames"], &ours["gesture_right"], &ours["gesture_wrong"]),
+        (&3.into(), &3.into(), &0.into()),
+        "{ours}"
+    );
 }

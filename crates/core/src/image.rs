@@ -10,6 +10,16 @@ pub const MAX_SIDE: u32 = 16_384;
 #[error("{0}")]
 pub struct ImageError(pub String);
 
+/// An image made only when something asks for it: a second view of a frame that costs a pass over
+/// the frame, so that a frame which needs no second look does not pay for one. Its size is known
+/// before it is made.
+pub trait LazyImage {
+    /// Width and height in pixels, known without making the image.
+    fn size(&self) -> (u32, u32);
+    /// The image, made on the first call (the same one after).
+    fn get(&mut self) -> &RgbImage;
+}
+
 /// An 8-bit RGB image, rows top to bottom, never mirrored.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RgbImage {

@@ -1,7 +1,8 @@
 //! Conditioning speed on one core for a 640 × 480 frame (target ≤ 2 ms), and for 16:9 frames 1920,
 //! 1280 and 960 pixels wide (what `--decode-width` saves): a real photo turned into
 //! a veiled, colour-cast, noisy view, conditioned with the luma blur the view's noise asks for and
-//! with the blur at its widest (σ 2.5), and the `auto` decision on a land frame (what every land
+//! with the blur at its widest (σ 2.5), with the fine view for small hands made beside it, and the
+//! `auto` decision on a land frame (what every land
 //! frame pays). The baseline in the same run: decoding the photo's JPEG (the machine's speed
 //! moves from hour to hour; the ratio does not).
 #![allow(clippy::unwrap_used)] // benchmarks: a failed unwrap is a failed run
@@ -58,6 +59,17 @@ fn condition_underwater(b: Bencher) {
     let mut c = Conditioner::new(Mode::Auto);
     assert!(c.condition(&img).is_some());
     b.bench_local(|| c.condition(&img).map(|o| o.data[0]));
+}
+
+/// A noisy frame's conditioning with its fine view made (what a frame whose search runs, or with a
+/// small hand, pays; other frames pay `condition_underwater`).
+#[divan::bench]
+fn condition_underwater_and_make_the_fine_view(b: Bencher) {
+    use diversign_core::image::LazyImage;
+    let img = water();
+    let mut c = Conditioner::new(Mode::Auto);
+    assert!(c.condition_views(&img).is_some_and(|(_, fine)| fine.is_some()));
+    b.bench_local(|| c.condition_views(&img).and_then(|(_, fine)| fine.map(|mut f| f.get().data[0])));
 }
 
 #[divan::bench]

@@ -8,8 +8,12 @@
 //! block-mean thumbnail. The stretch multiplies the noise, so when the frame is noisy the result
 //! is composed at half resolution — luma from 2 × 2 means, blurred as much as the noise measured
 //! in the frame asks, chroma from the thumbnail (colour noise averaged over 16 pixels) — and
-//! scaled back up; a clean frame is only stretched, at full resolution. Local contrast
-//! equalisation (CLAHE) and a grey output were tried and lose hands (docs/underwater.md).
+//! scaled back up; a clean frame is only stretched, at full resolution. That blur, chosen for
+//! hands at full size, wipes out a hand 20 px wide, so beside a noisy frame's composition the
+//! conditioner offers its **fine view**, the stretch alone at full resolution, made only when
+//! perception asks ([`Conditioner::condition_views`]): the small-hand search and the landmark
+//! crops of small hands look there (docs/perception.md). Local contrast equalisation (CLAHE) and a
+//! grey output were tried and lose hands (docs/underwater.md).
 //!
 //! [`Mode::Auto`] conditions only frames that look underwater (a red deficit together with a
 //! coloured veil, or a strong red deficit; smoothed over a stream with hysteresis) and hands every
@@ -81,11 +85,15 @@ pub struct Parts {
     pub denoise: bool,
     /// Blur the half-resolution luma as much as the measured noise asks.
     pub luma_blur: bool,
+    /// On a noisy frame, offer the stretch at full resolution beside the composition
+    /// ([`Conditioner::condition_views`]): perception looks for small hands there, which the
+    /// half-resolution blur wipes out.
+    pub fine_view: bool,
 }
 
 impl Default for Parts {
     fn default() -> Self {
-        Parts { backscatter: true, colour: true, denoise: true, luma_blur: true }
+        Parts { backscatter: true, colour: true, denoise: true, luma_blur: true, fine_view: true }
     }
 }
 
@@ -237,6 +245,8 @@ pub struct Report {
     pub luma_sigma: f32,
     /// The frame was composed at half resolution (noisy) rather than only stretched.
     pub half_resolution: bool,
+    /// A fine view was offered beside it ([`Conditioner::condition_views`]).
+    pub fine: bool,
 }
 
 /// Rec. 709 luma weights × 256 (applied to gamma-encoded values, as video luma is).
@@ -358,7 +368,34 @@ pub struct Conditioner {
     decode: [f32; 256],
     bufs: Buffers,
     out: RgbImage,
+    /// A noisy frame's stretch table, and its fine view once made.
+    table: [[u8; 256]; 3],
+    fine: RgbImage,
     report: Report,
+}
+
+/// The fine view of a noisy frame ([`Conditioner::condition_views`]): the frame's stretch at full
+/// resolution, without the composition's denoising, made when first asked for — a frame whose
+/// hands need no second look does not pay the pass over the frame.
+pub struct Fine<'a> {
+    src: &'a RgbImage,
+    table: &'a [[u8; 256]; 3],
+    out: &'a mut RgbImage,
+    made: bool,
+}
+
+impl diversign_core::image::LazyImage for Fine<'_> {
+    fn size(&self) -> (u32, u32) {
+        (self.src.width, self.src.height)
+    }
+
+    fn get(&mut self) -> &RgbImage {
+        if !self.made {
+            stretch_into(self.src, self.table, self.out);
+            self.made = true;
+        }
+        self.out
+    }
 }
 
 /// Working memory, kept from frame to frame.
@@ -444,6 +481,8 @@ impl Conditioner {
             decode: srgb_decode_table(),
             bufs: Buffers::default(),
             out: RgbImage { width: 1, height: 1, data: vec![0; 3] },
+            table: [[0; 256]; 3],
+            fine: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             report: Report::default(),
         }
     }
@@ -486,10 +525,33 @@ impl Conditioner {
     /// frame is to be used as it is (mode off, a frame that does not look underwater under auto,
     /// or one smaller than 8 × 8 pixels).
     pub fn condition(&mut self, img: &RgbImage) -> Option<&RgbImage> {
+        self.condition_in_place(img).then_some(&self.out)
+    }
+
+    /// [`Conditioner::condition`], and beside a noisy frame's half-resolution composition its
+    /// [`Fine`] view (the report's `fine`): the view for small hands — the small-hand search's
+    /// windows and the landmark crops of small hands — which the composition's blur, chosen for
+    /// hands at full size, wipes out. No fine view when the frame was only stretched (the
+    /// conditioned frame is then that view already) or the part is off.
+    pub fn condition_views<'a>(&'a mut self, img: &'a RgbImage) -> Option<(&'a RgbImage, Option<Fine<'a>>)> {
+        if !self.condition_in_place(img) {
+            return None;
+        }
+        let fine = self.report.fine.then_some(Fine {
+            src: img,
+            table: &self.table,
+            out: &mut self.fine,
+            made: false,
+        });
+        Some((&self.out, fine))
+    }
+
+    /// Conditions `img` into `self.out` when its mode says so; whether it did.
+    fn condition_in_place(&mut self, img: &RgbImage) -> bool {
         self.report = Report::default();
         let (w, h) = (img.width as usize, img.height as usize);
         if self.mode == Mode::Off || w < 2 * BLOCK || h < 2 * BLOCK || img.data.len() != w * h * 3 {
-            return None;
+            return false;
         }
         let stats = self.sample_stats(img);
         let vote = self.settings.detect.looks_underwater(&stats);
@@ -500,11 +562,11 @@ impl Conditioner {
             _ => self.decide(vote),
         };
         if !on {
-            return None;
+            return false;
         }
         self.apply(img);
         self.report.applied = true;
-        Some(&self.out)
+        true
     }
 
     /// Statistics for the decision from a sparse grid (2 × 2 means every 4 pixels): cheap enough
@@ -603,18 +665,14 @@ impl Conditioner {
         let sigma = (s.luma_scale * (noise / s.luma_ref).max(0.0).sqrt()).min(s.luma_max);
         if !s.parts.denoise || sigma < s.noisy_at {
             // A clean frame: the stretch alone, at full resolution.
-            self.out.width = img.width;
-            self.out.height = img.height;
-            self.out.data.resize(img.data.len(), 0);
-            let [t0, t1, t2] = &table;
-            for (o, v) in self.out.data.chunks_exact_mut(3).zip(img.data.chunks_exact(3)) {
-                o[0] = t0[v[0] as usize];
-                o[1] = t1[v[1] as usize];
-                o[2] = t2[v[2] as usize];
-            }
+            stretch_into(img, &table, &mut self.out);
             return;
         }
         self.report.half_resolution = true;
+        if s.parts.fine_view {
+            self.table = table;
+            self.report.fine = true;
+        }
         if s.parts.luma_blur {
             // σ in half-resolution pixels.
             blur::gaussian(&mut b.luma, hw, hh, sigma / 2.0, &mut b.tmp);
@@ -641,6 +699,19 @@ impl Conditioner {
         // Luma + chroma → the output, at half resolution (normalised coordinates are those of the
         // input).
         compose(&b.luma, &b.chroma_half, (hw, hh), (tw, th), &mut b.planes, &mut self.out);
+    }
+}
+
+/// `img` through the per-channel `table` into `out`, at full resolution.
+fn stretch_into(img: &RgbImage, table: &[[u8; 256]; 3], out: &mut RgbImage) {
+    out.width = img.width;
+    out.height = img.height;
+    out.data.resize(img.data.len(), 0);
+    let [t0, t1, t2] = table;
+    for (o, v) in out.data.chunks_exact_mut(3).zip(img.data.chunks_exact(3)) {
+        o[0] = t0[v[0] as usize];
+        o[1] = t1[v[1] as usize];
+        o[2] = t2[v[2] as usize];
     }
 }
 

@@ -240,3 +240,38 @@ fn parts_can_be_switched_off_for_ablations() {
         }
     }
 }
+
+#[test]
+fn a_noisy_frame_offers_its_stretch_at_full_resolution_beside_the_composition() {
+    use diversign_core::image::LazyImage;
+    let land = diversign_media::image::open(&fixtures().join("sparrow/peace/0.jpg")).unwrap();
+    let water = veiled(&land, [0.25, 0.5, 0.4], [0.05, 0.2, 0.15]);
+    let noisy_water = noisy(&water, 12);
+    let mut c = Conditioner::new(Mode::On);
+    // A clean frame is the stretch at full resolution already: no second view.
+    let (_, fine) = c.condition_views(&water).unwrap();
+    assert!(fine.is_none());
+    assert!(!c.report().half_resolution && !c.report().fine);
+    // A noisy one: the composition at half resolution, and beside it the stretch alone, which is
+    // what the conditioning gives with its denoising left out (same black points and gains).
+    let (half, fine) = c.condition_views(&noisy_water).unwrap();
+    let half = half.clone();
+    let mut fine = fine.expect("a fine view");
+    assert_eq!(fine.size(), (land.width, land.height));
+    let fine = fine.get().clone();
+    assert!(c.report().half_resolution && c.report().fine, "{:?}", c.report());
+    assert_eq!((half.width, half.height), (land.width / 2, land.height / 2));
+    let plain = Settings { parts: Parts { denoise: false, ..Parts::default() }, ..Settings::default() };
+    let stretched = Conditioner::with_settings(Mode::On, plain).condition(&noisy_water).unwrap().clone();
+    assert_eq!((fine.width, fine.height), (land.width, land.height));
+    assert!(fine.data == stretched.data, "the fine view is the stretch alone");
+    // Off as a part: no second view; the composition unchanged.
+    let off = Settings { parts: Parts { fine_view: false, ..Parts::default() }, ..Settings::default() };
+    let mut c = Conditioner::with_settings(Mode::On, off);
+    let (frame, fine) = c.condition_views(&noisy_water).unwrap();
+    assert!(frame.data == half.data && fine.is_none());
+    // A land frame under auto: nothing conditioned.
+    let mut c = Conditioner::new(Mode::Auto);
+    assert!(c.condition_views(&noisy_water).is_some());
+    assert!(c.condition_views(&land).is_none() && !c.report().fine);
+}

@@ -350,7 +350,7 @@ pub fn evaluate(
     let mut frames = Vec::new();
     for (si, s) in systems.iter_mut().enumerate() {
         let seen_full: Vec<Vec<Seen>> =
-            photos.iter().map(|p| (s.perceive)(&p.image)).collect::<Result<_, _>>()?;
+            photos.iter().map(|p| (s.perceive)(&p.image, None)).collect::<Result<_, _>>()?;
         let full: Vec<Vec<Landmarks>> = seen_full.iter().map(|v| landmarks(v)).collect();
         // Per photo: whether the recognizer gets its vocabulary gesture right at full size.
         let mut right_full = Vec::new();
@@ -402,7 +402,7 @@ pub fn evaluate(
                     }
                     let frame = view(&frame)?;
                     let t = Instant::now();
-                    let seen = (s.perceive)(&frame)?;
+                    let seen = (s.perceive)(&frame, None)?;
                     spent += t.elapsed().as_secs_f64();
                     let got = landmarks(&seen);
                     row.frames += 1;
@@ -436,7 +436,7 @@ pub fn evaluate(
             for c in &crops {
                 let v = view(c)?;
                 free.frames += 1;
-                free.with_hand += !(s.perceive)(&v)?.is_empty() as usize;
+                free.with_hand += !(s.perceive)(&v, None)?.is_empty() as usize;
             }
             hand_free.push(free);
             progress(&format!("{}: {}", s.name, water_name(water)));

@@ -7,6 +7,7 @@ use crate::landmark::{HandLandmarker, HandLandmarks};
 use crate::palm::PalmDetector;
 use crate::roi::{rect_from_landmarks, NormRect};
 use crate::{image::RgbImage, HandsError};
+use diversign_core::image::LazyImage;
 use std::time::{Duration, Instant};
 
 /// Graph options, with MediaPipe's defaults.
@@ -206,6 +207,76 @@ pub struct HandTracker {
     pub person_note: Option<String>,
 }
 
+/// A hand region smaller than this (pixels of the fine view, the geometric mean of its sides) is
+/// cropped from the fine view when there is one ([`HandTracker::process_views`]): half the
+/// landmark model's input, under which a half-resolution frame's crop is scaled up more than 4×.
+pub const FINE_BELOW_PX: f32 = 112.0;
+
+/// The views hand region `r` is cropped from, in order: the frame alone, or — when there is a
+/// fine view and `r` is small in it — the fine view, then the frame when the fine view gives no
+/// hand. (The frame first finds the same hands, with landmarks further off: docs/perception.md.)
+fn views_for<'a>(
+    img: &'a RgbImage,
+    fine: Option<&'a RgbImage>,
+    r: &NormRect,
+) -> (&'a RgbImage, Option<&'a RgbImage>) {
+    match fine {
+        Some(f) if px_size(r, f.width, f.height) < FINE_BELOW_PX => (f, Some(img)),
+        _ => (img, None),
+    }
+}
+
+/// The landmark model's result on region `r` from its first view (`first`), or — when that gave
+/// no hand and `r` has a second view ([`views_for`]) — from the second.
+fn other_view(
+    lm: &mut HandLandmarker,
+    (img, fine): (&RgbImage, Option<&RgbImage>),
+    r: &NormRect,
+    first: Result<Option<HandLandmarks>, HandsError>,
+    min_presence: f32,
+) -> Result<Option<HandLandmarks>, HandsError> {
+    match (first?, views_for(img, fine, r).1) {
+        (None, Some(second)) => {
+            let pad = lm.prepare(second, r);
+            lm.infer(r, pad, min_presence)
+        }
+        (h, _) => Ok(h),
+    }
+}
+
+/// The landmark model on region `r`: its first view, then its second when the first gave no hand.
+fn look(
+    lm: &mut HandLandmarker,
+    views: (&RgbImage, Option<&RgbImage>),
+    r: &NormRect,
+    min_presence: f32,
+) -> Result<Option<HandLandmarks>, HandsError> {
+    let pad = lm.prepare(views_for(views.0, views.1, r).0, r);
+    let first = lm.infer(r, pad, min_presence);
+    other_view(lm, views, r, first, min_presence)
+}
+
+/// A frame's fine view, made the first time the frame's search or a small hand asks for it.
+struct Fine<'a> {
+    lazy: Option<&'a mut dyn LazyImage>,
+    made: Option<&'a RgbImage>,
+    size: Option<(u32, u32)>,
+}
+
+impl<'a> Fine<'a> {
+    fn new(lazy: Option<&'a mut dyn LazyImage>) -> Fine<'a> {
+        let size = lazy.as_ref().map(|l| l.size());
+        Fine { lazy, made: None, size }
+    }
+
+    fn get(&mut self) -> Option<&'a RgbImage> {
+        if self.made.is_none() {
+            self.made = self.lazy.take().map(|l| l.get());
+        }
+        self.made
+    }
+}
+
 /// Size of a rect in pixels: the geometric mean of its sides.
 fn px_size(r: &NormRect, w: u32, h: u32) -> f32 {
     (r.width * w as f32 * r.height * h as f32).max(0.0).sqrt()
@@ -263,17 +334,15 @@ pub fn select_largest_pair(
 /// the search's presence bar `min_presence`.
 fn second_try(
     lm: &mut HandLandmarker,
-    img: &RgbImage,
+    (img, fine): (&RgbImage, Option<&RgbImage>),
     r: &NormRect,
     first: Result<Option<HandLandmarks>, HandsError>,
+    min_presence_r: f32,
     alternates: &[(NormRect, NormRect)],
     min_presence: f32,
 ) -> Result<Option<HandLandmarks>, HandsError> {
-    match (first?, alternates.iter().find(|(p, _)| p == r)) {
-        (None, Some((_, alt))) => {
-            let pad = lm.prepare(img, alt);
-            lm.infer(alt, pad, min_presence)
-        }
+    match (other_view(lm, (img, fine), r, first, min_presence_r)?, alternates.iter().find(|(p, _)| p == r)) {
+        (None, Some((_, alt))) => look(lm, (img, fine), alt, min_presence),
         (h, _) => Ok(h),
     }
 }
@@ -525,6 +594,21 @@ impl HandTracker {
     /// Processes one image or frame into `hands` (cleared first). While hands are tracked (no
     /// palm detection) this allocates nothing: every buffer is kept from frame to frame.
     pub fn process_into(&mut self, img: &RgbImage, hands: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
+        self.process_views(img, None, hands)
+    }
+
+    /// [`HandTracker::process_into`] with a finer view of the same frame beside `img`: under
+    /// water, the stretch alone at full resolution beside the denoised half-resolution frame
+    /// (`diversign_enhance::Conditioner::fine`). The small-hand search's windows look at `fine`,
+    /// and so do the landmark crops of hands smaller than [`FINE_BELOW_PX`] in it; the whole
+    /// frame's palm detection and larger hands keep `img`.
+    pub fn process_views(
+        &mut self,
+        img: &RgbImage,
+        fine: Option<&mut dyn LazyImage>,
+        hands: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        let mut fine = Fine::new(fine);
         hands.clear();
         self.body_person = None;
         let _hold = self.pinned.as_ref().map(|p| p.hold());
@@ -559,7 +643,7 @@ impl HandTracker {
             self.alternates.clear();
             if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
                 let s = Instant::now();
-                t.search_windows = self.search(img, pad, &mut dets)?;
+                t.search_windows = self.search(fine.get().unwrap_or(img), pad, &mut dets)?;
                 t.search = s.elapsed();
             }
             let s = Instant::now();
@@ -604,6 +688,11 @@ impl HandTracker {
                 o.min_tracking_confidence
             }
         };
+        // The fine view where a region (or the surer view tried after it) is small in it.
+        let small_in_fine = |r: &NormRect| fine.size.is_some_and(|(w, h)| px_size(r, w, h) < FINE_BELOW_PX);
+        let small =
+            |r: &NormRect| small_in_fine(r) || alternates.iter().any(|(p, alt)| p == r && small_in_fine(alt));
+        let fine = if rects.iter().any(small) { fine.get() } else { None };
         match (&mut self.pair, rects.as_slice()) {
             (Some(pair), [r0, r1]) => {
                 // Two hands: one core each, crop and model.
@@ -614,13 +703,29 @@ impl HandTracker {
                         if let Some(cpu) = spare {
                             crate::affinity::run_on(cpu);
                         }
-                        let pad = b.prepare(img, r1);
+                        let pad = b.prepare(views_for(img, fine, r1).0, r1);
                         let hb = b.infer(r1, pad, min_presence(r1));
-                        second_try(b, img, r1, hb, alternates, o.search_min_presence)
+                        second_try(
+                            b,
+                            (img, fine),
+                            r1,
+                            hb,
+                            min_presence(r1),
+                            alternates,
+                            o.search_min_presence,
+                        )
                     });
-                    let pad = a.prepare(img, r0);
+                    let pad = a.prepare(views_for(img, fine, r0).0, r0);
                     let ha = a.infer(r0, pad, min_presence(r0));
-                    let ha = second_try(a, img, r0, ha, alternates, o.search_min_presence);
+                    let ha = second_try(
+                        a,
+                        (img, fine),
+                        r0,
+                        ha,
+                        min_presence(r0),
+                        alternates,
+                        o.search_min_presence,
+                    );
                     let hb = other
                         .join()
                         .unwrap_or_else(|_| Err(HandsError::Inference("landmark thread panicked".into())));
@@ -633,11 +738,12 @@ impl HandTracker {
             _ => {
                 for r in &rects {
                     let s = Instant::now();
-                    let pad = self.landmarker.prepare(img, r);
+                    let pad = self.landmarker.prepare(views_for(img, fine, r).0, r);
                     t.crop += s.elapsed();
                     let s = Instant::now();
                     let h = self.landmarker.infer(r, pad, min_presence(r));
-                    let h = second_try(&mut self.landmarker, img, r, h, alternates, o.search_min_presence)?;
+                    let (lm, mp) = (&mut self.landmarker, min_presence(r));
+                    let h = second_try(lm, (img, fine), r, h, mp, alternates, o.search_min_presence)?;
                     t.landmark_model += s.elapsed();
                     hands.extend(h);
                 }

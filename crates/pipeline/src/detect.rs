@@ -85,14 +85,13 @@ pub fn images(
         if let Some(d) = &damaged {
             warn(format!("warning: {}: {d}", p.display()));
         }
-        let conditioned = cond.condition(&img);
-        tracker.process_into(conditioned.unwrap_or(&img), &mut hands)?;
+        let conditioned = crate::see(cond, tracker, &img, &mut hands)?;
         let mut line = json!({"file": p.display().to_string(), "width": img.width, "height": img.height,
                           "hands": hands.iter().map(hand_json).collect::<Vec<_>>()});
         if let Some(d) = damaged {
             line["damaged"] = d.into();
         }
-        if conditioned.is_some() {
+        if conditioned {
             line["enhanced"] = true.into();
             done.conditioned += 1;
         }
@@ -137,7 +136,7 @@ pub fn stream(
                 if let Some(note) = &frame.error {
                     warn(format!("warning: frame {n}: {note}"));
                 }
-                tracker.process_into(cond.condition(img).unwrap_or(img), &mut hands)?;
+                crate::see(cond, tracker, img, &mut hands)?;
                 (img.width, img.height)
             }
             None => {

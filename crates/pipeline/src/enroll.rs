@@ -102,7 +102,7 @@ impl Feed {
                     let obs = Observation { width: 1, height: 1, hands: vec![] };
                     return Ok(Some(FeedFrame { t, obs, image: None }));
                 };
-                tracker.process_into(cond.condition(&img).unwrap_or(&img), hands)?;
+                crate::see(cond, &mut **tracker, &img, hands)?;
                 let obs = Observation {
                     width: img.width,
                     height: img.height,

@@ -22,7 +22,7 @@ pub mod session;
 pub mod stop;
 pub mod wire;
 
-use diversign_core::image::RgbImage;
+use diversign_core::image::{LazyImage, RgbImage};
 use diversign_core::{Command, Label, Timestamp, Vocabulary};
 use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::tracker::HandTracker;
@@ -67,11 +67,43 @@ pub enum PipelineError {
     Setup(String),
 }
 
+/// The hands in `img` into `hands`, as every diversign command sees them: conditioned for water
+/// when `cond` says so (with the noisy frame's finer view beside it for small hands), as it is
+/// otherwise. Returns whether the frame was conditioned.
+pub fn see<P: Perception + ?Sized>(
+    cond: &mut diversign_enhance::Conditioner,
+    tracker: &mut P,
+    img: &RgbImage,
+    hands: &mut Vec<HandLandmarks>,
+) -> Result<bool, HandsError> {
+    match cond.condition_views(img) {
+        Some((frame, mut fine)) => {
+            tracker.process_views(frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
+            Ok(true)
+        }
+        None => {
+            tracker.process_into(img, hands)?;
+            Ok(false)
+        }
+    }
+}
+
 /// What the pipeline needs from perception: the hands in an image, and the tracker's controls.
 /// [`HandTracker`] is the real one; a test scripts the hands.
 pub trait Perception {
     /// Finds the hands in `image` into `out` (cleared first).
     fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError>;
+    /// [`Perception::process_into`] with a finer view of the frame beside it (a noisy underwater
+    /// frame's stretch at full resolution, for small hands: [`HandTracker::process_views`]).
+    fn process_views(
+        &mut self,
+        image: &RgbImage,
+        fine: Option<&mut dyn LazyImage>,
+        out: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        let _ = fine;
+        self.process_into(image, out)
+    }
     /// Forgets the tracked hands (a frame without an image).
     fn reset(&mut self);
     /// Asks for palm detection on the next frame (a second hand may be appearing).
@@ -91,6 +123,14 @@ pub trait Perception {
 impl Perception for HandTracker {
     fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
         HandTracker::process_into(self, image, out)
+    }
+    fn process_views(
+        &mut self,
+        image: &RgbImage,
+        fine: Option<&mut dyn LazyImage>,
+        out: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        HandTracker::process_views(self, image, fine, out)
     }
     fn reset(&mut self) {
         HandTracker::reset(self)
@@ -710,8 +750,7 @@ impl Pipeline {
         }
         Ok(match &frame.image {
             Some(img) => {
-                let seen = self.conditioner.condition(img).unwrap_or(img);
-                self.tracker.process_into(seen, &mut self.hands)?;
+                see(&mut self.conditioner, &mut *self.tracker, img, &mut self.hands)?;
                 (img.width, img.height)
             }
             None => {

@@ -6,7 +6,7 @@
 //! conditioning copes with the model's water, not with a real sea.
 
 use super::{render, Departure, View, Water};
-use diversign_core::image::RgbImage;
+use diversign_core::image::{LazyImage, RgbImage};
 use diversign_enhance::{Conditioner, Mode, Parts, Settings};
 use diversign_recognize::{Classifier, Hand, HandQuality, Observation, Outcome, Prediction, QualityGate};
 use serde::Serialize;
@@ -82,6 +82,11 @@ impl Variant {
             Variant::new("no colour correction", Mode::On, Parts { colour: false, ..p }),
             Variant::new("no denoising (stretch only)", Mode::On, Parts { denoise: false, ..p }),
             Variant::new("no luma blur", Mode::On, Parts { luma_blur: false, ..p }),
+            Variant::new(
+                "no fine view (small hands in the composition)",
+                Mode::On,
+                Parts { fine_view: false, ..p },
+            ),
             Variant::new("all parts (on)", Mode::On, p),
         ]
     }
@@ -309,13 +314,17 @@ fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 }
 
 /// Perception as the evaluation calls it: image-normalised landmarks of the hands in an image.
-pub type Perceive<'a> = dyn FnMut(&RgbImage) -> Result<Vec<Seen>, String> + 'a;
+/// The second image, when there is one, is a finer view of the same frame (a noisy underwater
+/// frame's stretch at full resolution, `Conditioner::fine`) for small hands.
+pub type Perceive<'a> = dyn FnMut(&RgbImage, Option<&mut dyn LazyImage>) -> Result<Vec<Seen>, String> + 'a;
 
 /// `c` on `view`, then perception on what it made; whether it conditioned.
 fn seen(c: &mut Conditioner, view: &RgbImage, perceive: &mut Perceive) -> Result<(bool, Vec<Seen>), String> {
-    match c.condition(view) {
-        Some(d) => Ok((true, perceive(d)?)),
-        None => Ok((false, perceive(view)?)),
+    match c.condition_views(view) {
+        Some((frame, mut fine)) => {
+            Ok((true, perceive(frame, fine.as_mut().map(|f| f as &mut dyn LazyImage))?))
+        }
+        None => Ok((false, perceive(view, None)?)),
     }
 }
 
@@ -333,7 +342,7 @@ pub fn evaluate(
     let mut scenes = Vec::new();
     let mut free = Vec::new();
     for p in photos {
-        let seen = perceive(&p.image)?;
+        let seen = perceive(&p.image, None)?;
         let hands = landmarks(&seen);
         land.hands += hands.len();
         land.auto_conditioned += auto.condition(&p.image).is_some() as usize;
@@ -349,7 +358,7 @@ pub fn evaluate(
         }
         let crop = if hands.is_empty() { Some(p.image.clone()) } else { hand_free_crop(&p.image, &hands) };
         if let Some(c) = crop {
-            let n = perceive(&c)?.len();
+            let n = perceive(&c, None)?.len();
             land.hand_free_hands += n;
             land.auto_conditioned += auto.condition(&c).is_some() as usize;
             free.push((c, n));

@@ -136,7 +136,7 @@ impl Ours {
             } else {
                 &self.imgs[k]
             };
-            self.tracker.process_into(self.cond.condition(img).unwrap_or(img), &mut hands)?;
+            crate::see(&mut self.cond, &mut self.tracker, img, &mut hands)?;
             let total = s.elapsed();
             this.push(total);
             let t = self.tracker.times;
