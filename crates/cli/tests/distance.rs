@@ -1,8 +1,8 @@
 //! Hands at a distance, through the binary (needs `diversign models fetch`): `diversign distance`
 //! on two real photos shrunk so that their hand is 17 px wide — MediaPipe's graph loses both
 //! hands, the small-hand search (the default) finds both, with their landmarks where the
-//! full-size landmarks say; 23 px hands in SIMULATED pool water found through the conditioning's
-//! fine view; the video mode's search through `hands --video`; the landmark-quality
+//! full-size landmarks say; 23 px hands in SIMULATED water found in the conditioning's fine view;
+//! the video mode's search through `hands --video`; the landmark-quality
 //! gate on a shrunk fist that the references would take for a thumbs-up, through `distance` and
 //! `run`; bad flags.
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
@@ -325,39 +325,54 @@ fn hands_from_the_body_find_the_hands_the_palm_detector_loses() {
     assert!(!out.exists());
 }
 
-/// Three development photos (a diving, a hold and a surfacing sign) shrunk so that their hand is
-/// 23 px wide, in SIMULATED pool water at 3 m: the conditioning's half-resolution blur wipes out
-/// such a hand (the build before the fine view found none of the four hands, nor does MediaPipe's
-/// graph); through the fine view (the stretch alone at full resolution, where the search and the
-/// small hand's crop look) all four are found and the three gestures read right, with no false
-/// hand in the photos' hand-free crops.
+/// Two development photos of the diving sign (three hands) shrunk so that their hand is 23 px
+/// wide, in SIMULATED pool water at 3 m and coastal water at 2 m: the conditioning's
+/// half-resolution blur wipes such a hand out (the build before the fine view found 2 and 0 of the
+/// three, 1 and 0 of the two gestures; MediaPipe's graph none). A small hand's crop that gives no
+/// hand is tried again in the fine view (the stretch alone at full resolution): 3 and 2 found, 2
+/// and 1 gestures read right, no wrong one, no false hand in the photos' hand-free crops.
 #[test]
-fn a_23_px_hand_in_pool_water_at_3_m_is_found_through_the_fine_view() {
+fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
     let out = tmp("distance-fine").join("d");
     let photos = [
         fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
-        fixture("drone/palm/01453c01-f0ca-4c41-b93b-541ed0c3aea3_org.jpg"),
-        fixture("drone/up/0015e013-862d-4c9f-8ab0-b1009a911c66_org.jpg"),
+        fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
     ];
     let labels = root().join("data/landmarks/drone/landmarks.csv").display().to_string();
     let mut args = vec!["distance"];
     args.extend(photos.iter().map(String::as_str));
-    args.extend(["--labels", &labels, "--water", "IB:3", "--widths", "23", "--out", out.to_str().unwrap()]);
+    args.extend([
+        "--labels",
+        &labels,
+        "--water",
+        "IB:3,1C:2",
+        "--widths",
+        "23",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     ok(&args);
-    let (mp, ours) = (row(&out, "mediapipe graph"), row(&out, "diversign (search 2,3"));
+    let d: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let rows = d["rows"].as_array().unwrap();
+    let got: Vec<(String, String, u64, u64, u64, u64, u64)> = rows
+        .iter()
+        .map(|r| {
+            let n = |k: &str| r[k].as_u64().unwrap();
+            let name = r["system"].as_str().unwrap().split(' ').next().unwrap().to_string();
+            let water = r["water"].as_str().unwrap().to_string();
+            (name, water, n("hands"), n("found"), n("gesture_right"), n("gesture_wrong"), n("false_frames"))
+        })
+        .collect();
+    let row = |s: &str, w: &str, f, g| (s.to_string(), w.to_string(), 3, f, g, 0, 0);
     assert_eq!(
-        (&mp["water"], &mp["hands"], &mp["found"]),
-        (&"IB at 3 m".into(), &4.into(), &0.into()),
-        "{mp}"
-    );
-    assert_eq!(
-        (&ours["hands"], &ours["found"], &ours["false_frames"]),
-        (&4.into(), &4.into(), &0.into()),
-        "{ours}"
-    );
-    assert_eq!(
-        (&ours["gesture_frames"], &ours["gesture_right"], &ours["gesture_wrong"]),
-        (&3.into(), &3.into(), &0.into()),
-        "{ours}"
+        got,
+        [
+            row("mediapipe", "IB at 3 m", 0, 0),
+            row("mediapipe", "1C at 2 m", 0, 0),
+            row("diversign", "IB at 3 m", 3, 2),
+            row("diversign", "1C at 2 m", 2, 1),
+        ],
+        "{d}"
     );
 }

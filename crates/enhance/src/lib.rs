@@ -11,8 +11,8 @@
 //! scaled back up; a clean frame is only stretched, at full resolution. That blur, chosen for
 //! hands at full size, wipes out a hand 20 px wide, so beside a noisy frame's composition the
 //! conditioner offers its **fine view**, the stretch alone at full resolution, made only when
-//! perception asks ([`Conditioner::condition_views`]): the small-hand search and the landmark
-//! crops of small hands look there (docs/perception.md). Local contrast equalisation (CLAHE) and a
+//! perception asks ([`Conditioner::condition_views`]): a small hand the composition loses is
+//! looked for there (docs/perception.md). Local contrast equalisation (CLAHE) and a
 //! grey output were tried and lose hands (docs/underwater.md).
 //!
 //! [`Mode::Auto`] conditions only frames that look underwater (a red deficit together with a
@@ -529,9 +529,9 @@ impl Conditioner {
     }
 
     /// [`Conditioner::condition`], and beside a noisy frame's half-resolution composition its
-    /// [`Fine`] view (the report's `fine`): the view for small hands — the small-hand search's
-    /// windows and the landmark crops of small hands — which the composition's blur, chosen for
-    /// hands at full size, wipes out. No fine view when the frame was only stretched (the
+    /// [`Fine`] view (the report's `fine`): the view for small hands, which the composition's blur,
+    /// chosen for hands at full size, wipes out (perception crops a small hand from it when the
+    /// composition's crop gives none). No fine view when the frame was only stretched (the
     /// conditioned frame is then that view already) or the part is off.
     pub fn condition_views<'a>(&'a mut self, img: &'a RgbImage) -> Option<(&'a RgbImage, Option<Fine<'a>>)> {
         if !self.condition_in_place(img) {

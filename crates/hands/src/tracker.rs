@@ -207,56 +207,50 @@ pub struct HandTracker {
     pub person_note: Option<String>,
 }
 
-/// A hand region smaller than this (pixels of the fine view, the geometric mean of its sides) is
-/// cropped from the fine view when there is one ([`HandTracker::process_views`]): half the
-/// landmark model's input, under which a half-resolution frame's crop is scaled up more than 4×.
+/// A hand region smaller than this (pixels of the fine view, the geometric mean of its sides)
+/// whose crop of the frame gives no hand is cropped from the fine view too, when there is one
+/// ([`HandTracker::process_views`]): half the landmark model's input, under which a
+/// half-resolution frame's crop is scaled up more than 4×.
 pub const FINE_BELOW_PX: f32 = 112.0;
 
-/// The views hand region `r` is cropped from, in order: the frame alone, or — when there is a
-/// fine view and `r` is small in it — the fine view, then the frame when the fine view gives no
-/// hand. (The frame first finds the same hands, with landmarks further off: docs/perception.md.)
-fn views_for<'a>(
-    img: &'a RgbImage,
-    fine: Option<&'a RgbImage>,
-    r: &NormRect,
-) -> (&'a RgbImage, Option<&'a RgbImage>) {
-    match fine {
-        Some(f) if px_size(r, f.width, f.height) < FINE_BELOW_PX => (f, Some(img)),
-        _ => (img, None),
-    }
-}
-
-/// The landmark model's result on region `r` from its first view (`first`), or — when that gave
-/// no hand and `r` has a second view ([`views_for`]) — from the second.
+/// The landmark model's result on region `r` from the frame (`first`), or — when that gave no
+/// hand and `r` is small in the fine view ([`FINE_BELOW_PX`]) — from the fine view. So every hand
+/// the frame gives is kept as it is, and the fine view only adds (the other order, and the search's
+/// windows in the fine view, found more on the development photos and lost hands on the held-out
+/// ones: docs/perception.md).
 fn other_view(
     lm: &mut HandLandmarker,
-    (img, fine): (&RgbImage, Option<&RgbImage>),
+    fine: &mut Fine<'_>,
     r: &NormRect,
     first: Result<Option<HandLandmarks>, HandsError>,
     min_presence: f32,
 ) -> Result<Option<HandLandmarks>, HandsError> {
-    match (first?, views_for(img, fine, r).1) {
-        (None, Some(second)) => {
-            let pad = lm.prepare(second, r);
-            lm.infer(r, pad, min_presence)
-        }
-        (h, _) => Ok(h),
+    match first? {
+        None if fine.small(r) => match fine.get() {
+            Some(f) => {
+                let pad = lm.prepare(f, r);
+                lm.infer(r, pad, min_presence)
+            }
+            None => Ok(None),
+        },
+        h => Ok(h),
     }
 }
 
-/// The landmark model on region `r`: its first view, then its second when the first gave no hand.
+/// The landmark model on region `r`: the frame's crop, then the fine view's ([`other_view`]).
 fn look(
     lm: &mut HandLandmarker,
-    views: (&RgbImage, Option<&RgbImage>),
+    img: &RgbImage,
+    fine: &mut Fine<'_>,
     r: &NormRect,
     min_presence: f32,
 ) -> Result<Option<HandLandmarks>, HandsError> {
-    let pad = lm.prepare(views_for(views.0, views.1, r).0, r);
+    let pad = lm.prepare(img, r);
     let first = lm.infer(r, pad, min_presence);
-    other_view(lm, views, r, first, min_presence)
+    other_view(lm, fine, r, first, min_presence)
 }
 
-/// A frame's fine view, made the first time the frame's search or a small hand asks for it.
+/// A frame's fine view, made the first time a small hand asks for it.
 struct Fine<'a> {
     lazy: Option<&'a mut dyn LazyImage>,
     made: Option<&'a RgbImage>,
@@ -267,6 +261,16 @@ impl<'a> Fine<'a> {
     fn new(lazy: Option<&'a mut dyn LazyImage>) -> Fine<'a> {
         let size = lazy.as_ref().map(|l| l.size());
         Fine { lazy, made: None, size }
+    }
+
+    /// A view made already (or none), for a landmark thread of its own.
+    fn ready(made: Option<&'a RgbImage>, size: Option<(u32, u32)>) -> Fine<'a> {
+        Fine { lazy: None, made, size }
+    }
+
+    /// Whether region `r` is small in the fine view (false without one).
+    fn small(&self, r: &NormRect) -> bool {
+        self.size.is_some_and(|(w, h)| px_size(r, w, h) < FINE_BELOW_PX)
     }
 
     fn get(&mut self) -> Option<&'a RgbImage> {
@@ -329,20 +333,23 @@ pub fn select_largest_pair(
     (new, keep_tracked)
 }
 
-/// The landmark model's result on region `r`, or — when it gave no hand and a window saw the
-/// same palm surer ([`crate::search::Alternate`]) — its result on that view's region, which needs
-/// the search's presence bar `min_presence`.
+/// The landmark model's result on region `r` (`first`, from its first view; its second view
+/// tried when that gave no hand, [`other_view`], with `r`'s presence bar `min_presence_r`), or —
+/// when neither gave a hand and a window saw the same palm surer ([`crate::search::Alternate`]) —
+/// its result on that view's region, which needs the search's presence bar `min_presence`.
+#[allow(clippy::too_many_arguments)] // the region's views, its result and the two bars
 fn second_try(
     lm: &mut HandLandmarker,
-    (img, fine): (&RgbImage, Option<&RgbImage>),
+    img: &RgbImage,
+    fine: &mut Fine<'_>,
     r: &NormRect,
     first: Result<Option<HandLandmarks>, HandsError>,
     min_presence_r: f32,
     alternates: &[(NormRect, NormRect)],
     min_presence: f32,
 ) -> Result<Option<HandLandmarks>, HandsError> {
-    match (other_view(lm, (img, fine), r, first, min_presence_r)?, alternates.iter().find(|(p, _)| p == r)) {
-        (None, Some((_, alt))) => look(lm, (img, fine), alt, min_presence),
+    match (other_view(lm, fine, r, first, min_presence_r)?, alternates.iter().find(|(p, _)| p == r)) {
+        (None, Some((_, alt))) => look(lm, img, fine, alt, min_presence),
         (h, _) => Ok(h),
     }
 }
@@ -599,9 +606,10 @@ impl HandTracker {
 
     /// [`HandTracker::process_into`] with a finer view of the same frame beside `img`: under
     /// water, the stretch alone at full resolution beside the denoised half-resolution frame
-    /// (`diversign_enhance::Conditioner::fine`). The small-hand search's windows look at `fine`,
-    /// and so do the landmark crops of hands smaller than [`FINE_BELOW_PX`] in it; the whole
-    /// frame's palm detection and larger hands keep `img`.
+    /// (`diversign_enhance::Conditioner::condition_views`), made only when first asked for: a
+    /// hand region smaller than [`FINE_BELOW_PX`] in it whose crop of `img` gives no hand is
+    /// cropped from `fine` too. Everything else (palm detection, the search's windows, larger
+    /// hands) looks at `img` alone. Hands come out image-normalised, the same for either view.
     pub fn process_views(
         &mut self,
         img: &RgbImage,
@@ -643,7 +651,7 @@ impl HandTracker {
             self.alternates.clear();
             if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
                 let s = Instant::now();
-                t.search_windows = self.search(fine.get().unwrap_or(img), pad, &mut dets)?;
+                t.search_windows = self.search(img, pad, &mut dets)?;
                 t.search = s.elapsed();
             }
             let s = Instant::now();
@@ -688,14 +696,16 @@ impl HandTracker {
                 o.min_tracking_confidence
             }
         };
-        // The fine view where a region (or the surer view tried after it) is small in it.
-        let small_in_fine = |r: &NormRect| fine.size.is_some_and(|(w, h)| px_size(r, w, h) < FINE_BELOW_PX);
-        let small =
-            |r: &NormRect| small_in_fine(r) || alternates.iter().any(|(p, alt)| p == r && small_in_fine(alt));
-        let fine = if rects.iter().any(small) { fine.get() } else { None };
         match (&mut self.pair, rects.as_slice()) {
             (Some(pair), [r0, r1]) => {
-                // Two hands: one core each, crop and model.
+                // Two hands: one core each, crop and model; the fine view made first if either
+                // (or the surer view tried after it) is small in it.
+                let small = |r: &NormRect| {
+                    fine.small(r) || alternates.iter().any(|(p, alt)| p == r && fine.small(alt))
+                };
+                let made = if small(r0) || small(r1) { fine.get() } else { None };
+                let size = fine.size;
+                let mut fa = Fine::ready(made, size);
                 let s = Instant::now();
                 let [a, b] = &mut **pair;
                 let (ha, hb) = std::thread::scope(|sc| {
@@ -703,11 +713,13 @@ impl HandTracker {
                         if let Some(cpu) = spare {
                             crate::affinity::run_on(cpu);
                         }
-                        let pad = b.prepare(views_for(img, fine, r1).0, r1);
+                        let mut fb = Fine::ready(made, size);
+                        let pad = b.prepare(img, r1);
                         let hb = b.infer(r1, pad, min_presence(r1));
                         second_try(
                             b,
-                            (img, fine),
+                            img,
+                            &mut fb,
                             r1,
                             hb,
                             min_presence(r1),
@@ -715,11 +727,12 @@ impl HandTracker {
                             o.search_min_presence,
                         )
                     });
-                    let pad = a.prepare(views_for(img, fine, r0).0, r0);
+                    let pad = a.prepare(img, r0);
                     let ha = a.infer(r0, pad, min_presence(r0));
                     let ha = second_try(
                         a,
-                        (img, fine),
+                        img,
+                        &mut fa,
                         r0,
                         ha,
                         min_presence(r0),
@@ -738,12 +751,12 @@ impl HandTracker {
             _ => {
                 for r in &rects {
                     let s = Instant::now();
-                    let pad = self.landmarker.prepare(views_for(img, fine, r).0, r);
+                    let pad = self.landmarker.prepare(img, r);
                     t.crop += s.elapsed();
                     let s = Instant::now();
                     let h = self.landmarker.infer(r, pad, min_presence(r));
                     let (lm, mp) = (&mut self.landmarker, min_presence(r));
-                    let h = second_try(lm, (img, fine), r, h, mp, alternates, o.search_min_presence)?;
+                    let h = second_try(lm, img, &mut fine, r, h, mp, alternates, o.search_min_presence)?;
                     t.landmark_model += s.elapsed();
                     hands.extend(h);
                 }

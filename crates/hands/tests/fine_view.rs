@@ -1,7 +1,7 @@
-//! The fine view beside a conditioned frame (`HandTracker::process_views`) is made only when the
-//! frame's search or a small hand asks for it: a tracked hand of full size never makes it (its
-//! frames cost what they did), a search makes it once, a small hand is cropped from it. Real
-//! photos and frames; LiteRT (`diversign models fetch`).
+//! The fine view beside a conditioned frame (`HandTracker::process_views`) is made only when a
+//! small hand's crop of the frame gives no hand: a tracked hand of full size never makes it (its
+//! frames cost what they did), nor does the search, nor a small hand the frame shows; a small hand
+//! the frame has lost is found in it. Real photos and frames; LiteRT (`diversign models fetch`).
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use diversign_core::image::LazyImage;
@@ -77,16 +77,21 @@ fn a_tracked_hand_of_full_size_never_makes_the_fine_view() {
 }
 
 #[test]
-fn the_search_makes_the_fine_view_once_and_a_small_hand_is_followed_in_it() {
+fn a_small_hand_the_frame_loses_is_cropped_from_the_fine_view_and_only_then_is_it_made() {
+    let photo = open("sparrow/open_palm/0.jpg");
+    let mut hands = Vec::new();
+    // Image mode, the search on (one hand of two): its windows look at the frame itself; a
+    // window's small palm whose crop gives no hand is looked at in the fine view as well — made
+    // once for the frame, however many ask — and the hand found is the frame's own.
     let opts =
         Options { static_image_mode: true, search: Zooms::parse("2,3").unwrap(), ..Options::default() };
     let mut t = tracker(opts);
-    let photo = open("sparrow/open_palm/0.jpg");
-    let mut hands = Vec::new();
-    // One hand of two: the search runs, in the fine view, made once for all its windows.
     let mut fine = Counted { image: &photo, asked: 0 };
     t.process_views(&photo, Some(&mut fine), &mut hands).unwrap();
+    let mut expected = Vec::new();
+    t.process_into(&photo, &mut expected).unwrap();
     assert_eq!((hands.len(), fine.asked), (1, 1));
+    assert_eq!(hands, expected);
     // The same photo at a quarter of its size: its hand's region is under FINE_BELOW_PX.
     let small = shrink(&photo, 4);
     t.process_into(&small, &mut hands).unwrap();
@@ -113,9 +118,17 @@ fn the_search_makes_the_fine_view_once_and_a_small_hand_is_followed_in_it() {
             "fine view {with_fine}"
         );
     }
-    // A small hand whose fine view shows nothing is still looked for in the frame itself.
+    // A small hand the frame's own crop finds is that hand: the fine view is not made, and what it
+    // shows (here noise) changes nothing.
+    let mut t = tracker(video);
+    t.process_into(&small, &mut hands).unwrap();
+    let mut plain = tracker(video);
+    let mut expected = Vec::new();
+    plain.process_into(&small, &mut expected).unwrap();
     let blank = noise(small.width, small.height);
     let mut fine = Counted { image: &blank, asked: 0 };
     t.process_views(&small, Some(&mut fine), &mut hands).unwrap();
-    assert_eq!((hands.len(), fine.asked), (1, 1), "the frame's own crop after the fine view's");
+    plain.process_into(&small, &mut expected).unwrap();
+    assert_eq!((hands.len(), fine.asked), (1, 0));
+    assert_eq!(hands, expected);
 }
