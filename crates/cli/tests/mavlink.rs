@@ -334,12 +334,16 @@ fn t_of(m: &Value) -> f64 {
 
 /// Asks for control until it is given (the vehicle is listened to for 1 s first, and a joystick
 /// that just stopped must have been quiet for 1 s); every refusal says one of those reasons.
+/// Returns the time just before the request that was granted.
 fn give_control(addr: &str) -> f64 {
     let until = Instant::now() + Duration::from_secs(30);
     loop {
+        // The moment before the request that gave control: what the run says of it (its
+        // STATUSTEXT, stamped by the peer) can come before the answer reaches this thread.
+        let asked = now();
         let (code, body) = control(addr, r#"{"paused": false}"#);
         if code == 200 {
-            return now();
+            return asked;
         }
         assert_eq!(code, 409, "{body}");
         assert!(body.contains("heard for only") || body.contains("joystick"), "{body}");
