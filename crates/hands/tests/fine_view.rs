@@ -38,26 +38,6 @@ fn tracker(opts: Options) -> HandTracker {
     diversign_hands::open(&mdir, ModelKind::Full, BackendKind::LiteRt, opts).unwrap()
 }
 
-/// `img` scaled down by `k` (k × k box means).
-fn shrink(img: &RgbImage, k: u32) -> RgbImage {
-    let (w, h) = (img.width / k, img.height / k);
-    let mut data = Vec::with_capacity((w * h * 3) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            for c in 0..3 {
-                let mut s = 0u32;
-                for dy in 0..k {
-                    for dx in 0..k {
-                        s += img.data[(((y * k + dy) * img.width + x * k + dx) * 3 + c) as usize] as u32;
-                    }
-                }
-                data.push((s / (k * k)) as u8);
-            }
-        }
-    }
-    RgbImage::new(w, h, data).unwrap()
-}
-
 #[test]
 fn a_tracked_hand_of_full_size_never_makes_the_fine_view() {
     let frames: Vec<RgbImage> = (0..12).map(|i| open(&format!("landmarker_test_video/{i:04}.jpg"))).collect();
@@ -93,7 +73,7 @@ fn a_small_hand_the_frame_loses_is_cropped_from_the_fine_view_and_only_then_is_i
     assert_eq!((hands.len(), fine.asked), (1, 1));
     assert_eq!(hands, expected);
     // The same photo at a quarter of its size: its hand's region is under FINE_BELOW_PX.
-    let small = shrink(&photo, 4);
+    let small = diversign_media::annotate::shrink(&photo, photo.width / 4);
     t.process_into(&small, &mut hands).unwrap();
     assert_eq!(hands.len(), 1, "found in the small frame itself");
     let r = hands[0].roi;

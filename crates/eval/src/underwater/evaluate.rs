@@ -315,7 +315,8 @@ fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 
 /// Perception as the evaluation calls it: image-normalised landmarks of the hands in an image.
 /// The second image, when there is one, is a finer view of the same frame (a noisy underwater
-/// frame's stretch at full resolution, `Conditioner::fine`) for small hands.
+/// frame's stretch at full resolution, `Conditioner::condition_views`), made only if perception
+/// asks for it, for small hands.
 pub type Perceive<'a> = dyn FnMut(&RgbImage, Option<&mut dyn LazyImage>) -> Result<Vec<Seen>, String> + 'a;
 
 /// `c` on `view`, then perception on what it made; whether it conditioned.
