@@ -10,14 +10,47 @@ pub const MAX_SIDE: u32 = 16_384;
 #[error("{0}")]
 pub struct ImageError(pub String);
 
-/// An image made only when something asks for it: a second view of a frame that costs a pass over
-/// the frame, so that a frame which needs no second look does not pay for one. Its size is known
-/// before it is made.
+/// An image made only where and when something asks for it: a view of a frame that costs a pass
+/// over the frame (a conditioned frame, a second view of it), so that a reader which samples a few
+/// regions — a hand's crop while it is tracked — pays for those and a frame which needs no look
+/// pays nothing. Its size is known before it is made.
 pub trait LazyImage {
     /// Width and height in pixels, known without making the image.
     fn size(&self) -> (u32, u32);
-    /// The image, made on the first call (the same one after).
+    /// The whole image, made on the first call (the same one after).
     fn get(&mut self) -> &RgbImage;
+    /// The image with at least the pixels of `boxes` made, the same as [`LazyImage::get`]'s
+    /// there; pixels outside every box asked for on this image may hold anything. The default
+    /// makes the whole image.
+    fn regions(&mut self, boxes: &[PixelBox]) -> &RgbImage {
+        let _ = boxes;
+        self.get()
+    }
+}
+
+/// A rectangle of an image's pixels: columns `x0..x1`, rows `y0..y1` (the ends excluded).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelBox {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// Column after the last.
+    pub x1: u32,
+    /// Row after the last.
+    pub y1: u32,
+}
+
+/// An image there already, as a [`LazyImage`] (a frame that needs no conditioning).
+pub struct Made<'a>(pub &'a RgbImage);
+
+impl LazyImage for Made<'_> {
+    fn size(&self) -> (u32, u32) {
+        (self.0.width, self.0.height)
+    }
+    fn get(&mut self) -> &RgbImage {
+        self.0
+    }
 }
 
 /// An 8-bit RGB image, rows top to bottom, never mirrored.

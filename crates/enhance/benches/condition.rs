@@ -3,12 +3,14 @@
 //! a veiled, colour-cast, noisy view, conditioned with the luma blur the view's noise asks for and
 //! with the blur at its widest (σ 2.5), with the fine view for small hands made beside it, and the
 //! `auto` decision on a land frame (what every land
-//! frame pays). The baseline in the same run: decoding the photo's JPEG (the machine's speed
-//! moves from hour to hour; the ratio does not).
+//! frame pays); and each made only where a tracked hand's crop reads it (`condition_frame`: a
+//! square box 0.3 of the width, the crop of a hand about an eighth of the frame wide), noisy and
+//! clean. The baseline in the same run: decoding the photo's JPEG (the machine's speed moves from
+//! hour to hour; the ratio does not).
 #![allow(clippy::unwrap_used)] // benchmarks: a failed unwrap is a failed run
 
 use divan::Bencher;
-use diversign_core::image::RgbImage;
+use diversign_core::image::{LazyImage, PixelBox, RgbImage};
 use diversign_enhance::{Conditioner, Mode, Settings};
 use std::path::Path;
 
@@ -26,6 +28,11 @@ fn photo() -> RgbImage {
 
 /// The photo under a green veil with ±10 levels of noise.
 fn water() -> RgbImage {
+    veiled(0.6)
+}
+
+/// The photo under a green veil with ±16·`noise` levels of noise.
+fn veiled(noise: f32) -> RgbImage {
     let img = photo();
     let mut x = 12345u64;
     let data = img
@@ -37,7 +44,7 @@ fn water() -> RgbImage {
             [0, 1, 2].map(|c| {
                 x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let n = ((x >> 59) as f32) - 16.0;
-                (p[c] as f32 * t[c] + veil[c] + n * 0.6).clamp(0.0, 255.0) as u8
+                (p[c] as f32 * t[c] + veil[c] + n * noise).clamp(0.0, 255.0) as u8
             })
         })
         .collect();
@@ -65,7 +72,6 @@ fn condition_underwater(b: Bencher) {
 /// small hand, pays; other frames pay `condition_underwater`).
 #[divan::bench]
 fn condition_underwater_and_make_the_fine_view(b: Bencher) {
-    use diversign_core::image::LazyImage;
     let img = water();
     let mut c = Conditioner::new(Mode::Auto);
     assert!(c.condition_views(&img).is_some_and(|(_, fine)| fine.is_some()));
@@ -112,4 +118,51 @@ fn condition_underwater_16_9_frame_of_width(b: Bencher, w: u32) {
     let mut c = Conditioner::new(Mode::Auto);
     assert!(c.condition(&img).is_some());
     b.bench_local(|| c.condition(&img).map(|o| o.data[0]));
+}
+
+/// The square box a hand's crop reads in an output of `(w, h)`: 0.3 of the width, centred.
+fn crop_box((w, h): (u32, u32)) -> PixelBox {
+    let side = w * 3 / 10;
+    let (x0, y0) = (w / 2 - side / 2, (h / 2).saturating_sub(side / 2));
+    PixelBox { x0, y0, x1: x0 + side, y1: (y0 + side).min(h) }
+}
+
+/// Conditioning `img` made only where a tracked hand's crop reads it, as `see` does on a frame
+/// without palm detection.
+fn crop_only(b: Bencher, img: &RgbImage, noisy: bool) {
+    let mut c = Conditioner::new(Mode::On);
+    assert!(c.condition_frame(img).is_some() && c.report().half_resolution == noisy);
+    b.bench_local(|| {
+        c.condition_frame(img).map(|(mut frame, _)| {
+            let boxes = [crop_box(frame.size())];
+            frame.regions(&boxes).data[0]
+        })
+    });
+}
+
+/// A noisy frame made only where a tracked hand's crop reads it (compare `condition_underwater`).
+#[divan::bench]
+fn condition_underwater_for_a_tracked_hand_only(b: Bencher) {
+    crop_only(b, &water(), true);
+}
+
+/// A clean underwater frame (no noise: the stretch alone), whole.
+#[divan::bench]
+fn condition_clean_underwater(b: Bencher) {
+    let img = veiled(0.0);
+    let mut c = Conditioner::new(Mode::On);
+    assert!(c.condition(&img).is_some() && !c.report().half_resolution);
+    b.bench_local(|| c.condition(&img).map(|o| o.data[0]));
+}
+
+/// The same clean frame made only where a tracked hand's crop reads it.
+#[divan::bench]
+fn condition_clean_underwater_for_a_tracked_hand_only(b: Bencher) {
+    crop_only(b, &veiled(0.0), false);
+}
+
+/// `condition_underwater_16_9_frame_of_width` made only where a tracked hand's crop reads it.
+#[divan::bench(args = [1920, 1280, 960])]
+fn condition_underwater_16_9_frame_for_a_tracked_hand_only(b: Bencher, w: u32) {
+    crop_only(b, &water_at(w), true);
 }

@@ -22,7 +22,7 @@
 pub mod blur;
 pub mod water;
 
-use diversign_core::image::{linear_to_srgb, srgb_decode_table, RgbImage};
+use diversign_core::image::{linear_to_srgb, srgb_decode_table, LazyImage, PixelBox, RgbImage};
 use serde::Serialize;
 use std::fmt;
 use std::str::FromStr;
@@ -267,12 +267,19 @@ impl Histogram {
         Histogram { counts: [[0; 256]; 3], n: 0, by_luma: [(0, [0; 3]); 256] }
     }
 
+    /// Counts one sample in the channels' histograms only (its colour by luma left out: the
+    /// stretch's statistics do not need it).
     #[inline]
-    fn add(&mut self, r: u8, g: u8, b: u8) {
+    fn add_levels(&mut self, r: u8, g: u8, b: u8) {
         self.counts[0][r as usize] += 1;
         self.counts[1][g as usize] += 1;
         self.counts[2][b as usize] += 1;
         self.n += 1;
+    }
+
+    #[inline]
+    fn add(&mut self, r: u8, g: u8, b: u8) {
+        self.add_levels(r, g, b);
         let y = (LUMA16[0] * r as u32 + LUMA16[1] * g as u32 + LUMA16[2] * b as u32) >> 8;
         let e = &mut self.by_luma[y.min(255) as usize];
         e.0 += 1;
@@ -355,9 +362,11 @@ impl Detect {
 /// condition (by its [`Mode`]) and does it, keeping its buffers from frame to frame.
 ///
 /// Arranged for speed (docs/performance.md): a conditioned frame is read once at full resolution
-/// (into 2 × 2 sums) and written once; everything between runs on half- and quarter-resolution
-/// planes, the per-channel stretch is one table per channel, and no buffer is allocated once the
-/// frame size is known.
+/// (into 2 × 2 sums, from which its statistics and its noise come) and its output is made either
+/// whole ([`Conditioner::condition`]) or only where perception reads it
+/// ([`Conditioner::condition_frame`]: a tracked hand's crop), in tiles, the same pixels either
+/// way. Everything between runs on half- and quarter-resolution planes, the per-channel stretch
+/// is one table per channel, and no buffer is allocated once the frame size is known.
 pub struct Conditioner {
     mode: Mode,
     settings: Settings,
@@ -368,31 +377,160 @@ pub struct Conditioner {
     decode: [f32; 256],
     bufs: Buffers,
     out: RgbImage,
-    /// A noisy frame's stretch table, and its fine view once made.
+    /// The frame's stretch table, and how its output is made.
     table: [[u8; 256]; 3],
+    plan: Plan,
+    /// The output's tiles made on this frame.
+    tiles: Tiles,
+    /// A noisy frame's fine view, and its tiles made.
     fine: RgbImage,
+    fine_tiles: Tiles,
+    check: bool,
     report: Report,
 }
 
+/// How a conditioned frame's output is made from the frame (decided by its noise).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Plan {
+    /// The stretch alone, at full resolution.
+    Clean,
+    /// Composed at half resolution (`hw × hh`) from the blurred luma (with `Buffers::kernel`
+    /// when `blur`) and the thumbnail's (`tw × th`) chroma.
+    Noisy { half: (usize, usize), thumb: (usize, usize), blur: bool },
+}
+
+/// Side, in output pixels, of the tiles a lazily made image is made in.
+pub const TILE: usize = 32;
+
+/// Which tiles of an image have been made on this frame.
+#[derive(Default)]
+struct Tiles {
+    cols: usize,
+    done: Vec<bool>,
+    all: bool,
+    /// The tiles [`Tiles::claim`] found to make: their pixel ranges (columns, rows).
+    todo: Vec<[usize; 4]>,
+}
+
+impl Tiles {
+    /// Nothing made yet, for a `w × h` image.
+    fn reset(&mut self, w: usize, h: usize) {
+        self.cols = w.div_ceil(TILE);
+        self.done.clear();
+        self.done.resize(self.cols * h.div_ceil(TILE), false);
+        self.all = false;
+    }
+
+    /// The tiles of a `w × h` image that meet `boxes` and are not made yet into `todo`, each
+    /// marked made.
+    fn claim(&mut self, boxes: &[PixelBox], w: usize, h: usize) {
+        let todo = &mut self.todo;
+        todo.clear();
+        if self.all {
+            return;
+        }
+        for b in boxes {
+            let (x1, y1) = ((b.x1 as usize).min(w), (b.y1 as usize).min(h));
+            let (x0, y0) = (b.x0 as usize, b.y0 as usize);
+            if x0 >= x1 || y0 >= y1 {
+                continue;
+            }
+            for ty in y0 / TILE..y1.div_ceil(TILE) {
+                let row_start = todo.len();
+                for tx in x0 / TILE..x1.div_ceil(TILE) {
+                    let Some(d) = self.done.get_mut(ty * self.cols + tx) else { continue };
+                    if !*d {
+                        *d = true;
+                        let t = [tx * TILE, ((tx + 1) * TILE).min(w), ty * TILE, ((ty + 1) * TILE).min(h)];
+                        // Tiles side by side are one run, and runs of the same columns one
+                        // above the other one rectangle: long rows, and the blur's margin
+                        // paid once.
+                        match todo.last_mut() {
+                            Some(l) if l[2] == t[2] && l[3] == t[3] && l[1] == t[0] => l[1] = t[1],
+                            _ => todo.push(t),
+                        }
+                    }
+                }
+                // One run made on this row, with the columns of the rectangle above it: joined.
+                if todo.len() == row_start + 1 && row_start > 0 {
+                    let (r, above) = (todo[row_start], todo[row_start - 1]);
+                    if above[0] == r[0] && above[1] == r[1] && above[3] == r[2] {
+                        todo[row_start - 1][3] = r[3];
+                        todo.pop();
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A conditioned frame ([`Conditioner::condition_frame`]), made where it is read: the whole of it
+/// on [`LazyImage::get`], the tiles that meet the boxes asked for on [`LazyImage::regions`] — the
+/// same pixels either way.
+pub struct Conditioned<'a> {
+    src: &'a RgbImage,
+    table: &'a [[u8; 256]; 3],
+    plan: Plan,
+    bufs: &'a mut Buffers,
+    out: &'a mut RgbImage,
+    tiles: &'a mut Tiles,
+}
+
+impl LazyImage for Conditioned<'_> {
+    fn size(&self) -> (u32, u32) {
+        (self.out.width, self.out.height)
+    }
+
+    fn get(&mut self) -> &RgbImage {
+        if !self.tiles.all {
+            make_whole(self.src, self.table, self.plan, self.bufs, self.out);
+            self.tiles.all = true;
+        }
+        self.out
+    }
+
+    fn regions(&mut self, boxes: &[PixelBox]) -> &RgbImage {
+        let (w, h) = (self.out.width as usize, self.out.height as usize);
+        self.tiles.claim(boxes, w, h);
+        for &t in &self.tiles.todo {
+            match self.plan {
+                Plan::Clean => stretch_tile(self.src, self.table, t, self.out),
+                Plan::Noisy { half, thumb, blur } => compose_tile(self.bufs, half, thumb, blur, t, self.out),
+            }
+        }
+        self.out
+    }
+}
+
 /// The fine view of a noisy frame ([`Conditioner::condition_views`]): the frame's stretch at full
-/// resolution, without the composition's denoising, made when first asked for — a frame whose
-/// hands need no second look does not pay the pass over the frame.
+/// resolution, without the composition's denoising, made when first asked for — the whole of it,
+/// or the tiles a small hand's crop reads — so a frame whose hands need no second look does not
+/// pay the pass over the frame.
 pub struct Fine<'a> {
     src: &'a RgbImage,
     table: &'a [[u8; 256]; 3],
     out: &'a mut RgbImage,
-    made: bool,
+    tiles: &'a mut Tiles,
 }
 
-impl diversign_core::image::LazyImage for Fine<'_> {
+impl LazyImage for Fine<'_> {
     fn size(&self) -> (u32, u32) {
         (self.src.width, self.src.height)
     }
 
     fn get(&mut self) -> &RgbImage {
-        if !self.made {
+        if !self.tiles.all {
             stretch_into(self.src, self.table, self.out);
-            self.made = true;
+            self.tiles.all = true;
+        }
+        self.out
+    }
+
+    fn regions(&mut self, boxes: &[PixelBox]) -> &RgbImage {
+        let (w, h) = (self.out.width as usize, self.out.height as usize);
+        self.tiles.claim(boxes, w, h);
+        for &t in &self.tiles.todo {
+            stretch_tile(self.src, self.table, t, self.out);
         }
         self.out
     }
@@ -407,15 +545,23 @@ struct Buffers {
     half: Vec<u16>,
     /// Quarter resolution: 4 × 4 means, interleaved.
     thumb: Vec<u8>,
-    /// Half-resolution luma of the stretched frame, 0–255.
+    /// Per channel, the stretched luma's share of each 2 × 2 sum (0–1020).
+    sums: [Vec<f32>; 3],
+    /// Half-resolution luma of the stretched frame, 0–255 (blurred in place when made whole).
     luma: Vec<f32>,
+    /// The luma blur's taps (half-resolution pixels).
+    kernel: Vec<f32>,
     /// Scratch for the blur.
     tmp: Vec<f32>,
+    /// A tile's blurred luma.
+    tile: Vec<f32>,
     /// Scratch for the upscale: one row.
     row: Vec<f32>,
     /// Chroma planes at quarter and at half resolution.
     chroma: [Vec<f32>; 3],
     chroma_half: [Vec<f32>; 3],
+    /// A tile row's chroma, per channel.
+    chroma_row: [Vec<f32>; 3],
     /// One output row, per channel.
     planes: [Vec<u8>; 3],
 }
@@ -425,19 +571,17 @@ fn luma(p: [f32; 3]) -> f32 {
     (LUMA16[0] as f32 * p[0] + LUMA16[1] as f32 * p[1] + LUMA16[2] as f32 * p[2]) * (1.0 / 256.0)
 }
 
-/// For each row of an image scaled up twice (`n` source rows, `m` = 2n or 2n + 1 output rows,
-/// centres aligned): the two source rows and the quarters of weight the second gets (0, 1 or 3).
-fn double_rows(n: usize, m: usize) -> impl Iterator<Item = (usize, usize, u16)> {
-    (0..m).map(move |y| {
-        if y == 0 || y >= 2 * n - 1 {
-            let j = if y == 0 { 0 } else { n - 1 };
-            (j, j, 0)
-        } else if y % 2 == 1 {
-            ((y - 1) / 2, y.div_ceil(2), 1)
-        } else {
-            (y / 2 - 1, y / 2, 3)
-        }
-    })
+/// Row `y` of an image of `n` rows scaled up twice (centres aligned): the two source rows and the
+/// quarters of weight the second gets (0, 1 or 3).
+fn double_row(n: usize, y: usize) -> (usize, usize, u16) {
+    if y == 0 || y >= 2 * n - 1 {
+        let j = if y == 0 { 0 } else { n - 1 };
+        (j, j, 0)
+    } else if y % 2 == 1 {
+        ((y - 1) / 2, y.div_ceil(2), 1)
+    } else {
+        (y / 2 - 1, y / 2, 3)
+    }
 }
 
 /// Scales the plane `src` (`sw × sh`) up twice into `dst` (`2sw × 2sh`), bilinearly with centres
@@ -446,7 +590,8 @@ fn double_plane(src: &[f32], sw: usize, sh: usize, dst: &mut Vec<f32>, tmp: &mut
     let (dw, dh) = (2 * sw, 2 * sh);
     dst.resize(dw * dh, 0.0);
     tmp.resize(sw, 0.0);
-    for (row, (j0, j1, q)) in dst.chunks_exact_mut(dw).zip(double_rows(sh, dh)) {
+    for (y, row) in dst.chunks_exact_mut(dw).enumerate() {
+        let (j0, j1, q) = double_row(sh, y);
         let f = q as f32 * 0.25;
         for ((t, &a), &b) in
             tmp.iter_mut().zip(&src[j0 * sw..(j0 + 1) * sw]).zip(&src[j1 * sw..(j1 + 1) * sw])
@@ -458,6 +603,120 @@ fn double_plane(src: &[f32], sw: usize, sh: usize, dst: &mut Vec<f32>, tmp: &mut
         for ((o, &c), &n) in row[1..dw - 1].chunks_exact_mut(2).zip(&tmp[..sw - 1]).zip(&tmp[1..]) {
             o[0] = 0.75 * c + 0.25 * n;
             o[1] = 0.25 * c + 0.75 * n;
+        }
+    }
+}
+
+/// [`double_plane`]'s value at column `x` of a doubled row, from `t`, the row's values before
+/// the horizontal doubling (`sw` of them), bit for bit.
+#[inline(always)]
+fn doubled_x(t: impl Fn(usize) -> f32, sw: usize, x: usize) -> f32 {
+    if x == 0 {
+        t(0)
+    } else if x == 2 * sw - 1 {
+        t(sw - 1)
+    } else if x % 2 == 1 {
+        let m = (x - 1) / 2;
+        0.75 * t(m) + 0.25 * t(m + 1)
+    } else {
+        let m = x / 2 - 1;
+        0.25 * t(m) + 0.75 * t(m + 1)
+    }
+}
+
+/// The stretched luma of half-resolution pixels `x0..x1` of row `y`, from the 2 × 2 sums.
+fn luma_span(b: &mut Buffers, hw: usize, y: usize, (x0, x1): (usize, usize)) {
+    let [l0, l1, l2] = &b.sums;
+    let half = &b.half[(y * hw + x0) * 3..(y * hw + x1) * 3];
+    for (o, p) in b.luma[y * hw + x0..y * hw + x1].iter_mut().zip(half.chunks_exact(3)) {
+        *o = l0[p[0] as usize] + l1[p[1] as usize] + l2[p[2] as usize];
+    }
+}
+
+/// The whole conditioned frame into `out`, as `plan` says.
+fn make_whole(src: &RgbImage, table: &[[u8; 256]; 3], plan: Plan, b: &mut Buffers, out: &mut RgbImage) {
+    match plan {
+        Plan::Clean => stretch_into(src, table, out),
+        Plan::Noisy { half: (hw, hh), thumb: (tw, th), blur } => {
+            for y in 0..hh {
+                luma_span(b, hw, y, (0, hw));
+            }
+            if blur {
+                blur::convolve(&mut b.luma, hw, hh, &b.kernel, &mut b.tmp);
+            }
+            for c in 0..3 {
+                double_plane(&b.chroma[c], tw, th, &mut b.chroma_half[c], &mut b.row);
+            }
+            // Luma + chroma → the output, at half resolution (normalised coordinates are those
+            // of the input).
+            compose(&b.luma, &b.chroma_half, (hw, hh), (tw, th), &mut b.planes, out);
+        }
+    }
+}
+
+/// The stretch of tile `[x0, x1, y0, y1]` of `src` into `out` (the frame's size).
+fn stretch_tile(src: &RgbImage, table: &[[u8; 256]; 3], [x0, x1, y0, y1]: [usize; 4], out: &mut RgbImage) {
+    let w = src.width as usize;
+    let [t0, t1, t2] = table;
+    for y in y0..y1 {
+        let (i, j) = ((y * w + x0) * 3, (y * w + x1) * 3);
+        for (o, v) in out.data[i..j].chunks_exact_mut(3).zip(src.data[i..j].chunks_exact(3)) {
+            o[0] = t0[v[0] as usize];
+            o[1] = t1[v[1] as usize];
+            o[2] = t2[v[2] as usize];
+        }
+    }
+}
+
+/// Tile `[x0, x1, y0, y1]` of a noisy frame's composition into `out` (`hw × hh`), bit for bit
+/// as [`make_whole`] makes it: the stretched luma around the tile, blurred there
+/// ([`blur::convolve_region`]), plus the thumbnail's chroma scaled up ([`doubled_x`]).
+fn compose_tile(
+    b: &mut Buffers,
+    (hw, hh): (usize, usize),
+    (tw, th): (usize, usize),
+    blur: bool,
+    [x0, x1, y0, y1]: [usize; 4],
+    out: &mut RgbImage,
+) {
+    let r = if blur { b.kernel.len() / 2 } else { 0 };
+    let xs = (x0.saturating_sub(r), (x1 + r).min(hw));
+    for y in y0.saturating_sub(r)..(y1 + r).min(hh) {
+        luma_span(b, hw, y, xs);
+    }
+    if blur {
+        blur::convolve_region(&b.luma, hw, hh, &b.kernel, (x0, x1), (y0, y1), &mut b.tmp, &mut b.tile);
+    } else {
+        b.tile.clear();
+        for y in y0..y1 {
+            b.tile.extend_from_slice(&b.luma[y * hw + x0..y * hw + x1]);
+        }
+    }
+    let (cw, ch) = (2 * tw, 2 * th);
+    let n = x1 - x0;
+    // The thumbnail columns the tile's chroma comes from (a superset).
+    let (cx0, cx1) = (x0.min(cw - 1), (x1 - 1).min(cw - 1));
+    let (m0, m1) = (cx0.saturating_sub(2) / 2, cx1.div_ceil(2).min(tw - 1));
+    for (y, lrow) in (y0..y1).zip(b.tile.chunks_exact(n)) {
+        let (j0, j1, q) = double_row(th, y.min(ch - 1));
+        let f = q as f32 * 0.25;
+        for (c, crow) in b.chroma_row.iter_mut().enumerate() {
+            let src = &b.chroma[c];
+            b.row.clear();
+            b.row.extend((m0..=m1).map(|j| {
+                let (a, v) = (src[j0 * tw + j], src[j1 * tw + j]);
+                a + f * (v - a)
+            }));
+            let row = &b.row;
+            crow.clear();
+            crow.extend((x0..x1).map(|x| doubled_x(|j| row[j - m0], tw, x.min(cw - 1))));
+        }
+        let o = &mut out.data[(y * hw + x0) * 3..(y * hw + x1) * 3];
+        let [c0, c1, c2] = &b.chroma_row;
+        for ((((o, &l), &r), &g), &bl) in o.chunks_exact_mut(3).zip(lrow).zip(c0).zip(c1).zip(c2) {
+            o[0] = level(l + r);
+            o[1] = level(l + g);
+            o[2] = level(l + bl);
         }
     }
 }
@@ -482,7 +741,11 @@ impl Conditioner {
             bufs: Buffers::default(),
             out: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             table: [[0; 256]; 3],
+            plan: Plan::Clean,
+            tiles: Tiles::default(),
             fine: RgbImage { width: 1, height: 1, data: vec![0; 3] },
+            fine_tiles: Tiles::default(),
+            check: false,
             report: Report::default(),
         }
     }
@@ -501,6 +764,13 @@ impl Conditioner {
         self.params = None;
     }
 
+    /// For checks of a reader of [`Conditioner::condition_frame`]: every pixel of a lazily made
+    /// frame (and fine view) starts magenta, so a reader that samples outside the regions it
+    /// asked for sees something else than the whole frame would have shown it.
+    pub fn check_regions(&mut self, on: bool) {
+        self.check = on;
+    }
+
     /// The mode.
     pub fn mode(&self) -> Mode {
         self.mode
@@ -516,7 +786,8 @@ impl Conditioner {
         &self.report
     }
 
-    /// The last conditioned frame (meaningful when the last report says `applied`).
+    /// The last conditioned frame as far as it was made (meaningful when the last report says
+    /// `applied`; whole after [`Conditioner::condition`]).
     pub fn last(&self) -> &RgbImage {
         &self.out
     }
@@ -525,7 +796,12 @@ impl Conditioner {
     /// frame is to be used as it is (mode off, a frame that does not look underwater under auto,
     /// or one smaller than 8 × 8 pixels).
     pub fn condition(&mut self, img: &RgbImage) -> Option<&RgbImage> {
-        self.condition_in_place(img).then_some(&self.out)
+        if !self.condition_in_place(img) {
+            return None;
+        }
+        make_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out);
+        self.tiles.all = true;
+        Some(&self.out)
     }
 
     /// [`Conditioner::condition`], and beside a noisy frame's half-resolution composition its
@@ -534,19 +810,42 @@ impl Conditioner {
     /// composition's crop gives none). No fine view when the frame was only stretched (the
     /// conditioned frame is then that view already) or the part is off.
     pub fn condition_views<'a>(&'a mut self, img: &'a RgbImage) -> Option<(&'a RgbImage, Option<Fine<'a>>)> {
+        let (frame, fine) = self.condition_frame(img)?;
+        Some((frame.whole(), fine))
+    }
+
+    /// [`Conditioner::condition_views`] with the conditioned frame made where it is read: a
+    /// [`Conditioned`] frame makes its tiles as a reader asks for regions of it
+    /// ([`LazyImage::regions`]: the crop of a tracked hand) and the whole frame only when asked
+    /// for it ([`LazyImage::get`]: the palm detector's letterbox), the same pixels either way. So a
+    /// frame on which perception only crops its tracked hands pays the frame's statistics and
+    /// noise (one read of it) and those crops' tiles, not the pass that writes the whole output.
+    pub fn condition_frame<'a>(
+        &'a mut self,
+        img: &'a RgbImage,
+    ) -> Option<(Conditioned<'a>, Option<Fine<'a>>)> {
         if !self.condition_in_place(img) {
             return None;
         }
+        let frame = Conditioned {
+            src: img,
+            table: &self.table,
+            plan: self.plan,
+            bufs: &mut self.bufs,
+            out: &mut self.out,
+            tiles: &mut self.tiles,
+        };
         let fine = self.report.fine.then_some(Fine {
             src: img,
             table: &self.table,
             out: &mut self.fine,
-            made: false,
+            tiles: &mut self.fine_tiles,
         });
-        Some((&self.out, fine))
+        Some((frame, fine))
     }
 
-    /// Conditions `img` into `self.out` when its mode says so; whether it did.
+    /// Judges `img` and, when its mode says so, prepares its conditioning (statistics, stretch,
+    /// noise, plan; nothing of the output made yet); whether it did.
     fn condition_in_place(&mut self, img: &RgbImage) -> bool {
         self.report = Report::default();
         let (w, h) = (img.width as usize, img.height as usize);
@@ -564,7 +863,7 @@ impl Conditioner {
         if !on {
             return false;
         }
-        self.apply(img);
+        self.prepare(img);
         self.report.applied = true;
         true
     }
@@ -633,72 +932,103 @@ impl Conditioner {
         (black, gain)
     }
 
-    /// Conditions `img` into `self.out`.
-    fn apply(&mut self, img: &RgbImage) {
+    /// Prepares `img`'s conditioning: its statistics and stretch from the one full-resolution read
+    /// (2 × 2 sums, 4 × 4 thumbnail), the noise of the stretched luma, and from it the plan — the
+    /// stretch alone, or the half-resolution composition (blur taps, the thumbnail's chroma) —
+    /// with the output's size set and none of its tiles made.
+    fn prepare(&mut self, img: &RgbImage) {
         let s = self.settings;
-        let (hw, hh) = halve(img, &mut self.bufs);
-        let (tw, th, hist) = thumbnail(hw, hh, &mut self.bufs);
+        let ((hw, hh), (tw, th), hist) = halve(img, &mut self.bufs);
         let st = hist.stats(&s, &self.decode);
         let (black, gain) = self.stretch(&st);
         self.report.black = black;
         self.report.gain = gain;
         // The stretch of each channel as a table of the 8-bit level.
-        let mut table = [[0u8; 256]; 3];
-        for (c, t) in table.iter_mut().enumerate() {
+        for (c, t) in self.table.iter_mut().enumerate() {
             for (v, o) in t.iter_mut().enumerate() {
                 let lin = ((self.decode[v] - black[c]) * gain[c]).clamp(0.0, 1.0);
                 *o = (linear_to_srgb(lin) * 255.0 + 0.5) as u8;
             }
         }
-        // Half-resolution luma of the stretched frame (tables of the 2 × 2 sums), and its noise.
+        let table = &self.table;
+        // Half-resolution luma of the stretched frame (tables of the 2 × 2 sums) on the rows its
+        // noise is measured on.
         let b = &mut self.bufs;
-        let sums: [Vec<f32>; 3] = [0, 1, 2].map(|c| {
-            (0..=1020usize).map(|v| LUMA16[c] as f32 / 256.0 * table[c][(v + 2) / 4] as f32).collect()
-        });
-        let (l0, l1, l2) = (&sums[0], &sums[1], &sums[2]);
-        b.luma.clear();
-        b.luma.extend(
-            b.half.chunks_exact(3).map(|p| l0[p[0] as usize] + l1[p[1] as usize] + l2[p[2] as usize]),
-        );
+        for (c, sums) in b.sums.iter_mut().enumerate() {
+            sums.clear();
+            sums.extend((0..=1020usize).map(|v| LUMA16[c] as f32 / 256.0 * table[c][(v + 2) / 4] as f32));
+        }
+        b.luma.resize(hw * hh, 0.0);
+        for y in (0..hh).step_by(NOISE_ROWS) {
+            luma_span(b, hw, y, (0, hw));
+        }
         let noise = noise(&b.luma, hw, hh);
         self.report.noise = noise;
         let sigma = (s.luma_scale * (noise / s.luma_ref).max(0.0).sqrt()).min(s.luma_max);
-        if !s.parts.denoise || sigma < s.noisy_at {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let (ow, oh) = if !s.parts.denoise || sigma < s.noisy_at {
             // A clean frame: the stretch alone, at full resolution.
-            stretch_into(img, &table, &mut self.out);
-            return;
-        }
-        self.report.half_resolution = true;
-        if s.parts.fine_view {
-            self.table = table;
-            self.report.fine = true;
-        }
-        if s.parts.luma_blur {
-            // σ in half-resolution pixels.
-            blur::gaussian(&mut b.luma, hw, hh, sigma / 2.0, &mut b.tmp);
-            self.report.luma_sigma = sigma;
-        }
-        // Chroma of the stretched thumbnail (three planes), scaled up to half resolution.
-        for p in b.chroma.iter_mut() {
-            p.resize(tw * th, 0.0);
-        }
-        for (i, t) in b.thumb.chunks_exact(3).enumerate() {
-            let v = [
-                table[0][t[0] as usize] as f32,
-                table[1][t[1] as usize] as f32,
-                table[2][t[2] as usize] as f32,
-            ];
-            let y = luma(v);
-            for (plane, v) in b.chroma.iter_mut().zip(v) {
-                plane[i] = v - y;
+            self.plan = Plan::Clean;
+            (w, h)
+        } else {
+            self.report.half_resolution = true;
+            if s.parts.fine_view {
+                self.report.fine = true;
+                size_to(&mut self.fine, w, h, self.check);
+                self.fine_tiles.reset(w, h);
             }
+            if s.parts.luma_blur {
+                // σ in half-resolution pixels.
+                blur::kernel_into(sigma / 2.0, &mut b.kernel);
+                self.report.luma_sigma = sigma;
+            }
+            // Chroma of the stretched thumbnail (three planes).
+            for p in b.chroma.iter_mut() {
+                p.resize(tw * th, 0.0);
+            }
+            for (i, t) in b.thumb.chunks_exact(3).enumerate() {
+                let v = [
+                    table[0][t[0] as usize] as f32,
+                    table[1][t[1] as usize] as f32,
+                    table[2][t[2] as usize] as f32,
+                ];
+                let y = luma(v);
+                for (plane, v) in b.chroma.iter_mut().zip(v) {
+                    plane[i] = v - y;
+                }
+            }
+            self.plan = Plan::Noisy { half: (hw, hh), thumb: (tw, th), blur: s.parts.luma_blur };
+            (hw, hh)
+        };
+        size_to(&mut self.out, ow, oh, self.check);
+        self.tiles.reset(ow, oh);
+    }
+}
+
+/// Every how many half-resolution rows the noise is measured ([`noise`]).
+const NOISE_ROWS: usize = 4;
+
+/// Sizes `img` to `w × h` (its buffer reused); `poison`: every pixel magenta
+/// ([`Conditioner::check_regions`]).
+fn size_to(img: &mut RgbImage, w: usize, h: usize, poison: bool) {
+    img.width = w as u32;
+    img.height = h as u32;
+    img.data.resize(w * h * 3, 0);
+    if poison {
+        for p in img.data.chunks_exact_mut(3) {
+            p.copy_from_slice(&[255, 0, 255]);
         }
-        for c in 0..3 {
-            double_plane(&b.chroma[c], tw, th, &mut b.chroma_half[c], &mut b.row);
+    }
+}
+
+impl<'a> Conditioned<'a> {
+    /// The whole frame ([`LazyImage::get`]), for a reader that keeps it.
+    pub fn whole(self) -> &'a RgbImage {
+        if !self.tiles.all {
+            make_whole(self.src, self.table, self.plan, self.bufs, self.out);
+            self.tiles.all = true;
         }
-        // Luma + chroma → the output, at half resolution (normalised coordinates are those of the
-        // input).
-        compose(&b.luma, &b.chroma_half, (hw, hh), (tw, th), &mut b.planes, &mut self.out);
+        self.out
     }
 }
 
@@ -764,12 +1094,18 @@ fn compose(
     }
 }
 
-/// Fills `b.half` with 2 × 2 sums of `img` (the one full-resolution read): rows summed in pairs (a
-/// widening add over whole rows), then neighbouring pixels.
-fn halve(img: &RgbImage, b: &mut Buffers) -> (usize, usize) {
+/// Fills `b.half` with 2 × 2 sums of `img` (the one full-resolution read: rows summed in pairs, a
+/// widening add over whole rows, then neighbouring pixels) and, every second half-resolution row,
+/// the thumbnail's row of 4 × 4 means from the two rows just made (still in the cache); returns
+/// the half and thumbnail sizes and the thumbnail's histogram (of levels: its dark tint is not
+/// needed, the decision has its own).
+fn halve(img: &RgbImage, b: &mut Buffers) -> ((usize, usize), (usize, usize), Histogram) {
     let w = img.width as usize;
     let (hw, hh) = (w / 2, img.height as usize / 2);
+    let (tw, th) = (hw / 2, hh / 2);
     b.half.resize(hw * hh * 3, 0);
+    b.thumb.resize(tw * th * 3, 0);
+    let mut hist = Histogram::new();
     let n = 2 * hw * 3;
     b.pair.resize(n, 0);
     for y in 0..hh {
@@ -784,31 +1120,24 @@ fn halve(img: &RgbImage, b: &mut Buffers) -> (usize, usize) {
             o[1] = p[1] + p[4];
             o[2] = p[2] + p[5];
         }
-    }
-    (hw, hh)
-}
-
-/// Fills the thumbnail (4 × 4 block means) from the half-resolution sums and returns its size and
-/// histogram.
-fn thumbnail(hw: usize, hh: usize, b: &mut Buffers) -> (usize, usize, Histogram) {
-    let (tw, th) = (hw / 2, hh / 2);
-    b.thumb.resize(tw * th * 3, 0);
-    let mut hist = Histogram::new();
-    for ty in 0..th {
-        let r0 = &b.half[2 * ty * hw * 3..][..tw * 6];
-        let r1 = &b.half[(2 * ty + 1) * hw * 3..][..tw * 6];
-        let out = &mut b.thumb[ty * tw * 3..(ty + 1) * tw * 3];
-        for ((o, p), q) in out.chunks_exact_mut(3).zip(r0.chunks_exact(6)).zip(r1.chunks_exact(6)) {
-            let m =
-                |c: usize| ((p[c] as u32 + p[c + 3] as u32 + q[c] as u32 + q[c + 3] as u32 + 8) >> 4) as u8;
-            let (r, g, bl) = (m(0), m(1), m(2));
-            o[0] = r;
-            o[1] = g;
-            o[2] = bl;
-            hist.add(r, g, bl);
+        if y % 2 == 1 && y / 2 < th {
+            let ty = y / 2;
+            let r0 = &b.half[(y - 1) * hw * 3..][..tw * 6];
+            let r1 = &b.half[y * hw * 3..][..tw * 6];
+            let out = &mut b.thumb[ty * tw * 3..(ty + 1) * tw * 3];
+            for ((o, p), q) in out.chunks_exact_mut(3).zip(r0.chunks_exact(6)).zip(r1.chunks_exact(6)) {
+                let m = |c: usize| {
+                    ((p[c] as u32 + p[c + 3] as u32 + q[c] as u32 + q[c + 3] as u32 + 8) >> 4) as u8
+                };
+                let (r, g, bl) = (m(0), m(1), m(2));
+                o[0] = r;
+                o[1] = g;
+                o[2] = bl;
+                hist.add_levels(r, g, bl);
+            }
         }
     }
-    (tw, th, hist)
+    ((hw, hh), (tw, th), hist)
 }
 
 /// σ of the noise of the stretched luma at full resolution (0–1 units), from the half-resolution
@@ -820,7 +1149,7 @@ fn noise(luma: &[f32], hw: usize, hh: usize) -> f32 {
     const PER_LEVEL: f32 = 16.0;
     let mut counts = [0u32; NB];
     let mut n = 0u64;
-    for y in (0..hh).step_by(4) {
+    for y in (0..hh).step_by(NOISE_ROWS) {
         for pair in luma[y * hw..(y + 1) * hw].windows(2) {
             let d = ((pair[1] - pair[0]).abs() * PER_LEVEL).min((NB - 1) as f32) as usize;
             counts[d] += 1;

@@ -275,3 +275,66 @@ fn a_noisy_frame_offers_its_stretch_at_full_resolution_beside_the_composition() 
     assert!(c.condition_views(&noisy_water).is_some());
     assert!(c.condition_views(&land).is_none() && !c.report().fine);
 }
+
+/// The pixels of `img` in `b`.
+fn pixels_in(img: &RgbImage, b: &PixelBox) -> Vec<u8> {
+    let w = img.width as usize;
+    (b.y0 as usize..b.y1 as usize)
+        .flat_map(|y| img.data[(y * w + b.x0 as usize) * 3..(y * w + b.x1 as usize) * 3].to_vec())
+        .collect()
+}
+
+#[test]
+fn a_frame_made_where_it_is_read_has_the_pixels_of_the_whole_frame_there() {
+    let land = diversign_media::image::open(&fixtures().join("sparrow/peace/0.jpg")).unwrap();
+    // Odd sides (the half-resolution plane's last row and column take the chroma of the ones
+    // before), a clean and a noisy water, with and without the luma blur.
+    let (w, h) = (land.width as usize - 37, land.height as usize - 21);
+    let rows = land.data.chunks_exact(land.width as usize * 3).take(h);
+    let data = rows.flat_map(|r| r[..w * 3].to_vec()).collect();
+    let land = RgbImage::new(w as u32, h as u32, data).unwrap();
+    assert_eq!((w / 2 % 2, h / 2 % 2), (1, 1), "{w}×{h}: a half-resolution plane of odd sides");
+    let clean = veiled(&land, [0.25, 0.5, 0.4], [0.05, 0.2, 0.15]);
+    let rough = noisy(&clean, 12);
+    let no_blur = Settings { parts: Parts { luma_blur: false, ..Parts::default() }, ..Settings::default() };
+    for (name, water, settings, noisy_plan) in [
+        ("clean", &clean, Settings::default(), false),
+        ("noisy", &rough, Settings::default(), true),
+        ("noisy, no blur", &rough, no_blur, true),
+    ] {
+        let mut whole = Conditioner::with_settings(Mode::On, settings);
+        let (frame, fine) = whole.condition_views(water).unwrap();
+        let frame = frame.clone();
+        let fine = fine.map(|mut f| f.get().clone());
+        assert_eq!(whole.report().half_resolution, noisy_plan, "{name}");
+        assert_eq!(fine.is_some(), noisy_plan, "{name}");
+        let (w, h) = (frame.width, frame.height);
+        // Boxes inside, across tile edges, against every border, one pixel, and beyond the frame.
+        let boxes = [
+            PixelBox { x0: 40, y0: 33, x1: 101, y1: 90 },
+            PixelBox { x0: 0, y0: 0, x1: 1, y1: 1 },
+            PixelBox { x0: w - 50, y0: h - 45, x1: w, y1: h },
+            PixelBox { x0: 0, y0: h / 2, x1: w, y1: h / 2 + 3 },
+            PixelBox { x0: w / 2, y0: 0, x1: w / 2 + 70, y1: h + 500 },
+        ];
+        let mut lazy = Conditioner::with_settings(Mode::On, settings);
+        lazy.check_regions(true);
+        let (mut made, lazy_fine) = lazy.condition_frame(water).unwrap();
+        assert_eq!(made.size(), (w, h));
+        for (i, b) in boxes.iter().enumerate() {
+            let got = made.regions(std::slice::from_ref(b));
+            let b = PixelBox { x1: b.x1.min(w), y1: b.y1.min(h), ..*b };
+            assert!(pixels_in(got, &b) == pixels_in(&frame, &b), "{name}: box {i} {b:?}");
+        }
+        // Not asked for: not made (the check's magenta), somewhere far from every box.
+        let got = made.regions(&[]);
+        let far = PixelBox { x0: 0, y0: h - 1, x1: 1, y1: h };
+        assert_eq!(pixels_in(got, &far), [255, 0, 255], "{name}: a pixel no box asked for");
+        assert!(made.get().data == frame.data, "{name}: the whole frame after some of its regions");
+        if let (Some(mut f), Some(whole_fine)) = (lazy_fine, fine) {
+            let b = PixelBox { x0: 70, y0: 50, x1: 200, y1: 161 };
+            assert!(pixels_in(f.regions(&[b]), &b) == pixels_in(&whole_fine, &b), "{name}: fine view");
+            assert!(f.get().data == whole_fine.data, "{name}: the whole fine view");
+        }
+    }
+}

@@ -4,7 +4,7 @@
 //! fixed-point weights, the result rounded to 8 bits — then scaled to [0, 1]. Images are decoded
 //! elsewhere (`diversign-media`); the type is `diversign-core`'s.
 
-pub use diversign_core::image::{RgbImage, MAX_SIDE};
+pub use diversign_core::image::{PixelBox, RgbImage, MAX_SIDE};
 
 /// How pixels outside the image are filled.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -183,25 +183,15 @@ unsafe fn gather8_avx2(src: Src, xs: &[i32], ys: &[i32], out: &mut [f32]) -> boo
     true
 }
 
-/// Reads one byte per cache line of the image rows and columns the crop will sample (the bounding
-/// box of `corners`, in 1/32 pixels), front to back: after a model run the frame is out of the
-/// caches, and a sequential sweep the hardware prefetches is much cheaper than the same lines
-/// fetched one miss at a time by the crop's scattered reads.
-fn warm_rows(img: &RgbImage, corners: [(f64, f64); 4]) {
-    let t = TAB as f64;
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for (x, y) in corners {
-        (x0, y0, x1, y1) = (x0.min(x / t), y0.min(y / t), x1.max(x / t), y1.max(y / t));
-    }
-    let (w, h) = (img.width as f64, img.height as f64);
-    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
-        return;
-    }
-    let (cx0, cx1) = ((x0 - 1.0).clamp(0.0, w) as usize, (x1 + 2.0).clamp(0.0, w) as usize);
-    let (cy0, cy1) = ((y0 - 1.0).clamp(0.0, h) as usize, (y1 + 2.0).clamp(0.0, h) as usize);
+/// Reads one byte per cache line of the image rows and columns the crop will sample (`b`, from
+/// [`crop_bounds`]), front to back: after a model run the frame is out of the caches, and a
+/// sequential sweep the hardware prefetches is much cheaper than the same lines fetched one miss
+/// at a time by the crop's scattered reads.
+fn warm_rows(img: &RgbImage, b: PixelBox) {
     let stride = img.width as usize * 3;
+    let (cx0, cx1) = (b.x0 as usize, b.x1 as usize);
     let mut acc = 0u8;
-    for y in cy0..cy1 {
+    for y in b.y0 as usize..b.y1 as usize {
         if let Some(row) = img.data.get(y * stride + cx0 * 3..y * stride + cx1 * 3) {
             for b in row.iter().step_by(64) {
                 acc ^= *b;
@@ -209,6 +199,51 @@ fn warm_rows(img: &RgbImage, corners: [(f64, f64); 4]) {
         }
     }
     std::hint::black_box(acc);
+}
+
+/// The affine map of a crop, in 1/32 pixels: source = (ox, oy) + x · (ax, ay) + y · (bx, by) for
+/// output pixel (x, y) — `centre + R · ((x / W − ½)·w, (y / H − ½)·h)`.
+fn affine(roi: &PixelRect, out_w: usize, out_h: usize) -> [f64; 6] {
+    let (c, s) = (roi.rotation.cos() as f64, roi.rotation.sin() as f64);
+    let t = TAB as f64;
+    let ax = t * c * roi.w as f64 / out_w as f64;
+    let ay = t * s * roi.w as f64 / out_w as f64;
+    let bx = -t * s * roi.h as f64 / out_h as f64;
+    let by = t * c * roi.h as f64 / out_h as f64;
+    let ox = t * (roi.cx as f64 - 0.5 * (c * roi.w as f64 - s * roi.h as f64));
+    let oy = t * (roi.cy as f64 - 0.5 * (s * roi.w as f64 + c * roi.h as f64));
+    [ax, ay, bx, by, ox, oy]
+}
+
+/// The pixels of an `img_w × img_h` image that [`crop_to_tensor`] reads for `roi` into an
+/// `out_w × out_h` tensor: the bounding box of the rectangle's corners, widened by the bilinear
+/// neighbour and the 1/32-pixel rounding, clamped to the image — a crop beyond an edge reads the
+/// edge's pixels, so the box keeps at least one row and column. The whole image when the
+/// rectangle is not finite.
+pub fn crop_bounds(img_w: u32, img_h: u32, roi: &PixelRect, out_w: usize, out_h: usize) -> PixelBox {
+    let whole = PixelBox { x0: 0, y0: 0, x1: img_w, y1: img_h };
+    if img_w == 0 || img_h == 0 || out_w == 0 || out_h == 0 {
+        return whole;
+    }
+    let [ax, ay, bx, by, ox, oy] = affine(roi, out_w, out_h);
+    let (ow, oh) = (out_w as f64, out_h as f64);
+    let corners = [(ox, oy), (ox + ax * ow, oy + ay * ow), (ox + bx * oh, oy + by * oh)];
+    let corners = [corners[0], corners[1], corners[2], (ox + ax * ow + bx * oh, oy + ay * ow + by * oh)];
+    let t = TAB as f64;
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for (x, y) in corners {
+        (x0, y0, x1, y1) = (x0.min(x / t), y0.min(y / t), x1.max(x / t), y1.max(y / t));
+    }
+    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+        return whole;
+    }
+    let (w, h) = (img_w as f64, img_h as f64);
+    PixelBox {
+        x0: (x0.floor() - 1.0).clamp(0.0, w - 1.0) as u32,
+        y0: (y0.floor() - 1.0).clamp(0.0, h - 1.0) as u32,
+        x1: (x1.floor() + 2.0).clamp(1.0, w) as u32,
+        y1: (y1.floor() + 2.0).clamp(1.0, h) as u32,
+    }
 }
 
 /// [`crop_to_tensor`], with the AVX2 path on or off (`simd`; off is the reference).
@@ -221,30 +256,15 @@ fn crop_impl(
     out: &mut [f32],
     simd: bool,
 ) {
-    let (c, s) = (roi.rotation.cos() as f64, roi.rotation.sin() as f64);
-    // src = centre + R · ((x / W − ½)·w, (y / H − ½)·h), in 1/32 pixel units.
+    let [ax, ay, bx, by, ox, oy] = affine(roi, out_w, out_h);
     let t = TAB as f64;
-    let ax = t * c * roi.w as f64 / out_w as f64;
-    let ay = t * s * roi.w as f64 / out_w as f64;
-    let bx = -t * s * roi.h as f64 / out_h as f64;
-    let by = t * c * roi.h as f64 / out_h as f64;
-    let ox = t * (roi.cx as f64 - 0.5 * (c * roi.w as f64 - s * roi.h as f64));
-    let oy = t * (roi.cy as f64 - 0.5 * (s * roi.w as f64 + c * roi.h as f64));
     let (w, h) = (img.width as i32, img.height as i32);
     let stride = img.width as usize * 3;
     let table = weight_table();
     let data = &img.data;
     // Coordinates far outside are clamped so that the integer maths cannot overflow.
     let lim = (16.0 * (w.max(h) as f64 + out_w as f64 + out_h as f64)) * t;
-    warm_rows(
-        img,
-        [
-            (ox, oy),
-            (ox + ax * out_w as f64, oy + ay * out_w as f64),
-            (ox + bx * out_h as f64, oy + by * out_h as f64),
-            (ox + ax * out_w as f64 + bx * out_h as f64, oy + ay * out_w as f64 + by * out_h as f64),
-        ],
-    );
+    warm_rows(img, crop_bounds(img.width, img.height, roi, out_w, out_h));
     let px = |x: i32, y: i32, ch: usize| -> i32 {
         match border {
             Border::Zero => {
@@ -472,6 +492,56 @@ mod tests {
             }
             assert!(checked > 0);
         }
+    }
+
+    #[test]
+    fn a_crop_reads_no_pixel_outside_its_bounds() {
+        // Every pixel outside `crop_bounds` replaced: the crop must not change, with either border,
+        // with and without the gathers, rotated, small and large, inside, across and beyond the
+        // edges.
+        let mut state = 777u32;
+        let mut rnd = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 8
+        };
+        let (iw, ih) = (160u32, 120u32);
+        let data: Vec<u8> = (0..iw * ih * 3).map(|_| rnd() as u8).collect();
+        let img = RgbImage::new(iw, ih, data).unwrap();
+        let mut smaller = 0;
+        for case in 0..200 {
+            let mut r = |n: u32| (rnd() % n) as f32;
+            let roi = PixelRect {
+                cx: r(iw + 100) - 50.0 + r(100) / 100.0,
+                cy: r(ih + 100) - 50.0 + r(100) / 100.0,
+                w: 2.0 + r(iw),
+                h: 2.0 + r(ih),
+                rotation: (r(6284) / 1000.0) - std::f32::consts::PI,
+            };
+            let border = if case % 2 == 0 { Border::Zero } else { Border::Replicate };
+            let (ow, oh) = if case % 3 == 0 { (192, 192) } else { (224, 224) };
+            let b = crop_bounds(iw, ih, &roi, ow, oh);
+            assert!(b.x0 < b.x1 && b.y0 < b.y1 && b.x1 <= iw && b.y1 <= ih, "{b:?}");
+            if (b.x1 - b.x0) * (b.y1 - b.y0) < iw * ih {
+                smaller += 1;
+            }
+            let mut other = img.clone();
+            for y in 0..ih {
+                for x in 0..iw {
+                    if !(b.x0..b.x1).contains(&x) || !(b.y0..b.y1).contains(&y) {
+                        let i = ((y * iw + x) * 3) as usize;
+                        other.data[i..i + 3].copy_from_slice(&[rnd() as u8, 7, 250]);
+                    }
+                }
+            }
+            for simd in [false, simd_available()] {
+                let mut a = vec![0.0; ow * oh * 3];
+                let mut o = vec![0.0; ow * oh * 3];
+                crop_impl(&img, &roi, ow, oh, border, &mut a, simd);
+                crop_impl(&other, &roi, ow, oh, border, &mut o, simd);
+                assert!(a == o, "case {case}: {roi:?} {border:?} reads outside {b:?}");
+            }
+        }
+        assert!(smaller > 100, "most crops read part of the image: {smaller}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! handedness, and world landmarks; projection back to the image.
 
 use crate::backend::Backend;
-use crate::image::{crop_to_tensor, Border, RgbImage};
+use crate::image::{crop_to_tensor, Border, PixelBox, PixelRect, RgbImage};
 use crate::roi::NormRect;
 use crate::HandsError;
 
@@ -49,20 +49,34 @@ impl HandLandmarker {
     /// Crops `roi` into the input tensor (letterboxing to square when the ROI is not square in
     /// pixels); returns the padding (x, y) as fractions of the tensor.
     pub fn prepare(&mut self, img: &RgbImage, roi: &NormRect) -> (f32, f32) {
-        let mut p = roi.to_pixels(img.width, img.height);
-        let (mut pad_x, mut pad_y) = (0.0, 0.0);
-        let roi_aspect = p.h / p.w;
-        if 1.0 > roi_aspect {
-            pad_y = (1.0 - roi_aspect) / 2.0;
-            p.h = p.w;
-        } else if roi_aspect > 1.0 {
-            pad_x = (1.0 - 1.0 / roi_aspect) / 2.0;
-            p.w = p.h;
-        }
+        let (p, pad) = crop_rect(roi, img.width, img.height);
         crop_to_tensor(img, &p, INPUT, INPUT, Border::Replicate, self.backend.input_mut());
-        (pad_x, pad_y)
+        pad
     }
+}
 
+/// The square pixel rectangle [`HandLandmarker::prepare`] crops for `roi` in a `w × h` image (the
+/// ROI letterboxed to square), and the padding (x, y) as fractions of the tensor.
+fn crop_rect(roi: &NormRect, w: u32, h: u32) -> (PixelRect, (f32, f32)) {
+    let mut p = roi.to_pixels(w, h);
+    let (mut pad_x, mut pad_y) = (0.0, 0.0);
+    let roi_aspect = p.h / p.w;
+    if 1.0 > roi_aspect {
+        pad_y = (1.0 - roi_aspect) / 2.0;
+        p.h = p.w;
+    } else if roi_aspect > 1.0 {
+        pad_x = (1.0 - 1.0 / roi_aspect) / 2.0;
+        p.w = p.h;
+    }
+    (p, (pad_x, pad_y))
+}
+
+/// The pixels of a `w × h` image that [`HandLandmarker::prepare`] reads for `roi`.
+pub fn crop_box(roi: &NormRect, w: u32, h: u32) -> PixelBox {
+    crate::image::crop_bounds(w, h, &crop_rect(roi, w, h).0, INPUT, INPUT)
+}
+
+impl HandLandmarker {
     /// Runs the model on the prepared input; `None` when presence < `min_presence`.
     pub fn infer(
         &mut self,

@@ -7,7 +7,7 @@ use crate::landmark::{HandLandmarker, HandLandmarks};
 use crate::palm::PalmDetector;
 use crate::roi::{rect_from_landmarks, NormRect};
 use crate::{image::RgbImage, HandsError};
-use diversign_core::image::LazyImage;
+use diversign_core::image::{LazyImage, Made, PixelBox};
 use std::time::{Duration, Instant};
 
 /// Graph options, with MediaPipe's defaults.
@@ -181,6 +181,8 @@ pub struct HandTracker {
     /// This frame's whole-frame hand ROIs with a window's surer view of the same palm, tried
     /// when the first gives no hand ([`crate::search::Alternate`]; kept between frames).
     alternates: Vec<(NormRect, NormRect)>,
+    /// The pixels this frame's crops read (kept: no allocation while tracking).
+    boxes: Vec<PixelBox>,
     /// The whole frame's faint palm evidence, for a guided search (kept between frames).
     hot: Vec<[f32; 2]>,
     /// Stage timings of the last frame.
@@ -250,22 +252,31 @@ fn look(
     other_view(lm, fine, r, first, min_presence)
 }
 
-/// A frame's fine view, made the first time a small hand asks for it.
+/// A frame's fine view, made the first time a small hand asks for it — where the frame's small
+/// hand regions ([`Fine::want`]) crop it.
 struct Fine<'a> {
     lazy: Option<&'a mut dyn LazyImage>,
     made: Option<&'a RgbImage>,
     size: Option<(u32, u32)>,
+    boxes: Vec<PixelBox>,
 }
 
 impl<'a> Fine<'a> {
     fn new(lazy: Option<&'a mut dyn LazyImage>) -> Fine<'a> {
         let size = lazy.as_ref().map(|l| l.size());
-        Fine { lazy, made: None, size }
+        Fine { lazy, made: None, size, boxes: Vec::new() }
     }
 
     /// A view made already (or none), for a landmark thread of its own.
     fn ready(made: Option<&'a RgbImage>, size: Option<(u32, u32)>) -> Fine<'a> {
-        Fine { lazy: None, made, size }
+        Fine { lazy: None, made, size, boxes: Vec::new() }
+    }
+
+    /// Region `r` may be cropped from the view (if small in it): its pixels are to be made.
+    fn want(&mut self, r: &NormRect) {
+        if let (true, Some((w, h))) = (self.small(r), self.size) {
+            self.boxes.push(crate::landmark::crop_box(r, w, h));
+        }
     }
 
     /// Whether region `r` is small in the fine view (false without one).
@@ -275,7 +286,8 @@ impl<'a> Fine<'a> {
 
     fn get(&mut self) -> Option<&'a RgbImage> {
         if self.made.is_none() {
-            self.made = self.lazy.take().map(|l| l.get());
+            let boxes = &self.boxes;
+            self.made = self.lazy.take().map(|l| l.regions(boxes));
         }
         self.made
     }
@@ -400,6 +412,7 @@ impl HandTracker {
             next_window: 0,
             searched: Vec::new(),
             alternates: Vec::new(),
+            boxes: Vec::new(),
             hot: Vec::new(),
             times: StageTimes::default(),
             workers: Vec::new(),
@@ -616,6 +629,22 @@ impl HandTracker {
         fine: Option<&mut dyn LazyImage>,
         hands: &mut Vec<HandLandmarks>,
     ) -> Result<(), HandsError> {
+        self.process_frame(&mut Made(img), fine, hands)
+    }
+
+    /// [`HandTracker::process_views`] on a frame made where it is read (a conditioned frame,
+    /// `diversign_enhance::Conditioner::condition_frame`): the whole frame is asked for only when
+    /// something reads all of it — palm detection (with the search's windows and the body), the
+    /// person detector — and a frame that only crops its tracked hands asks for their regions
+    /// alone ([`crate::landmark::crop_box`]); the fine view likewise. The hands are those of
+    /// the whole frame.
+    pub fn process_frame(
+        &mut self,
+        frame: &mut dyn LazyImage,
+        fine: Option<&mut dyn LazyImage>,
+        hands: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        let (w, h) = frame.size();
         let mut fine = Fine::new(fine);
         hands.clear();
         self.body_person = None;
@@ -641,6 +670,7 @@ impl HandTracker {
             self.since_detection = 0;
             self.detect_now = false;
             t.palm_ran = true;
+            let img = frame.get();
             let s = Instant::now();
             let pad = self.palm.prepare(img);
             t.palm_prep = s.elapsed();
@@ -689,6 +719,18 @@ impl HandTracker {
         // clutter up close (faces, knuckles of a fist, patterns) that the whole frame shows too
         // small to mistake. Once tracked, it is a hand like any other.
         let (searched, alternates, o) = (&self.searched, &self.alternates, &self.options);
+        // The pixels the crops read: each region's, and its surer view's when a window saw one.
+        let mut boxes = std::mem::take(&mut self.boxes);
+        boxes.clear();
+        for r in &rects {
+            boxes.push(crate::landmark::crop_box(r, w, h));
+            fine.want(r);
+            for (_, alt) in alternates.iter().filter(|(p, _)| p == r) {
+                boxes.push(crate::landmark::crop_box(alt, w, h));
+                fine.want(alt);
+            }
+        }
+        let img = frame.regions(&boxes);
         let min_presence = |r: &NormRect| {
             if searched.contains(r) {
                 o.search_min_presence
@@ -767,11 +809,11 @@ impl HandTracker {
             drop_search_duplicates(hands, &self.searched);
         }
         if !self.options.static_image_mode {
-            prev.extend(hands.iter().map(|h| rect_from_landmarks(&h.landmarks, img.width, img.height)));
+            prev.extend(hands.iter().map(|hand| rect_from_landmarks(&hand.landmarks, w, h)));
         }
-        (self.prev, self.palm_rects, self.rects) = (prev, palm_rects, rects);
+        (self.prev, self.palm_rects, self.rects, self.boxes) = (prev, palm_rects, rects, boxes);
         t.post += s.elapsed();
-        self.look_for_person(img, hands.is_empty(), &mut t)?;
+        self.look_for_person(frame, hands.is_empty(), &mut t)?;
         self.times = t;
         Ok(())
     }
@@ -781,7 +823,7 @@ impl HandTracker {
     /// found or it runs again. A frame with a hand costs nothing here.
     fn look_for_person(
         &mut self,
-        img: &RgbImage,
+        frame: &mut dyn LazyImage,
         no_hand: bool,
         t: &mut StageTimes,
     ) -> Result<(), HandsError> {
@@ -798,7 +840,7 @@ impl HandTracker {
             self.since_person = 0;
         } else if self.options.static_image_mode || self.since_person.saturating_add(1) >= every {
             let s = Instant::now();
-            self.person_seen = detector.best(img, crate::pose::MIN_SCORE)?;
+            self.person_seen = detector.best(frame.get(), crate::pose::MIN_SCORE)?;
             self.since_person = 0;
             t.person_ran = true;
             t.person = s.elapsed();

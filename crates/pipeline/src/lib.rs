@@ -69,16 +69,18 @@ pub enum PipelineError {
 
 /// The hands in `img` into `hands`, as every diversign command sees them: conditioned for water
 /// when `cond` says so (with the noisy frame's finer view beside it for small hands), as it is
-/// otherwise. Returns whether the frame was conditioned.
+/// otherwise. Returns whether the frame was conditioned. The conditioned frame is made where
+/// perception reads it (`Conditioner::condition_frame`): whole on a frame with palm detection,
+/// only the tracked hands' crops on the others — the same hands as from the whole frame.
 pub fn see<P: Perception + ?Sized>(
     cond: &mut diversign_enhance::Conditioner,
     tracker: &mut P,
     img: &RgbImage,
     hands: &mut Vec<HandLandmarks>,
 ) -> Result<bool, HandsError> {
-    match cond.condition_views(img) {
-        Some((frame, mut fine)) => {
-            tracker.process_views(frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
+    match cond.condition_frame(img) {
+        Some((mut frame, mut fine)) => {
+            tracker.process_frame(&mut frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
             Ok(true)
         }
         None => {
@@ -103,6 +105,17 @@ pub trait Perception {
     ) -> Result<(), HandsError> {
         let _ = fine;
         self.process_into(image, out)
+    }
+    /// [`Perception::process_views`] on a frame made where it is read (a conditioned frame,
+    /// `Conditioner::condition_frame`; [`HandTracker::process_frame`]); the default makes it
+    /// whole.
+    fn process_frame(
+        &mut self,
+        frame: &mut dyn LazyImage,
+        fine: Option<&mut dyn LazyImage>,
+        out: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        self.process_views(frame.get(), fine, out)
     }
     /// Forgets the tracked hands (a frame without an image).
     fn reset(&mut self);
@@ -131,6 +144,14 @@ impl Perception for HandTracker {
         out: &mut Vec<HandLandmarks>,
     ) -> Result<(), HandsError> {
         HandTracker::process_views(self, image, fine, out)
+    }
+    fn process_frame(
+        &mut self,
+        frame: &mut dyn LazyImage,
+        fine: Option<&mut dyn LazyImage>,
+        out: &mut Vec<HandLandmarks>,
+    ) -> Result<(), HandsError> {
+        HandTracker::process_frame(self, frame, fine, out)
     }
     fn reset(&mut self) {
         HandTracker::reset(self)
