@@ -429,7 +429,7 @@ impl LiveConsole {
     }
 
     fn offer_video(&self, f: &FrameEvent) {
-        let Some(img) = f.enhanced.or(f.image) else { return };
+        let Some(img) = f.seen.or(f.image) else { return };
         if !self.shared.wants_video() {
             return;
         }
@@ -515,6 +515,10 @@ impl Drop for LiveConsole {
 }
 
 impl Observer for LiveConsole {
+    fn wants_picture(&self) -> bool {
+        self.shared.wants_video()
+    }
+
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         let mut st = self.frame_state(f);
         self.push_commands(f.commands.iter());

@@ -386,6 +386,8 @@ pub struct Conditioner {
     fine: RgbImage,
     fine_tiles: Tiles,
     check: bool,
+    /// The size of the frame last prepared.
+    src_size: (u32, u32),
     report: Report,
 }
 
@@ -746,6 +748,7 @@ impl Conditioner {
             fine: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             fine_tiles: Tiles::default(),
             check: false,
+            src_size: (0, 0),
             report: Report::default(),
         }
     }
@@ -790,6 +793,21 @@ impl Conditioner {
     /// `applied`; whole after [`Conditioner::condition`]).
     pub fn last(&self) -> &RgbImage {
         &self.out
+    }
+
+    /// Makes the last conditioned frame whole, for a picture of it (`img`: the frame it was
+    /// conditioned from; after [`Conditioner::condition_frame`] only the regions asked for were
+    /// made): whether [`Conditioner::last`] is now the whole conditioned frame — false when the
+    /// last frame was not conditioned or `img` is not its size.
+    pub fn complete(&mut self, img: &RgbImage) -> bool {
+        if !self.report.applied || (img.width, img.height) != self.src_size {
+            return false;
+        }
+        if !self.tiles.all {
+            make_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out);
+            self.tiles.all = true;
+        }
+        true
     }
 
     /// Conditions `img` when its mode says so: `Some` with the conditioned frame, `None` when the
@@ -938,6 +956,7 @@ impl Conditioner {
     /// with the output's size set and none of its tiles made.
     fn prepare(&mut self, img: &RgbImage) {
         let s = self.settings;
+        self.src_size = (img.width, img.height);
         let ((hw, hh), (tw, th), hist) = halve(img, &mut self.bufs);
         let st = hist.stats(&s, &self.decode);
         let (black, gain) = self.stretch(&st);

@@ -17,7 +17,7 @@ pub fn annotated_file(t: f64) -> String {
 pub fn overlay_lines(f: &FrameEvent) -> Vec<String> {
     let t = f.t.secs();
     let mut v = vec![format!("T {t:.2} S  {}", f.label_name)];
-    if f.enhanced.is_some() {
+    if f.enhanced {
         v[0].push_str("  WATER-CONDITIONED");
     }
     if f.person.is_some() {
@@ -54,7 +54,7 @@ pub fn overlay_lines(f: &FrameEvent) -> Vec<String> {
 /// The frame of `f` as perception saw it (conditioned for water, when it was), shrunk to at most
 /// `width` pixels wide and annotated (`None` without image).
 pub fn draw(f: &FrameEvent, width: u32) -> Option<RgbImage> {
-    let img = f.enhanced.or(f.image)?;
+    let img = f.seen.or(f.image)?;
     let hands: Vec<[[f32; 3]; 21]> = f.hands.iter().map(|h| h.landmarks).collect();
     // Shrink first so lines and text are drawn at the output's resolution; boxes are in the
     // frame's pixels.
@@ -152,6 +152,10 @@ impl Annotator {
 }
 
 impl Observer for Annotator {
+    fn wants_picture(&self) -> bool {
+        self.wanted()
+    }
+
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError> {
         if !self.wanted() {
             return Ok(());

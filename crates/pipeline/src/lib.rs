@@ -268,9 +268,13 @@ pub struct FrameEvent<'a> {
     pub name: &'a str,
     /// The image (absent when it could not be decoded: a frame without hands).
     pub image: Option<&'a RgbImage>,
-    /// The conditioned image perception saw instead, when the frame was conditioned for water
-    /// (possibly at half resolution: landmarks are image-normalised, boxes in `size` pixels).
-    pub enhanced: Option<&'a RgbImage>,
+    /// The frame was conditioned for water.
+    pub enhanced: bool,
+    /// The conditioned image perception saw instead, when the frame was conditioned and an
+    /// observer draws it ([`Observer::wants_picture`]: otherwise only the regions perception read
+    /// were made, `Conditioner::condition_frame`); possibly at half resolution: landmarks are
+    /// image-normalised, boxes in `size` pixels.
+    pub seen: Option<&'a RgbImage>,
     /// Width and height in pixels (1×1 without an image).
     pub size: (u32, u32),
     /// What is wrong with the frame (damaged, or why it has no image).
@@ -342,6 +346,11 @@ pub struct EndEvent {
 pub trait Observer {
     /// One processed frame.
     fn frame(&mut self, f: &FrameEvent) -> Result<(), PipelineError>;
+    /// Whether this observer draws the next frame as perception saw it ([`FrameEvent::seen`]):
+    /// a conditioned frame is then made whole, which a frame perception only cropped is not.
+    fn wants_picture(&self) -> bool {
+        false
+    }
     /// A command issued outside a frame (the safety hold when a signal stops the run).
     fn command(&mut self, _c: &CommandEvent) -> Result<(), PipelineError> {
         Ok(())
@@ -711,6 +720,10 @@ impl Pipeline {
         } else {
             self.latency.push(&timings);
         }
+        // The conditioned picture, made whole only for an observer that draws it.
+        let seen = enhanced
+            && observers.iter().any(|o| o.wants_picture())
+            && frame.image.as_ref().is_some_and(|img| self.conditioner.complete(img));
         let cls = self.refset.classifier();
         let candidate = pred.decision.map(|d: Decision| cls.classes[d.class as usize].as_str());
         let ev = FrameEvent {
@@ -718,7 +731,8 @@ impl Pipeline {
             index,
             name: &frame.name,
             image: frame.image.as_ref(),
-            enhanced: enhanced.then(|| self.conditioner.last()),
+            enhanced,
+            seen: seen.then(|| self.conditioner.last()),
             size: (w, h),
             problem: frame.error.as_deref(),
             stalled: frame.stalled,

@@ -67,7 +67,7 @@ fn with_hands(f: &FrameEvent, hand: impl Fn(&HandLandmarks) -> HandSample) -> Re
         bbox: f.prediction.bbox.map(round_box),
         timings_ms: TimingsSample { hands: round3(f.timings.hands), recognize: round3(f.timings.recognize) },
         damaged: f.image.and(f.problem).map(str::to_string),
-        enhanced: f.enhanced.is_some(),
+        enhanced: f.enhanced,
         poor: f.prediction.poor.map(|p| p.to_string()),
         person: f.person.as_ref().map(person),
     }
