@@ -429,6 +429,11 @@ impl LiveConsole {
     }
 
     fn offer_video(&self, f: &FrameEvent) {
+        // A conditioned frame whose picture was not made (a viewer arrived after the pipeline
+        // asked `wants_picture`) is skipped, not shown raw.
+        if f.enhanced && f.seen.is_none() {
+            return;
+        }
         let Some(img) = f.seen.or(f.image) else { return };
         if !self.shared.wants_video() {
             return;

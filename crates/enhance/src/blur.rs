@@ -67,8 +67,8 @@ pub fn convolve(plane: &mut [f32], w: usize, h: usize, k: &[f32], tmp: &mut Vec<
 /// [`convolve`]'s result on the rectangle `x0..x1 × y0..y1` of `plane` alone, bit for bit the
 /// same values (the same taps, summed in the same order), into `out` (`(x1 − x0) × (y1 − y0)`,
 /// row-major). It reads `plane` only within `k.len() / 2` pixels of the rectangle (clamped to the
-/// plane), so only those need to hold the input; `tmp` (`w × h`, resized) is scratch. The
-/// rectangle must lie inside the plane.
+/// plane), so only those need to hold the input; `tmp` (`w × h`) and `pad` (a row) are scratch,
+/// resized as needed. The rectangle must lie inside the plane.
 #[allow(clippy::too_many_arguments)] // a plane, its size, a kernel and a rectangle
 pub fn convolve_region(
     plane: &[f32],
@@ -77,7 +77,7 @@ pub fn convolve_region(
     k: &[f32],
     (x0, x1): (usize, usize),
     (y0, y1): (usize, usize),
-    tmp: &mut Vec<f32>,
+    (tmp, pad): (&mut Vec<f32>, &mut Vec<f32>),
     out: &mut Vec<f32>,
 ) {
     out.clear();
@@ -90,7 +90,7 @@ pub fn convolve_region(
     // Horizontal, on the rows the vertical pass reads: the row's segment padded with the pixels
     // `r` either side (replicated beyond the plane's edge), then one axpy per tap — per output
     // pixel the same sum in the same order as `convolve`'s.
-    let mut pad = vec![0.0f32; n + 2 * r];
+    pad.resize(n + 2 * r, 0.0);
     let (ry0, ry1) = (y0.saturating_sub(r), (y1 + r).min(h));
     for y in ry0..ry1 {
         let row = &plane[y * w..(y + 1) * w];
@@ -166,8 +166,8 @@ mod tests {
                     masked[y * w + x] = plane[y * w + x];
                 }
             }
-            let mut scratch = vec![f32::NAN; w * h];
-            convolve_region(&masked, w, h, &k, xs, ys, &mut scratch, &mut out);
+            let (mut scratch, mut pad) = (vec![f32::NAN; w * h], vec![f32::NAN; 3]);
+            convolve_region(&masked, w, h, &k, xs, ys, (&mut scratch, &mut pad), &mut out);
             assert_eq!(out.len(), (xs.1 - xs.0) * (ys.1 - ys.0));
             for (i, v) in out.iter().enumerate() {
                 let (x, y) = (xs.0 + i % (xs.1 - xs.0), ys.0 + i / (xs.1 - xs.0));

@@ -687,7 +687,8 @@ fn compose_tile(
         luma_span(b, hw, y, xs);
     }
     if blur {
-        blur::convolve_region(&b.luma, hw, hh, &b.kernel, (x0, x1), (y0, y1), &mut b.tmp, &mut b.tile);
+        let scratch = (&mut b.tmp, &mut b.row);
+        blur::convolve_region(&b.luma, hw, hh, &b.kernel, (x0, x1), (y0, y1), scratch, &mut b.tile);
     } else {
         b.tile.clear();
         for y in y0..y1 {
@@ -958,6 +959,8 @@ impl Conditioner {
         let s = self.settings;
         self.src_size = (img.width, img.height);
         let ((hw, hh), (tw, th), hist) = halve(img, &mut self.bufs);
+        // Black and white points only: this histogram has no colour by luma (its `dark` is not
+        // measured; the report's statistics are the decision's).
         let st = hist.stats(&s, &self.decode);
         let (black, gain) = self.stretch(&st);
         self.report.black = black;
@@ -996,9 +999,12 @@ impl Conditioner {
                 size_to(&mut self.fine, w, h, self.check);
                 self.fine_tiles.reset(w, h);
             }
-            if s.parts.luma_blur {
-                // σ in half-resolution pixels.
+            // σ in half-resolution pixels (none asked for: no blur, as the Gaussian of σ 0).
+            let blur = s.parts.luma_blur && sigma > 0.0;
+            if blur {
                 blur::kernel_into(sigma / 2.0, &mut b.kernel);
+            }
+            if s.parts.luma_blur {
                 self.report.luma_sigma = sigma;
             }
             // Chroma of the stretched thumbnail (three planes).
@@ -1016,7 +1022,7 @@ impl Conditioner {
                     plane[i] = v - y;
                 }
             }
-            self.plan = Plan::Noisy { half: (hw, hh), thumb: (tw, th), blur: s.parts.luma_blur };
+            self.plan = Plan::Noisy { half: (hw, hh), thumb: (tw, th), blur };
             (hw, hh)
         };
         size_to(&mut self.out, ow, oh, self.check);

@@ -338,3 +338,31 @@ fn a_frame_made_where_it_is_read_has_the_pixels_of_the_whole_frame_there() {
         }
     }
 }
+
+#[test]
+fn one_conditioner_makes_frame_after_frame_where_they_are_read_as_whole_ones() {
+    // Buffers and tiles kept from frame to frame: noisy, then clean at another size, then noisy
+    // again; each frame's regions are its own whole frame's.
+    let a = diversign_media::image::open(&fixtures().join("sparrow/peace/0.jpg")).unwrap();
+    let b = diversign_media::image::open(
+        &fixtures().join("drone/left/027fe9fc-c935-430b-a003-ffe1425efeca_org.jpg"),
+    )
+    .unwrap();
+    assert_ne!((a.width, a.height), (b.width, b.height));
+    let rough = noisy(&veiled(&a, [0.25, 0.5, 0.4], [0.05, 0.2, 0.15]), 12);
+    let clean = veiled(&b, [0.3, 0.5, 0.45], [0.04, 0.18, 0.15]);
+    let mut lazy = Conditioner::new(Mode::On);
+    lazy.check_regions(true);
+    let mut half = 0;
+    for (i, water) in [&rough, &clean, &rough, &clean].into_iter().enumerate() {
+        let want = Conditioner::new(Mode::On).condition(water).unwrap().clone();
+        let (mut made, _) = lazy.condition_frame(water).unwrap();
+        let (w, h) = made.size();
+        assert_eq!((w, h), (want.width, want.height), "frame {i}");
+        let boxes = [PixelBox { x0: w / 3, y0: h / 4, x1: w / 3 + 90, y1: h / 4 + 77 }];
+        let got = made.regions(&boxes);
+        assert!(pixels_in(got, &boxes[0]) == pixels_in(&want, &boxes[0]), "frame {i}");
+        half += lazy.report().half_resolution as usize;
+    }
+    assert_eq!(half, 2, "two noisy frames, two clean");
+}

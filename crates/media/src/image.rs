@@ -48,9 +48,15 @@ pub fn decode_checked(bytes: &[u8]) -> Result<(RgbImage, Option<String>), MediaE
     if bytes.starts_with(&[0xFF, 0xD8]) {
         return decode_jpeg(bytes);
     }
-    let reader = ::image::ImageReader::new(std::io::Cursor::new(bytes))
+    let mut reader = ::image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| MediaError::Image(format!("cannot read image: {e}")))?;
+    // A PNG's size from its header first: on a 32-bit machine the decoder refuses a large one
+    // before it says how large ("Memory limit exceeded"), and the user is told the size.
+    if let Some((w, h)) = png_size(bytes) {
+        check_size(w, h)?;
+    }
+    reader.no_limits();
     let (w, h) =
         reader.into_dimensions().map_err(|e| MediaError::Image(format!("cannot decode image: {e}")))?;
     check_size(w, h)?;
@@ -75,6 +81,16 @@ pub const MAX_PIXELS: u64 = 50_000_000;
 /// Most memory a decoder may allocate for one image (a 16-bit RGBA PNG of [`MAX_PIXELS`] needs
 /// 400 MB); with the 8-bit RGB result, one image stays under 1 GB.
 pub const MAX_DECODE_BYTES: u64 = 512 << 20;
+
+/// The width and height a PNG's header (its first chunk, IHDR) claims, if `bytes` start as one.
+fn png_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1A, b'\n'];
+    if !bytes.starts_with(&SIGNATURE) || bytes.get(12..16) != Some(b"IHDR") {
+        return None;
+    }
+    let be = |i: usize| Some(u32::from_be_bytes(bytes.get(i..i + 4)?.try_into().ok()?));
+    Some((be(16)?, be(20)?))
+}
 
 fn check_size(w: u32, h: u32) -> Result<(), MediaError> {
     if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {

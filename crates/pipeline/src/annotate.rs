@@ -51,8 +51,9 @@ pub fn overlay_lines(f: &FrameEvent) -> Vec<String> {
     v
 }
 
-/// The frame of `f` as perception saw it (conditioned for water, when it was), shrunk to at most
-/// `width` pixels wide and annotated (`None` without image).
+/// The frame of `f` as perception saw it (conditioned for water, when it was and the observer
+/// asked for the picture: [`crate::Observer::wants_picture`]; the frame as it came otherwise),
+/// shrunk to at most `width` pixels wide and annotated (`None` without image).
 pub fn draw(f: &FrameEvent, width: u32) -> Option<RgbImage> {
     let img = f.seen.or(f.image)?;
     let hands: Vec<[[f32; 3]; 21]> = f.hands.iter().map(|h| h.landmarks).collect();

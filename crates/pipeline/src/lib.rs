@@ -697,7 +697,8 @@ impl Pipeline {
         let arrival = Instant::now();
         self.follow_control();
         let (w, h) = self.perceive(&frame)?;
-        let enhanced = self.conditioner.report().applied;
+        // (A frame without an image was not conditioned, whatever the last report says.)
+        let enhanced = frame.image.is_some() && self.conditioner.report().applied;
         let t_hands = arrival.elapsed();
         let s = Instant::now();
         let (pred, label) = self.recognise(w, h);
