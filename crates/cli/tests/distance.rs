@@ -328,9 +328,11 @@ fn hands_from_the_body_find_the_hands_the_palm_detector_loses() {
 /// Two development photos of the diving sign (three hands) shrunk so that their hand is 23 px
 /// wide, in SIMULATED pool water at 3 m and coastal water at 2 m: the conditioning's
 /// half-resolution blur wipes such a hand out (the build before the fine view found 2 and 0 of the
-/// three, 1 and 0 of the two gestures; MediaPipe's graph none). A small hand's crop that gives no
-/// hand is tried again in the fine view (the stretch alone at full resolution): 3 and 2 found, 2
-/// and 1 gestures read right, no wrong one, no false hand in the photos' hand-free crops.
+/// three, 1 and 0 of the two gestures; MediaPipe's graph none). The search's windows look at the
+/// fine view (the stretch at full resolution, lightly denoised) and a small hand's crop that gives
+/// no hand is tried again there: all three found in both waters, one gesture of two read right in
+/// each (with the crop retry alone: 3 and 2 found, 2 and 1 right), no wrong one, no false hand in
+/// the shrunk frames.
 #[test]
 fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
     let out = tmp("distance-fine").join("d");
@@ -370,8 +372,8 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
         [
             row("mediapipe", "IB at 3 m", 0, 0),
             row("mediapipe", "1C at 2 m", 0, 0),
-            row("diversign", "IB at 3 m", 3, 2),
-            row("diversign", "1C at 2 m", 2, 1),
+            row("diversign", "IB at 3 m", 3, 1),
+            row("diversign", "1C at 2 m", 3, 1),
         ],
         "{d}"
     );

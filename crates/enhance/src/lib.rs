@@ -10,7 +10,8 @@
 //! in the frame asks, chroma from the thumbnail (colour noise averaged over 16 pixels) — and
 //! scaled back up; a clean frame is only stretched, at full resolution. That blur, chosen for
 //! hands at full size, wipes out a hand 20 px wide, so beside a noisy frame's composition the
-//! conditioner offers its **fine view**, the stretch alone at full resolution, made only when
+//! conditioner offers its **fine view**, the stretch at full resolution lightly denoised (a blur
+//! of 0.4 of the composition's σ), made only when
 //! perception asks ([`Conditioner::condition_views`]): a small hand the composition loses is
 //! looked for there (docs/perception.md). Local contrast equalisation (CLAHE) and a
 //! grey output were tried and lose hands (docs/underwater.md).
@@ -176,6 +177,10 @@ pub struct Settings {
     pub noisy_at: f32,
     /// Weight of a new frame's black and white points in a stream.
     pub param_smoothing: f32,
+    /// The fine view's light denoising: a blur of σ this fraction of the composition's luma σ,
+    /// at full resolution (0: the stretch alone). 0.4 by the development set (0.8 found fewer
+    /// small hands; docs/perception.md "The fine view").
+    pub fine_blur: f32,
     /// When a frame looks underwater.
     pub detect: Detect,
 }
@@ -193,6 +198,7 @@ impl Default for Settings {
             luma_max: 2.5,
             noisy_at: 0.7,
             param_smoothing: 0.5,
+            fine_blur: 0.4,
             detect: Detect::default(),
         }
     }
@@ -385,6 +391,7 @@ pub struct Conditioner {
     /// A noisy frame's fine view, and its tiles made.
     fine: RgbImage,
     fine_tiles: Tiles,
+    fine_scratch: (Vec<f32>, Vec<f32>),
     check: bool,
     /// The size of the frame last prepared.
     src_size: (u32, u32),
@@ -505,14 +512,18 @@ impl LazyImage for Conditioned<'_> {
 }
 
 /// The fine view of a noisy frame ([`Conditioner::condition_views`]): the frame's stretch at full
-/// resolution, without the composition's denoising, made when first asked for — the whole of it,
-/// or the tiles a small hand's crop reads — so a frame whose hands need no second look does not
-/// pay the pass over the frame.
+/// resolution, lightly denoised ([`Settings::fine_blur`]) instead of composed, made when first
+/// asked for — the whole of it (the search's windows; with the light blur, always whole), or,
+/// without the blur, the tiles a small hand's crop reads — so a frame whose hands need no second
+/// look does not pay the pass over the frame.
 pub struct Fine<'a> {
     src: &'a RgbImage,
     table: &'a [[u8; 256]; 3],
     out: &'a mut RgbImage,
     tiles: &'a mut Tiles,
+    /// σ of its light blur, full-resolution pixels (0: none), and the blur's scratch planes.
+    sigma: f32,
+    scratch: &'a mut (Vec<f32>, Vec<f32>),
 }
 
 impl LazyImage for Fine<'_> {
@@ -523,12 +534,30 @@ impl LazyImage for Fine<'_> {
     fn get(&mut self) -> &RgbImage {
         if !self.tiles.all {
             stretch_into(self.src, self.table, self.out);
+            if self.sigma > 0.0 {
+                // Each channel blurred (the noise is in all three), as floats.
+                let (w, h) = (self.out.width as usize, self.out.height as usize);
+                let (plane, tmp) = &mut *self.scratch;
+                plane.resize(w * h, 0.0);
+                for c in 0..3 {
+                    for (p, v) in plane.iter_mut().zip(self.out.data.iter().skip(c).step_by(3)) {
+                        *p = *v as f32;
+                    }
+                    blur::gaussian(plane, w, h, self.sigma, tmp);
+                    for (v, p) in self.out.data.iter_mut().skip(c).step_by(3).zip(plane.iter()) {
+                        *v = level(*p);
+                    }
+                }
+            }
             self.tiles.all = true;
         }
         self.out
     }
 
     fn regions(&mut self, boxes: &[PixelBox]) -> &RgbImage {
+        if self.sigma > 0.0 {
+            return self.get();
+        }
         let (w, h) = (self.out.width as usize, self.out.height as usize);
         self.tiles.claim(boxes, w, h);
         for &t in &self.tiles.todo {
@@ -748,6 +777,7 @@ impl Conditioner {
             tiles: Tiles::default(),
             fine: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             fine_tiles: Tiles::default(),
+            fine_scratch: (Vec::new(), Vec::new()),
             check: false,
             src_size: (0, 0),
             report: Report::default(),
@@ -859,6 +889,8 @@ impl Conditioner {
             table: &self.table,
             out: &mut self.fine,
             tiles: &mut self.fine_tiles,
+            sigma: self.report.luma_sigma * self.settings.fine_blur,
+            scratch: &mut self.fine_scratch,
         });
         Some((frame, fine))
     }

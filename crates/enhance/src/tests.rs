@@ -264,7 +264,18 @@ fn a_noisy_frame_offers_its_stretch_at_full_resolution_beside_the_composition() 
     let plain = Settings { parts: Parts { denoise: false, ..Parts::default() }, ..Settings::default() };
     let stretched = Conditioner::with_settings(Mode::On, plain).condition(&noisy_water).unwrap().clone();
     assert_eq!((fine.width, fine.height), (land.width, land.height));
-    assert!(fine.data == stretched.data, "the fine view is the stretch alone");
+    // Lightly denoised: smoother than the stretch alone (neighbours closer), the same levels on
+    // the whole (mean within a level); without its blur, the stretch alone.
+    let roughness = |img: &RgbImage| -> f64 {
+        img.data.windows(4).map(|p| (p[3] as f64 - p[0] as f64).abs()).sum::<f64>() / img.data.len() as f64
+    };
+    let mean = |img: &RgbImage| img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
+    assert!(roughness(&fine) < 0.8 * roughness(&stretched), "{} {}", roughness(&fine), roughness(&stretched));
+    assert!((mean(&fine) - mean(&stretched)).abs() < 1.0);
+    let unblurred = Settings { fine_blur: 0.0, ..Settings::default() };
+    let mut c0 = Conditioner::with_settings(Mode::On, unblurred);
+    let (_, fine0) = c0.condition_views(&noisy_water).unwrap();
+    assert!(fine0.unwrap().get().data == stretched.data, "without its blur, the stretch alone");
     // Off as a part: no second view; the composition unchanged.
     let off = Settings { parts: Parts { fine_view: false, ..Parts::default() }, ..Settings::default() };
     let mut c = Conditioner::with_settings(Mode::On, off);

@@ -252,8 +252,8 @@ fn look(
     other_view(lm, fine, r, first, min_presence)
 }
 
-/// A frame's fine view, made the first time a small hand asks for it — where the frame's small
-/// hand regions ([`Fine::want`]) crop it.
+/// A frame's fine view, made the first time something asks for it: whole for the search's
+/// windows, or where the frame's small hand regions ([`Fine::want`]) crop it.
 struct Fine<'a> {
     lazy: Option<&'a mut dyn LazyImage>,
     made: Option<&'a RgbImage>,
@@ -282,6 +282,14 @@ impl<'a> Fine<'a> {
     /// Whether region `r` is small in the fine view (false without one).
     fn small(&self, r: &NormRect) -> bool {
         self.size.is_some_and(|(w, h)| px_size(r, w, h) < FINE_BELOW_PX)
+    }
+
+    /// The whole view (for the search's windows), made now if not yet.
+    fn whole(&mut self) -> Option<&'a RgbImage> {
+        if self.made.is_none() {
+            self.made = self.lazy.take().map(|l| l.get());
+        }
+        self.made
     }
 
     fn get(&mut self) -> Option<&'a RgbImage> {
@@ -618,11 +626,13 @@ impl HandTracker {
     }
 
     /// [`HandTracker::process_into`] with a finer view of the same frame beside `img`: under
-    /// water, the stretch alone at full resolution beside the denoised half-resolution frame
-    /// (`diversign_enhance::Conditioner::condition_views`), made only when first asked for: a
-    /// hand region smaller than [`FINE_BELOW_PX`] in it whose crop of `img` gives no hand is
-    /// cropped from `fine` too. Everything else (palm detection, the search's windows, larger
-    /// hands) looks at `img` alone. Hands come out image-normalised, the same for either view.
+    /// water, the stretch at full resolution, lightly denoised, beside the denoised
+    /// half-resolution frame (`diversign_enhance::Conditioner::condition_views`), made only when
+    /// first asked for: the small-hand search's windows look at it (on a frame with palm
+    /// detection), and a hand region smaller than [`FINE_BELOW_PX`] in it whose crop of `img`
+    /// gives no hand is cropped from `fine` too. The whole-frame palm pass and every other crop
+    /// look at `img`, so every hand `img` gives is kept and the fine view only adds. Hands come
+    /// out image-normalised, the same for either view.
     pub fn process_views(
         &mut self,
         img: &RgbImage,
@@ -681,7 +691,10 @@ impl HandTracker {
             self.alternates.clear();
             if dets.len().max(prev.len()) < self.options.max_hands && !self.options.search.is_off() {
                 let s = Instant::now();
-                t.search_windows = self.search(img, pad, &mut dets)?;
+                // Under water the windows look at the fine view (the stretch at full resolution,
+                // lightly denoised), where a small hand survives: docs/perception.md.
+                let windows_on = fine.whole().unwrap_or(img);
+                t.search_windows = self.search(windows_on, pad, &mut dets)?;
                 t.search = s.elapsed();
             }
             let s = Instant::now();

@@ -1,7 +1,8 @@
-//! The fine view beside a conditioned frame (`HandTracker::process_views`) is made only when a
-//! small hand's crop of the frame gives no hand: a tracked hand of full size never makes it (its
-//! frames cost what they did), nor does the search, nor a small hand the frame shows; a small hand
-//! the frame has lost is found in it. Real photos and frames; LiteRT (`diversign models fetch`).
+//! The fine view beside a conditioned frame (`HandTracker::process_views`) is made only when the
+//! small-hand search's windows look at it (a frame with palm detection) or a small hand's crop of
+//! the frame gives no hand: a tracked hand of full size never makes it (its frames cost what they
+//! did), nor does a small hand the frame shows while tracked; a small hand the frame has lost is
+//! found in it. Real photos and frames; LiteRT (`diversign models fetch`).
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use diversign_core::image::LazyImage;
@@ -60,9 +61,8 @@ fn a_tracked_hand_of_full_size_never_makes_the_fine_view() {
 fn a_small_hand_the_frame_loses_is_cropped_from_the_fine_view_and_only_then_is_it_made() {
     let photo = open("sparrow/open_palm/0.jpg");
     let mut hands = Vec::new();
-    // Image mode, the search on (one hand of two): its windows look at the frame itself; a
-    // window's small palm whose crop gives no hand is looked at in the fine view as well — made
-    // once for the frame, however many ask — and the hand found is the frame's own.
+    // Image mode, the search on (one hand of two): its windows look at the fine view — made once
+    // for the frame, however many ask (here the frame itself, so the same hand is found).
     let opts =
         Options { static_image_mode: true, search: Zooms::parse("2,3").unwrap(), ..Options::default() };
     let mut t = tracker(opts);
