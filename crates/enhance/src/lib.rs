@@ -491,10 +491,7 @@ impl LazyImage for Conditioned<'_> {
     }
 
     fn get(&mut self) -> &RgbImage {
-        if !self.tiles.all {
-            make_whole(self.src, self.table, self.plan, self.bufs, self.out);
-            self.tiles.all = true;
-        }
+        ensure_whole(self.src, self.table, self.plan, self.bufs, self.out, self.tiles);
         self.out
     }
 
@@ -685,6 +682,21 @@ fn make_whole(src: &RgbImage, table: &[[u8; 256]; 3], plan: Plan, b: &mut Buffer
     }
 }
 
+/// [`make_whole`], unless `tiles` says the whole output is made already on this frame.
+fn ensure_whole(
+    src: &RgbImage,
+    table: &[[u8; 256]; 3],
+    plan: Plan,
+    b: &mut Buffers,
+    out: &mut RgbImage,
+    tiles: &mut Tiles,
+) {
+    if !tiles.all {
+        make_whole(src, table, plan, b, out);
+        tiles.all = true;
+    }
+}
+
 /// The stretch of tile `[x0, x1, y0, y1]` of `src` into `out` (the frame's size).
 fn stretch_tile(src: &RgbImage, table: &[[u8; 256]; 3], [x0, x1, y0, y1]: [usize; 4], out: &mut RgbImage) {
     let w = src.width as usize;
@@ -834,10 +846,7 @@ impl Conditioner {
         if !self.report.applied || (img.width, img.height) != self.src_size {
             return false;
         }
-        if !self.tiles.all {
-            make_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out);
-            self.tiles.all = true;
-        }
+        ensure_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out, &mut self.tiles);
         true
     }
 
@@ -845,18 +854,13 @@ impl Conditioner {
     /// frame is to be used as it is (mode off, a frame that does not look underwater under auto,
     /// or one smaller than 8 × 8 pixels).
     pub fn condition(&mut self, img: &RgbImage) -> Option<&RgbImage> {
-        if !self.condition_in_place(img) {
-            return None;
-        }
-        make_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out);
-        self.tiles.all = true;
-        Some(&self.out)
+        (self.condition_in_place(img) && self.complete(img)).then_some(&self.out)
     }
 
     /// [`Conditioner::condition`], and beside a noisy frame's half-resolution composition its
     /// [`Fine`] view (the report's `fine`): the view for small hands, which the composition's blur,
-    /// chosen for hands at full size, wipes out (perception crops a small hand from it when the
-    /// composition's crop gives none). No fine view when the frame was only stretched (the
+    /// chosen for hands at full size, wipes out (the small-hand search's windows look at it, and
+    /// perception crops a small hand from it when the composition's crop gives none). No fine view when the frame was only stretched (the
     /// conditioned frame is then that view already) or the part is off.
     pub fn condition_views<'a>(&'a mut self, img: &'a RgbImage) -> Option<(&'a RgbImage, Option<Fine<'a>>)> {
         let (frame, fine) = self.condition_frame(img)?;
@@ -1081,10 +1085,7 @@ fn size_to(img: &mut RgbImage, w: usize, h: usize, poison: bool) {
 impl<'a> Conditioned<'a> {
     /// The whole frame ([`LazyImage::get`]), for a reader that keeps it.
     pub fn whole(self) -> &'a RgbImage {
-        if !self.tiles.all {
-            make_whole(self.src, self.table, self.plan, self.bufs, self.out);
-            self.tiles.all = true;
-        }
+        ensure_whole(self.src, self.table, self.plan, self.bufs, self.out, self.tiles);
         self.out
     }
 }

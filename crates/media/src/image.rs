@@ -48,7 +48,7 @@ pub fn decode_checked(bytes: &[u8]) -> Result<(RgbImage, Option<String>), MediaE
     if bytes.starts_with(&[0xFF, 0xD8]) {
         return decode_jpeg(bytes);
     }
-    let mut reader = ::image::ImageReader::new(std::io::Cursor::new(bytes))
+    let reader = ::image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| MediaError::Image(format!("cannot read image: {e}")))?;
     // A PNG's size from its header first: on a 32-bit machine the decoder refuses a large one
@@ -56,7 +56,6 @@ pub fn decode_checked(bytes: &[u8]) -> Result<(RgbImage, Option<String>), MediaE
     if let Some((w, h)) = png_size(bytes) {
         check_size(w, h)?;
     }
-    reader.no_limits();
     let (w, h) =
         reader.into_dimensions().map_err(|e| MediaError::Image(format!("cannot decode image: {e}")))?;
     check_size(w, h)?;

@@ -95,27 +95,17 @@ pub fn see<P: Perception + ?Sized>(
 pub trait Perception {
     /// Finds the hands in `image` into `out` (cleared first).
     fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError>;
-    /// [`Perception::process_into`] with a finer view of the frame beside it (a noisy underwater
-    /// frame's stretch at full resolution, for small hands: [`HandTracker::process_views`]).
-    fn process_views(
-        &mut self,
-        image: &RgbImage,
-        fine: Option<&mut dyn LazyImage>,
-        out: &mut Vec<HandLandmarks>,
-    ) -> Result<(), HandsError> {
-        let _ = fine;
-        self.process_into(image, out)
-    }
-    /// [`Perception::process_views`] on a frame made where it is read (a conditioned frame,
-    /// `Conditioner::condition_frame`; [`HandTracker::process_frame`]); the default makes it
-    /// whole.
+    /// [`Perception::process_into`] on a conditioned frame made where it is read, with a
+    /// noisy frame's finer view beside it for small hands (`Conditioner::condition_frame`;
+    /// [`HandTracker::process_frame`]); the default makes the frame whole and ignores the view.
     fn process_frame(
         &mut self,
         frame: &mut dyn LazyImage,
         fine: Option<&mut dyn LazyImage>,
         out: &mut Vec<HandLandmarks>,
     ) -> Result<(), HandsError> {
-        self.process_views(frame.get(), fine, out)
+        let _ = fine;
+        self.process_into(frame.get(), out)
     }
     /// Forgets the tracked hands (a frame without an image).
     fn reset(&mut self);
@@ -136,14 +126,6 @@ pub trait Perception {
 impl Perception for HandTracker {
     fn process_into(&mut self, image: &RgbImage, out: &mut Vec<HandLandmarks>) -> Result<(), HandsError> {
         HandTracker::process_into(self, image, out)
-    }
-    fn process_views(
-        &mut self,
-        image: &RgbImage,
-        fine: Option<&mut dyn LazyImage>,
-        out: &mut Vec<HandLandmarks>,
-    ) -> Result<(), HandsError> {
-        HandTracker::process_views(self, image, fine, out)
     }
     fn process_frame(
         &mut self,
