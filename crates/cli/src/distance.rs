@@ -50,6 +50,16 @@ pub struct DistanceArgs {
     /// another system (MediaPipe itself: scripts/dev/distance_mediapipe.py) on the same pixels.
     #[arg(long)]
     pub views: bool,
+    /// Video mode: each folder of PHOTOS is a clip (its frames in name order), tracked frame
+    /// after frame with the conditioning seeing a stream, the sensor's noise drawn afresh per
+    /// frame; diversign without averaging over frames beside (no gesture or hand-free columns).
+    #[arg(long, conflicts_with = "still")]
+    pub clips: bool,
+    /// Video mode on a still scene: each photo a clip of N frames (2 to 100), the same picture
+    /// with fresh sensor noise in every frame (a diver holding a gesture before a vehicle keeping
+    /// station: the best case for averaging over frames).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100))]
+    pub still: Option<u32>,
     /// Replace the files of an earlier evaluation in --out.
     #[arg(long)]
     pub force: bool,
@@ -74,6 +84,12 @@ pub fn run(a: DistanceArgs) -> Result<()> {
                 .with_context(|| format!("--water {s:?} (land, or TYPE:RANGE such as IB:3)")),
         })
         .collect::<Result<Vec<_>>>()?;
+    if a.clips || a.still.is_some() {
+        let clips = load_clips(&a)?;
+        diversign_core::files::out_dir(&a.out, a.force)?;
+        let d = run_clips(&a, &waters, &clips)?;
+        return write(&a, &d, None);
+    }
     diversign_core::files::out_dir(&a.out, a.force)?;
     let photos = outputs::photos(&a.photos, &a.labels)?;
     let vocab = diversign_core::Vocabulary::default_set();
@@ -147,7 +163,12 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
     })
     .map_err(|e| anyhow::anyhow!(e))?;
-    if a.views {
+    write(&a, &d, Some(&index))
+}
+
+/// Writes the evaluation's files (`views`: the index of the shrunk frames written) and prints it.
+fn write(a: &DistanceArgs, d: &distance::Distance, views: Option<&str>) -> Result<()> {
+    if let (true, Some(index)) = (a.views, views) {
         diversign_core::files::write_new(&a.out.join("views.jsonl"), index.as_bytes(), a.force)?;
     }
     let mut lines = String::new();
@@ -156,11 +177,103 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         lines.push('\n');
     }
     diversign_core::files::write_new(&a.out.join("frames.jsonl"), lines.as_bytes(), a.force)?;
-    let md = distance::markdown(&d);
-    let json = serde_json::to_string_pretty(&d)?;
+    let md = distance::markdown(d);
+    let json = serde_json::to_string_pretty(d)?;
     diversign_core::files::write_new(&a.out.join("distance.json"), json.as_bytes(), a.force)?;
     diversign_core::files::write_new(&a.out.join("report.md"), md.as_bytes(), a.force)?;
     println!("{md}");
     eprintln!("results in {}", a.out.display());
     Ok(())
+}
+
+/// The clips of `--clips` (each folder's frames) or `--still` (each photo repeated).
+fn load_clips(a: &DistanceArgs) -> Result<Vec<distance::Clip>> {
+    if a.views || !a.compare_search.is_empty() {
+        bail!("--views and --compare-search are for photos, not with --clips or --still");
+    }
+    let mut clips = Vec::new();
+    if let Some(n) = a.still {
+        for p in outputs::photos(&a.photos, &[])? {
+            clips.push(distance::Clip { name: p.name, frames: vec![p.image; n as usize] });
+        }
+    } else {
+        for dir in &a.photos {
+            if !dir.is_dir() {
+                bail!("--clips: {} is not a folder of frames", dir.display());
+            }
+            let frames = outputs::photos(std::slice::from_ref(dir), &[])?;
+            clips.push(distance::Clip {
+                name: dir.display().to_string(),
+                frames: frames.into_iter().map(|p| p.image).collect(),
+            });
+        }
+    }
+    Ok(clips)
+}
+
+/// `--clips` / `--still`: the clips in video mode — MediaPipe's graph, diversign as configured,
+/// and diversign without averaging over frames.
+fn run_clips(
+    a: &DistanceArgs,
+    waters: &[Option<View>],
+    clips: &[distance::Clip],
+) -> Result<distance::Distance> {
+    let tracker = RefCell::new(crate::hands::open(&a.perception, false, false)?);
+    let n: usize = clips.iter().map(|c| c.frames.len()).sum();
+    eprintln!(
+        "hands at a distance, video mode: {} clips, {n} frames, backend {}",
+        clips.len(),
+        tracker.borrow().backend_name()
+    );
+    let defaults = diversign_enhance::Settings::default();
+    let settings = [
+        ("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off, defaults),
+        (
+            format!("diversign (search {}, conditioning {:?})", a.perception.search, a.enhance.enhance)
+                .to_lowercase(),
+            a.perception.search,
+            a.enhance.enhance,
+            defaults,
+        ),
+        (
+            format!(
+                "diversign without averaging over frames (search {}, conditioning {:?})",
+                a.perception.search, a.enhance.enhance
+            )
+            .to_lowercase(),
+            a.perception.search,
+            a.enhance.enhance,
+            diversign_enhance::Settings { average_frames: 1, ..defaults },
+        ),
+    ];
+    let body = a.perception.hands_from_body;
+    let mut systems: Vec<distance::ClipSystem> = settings
+        .into_iter()
+        .map(|(name, zooms, mode, settings)| {
+            let mut cond = Conditioner::with_settings(mode, settings);
+            let tracker = &tracker;
+            let mut hands = Vec::new();
+            distance::ClipSystem {
+                name,
+                perceive: Box::new(move |img, first| {
+                    let mut t = tracker.borrow_mut();
+                    if first {
+                        // (Setting the search restarts its round robin: only here.)
+                        t.reset();
+                        t.set_search(zooms);
+                        t.set_body_hands(body);
+                        cond.set_stream(true);
+                    }
+                    diversign_pipeline::see(&mut cond, &mut *t, img, &mut hands)
+                        .map_err(|e| e.to_string())?;
+                    Ok(hands.iter().map(crate::hands::seen).collect())
+                }),
+            }
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    distance::evaluate_clips(clips, &a.widths, waters, &mut systems, &mut |m| {
+        eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
+    })
+    .map_err(|e| anyhow::anyhow!(e))
 }

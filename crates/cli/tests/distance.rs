@@ -246,6 +246,13 @@ fn bad_distance_and_search_flags_are_clear_errors() {
     let o = tmp("distance-bad").join("o").display().to_string();
     fail(&["distance", &p, "--widths", "2", "--out", &o], "--widths 2: each width must be 4 to 1000 pixels");
     fail(&["distance", &p, "--water", "sea:3", "--out", &o], "--water \"sea:3\"");
+    fail(&["distance", &p, "--still", "1", "--out", &o], "--still <N>");
+    fail(&["distance", &p, "--clips", "--out", &o], "is not a folder of frames");
+    fail(
+        &["distance", &p, "--still", "4", "--views", "--out", &o],
+        "--views and --compare-search are for photos",
+    );
+    fail(&["distance", &p, "--still", "4", "--clips", "--out", &o], "cannot be used with");
     fail(&["hands", &p, "--search", "5", "--out", &o], "zoom 5: each level must be 2 to 4");
     fail(&["hands", &p, "--search", "2,x", "--out", &o], "expected zoom levels such as 2,3");
     fail(
@@ -377,4 +384,40 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
         ],
         "{d}"
     );
+}
+
+/// Video mode on a still scene (`--still`): two drone photos shrunk to a 23 px hand in SIMULATED
+/// coastal water at 2 m, each a clip of 34 frames with fresh sensor noise: averaging over frames
+/// (the default in a stream) finds 72 of the 85 hands the full-size clips give (without it 43,
+/// MediaPipe's graph none), no false hand in either.
+#[test]
+fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
+    let out = tmp("distance-still").join("d");
+    ok(&[
+        "distance",
+        &fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
+        &fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
+        "--still",
+        "34",
+        "--water",
+        "1C:2",
+        "--widths",
+        "23",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let counts = |system: &str| {
+        let r = row(&out, system);
+        (
+            r["frames"].as_u64().unwrap(),
+            r["hands"].as_u64().unwrap(),
+            r["found"].as_u64().unwrap(),
+            r["false_frames"].as_u64().unwrap(),
+        )
+    };
+    assert_eq!(counts("mediapipe graph"), (68, 85, 0, 0));
+    assert_eq!(counts("diversign (search 2,3"), (68, 85, 72, 0));
+    assert_eq!(counts("diversign without averaging"), (68, 85, 43, 0));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("(2 clips; clips processed in video mode"), "{md}");
 }

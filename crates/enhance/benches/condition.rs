@@ -5,7 +5,7 @@
 //! `auto` decision on a land frame (what every land
 //! frame pays); and each made only where a tracked hand's crop reads it (`condition_frame`: a
 //! square box 0.3 of the width, the crop of a hand about an eighth of the frame wide), noisy and
-//! clean. The baseline in the same run: decoding the photo's JPEG (the machine's speed moves from
+//! clean; a stream averaged over frames (the default in a stream) and not. The baseline in the same run: decoding the photo's JPEG (the machine's speed moves from
 //! hour to hour; the ratio does not).
 #![allow(clippy::unwrap_used)] // benchmarks: a failed unwrap is a failed run
 
@@ -165,4 +165,34 @@ fn condition_clean_underwater_for_a_tracked_hand_only(b: Bencher) {
 #[divan::bench(args = [1920, 1280, 960])]
 fn condition_underwater_16_9_frame_for_a_tracked_hand_only(b: Bencher, w: u32) {
     crop_only(b, &water_at(w), true);
+}
+
+/// A stream of noisy frames (the same view, averaged over frames where still: the default in a
+/// stream) made only where a tracked hand's crop reads it; `frames` 1: without the averaging.
+fn stream_crop_only(b: Bencher, img: &RgbImage, frames: u8) {
+    let mut c =
+        Conditioner::with_settings(Mode::On, Settings { average_frames: frames, ..Settings::default() });
+    c.set_stream(true);
+    for _ in 0..2 {
+        assert!(c.condition_frame(img).is_some());
+    }
+    assert_eq!(c.report().averaged > 0.9, frames > 1);
+    b.bench_local(|| {
+        c.condition_frame(img).map(|(mut frame, _)| {
+            let boxes = [crop_box(frame.size())];
+            frame.regions(&boxes).data[0]
+        })
+    });
+}
+
+/// A noisy 640 × 480 stream, averaged over 4 frames, made for a tracked hand only.
+#[divan::bench(args = [4, 1])]
+fn condition_underwater_stream_for_a_tracked_hand_only(b: Bencher, frames: u8) {
+    stream_crop_only(b, &water(), frames);
+}
+
+/// The same at 1920 × 1080.
+#[divan::bench(args = [4, 1])]
+fn condition_underwater_1080p_stream_for_a_tracked_hand_only(b: Bencher, frames: u8) {
+    stream_crop_only(b, &water_at(1920), frames);
 }

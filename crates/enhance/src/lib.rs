@@ -21,6 +21,7 @@
 //! other frame on untouched, so land images are processed exactly as without conditioning.
 
 pub mod blur;
+pub mod temporal;
 pub mod water;
 
 use diversign_core::image::{linear_to_srgb, srgb_decode_table, LazyImage, PixelBox, RgbImage};
@@ -181,6 +182,9 @@ pub struct Settings {
     /// at full resolution (0: the stretch alone). 0.4 by the development set (0.8 found fewer
     /// small hands; docs/perception.md "The fine view").
     pub fine_blur: f32,
+    /// In a stream, frames averaged where the scene holds still, before the conditioning
+    /// ([`temporal`]; 1: none). Images are never averaged.
+    pub average_frames: u8,
     /// When a frame looks underwater.
     pub detect: Detect,
 }
@@ -199,6 +203,7 @@ impl Default for Settings {
             noisy_at: 0.7,
             param_smoothing: 0.5,
             fine_blur: 0.4,
+            average_frames: 4,
             detect: Detect::default(),
         }
     }
@@ -253,6 +258,9 @@ pub struct Report {
     pub half_resolution: bool,
     /// A fine view was offered beside it ([`Conditioner::condition_views`]).
     pub fine: bool,
+    /// In a stream, the share of the frame conditioned from an average of frames (where the
+    /// scene held still; [`Settings::average_frames`]).
+    pub averaged: f32,
 }
 
 /// Rec. 709 luma weights × 256 (applied to gamma-encoded values, as video luma is).
@@ -392,6 +400,9 @@ pub struct Conditioner {
     fine: RgbImage,
     fine_tiles: Tiles,
     fine_scratch: (Vec<f32>, Vec<f32>),
+    /// A stream's running average, and whether this frame is conditioned from it.
+    average: temporal::Average,
+    averaged: bool,
     check: bool,
     /// The size of the frame last prepared.
     src_size: (u32, u32),
@@ -790,6 +801,8 @@ impl Conditioner {
             fine: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             fine_tiles: Tiles::default(),
             fine_scratch: (Vec::new(), Vec::new()),
+            average: temporal::Average::default(),
+            averaged: false,
             check: false,
             src_size: (0, 0),
             report: Report::default(),
@@ -808,6 +821,7 @@ impl Conditioner {
         self.evidence = None;
         self.on = false;
         self.params = None;
+        self.average.reset();
     }
 
     /// For checks of a reader of [`Conditioner::condition_frame`]: every pixel of a lazily made
@@ -846,6 +860,7 @@ impl Conditioner {
         if !self.report.applied || (img.width, img.height) != self.src_size {
             return false;
         }
+        let img = if self.averaged { self.average.image() } else { img };
         ensure_whole(img, &self.table, self.plan, &mut self.bufs, &mut self.out, &mut self.tiles);
         true
     }
@@ -880,8 +895,9 @@ impl Conditioner {
         if !self.condition_in_place(img) {
             return None;
         }
+        let src = if self.averaged { self.average.image() } else { img };
         let frame = Conditioned {
-            src: img,
+            src,
             table: &self.table,
             plan: self.plan,
             bufs: &mut self.bufs,
@@ -889,7 +905,7 @@ impl Conditioner {
             tiles: &mut self.tiles,
         };
         let fine = self.report.fine.then_some(Fine {
-            src: img,
+            src,
             table: &self.table,
             out: &mut self.fine,
             tiles: &mut self.fine_tiles,
@@ -903,8 +919,10 @@ impl Conditioner {
     /// noise, plan; nothing of the output made yet); whether it did.
     fn condition_in_place(&mut self, img: &RgbImage) -> bool {
         self.report = Report::default();
+        self.averaged = false;
         let (w, h) = (img.width as usize, img.height as usize);
         if self.mode == Mode::Off || w < 2 * BLOCK || h < 2 * BLOCK || img.data.len() != w * h * 3 {
+            self.average.reset();
             return false;
         }
         let stats = self.sample_stats(img);
@@ -916,9 +934,20 @@ impl Conditioner {
             _ => self.decide(vote),
         };
         if !on {
+            self.average.reset();
             return false;
         }
-        self.prepare(img);
+        // A stream's still parts averaged over frames first (the decision above is the frame's).
+        self.averaged = self.stream && self.settings.average_frames > 1;
+        if self.averaged {
+            let mut average = std::mem::take(&mut self.average);
+            average.push(img, self.settings.average_frames);
+            self.prepare(average.image());
+            self.report.averaged = average.still_share();
+            self.average = average;
+        } else {
+            self.prepare(img);
+        }
         self.report.applied = true;
         true
     }

@@ -44,7 +44,12 @@ fn veiled(img: &RgbImage, t: [f32; 3], veil: [f32; 3]) -> RgbImage {
 
 /// `img` with ±`amp` grey levels of noise (a fixed pseudo-random pattern).
 fn noisy(img: &RgbImage, amp: u32) -> RgbImage {
-    let mut rng = diversign_core::rng::SplitMix64(7);
+    noisy_seeded(img, amp, 7)
+}
+
+/// [`noisy`] with the pattern of `seed`.
+fn noisy_seeded(img: &RgbImage, amp: u32, seed: u64) -> RgbImage {
+    let mut rng = diversign_core::rng::SplitMix64(seed);
     let data = img
         .data
         .iter()
@@ -376,4 +381,53 @@ fn one_conditioner_makes_frame_after_frame_where_they_are_read_as_whole_ones() {
         half += lazy.report().half_resolution as usize;
     }
     assert_eq!(half, 2, "two noisy frames, two clean");
+}
+
+/// Mean absolute difference of two images, grey levels.
+fn mad(a: &RgbImage, b: &RgbImage) -> f64 {
+    a.data.iter().zip(&b.data).map(|(&x, &y)| (x as f64 - y as f64).abs()).sum::<f64>() / a.data.len() as f64
+}
+
+#[test]
+fn a_still_stream_is_conditioned_from_its_average_and_an_image_never() {
+    let land = diversign_media::image::open(&fixtures().join("sparrow/peace/0.jpg")).unwrap();
+    let water = veiled(&land, [0.25, 0.5, 0.4], [0.05, 0.2, 0.15]);
+    let clean = Conditioner::new(Mode::On).condition(&water).unwrap().clone();
+    let frames: Vec<RgbImage> = (0..6).map(|t| noisy_seeded(&water, 12, 100 + t)).collect();
+    let mut stream = Conditioner::new(Mode::On);
+    stream.set_stream(true);
+    let mut single =
+        Conditioner::with_settings(Mode::On, Settings { average_frames: 1, ..Settings::default() });
+    single.set_stream(true);
+    let first = stream.condition(&frames[0]).unwrap().clone();
+    let first_noise = stream.report().noise;
+    assert_eq!(stream.report().averaged, 0.0, "nothing to average on the first frame");
+    let (mut got, mut alone) = (first.clone(), first);
+    for f in &frames[1..] {
+        got = stream.condition(f).unwrap().clone();
+        alone = single.condition(f).unwrap().clone();
+        assert_eq!(single.report().averaged, 0.0);
+    }
+    let r = *stream.report();
+    assert!(r.averaged > 0.95, "a still scene is averaged nearly everywhere: {}", r.averaged);
+    assert!(r.noise < 0.6 * first_noise, "the average's noise {} against one frame's {first_noise}", r.noise);
+    let (e_avg, e_one) = (mad(&got, &clean), mad(&alone, &clean));
+    assert!(e_avg < 0.8 * e_one, "closer to the noise-free conditioning: {e_avg:.2} against {e_one:.2}");
+    // A cut to another scene is that scene, not a blend with the last one.
+    let other = noisy_seeded(&veiled(&land, [0.5, 0.3, 0.2], [0.15, 0.05, 0.1]), 12, 9);
+    let cut = stream.condition(&other).unwrap().clone();
+    assert!(stream.report().averaged < 0.05, "after a cut: {}", stream.report().averaged);
+    let mut fresh = Conditioner::new(Mode::On);
+    fresh.set_stream(true);
+    fresh.condition(&frames[5]).unwrap();
+    let want = fresh.condition(&other).unwrap().clone();
+    assert!(mad(&cut, &want) < 1.0, "the cut frame as a stream would condition it: {}", mad(&cut, &want));
+    // Images (no stream) are never averaged: the same bytes as without averaging.
+    let mut images = Conditioner::new(Mode::On);
+    let mut plain =
+        Conditioner::with_settings(Mode::On, Settings { average_frames: 1, ..Settings::default() });
+    for f in &frames {
+        assert!(images.condition(f).unwrap() == plain.condition(f).unwrap());
+        assert_eq!(images.report().averaged, 0.0);
+    }
 }

@@ -445,6 +445,112 @@ pub fn evaluate(
     Ok(Distance { note: NOTE, photos: photos.len(), rows, hand_free, frames })
 }
 
+/// A perception system under evaluation in video mode: its name and how it finds hands in a
+/// clip's next frame (`true`: the first frame of a clip — the tracker and the conditioner start
+/// again).
+pub struct ClipSystem<'a> {
+    /// Its name in the tables.
+    pub name: String,
+    /// Finds the hands in a clip's next frame.
+    pub perceive: Box<ClipPerceive<'a>>,
+}
+
+/// How a [`ClipSystem`] finds hands in a clip's next frame.
+pub type ClipPerceive<'a> = dyn FnMut(&RgbImage, bool) -> Result<Vec<Seen>, String> + 'a;
+
+/// A clip: its name and its frames in order (a still scene: one photo repeated).
+pub struct Clip {
+    /// Its name (a folder, or a photo).
+    pub name: String,
+    /// Its frames.
+    pub frames: Vec<RgbImage>,
+}
+
+/// Says what the clips' numbers are.
+pub const CLIP_NOTE: &str = "clips processed in video mode (tracking; the conditioning sees a \
+     stream), each shrunk by one factor (the clip's median full-size hand width to width_px) into \
+     frames of its own size filled with the frame's mean colour; waters are SIMULATED (the \
+     underwater renderer), the sensor's noise drawn afresh for every frame; found = of the hands \
+     the system found in the full-size clip on land, per frame, those found again (median \
+     landmark within half the hand's size of where it should be)";
+
+/// Runs the clips' evaluation (video mode): per system, its hands in every full-size frame on
+/// land, then every clip shrunk to each width in each water, frame after frame.
+pub fn evaluate_clips(
+    clips: &[Clip],
+    widths: &[f32],
+    waters: &[Option<View>],
+    systems: &mut [ClipSystem],
+    progress: &mut dyn FnMut(&str),
+) -> Result<Distance, String> {
+    let mut rows = Vec::new();
+    for s in systems.iter_mut() {
+        let mut full: Vec<Vec<Vec<Landmarks>>> = Vec::new();
+        for c in clips {
+            let mut hands = Vec::new();
+            for (i, f) in c.frames.iter().enumerate() {
+                hands.push(landmarks(&(s.perceive)(f, i == 0)?));
+            }
+            full.push(hands);
+        }
+        for water in waters {
+            for &width in widths {
+                let mut row = Row::empty(&s.name, water_name(water), width);
+                let mut errors = Vec::new();
+                let mut spent = 0.0;
+                for (c, hands) in clips.iter().zip(&full) {
+                    let mut ws: Vec<f64> = c
+                        .frames
+                        .iter()
+                        .zip(hands)
+                        .filter(|(_, h)| !h.is_empty())
+                        .map(|(f, h)| width_px(h, f.width, f.height) as f64)
+                        .collect();
+                    ws.retain(|w| *w > 0.0);
+                    let Some(wf) = median(ws) else { continue };
+                    if wf <= width as f64 {
+                        continue;
+                    }
+                    let k = width / wf as f32;
+                    for (i, (f, hands)) in c.frames.iter().zip(hands).enumerate() {
+                        let (w, h) = (f.width, f.height);
+                        let (frame, placed) = shrink_into_frame(f, k);
+                        let expected = shrunk_landmarks(hands, k, placed, w, h);
+                        let frame = match water {
+                            None => frame,
+                            Some(v) => {
+                                let v = View { seed: v.seed.wrapping_add(i as u64), ..*v };
+                                render(&frame, &v).map_err(|e| e.to_string())?
+                            }
+                        };
+                        let t = Instant::now();
+                        let got = landmarks(&(s.perceive)(&frame, i == 0)?);
+                        spent += t.elapsed().as_secs_f64();
+                        row.frames += 1;
+                        row.hands += hands.len();
+                        for (m, e) in matches(&expected, &got, w, h).into_iter().zip(&expected) {
+                            if let Some(px) = m {
+                                row.found += 1;
+                                let hw = width_px(std::slice::from_ref(e), w, h).max(1.0) as f64;
+                                errors.push(100.0 * px / hw);
+                            }
+                        }
+                        row.false_frames +=
+                            matches(&got, &expected, w, h).iter().any(Option::is_none) as usize;
+                    }
+                }
+                row.fraction = (row.hands > 0).then(|| row.found as f64 / row.hands as f64);
+                row.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
+                row.ms_per_frame =
+                    if row.frames > 0 { (spent * 1e4 / row.frames as f64).round() / 10.0 } else { 0.0 };
+                rows.push(row);
+            }
+            progress(&format!("{}: {}", s.name, water_name(water)));
+        }
+    }
+    Ok(Distance { note: CLIP_NOTE, photos: clips.len(), rows, hand_free: Vec::new(), frames: Vec::new() })
+}
+
 /// A frame record of photo `p` with its label and nothing read yet.
 fn frames_template(system: &str, p: &Photo, cls: &Classifier, gestures: &[String]) -> FrameRecord {
     FrameRecord {
@@ -469,7 +575,8 @@ fn frames_template(system: &str, p: &Photo, cls: &Classifier, gestures: &[String
 
 /// The evaluation as Markdown tables.
 pub fn markdown(d: &Distance) -> String {
-    let mut out = format!("Hands at a distance ({} photos; {}).\n\n", d.photos, d.note);
+    let what = if d.note == CLIP_NOTE { "clips" } else { "photos" };
+    let mut out = format!("Hands at a distance ({} {what}; {}).\n\n", d.photos, d.note);
     out.push_str("| system | where | hand px | frames | found / full-size | landmark error (% of width) | frames with a false hand | ms/frame |\n");
     out.push_str("|---|---|---:|---:|---:|---:|---:|---:|\n");
     for r in &d.rows {
@@ -486,6 +593,9 @@ pub fn markdown(d: &Distance) -> String {
             r.false_frames,
             r.ms_per_frame
         ));
+    }
+    if d.note == CLIP_NOTE {
+        return out;
     }
     out.push_str(
         "\nGestures (the recognizer through the landmark-quality gate; without it in brackets): \

@@ -1,0 +1,254 @@
+//! Averaging a stream's frames where the scene holds still, before the conditioning: under water
+//! the camera's gain raises the sensor's noise and the stretch raises it again, which loses a
+//! small hand (docs/perception.md "Averaging over frames"); a diver holding a gesture and a
+//! vehicle keeping station show the same scene frame after frame, so its noise can be averaged
+//! away there.
+//!
+//! Motion-adaptive and recursive, per 2 × 2 block: the block's mean difference from the running
+//! average is compared, per channel, with the spread that difference has over the frame (its
+//! lower quartile, robust to the part of the frame that moves); a block whose difference is
+//! beyond what the noise explains (χ² over the three channels above its 99.9 % point) starts
+//! again from the new frame, a still block is the running mean of its last frames — of 1, 2, …
+//! `frames` frames, and from then on each new frame weighs 1/`frames` (an exponential mean:
+//! the noise's σ × √(1/(2·`frames` − 1)), 0.38 of it with 4 frames). Nothing moves that is
+//! not in the frame: a moving hand is the new frame, as without averaging.
+
+use diversign_core::image::RgbImage;
+
+/// χ² with 3 degrees of freedom at 99.9 %: a still block's squared, noise-scaled difference
+/// exceeds it once in a thousand frames.
+const CHI2_3: f32 = 16.27;
+/// |difference| histogram: bins of 1/8 level up to 64 levels.
+const BINS: usize = 512;
+const BIN: f32 = 8.0;
+/// The lower quartile of |x| for a normal x is 0.3186 σ.
+const Q25_TO_SIGMA: f32 = 1.0 / 0.3186;
+/// The smallest spread taken for a block mean's difference, levels (a noise-free frame).
+const MIN_SIGMA: f32 = 0.25;
+
+/// The running average of a stream's frames and its working memory (kept from frame to frame).
+pub struct Average {
+    size: (u32, u32),
+    /// The running average, per pixel and channel, 0–255.
+    avg: Vec<f32>,
+    /// Frames averaged in each 2 × 2 block (0: nothing yet).
+    count: Vec<u8>,
+    /// Each block's mean difference of this frame from the average, per channel.
+    diff: Vec<[f32; 3]>,
+    hist: Vec<[u32; BINS]>,
+    /// The average as an image.
+    out: RgbImage,
+    /// Of this frame's blocks, those averaged over more than one frame.
+    still: f32,
+}
+
+impl Default for Average {
+    fn default() -> Self {
+        Average {
+            size: (0, 0),
+            avg: Vec::new(),
+            count: Vec::new(),
+            diff: Vec::new(),
+            hist: Vec::new(),
+            out: RgbImage { width: 1, height: 1, data: vec![0; 3] },
+            still: 0.0,
+        }
+    }
+}
+
+impl Average {
+    /// Forgets the history: the next frame starts the average.
+    pub fn reset(&mut self) {
+        self.count.iter_mut().for_each(|c| *c = 0);
+        self.still = 0.0;
+    }
+
+    /// The last average (a 1 × 1 black image before the first frame).
+    pub fn image(&self) -> &RgbImage {
+        &self.out
+    }
+
+    /// The share of the last frame's blocks averaged over more than one frame.
+    pub fn still_share(&self) -> f32 {
+        self.still
+    }
+
+    /// Adds `img` to the average of up to `frames` frames and returns the average (`img` itself,
+    /// copied, for the first frame, after a change of size or where the scene moved).
+    pub fn push(&mut self, img: &RgbImage, frames: u8) -> &RgbImage {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
+        if self.size != (img.width, img.height) || self.avg.len() != w * h * 3 {
+            self.size = (img.width, img.height);
+            self.avg.clear();
+            self.avg.resize(w * h * 3, 0.0);
+            self.count.clear();
+            self.count.resize(bw * bh, 0);
+            self.out = RgbImage { width: img.width, height: img.height, data: vec![0; w * h * 3] };
+        }
+        self.diff.resize(bw * bh, [0.0; 3]);
+        self.hist.resize(3, [0; BINS]);
+        self.hist.iter_mut().for_each(|h| h.fill(0));
+        // Each block's mean difference, and its histogram over the blocks averaged already.
+        let mut seen = 0u32;
+        for by in 0..bh {
+            let (y0, y1) = (2 * by, (2 * by + 2).min(h));
+            for bx in 0..bw {
+                let (x0, x1) = (2 * bx, (2 * bx + 2).min(w));
+                let mut d = [0.0f32; 3];
+                for y in y0..y1 {
+                    let i = (y * w + x0) * 3;
+                    let j = (y * w + x1) * 3;
+                    for (k, (&v, &a)) in img.data[i..j].iter().zip(&self.avg[i..j]).enumerate() {
+                        d[k % 3] += v as f32 - a;
+                    }
+                }
+                let n = ((y1 - y0) * (x1 - x0)) as f32;
+                let d = d.map(|v| v / n);
+                let b = by * bw + bx;
+                self.diff[b] = d;
+                if self.count[b] > 0 {
+                    seen += 1;
+                    for (hist, v) in self.hist.iter_mut().zip(d) {
+                        hist[((v.abs() * BIN) as usize).min(BINS - 1)] += 1;
+                    }
+                }
+            }
+        }
+        let sigma: [f32; 3] = std::array::from_fn(|c| {
+            let target = seen.div_ceil(4);
+            let mut acc = 0;
+            let q = self.hist[c].iter().position(|&k| {
+                acc += k;
+                acc >= target.max(1)
+            });
+            let q = q.map_or(BINS as f32, |i| i as f32 + 0.5) / BIN;
+            (q * Q25_TO_SIGMA).max(MIN_SIGMA)
+        });
+        let inv = sigma.map(|s| 1.0 / (s * s));
+        let mut still = 0usize;
+        for by in 0..bh {
+            let (y0, y1) = (2 * by, (2 * by + 2).min(h));
+            for bx in 0..bw {
+                let b = by * bw + bx;
+                let d = self.diff[b];
+                let z2 = d[0] * d[0] * inv[0] + d[1] * d[1] * inv[1] + d[2] * d[2] * inv[2];
+                let n = if self.count[b] > 0 && z2 <= CHI2_3 {
+                    (self.count[b] + 1).min(frames.max(1))
+                } else {
+                    1
+                };
+                self.count[b] = n;
+                still += (n > 1) as usize;
+                let f = 1.0 / n as f32;
+                let (x0, x1) = (2 * bx, (2 * bx + 2).min(w));
+                for y in y0..y1 {
+                    let (i, j) = ((y * w + x0) * 3, (y * w + x1) * 3);
+                    for ((a, &v), o) in
+                        self.avg[i..j].iter_mut().zip(&img.data[i..j]).zip(&mut self.out.data[i..j])
+                    {
+                        *a += f * (v as f32 - *a);
+                        *o = (*a + 0.5) as u8;
+                    }
+                }
+            }
+        }
+        self.still = still as f32 / (bw * bh).max(1) as f32;
+        &self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic noise in −a..a (a hash of the index and the frame).
+    fn noise(i: usize, t: usize, a: f32) -> f32 {
+        let mut x =
+            (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (t as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        x ^= x >> 31;
+        x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        x ^= x >> 29;
+        ((x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) as f32 * a
+    }
+
+    /// A 64 × 48 grey frame with noise, and a bright 8 × 8 square at column `sx`.
+    fn frame(t: usize, sx: usize) -> RgbImage {
+        let (w, h) = (64, 48);
+        let mut data = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let base = if (sx..sx + 8).contains(&x) && (20..28).contains(&y) { 200.0 } else { 100.0 };
+                for c in 0..3 {
+                    let i = (y * w + x) * 3 + c;
+                    data[i] = (base + noise(i, t, 20.0)).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        RgbImage { width: w as u32, height: h as u32, data }
+    }
+
+    fn spread(img: &RgbImage, rows: std::ops::Range<usize>) -> f32 {
+        let w = img.width as usize;
+        let v: Vec<f32> =
+            rows.flat_map(|y| img.data[y * w * 3..(y + 1) * w * 3].iter().map(|&v| v as f32)).collect();
+        let m = v.iter().sum::<f32>() / v.len() as f32;
+        (v.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / v.len() as f32).sqrt()
+    }
+
+    #[test]
+    fn a_still_scene_keeps_0_38_of_its_noise_with_four_frames() {
+        let mut a = Average::default();
+        let first = spread(a.push(&frame(0, 10), 4), 0..16);
+        let mut last = 0.0;
+        for t in 1..8 {
+            last = spread(a.push(&frame(t, 10), 4), 0..16);
+        }
+        // Uniform noise of ±20 levels: σ 11.5. A running mean over 1, 2, 3, then 4 frames and then
+        // a weight of 1/4 for each new frame: σ × √(1/7) = 0.38 of the frame's.
+        assert!((first - 11.5).abs() < 1.0, "the first frame is the frame: {first}");
+        assert!(last < 0.43 * first && last > 0.33 * first, "the noise averaged: {first} -> {last}");
+        assert!(a.still_share() > 0.98, "{}", a.still_share());
+    }
+
+    #[test]
+    fn where_the_scene_moves_the_frame_is_the_new_frame() {
+        let mut a = Average::default();
+        for t in 0..6 {
+            a.push(&frame(t, 10), 4);
+        }
+        let moved = frame(6, 40);
+        let out = a.push(&moved, 4).clone();
+        let w = 64;
+        // The square's new place and the place it left are this frame's pixels exactly.
+        for y in 20..28 {
+            for x in (10..18).chain(40..48) {
+                let i = (y * w + x) * 3;
+                assert_eq!(out.data[i..i + 3], moved.data[i..i + 3], "pixel {x},{y}");
+            }
+        }
+        // The still rows are averaged.
+        assert!(spread(&out, 0..16) < 0.7 * spread(&moved, 0..16));
+    }
+
+    #[test]
+    fn one_frame_or_a_new_size_or_a_reset_is_the_frame_itself() {
+        let mut a = Average::default();
+        for t in 0..4 {
+            a.push(&frame(t, 10), 4);
+        }
+        let f = frame(4, 10);
+        assert_eq!(a.clone_push(&f, 1), f.data, "frames 1: no averaging");
+        a.reset();
+        assert_eq!(a.clone_push(&f, 4), f.data, "after a reset");
+        let small = RgbImage { width: 5, height: 3, data: (0..45).map(|v| v as u8).collect() };
+        assert_eq!(a.clone_push(&small, 4), small.data, "a new size, odd sides");
+        assert_eq!(a.clone_push(&small, 4), small.data, "a noise-free still frame stays itself");
+    }
+
+    impl Average {
+        fn clone_push(&mut self, img: &RgbImage, frames: u8) -> Vec<u8> {
+            self.push(img, frames).data.clone()
+        }
+    }
+}
