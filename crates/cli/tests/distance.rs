@@ -388,8 +388,9 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
 
 /// Video mode on a still scene (`--still`): two drone photos shrunk to a 23 px hand in SIMULATED
 /// coastal water at 2 m, each a clip of 34 frames with fresh sensor noise: averaging over frames
-/// (the default in a stream) finds 72 of the 85 hands the full-size clips give (without it 43,
-/// MediaPipe's graph none), no false hand in either.
+/// (the default in a stream) finds 58 of the 69 hands the full-size clips give (without it 31,
+/// MediaPipe's graph none of its 85, which count a hand twice on some frames: see
+/// `a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand`), no false hand in either.
 #[test]
 fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
     let out = tmp("distance-still").join("d");
@@ -416,8 +417,42 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
         )
     };
     assert_eq!(counts("mediapipe graph"), (68, 85, 0, 0));
-    assert_eq!(counts("diversign (search 2,3"), (68, 85, 72, 0));
-    assert_eq!(counts("diversign without averaging"), (68, 85, 43, 0));
+    assert_eq!(counts("diversign (search 2,3"), (68, 69, 58, 0));
+    assert_eq!(counts("diversign without averaging"), (68, 69, 31, 0));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("(2 clips; clips processed in video mode"), "{md}");
+}
+
+/// Video mode, a 23 px hand held still (a drone photo shrunk, 24 frames): MediaPipe's graph
+/// (`--search off`) reports it twice on every other frame — the region tracked from its landmarks
+/// and a new palm's region of the same hand overlap by less than the association's IoU — and the
+/// defaults report it once on every frame.
+#[test]
+fn a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand() {
+    let dir = tmp("distance-twice");
+    let out = dir.join("d");
+    let photo = fixture("drone/left/21236421-edef-461c-a09d-87d1adba24b1_org.jpg");
+    ok(&["distance", &photo, "--widths", "23", "--water", "land", "--views", "--out", out.to_str().unwrap()]);
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..24 {
+        std::fs::copy(out.join("views/23px/000.png"), frames.join(format!("{i:04}.png"))).unwrap();
+    }
+    let counts = |extra: &[&str]| -> Vec<usize> {
+        let v = dir.join("v.jsonl");
+        let mut args =
+            vec!["hands", "--video", frames.to_str().unwrap(), "--out", v.to_str().unwrap(), "--force"];
+        args.extend(extra);
+        ok(&args);
+        std::fs::read_to_string(&v)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["hands"].as_array().unwrap().len())
+            .collect()
+    };
+    let mediapipe = counts(&["--search", "off"]);
+    assert_eq!(mediapipe.len(), 24);
+    assert_eq!(mediapipe.iter().filter(|&&n| n == 2).count(), 12, "{mediapipe:?}");
+    let ours = counts(&[]);
+    assert_eq!(ours, vec![1; 24], "one hand on every frame");
 }

@@ -13,7 +13,9 @@
 //! conditioner offers its **fine view**, the stretch at full resolution lightly denoised (a blur
 //! of 0.4 of the composition's σ), made only when
 //! perception asks ([`Conditioner::condition_views`]): a small hand the composition loses is
-//! looked for there (docs/perception.md). Local contrast equalisation (CLAHE) and a
+//! looked for there (docs/perception.md). In a stream the frames are first averaged where the
+//! scene holds still ([`temporal`]; never an image): the noise falls, and with it the blur the
+//! frame asks for. Local contrast equalisation (CLAHE) and a
 //! grey output were tried and lose hands (docs/underwater.md).
 //!
 //! [`Mode::Auto`] conditions only frames that look underwater (a red deficit together with a
@@ -403,6 +405,7 @@ pub struct Conditioner {
     /// A stream's running average, and whether this frame is conditioned from it.
     average: temporal::Average,
     averaged: bool,
+    averaging: bool,
     check: bool,
     /// The size of the frame last prepared.
     src_size: (u32, u32),
@@ -803,6 +806,7 @@ impl Conditioner {
             fine_scratch: (Vec::new(), Vec::new()),
             average: temporal::Average::default(),
             averaged: false,
+            averaging: true,
             check: false,
             src_size: (0, 0),
             report: Report::default(),
@@ -814,6 +818,16 @@ impl Conditioner {
     pub fn set_stream(&mut self, stream: bool) {
         self.stream = stream;
         self.reset();
+    }
+
+    /// Whether a stream's next frames are averaged ([`Settings::average_frames`]; on unless
+    /// said): perception turns it off while every hand it wants is tracked, and the average
+    /// starts again when it is turned back on.
+    pub fn set_averaging(&mut self, on: bool) {
+        if !on && self.averaging {
+            self.average.reset();
+        }
+        self.averaging = on;
     }
 
     /// Forgets the stream's history (a new clip, or after a bad frame).
@@ -938,7 +952,7 @@ impl Conditioner {
             return false;
         }
         // A stream's still parts averaged over frames first (the decision above is the frame's).
-        self.averaged = self.stream && self.settings.average_frames > 1;
+        self.averaged = self.stream && self.averaging && self.settings.average_frames > 1;
         if self.averaged {
             let mut average = std::mem::take(&mut self.average);
             average.push(img, self.settings.average_frames);

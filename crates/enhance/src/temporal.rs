@@ -6,7 +6,8 @@
 //!
 //! Motion-adaptive and recursive, per 2 × 2 block: the block's mean difference from the running
 //! average is compared, per channel, with the spread that difference has over the frame (its
-//! lower quartile, robust to the part of the frame that moves); a block whose difference is
+//! lower quartile, robust to the part of the frame that moves; at most what the frame's own noise
+//! gives, so that a cut or a pan, where every block differs, is not taken for noise); a block whose difference is
 //! beyond what the noise explains (χ² over the three channels above its 99.9 % point) starts
 //! again from the new frame, a still block is the running mean of its last frames — of 1, 2, …
 //! `frames` frames, and from then on each new frame weighs 1/`frames` (an exponential mean:
@@ -35,6 +36,10 @@ pub struct Average {
     count: Vec<u8>,
     /// Each block's mean difference of this frame from the average, per channel.
     diff: Vec<[f32; 3]>,
+    /// Each block's weight of the new frame (1 / its count).
+    weight: Vec<f32>,
+    /// One row's values: its differences from the average, then its weights.
+    row: Vec<f32>,
     hist: Vec<[u32; BINS]>,
     /// The average as an image.
     out: RgbImage,
@@ -49,6 +54,8 @@ impl Default for Average {
             avg: Vec::new(),
             count: Vec::new(),
             diff: Vec::new(),
+            weight: Vec::new(),
+            row: Vec::new(),
             hist: Vec::new(),
             out: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             still: 0.0,
@@ -89,23 +96,41 @@ impl Average {
         self.diff.resize(bw * bh, [0.0; 3]);
         self.hist.resize(3, [0; BINS]);
         self.hist.iter_mut().for_each(|h| h.fill(0));
-        // Each block's mean difference, and its histogram over the blocks averaged already.
+        // Each block's mean difference, and its histogram over the blocks averaged already: the
+        // rows' differences summed into their blocks, two pixels (six values) a block.
+        self.diff.iter_mut().for_each(|d| *d = [0.0; 3]);
+        self.row.resize(w * 3, 0.0);
+        for y in 0..h {
+            let (i, j) = (y * w * 3, (y + 1) * w * 3);
+            // The row's differences (a flat loop the compiler vectorises), then summed by block.
+            let n = j - i;
+            let (r, v, a) = (&mut self.row[..n], &img.data[i..j], &self.avg[i..j]);
+            for k in 0..n {
+                r[k] = v[k] as f32 - a[k];
+            }
+            let blocks = &mut self.diff[(y / 2) * bw..(y / 2 + 1) * bw];
+            let pairs = self.row.chunks_exact(6);
+            let tail = pairs.remainder();
+            for (d, p) in blocks.iter_mut().zip(pairs) {
+                d[0] += p[0] + p[3];
+                d[1] += p[1] + p[4];
+                d[2] += p[2] + p[5];
+            }
+            if let [r, g, b] = *tail {
+                let d = &mut blocks[bw - 1];
+                d[0] += r;
+                d[1] += g;
+                d[2] += b;
+            }
+        }
         let mut seen = 0u32;
         for by in 0..bh {
-            let (y0, y1) = (2 * by, (2 * by + 2).min(h));
+            let rows = if 2 * by + 1 < h { 2 } else { 1 };
             for bx in 0..bw {
-                let (x0, x1) = (2 * bx, (2 * bx + 2).min(w));
-                let mut d = [0.0f32; 3];
-                for y in y0..y1 {
-                    let i = (y * w + x0) * 3;
-                    let j = (y * w + x1) * 3;
-                    for (k, (&v, &a)) in img.data[i..j].iter().zip(&self.avg[i..j]).enumerate() {
-                        d[k % 3] += v as f32 - a;
-                    }
-                }
-                let n = ((y1 - y0) * (x1 - x0)) as f32;
-                let d = d.map(|v| v / n);
+                let cols = if 2 * bx + 1 < w { 2 } else { 1 };
                 let b = by * bw + bx;
+                let n = (rows * cols) as f32;
+                let d = self.diff[b].map(|v| v / n);
                 self.diff[b] = d;
                 if self.count[b] > 0 {
                     seen += 1;
@@ -123,39 +148,72 @@ impl Average {
                 acc >= target.max(1)
             });
             let q = q.map_or(BINS as f32, |i| i as f32 + 0.5) / BIN;
-            (q * Q25_TO_SIGMA).max(MIN_SIGMA)
+            q * Q25_TO_SIGMA
         });
+        // The frame's own noise bounds it: after a cut, a pan or a change of exposure every block
+        // differs, and the differences' spread alone would call them all noise.
+        let spatial = spatial_sigma(img);
+        let sigma: [f32; 3] = std::array::from_fn(|c| sigma[c].min(spatial[c]).max(MIN_SIGMA));
         let inv = sigma.map(|s| 1.0 / (s * s));
+        // Each block's count and weight, then the rows updated two pixels (a block) at a time.
         let mut still = 0usize;
-        for by in 0..bh {
-            let (y0, y1) = (2 * by, (2 * by + 2).min(h));
-            for bx in 0..bw {
-                let b = by * bw + bx;
-                let d = self.diff[b];
-                let z2 = d[0] * d[0] * inv[0] + d[1] * d[1] * inv[1] + d[2] * d[2] * inv[2];
-                let n = if self.count[b] > 0 && z2 <= CHI2_3 {
-                    (self.count[b] + 1).min(frames.max(1))
-                } else {
-                    1
-                };
-                self.count[b] = n;
-                still += (n > 1) as usize;
-                let f = 1.0 / n as f32;
-                let (x0, x1) = (2 * bx, (2 * bx + 2).min(w));
-                for y in y0..y1 {
-                    let (i, j) = ((y * w + x0) * 3, (y * w + x1) * 3);
-                    for ((a, &v), o) in
-                        self.avg[i..j].iter_mut().zip(&img.data[i..j]).zip(&mut self.out.data[i..j])
-                    {
-                        *a += f * (v as f32 - *a);
-                        *o = (*a + 0.5) as u8;
-                    }
+        self.weight.resize(bw * bh, 0.0);
+        for ((c, d), f) in self.count.iter_mut().zip(&self.diff).zip(self.weight.iter_mut()) {
+            let z2 = d[0] * d[0] * inv[0] + d[1] * d[1] * inv[1] + d[2] * d[2] * inv[2];
+            let n = if *c > 0 && z2 <= CHI2_3 { (*c + 1).min(frames.max(1)) } else { 1 };
+            *c = n;
+            still += (n > 1) as usize;
+            *f = 1.0 / n as f32;
+        }
+        for y in 0..h {
+            if y % 2 == 0 {
+                // The block row's weights, one per value (so the update is one flat loop).
+                let weights = &self.weight[(y / 2) * bw..(y / 2 + 1) * bw];
+                for (r, &f) in self.row.chunks_mut(6).zip(weights) {
+                    r.fill(f);
                 }
+            }
+            let (i, j) = (y * w * 3, (y + 1) * w * 3);
+            let n = j - i;
+            let (v, a, o, f) =
+                (&img.data[i..j], &mut self.avg[i..j], &mut self.out.data[i..j], &self.row[..n]);
+            for k in 0..n {
+                a[k] += f[k] * (v[k] as f32 - a[k]);
+                // 0–255 by construction (a mean of levels): the cast through i32 vectorises.
+                o[k] = (a[k] + 0.5) as i32 as u8;
             }
         }
         self.still = still as f32 / (bw * bh).max(1) as f32;
         &self.out
     }
+}
+
+/// Per channel, the spread a 2 × 2 block mean's difference between two frames of a still scene
+/// would have, from `img` alone: the pixel noise σ from the median absolute difference of
+/// horizontal neighbours (every fourth row; texture only raises it), and a block mean of two
+/// frames' difference σ/√2 (two means of four pixels each).
+fn spatial_sigma(img: &RgbImage) -> [f32; 3] {
+    let w = img.width as usize;
+    let mut hist = [[0u32; 256]; 3];
+    let mut n = 0u32;
+    for row in img.data.chunks_exact(w * 3).step_by(4) {
+        for (a, b) in row.chunks_exact(3).zip(row[3..].chunks_exact(3)) {
+            for c in 0..3 {
+                hist[c][a[c].abs_diff(b[c]) as usize] += 1;
+            }
+            n += 1;
+        }
+    }
+    std::array::from_fn(|c| {
+        let mut acc = 0;
+        let m = hist[c].iter().position(|&k| {
+            acc += k;
+            2 * acc >= n.max(1)
+        });
+        // Median |a − b| of two independent normal pixels: 0.6745 · √2 σ.
+        let sigma = m.map_or(255.0, |m| m as f32 + 0.5) / (0.6745 * std::f32::consts::SQRT_2);
+        sigma / std::f32::consts::SQRT_2
+    })
 }
 
 #[cfg(test)]

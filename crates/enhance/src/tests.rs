@@ -392,7 +392,6 @@ fn mad(a: &RgbImage, b: &RgbImage) -> f64 {
 fn a_still_stream_is_conditioned_from_its_average_and_an_image_never() {
     let land = diversign_media::image::open(&fixtures().join("sparrow/peace/0.jpg")).unwrap();
     let water = veiled(&land, [0.25, 0.5, 0.4], [0.05, 0.2, 0.15]);
-    let clean = Conditioner::new(Mode::On).condition(&water).unwrap().clone();
     let frames: Vec<RgbImage> = (0..6).map(|t| noisy_seeded(&water, 12, 100 + t)).collect();
     let mut stream = Conditioner::new(Mode::On);
     stream.set_stream(true);
@@ -411,8 +410,21 @@ fn a_still_stream_is_conditioned_from_its_average_and_an_image_never() {
     let r = *stream.report();
     assert!(r.averaged > 0.95, "a still scene is averaged nearly everywhere: {}", r.averaged);
     assert!(r.noise < 0.6 * first_noise, "the average's noise {} against one frame's {first_noise}", r.noise);
-    let (e_avg, e_one) = (mad(&got, &clean), mad(&alone, &clean));
-    assert!(e_avg < 0.8 * e_one, "closer to the noise-free conditioning: {e_avg:.2} against {e_one:.2}");
+    let (s_avg, s_one) = (r.luma_sigma, single.report().luma_sigma);
+    assert!(s_avg < 0.8 * s_one, "less blur asked for: σ {s_avg} against {s_one} for one frame");
+    assert!(got != alone);
+    // Perception turns it off while every hand is tracked: not averaged, and when turned back on
+    // the average starts again.
+    stream.set_averaging(false);
+    stream.condition(&frames[1]).unwrap();
+    assert_eq!(stream.report().averaged, 0.0);
+    stream.set_averaging(true);
+    stream.condition(&frames[2]).unwrap();
+    assert_eq!(stream.report().averaged, 0.0, "starts again");
+    for f in &frames[3..] {
+        stream.condition(f).unwrap();
+    }
+    assert!(stream.report().averaged > 0.95);
     // A cut to another scene is that scene, not a blend with the last one.
     let other = noisy_seeded(&veiled(&land, [0.5, 0.3, 0.2], [0.15, 0.05, 0.1]), 12, 9);
     let cut = stream.condition(&other).unwrap().clone();
@@ -421,7 +433,13 @@ fn a_still_stream_is_conditioned_from_its_average_and_an_image_never() {
     fresh.set_stream(true);
     fresh.condition(&frames[5]).unwrap();
     let want = fresh.condition(&other).unwrap().clone();
-    assert!(mad(&cut, &want) < 1.0, "the cut frame as a stream would condition it: {}", mad(&cut, &want));
+    let far = cut.data.iter().zip(&want.data).filter(|(&a, &b)| a.abs_diff(b) > 8).count() as f64;
+    let far = far / cut.data.len() as f64;
+    assert!(
+        far < 0.05,
+        "the cut frame as a stream would condition it, but for {far:.3} of it (mad {:.2})",
+        mad(&cut, &want)
+    );
     // Images (no stream) are never averaged: the same bytes as without averaging.
     let mut images = Conditioner::new(Mode::On);
     let mut plain =

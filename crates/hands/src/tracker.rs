@@ -178,6 +178,8 @@ pub struct HandTracker {
     next_window: usize,
     /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
     searched: Vec<NormRect>,
+    /// This frame's regions of hands tracked from the last frame (video mode; kept between frames).
+    tracked: Vec<NormRect>,
     /// This frame's whole-frame hand ROIs with a window's surer view of the same palm, tried
     /// when the first gives no hand ([`crate::search::Alternate`]; kept between frames).
     alternates: Vec<(NormRect, NormRect)>,
@@ -374,19 +376,38 @@ fn second_try(
     }
 }
 
-/// Drops the hands the search found (their region in `searched`: windows or the body) whose
-/// landmarks are a hand kept already ([`crate::search::same_hand`]): the whole frame's hands
-/// first, MediaPipe's as they are, then the search's in order. Runs on frames where the search's
-/// windows or the body gave a region (with `--search off`, the body's hands too).
-fn drop_search_duplicates(hands: &mut Vec<HandLandmarks>, searched: &[NormRect]) {
-    let from_search = |h: &HandLandmarks| searched.contains(&h.roi);
-    let mut keep: Vec<bool> = hands.iter().map(|h| !from_search(h)).collect();
-    for i in 0..hands.len() {
-        if keep[i] {
-            continue;
+/// Drops the hands found again whose landmarks are a hand kept already
+/// ([`crate::search::same_hand`]), in three ranks: the hands tracked from the last frame (their
+/// region in `tracked`) are kept as they are; a new palm's hand that is one of them is dropped
+/// (video mode with the search on: `tracked` is empty otherwise); then the hands the search found
+/// (their region in `searched`: windows or the body) in order, each dropped when it is a hand
+/// kept already. The whole frame's new palms are otherwise MediaPipe's, as they are. Runs on
+/// frames where the search's windows or the body gave a region (with `--search off`, the body's
+/// hands too), or where there are more hands than tracked ones.
+fn drop_duplicates(hands: &mut Vec<HandLandmarks>, searched: &[NormRect], tracked: &[NormRect]) {
+    let rank = |h: &HandLandmarks| {
+        if tracked.contains(&h.roi) {
+            0
+        } else if searched.contains(&h.roi) {
+            2
+        } else {
+            1
         }
-        let kept = |j: usize| keep[j] && crate::search::same_hand(&hands[j].landmarks, &hands[i].landmarks);
-        keep[i] = !(0..hands.len()).any(kept);
+    };
+    let ranks: Vec<u8> = hands.iter().map(rank).collect();
+    let mut keep: Vec<bool> = ranks.iter().map(|&r| r == 0).collect();
+    for pass in [1, 2] {
+        for i in 0..hands.len() {
+            if ranks[i] != pass {
+                continue;
+            }
+            let kept = |j: usize| {
+                keep[j]
+                    && (pass == 2 || ranks[j] == 0)
+                    && crate::search::same_hand(&hands[j].landmarks, &hands[i].landmarks)
+            };
+            keep[i] = !(0..hands.len()).any(kept);
+        }
     }
     let mut k = keep.into_iter();
     hands.retain(|_| k.next().unwrap_or(true));
@@ -419,6 +440,7 @@ impl HandTracker {
             windows_for: (0, 0),
             next_window: 0,
             searched: Vec::new(),
+            tracked: Vec::new(),
             alternates: Vec::new(),
             boxes: Vec::new(),
             hot: Vec::new(),
@@ -538,6 +560,12 @@ impl HandTracker {
     /// Turns hands from the body on or off (it needs [`HandTracker::with_body`] to do anything).
     pub fn set_body_hands(&mut self, on: bool) {
         self.options.body_hands = on;
+    }
+
+    /// Whether the next frame may look for hands beyond those tracked: the small-hand search is
+    /// on and fewer hands than `max_hands` are tracked (image mode: always, with the search on).
+    pub fn searching(&self) -> bool {
+        !self.options.search.is_off() && self.prev.len() < self.options.max_hands
     }
 
     /// Forgets the tracked hands (next frame runs palm detection).
@@ -726,6 +754,8 @@ impl HandTracker {
         }
         let s = Instant::now();
         let mut rects = std::mem::take(&mut self.rects);
+        self.tracked.clear();
+        self.tracked.extend_from_slice(&prev);
         associate(&mut rects, palm_rects.drain(..).chain(prev.drain(..)));
         t.post += s.elapsed();
         // A hand only the search's windows found must be surer of itself: the windows look at
@@ -818,8 +848,12 @@ impl HandTracker {
             }
         }
         let s = Instant::now();
-        if !self.searched.is_empty() {
-            drop_search_duplicates(hands, &self.searched);
+        // With the search on, a new palm's hand that is a tracked hand is that hand (MediaPipe's
+        // association, by the regions' IoU, misses it for small hands: the region from the
+        // landmarks and the palm's differ in size; `--search off` keeps MediaPipe's graph exactly).
+        let tracked: &[NormRect] = if self.options.search.is_off() { &[] } else { &self.tracked };
+        if !self.searched.is_empty() || (!tracked.is_empty() && hands.len() > tracked.len()) {
+            drop_duplicates(hands, &self.searched, tracked);
         }
         if !self.options.static_image_mode {
             prev.extend(hands.iter().map(|hand| rect_from_landmarks(&hand.landmarks, w, h)));
@@ -902,7 +936,7 @@ mod tests {
             hand_in(0.15, 0.15, 0.1, w2),
             hand_in(0.152, 0.15, 0.1, w3),
         ];
-        drop_search_duplicates(&mut hands, &[w1, w2, w3]);
+        drop_duplicates(&mut hands, &[w1, w2, w3], &[]);
         assert_eq!(
             hands.iter().map(|h| h.roi).collect::<Vec<_>>(),
             vec![whole, w2],
@@ -911,8 +945,33 @@ mod tests {
         // Hands apart are all kept, and the whole frame's are never dropped, even two alike.
         let mut apart =
             vec![hand_in(0.1, 0.1, 0.1, whole), hand_in(0.1, 0.1, 0.1, whole), hand_in(0.6, 0.6, 0.1, w2)];
-        drop_search_duplicates(&mut apart, &[w2]);
+        drop_duplicates(&mut apart, &[w2], &[]);
         assert_eq!(apart.len(), 3);
+    }
+
+    #[test]
+    fn a_new_palm_s_hand_that_is_a_tracked_hand_is_that_hand() {
+        // Video mode: a small hand tracked in a region from its landmarks, and the same hand from
+        // a new palm whose region is half as wide (their IoU under the association's 0.5).
+        let (tracked, palm, other, window) =
+            (rect(0.5, 0.5, 0.1), rect(0.49, 0.5, 0.05), rect(0.2, 0.2, 0.05), rect(0.8, 0.8, 0.05));
+        assert!(tracked.iou(&palm) <= ASSOCIATION_IOU);
+        let mut hands = vec![
+            hand_in(0.47, 0.47, 0.04, palm),
+            hand_in(0.18, 0.18, 0.04, other),
+            hand_in(0.47, 0.47, 0.045, window),
+            hand_in(0.47, 0.47, 0.045, tracked),
+        ];
+        drop_duplicates(&mut hands, &[window], &[tracked]);
+        assert_eq!(
+            hands.iter().map(|h| h.roi).collect::<Vec<_>>(),
+            vec![other, tracked],
+            "the tracked hand kept, its copies from the palm and the window dropped, another palm kept"
+        );
+        // Two tracked hands alike are both kept (tracking is not second-guessed).
+        let mut two = vec![hand_in(0.47, 0.47, 0.04, tracked), hand_in(0.47, 0.47, 0.04, palm)];
+        drop_duplicates(&mut two, &[], &[tracked, palm]);
+        assert_eq!(two.len(), 2);
     }
 
     #[test]

@@ -78,6 +78,9 @@ pub fn see<P: Perception + ?Sized>(
     img: &RgbImage,
     hands: &mut Vec<HandLandmarks>,
 ) -> Result<bool, HandsError> {
+    // Averaging over frames is for finding small hands: not paid on a frame whose hands are all
+    // tracked (a tracked frame costs what it did).
+    cond.set_averaging(tracker.searching());
     match cond.condition_frame(img) {
         Some((mut frame, mut fine)) => {
             tracker.process_frame(&mut frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
@@ -121,6 +124,11 @@ pub trait Perception {
     fn person(&self) -> Option<diversign_hands::pose::PersonSeen> {
         None
     }
+    /// Whether the next frame may look for hands beyond those tracked (the small-hand search on,
+    /// fewer hands tracked than wanted): a stream's conditioning averages frames only then.
+    fn searching(&self) -> bool {
+        true
+    }
 }
 
 impl Perception for HandTracker {
@@ -137,6 +145,9 @@ impl Perception for HandTracker {
     }
     fn reset(&mut self) {
         HandTracker::reset(self)
+    }
+    fn searching(&self) -> bool {
+        HandTracker::searching(self)
     }
     fn request_detection(&mut self) {
         HandTracker::request_detection(self)
