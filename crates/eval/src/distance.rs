@@ -286,6 +286,36 @@ fn read(cls: &Classifier, gate: &QualityGate, seen: &[Seen], w: u32, h: u32, rec
 
 impl Row {
     /// A cell with nothing counted yet.
+    /// Counts one shrunk frame: its `expected` hands (`hands`, `found`, the found ones' landmark
+    /// errors into `errors`, per cent of the hand's width) against the hands `got`, and whether a
+    /// hand was got where none is expected.
+    fn tally(
+        &mut self,
+        expected: &[Landmarks],
+        got: &[Landmarks],
+        (w, h): (u32, u32),
+        errors: &mut Vec<f64>,
+    ) {
+        self.frames += 1;
+        self.hands += expected.len();
+        for (m, e) in matches(expected, got, w, h).into_iter().zip(expected) {
+            if let Some(px) = m {
+                self.found += 1;
+                let hw = width_px(std::slice::from_ref(e), w, h).max(1.0) as f64;
+                errors.push(100.0 * px / hw);
+            }
+        }
+        self.false_frames += matches(got, expected, w, h).iter().any(Option::is_none) as usize;
+    }
+
+    /// The row's fractions from its counts, the landmark errors and the time `spent` (seconds).
+    fn finish(&mut self, errors: Vec<f64>, spent: f64) {
+        self.fraction = (self.hands > 0).then(|| self.found as f64 / self.hands as f64);
+        self.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
+        self.ms_per_frame =
+            if self.frames > 0 { (spent * 1e4 / self.frames as f64).round() / 10.0 } else { 0.0 };
+    }
+
     fn empty(system: &str, water: String, width_px: f32) -> Row {
         Row {
             system: system.to_string(),
@@ -404,17 +434,7 @@ pub fn evaluate(
                     let t = Instant::now();
                     let seen = (s.perceive)(&frame, None)?;
                     spent += t.elapsed().as_secs_f64();
-                    let got = landmarks(&seen);
-                    row.frames += 1;
-                    row.hands += hands.len();
-                    for (m, e) in matches(&expected, &got, w, h).into_iter().zip(&expected) {
-                        if let Some(px) = m {
-                            row.found += 1;
-                            let hw = width_px(std::slice::from_ref(e), w, h).max(1.0) as f64;
-                            errors.push(100.0 * px / hw);
-                        }
-                    }
-                    row.false_frames += matches(&got, &expected, w, h).iter().any(Option::is_none) as usize;
+                    row.tally(&expected, &landmarks(&seen), (w, h), &mut errors);
                     let Some(label) = &p.label else { continue };
                     let record = FrameRecord {
                         water: water_name(water),
@@ -425,10 +445,7 @@ pub fn evaluate(
                     row.score(cls, &r, label, right_full[pi], !seen.is_empty());
                     frames.push(r.record);
                 }
-                row.fraction = (row.hands > 0).then(|| row.found as f64 / row.hands as f64);
-                row.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
-                row.ms_per_frame =
-                    if row.frames > 0 { (spent * 1e4 / row.frames as f64).round() / 10.0 } else { 0.0 };
+                row.finish(errors, spent);
                 rows.push(row);
             }
             let mut free =
@@ -526,23 +543,10 @@ pub fn evaluate_clips(
                         let t = Instant::now();
                         let got = landmarks(&(s.perceive)(&frame, i == 0)?);
                         spent += t.elapsed().as_secs_f64();
-                        row.frames += 1;
-                        row.hands += hands.len();
-                        for (m, e) in matches(&expected, &got, w, h).into_iter().zip(&expected) {
-                            if let Some(px) = m {
-                                row.found += 1;
-                                let hw = width_px(std::slice::from_ref(e), w, h).max(1.0) as f64;
-                                errors.push(100.0 * px / hw);
-                            }
-                        }
-                        row.false_frames +=
-                            matches(&got, &expected, w, h).iter().any(Option::is_none) as usize;
+                        row.tally(&expected, &got, (w, h), &mut errors);
                     }
                 }
-                row.fraction = (row.hands > 0).then(|| row.found as f64 / row.hands as f64);
-                row.landmark_error_pct = median(errors).map(|e| (e * 10.0).round() / 10.0);
-                row.ms_per_frame =
-                    if row.frames > 0 { (spent * 1e4 / row.frames as f64).round() / 10.0 } else { 0.0 };
+                row.finish(errors, spent);
                 rows.push(row);
             }
             progress(&format!("{}: {}", s.name, water_name(water)));
