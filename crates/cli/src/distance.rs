@@ -52,7 +52,8 @@ pub struct DistanceArgs {
     pub views: bool,
     /// Video mode: each folder of PHOTOS is a clip (its frames in name order), tracked frame
     /// after frame with the conditioning seeing a stream, the sensor's noise drawn afresh per
-    /// frame; diversign without averaging over frames beside (no gesture or hand-free columns).
+    /// frame; diversign without averaging over frames beside (no gesture or hand-free columns;
+    /// averaging runs while the small-hand search looks, so with --search off the two are one).
     #[arg(long, conflicts_with = "still")]
     pub clips: bool,
     /// Video mode on a still scene: each photo a clip of N frames (2 to 100), the same picture
@@ -226,30 +227,30 @@ fn run_clips(
         tracker.borrow().backend_name()
     );
     let defaults = diversign_enhance::Settings::default();
+    let body = a.perception.hands_from_body;
+    let with_body = if body { ", hands from the body" } else { "" };
+    let (search, enhance) = (a.perception.search, a.enhance.enhance);
     let settings = [
-        ("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off, defaults),
+        ("mediapipe graph (search off, conditioning off)".to_string(), Zooms::OFF, Mode::Off, defaults, false),
         (
-            format!("diversign (search {}, conditioning {:?})", a.perception.search, a.enhance.enhance)
-                .to_lowercase(),
-            a.perception.search,
-            a.enhance.enhance,
+            format!("diversign (search {search}, conditioning {enhance:?}{with_body})").to_lowercase(),
+            search,
+            enhance,
             defaults,
+            body,
         ),
         (
-            format!(
-                "diversign without averaging over frames (search {}, conditioning {:?})",
-                a.perception.search, a.enhance.enhance
-            )
-            .to_lowercase(),
-            a.perception.search,
-            a.enhance.enhance,
+            format!("diversign without averaging over frames (search {search}, conditioning {enhance:?}{with_body})")
+                .to_lowercase(),
+            search,
+            enhance,
             diversign_enhance::Settings { average_frames: 1, ..defaults },
+            body,
         ),
     ];
-    let body = a.perception.hands_from_body;
     let mut systems: Vec<distance::ClipSystem> = settings
         .into_iter()
-        .map(|(name, zooms, mode, settings)| {
+        .map(|(name, zooms, mode, settings, body)| {
             let mut cond = Conditioner::with_settings(mode, settings);
             let tracker = &tracker;
             let mut hands = Vec::new();

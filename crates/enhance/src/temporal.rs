@@ -24,6 +24,8 @@ const BINS: usize = 512;
 const BIN: f32 = 8.0;
 /// The lower quartile of |x| for a normal x is 0.3186 σ.
 const Q25_TO_SIGMA: f32 = 1.0 / 0.3186;
+/// The most frames a block is averaged over (the setting is clamped to it).
+pub const MAX_FRAMES: u8 = 64;
 /// The smallest spread taken for a block mean's difference, levels (a noise-free frame).
 const MIN_SIGMA: f32 = 0.25;
 
@@ -84,6 +86,12 @@ impl Average {
     /// copied, for the first frame, after a change of size or where the scene moved).
     pub fn push(&mut self, img: &RgbImage, frames: u8) -> &RgbImage {
         let (w, h) = (img.width as usize, img.height as usize);
+        if w == 0 || h == 0 || img.data.len() != w * h * 3 {
+            // Nothing to average (the conditioner never passes such a frame).
+            self.reset();
+            self.out = img.clone();
+            return &self.out;
+        }
         let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
         if self.size != (img.width, img.height) || self.avg.len() != w * h * 3 {
             self.size = (img.width, img.height);
@@ -155,12 +163,18 @@ impl Average {
         let spatial = spatial_sigma(img);
         let sigma: [f32; 3] = std::array::from_fn(|c| sigma[c].min(spatial[c]).max(MIN_SIGMA));
         let inv = sigma.map(|s| 1.0 / (s * s));
-        // Each block's count and weight, then the rows updated two pixels (a block) at a time.
+        // Each block's count and weight, then the rows updated two pixels (a block) at a time. A
+        // block of the last column or row holds fewer pixels: its mean's spread is larger.
+        let frames = frames.clamp(1, MAX_FRAMES);
         let mut still = 0usize;
         self.weight.resize(bw * bh, 0.0);
-        for ((c, d), f) in self.count.iter_mut().zip(&self.diff).zip(self.weight.iter_mut()) {
-            let z2 = d[0] * d[0] * inv[0] + d[1] * d[1] * inv[1] + d[2] * d[2] * inv[2];
-            let n = if *c > 0 && z2 <= CHI2_3 { (*c + 1).min(frames.max(1)) } else { 1 };
+        for (b, ((c, d), f)) in self.count.iter_mut().zip(&self.diff).zip(self.weight.iter_mut()).enumerate()
+        {
+            let (bx, by) = (b % bw, b / bw);
+            let pixels = (1 + (2 * bx + 1 < w) as usize) * (1 + (2 * by + 1 < h) as usize);
+            let share = pixels as f32 / 4.0;
+            let z2 = (d[0] * d[0] * inv[0] + d[1] * d[1] * inv[1] + d[2] * d[2] * inv[2]) * share;
+            let n = if *c > 0 && z2 <= CHI2_3 { c.saturating_add(1).min(frames) } else { 1 };
             *c = n;
             still += (n > 1) as usize;
             *f = 1.0 / n as f32;

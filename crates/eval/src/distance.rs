@@ -285,7 +285,6 @@ fn read(cls: &Classifier, gate: &QualityGate, seen: &[Seen], w: u32, h: u32, rec
 }
 
 impl Row {
-    /// A cell with nothing counted yet.
     /// Counts one shrunk frame: its `expected` hands (`hands`, `found`, the found ones' landmark
     /// errors into `errors`, per cent of the hand's width) against the hands `got`, and whether a
     /// hand was got where none is expected.
@@ -316,6 +315,7 @@ impl Row {
             if self.frames > 0 { (spent * 1e4 / self.frames as f64).round() / 10.0 } else { 0.0 };
     }
 
+    /// A cell with nothing counted yet.
     fn empty(system: &str, water: String, width_px: f32) -> Row {
         Row {
             system: system.to_string(),

@@ -378,8 +378,8 @@ fn second_try(
 
 /// Drops the hands found again whose landmarks are a hand kept already
 /// ([`crate::search::same_hand`]), in three ranks: the hands tracked from the last frame (their
-/// region in `tracked`) are kept as they are; a new palm's hand that is one of them is dropped
-/// (video mode with the search on: `tracked` is empty otherwise); then the hands the search found
+/// region in `tracked`) are kept as they are; a new palm's hand that is one of them, the same
+/// handedness too, is dropped (video mode with the search on: `tracked` is empty otherwise); then the hands the search found
 /// (their region in `searched`: windows or the body) in order, each dropped when it is a hand
 /// kept already. The whole frame's new palms are otherwise MediaPipe's, as they are. Runs on
 /// frames where the search's windows or the body gave a region (with `--search off`, the body's
@@ -401,9 +401,12 @@ fn drop_duplicates(hands: &mut Vec<HandLandmarks>, searched: &[NormRect], tracke
             if ranks[i] != pass {
                 continue;
             }
+            // A new palm's hand is a tracked hand when their boxes overlap as one hand's and the
+            // model calls them the same hand (a two-hand gesture's hands, side by side or
+            // overlapping, are a left and a right); the search's copies by their boxes alone.
             let kept = |j: usize| {
                 keep[j]
-                    && (pass == 2 || ranks[j] == 0)
+                    && (pass == 2 || (ranks[j] == 0 && hands[j].handedness == hands[i].handedness))
                     && crate::search::same_hand(&hands[j].landmarks, &hands[i].landmarks)
             };
             keep[i] = !(0..hands.len()).any(kept);
@@ -852,7 +855,7 @@ impl HandTracker {
         // association, by the regions' IoU, misses it for small hands: the region from the
         // landmarks and the palm's differ in size; `--search off` keeps MediaPipe's graph exactly).
         let tracked: &[NormRect] = if self.options.search.is_off() { &[] } else { &self.tracked };
-        if !self.searched.is_empty() || (!tracked.is_empty() && hands.len() > tracked.len()) {
+        if !self.searched.is_empty() || !tracked.is_empty() {
             drop_duplicates(hands, &self.searched, tracked);
         }
         if !self.options.static_image_mode {
@@ -968,6 +971,13 @@ mod tests {
             vec![other, tracked],
             "the tracked hand kept, its copies from the palm and the window dropped, another palm kept"
         );
+        // The other hand beside the tracked one, its box overlapping half of it (a two-hand
+        // gesture), is kept.
+        let mut beside = vec![hand_in(0.47, 0.47, 0.04, tracked), hand_in(0.49, 0.47, 0.04, palm)];
+        beside[1].handedness = "Right";
+        assert!(crate::search::same_hand(&beside[0].landmarks, &beside[1].landmarks));
+        drop_duplicates(&mut beside, &[], &[tracked]);
+        assert_eq!(beside.len(), 2, "a hand beside the tracked one");
         // Two tracked hands alike are both kept (tracking is not second-guessed).
         let mut two = vec![hand_in(0.47, 0.47, 0.04, tracked), hand_in(0.47, 0.47, 0.04, palm)];
         drop_duplicates(&mut two, &[], &[tracked, palm]);
