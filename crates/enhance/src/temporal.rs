@@ -149,12 +149,7 @@ impl Average {
             }
         }
         let sigma: [f32; 3] = std::array::from_fn(|c| {
-            let target = seen.div_ceil(4);
-            let mut acc = 0;
-            let q = self.hist[c].iter().position(|&k| {
-                acc += k;
-                acc >= target.max(1)
-            });
+            let q = bin_at(&self.hist[c], seen.div_ceil(4));
             let q = q.map_or(BINS as f32, |i| i as f32 + 0.5) / BIN;
             q * Q25_TO_SIGMA
         });
@@ -202,6 +197,16 @@ impl Average {
     }
 }
 
+/// The first bin of the histogram `counts` at which the running count reaches `target` (at
+/// least 1): the bin of a quantile.
+fn bin_at(counts: &[u32], target: u32) -> Option<usize> {
+    let mut acc = 0;
+    counts.iter().position(|&k| {
+        acc += k;
+        acc >= target.max(1)
+    })
+}
+
 /// Per channel, the spread a 2 × 2 block mean's difference between two frames of a still scene
 /// would have, from `img` alone: the pixel noise σ from the median absolute difference of
 /// horizontal neighbours (every fourth row; texture only raises it), and a block mean of two
@@ -219,11 +224,7 @@ fn spatial_sigma(img: &RgbImage) -> [f32; 3] {
         }
     }
     std::array::from_fn(|c| {
-        let mut acc = 0;
-        let m = hist[c].iter().position(|&k| {
-            acc += k;
-            2 * acc >= n.max(1)
-        });
+        let m = bin_at(&hist[c], n.max(1).div_ceil(2));
         // Median |a − b| of two independent normal pixels: 0.6745 · √2 σ.
         let sigma = m.map_or(255.0, |m| m as f32 + 0.5) / (0.6745 * std::f32::consts::SQRT_2);
         sigma / std::f32::consts::SQRT_2
