@@ -388,8 +388,9 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
 
 /// Video mode on a still scene (`--still`): two drone photos shrunk to a 23 px hand in SIMULATED
 /// coastal water at 2 m, each a clip of 34 frames with fresh sensor noise: averaging over frames
-/// (the default in a stream) finds 58 of the 69 hands the full-size clips give (without it 31,
-/// MediaPipe's graph none of its 85, which count a hand twice on some frames: see
+/// (the default in a stream) finds 64 of the 69 hands the full-size clips give (without it 47;
+/// both 58 and 31 with one search window a frame while nothing is tracked; MediaPipe's graph none
+/// of its 85, which count a hand twice on some frames: see
 /// `a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand`), no false hand in either.
 #[test]
 fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
@@ -417,8 +418,8 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
         )
     };
     assert_eq!(counts("mediapipe graph"), (68, 85, 0, 0));
-    assert_eq!(counts("diversign (search 2,3"), (68, 69, 58, 0));
-    assert_eq!(counts("diversign without averaging"), (68, 69, 31, 0));
+    assert_eq!(counts("diversign (search 2,3"), (68, 69, 64, 0));
+    assert_eq!(counts("diversign without averaging"), (68, 69, 47, 0));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("(2 clips; clips processed in video mode"), "{md}");
 }
@@ -455,4 +456,82 @@ fn a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand() {
     assert_eq!(mediapipe.iter().filter(|&&n| n == 2).count(), 12, "{mediapipe:?}");
     let ours = counts(&[]);
     assert_eq!(ours, vec![1; 24], "one hand on every frame");
+}
+
+/// Hands per frame of `hands --video` on the frames in `frames`, with `extra` flags.
+fn hand_counts(dir: &std::path::Path, frames: &std::path::Path, extra: &[&str]) -> Vec<usize> {
+    let v = dir.join("v.jsonl");
+    let mut args =
+        vec!["hands", "--video", frames.to_str().unwrap(), "--out", v.to_str().unwrap(), "--force"];
+    args.extend(extra);
+    ok(&args);
+    std::fs::read_to_string(&v)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["hands"].as_array().unwrap().len())
+        .collect()
+}
+
+/// A drone photo shrunk so that its hand is 23 px (the whole frame's palm pass misses it), as a
+/// 640 × 480 frame in `dir`.
+fn small_hand_frame(dir: &std::path::Path) -> std::path::PathBuf {
+    let out = dir.join("d");
+    let photo = fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg");
+    ok(&["distance", &photo, "--widths", "23", "--water", "land", "--views", "--out", out.to_str().unwrap()]);
+    out.join("views/23px/000.png")
+}
+
+/// Video mode, nothing tracked and nothing seen by the whole frame's pass: the search runs two
+/// windows a frame by default, so a 23 px hand that the sixth window finds (frame 5 at one window
+/// a frame) is found on frame 2; MediaPipe's graph never finds it.
+#[test]
+fn with_nothing_in_view_two_windows_a_frame_find_a_small_hand_sooner() {
+    let dir = tmp("distance-idle");
+    let frame = small_hand_frame(&dir);
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..12 {
+        std::fs::copy(&frame, frames.join(format!("{i:04}.png"))).unwrap();
+    }
+    let first = |c: &[usize]| c.iter().position(|&n| n > 0);
+    let one = hand_counts(&dir, &frames, &["--search-idle-windows", "1"]);
+    assert_eq!(one.len(), 12);
+    assert_eq!(first(&one), Some(5), "{one:?}");
+    let two = hand_counts(&dir, &frames, &[]);
+    assert_eq!(first(&two), Some(2), "{two:?}");
+    assert!(two[2..].iter().all(|&n| n == 1), "tracked from then on: {two:?}");
+    assert_eq!(first(&hand_counts(&dir, &frames, &["--search", "off"])), None);
+    for bad in ["0", "9"] {
+        let why = format!("invalid value '{bad}' for '--search-idle-windows <N>': {bad} is not in 1..=8");
+        fail(&["hands", "--video", frames.to_str().unwrap(), "--search-idle-windows", bad], &why);
+    }
+}
+
+/// Video mode: a 23 px hand tracked, then out of view for three frames (a blank frame), then back
+/// where it was. The search looks around where the hand was lost first, so it is found on the
+/// first frame it is back; before, the round robin went on from where it was and found it 8-11
+/// frames later.
+#[test]
+fn a_small_hand_lost_for_a_moment_is_looked_for_where_it_was() {
+    let dir = tmp("distance-lost");
+    let frame = small_hand_frame(&dir);
+    let blank = diversign_core::image::RgbImage::new(640, 480, vec![128; 640 * 480 * 3]).unwrap();
+    let blank_png = dir.join("blank.png");
+    std::fs::write(&blank_png, diversign_media::annotate::encode_png(&blank).unwrap()).unwrap();
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let seq = "HHHHHHHHBBBHHHHHHHHHHH";
+    for (i, c) in seq.chars().enumerate() {
+        let src = if c == 'H' { &frame } else { &blank_png };
+        std::fs::copy(src, frames.join(format!("{i:04}.png"))).unwrap();
+    }
+    for extra in [&["--max-hands", "1"][..], &[]] {
+        let c = hand_counts(&dir, &frames, extra);
+        assert_eq!(c.len(), seq.len());
+        let shown: String = c.iter().map(|n| n.to_string()).collect();
+        assert_eq!(
+            shown, "0011111100011111111111",
+            "{extra:?}: found from frame 2, lost on the blank frames, found again at once"
+        );
+    }
 }

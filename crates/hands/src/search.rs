@@ -6,7 +6,8 @@
 //!
 //! Scheduling (in [`crate::tracker`]): the windows run only while fewer hands than `max_hands` are
 //! found or tracked; in image mode all of them, in video mode one window per palm pass, round
-//! robin, so that a searching frame costs two palm passes and a tracked frame nothing more.
+//! robin (two while nothing is tracked or seen by the whole frame's pass: [`IDLE_WINDOWS`]), the
+//! windows around a hand just lost among them ([`Schedule`]); a tracked frame costs nothing more.
 
 use crate::image::PixelRect;
 use crate::palm::PalmDetection;
@@ -20,6 +21,11 @@ pub const MIN_PRESENCE: f32 = 0.8;
 /// Image mode's guide by default: windows holding an anchor that scored at least this in the
 /// whole frame's pass (0: every window).
 pub const GUIDE: f32 = 0.0;
+/// Video mode: the windows a palm pass runs by default while no hand is tracked and the whole
+/// frame's pass found none. Such a frame then costs three palm passes: with the full models
+/// (337 M multiply-adds a palm pass, 331 a landmark pass) 1011 against the 668 of an image-mode
+/// frame with one hand, within twice that; three windows would not be.
+pub const IDLE_WINDOWS: u32 = 2;
 /// The largest zoom level (a window a quarter of the frame's short side).
 pub const MAX_ZOOM: u32 = 4;
 /// Neighbouring windows overlap by at least this fraction of their side, so that a hand smaller
@@ -149,6 +155,86 @@ fn windows_at(w: u32, h: u32, levels: &[u32]) -> Vec<PixelRect> {
     out
 }
 
+/// The windows to look in first for a hand just lost at `(x, y)` (pixels): at each zoom level
+/// the window whose centre is nearest, the smallest windows first (the hand is seen largest
+/// there). With [`OVERLAP`] the point lies within 3/8 of a side of the window's centre, or in
+/// the half side along the frame's edge.
+pub fn around(windows: &[PixelRect], x: f32, y: f32) -> Vec<usize> {
+    let mut best: Vec<(f32, f32, usize)> = Vec::new();
+    for (i, win) in windows.iter().enumerate() {
+        let d = (win.cx - x).powi(2) + (win.cy - y).powi(2);
+        match best.iter_mut().find(|(side, _, _)| (*side - win.w).abs() < 0.5) {
+            Some(b) if d < b.1 => *b = (win.w, d, i),
+            Some(_) => {}
+            None => best.push((win.w, d, i)),
+        }
+    }
+    best.sort_by(|a, b| a.0.total_cmp(&b.0));
+    best.into_iter().map(|(_, _, i)| i).collect()
+}
+
+/// Video mode: the palm passes after a hand is lost that look around where it was
+/// ([`Schedule`]), about half a second at 30 frames/s.
+pub const LOST_PASSES: u32 = 16;
+
+/// Video mode's order of the windows: round robin over all of them, and for [`LOST_PASSES`]
+/// palm passes after a hand is lost, the windows around where it was ([`around`]) in turn
+/// beside it — one in each pass that runs two or more windows, every other pass otherwise.
+/// A hand lost for a moment (noise, a turn, blur) is so looked for where it is likely to be
+/// while the rest of the frame is still covered.
+#[derive(Clone, Debug, Default)]
+pub struct Schedule {
+    next: usize,
+    near: Vec<usize>,
+    near_at: usize,
+    near_left: u32,
+}
+
+impl Schedule {
+    /// Starts again from the first window, nothing lost (new windows: another frame size).
+    pub fn reset(&mut self) {
+        self.next = 0;
+        self.near.clear();
+        self.near_left = 0;
+    }
+
+    /// A hand was lost at `(x, y)` (pixels of the frame `windows` cover).
+    pub fn lost(&mut self, windows: &[PixelRect], x: f32, y: f32) {
+        for i in around(windows, x, y) {
+            if !self.near.contains(&i) {
+                self.near.push(i);
+            }
+        }
+        self.near_left = LOST_PASSES;
+    }
+
+    /// This palm pass's `want` windows (at least one, at most `n`, each once) into `picks`.
+    pub fn pick(&mut self, n: usize, want: usize, picks: &mut Vec<usize>) {
+        picks.clear();
+        if n == 0 {
+            return;
+        }
+        let want = want.clamp(1, n);
+        if self.near_left > 0 && !self.near.is_empty() {
+            self.near_left -= 1;
+            if want >= 2 || self.near_left % 2 == 1 {
+                picks.push(self.near[self.near_at % self.near.len()] % n);
+                self.near_at += 1;
+            }
+        } else {
+            self.near.clear();
+            self.near_at = 0;
+        }
+        while picks.len() < want {
+            let k = self.next % n;
+            self.next = (k + 1) % n;
+            if !picks.contains(&k) {
+                picks.push(k);
+            }
+        }
+    }
+}
+
 /// Whether a palm found in window `win` (coordinates normalised to the window) is one to keep:
 /// not wider than [`MAX_IN_WINDOW`] of it, and not cut by one of its edges inside the frame (a
 /// palm small enough for the search is whole in a neighbouring window, thanks to [`OVERLAP`]).
@@ -265,6 +351,87 @@ mod tests {
         let e = Zooms::parse("2,x").unwrap_err();
         assert!(e.contains("\"x\"") && e.contains("off"), "{e}");
         assert!(Zooms::parse("1").is_err() && Zooms::parse("").is_err());
+    }
+
+    #[test]
+    fn a_lost_hand_is_looked_for_first_in_the_windows_centred_nearest_it() {
+        let w = windows(640, 480, Zooms::parse("2,3").unwrap());
+        for (x, y) in [(0.0, 0.0), (639.0, 479.0), (320.0, 240.0), (100.0, 400.0), (451.0, 77.0)] {
+            let first = around(&w, x, y);
+            let sides: Vec<f32> = first.iter().map(|&i| w[i].w).collect();
+            assert_eq!(sides, [160.0, 240.0], "one window a level, the smallest first, at {x},{y}");
+            for &i in &first {
+                let r = w[i];
+                // No window of the level is centred nearer.
+                let d = |q: &PixelRect| (q.cx - x).hypot(q.cy - y);
+                assert!(w.iter().filter(|q| q.w == r.w).all(|q| d(q) >= d(&r)), "{x},{y}");
+                let (dx, dy) = ((r.cx - x).abs(), (r.cy - y).abs());
+                let inner = |d: f32, c: f32, len: f32| {
+                    d <= 0.375 * r.w + 1e-3 || c - r.w / 2.0 < 0.5 || c + r.w / 2.0 > len - 0.5
+                };
+                assert!(dx <= r.w / 2.0 && dy <= r.h / 2.0, "{x},{y} in window {i}");
+                assert!(inner(dx, r.cx, 640.0) && inner(dy, r.cy, 480.0), "{x},{y} well inside {i}");
+            }
+        }
+        assert!(around(&[], 10.0, 10.0).is_empty());
+    }
+
+    #[test]
+    fn the_schedule_covers_every_window_and_looks_where_a_hand_was_lost() {
+        let w = windows(640, 480, Zooms::parse("2,3").unwrap());
+        let n = w.len();
+        let mut s = Schedule::default();
+        let mut picks = Vec::new();
+        // Round robin: one window a pass covers the frame in n passes, two in n / 2.
+        for want in [1, 2] {
+            s.reset();
+            let mut seen = vec![0; n];
+            for _ in 0..n / want {
+                s.pick(n, want, &mut picks);
+                assert_eq!(picks.len(), want);
+                picks.iter().for_each(|&i| seen[i] += 1);
+            }
+            assert!(seen.iter().all(|&c| c == 1), "{want} a pass: {seen:?}");
+        }
+        // A hand lost at (600, 40): the windows around it in turn beside the round robin.
+        let near = around(&w, 600.0, 40.0);
+        assert_eq!(near.len(), 2);
+        s.reset();
+        s.lost(&w, 600.0, 40.0);
+        let mut rest = Vec::new();
+        for pass in 0..LOST_PASSES as usize {
+            s.pick(n, 2, &mut picks);
+            assert_eq!(picks[0], near[pass % 2], "pass {pass}");
+            rest.push(picks[1]);
+        }
+        // The round robin goes on, passing over a window the pass runs already.
+        let mut k = 0;
+        let mut want_rest = Vec::new();
+        for pass in 0..LOST_PASSES as usize {
+            k += usize::from(k == near[pass % 2]);
+            want_rest.push(k);
+            k += 1;
+        }
+        assert_eq!(rest, want_rest);
+        assert!(near.contains(&3) && !rest.contains(&3), "{near:?} {rest:?}");
+        s.pick(n, 2, &mut picks);
+        assert_eq!(picks, [k, k + 1], "after {LOST_PASSES} passes the round robin alone");
+        // One window a pass: the lost hand's windows every other pass, the first at once.
+        s.reset();
+        s.lost(&w, 600.0, 40.0);
+        let mut one = Vec::new();
+        for _ in 0..6 {
+            s.pick(n, 1, &mut picks);
+            one.extend_from_slice(&picks);
+        }
+        assert_eq!(one, [near[0], 0, near[1], 1, near[0], 2]);
+        // Never more windows than there are, each once.
+        s.reset();
+        s.lost(&w[..1], 10.0, 10.0);
+        s.pick(1, 5, &mut picks);
+        assert_eq!(picks, [0]);
+        s.pick(0, 2, &mut picks);
+        assert!(picks.is_empty());
     }
 
     #[test]

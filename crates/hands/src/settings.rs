@@ -86,7 +86,9 @@ pub struct PerceptionSettings {
     /// The small-hand search: zoom levels of the windows palm detection also looks in while fewer
     /// hands than --max-hands are found (2 to 4, e.g. `2,3`: windows 1/2 and 1/3 of the frame's
     /// short side), or `off` for MediaPipe's graph exactly. Image mode runs every window; video
-    /// mode one per palm pass, round robin (docs/perception.md "Hands at a distance").
+    /// mode one per palm pass, round robin (two with nothing in view: --search-idle-windows), and
+    /// after a hand is lost the windows around where it was among them (docs/perception.md "Hands
+    /// at a distance").
     #[cfg_attr(feature = "clap", arg(long, value_name = "ZOOMS|off", default_value = DEFAULT_SEARCH, value_parser = crate::search::Zooms::parse))]
     pub search: crate::search::Zooms,
     /// The small-hand search's palm score threshold in its windows.
@@ -100,6 +102,11 @@ pub struct PerceptionSettings {
     /// at least this (0: every window).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = crate::search::GUIDE))]
     pub search_guide: f32,
+    /// Video mode: the small-hand search's windows a palm pass runs while no hand is tracked and
+    /// the whole frame shows none (1 to 8; one window otherwise). The default, 2, keeps such a
+    /// frame within the cost of a frame with a hand in image mode (docs/perception.md).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = crate::search::IDLE_WINDOWS, value_parser = clap::value_parser!(u32).range(1..=8)))]
+    pub search_idle_windows: u32,
     /// With no hand found, look for a person (MediaPipe's pose detector) every N frames — image
     /// mode: on every image without a hand — to say "a diver is in view but no hand is found"
     /// (dark gloves, hands too small or hidden: docs/perception.md); 0: never. A frame with a hand
@@ -156,6 +163,7 @@ impl Default for PerceptionSettings {
             search_min_score: crate::search::MIN_SCORE,
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
+            search_idle_windows: crate::search::IDLE_WINDOWS,
             person_every: PERSON_EVERY,
             hands_from_body: false,
         }
@@ -201,6 +209,12 @@ impl PerceptionSettings {
                 "--redetect-every 0: use 1 (look for missing hands on every frame) or more".into(),
             ));
         }
+        if !(1..=8).contains(&self.search_idle_windows) {
+            return Err(HandsError::Settings(format!(
+                "--search-idle-windows {}: must be 1 to 8",
+                self.search_idle_windows
+            )));
+        }
         for (flag, v) in [
             ("--min-detection-confidence", self.min_detection_confidence),
             ("--min-tracking-confidence", self.min_tracking_confidence),
@@ -226,6 +240,7 @@ impl PerceptionSettings {
             search_min_score: self.search_min_score,
             search_min_presence: self.search_min_presence,
             search_guide: self.search_guide,
+            search_idle_windows: self.search_idle_windows,
             person_every: self.person_every,
             body_hands: self.hands_from_body,
         };

@@ -45,6 +45,10 @@ pub struct Options {
     /// least this (far below the detection threshold: where a small hand shows faintly); 0: every
     /// window.
     pub search_guide: f32,
+    /// Video mode: the windows a palm pass runs while no hand is tracked and the whole frame's
+    /// pass found none (one otherwise): nothing else is spent on such a frame, so the search
+    /// covers the frame sooner within the cost of a frame with a hand ([`crate::search`]).
+    pub search_idle_windows: u32,
     /// With no hand found, look for a person (a diver) every this many frames (image mode: on
     /// every image without a hand); 0: never. Needs [`HandTracker::with_person`].
     pub person_every: u32,
@@ -115,6 +119,7 @@ impl Default for Options {
             search_min_score: crate::search::MIN_SCORE,
             search_min_presence: crate::search::MIN_PRESENCE,
             search_guide: crate::search::GUIDE,
+            search_idle_windows: crate::search::IDLE_WINDOWS,
             person_every: 0,
             body_hands: false,
         }
@@ -175,7 +180,12 @@ pub struct HandTracker {
     /// one to run in video mode.
     windows: Vec<crate::image::PixelRect>,
     windows_for: (u32, u32),
-    next_window: usize,
+    schedule: crate::search::Schedule,
+    /// Video mode: where hands were lost since the last search (centres, normalised; the latest
+    /// `max_hands`), for the schedule to look there.
+    lost: Vec<[f32; 2]>,
+    /// This palm pass's windows (kept between frames).
+    picks: Vec<usize>,
     /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
     searched: Vec<NormRect>,
     /// This frame's regions of hands tracked from the last frame (video mode; kept between frames).
@@ -441,7 +451,9 @@ impl HandTracker {
             detect_now: false,
             windows: Vec::new(),
             windows_for: (0, 0),
-            next_window: 0,
+            schedule: Default::default(),
+            lost: Vec::new(),
+            picks: Vec::new(),
             searched: Vec::new(),
             tracked: Vec::new(),
             alternates: Vec::new(),
@@ -574,6 +586,8 @@ impl HandTracker {
     /// Forgets the tracked hands (next frame runs palm detection).
     pub fn reset(&mut self) {
         self.prev.clear();
+        self.lost.clear();
+        self.schedule.reset();
         self.since_detection = 0;
         // A person seen before the break is not seen after it until the detector looks again.
         self.person_seen = None;
@@ -586,40 +600,46 @@ impl HandTracker {
         self.detect_now = true;
     }
 
-    /// The small-hand search on `img` ([`crate::search`]): in image mode every window, in video
-    /// mode the next one (round robin); their palms are merged into `dets`, the surer views of
-    /// palms found already into `alternates`. Returns the windows run.
+    /// The small-hand search on `img` ([`crate::search`]): in image mode every window; in video
+    /// mode one, or `search_idle_windows` when `idle` (no hand tracked or found by the whole
+    /// frame's pass), in the order of [`crate::search::Schedule`].
+    /// Their palms are merged into `dets`, the surer views of palms found already into
+    /// `alternates`. Returns the windows run.
     fn search(
         &mut self,
         img: &RgbImage,
         pad: (f32, f32),
         dets: &mut Vec<crate::palm::PalmDetection>,
+        idle: bool,
     ) -> Result<u32, HandsError> {
         if self.windows_for != (img.width, img.height) {
             self.windows = crate::search::windows(img.width, img.height, self.options.search);
             self.windows_for = (img.width, img.height);
-            self.next_window = 0;
+            self.schedule.reset();
         }
         let n = self.windows.len();
         if n == 0 {
             return Ok(0);
         }
-        let (first, count) = if self.options.static_image_mode {
-            (0, n)
+        let (fw, fh) = (img.width as f32, img.height as f32);
+        for [x, y] in self.lost.drain(..) {
+            self.schedule.lost(&self.windows, x * fw, y * fh);
+        }
+        if self.options.static_image_mode {
+            self.picks.clear();
+            self.picks.extend(0..n);
         } else {
-            let k = self.next_window % n;
-            self.next_window = (k + 1) % n;
-            (k, 1)
-        };
+            let want = if idle { self.options.search_idle_windows as usize } else { 1 };
+            self.schedule.pick(n, want, &mut self.picks);
+        }
         let guided = self.options.static_image_mode && self.options.search_guide > 0.0;
         if guided {
             self.palm.hot_spots(pad, self.options.search_guide, &mut self.hot);
         }
-        let (fw, fh) = (img.width as f32, img.height as f32);
         let mut extra = Vec::new();
         let mut ran = 0;
-        for i in first..first + count {
-            let win = self.windows[i];
+        for j in 0..self.picks.len() {
+            let win = self.windows[self.picks[j]];
             let inside = |p: &[f32; 2]| {
                 (p[0] * fw - win.cx).abs() <= win.w / 2.0 && (p[1] * fh - win.cy).abs() <= win.h / 2.0
             };
@@ -725,7 +745,8 @@ impl HandTracker {
                 // Under water the windows look at the fine view (the stretch at full resolution,
                 // lightly denoised), where a small hand survives: docs/perception.md.
                 let windows_on = fine.whole().unwrap_or(img);
-                t.search_windows = self.search(windows_on, pad, &mut dets)?;
+                let idle = prev.is_empty() && dets.is_empty();
+                t.search_windows = self.search(windows_on, pad, &mut dets, idle)?;
                 t.search = s.elapsed();
             }
             let s = Instant::now();
@@ -860,6 +881,22 @@ impl HandTracker {
         }
         if !self.options.static_image_mode {
             prev.extend(hands.iter().map(|hand| rect_from_landmarks(&hand.landmarks, w, h)));
+            if !self.options.search.is_off() {
+                // A tracked hand that no hand of this frame covers is lost: the search looks
+                // around where it was first.
+                let covered = |r: &NormRect| {
+                    prev.iter().any(|p| {
+                        (p.x_center - r.x_center).abs() <= p.width.max(r.width) / 2.0
+                            && (p.y_center - r.y_center).abs() <= p.height.max(r.height) / 2.0
+                    })
+                };
+                for r in self.tracked.iter().filter(|r| !covered(r)) {
+                    if self.lost.len() >= self.options.max_hands {
+                        self.lost.remove(0);
+                    }
+                    self.lost.push([r.x_center, r.y_center]);
+                }
+            }
         }
         (self.prev, self.palm_rects, self.rects, self.boxes) = (prev, palm_rects, rects, boxes);
         t.post += s.elapsed();

@@ -154,12 +154,15 @@ pub fn table(model: &str, macs: (f64, f64), outside: Option<Outside>) -> String 
         }
     }
     // A tracked frame: the landmark crop, model and post; a frame with palm detection: all six;
-    // a frame with no hand in video mode: the whole frame's palm pass and one small-hand search
-    // window (the same three stages again).
+    // a frame with no hand in video mode: the whole frame's palm pass and the small-hand search's
+    // windows while nothing is tracked (the same three stages again for each).
+    let idle = diversign_hands::search::IDLE_WINDOWS as usize;
+    let no_hand: Vec<usize> = [0, 1, 2].repeat(1 + idle);
+    let no_hand_name = format!("a frame with no hand (palm pass + {idle} search windows)");
     for (name, which, mmac) in [
         ("a tracked frame", &[3, 4, 5][..], macs.1),
         ("a frame with palm detection", &[0, 1, 2, 3, 4, 5][..], macs.0 + macs.1),
-        ("a frame with no hand (palm pass + one search window)", &[0, 1, 2, 0, 1, 2][..], 2.0 * macs.0),
+        (no_hand_name.as_str(), &no_hand[..], (1 + idle) as f64 * macs.0),
     ] {
         o.push_str(&format!("\n| **{name}** | {mmac:.0} |"));
         for c in &cols {
@@ -304,11 +307,13 @@ mod tests {
             assert!(plo > tlo && phi > thi, "column {col}: {t}");
         }
         assert_eq!(row(&t, "**a frame with palm detection**")[0], "429");
-        // With no hand in view, video mode runs the palm model twice a frame (the search's window).
-        assert_eq!(row(&t, "**a frame with no hand (palm pass + one search window)**")[0], "566");
-        let (nlo, _) = span(row(&t, "**a frame with no hand (palm pass + one search window)**")[1]);
+        // With no hand in view, video mode runs the palm model three times a frame (the whole
+        // frame and the search's two windows).
+        let no_hand = "**a frame with no hand (palm pass + 2 search windows)**";
+        assert_eq!(row(&t, no_hand)[0], "849");
+        let (nlo, _) = span(row(&t, no_hand)[1]);
         let (plo, _) = span(row(&t, "palm model")[1]);
-        assert!((nlo - 2.0 * (plo + 1.0 * 4.0 + 0.5 * 4.0)).abs() <= 2.0, "{t}");
+        assert!((nlo - 3.0 * (plo + 1.0 * 4.0 + 0.5 * 4.0)).abs() <= 3.0, "{t}");
     }
 
     #[test]
