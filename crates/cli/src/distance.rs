@@ -259,7 +259,8 @@ fn run_clips(
                 perceive: Box::new(move |img, first| {
                     let mut t = tracker.borrow_mut();
                     if first {
-                        // (Setting the search restarts its round robin: only here.)
+                        // (Setting the search starts it again — the first window, no hand
+                        // lost from the clip before: only here.)
                         t.reset();
                         t.set_search(zooms);
                         t.set_body_hands(body);

@@ -391,7 +391,9 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
 /// (the default in a stream) finds 64 of the 69 hands the full-size clips give (without it 47;
 /// both 58 and 31 with one search window a frame while nothing is tracked; MediaPipe's graph none
 /// of its 85, which count a hand twice on some frames: see
-/// `a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand`), no false hand in either.
+/// `a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand`), no false hand in either. With
+/// `--max-hands 1`, where a tracked hand ends the search, the small tracked hand keeps the
+/// averaging on.
 #[test]
 fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
     let out = tmp("distance-still").join("d");
@@ -422,6 +424,31 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     assert_eq!(counts("diversign without averaging"), (68, 69, 47, 0));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("(2 clips; clips processed in video mode"), "{md}");
+    // With one hand wanted and tracked nothing is searched, but the tracked hand is small: the
+    // frames are still averaged (59 of 68 when the averaging stopped with the search).
+    let one = tmp("distance-still-one").join("d");
+    ok(&[
+        "distance",
+        &fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
+        &fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
+        "--still",
+        "34",
+        "--water",
+        "1C:2",
+        "--widths",
+        "23",
+        "--max-hands",
+        "1",
+        "--out",
+        one.to_str().unwrap(),
+    ]);
+    let r = row(&one, "diversign (search 2,3");
+    assert_eq!(
+        (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
+        (Some(68), Some(64), Some(0))
+    );
+    let r = row(&one, "diversign without averaging");
+    assert_eq!(r["found"].as_u64(), Some(47));
 }
 
 /// Video mode, a 23 px hand held still (a drone photo shrunk, 24 frames): MediaPipe's graph

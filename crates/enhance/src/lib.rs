@@ -821,8 +821,8 @@ impl Conditioner {
     }
 
     /// Whether a stream's next frames are averaged ([`Settings::average_frames`]; on unless
-    /// said): perception turns it off while every hand it wants is tracked, and the average
-    /// starts again when it is turned back on.
+    /// said): perception turns it off while every hand it wants is tracked and none is small,
+    /// and the average starts again when it is turned back on.
     pub fn set_averaging(&mut self, on: bool) {
         if !on && self.averaging {
             self.average.reset();

@@ -23,8 +23,9 @@ pub const MIN_PRESENCE: f32 = 0.8;
 pub const GUIDE: f32 = 0.0;
 /// Video mode: the windows a palm pass runs by default while no hand is tracked and the whole
 /// frame's pass found none. Such a frame then costs three palm passes: with the full models
-/// (337 M multiply-adds a palm pass, 331 a landmark pass) 1011 against the 668 of an image-mode
-/// frame with one hand, within twice that; three windows would not be.
+/// (337 M multiply-adds a palm pass, 331 a landmark pass) 1011 against the 668 of a frame with
+/// palm detection and one hand (MediaPipe's image mode), within twice that; three windows would
+/// not be.
 pub const IDLE_WINDOWS: u32 = 2;
 /// The largest zoom level (a window a quarter of the frame's short side).
 pub const MAX_ZOOM: u32 = 4;
@@ -174,8 +175,11 @@ pub fn around(windows: &[PixelRect], x: f32, y: f32) -> Vec<usize> {
 }
 
 /// Video mode: the palm passes after a hand is lost that look around where it was
-/// ([`Schedule`]), about half a second at 30 frames/s.
+/// ([`Schedule`]): half a second at 30 frames/s when palm detection runs every frame, as it does
+/// while no hand is tracked.
 pub const LOST_PASSES: u32 = 16;
+/// The most windows [`Schedule`] keeps around lost hands: two hands' at three zoom levels.
+pub const MAX_NEAR: usize = 6;
 
 /// Video mode's order of the windows: round robin over all of them, and for [`LOST_PASSES`]
 /// palm passes after a hand is lost, the windows around where it was ([`around`]) in turn
@@ -194,16 +198,28 @@ impl Schedule {
     /// Starts again from the first window, nothing lost (new windows: another frame size).
     pub fn reset(&mut self) {
         self.next = 0;
+        self.found();
+    }
+
+    /// A hand was found: no more looking where one was lost.
+    pub fn found(&mut self) {
         self.near.clear();
+        self.near_at = 0;
         self.near_left = 0;
     }
 
-    /// A hand was lost at `(x, y)` (pixels of the frame `windows` cover).
+    /// A hand was lost at `(x, y)` (pixels of the frame `windows` cover). The windows around the
+    /// hands lost since the last look ended, at most [`MAX_NEAR`] (the latest).
     pub fn lost(&mut self, windows: &[PixelRect], x: f32, y: f32) {
+        if self.near_left == 0 {
+            self.found();
+        }
         for i in around(windows, x, y) {
-            if !self.near.contains(&i) {
-                self.near.push(i);
+            self.near.retain(|&k| k != i);
+            if self.near.len() >= MAX_NEAR {
+                self.near.remove(0);
             }
+            self.near.push(i);
         }
         self.near_left = LOST_PASSES;
     }
@@ -425,6 +441,25 @@ mod tests {
             one.extend_from_slice(&picks);
         }
         assert_eq!(one, [near[0], 0, near[1], 1, near[0], 2]);
+        // A hand found ends it; losses while looking add their windows, at most MAX_NEAR.
+        s.found();
+        s.pick(n, 2, &mut picks);
+        assert_eq!(picks, [3, 4], "the round robin alone, where it was");
+        s.reset();
+        for (x, y) in [(600.0, 40.0), (20.0, 460.0), (320.0, 240.0), (100.0, 100.0)] {
+            s.lost(&w, x, y);
+        }
+        let mut firsts = Vec::new();
+        for _ in 0..MAX_NEAR + 1 {
+            s.pick(n, 2, &mut picks);
+            firsts.push(picks[0]);
+        }
+        let latest: Vec<usize> = [(20.0, 460.0), (320.0, 240.0), (100.0, 100.0)]
+            .iter()
+            .flat_map(|&(x, y)| around(&w, x, y))
+            .collect();
+        assert_eq!(firsts[..MAX_NEAR], latest[..], "the latest three losses' windows, in turn");
+        assert_eq!(firsts[MAX_NEAR], latest[0]);
         // Never more windows than there are, each once.
         s.reset();
         s.lost(&w[..1], 10.0, 10.0);

@@ -176,8 +176,8 @@ pub struct HandTracker {
     rects: Vec<NormRect>,
     since_detection: u32,
     detect_now: bool,
-    /// The small-hand search's windows for frames of `windows_for` (width, height), and the next
-    /// one to run in video mode.
+    /// The small-hand search's windows for frames of `windows_for` (width, height), and their
+    /// order in video mode.
     windows: Vec<crate::image::PixelRect>,
     windows_for: (u32, u32),
     schedule: crate::search::Schedule,
@@ -186,6 +186,9 @@ pub struct HandTracker {
     lost: Vec<[f32; 2]>,
     /// This palm pass's windows (kept between frames).
     picks: Vec<usize>,
+    /// The last frame's size at the source's full resolution (the fine view's when there is one:
+    /// a noisy frame is conditioned at half resolution).
+    source_size: (u32, u32),
     /// This frame's hand ROIs that only the search found (kept between frames: no allocation).
     searched: Vec<NormRect>,
     /// This frame's regions of hands tracked from the last frame (video mode; kept between frames).
@@ -220,6 +223,12 @@ pub struct HandTracker {
     /// Why the person detector is not there although `person_every` asks for it, for the user.
     pub person_note: Option<String>,
 }
+
+/// A tracked hand region smaller than this (pixels of the source at full resolution, the
+/// geometric mean of its sides) is small: a stream's frames are averaged while one is tracked
+/// ([`HandTracker::wants_averaging`]; a 23 px hand's region is about 60 px, a 48 px hand's about
+/// 120).
+pub const SMALL_TRACKED_PX: f32 = 112.0;
 
 /// A hand region smaller than this (pixels of the fine view, the geometric mean of its sides)
 /// whose crop of the frame gives no hand is cropped from the fine view too, when there is one
@@ -454,6 +463,7 @@ impl HandTracker {
             schedule: Default::default(),
             lost: Vec::new(),
             picks: Vec::new(),
+            source_size: (0, 0),
             searched: Vec::new(),
             tracked: Vec::new(),
             alternates: Vec::new(),
@@ -566,10 +576,12 @@ impl HandTracker {
         self.options.selection = selection;
     }
 
-    /// Sets the small-hand search's zoom levels (off: MediaPipe's graph exactly).
+    /// Sets the small-hand search's zoom levels (off: MediaPipe's graph exactly) and starts it
+    /// again: the first window next, no hand lost (a new clip).
     pub fn set_search(&mut self, zooms: crate::search::Zooms) {
         self.options.search = zooms;
         self.windows_for = (0, 0);
+        self.lost.clear();
     }
 
     /// Turns hands from the body on or off (it needs [`HandTracker::with_body`] to do anything).
@@ -583,11 +595,27 @@ impl HandTracker {
         !self.options.search.is_off() && self.prev.len() < self.options.max_hands
     }
 
-    /// Forgets the tracked hands (next frame runs palm detection).
+    /// Whether averaging a stream's frames can help the next frame: the small-hand search is on
+    /// and the tracker is searching ([`HandTracker::searching`]) or tracks a small hand — its
+    /// region under [`SMALL_TRACKED_PX`] of the source's full resolution, whose crop the landmark
+    /// model sees scaled up, noise and all (docs/perception.md "Averaging over frames"). With
+    /// `--search off` never: MediaPipe's graph, frame by frame.
+    pub fn wants_averaging(&self) -> bool {
+        let (w, h) = (self.source_size.0 as f32, self.source_size.1 as f32);
+        let small = |r: &NormRect| (r.width * w * r.height * h).sqrt() < SMALL_TRACKED_PX;
+        self.searching() || (!self.options.search.is_off() && self.prev.iter().any(small))
+    }
+
+    /// Forgets the tracked hands (next frame runs palm detection); the small-hand search goes on
+    /// where it was, looking first where they were (a frame lost on the way is a hand lost for
+    /// a moment).
     pub fn reset(&mut self) {
-        self.prev.clear();
-        self.lost.clear();
-        self.schedule.reset();
+        for r in self.prev.drain(..) {
+            if self.lost.len() >= self.options.max_hands {
+                self.lost.remove(0);
+            }
+            self.lost.push([r.x_center, r.y_center]);
+        }
         self.since_detection = 0;
         // A person seen before the break is not seen after it until the detector looks again.
         self.person_seen = None;
@@ -707,6 +735,7 @@ impl HandTracker {
     ) -> Result<(), HandsError> {
         let (w, h) = frame.size();
         let mut fine = Fine::new(fine);
+        self.source_size = fine.size.unwrap_or((w, h));
         hands.clear();
         self.body_person = None;
         let _hold = self.pinned.as_ref().map(|p| p.hold());
@@ -895,6 +924,11 @@ impl HandTracker {
                         self.lost.remove(0);
                     }
                     self.lost.push([r.x_center, r.y_center]);
+                }
+                if prev.len() > self.tracked.len() {
+                    // A hand found: the one lost, as likely as not; stop looking where it was.
+                    self.lost.clear();
+                    self.schedule.found();
                 }
             }
         }

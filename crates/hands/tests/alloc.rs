@@ -98,10 +98,10 @@ fn tracking_and_empty_frames_allocate_nothing() {
         assert!(hands.is_empty() && t.times.palm_ran, "frame {i}");
         assert_eq!(n, 0, "empty frame {i}: {n} allocations");
     }
-    // The small-hand search on it (one window a frame, round robin), three whole cycles of its 32
-    // windows: they are cut once for the frame size; a window whose palm the landmark model then
-    // rejects allocates that palm's few small buffers, the same in every cycle once the first has
-    // sized the kept buffers: nothing grows.
+    // The small-hand search on it (two windows a frame with nothing in view, round robin), 32
+    // frames three times, each two whole cycles of its 32 windows: they are cut once for the frame
+    // size; a window whose palm the landmark model then rejects allocates that palm's few small
+    // buffers, the same in every cycle once the first has sized the kept buffers: nothing grows.
     t.set_search(diversign_hands::search::Zooms::parse("2,3").unwrap());
     t.process_into(&empty, &mut hands).unwrap();
     let mut cycles = [0usize; 3];
@@ -109,7 +109,7 @@ fn tracking_and_empty_frames_allocate_nothing() {
         for i in 0..32 {
             let (r, n) = count(|| t.process_into(&empty, &mut hands));
             r.unwrap();
-            assert!(hands.is_empty() && t.times.search_windows == 1, "frame {i}");
+            assert!(hands.is_empty() && t.times.search_windows == 2, "frame {i}");
             assert!(n <= 64, "a searching empty frame allocated {n} times");
             *cycle += n;
         }

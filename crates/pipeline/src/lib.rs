@@ -78,9 +78,9 @@ pub fn see<P: Perception + ?Sized>(
     img: &RgbImage,
     hands: &mut Vec<HandLandmarks>,
 ) -> Result<bool, HandsError> {
-    // Averaging over frames is for finding small hands: not paid on a frame whose hands are all
-    // tracked (a tracked frame costs what it did).
-    cond.set_averaging(tracker.searching());
+    // Averaging over frames is for small hands: not paid on a frame whose hands are all tracked
+    // and none of them small (such a tracked frame costs what it did).
+    cond.set_averaging(tracker.wants_averaging());
     match cond.condition_frame(img) {
         Some((mut frame, mut fine)) => {
             tracker.process_frame(&mut frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
@@ -124,9 +124,9 @@ pub trait Perception {
     fn person(&self) -> Option<diversign_hands::pose::PersonSeen> {
         None
     }
-    /// Whether the next frame may look for hands beyond those tracked (the small-hand search on,
-    /// fewer hands tracked than wanted): a stream's conditioning averages frames only then.
-    fn searching(&self) -> bool {
+    /// Whether averaging a stream's frames can help the next frame (perception searches for
+    /// hands, or tracks a small one): a stream's conditioning averages frames only then.
+    fn wants_averaging(&self) -> bool {
         true
     }
 }
@@ -146,8 +146,8 @@ impl Perception for HandTracker {
     fn reset(&mut self) {
         HandTracker::reset(self)
     }
-    fn searching(&self) -> bool {
-        HandTracker::searching(self)
+    fn wants_averaging(&self) -> bool {
+        HandTracker::wants_averaging(self)
     }
     fn request_detection(&mut self) {
         HandTracker::request_detection(self)
