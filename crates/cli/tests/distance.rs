@@ -396,20 +396,20 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
 /// averaging on.
 #[test]
 fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
-    let out = tmp("distance-still").join("d");
-    ok(&[
-        "distance",
-        &fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
-        &fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
-        "--still",
-        "34",
-        "--water",
-        "1C:2",
-        "--widths",
-        "23",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    // The two photos as still clips of 34 frames, 23 px, coastal water at 2 m, into `name`.
+    let still = |name: &str, extra: &[&str]| {
+        let out = tmp(name).join("d");
+        let photos = [
+            fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
+            fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
+        ];
+        let mut args = vec!["distance", &photos[0], &photos[1], "--still", "34", "--water", "1C:2"];
+        args.extend(["--widths", "23", "--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        ok(&args);
+        out
+    };
+    let out = still("distance-still", &[]);
     let counts = |system: &str| {
         let r = row(&out, system);
         (
@@ -426,22 +426,7 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     assert!(md.contains("(2 clips; clips processed in video mode"), "{md}");
     // With one hand wanted and tracked nothing is searched, but the tracked hand is small: the
     // frames are still averaged (59 of 68 when the averaging stopped with the search).
-    let one = tmp("distance-still-one").join("d");
-    ok(&[
-        "distance",
-        &fixture("drone/down/0388310d-c0ed-4333-8892-8cf561b9752d_org.jpg"),
-        &fixture("drone/down/001731f9-0cc0-4ae0-9334-a5005c4d6c1a_org.jpg"),
-        "--still",
-        "34",
-        "--water",
-        "1C:2",
-        "--widths",
-        "23",
-        "--max-hands",
-        "1",
-        "--out",
-        one.to_str().unwrap(),
-    ]);
+    let one = still("distance-still-one", &["--max-hands", "1"]);
     let r = row(&one, "diversign (search 2,3");
     assert_eq!(
         (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
@@ -466,18 +451,7 @@ fn a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand() {
     for i in 0..24 {
         std::fs::copy(out.join("views/23px/000.png"), frames.join(format!("{i:04}.png"))).unwrap();
     }
-    let counts = |extra: &[&str]| -> Vec<usize> {
-        let v = dir.join("v.jsonl");
-        let mut args =
-            vec!["hands", "--video", frames.to_str().unwrap(), "--out", v.to_str().unwrap(), "--force"];
-        args.extend(extra);
-        ok(&args);
-        std::fs::read_to_string(&v)
-            .unwrap()
-            .lines()
-            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["hands"].as_array().unwrap().len())
-            .collect()
-    };
+    let counts = |extra: &[&str]| hand_counts(&dir, &frames, extra);
     let mediapipe = counts(&["--search", "off"]);
     assert_eq!(mediapipe.len(), 24);
     assert_eq!(mediapipe.iter().filter(|&&n| n == 2).count(), 12, "{mediapipe:?}");
