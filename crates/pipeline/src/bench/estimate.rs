@@ -122,8 +122,9 @@ pub struct Outside {
 }
 
 /// The estimate's tables for one model choice: `macs` (palm, landmark model, millions), `outside`
-/// (this x86-64 machine's medians; `None` when the run was not on x86-64).
-pub fn table(model: &str, macs: (f64, f64), outside: Option<Outside>) -> String {
+/// (this x86-64 machine's medians; `None` when the run was not on x86-64), `idle` the small-hand
+/// search's windows a frame with nothing in view (`--search-idle-windows`; 0: the search off).
+pub fn table(model: &str, macs: (f64, f64), outside: Option<Outside>, idle: u32) -> String {
     let cols = columns();
     let mut o = format!("\n{model} models, ms per frame (ESTIMATE), 4 model threads:\n\n| stage | MMAC |");
     for c in &cols {
@@ -156,9 +157,13 @@ pub fn table(model: &str, macs: (f64, f64), outside: Option<Outside>) -> String 
     // A tracked frame: the landmark crop, model and post; a frame with palm detection: all six;
     // a frame with no hand in video mode: the whole frame's palm pass and the small-hand search's
     // windows while nothing is tracked (the same three stages again for each).
-    let idle = diversign_hands::search::IDLE_WINDOWS as usize;
+    let idle = idle as usize;
     let no_hand: Vec<usize> = [0, 1, 2].repeat(1 + idle);
-    let no_hand_name = format!("a frame with no hand (palm pass + {idle} search windows)");
+    let no_hand_name = match idle {
+        0 => "a frame with no hand (palm pass)".to_string(),
+        1 => "a frame with no hand (palm pass + 1 search window)".to_string(),
+        n => format!("a frame with no hand (palm pass + {n} search windows)"),
+    };
     for (name, which, mmac) in [
         ("a tracked frame", &[3, 4, 5][..], macs.1),
         ("a frame with palm detection", &[0, 1, 2, 3, 4, 5][..], macs.0 + macs.1),
@@ -212,7 +217,8 @@ pub fn pi_estimate(
         let (palm, landmark) = diversign_hands::model_files(kind);
         match (count(palm), count(landmark)) {
             (Ok(pm), Ok(lm)) => {
-                o.push_str(&table(name, (pm, lm), outside));
+                let idle = if p.search.is_off() { 0 } else { p.search_idle_windows };
+                o.push_str(&table(name, (pm, lm), outside, idle));
                 if kind == p.model {
                     chosen = Some((pm, lm));
                 }
@@ -260,6 +266,7 @@ mod tests {
             "Full",
             (337.0, 331.0),
             Some(Outside { letterbox: 0.5, palm_decode: 0.2, crop: 0.3, post: 0.1 }),
+            2,
         );
         // Pi 4, 32-bit, LiteRT-equal XNNPACK: 331 MMAC at 4.0–7.6 GMAC/s (v3 Small 56/14, v1 569/75).
         let lm = row(&t, "landmark model");
@@ -284,6 +291,7 @@ mod tests {
             "Lite",
             (283.0, 146.0),
             Some(Outside { letterbox: 1.0, palm_decode: 0.5, crop: 0.4, post: 0.2 }),
+            2,
         );
         let stages = [
             "palm letterbox",
@@ -314,11 +322,16 @@ mod tests {
         let (nlo, _) = span(row(&t, no_hand)[1]);
         let (plo, _) = span(row(&t, "palm model")[1]);
         assert!((nlo - 3.0 * (plo + 1.0 * 4.0 + 0.5 * 4.0)).abs() <= 3.0, "{t}");
+        // The run's own --search-idle-windows (and the search off: the palm pass alone).
+        let one = table("Lite", (283.0, 146.0), None, 1);
+        assert_eq!(row(&one, "**a frame with no hand (palm pass + 1 search window)**")[0], "566");
+        let off = table("Lite", (283.0, 146.0), None, 0);
+        assert_eq!(row(&off, "**a frame with no hand (palm pass)**")[0], "283");
     }
 
     #[test]
     fn without_an_x86_run_only_the_models_are_estimated() {
-        let t = table("Full", (337.0, 331.0), None);
+        let t = table("Full", (337.0, 331.0), None, 2);
         assert!(row(&t, "palm letterbox")[1..].iter().all(|c| *c == "–"), "{t}");
         assert_eq!(row(&t, "palm letterbox").len(), 7, "{t}");
         // The frame's total is then the models' alone.
