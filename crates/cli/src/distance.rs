@@ -53,7 +53,7 @@ pub struct DistanceArgs {
     /// Video mode: each folder of PHOTOS is a clip (its frames in name order), tracked frame
     /// after frame with the conditioning seeing a stream, the sensor's noise drawn afresh per
     /// frame; diversign without averaging over frames beside (no gesture or hand-free columns;
-    /// averaging runs while the small-hand search looks, so with --search off the two are one).
+    /// averaging runs only with the small-hand search on, so with --search off the two are one).
     #[arg(long, conflicts_with = "still")]
     pub clips: bool,
     /// Video mode on a still scene: each photo a clip of N frames (2 to 100), the same picture

@@ -27,6 +27,8 @@ pub const GUIDE: f32 = 0.0;
 /// palm detection and one hand (MediaPipe's image mode), within twice that; three windows would
 /// not be.
 pub const IDLE_WINDOWS: u32 = 2;
+/// The most windows `--search-idle-windows` may ask for.
+pub const MAX_IDLE_WINDOWS: u32 = 8;
 /// The largest zoom level (a window a quarter of the frame's short side).
 pub const MAX_ZOOM: u32 = 4;
 /// Neighbouring windows overlap by at least this fraction of their side, so that a hand smaller
@@ -238,8 +240,7 @@ impl Schedule {
                 self.near_at += 1;
             }
         } else {
-            self.near.clear();
-            self.near_at = 0;
+            self.found();
         }
         while picks.len() < want {
             let k = self.next % n;

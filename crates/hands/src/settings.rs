@@ -105,7 +105,7 @@ pub struct PerceptionSettings {
     /// Video mode: the small-hand search's windows a palm pass runs while no hand is tracked and
     /// the whole frame shows none (1 to 8; one window otherwise). The default, 2, keeps such a
     /// frame within the cost of a frame with a hand in image mode (docs/perception.md).
-    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = crate::search::IDLE_WINDOWS, value_parser = clap::value_parser!(u32).range(1..=8)))]
+    #[cfg_attr(feature = "clap", arg(long, value_name = "N", default_value_t = crate::search::IDLE_WINDOWS, value_parser = clap::value_parser!(u32).range(1..=crate::search::MAX_IDLE_WINDOWS as i64)))]
     pub search_idle_windows: u32,
     /// With no hand found, look for a person (MediaPipe's pose detector) every N frames — image
     /// mode: on every image without a hand — to say "a diver is in view but no hand is found"
@@ -209,9 +209,10 @@ impl PerceptionSettings {
                 "--redetect-every 0: use 1 (look for missing hands on every frame) or more".into(),
             ));
         }
-        if !(1..=8).contains(&self.search_idle_windows) {
+        let most = crate::search::MAX_IDLE_WINDOWS;
+        if !(1..=most).contains(&self.search_idle_windows) {
             return Err(HandsError::Settings(format!(
-                "--search-idle-windows {}: must be 1 to 8",
+                "--search-idle-windows {}: must be 1 to {most}",
                 self.search_idle_windows
             )));
         }

@@ -395,6 +395,15 @@ fn second_try(
     }
 }
 
+/// Records a hand lost where region `r` was, keeping the latest `max` in `lost` (centres,
+/// normalised) for the small-hand search to look there first.
+fn push_lost(lost: &mut Vec<[f32; 2]>, max: usize, r: &NormRect) {
+    if lost.len() >= max {
+        lost.remove(0);
+    }
+    lost.push([r.x_center, r.y_center]);
+}
+
 /// Drops the hands found again whose landmarks are a hand kept already
 /// ([`crate::search::same_hand`]), in three ranks: the hands tracked from the last frame (their
 /// region in `tracked`) are kept as they are; a new palm's hand that is one of them, the same
@@ -611,10 +620,7 @@ impl HandTracker {
     /// a moment).
     pub fn reset(&mut self) {
         for r in self.prev.drain(..) {
-            if self.lost.len() >= self.options.max_hands {
-                self.lost.remove(0);
-            }
-            self.lost.push([r.x_center, r.y_center]);
+            push_lost(&mut self.lost, self.options.max_hands, &r);
         }
         self.since_detection = 0;
         // A person seen before the break is not seen after it until the detector looks again.
@@ -920,10 +926,7 @@ impl HandTracker {
                     })
                 };
                 for r in self.tracked.iter().filter(|r| !covered(r)) {
-                    if self.lost.len() >= self.options.max_hands {
-                        self.lost.remove(0);
-                    }
-                    self.lost.push([r.x_center, r.y_center]);
+                    push_lost(&mut self.lost, self.options.max_hands, r);
                 }
                 if prev.len() > self.tracked.len() {
                     // A hand found: the one lost, as likely as not; stop looking where it was.
