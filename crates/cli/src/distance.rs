@@ -61,6 +61,11 @@ pub struct DistanceArgs {
     /// station: the best case for averaging over frames).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100))]
     pub still: Option<u32>,
+    /// Video mode (--clips, --still): the camera drifts, moving the shrunk scene PX pixels a
+    /// frame (0 to 4), back and forth across ±12 px horizontally and ±6 px vertically at half the
+    /// speed — a vehicle keeping station, wandering (the full-size reference does not move).
+    #[arg(long, value_name = "PX", default_value_t = 0.0)]
+    pub drift: f32,
     /// Replace the files of an earlier evaluation in --out.
     #[arg(long)]
     pub force: bool,
@@ -85,6 +90,12 @@ pub fn run(a: DistanceArgs) -> Result<()> {
                 .with_context(|| format!("--water {s:?} (land, or TYPE:RANGE such as IB:3)")),
         })
         .collect::<Result<Vec<_>>>()?;
+    if !(a.drift.is_finite() && (0.0..=distance::MAX_DRIFT).contains(&a.drift)) {
+        bail!("--drift {}: 0 to {} pixels a frame", a.drift, distance::MAX_DRIFT);
+    }
+    if a.drift > 0.0 && !(a.clips || a.still.is_some()) {
+        bail!("--drift is for video mode: give --clips or --still");
+    }
     if a.clips || a.still.is_some() {
         let clips = load_clips(&a)?;
         diversign_core::files::out_dir(&a.out, a.force)?;
@@ -274,7 +285,7 @@ fn run_clips(
         })
         .collect();
     let t0 = std::time::Instant::now();
-    distance::evaluate_clips(clips, &a.widths, waters, &mut systems, &mut |m| {
+    distance::evaluate_clips(clips, &a.widths, a.drift, waters, &mut systems, &mut |m| {
         eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
     })
     .map_err(|e| anyhow::anyhow!(e))

@@ -253,6 +253,15 @@ fn bad_distance_and_search_flags_are_clear_errors() {
         "--views and --compare-search are for photos",
     );
     fail(&["distance", &p, "--still", "4", "--clips", "--out", &o], "cannot be used with");
+    fail(&["distance", &p, "--still", "4", "--drift", "5", "--out", &o], "--drift 5: 0 to 4 pixels a frame");
+    fail(
+        &["distance", &p, "--still", "4", "--drift", "NaN", "--out", &o],
+        "--drift NaN: 0 to 4 pixels a frame",
+    );
+    fail(
+        &["distance", &p, "--drift", "1", "--out", &o],
+        "--drift is for video mode: give --clips or --still",
+    );
     fail(&["hands", &p, "--search", "5", "--out", &o], "zoom 5: each level must be 2 to 4");
     fail(&["hands", &p, "--search", "2,x", "--out", &o], "expected zoom levels such as 2,3");
     fail(
@@ -393,7 +402,7 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
 /// of its 85, which count a hand twice on some frames: see
 /// `a_small_tracked_hand_found_again_by_a_new_palm_is_one_hand`), no false hand in either. With
 /// `--max-hands 1`, where a tracked hand ends the search, the small tracked hand keeps the
-/// averaging on.
+/// averaging on. With the camera drifting (`--drift`) the average follows the scene.
 #[test]
 fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses() {
     // The two photos as still clips of 34 frames, 23 px, coastal water at 2 m, into `name`.
@@ -434,6 +443,17 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     );
     let r = row(&one, "diversign without averaging");
     assert_eq!(r["found"].as_u64(), Some(47));
+    // A drifting camera (`--drift 1`: the scene moves a pixel a frame): the average follows the
+    // scene and still finds 63 (an average that did not follow it: 55).
+    let drift = still("distance-still-drift", &["--drift", "1"]);
+    let r = row(&drift, "diversign (search 2,3");
+    assert_eq!((r["found"].as_u64(), r["false_frames"].as_u64()), (Some(63), Some(0)));
+    assert_eq!(row(&drift, "diversign without averaging")["found"].as_u64(), Some(63));
+    let md = std::fs::read_to_string(drift.join("report.md")).unwrap();
+    assert!(md.contains("The camera drifts: the shrunk scene moves 1 px a frame"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(drift.join("distance.json")).unwrap()).unwrap();
+    assert_eq!(json["drift_px"].as_f64(), Some(1.0));
 }
 
 /// Video mode, a 23 px hand held still (a drone photo shrunk, 24 frames): MediaPipe's graph

@@ -5,7 +5,7 @@
 //! `auto` decision on a land frame (what every land
 //! frame pays); and each made only where a tracked hand's crop reads it (`condition_frame`: a
 //! square box 0.3 of the width, the crop of a hand about an eighth of the frame wide), noisy and
-//! clean; a stream averaged over frames (the default in a stream) and not. The baseline in the same run: decoding the photo's JPEG (the machine's speed moves from
+//! clean; a stream averaged over frames (the default in a stream) and not, and one whose camera drifts. The baseline in the same run: decoding the photo's JPEG (the machine's speed moves from
 //! hour to hour; the ratio does not).
 #![allow(clippy::unwrap_used)] // benchmarks: a failed unwrap is a failed run
 
@@ -195,4 +195,37 @@ fn condition_underwater_stream_for_a_tracked_hand_only(b: Bencher, frames: u8) {
 #[divan::bench(args = [4, 1])]
 fn condition_underwater_1080p_stream_for_a_tracked_hand_only(b: Bencher, frames: u8) {
     stream_crop_only(b, &water_at(1920), frames);
+}
+
+/// `img` moved one pixel right (the first column repeated).
+fn moved_right(img: &RgbImage) -> RgbImage {
+    let w = img.width as usize * 3;
+    let mut data = img.data.clone();
+    for row in data.chunks_exact_mut(w) {
+        row.copy_within(0..w - 3, 3);
+    }
+    RgbImage { data, ..img.clone() }
+}
+
+/// A noisy 640 × 480 stream whose camera drifts: the scene moves a pixel right, then back, frame
+/// after frame, and the average follows it every frame (`temporal`'s shift), made for a tracked
+/// hand only (compare `condition_underwater_stream_for_a_tracked_hand_only`).
+#[divan::bench]
+fn condition_underwater_drifting_stream_for_a_tracked_hand_only(b: Bencher) {
+    let views = [water(), moved_right(&water())];
+    let mut c = Conditioner::new(Mode::On);
+    c.set_stream(true);
+    let mut i = 0;
+    for _ in 0..4 {
+        assert!(c.condition_frame(&views[i % 2]).is_some());
+        i += 1;
+    }
+    assert!(c.report().averaged > 0.5, "the drifting stream is averaged: {}", c.report().averaged);
+    b.bench_local(|| {
+        i += 1;
+        c.condition_frame(&views[i % 2]).map(|(mut frame, _)| {
+            let boxes = [crop_box(frame.size())];
+            frame.regions(&boxes).data[0]
+        })
+    });
 }

@@ -11,8 +11,16 @@
 //! beyond what the noise explains (χ² over the three channels above its 99.9 % point) starts
 //! again from the new frame, a still block is the running mean of its last frames — of 1, 2, …
 //! `frames` frames, and from then on each new frame weighs 1/`frames` (an exponential mean:
-//! the noise's σ × √(1/(2·`frames` − 1)), 0.38 of it with 4 frames). Nothing moves that is
-//! not in the frame: a moving hand is the new frame, as without averaging.
+//! the noise's σ × √(1/(2·`frames` − 1)), 0.38 of it with 4 frames). A moving hand is the new
+//! frame, as without averaging.
+//!
+//! A camera on a vehicle keeping station drifts: the whole scene moves a pixel or two between
+//! frames, and every block with an edge in it would start again. So the running average is first
+//! moved with the scene ([`Average::shift`]): the whole-pixel shift, up to [`MAX_SHIFT`] a side,
+//! that best lines up the frame's column and row profiles (means over rows and over columns)
+//! with the average's, kept only when it also lowers the frames' difference itself (every fourth
+//! row) — so a scene that holds still, or whose only motion is a hand before a background, is
+//! not moved.
 
 use diversign_core::image::RgbImage;
 
@@ -28,6 +36,12 @@ const Q25_TO_SIGMA: f32 = 1.0 / 0.3186;
 pub const MAX_FRAMES: u8 = 64;
 /// The smallest spread taken for a block mean's difference, levels (a noise-free frame).
 const MIN_SIGMA: f32 = 0.25;
+/// The largest shift of the scene between two frames, pixels a side, that the average follows.
+pub const MAX_SHIFT: i32 = 6;
+/// An axis's shift is taken when it matches the profiles with less than this share of the
+/// mismatch unshifted (the profiles are means over a whole row or column: the noise is averaged
+/// out of them, what is left is the scene's own).
+const SHIFT_GAIN: f32 = 0.97;
 
 /// The running average of a stream's frames and its working memory (kept from frame to frame).
 pub struct Average {
@@ -47,6 +61,11 @@ pub struct Average {
     out: RgbImage,
     /// Of this frame's blocks, those averaged over more than one frame.
     still: f32,
+    /// The scene's shift the average followed on this frame, and scratch for it: the profiles
+    /// (the frame's and the average's, columns then rows) and the counts before the move.
+    shift: [i32; 2],
+    profiles: [Vec<f32>; 4],
+    moved: Vec<u8>,
 }
 
 impl Default for Average {
@@ -61,6 +80,9 @@ impl Default for Average {
             hist: Vec::new(),
             out: RgbImage { width: 1, height: 1, data: vec![0; 3] },
             still: 0.0,
+            shift: [0, 0],
+            profiles: Default::default(),
+            moved: Vec::new(),
         }
     }
 }
@@ -82,6 +104,11 @@ impl Average {
         self.still
     }
 
+    /// The shift of the scene (pixels, x and y) the average followed on the last frame.
+    pub fn shift(&self) -> [i32; 2] {
+        self.shift
+    }
+
     /// Adds `img` to the average of up to `frames` frames and returns the average (`img` itself,
     /// copied, for the first frame, after a change of size or where the scene moved).
     pub fn push(&mut self, img: &RgbImage, frames: u8) -> &RgbImage {
@@ -100,6 +127,14 @@ impl Average {
             self.count.clear();
             self.count.resize(bw * bh, 0);
             self.out = RgbImage { width: img.width, height: img.height, data: vec![0; w * h * 3] };
+        }
+        self.shift = [0, 0];
+        if self.count.iter().any(|&c| c > 0) {
+            let d = self.find_shift(img);
+            if d != [0, 0] {
+                self.move_average(d, w, h);
+                self.shift = d;
+            }
         }
         self.diff.resize(bw * bh, [0.0; 3]);
         self.hist.resize(3, [0; BINS]);
@@ -197,6 +232,127 @@ impl Average {
     }
 }
 
+impl Average {
+    /// The whole-pixel shift (x, y) that lines the average up with `img` (of the average's size):
+    /// each axis's best match of the profiles within ±[`MAX_SHIFT`] ([`best_shift`]), kept when
+    /// the frames' own difference is smaller at it than unshifted; else none.
+    fn find_shift(&mut self, img: &RgbImage) -> [i32; 2] {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let [fc, ac, fr, ar] = &mut self.profiles;
+        for p in [&mut *fc, &mut *ac] {
+            p.clear();
+            p.resize(w, 0.0);
+        }
+        for p in [&mut *fr, &mut *ar] {
+            p.clear();
+            p.resize(h, 0.0);
+        }
+        for y in 0..h {
+            let (i, j) = (y * w * 3, (y + 1) * w * 3);
+            let (mut rf, mut ra) = (0.0f32, 0.0f32);
+            for (x, (v, a)) in img.data[i..j].chunks_exact(3).zip(self.avg[i..j].chunks_exact(3)).enumerate()
+            {
+                let v = (v[0] as u32 + v[1] as u32 + v[2] as u32) as f32;
+                let a = a[0] + a[1] + a[2];
+                fc[x] += v;
+                ac[x] += a;
+                rf += v;
+                ra += a;
+            }
+            fr[y] = rf;
+            ar[y] = ra;
+        }
+        let d = [best_shift(fc, ac), best_shift(fr, ar)];
+        if d == [0, 0] || frame_difference(img, &self.avg, d) >= frame_difference(img, &self.avg, [0, 0]) {
+            return [0, 0];
+        }
+        d
+    }
+
+    /// Moves the running average (and each block's count) `d` pixels with the scene, so that
+    /// what was at (x, y) is at (x + dx, y + dy); what comes in at the edges has no history.
+    fn move_average(&mut self, [dx, dy]: [i32; 2], w: usize, h: usize) {
+        // The rows in the order that reads each source row before it is written.
+        let (adx, ady) = (dx.unsigned_abs() as usize, dy.unsigned_abs() as usize);
+        if adx < w && ady < h {
+            let len = (w - adx) * 3;
+            for k in 0..h - ady {
+                let y = if dy > 0 { h - 1 - k } else { k };
+                let sy = (y as i64 - dy as i64) as usize;
+                let (sx, tx) = if dx > 0 { (0, adx) } else { (adx, 0) };
+                let src = (sy * w + sx) * 3;
+                self.avg.copy_within(src..src + len, (y * w + tx) * 3);
+            }
+        }
+        // A block's count is the least of the blocks its pixels came from (none: 0).
+        let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
+        self.moved.clear();
+        self.moved.extend_from_slice(&self.count);
+        let from = |b: usize, d: i32, n: usize| -> Option<[usize; 2]> {
+            let lo = 2 * b as i64 - d as i64;
+            let hi = (2 * b as i64 + 1).min(2 * n as i64 - 1) - d as i64;
+            (lo >= 0 && hi < 2 * n as i64).then_some([(lo / 2) as usize, (hi / 2) as usize])
+        };
+        for by in 0..bh {
+            let ys = from(by, dy, bh).filter(|_| ady < h);
+            for bx in 0..bw {
+                let c = match (from(bx, dx, bw).filter(|_| adx < w), ys) {
+                    (Some([x0, x1]), Some([y0, y1])) => {
+                        let m = |x: usize, y: usize| self.moved[y * bw + x];
+                        m(x0, y0).min(m(x1, y0)).min(m(x0, y1)).min(m(x1, y1))
+                    }
+                    _ => 0,
+                };
+                self.count[by * bw + bx] = c;
+            }
+        }
+    }
+}
+
+/// The shift d (±[`MAX_SHIFT`]) for which `frame[i]` best matches `avg[i − d]` (mean absolute
+/// difference over the overlap), 0 unless another's is below [`SHIFT_GAIN`] of 0's.
+fn best_shift(frame: &[f32], avg: &[f32]) -> i32 {
+    let n = frame.len() as i32;
+    let cost = |d: i32| {
+        let (lo, hi) = (d.max(0), (n + d.min(0)).min(n));
+        if hi - lo < n / 2 {
+            return f32::INFINITY;
+        }
+        let s: f32 = (lo..hi).map(|i| (frame[i as usize] - avg[(i - d) as usize]).abs()).sum();
+        s / (hi - lo) as f32
+    };
+    let still = cost(0);
+    let mut best = (0, still * SHIFT_GAIN);
+    for d in (-MAX_SHIFT..=MAX_SHIFT).filter(|&d| d != 0) {
+        let c = cost(d);
+        if c < best.1 {
+            best = (d, c);
+        }
+    }
+    best.0
+}
+
+/// The mean absolute difference of `img` and the average `avg` moved by `d`, over every fourth
+/// row of their overlap.
+fn frame_difference(img: &RgbImage, avg: &[f32], [dx, dy]: [i32; 2]) -> f32 {
+    let (w, h) = (img.width as i64, img.height as i64);
+    let (x0, x1) = (dx.max(0) as i64, (w + dx.min(0) as i64).min(w));
+    let (y0, y1) = (dy.max(0) as i64, (h + dy.min(0) as i64).min(h));
+    let (mut s, mut n) = (0.0f32, 0usize);
+    for y in (y0..y1).step_by(4) {
+        let sy = y - dy as i64;
+        let f = &img.data[((y * w + x0) * 3) as usize..((y * w + x1) * 3) as usize];
+        let a = &avg[((sy * w + x0 - dx as i64) * 3) as usize..((sy * w + x1 - dx as i64) * 3) as usize];
+        s += f.iter().zip(a).map(|(&v, &a)| (v as f32 - a).abs()).sum::<f32>();
+        n += f.len();
+    }
+    if n == 0 {
+        f32::INFINITY
+    } else {
+        s / n as f32
+    }
+}
+
 /// The first bin of the histogram `counts` at which the running count reaches `target` (at
 /// least 1): the bin of a quantile.
 fn bin_at(counts: &[u32], target: u32) -> Option<usize> {
@@ -276,6 +432,7 @@ mod tests {
         let mut last = 0.0;
         for t in 1..8 {
             last = spread(a.push(&frame(t, 10), 4), 0..16);
+            assert_eq!(a.shift(), [0, 0], "a still scene is not moved (frame {t})");
         }
         // Uniform noise of ±20 levels: σ 11.5. A running mean over 1, 2, 3, then 4 frames and then
         // a weight of 1/4 for each new frame: σ × √(1/7) = 0.38 of the frame's.
@@ -317,6 +474,140 @@ mod tests {
         let small = RgbImage { width: 5, height: 3, data: (0..45).map(|v| v as u8).collect() };
         assert_eq!(a.clone_push(&small, 4), small.data, "a new size, odd sides");
         assert_eq!(a.clone_push(&small, 4), small.data, "a noise-free still frame stays itself");
+    }
+
+    /// A scene's level at (x, y) when moved `off` pixels: a gradient and two objects of their
+    /// own levels (edges in both directions), with a fine texture.
+    fn scene(x: usize, y: usize, off: [i32; 2]) -> f32 {
+        let (sx, sy) = (x as i32 - off[0], y as i32 - off[1]);
+        let object = if (10..30).contains(&sx) && (5..20).contains(&sy) {
+            80.0
+        } else if (35..50).contains(&sx) && (25..45).contains(&sy) {
+            -50.0
+        } else {
+            0.0
+        };
+        90.0 + 0.6 * (sx + sy) as f32 + object + 6.0 * (sx * 7 + sy * 3).rem_euclid(5) as f32
+    }
+
+    /// The textured scene, 64 × 48, moved `off` pixels, with noise (frame `t`'s).
+    fn drifted(t: usize, off: [i32; 2]) -> RgbImage {
+        let (w, h) = (64usize, 48usize);
+        let mut data = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..3 {
+                    let i = (y * w + x) * 3 + c;
+                    data[i] = (scene(x, y, off) + noise(i, t, 20.0)).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        RgbImage { width: w as u32, height: h as u32, data }
+    }
+
+    /// The RMS difference of `out` from the noise-free scene at `off` (8 pixels in from the edges).
+    fn residual(out: &RgbImage, off: [i32; 2]) -> f32 {
+        let w = 64;
+        let mut s = 0.0f32;
+        let mut n = 0;
+        for y in 8..40 {
+            for x in 8..56 {
+                for c in 0..3 {
+                    s += (out.data[(y * w + x) * 3 + c] as f32 - scene(x, y, off)).powi(2);
+                    n += 1;
+                }
+            }
+        }
+        (s / n as f32).sqrt()
+    }
+
+    #[test]
+    fn a_drifting_scene_is_averaged_where_it_has_moved_to() {
+        // The camera drifts 1 px right a frame, then 1 left and 2 down, then holds still.
+        let path: Vec<[i32; 2]> = (0..6)
+            .map(|t| [t, 0])
+            .chain((1..4).map(|t| [5 - t, 2 * t]))
+            .chain((0..3).map(|_| [2, 6]))
+            .collect();
+        let mut a = Average::default();
+        let mut shifts = Vec::new();
+        let mut last = 0.0;
+        for (t, &off) in path.iter().enumerate() {
+            let out = a.push(&drifted(t, off), 4).clone();
+            shifts.push(a.shift());
+            if t == 8 {
+                // The last frame of the drift.
+                last = residual(&out, off);
+            }
+        }
+        // Uniform noise of ±20 levels: σ 11.5 in one frame; averaged over the drift, about 0.4 of
+        // it where the scene now is, on the drift's last frame.
+        let one = residual(&drifted(100, [2, 6]), [2, 6]);
+        assert!(one > 10.0 && last < 0.6 * one, "one frame {one}, averaged {last}");
+        let expected: Vec<[i32; 2]> = std::iter::once([0, 0])
+            .chain(path.windows(2).map(|p| [p[1][0] - p[0][0], p[1][1] - p[0][1]]))
+            .collect();
+        assert_eq!(shifts, expected, "the shift the average followed, frame by frame");
+        assert!(a.still_share() > 0.8, "{}", a.still_share());
+    }
+
+    #[test]
+    fn a_small_scene_drifting_in_a_wide_noisy_field_is_followed() {
+        // As `distance --still --drift` makes it: the scene 1/5 of a 160 × 120 frame's side, the
+        // rest an even fill, noise of ±40 levels everywhere.
+        let (w, h) = (160usize, 120usize);
+        let frame = |t: usize, off: [i32; 2]| {
+            let mut data = vec![0u8; w * h * 3];
+            for y in 0..h {
+                for x in 0..w {
+                    let (sx, sy) = (x as i32 - 64 - off[0], y as i32 - 48 - off[1]);
+                    let level = if (0..32).contains(&sx) && (0..24).contains(&sy) {
+                        scene(sx as usize * 2, sy as usize * 2, [0, 0])
+                    } else {
+                        100.0
+                    };
+                    for c in 0..3 {
+                        let i = (y * w + x) * 3 + c;
+                        data[i] = (level + noise(i, t, 40.0)).round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+            RgbImage { width: w as u32, height: h as u32, data }
+        };
+        let mut a = Average::default();
+        let mut shifts = Vec::new();
+        for t in 0..8 {
+            a.push(&frame(t, [t as i32, (t / 2) as i32]), 4);
+            shifts.push(a.shift());
+        }
+        assert_eq!(shifts, [[0, 0], [1, 0], [1, 1], [1, 0], [1, 1], [1, 0], [1, 1], [1, 0]]);
+    }
+
+    #[test]
+    fn a_still_scene_with_a_moving_hand_is_not_shifted() {
+        // The scene holds still; a bright square (a hand) moves 2 px a frame across it.
+        let mut a = Average::default();
+        for t in 0..8 {
+            let mut f = drifted(t, [0, 0]);
+            for y in 30..38 {
+                for x in 4 + 2 * t..12 + 2 * t {
+                    f.data[(y * 64 + x) * 3..(y * 64 + x) * 3 + 3].fill(230);
+                }
+            }
+            let out = a.push(&f, 4).clone();
+            assert_eq!(a.shift(), [0, 0], "frame {t}");
+            if t == 7 {
+                // The scene above the square averaged.
+                let mut s = 0.0f32;
+                for y in 8..24 {
+                    for x in 8..56 {
+                        s += (out.data[(y * 64 + x) * 3] as f32 - scene(x, y, [0, 0])).powi(2);
+                    }
+                }
+                let rms = (s / (16.0 * 48.0)).sqrt();
+                assert!(rms < 6.0, "{rms}");
+            }
+        }
     }
 
     impl Average {

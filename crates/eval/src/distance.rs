@@ -40,6 +40,12 @@ fn width_px(hands: &[Landmarks], w: u32, h: u32) -> f32 {
 /// filled with its mean colour; returns the frame and where the shrunk picture lies in it (its
 /// offset and size, pixels).
 pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [[f32; 2]; 2]) {
+    shrink_into_frame_at(img, k, [0, 0])
+}
+
+/// [`shrink_into_frame`] with the shrunk picture moved `shift` pixels from the middle (kept
+/// inside the frame).
+pub fn shrink_into_frame_at(img: &RgbImage, k: f32, shift: [i32; 2]) -> (RgbImage, [[f32; 2]; 2]) {
     let (w, h) = (img.width as usize, img.height as usize);
     let (sw, sh) = (((w as f32 * k).round() as usize).max(1), ((h as f32 * k).round() as usize).max(1));
     let n = (w * h).max(1) as f64;
@@ -47,7 +53,8 @@ pub fn shrink_into_frame(img: &RgbImage, k: f32) -> (RgbImage, [[f32; 2]; 2]) {
         .map(|c| (img.data.iter().skip(c).step_by(3).map(|&v| v as f64).sum::<f64>() / n).round() as u8)
         .collect();
     let mut data: Vec<u8> = mean.iter().copied().cycle().take(w * h * 3).collect();
-    let (ox, oy) = ((w - sw.min(w)) / 2, (h - sh.min(h)) / 2);
+    let place = |room: usize, d: i32| ((room / 2) as i64 + d as i64).clamp(0, room as i64) as usize;
+    let (ox, oy) = (place(w - sw.min(w), shift[0]), place(h - sh.min(h), shift[1]));
     for y in 0..sh.min(h) {
         let (ya, yb) = (y * h / sh, ((y + 1) * h / sh).max(y * h / sh + 1));
         for x in 0..sw.min(w) {
@@ -214,6 +221,10 @@ pub struct Distance {
     pub note: &'static str,
     /// Photos.
     pub photos: usize,
+    /// Video mode: how many pixels a frame the camera drifted ([`drift_at`]; absent: it held
+    /// still, and in image mode).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_px: Option<f32>,
     /// One row per system × water × width.
     pub rows: Vec<Row>,
     /// Hand-free frames per system × water.
@@ -459,7 +470,7 @@ pub fn evaluate(
             progress(&format!("{}: {}", s.name, water_name(water)));
         }
     }
-    Ok(Distance { note: NOTE, photos: photos.len(), rows, hand_free, frames })
+    Ok(Distance { note: NOTE, photos: photos.len(), drift_px: None, rows, hand_free, frames })
 }
 
 /// A perception system under evaluation in video mode: its name and how it finds hands in a
@@ -491,11 +502,39 @@ pub const CLIP_NOTE: &str = "clips processed in video mode (tracking; the condit
      the system found in the full-size clip on land, per frame, those found again (median \
      landmark within half the hand's size of where it should be)";
 
+/// The most a drifting camera moves the scene a frame, pixels (`evaluate_clips`' `drift`).
+pub const MAX_DRIFT: f32 = 4.0;
+/// How far a drifting camera wanders from where it started, pixels: back and forth across
+/// ±`DRIFT_SPAN` horizontally, and at half the speed across half of it vertically.
+pub const DRIFT_SPAN: f32 = 12.0;
+
+/// Where a camera drifting `drift` pixels a frame has moved the scene by frame `i` (rounded to
+/// whole pixels): a triangle wave across ±[`DRIFT_SPAN`] horizontally and, at half the speed,
+/// ±half of it vertically — a vehicle keeping station, slowly wandering and coming back.
+pub fn drift_at(drift: f32, i: usize) -> [i32; 2] {
+    let tri = |t: f32, span: f32| {
+        // 0 → span → 0 → −span → 0 over a period of 4 spans.
+        let p = (t / span).rem_euclid(4.0);
+        span * if p < 1.0 {
+            p
+        } else if p < 3.0 {
+            2.0 - p
+        } else {
+            p - 4.0
+        }
+    };
+    let t = drift * i as f32;
+    [tri(t, DRIFT_SPAN).round() as i32, tri(t / 2.0, DRIFT_SPAN / 2.0).round() as i32]
+}
+
 /// Runs the clips' evaluation (video mode): per system, its hands in every full-size frame on
-/// land, then every clip shrunk to each width in each water, frame after frame.
+/// land, then every clip shrunk to each width in each water, frame after frame; with `drift` > 0
+/// the shrunk scene moves that many pixels a frame ([`drift_at`]: a drifting camera; the
+/// full-size reference frames do not move).
 pub fn evaluate_clips(
     clips: &[Clip],
     widths: &[f32],
+    drift: f32,
     waters: &[Option<View>],
     systems: &mut [ClipSystem],
     progress: &mut dyn FnMut(&str),
@@ -531,7 +570,7 @@ pub fn evaluate_clips(
                     let k = width / wf as f32;
                     for (i, (f, hands)) in c.frames.iter().zip(hands).enumerate() {
                         let (w, h) = (f.width, f.height);
-                        let (frame, placed) = shrink_into_frame(f, k);
+                        let (frame, placed) = shrink_into_frame_at(f, k, drift_at(drift, i));
                         let expected = shrunk_landmarks(hands, k, placed, w, h);
                         let frame = match water {
                             None => frame,
@@ -552,7 +591,14 @@ pub fn evaluate_clips(
             progress(&format!("{}: {}", s.name, water_name(water)));
         }
     }
-    Ok(Distance { note: CLIP_NOTE, photos: clips.len(), rows, hand_free: Vec::new(), frames: Vec::new() })
+    Ok(Distance {
+        note: CLIP_NOTE,
+        photos: clips.len(),
+        drift_px: (drift > 0.0).then_some(drift),
+        rows,
+        hand_free: Vec::new(),
+        frames: Vec::new(),
+    })
 }
 
 /// A frame record of photo `p` with its label and nothing read yet.
@@ -581,6 +627,13 @@ fn frames_template(system: &str, p: &Photo, cls: &Classifier, gestures: &[String
 pub fn markdown(d: &Distance) -> String {
     let what = if d.note == CLIP_NOTE { "clips" } else { "photos" };
     let mut out = format!("Hands at a distance ({} {what}; {}).\n\n", d.photos, d.note);
+    if let Some(px) = d.drift_px {
+        out.push_str(&format!(
+            "The camera drifts: the shrunk scene moves {px} px a frame, back and forth across ±{DRIFT_SPAN} px \
+             horizontally and ±{} px vertically at half the speed.\n\n",
+            DRIFT_SPAN / 2.0
+        ));
+    }
     out.push_str("| system | where | hand px | frames | found / full-size | landmark error (% of width) | frames with a false hand | ms/frame |\n");
     out.push_str("|---|---|---:|---:|---:|---:|---:|---:|\n");
     for r in &d.rows {
@@ -634,6 +687,27 @@ pub fn markdown(d: &Distance) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drifting_camera_wanders_back_and_forth_within_its_span() {
+        assert_eq!(drift_at(0.0, 50), [0, 0], "no drift: the middle");
+        let path: Vec<[i32; 2]> = (0..200).map(|i| drift_at(1.0, i)).collect();
+        assert_eq!(&path[..4], &[[0, 0], [1, 1], [2, 1], [3, 2]]);
+        assert_eq!(path[12], [12, 6], "the horizontal turn");
+        assert_eq!(path[24], [0, 0], "and back");
+        assert_eq!(path[36], [-12, -6]);
+        // Never beyond the span, at most the drift a frame (rounded), and both ends reached.
+        let span = DRIFT_SPAN as i32;
+        assert!(path.iter().all(|p| p[0].abs() <= span && p[1].abs() <= span / 2));
+        assert!(path.windows(2).all(|w| (w[1][0] - w[0][0]).abs() <= 1 && (w[1][1] - w[0][1]).abs() <= 1));
+        assert!(path.contains(&[span, span / 2]) && path.contains(&[-span, -span / 2]));
+        // The picture moves with it, kept inside the frame.
+        let img = RgbImage { width: 40, height: 20, data: vec![200; 40 * 20 * 3] };
+        let (_, at) = shrink_into_frame_at(&img, 0.5, [3, -2]);
+        assert_eq!(at, [[13.0, 3.0], [20.0, 10.0]]);
+        let (_, edge) = shrink_into_frame_at(&img, 0.5, [100, -100]);
+        assert_eq!(edge[0], [20.0, 0.0]);
+    }
 
     #[test]
     fn a_shrunk_photo_sits_in_the_middle_and_its_landmarks_follow() {
