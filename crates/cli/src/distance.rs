@@ -62,8 +62,9 @@ pub struct DistanceArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100))]
     pub still: Option<u32>,
     /// Video mode (--clips, --still): the camera drifts, moving the shrunk scene PX pixels a
-    /// frame (0 to 4), back and forth across ±12 px horizontally and ±6 px vertically at half the
-    /// speed — a vehicle keeping station, wandering (the full-size reference does not move).
+    /// frame (0 to 4) back and forth along a line from 12 px left and 6 px up of where it was to
+    /// 12 px right and 6 px down (less where the picture nearly fills the frame) — a vehicle
+    /// keeping station, wandering; the full-size reference does not move.
     #[arg(long, value_name = "PX", default_value_t = 0.0)]
     pub drift: f32,
     /// Replace the files of an earlier evaluation in --out.

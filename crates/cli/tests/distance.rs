@@ -444,11 +444,16 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     let r = row(&one, "diversign without averaging");
     assert_eq!(r["found"].as_u64(), Some(47));
     // A drifting camera (`--drift 1`: the scene moves a pixel a frame): the average follows the
-    // scene and still finds 63 (an average that did not follow it: 55).
+    // scene and still finds 63 (an average that did not follow it: 55; without the average 63 —
+    // on these two clips the moving scene alone lets the windows see the hand in other noise);
+    // at half a pixel a frame 64, without the average 47.
     let drift = still("distance-still-drift", &["--drift", "1"]);
     let r = row(&drift, "diversign (search 2,3");
     assert_eq!((r["found"].as_u64(), r["false_frames"].as_u64()), (Some(63), Some(0)));
     assert_eq!(row(&drift, "diversign without averaging")["found"].as_u64(), Some(63));
+    let half = still("distance-still-drift-half", &["--drift", "0.5"]);
+    assert_eq!(row(&half, "diversign (search 2,3")["found"].as_u64(), Some(64));
+    assert_eq!(row(&half, "diversign without averaging")["found"].as_u64(), Some(47));
     let md = std::fs::read_to_string(drift.join("report.md")).unwrap();
     assert!(md.contains("The camera drifts: the shrunk scene moves 1 px a frame"), "{md}");
     let json: serde_json::Value =

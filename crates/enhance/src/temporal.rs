@@ -17,7 +17,7 @@
 //! A camera on a vehicle keeping station drifts: the whole scene moves a pixel or two between
 //! frames, and every block with an edge in it would start again. So the running average is first
 //! moved with the scene ([`Average::shift`]): the whole-pixel shift, up to [`MAX_SHIFT`] a side,
-//! that best lines up the frame's column and row profiles (means over rows and over columns)
+//! that best lines up the frame's column and row profiles (each column's and row's sum)
 //! with the average's, kept only when it also lowers the frames' difference itself (every fourth
 //! row) — so a scene that holds still, or whose only motion is a hand before a background, is
 //! not moved.
@@ -36,10 +36,11 @@ const Q25_TO_SIGMA: f32 = 1.0 / 0.3186;
 pub const MAX_FRAMES: u8 = 64;
 /// The smallest spread taken for a block mean's difference, levels (a noise-free frame).
 const MIN_SIGMA: f32 = 0.25;
-/// The largest shift of the scene between two frames, pixels a side, that the average follows.
+/// The largest shift of the scene between two frames, pixels a side, that the average follows
+/// (on an axis shorter than twice it, at most half the axis).
 pub const MAX_SHIFT: i32 = 6;
 /// An axis's shift is taken when it matches the profiles with less than this share of the
-/// mismatch unshifted (the profiles are means over a whole row or column: the noise is averaged
+/// mismatch unshifted (the profiles are sums over a whole row or column: the noise is averaged
 /// out of them, what is left is the scene's own).
 const SHIFT_GAIN: f32 = 0.97;
 
@@ -116,6 +117,7 @@ impl Average {
         if w == 0 || h == 0 || img.data.len() != w * h * 3 {
             // Nothing to average (the conditioner never passes such a frame).
             self.reset();
+            self.shift = [0, 0];
             self.out = img.clone();
             return &self.out;
         }
@@ -235,7 +237,9 @@ impl Average {
 impl Average {
     /// The whole-pixel shift (x, y) that lines the average up with `img` (of the average's size):
     /// each axis's best match of the profiles within ±[`MAX_SHIFT`] ([`best_shift`]), kept when
-    /// the frames' own difference is smaller at it than unshifted; else none.
+    /// the frames' own difference is smaller at it than unshifted; else none. (In an even field
+    /// of noise, where nothing lines up, a shift may be taken by chance: moving an even field
+    /// changes nothing but restarts the blocks at its edges.)
     fn find_shift(&mut self, img: &RgbImage) -> [i32; 2] {
         let (w, h) = (img.width as usize, img.height as usize);
         let [fc, ac, fr, ar] = &mut self.profiles;
@@ -288,15 +292,18 @@ impl Average {
         let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
         self.moved.clear();
         self.moved.extend_from_slice(&self.count);
-        let from = |b: usize, d: i32, n: usize| -> Option<[usize; 2]> {
+        // Block b of an axis of `len` pixels holds pixels 2b and 2b + 1 (the last may hold one);
+        // moved by d they came from pixels 2b − d … — from blocks (2b − d) / 2 and its last
+        // pixel's, when all of them were inside.
+        let from = |b: usize, d: i32, len: usize| -> Option<[usize; 2]> {
             let lo = 2 * b as i64 - d as i64;
-            let hi = (2 * b as i64 + 1).min(2 * n as i64 - 1) - d as i64;
-            (lo >= 0 && hi < 2 * n as i64).then_some([(lo / 2) as usize, (hi / 2) as usize])
+            let hi = (2 * b as i64 + 1).min(len as i64 - 1) - d as i64;
+            (lo >= 0 && hi < len as i64).then_some([(lo / 2) as usize, (hi / 2) as usize])
         };
         for by in 0..bh {
-            let ys = from(by, dy, bh).filter(|_| ady < h);
+            let ys = from(by, dy, h);
             for bx in 0..bw {
-                let c = match (from(bx, dx, bw).filter(|_| adx < w), ys) {
+                let c = match (from(bx, dx, w), ys) {
                     (Some([x0, x1]), Some([y0, y1])) => {
                         let m = |x: usize, y: usize| self.moved[y * bw + x];
                         m(x0, y0).min(m(x1, y0)).min(m(x0, y1)).min(m(x1, y1))
@@ -315,7 +322,8 @@ fn best_shift(frame: &[f32], avg: &[f32]) -> i32 {
     let n = frame.len() as i32;
     let cost = |d: i32| {
         let (lo, hi) = (d.max(0), (n + d.min(0)).min(n));
-        if hi - lo < n / 2 {
+        // At least half the axis (and one sample) must overlap.
+        if hi - lo < (n / 2).max(1) {
             return f32::INFINITY;
         }
         let s: f32 = (lo..hi).map(|i| (frame[i as usize] - avg[(i - d) as usize]).abs()).sum();
@@ -336,6 +344,9 @@ fn best_shift(frame: &[f32], avg: &[f32]) -> i32 {
 /// row of their overlap.
 fn frame_difference(img: &RgbImage, avg: &[f32], [dx, dy]: [i32; 2]) -> f32 {
     let (w, h) = (img.width as i64, img.height as i64);
+    if (dx as i64).abs() >= w || (dy as i64).abs() >= h {
+        return f32::INFINITY;
+    }
     let (x0, x1) = (dx.max(0) as i64, (w + dx.min(0) as i64).min(w));
     let (y0, y1) = (dy.max(0) as i64, (h + dy.min(0) as i64).min(h));
     let (mut s, mut n) = (0.0f32, 0usize);
@@ -581,6 +592,86 @@ mod tests {
             shifts.push(a.shift());
         }
         assert_eq!(shifts, [[0, 0], [1, 0], [1, 1], [1, 0], [1, 1], [1, 0], [1, 1], [1, 0]]);
+    }
+
+    #[test]
+    fn moving_the_average_moves_every_pixel_and_keeps_only_the_counts_of_whole_blocks() {
+        // Odd sides (the last block column and row hold one pixel), every shift a side of up to
+        // 3 and the frame's size: each pixel is where the shift takes it, and a block keeps a
+        // count only when every pixel it holds came from inside the frame (the least of theirs).
+        for (w, h) in [(5usize, 3usize), (6, 4), (7, 5), (2, 1)] {
+            for dx in -3..=3i32 {
+                for dy in -3..=3i32 {
+                    let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
+                    let mut a = Average {
+                        size: (w as u32, h as u32),
+                        avg: (0..w * h * 3).map(|i| i as f32).collect(),
+                        count: (0..bw * bh).map(|b| 2 + b as u8).collect(),
+                        ..Average::default()
+                    };
+                    let (avg, count) = (a.avg.clone(), a.count.clone());
+                    a.move_average([dx, dy], w, h);
+                    let inside = |x: i32, y: i32| x >= 0 && y >= 0 && x < w as i32 && y < h as i32;
+                    for y in 0..h as i32 {
+                        for x in 0..w as i32 {
+                            let (sx, sy) = (x - dx, y - dy);
+                            if inside(sx, sy) {
+                                let (i, j) =
+                                    (((y * w as i32 + x) * 3) as usize, ((sy * w as i32 + sx) * 3) as usize);
+                                assert_eq!(
+                                    a.avg[i..i + 3],
+                                    avg[j..j + 3],
+                                    "{w}×{h} by ({dx}, {dy}) at ({x}, {y})"
+                                );
+                            }
+                        }
+                    }
+                    for by in 0..bh {
+                        for bx in 0..bw {
+                            let pixels: Vec<(i32, i32)> = (2 * by..(2 * by + 2).min(h))
+                                .flat_map(|y| {
+                                    (2 * bx..(2 * bx + 2).min(w)).map(move |x| (x as i32, y as i32))
+                                })
+                                .collect();
+                            let sources: Vec<(i32, i32)> =
+                                pixels.iter().map(|&(x, y)| (x - dx, y - dy)).collect();
+                            let want = if sources.iter().all(|&(x, y)| inside(x, y)) {
+                                sources
+                                    .iter()
+                                    .map(|&(x, y)| count[(y as usize / 2) * bw + x as usize / 2])
+                                    .min()
+                                    .unwrap()
+                            } else {
+                                0
+                            };
+                            assert_eq!(
+                                a.count[by * bw + bx],
+                                want,
+                                "{w}×{h} by ({dx}, {dy}), block ({bx}, {by})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_even_noisy_field_is_averaged_whatever_shift_chance_gives() {
+        // Nothing in view but the water's noise (±30 levels: σ 17): nothing lines up, a shift
+        // may be taken by chance, and the field is averaged all the same.
+        let mut a = Average::default();
+        let mut out = RgbImage { width: 1, height: 1, data: vec![0; 3] };
+        for t in 0..12 {
+            let data = (0..160 * 120 * 3).map(|i| (100.0 + noise(i, t, 30.0)).round() as u8).collect();
+            out = a.push(&RgbImage { width: 160, height: 120, data }, 4).clone();
+            assert!(a.shift().iter().all(|d| d.abs() <= MAX_SHIFT));
+        }
+        let inner: Vec<f32> = (8..112)
+            .flat_map(|y| out.data[(y * 160 + 8) * 3..(y * 160 + 152) * 3].iter().map(|&v| v as f32 - 100.0))
+            .collect();
+        let rms = (inner.iter().map(|v| v * v).sum::<f32>() / inner.len() as f32).sqrt();
+        assert!(rms < 0.5 * 17.3, "{rms}");
     }
 
     #[test]

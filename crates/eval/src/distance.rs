@@ -504,13 +504,14 @@ pub const CLIP_NOTE: &str = "clips processed in video mode (tracking; the condit
 
 /// The most a drifting camera moves the scene a frame, pixels (`evaluate_clips`' `drift`).
 pub const MAX_DRIFT: f32 = 4.0;
-/// How far a drifting camera wanders from where it started, pixels: back and forth across
-/// ±`DRIFT_SPAN` horizontally, and at half the speed across half of it vertically.
+/// How far a drifting camera wanders from where it started, pixels: ±`DRIFT_SPAN`
+/// horizontally and half of it vertically.
 pub const DRIFT_SPAN: f32 = 12.0;
 
 /// Where a camera drifting `drift` pixels a frame has moved the scene by frame `i` (rounded to
-/// whole pixels): a triangle wave across ±[`DRIFT_SPAN`] horizontally and, at half the speed,
-/// ±half of it vertically — a vehicle keeping station, slowly wandering and coming back.
+/// whole pixels): back and forth along a line, a triangle wave across ±[`DRIFT_SPAN`]
+/// horizontally and, at half the speed, ±half of it vertically — a vehicle keeping station,
+/// slowly wandering and coming back.
 pub fn drift_at(drift: f32, i: usize) -> [i32; 2] {
     let tri = |t: f32, span: f32| {
         // 0 → span → 0 → −span → 0 over a period of 4 spans.
@@ -629,8 +630,8 @@ pub fn markdown(d: &Distance) -> String {
     let mut out = format!("Hands at a distance ({} {what}; {}).\n\n", d.photos, d.note);
     if let Some(px) = d.drift_px {
         out.push_str(&format!(
-            "The camera drifts: the shrunk scene moves {px} px a frame, back and forth across ±{DRIFT_SPAN} px \
-             horizontally and ±{} px vertically at half the speed.\n\n",
+            "The camera drifts: the shrunk scene moves {px} px a frame, back and forth along a line \
+             across ±{DRIFT_SPAN} px horizontally and ±{} px vertically (less where the picture nearly fills the frame).\n\n",
             DRIFT_SPAN / 2.0
         ));
     }
