@@ -279,11 +279,11 @@ impl Average {
         // The rows in the order that reads each source row before it is written.
         let (adx, ady) = (dx.unsigned_abs() as usize, dy.unsigned_abs() as usize);
         if adx < w && ady < h {
-            let len = (w - adx) * 3;
+            // Each row's part that stays in the frame: from column sx to column tx.
+            let (len, (sx, tx)) = ((w - adx) * 3, if dx > 0 { (0, adx) } else { (adx, 0) });
             for k in 0..h - ady {
                 let y = if dy > 0 { h - 1 - k } else { k };
                 let sy = (y as i64 - dy as i64) as usize;
-                let (sx, tx) = if dx > 0 { (0, adx) } else { (adx, 0) };
                 let src = (sy * w + sx) * 3;
                 self.avg.copy_within(src..src + len, (y * w + tx) * 3);
             }
