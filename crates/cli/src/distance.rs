@@ -67,6 +67,12 @@ pub struct DistanceArgs {
     /// keeping station, wandering; the full-size reference does not move.
     #[arg(long, value_name = "PX", default_value_t = 0.0)]
     pub drift: f32,
+    /// Video mode (--clips, --still): the hands move over the scene, each hand's box PX pixels a
+    /// frame (0 to 4) back and forth along a line from 8 px up and 4 px left of where it was to 8
+    /// px down and 4 px right — a diver's hand bobbing (SYNTHETIC: where the box was is filled
+    /// with the colour around it).
+    #[arg(long, value_name = "PX", default_value_t = 0.0)]
+    pub hand_motion: f32,
     /// Replace the files of an earlier evaluation in --out.
     #[arg(long)]
     pub force: bool,
@@ -91,13 +97,20 @@ pub fn run(a: DistanceArgs) -> Result<()> {
                 .with_context(|| format!("--water {s:?} (land, or TYPE:RANGE such as IB:3)")),
         })
         .collect::<Result<Vec<_>>>()?;
-    if !(a.drift.is_finite() && (0.0..=distance::MAX_DRIFT).contains(&a.drift)) {
-        bail!("--drift {}: 0 to {} pixels a frame", a.drift, distance::MAX_DRIFT);
+    let video = a.clips || a.still.is_some();
+    // A motion in pixels a frame: within its bound, and only where frames follow each other.
+    for (flag, px, max) in [
+        ("--drift", a.drift, distance::MAX_DRIFT),
+        ("--hand-motion", a.hand_motion, distance::MAX_HAND_MOTION),
+    ] {
+        if !(px.is_finite() && (0.0..=max).contains(&px)) {
+            bail!("{flag} {px}: 0 to {max} pixels a frame");
+        }
+        if px > 0.0 && !video {
+            bail!("{flag} is for video mode: give --clips or --still");
+        }
     }
-    if a.drift > 0.0 && !(a.clips || a.still.is_some()) {
-        bail!("--drift is for video mode: give --clips or --still");
-    }
-    if a.clips || a.still.is_some() {
+    if video {
         let clips = load_clips(&a)?;
         diversign_core::files::out_dir(&a.out, a.force)?;
         let d = run_clips(&a, &waters, &clips)?;
@@ -286,7 +299,7 @@ fn run_clips(
         })
         .collect();
     let t0 = std::time::Instant::now();
-    distance::evaluate_clips(clips, &a.widths, a.drift, waters, &mut systems, &mut |m| {
+    distance::evaluate_clips(clips, &a.widths, [a.drift, a.hand_motion], waters, &mut systems, &mut |m| {
         eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
     })
     .map_err(|e| anyhow::anyhow!(e))

@@ -262,6 +262,18 @@ fn bad_distance_and_search_flags_are_clear_errors() {
         &["distance", &p, "--drift", "1", "--out", &o],
         "--drift is for video mode: give --clips or --still",
     );
+    fail(
+        &["distance", &p, "--still", "4", "--hand-motion", "4.5", "--out", &o],
+        "--hand-motion 4.5: 0 to 4 pixels a frame",
+    );
+    fail(
+        &["distance", &p, "--still", "4", "--hand-motion", "inf", "--out", &o],
+        "--hand-motion inf: 0 to 4 pixels a frame",
+    );
+    fail(
+        &["distance", &p, "--hand-motion", "1", "--out", &o],
+        "--hand-motion is for video mode: give --clips or --still",
+    );
     fail(&["hands", &p, "--search", "5", "--out", &o], "zoom 5: each level must be 2 to 4");
     fail(&["hands", &p, "--search", "2,x", "--out", &o], "expected zoom levels such as 2,3");
     fail(
@@ -444,12 +456,12 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     let r = row(&one, "diversign without averaging");
     assert_eq!(r["found"].as_u64(), Some(47));
     // A drifting camera (`--drift 1`: the scene moves a pixel a frame): the average follows the
-    // scene and still finds 63 (an average that did not follow it: 55; without the average 63 —
+    // scene and still finds 64 (an average that did not follow it: 55; without the average 63 —
     // on these two clips the moving scene alone lets the windows see the hand in other noise);
     // at half a pixel a frame 64, without the average 47.
     let drift = still("distance-still-drift", &["--drift", "1"]);
     let r = row(&drift, "diversign (search 2,3");
-    assert_eq!((r["found"].as_u64(), r["false_frames"].as_u64()), (Some(63), Some(0)));
+    assert_eq!((r["found"].as_u64(), r["false_frames"].as_u64()), (Some(64), Some(0)));
     assert_eq!(row(&drift, "diversign without averaging")["found"].as_u64(), Some(63));
     let half = still("distance-still-drift-half", &["--drift", "0.5"]);
     assert_eq!(row(&half, "diversign (search 2,3")["found"].as_u64(), Some(64));
@@ -459,6 +471,47 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(drift.join("distance.json")).unwrap()).unwrap();
     assert_eq!(json["drift_px"].as_f64(), Some(1.0));
+    assert!(json.get("hand_motion_px").is_none(), "the hands held still");
+}
+
+/// Video mode, the hands moving over a still scene (`--hand-motion 1`: each hand's box a pixel a
+/// frame, SYNTHETIC), two drone photos as clips of 34 frames, 23 px, coastal water at 2 m: the
+/// average follows the moving hand (its tracked region, and tile by tile before it is found) and
+/// finds 63 of the 68 hands (the average before, which started the moving hand's blocks again,
+/// 20 in a release build; without the average 6).
+#[test]
+fn the_average_follows_a_moving_hand() {
+    let out = tmp("distance-hand-moving").join("d");
+    let photos = [
+        fixture("drone/further/01d95249-331c-4665-abbc-8614ba725782_org.jpg"),
+        fixture("drone/further/22eb1f3d-3313-4877-97dc-b2447e64dd86_org.jpg"),
+    ];
+    ok(&[
+        "distance",
+        &photos[0],
+        &photos[1],
+        "--still",
+        "34",
+        "--water",
+        "1C:2",
+        "--widths",
+        "23",
+        "--hand-motion",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let r = row(&out, "diversign (search 2,3");
+    assert_eq!(
+        (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
+        (Some(68), Some(63), Some(0))
+    );
+    assert_eq!(row(&out, "diversign without averaging")["found"].as_u64(), Some(6));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("The hands move over the still scene: each hand's box moves 1 px a frame"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    assert_eq!(json["hand_motion_px"].as_f64(), Some(1.0));
 }
 
 /// Video mode, a 23 px hand held still (a drone photo shrunk, 24 frames): MediaPipe's graph

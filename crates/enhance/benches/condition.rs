@@ -229,3 +229,25 @@ fn condition_underwater_drifting_stream_for_a_tracked_hand_only(b: Bencher) {
         })
     });
 }
+
+/// `condition_underwater_stream_for_a_tracked_hand_only` with the tracked hand's region given to
+/// the average to follow on its own (`Conditioner::set_follow`: its profiles matched on every
+/// frame; the crop's box, 192 px a side, larger than a small hand's region).
+#[divan::bench]
+fn condition_underwater_stream_following_a_tracked_hand(b: Bencher) {
+    let img = water();
+    let mut c = Conditioner::new(Mode::On);
+    c.set_stream(true);
+    let r = crop_box((img.width, img.height));
+    c.set_follow(&[r]);
+    for _ in 0..2 {
+        assert!(c.condition_frame(&img).is_some());
+    }
+    assert!(c.report().averaged > 0.9);
+    b.bench_local(|| {
+        c.condition_frame(&img).map(|(mut frame, _)| {
+            let boxes = [crop_box(frame.size())];
+            frame.regions(&boxes).data[0]
+        })
+    });
+}

@@ -404,6 +404,8 @@ pub struct Conditioner {
     fine_scratch: (Vec<f32>, Vec<f32>),
     /// A stream's running average, and whether this frame is conditioned from it.
     average: temporal::Average,
+    /// Where the tracked hands are expected ([`Conditioner::set_follow`]).
+    follow: Vec<PixelBox>,
     averaged: bool,
     averaging: bool,
     check: bool,
@@ -805,6 +807,7 @@ impl Conditioner {
             fine_tiles: Tiles::default(),
             fine_scratch: (Vec::new(), Vec::new()),
             average: temporal::Average::default(),
+            follow: Vec::new(),
             averaged: false,
             averaging: true,
             check: false,
@@ -828,6 +831,14 @@ impl Conditioner {
             self.average.reset();
         }
         self.averaging = on;
+    }
+
+    /// Where perception expects its tracked hands in the next frame (boxes in the frame's
+    /// pixels): a stream's average follows what moves inside each on its own, so a moving hand
+    /// stays averaged (`temporal::Average::push_following`).
+    pub fn set_follow(&mut self, regions: &[PixelBox]) {
+        self.follow.clear();
+        self.follow.extend_from_slice(regions);
     }
 
     /// Forgets the stream's history (a new clip, or after a bad frame).
@@ -955,7 +966,7 @@ impl Conditioner {
         self.averaged = self.stream && self.averaging && self.settings.average_frames > 1;
         if self.averaged {
             let mut average = std::mem::take(&mut self.average);
-            average.push(img, self.settings.average_frames);
+            average.push_following(img, self.settings.average_frames, &self.follow);
             self.prepare(average.image());
             self.report.averaged = average.still_share();
             self.average = average;

@@ -11,8 +11,8 @@
 //! beyond what the noise explains (χ² over the three channels above its 99.9 % point) starts
 //! again from the new frame, a still block is the running mean of its last frames — of 1, 2, …
 //! `frames` frames, and from then on each new frame weighs 1/`frames` (an exponential mean:
-//! the noise's σ × √(1/(2·`frames` − 1)), 0.38 of it with 4 frames). A moving hand is the new
-//! frame, as without averaging.
+//! the noise's σ × √(1/(2·`frames` − 1)), 0.38 of it with 4 frames). What changes where it is
+//! (a cut, a pan, what a moving hand uncovers) is the new frame, as without averaging.
 //!
 //! A camera on a vehicle keeping station drifts: the whole scene moves a pixel or two between
 //! frames, and every block with an edge in it would start again. So the running average is first
@@ -21,8 +21,14 @@
 //! with the average's, kept only when it also lowers the frames' difference itself (every fourth
 //! row) — so a scene that holds still, or whose only motion is a hand before a background, is
 //! not moved.
+//!
+//! A hand moves on its own: each region where a tracked hand is expected
+//! ([`Average::push_following`]), then each [`TILE`]-pixel tile of the frame, is lined up the
+//! same way inside it (its profiles matched, the frames' difference checked on every row of
+//! it), and its 2 × 2 blocks that fit the frame better moved are moved (the hand), the others
+//! left (the still background around it).
 
-use diversign_core::image::RgbImage;
+use diversign_core::image::{PixelBox, RgbImage};
 
 /// χ² with 3 degrees of freedom at 99.9 %: a still block's squared, noise-scaled difference
 /// exceeds it once in a thousand frames.
@@ -39,6 +45,13 @@ const MIN_SIGMA: f32 = 0.25;
 /// The largest shift of the scene between two frames, pixels a side, that the average follows
 /// (on an axis shorter than twice it, at most half the axis).
 pub const MAX_SHIFT: i32 = 6;
+/// The most regions followed on their own in a frame (the tracker's hands: a handful).
+pub const MAX_REGIONS: usize = 8;
+/// A region narrower or shorter than this, pixels (after clipping to the frame), is not followed.
+const MIN_REGION: u32 = 8;
+/// The side of the tiles, pixels, each followed on its own after the scene and the given
+/// regions (what moves there, a hand not tracked yet, stays averaged where it moved to).
+pub const TILE: u32 = 32;
 /// An axis's shift is taken when it matches the profiles with less than this share of the
 /// mismatch unshifted (the profiles are sums over a whole row or column: the noise is averaged
 /// out of them, what is left is the scene's own).
@@ -67,6 +80,11 @@ pub struct Average {
     shift: [i32; 2],
     profiles: [Vec<f32>; 4],
     moved: Vec<u8>,
+    /// The shifts followed inside the regions, and scratch for a region's moved values.
+    region_shifts: Vec<[i32; 2]>,
+    region: Vec<f32>,
+    /// Whether the tiles are followed (always, but in a test that compares).
+    tiles: bool,
 }
 
 impl Default for Average {
@@ -84,6 +102,9 @@ impl Default for Average {
             shift: [0, 0],
             profiles: Default::default(),
             moved: Vec::new(),
+            region_shifts: Vec::new(),
+            region: Vec::new(),
+            tiles: true,
         }
     }
 }
@@ -110,14 +131,30 @@ impl Average {
         self.shift
     }
 
+    /// The shift (pixels, x and y) the average followed inside each region given to the last
+    /// [`Average::push_following`] (up to [`MAX_REGIONS`]; not the tiles'), after the scene's
+    /// (empty before any history).
+    pub fn region_shifts(&self) -> &[[i32; 2]] {
+        &self.region_shifts
+    }
+
     /// Adds `img` to the average of up to `frames` frames and returns the average (`img` itself,
-    /// copied, for the first frame, after a change of size or where the scene moved).
+    /// copied, for the first frame, after a change of size or where the scene moved); the
+    /// average follows the scene's shift and what moves in each [`TILE`]-pixel tile.
     pub fn push(&mut self, img: &RgbImage, frames: u8) -> &RgbImage {
+        self.push_following(img, frames, &[])
+    }
+
+    /// [`Average::push`], the average also following what moves inside each of the first
+    /// [`MAX_REGIONS`] `regions` (where a tracked hand was, moved with the scene's shift) on its
+    /// own, after the scene and before the tiles ([`Average::region_shifts`]).
+    pub fn push_following(&mut self, img: &RgbImage, frames: u8, regions: &[PixelBox]) -> &RgbImage {
         let (w, h) = (img.width as usize, img.height as usize);
         if w == 0 || h == 0 || img.data.len() != w * h * 3 {
             // Nothing to average (the conditioner never passes such a frame).
             self.reset();
             self.shift = [0, 0];
+            self.region_shifts.clear();
             self.out = img.clone();
             return &self.out;
         }
@@ -131,11 +168,33 @@ impl Average {
             self.out = RgbImage { width: img.width, height: img.height, data: vec![0; w * h * 3] };
         }
         self.shift = [0, 0];
+        self.region_shifts.clear();
         if self.count.iter().any(|&c| c > 0) {
             let d = self.find_shift(img);
             if d != [0, 0] {
                 self.move_average(d, w, h);
                 self.shift = d;
+            }
+            // The regions are where the hands were: moved with the scene first.
+            let moved = |v: u32, d: i32| (v as i64 + d as i64).clamp(0, u32::MAX as i64) as u32;
+            for r in regions.iter().take(MAX_REGIONS) {
+                let [dx, dy] = self.shift;
+                let r = PixelBox {
+                    x0: moved(r.x0, dx),
+                    y0: moved(r.y0, dy),
+                    x1: moved(r.x1, dx),
+                    y1: moved(r.y1, dy),
+                };
+                let r = self.follow_region(img, r);
+                self.region_shifts.push(r);
+            }
+            // Then whatever else moves on its own (a hand not tracked yet): tile by tile.
+            if self.tiles {
+                for y0 in (0..img.height).step_by(TILE as usize) {
+                    for x0 in (0..img.width).step_by(TILE as usize) {
+                        self.follow_region(img, PixelBox { x0, y0, x1: x0 + TILE, y1: y0 + TILE });
+                    }
+                }
             }
         }
         self.diff.resize(bw * bh, [0.0; 3]);
@@ -241,18 +300,26 @@ impl Average {
     /// of noise, where nothing lines up, a shift may be taken by chance: moving an even field
     /// changes nothing but restarts the blocks at its edges.)
     fn find_shift(&mut self, img: &RgbImage) -> [i32; 2] {
-        let (w, h) = (img.width as usize, img.height as usize);
+        let whole = [0, 0, img.width as usize, img.height as usize];
+        self.shift_in(img, whole, 4)
+    }
+
+    /// [`Average::find_shift`] inside the box `[x0, y0, x1, y1]` (pixels, inside the frame):
+    /// its columns' and rows' profiles matched, the frames' difference checked on every
+    /// `step`-th row of it.
+    fn shift_in(&mut self, img: &RgbImage, [x0, y0, x1, y1]: [usize; 4], step: usize) -> [i32; 2] {
+        let w = img.width as usize;
         let [fc, ac, fr, ar] = &mut self.profiles;
         for p in [&mut *fc, &mut *ac] {
             p.clear();
-            p.resize(w, 0.0);
+            p.resize(x1 - x0, 0.0);
         }
         for p in [&mut *fr, &mut *ar] {
             p.clear();
-            p.resize(h, 0.0);
+            p.resize(y1 - y0, 0.0);
         }
-        for y in 0..h {
-            let (i, j) = (y * w * 3, (y + 1) * w * 3);
+        for y in y0..y1 {
+            let (i, j) = ((y * w + x0) * 3, (y * w + x1) * 3);
             let (mut rf, mut ra) = (0.0f32, 0.0f32);
             for (x, (v, a)) in img.data[i..j].chunks_exact(3).zip(self.avg[i..j].chunks_exact(3)).enumerate()
             {
@@ -263,14 +330,89 @@ impl Average {
                 rf += v;
                 ra += a;
             }
-            fr[y] = rf;
-            ar[y] = ra;
+            fr[y - y0] = rf;
+            ar[y - y0] = ra;
         }
         let d = [best_shift(fc, ac), best_shift(fr, ar)];
-        if d == [0, 0] || frame_difference(img, &self.avg, d) >= frame_difference(img, &self.avg, [0, 0]) {
+        let r = [x0, y0, x1, y1];
+        if d == [0, 0]
+            || frame_difference(img, &self.avg, d, r, step)
+                >= frame_difference(img, &self.avg, [0, 0], r, step)
+        {
             return [0, 0];
         }
         d
+    }
+
+    /// Follows what moves inside `region` (pixels; clipped to the frame and widened to whole
+    /// blocks): the shift that lines it up ([`Average::shift_in`], every row checked), and the
+    /// blocks inside it that fit the frame better moved by it ([`Average::move_region`]) — each
+    /// keeping the least count of the blocks its pixels came from. Returns the shift ([0, 0]:
+    /// none, or a region too small).
+    fn follow_region(&mut self, img: &RgbImage, r: PixelBox) -> [i32; 2] {
+        let (w, h) = (img.width, img.height);
+        let PixelBox { x0, y0, x1, y1 } = r;
+        let (x0, y0) = (x0.min(w) & !1, y0.min(h) & !1);
+        let (x1, y1) = ((x1.min(w) + 1).min(w) & !1, (y1.min(h) + 1).min(h) & !1);
+        let (x1, y1) = (if x1 + 1 == w { w } else { x1 }, if y1 + 1 == h { h } else { y1 });
+        if x1 < x0 + MIN_REGION || y1 < y0 + MIN_REGION {
+            return [0, 0];
+        }
+        let r = [x0 as usize, y0 as usize, x1 as usize, y1 as usize];
+        let d = self.shift_in(img, r, 1);
+        if d != [0, 0] {
+            self.move_region(img, d, r);
+        }
+        d
+    }
+
+    /// Moves the average's values and block counts inside `[x0, y0, x1, y1]` (even corners, or
+    /// the frame's edge) `d` pixels where that fits `img` better: per 2 × 2 block, what was at
+    /// (x − dx, y − dy) is at (x, y) when it is closer to the frame than what is there (the hand
+    /// that moved), else the block stays (the still background around the hand).
+    fn move_region(&mut self, img: &RgbImage, [dx, dy]: [i32; 2], [x0, y0, x1, y1]: [usize; 4]) {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let bw = w.div_ceil(2);
+        self.moved.clear();
+        self.moved.extend_from_slice(&self.count);
+        // The moved values of the whole region first (their sources may lie inside it).
+        self.region.clear();
+        for y in y0..y1 {
+            let sy = (y as i64 - dy as i64).clamp(0, h as i64 - 1) as usize;
+            for x in x0..x1 {
+                let sx = (x as i64 - dx as i64).clamp(0, w as i64 - 1) as usize;
+                let s = (sy * w + sx) * 3;
+                self.region.extend_from_slice(&self.avg[s..s + 3]);
+            }
+        }
+        let rw = x1 - x0;
+        for by in y0 / 2..y1.div_ceil(2) {
+            let ys = source_blocks(by, dy, h);
+            for bx in x0 / 2..x1.div_ceil(2) {
+                let Some((xs, ys)) = source_blocks(bx, dx, w).zip(ys) else { continue };
+                // The block's pixels: the frame against the average there and moved.
+                let (mut stay, mut moved) = (0.0f32, 0.0f32);
+                for y in 2 * by..(2 * by + 2).min(y1) {
+                    for x in 2 * bx..(2 * bx + 2).min(x1) {
+                        let (i, k) = ((y * w + x) * 3, ((y - y0) * rw + x - x0) * 3);
+                        for ch in 0..3 {
+                            let v = img.data[i + ch] as f32;
+                            stay += (v - self.avg[i + ch]).abs();
+                            moved += (v - self.region[k + ch]).abs();
+                        }
+                    }
+                }
+                if moved >= stay {
+                    continue;
+                }
+                for y in 2 * by..(2 * by + 2).min(y1) {
+                    let (i, k) = ((y * w + 2 * bx) * 3, ((y - y0) * rw + 2 * bx - x0) * 3);
+                    let n = ((2 * bx + 2).min(x1) - 2 * bx) * 3;
+                    self.avg[i..i + n].copy_from_slice(&self.region[k..k + n]);
+                }
+                self.count[by * bw + bx] = least_count(&self.moved, bw, xs, ys);
+            }
+        }
     }
 
     /// Moves the running average (and each block's count) `d` pixels with the scene, so that
@@ -292,28 +434,33 @@ impl Average {
         let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
         self.moved.clear();
         self.moved.extend_from_slice(&self.count);
-        // Block b of an axis of `len` pixels holds pixels 2b and 2b + 1 (the last may hold one);
-        // moved by d they came from pixels 2b − d … — from blocks (2b − d) / 2 and its last
-        // pixel's, when all of them were inside.
-        let from = |b: usize, d: i32, len: usize| -> Option<[usize; 2]> {
-            let lo = 2 * b as i64 - d as i64;
-            let hi = (2 * b as i64 + 1).min(len as i64 - 1) - d as i64;
-            (lo >= 0 && hi < len as i64).then_some([(lo / 2) as usize, (hi / 2) as usize])
-        };
         for by in 0..bh {
-            let ys = from(by, dy, h);
+            let ys = source_blocks(by, dy, h);
             for bx in 0..bw {
-                let c = match (from(bx, dx, w), ys) {
-                    (Some([x0, x1]), Some([y0, y1])) => {
-                        let m = |x: usize, y: usize| self.moved[y * bw + x];
-                        m(x0, y0).min(m(x1, y0)).min(m(x0, y1)).min(m(x1, y1))
-                    }
+                let c = match (source_blocks(bx, dx, w), ys) {
+                    (Some(xs), Some(ys)) => least_count(&self.moved, bw, xs, ys),
                     _ => 0,
                 };
                 self.count[by * bw + bx] = c;
             }
         }
     }
+}
+
+/// Block `b` of an axis of `len` pixels holds pixels 2b and 2b + 1 (the last may hold one);
+/// moved by `d` they came from pixels 2b − d … — from blocks (2b − d) / 2 and its last pixel's,
+/// when all of them were inside (else `None`).
+fn source_blocks(b: usize, d: i32, len: usize) -> Option<[usize; 2]> {
+    let lo = 2 * b as i64 - d as i64;
+    let hi = (2 * b as i64 + 1).min(len as i64 - 1) - d as i64;
+    (lo >= 0 && hi < len as i64).then_some([(lo / 2) as usize, (hi / 2) as usize])
+}
+
+/// The least of the counts `counts` (a row of `bw` blocks) holds for the source blocks `xs` × `ys`
+/// ([`source_blocks`]): a moved block has no more history than the poorest block it came from.
+fn least_count(counts: &[u8], bw: usize, xs: [usize; 2], ys: [usize; 2]) -> u8 {
+    let m = |x: usize, y: usize| counts[y * bw + x];
+    m(xs[0], ys[0]).min(m(xs[1], ys[0])).min(m(xs[0], ys[1])).min(m(xs[1], ys[1]))
 }
 
 /// The shift d (±[`MAX_SHIFT`]) for which `frame[i]` best matches `avg[i − d]` (mean absolute
@@ -340,17 +487,19 @@ fn best_shift(frame: &[f32], avg: &[f32]) -> i32 {
     best.0
 }
 
-/// The mean absolute difference of `img` and the average `avg` moved by `d`, over every fourth
-/// row of their overlap.
-fn frame_difference(img: &RgbImage, avg: &[f32], [dx, dy]: [i32; 2]) -> f32 {
+/// The mean absolute difference of `img` and the average `avg` moved by `d`, over every
+/// `step`-th row of the box `[x0, y0, x1, y1]` (pixels, inside the frame) where the moved
+/// average is inside the frame.
+fn frame_difference(img: &RgbImage, avg: &[f32], [dx, dy]: [i32; 2], r: [usize; 4], step: usize) -> f32 {
     let (w, h) = (img.width as i64, img.height as i64);
-    if (dx as i64).abs() >= w || (dy as i64).abs() >= h {
+    let [bx0, by0, bx1, by1] = r.map(|v| v as i64);
+    let (x0, x1) = ((dx as i64).max(0).max(bx0), (w + (dx as i64).min(0)).min(bx1));
+    let (y0, y1) = ((dy as i64).max(0).max(by0), (h + (dy as i64).min(0)).min(by1));
+    if x1 <= x0 || y1 <= y0 {
         return f32::INFINITY;
     }
-    let (x0, x1) = (dx.max(0) as i64, (w + dx.min(0) as i64).min(w));
-    let (y0, y1) = (dy.max(0) as i64, (h + dy.min(0) as i64).min(h));
     let (mut s, mut n) = (0.0f32, 0usize);
-    for y in (y0..y1).step_by(4) {
+    for y in (y0..y1).step_by(step.max(1)) {
         let sy = y - dy as i64;
         let f = &img.data[((y * w + x0) * 3) as usize..((y * w + x1) * 3) as usize];
         let a = &avg[((sy * w + x0 - dx as i64) * 3) as usize..((sy * w + x1 - dx as i64) * 3) as usize];
@@ -461,11 +610,16 @@ mod tests {
         let moved = frame(6, 40);
         let out = a.push(&moved, 4).clone();
         let w = 64;
-        // The square's new place and the place it left are this frame's pixels exactly.
+        // The square's new place is this frame's pixels exactly; where it was, the background
+        // (this frame's, or the average's from beside it: no square left there).
         for y in 20..28 {
-            for x in (10..18).chain(40..48) {
+            for x in 40..48 {
                 let i = (y * w + x) * 3;
                 assert_eq!(out.data[i..i + 3], moved.data[i..i + 3], "pixel {x},{y}");
+            }
+            for x in 10..18 {
+                let i = (y * w + x) * 3;
+                assert!(out.data[i..i + 3].iter().all(|&v| v.abs_diff(100) <= 20), "pixel {x},{y}");
             }
         }
         // The still rows are averaged.
@@ -697,6 +851,121 @@ mod tests {
                 }
                 let rms = (s / (16.0 * 48.0)).sqrt();
                 assert!(rms < 6.0, "{rms}");
+            }
+        }
+    }
+
+    /// A 96 × 64 frame `t` with noise of ±30: a textured 16 × 16 "hand" at `at` moved (t, t)
+    /// over the scene `background` gives.
+    fn hand_over(t: usize, at: (usize, usize), background: impl Fn(usize, usize) -> f32) -> RgbImage {
+        let (w, h) = (96usize, 64usize);
+        let mut data = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let (hx, hy) = (x as i32 - (at.0 + t) as i32, y as i32 - (at.1 + t) as i32);
+                let level = if (0..16).contains(&hx) && (0..16).contains(&hy) {
+                    scene(hx as usize * 3, hy as usize * 3, [0, 0]) + 40.0
+                } else {
+                    background(x, y)
+                };
+                for c in 0..3 {
+                    let i = (y * w + x) * 3 + c;
+                    data[i] = (level + noise(i, t, 30.0)).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        RgbImage { width: w as u32, height: h as u32, data }
+    }
+
+    /// The RMS error of `out` over the middle 12 × 12 of [`hand_over`]'s hand on frame `t`.
+    fn hand_residual(out: &RgbImage, t: usize, at: (usize, usize)) -> f32 {
+        let mut s = 0.0f32;
+        for hy in 2..14 {
+            for hx in 2..14 {
+                let (x, y) = (at.0 + t + hx, at.1 + t + hy);
+                s += (out.data[(y * 96 + x) * 3] as f32 - scene(hx * 3, hy * 3, [0, 0]) - 40.0).powi(2);
+            }
+        }
+        (s / 144.0).sqrt()
+    }
+
+    #[test]
+    fn a_hand_moving_in_its_region_is_followed_and_stays_averaged() {
+        // A still textured scene; a textured 16 × 16 "hand" moves 1 px right and down a frame. Given
+        // where it is expected (its box and 6 px about), the average follows it there and the
+        // hand is averaged where it now is; the scene is not shifted.
+        let at = (30, 20);
+        let (mut followed, mut not) =
+            (Average { tiles: false, ..Average::default() }, Average { tiles: false, ..Average::default() });
+        let (mut a, mut b) = (0.0, 0.0);
+        for t in 0..8 {
+            let f = hand_over(t, at, |x, y| scene(x % 64, y % 48, [0, 0]));
+            let (x0, y0) = (30 + t as u32 - 7, 20 + t as u32 - 7);
+            let region = PixelBox { x0, y0, x1: x0 + 30, y1: y0 + 30 };
+            a = hand_residual(followed.push_following(&f, 4, &[region]), t, at);
+            b = hand_residual(not.push(&f, 4), t, at);
+            assert_eq!(followed.shift(), [0, 0], "frame {t}");
+            if t > 0 {
+                assert_eq!(followed.region_shifts(), &[[1, 1]], "frame {t}");
+            }
+        }
+        // One frame's noise: ±30 is σ 17.3; with 4 frames followed, about 0.4 of it.
+        assert!(a < 0.55 * 17.3, "followed: {a}");
+        assert!(b > 0.75 * 17.3, "not followed: {b}");
+    }
+
+    #[test]
+    fn a_hand_moving_before_a_smooth_background_is_followed_in_its_tile() {
+        // No region given (a hand not tracked yet): a textured 16 × 16 hand moving 1 px right and
+        // down a frame inside one tile, before a smooth background, is followed there while the
+        // scene holds still.
+        let background = |x: usize, y: usize| {
+            if x < 32 {
+                // Stripes across on the left, along on the right: the scene's profiles hold it
+                // still on both axes; the hand's tile between is smooth.
+                70.0 + 60.0 * ((x / 3) % 2) as f32
+            } else if x >= 64 {
+                70.0 + 60.0 * ((y / 3) % 2) as f32
+            } else {
+                80.0 + 0.4 * (x + y) as f32
+            }
+        };
+        let at = (36, 4);
+        let (mut tiled, mut not) = (Average::default(), Average { tiles: false, ..Average::default() });
+        let (mut a, mut b) = (0.0, 0.0);
+        for t in 0..8 {
+            let f = hand_over(t, at, background);
+            a = hand_residual(tiled.push(&f, 4), t, at);
+            b = hand_residual(not.push(&f, 4), t, at);
+            assert_eq!(tiled.shift(), [0, 0], "frame {t}: the scene holds still");
+        }
+        assert!(a < 0.55 * 17.3, "followed in its tile: {a}");
+        assert!(b > 0.75 * 17.3, "not followed: {b}");
+    }
+
+    #[test]
+    fn regions_outside_odd_or_tiny_frames_are_clipped_or_skipped() {
+        // Frames of odd sides and smaller than a region, and regions partly or wholly outside,
+        // backwards, or at the type's end: each frame is averaged to its own size, no panic, and
+        // a region that cannot be followed reports no shift.
+        let weird = [
+            PixelBox { x0: 0, y0: 0, x1: u32::MAX, y1: u32::MAX },
+            PixelBox { x0: 30, y0: 5, x1: 2, y1: 1 },
+            PixelBox { x0: u32::MAX - 3, y0: 0, x1: u32::MAX, y1: 9 },
+            PixelBox { x0: 5, y0: 3, x1: 40, y1: 20 },
+        ];
+        for (w, h) in [(1, 1), (3, 2), (9, 9), (33, 17), (8, 8)] {
+            let mut a = Average::default();
+            for t in 0..4 {
+                let data = (0..w * h * 3).map(|i| (100.0 + noise(i, t, 20.0)) as u8).collect();
+                let img = RgbImage { width: w as u32, height: h as u32, data };
+                let out = a.push_following(&img, 4, &weird).clone();
+                assert_eq!((out.width, out.height, out.data.len()), (w as u32, h as u32, w * h * 3));
+                if t > 0 {
+                    assert_eq!(a.region_shifts().len(), 4, "{w} × {h}");
+                    assert_eq!(a.region_shifts()[1], [0, 0], "a backwards box is not followed");
+                    assert_eq!(a.region_shifts()[2], [0, 0], "a box past the frame is not followed");
+                }
             }
         }
     }

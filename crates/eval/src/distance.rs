@@ -11,7 +11,7 @@
 //! photo's mean colour.
 
 use crate::underwater::evaluate::{
-    hand_free_crop, landmarks, matches, predict, Landmarks, Perceive, Photo, Seen,
+    hand_free_crop, landmark_box, landmarks, matches, predict, Landmarks, Perceive, Photo, Seen,
 };
 use crate::underwater::{render, View};
 use diversign_core::image::RgbImage;
@@ -25,13 +25,8 @@ fn width_px(hands: &[Landmarks], w: u32, h: u32) -> f32 {
     hands
         .iter()
         .map(|l| {
-            let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
-            for p in l {
-                let q = [p[0] * w as f32, p[1] * h as f32];
-                lo = [lo[0].min(q[0]), lo[1].min(q[1])];
-                hi = [hi[0].max(q[0]), hi[1].max(q[1])];
-            }
-            (hi[0] - lo[0]).max(hi[1] - lo[1])
+            let [x0, y0, x1, y1] = landmark_box(l, w, h);
+            (x1 - x0).max(y1 - y0)
         })
         .fold(0.0, f32::max)
 }
@@ -225,6 +220,10 @@ pub struct Distance {
     /// still, and in image mode).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drift_px: Option<f32>,
+    /// Video mode: how many pixels a frame the hands moved over the scene ([`hand_at`],
+    /// SYNTHETIC; absent: they did not).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hand_motion_px: Option<f32>,
     /// One row per system × water × width.
     pub rows: Vec<Row>,
     /// Hand-free frames per system × water.
@@ -470,7 +469,15 @@ pub fn evaluate(
             progress(&format!("{}: {}", s.name, water_name(water)));
         }
     }
-    Ok(Distance { note: NOTE, photos: photos.len(), drift_px: None, rows, hand_free, frames })
+    Ok(Distance {
+        note: NOTE,
+        photos: photos.len(),
+        drift_px: None,
+        hand_motion_px: None,
+        rows,
+        hand_free,
+        frames,
+    })
 }
 
 /// A perception system under evaluation in video mode: its name and how it finds hands in a
@@ -508,34 +515,113 @@ pub const MAX_DRIFT: f32 = 4.0;
 /// horizontally and half of it vertically.
 pub const DRIFT_SPAN: f32 = 12.0;
 
+/// The most a hand moves over the still scene a frame, pixels (`evaluate_clips`' `hand_motion`).
+pub const MAX_HAND_MOTION: f32 = 4.0;
+/// How far a moving hand goes from where it was, pixels: ±`HAND_SPAN` vertically and half of
+/// it horizontally.
+pub const HAND_SPAN: f32 = 8.0;
+
+/// 0 → `span` → 0 → −`span` → 0 over a period of 4 spans of `t`: a triangle wave.
+fn back_and_forth(t: f32, span: f32) -> f32 {
+    let p = (t / span).rem_euclid(4.0);
+    span * if p < 1.0 {
+        p
+    } else if p < 3.0 {
+        2.0 - p
+    } else {
+        p - 4.0
+    }
+}
+
 /// Where a camera drifting `drift` pixels a frame has moved the scene by frame `i` (rounded to
 /// whole pixels): back and forth along a line, a triangle wave across ±[`DRIFT_SPAN`]
 /// horizontally and, at half the speed, ±half of it vertically — a vehicle keeping station,
 /// slowly wandering and coming back.
 pub fn drift_at(drift: f32, i: usize) -> [i32; 2] {
-    let tri = |t: f32, span: f32| {
-        // 0 → span → 0 → −span → 0 over a period of 4 spans.
-        let p = (t / span).rem_euclid(4.0);
-        span * if p < 1.0 {
-            p
-        } else if p < 3.0 {
-            2.0 - p
-        } else {
-            p - 4.0
-        }
-    };
     let t = drift * i as f32;
-    [tri(t, DRIFT_SPAN).round() as i32, tri(t / 2.0, DRIFT_SPAN / 2.0).round() as i32]
+    [back_and_forth(t, DRIFT_SPAN).round() as i32, back_and_forth(t / 2.0, DRIFT_SPAN / 2.0).round() as i32]
+}
+
+/// Where a hand moving `speed` pixels a frame over a still scene is by frame `i`, from where it
+/// was (whole pixels): back and forth along a line, ±[`HAND_SPAN`] vertically and, at half the
+/// speed, ±half of it horizontally — a diver's hand bobbing as it holds or forms a gesture
+/// (across the drift's line, so that the two never cancel).
+pub fn hand_at(speed: f32, i: usize) -> [i32; 2] {
+    let t = speed * i as f32;
+    [back_and_forth(t / 2.0, HAND_SPAN / 2.0).round() as i32, back_and_forth(t, HAND_SPAN).round() as i32]
+}
+
+/// A hand's box in a frame `w` × `h`, pixels (x0, y0, x1, y1, end exclusive): its landmarks'
+/// box with a quarter of its larger side around it (the hand's edge and some of what is behind
+/// it move with it), clipped to the frame.
+fn hand_box(l: &Landmarks, w: u32, h: u32) -> [usize; 4] {
+    let [x0, y0, x1, y1] = landmark_box(l, w, h);
+    let m = 0.25 * (x1 - x0).max(y1 - y0);
+    let clip = |v: f32, n: u32| v.round().clamp(0.0, n as f32) as usize;
+    [clip(x0 - m, w), clip(y0 - m, h), clip(x1 + m + 1.0, w), clip(y1 + m + 1.0, h)]
+}
+
+/// `frame` with each hand's box ([`hand_box`]) moved `d` pixels over the still picture (kept
+/// inside the frame); where a box was is filled with the mean colour of the pixels around it.
+/// Returns the frame and the hands' landmarks where they now are. SYNTHETIC: a real moving hand
+/// uncovers what was behind it, here a flat patch of the colour around it.
+pub fn move_hands(frame: &RgbImage, hands: &[Landmarks], d: [i32; 2]) -> (RgbImage, Vec<Landmarks>) {
+    let (w, h) = (frame.width, frame.height);
+    let (wu, hu) = (w as usize, h as usize);
+    let mut out = frame.clone();
+    if d == [0, 0] || wu == 0 || hu == 0 {
+        return (out, hands.to_vec());
+    }
+    let boxes: Vec<[usize; 4]> = hands.iter().map(|l| hand_box(l, w, h)).collect();
+    for &[x0, y0, x1, y1] in &boxes {
+        // The ring of pixels just outside the box.
+        let (mut acc, mut n) = ([0u64; 3], 0u64);
+        for y in y0.saturating_sub(1)..(y1 + 1).min(hu) {
+            for x in x0.saturating_sub(1)..(x1 + 1).min(wu) {
+                if (x0..x1).contains(&x) && (y0..y1).contains(&y) {
+                    continue;
+                }
+                let s = (y * wu + x) * 3;
+                for (a, &v) in acc.iter_mut().zip(&frame.data[s..s + 3]) {
+                    *a += v as u64;
+                }
+                n += 1;
+            }
+        }
+        let fill: [u8; 3] = std::array::from_fn(|c| (acc[c] + n / 2).checked_div(n).unwrap_or(0) as u8);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let s = (y * wu + x) * 3;
+                out.data[s..s + 3].copy_from_slice(&fill);
+            }
+        }
+    }
+    let mut moved = Vec::with_capacity(hands.len());
+    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
+        // Kept inside the frame: the shift clamped so that the box stays whole.
+        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu - x1) as i64);
+        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu - y1) as i64);
+        for y in y0..y1 {
+            let t = (y as i64 + dy) as usize;
+            let (s, e) = ((y * wu + x0) * 3, (y * wu + x1) * 3);
+            let at = (t * wu) as i64 * 3 + (x0 as i64 + dx) * 3;
+            out.data[at as usize..at as usize + (e - s)].copy_from_slice(&frame.data[s..e]);
+        }
+        let (fx, fy) = (dx as f32 / w as f32, dy as f32 / h as f32);
+        moved.push(l.map(|p| [p[0] + fx, p[1] + fy, p[2]]));
+    }
+    (out, moved)
 }
 
 /// Runs the clips' evaluation (video mode): per system, its hands in every full-size frame on
 /// land, then every clip shrunk to each width in each water, frame after frame; with `drift` > 0
-/// the shrunk scene moves that many pixels a frame ([`drift_at`]: a drifting camera; the
-/// full-size reference frames do not move).
+/// the shrunk scene moves that many pixels a frame ([`drift_at`]: a drifting camera), with
+/// `hand_motion` > 0 the hands move that many pixels a frame over it ([`hand_at`],
+/// [`move_hands`]: SYNTHETIC); the full-size reference frames do not move.
 pub fn evaluate_clips(
     clips: &[Clip],
     widths: &[f32],
-    drift: f32,
+    [drift, hand_motion]: [f32; 2],
     waters: &[Option<View>],
     systems: &mut [ClipSystem],
     progress: &mut dyn FnMut(&str),
@@ -573,6 +659,7 @@ pub fn evaluate_clips(
                         let (w, h) = (f.width, f.height);
                         let (frame, placed) = shrink_into_frame_at(f, k, drift_at(drift, i));
                         let expected = shrunk_landmarks(hands, k, placed, w, h);
+                        let (frame, expected) = move_hands(&frame, &expected, hand_at(hand_motion, i));
                         let frame = match water {
                             None => frame,
                             Some(v) => {
@@ -596,6 +683,7 @@ pub fn evaluate_clips(
         note: CLIP_NOTE,
         photos: clips.len(),
         drift_px: (drift > 0.0).then_some(drift),
+        hand_motion_px: (hand_motion > 0.0).then_some(hand_motion),
         rows,
         hand_free: Vec::new(),
         frames: Vec::new(),
@@ -633,6 +721,14 @@ pub fn markdown(d: &Distance) -> String {
             "The camera drifts: the shrunk scene moves {px} px a frame, back and forth along a line \
              across ±{DRIFT_SPAN} px horizontally and ±{} px vertically (less where the picture nearly fills the frame).\n\n",
             DRIFT_SPAN / 2.0
+        ));
+    }
+    if let Some(px) = d.hand_motion_px {
+        out.push_str(&format!(
+            "The hands move over the still scene: each hand's box moves {px} px a frame, back and forth \
+             along a line across ±{HAND_SPAN} px vertically and ±{} px horizontally (SYNTHETIC: where the box \
+             was is filled with the colour around it).\n\n",
+            HAND_SPAN / 2.0
         ));
     }
     out.push_str("| system | where | hand px | frames | found / full-size | landmark error (% of width) | frames with a false hand | ms/frame |\n");
@@ -708,6 +804,48 @@ mod tests {
         assert_eq!(at, [[13.0, 3.0], [20.0, 10.0]]);
         let (_, edge) = shrink_into_frame_at(&img, 0.5, [100, -100]);
         assert_eq!(edge[0], [20.0, 0.0]);
+    }
+
+    #[test]
+    fn a_moving_hand_bobs_along_its_line_and_its_box_moves_over_the_still_picture() {
+        assert_eq!(hand_at(0.0, 30), [0, 0], "no motion: where it was");
+        let path: Vec<[i32; 2]> = (0..100).map(|i| hand_at(1.0, i)).collect();
+        assert_eq!(&path[..3], &[[0, 0], [1, 1], [1, 2]]);
+        assert_eq!(path[8], [4, 8], "the turn");
+        assert_eq!(path[24], [-4, -8]);
+        assert!(path.iter().all(|p| p[0].abs() <= 4 && p[1].abs() <= 8));
+        assert!(path.windows(2).all(|w| (w[1][1] - w[0][1]).abs() <= 1 && (w[1][0] - w[0][0]).abs() <= 1));
+        // A 40 × 20 grey picture, a "hand" of landmarks over x 10–14, y 6–10 painted with a
+        // gradient; its box is that with a quarter of its side (1 px) around: x 9–16, y 5–12.
+        let (w, h) = (40usize, 20usize);
+        let mut data = vec![100u8; w * h * 3];
+        for y in 5..12 {
+            for x in 9..16 {
+                data[(y * w + x) * 3] = (10 * x + y) as u8;
+            }
+        }
+        let img = RgbImage { width: 40, height: 20, data };
+        let hand: Landmarks = std::array::from_fn(|i| {
+            let (x, y) = (10.0 + (i % 5) as f32, 6.0 + (i / 5).min(4) as f32);
+            [x / w as f32, y / h as f32, 0.0]
+        });
+        assert_eq!(hand_box(&hand, 40, 20), [9, 5, 16, 12]);
+        let (out, moved) = move_hands(&img, &[hand], [3, 2]);
+        let px = |f: &RgbImage, x: usize, y: usize| f.data[(y * w + x) * 3];
+        for y in 5..12 {
+            for x in 9..16 {
+                assert_eq!(px(&out, x + 3, y + 2), px(&img, x, y), "moved ({x}, {y})");
+            }
+        }
+        // Where it was and is not now: the grey around it; the rest of the picture untouched.
+        assert_eq!((px(&out, 9, 5), px(&out, 11, 6), px(&out, 30, 15)), (100, 100, 100));
+        assert!((moved[0][0][0] - 13.0 / 40.0).abs() < 1e-6 && (moved[0][0][1] - 8.0 / 20.0).abs() < 1e-6);
+        // Kept inside the frame: a shift past the edge stops there, and the landmarks with it.
+        let (out, moved) = move_hands(&img, &[hand], [-20, 30]);
+        assert_eq!(px(&out, 0, 13), px(&img, 9, 5));
+        assert!((moved[0][0][0] - 1.0 / 40.0).abs() < 1e-6 && (moved[0][0][1] - 14.0 / 20.0).abs() < 1e-6);
+        let (same, at) = move_hands(&img, &[hand], [0, 0]);
+        assert!(same.data == img.data && at[0] == hand);
     }
 
     #[test]

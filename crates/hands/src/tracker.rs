@@ -224,6 +224,35 @@ pub struct HandTracker {
     pub person_note: Option<String>,
 }
 
+/// The share of a tracked hand's landmark region's side the hand itself takes, about
+/// (MediaPipe's region is the hand's box enlarged twice; [`HandTracker::hand_regions`]).
+const HAND_OF_REGION: f32 = 0.6;
+/// Pixels around a tracked hand's box in [`HandTracker::hand_regions`]: the most a hand moves
+/// between frames that a stream's average follows (the conditioner's `temporal::MAX_SHIFT`;
+/// this crate does not depend on the conditioner).
+const FOLLOW_MARGIN_PX: f32 = 6.0;
+
+/// The hand's own box in a landmark region `r` of a `w` × `h` image, pixels (clipped to the
+/// image): the region's box (rotation included) shrunk to [`HAND_OF_REGION`] of
+/// its side about its centre, with [`FOLLOW_MARGIN_PX`] on every side.
+fn hand_box_of_region(r: &NormRect, w: u32, h: u32) -> PixelBox {
+    let (w, h) = (w as f32, h as f32);
+    let (c, s) = (r.rotation.cos().abs(), r.rotation.sin().abs());
+    let (rw, rh) = (r.width * w, r.height * h);
+    let half = [
+        (rw * c + rh * s) * 0.5 * HAND_OF_REGION + FOLLOW_MARGIN_PX,
+        (rw * s + rh * c) * 0.5 * HAND_OF_REGION + FOLLOW_MARGIN_PX,
+    ];
+    let (cx, cy) = (r.x_center * w, r.y_center * h);
+    let clip = |v: f32, n: f32| if v.is_finite() { v.round().clamp(0.0, n) as u32 } else { 0 };
+    PixelBox {
+        x0: clip(cx - half[0], w),
+        y0: clip(cy - half[1], h),
+        x1: clip(cx + half[0], w),
+        y1: clip(cy + half[1], h),
+    }
+}
+
 /// A tracked hand region smaller than this (pixels of the source at full resolution, the
 /// geometric mean of its sides) is small: a stream's frames are averaged while one is tracked
 /// ([`HandTracker::wants_averaging`]; a 23 px hand's region is about 60 px, a 48 px hand's about
@@ -615,6 +644,21 @@ impl HandTracker {
         self.searching() || (!self.options.search.is_off() && self.prev.iter().any(small))
     }
 
+    /// Where the tracked hands are expected in the next frame, as boxes in the pixels of an
+    /// image of `size` (the frame the conditioner averages; the regions are kept normalised, so
+    /// whatever size perception last saw) into `out`, as many as fit; returns how many. Each is
+    /// the hand itself, not its landmark region: the region's box (rotation included) shrunk to
+    /// [`HAND_OF_REGION`] of its side about its centre (MediaPipe's region is about twice the
+    /// hand), with [`FOLLOW_MARGIN_PX`] on every side for the hand's move since.
+    pub fn hand_regions(&self, (w, h): (u32, u32), out: &mut [PixelBox]) -> usize {
+        let mut n = 0;
+        for (o, r) in out.iter_mut().zip(&self.prev) {
+            *o = hand_box_of_region(r, w, h);
+            n += 1;
+        }
+        n
+    }
+
     /// Forgets the tracked hands (next frame runs palm detection); the small-hand search goes on
     /// where it was, looking first where they were (a frame lost on the way is a hand lost for
     /// a moment).
@@ -998,6 +1042,25 @@ mod tests {
             handedness_score: 0.9,
             presence: 0.9,
             roi,
+        }
+    }
+
+    #[test]
+    fn a_tracked_hand_s_own_box_is_the_middle_of_its_region_with_room_to_move() {
+        // A 100 px region in the middle of a 1000 × 1000 image: the hand 60 px, 6 px about it.
+        let b = |r: &NormRect| {
+            let p = hand_box_of_region(r, 1000, 1000);
+            [p.x0, p.y0, p.x1, p.y1]
+        };
+        assert_eq!(b(&rect(0.5, 0.5, 0.1)), [464, 464, 536, 536]);
+        // Turned 45°: its box is √2 wider; at the image's edge, clipped.
+        let turned = NormRect { rotation: std::f32::consts::FRAC_PI_4, ..rect(0.5, 0.5, 0.1) };
+        assert_eq!(b(&turned), [452, 452, 548, 548]);
+        assert_eq!(b(&rect(0.01, 0.99, 0.1)), [0, 954, 46, 1000]);
+        // A region with no place (not finite) gives an empty box, which is not followed.
+        for x_center in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let p = b(&NormRect { x_center, ..rect(0.5, 0.5, 0.1) });
+            assert!(p[2] <= p[0], "{x_center}: {p:?}");
         }
     }
 

@@ -22,7 +22,7 @@ pub mod session;
 pub mod stop;
 pub mod wire;
 
-use diversign_core::image::{LazyImage, RgbImage};
+use diversign_core::image::{LazyImage, PixelBox, RgbImage};
 use diversign_core::{Command, Label, Timestamp, Vocabulary};
 use diversign_hands::landmark::HandLandmarks;
 use diversign_hands::tracker::HandTracker;
@@ -81,6 +81,9 @@ pub fn see<P: Perception + ?Sized>(
     // Averaging over frames is for small hands: not paid on a frame whose hands are all tracked
     // and none of them small (such a tracked frame costs what it did).
     cond.set_averaging(tracker.wants_averaging());
+    let mut regions = [PixelBox { x0: 0, y0: 0, x1: 0, y1: 0 }; diversign_enhance::temporal::MAX_REGIONS];
+    let n = tracker.hand_regions((img.width, img.height), &mut regions);
+    cond.set_follow(&regions[..n.min(regions.len())]);
     match cond.condition_frame(img) {
         Some((mut frame, mut fine)) => {
             tracker.process_frame(&mut frame, fine.as_mut().map(|f| f as &mut dyn LazyImage), hands)?;
@@ -129,6 +132,13 @@ pub trait Perception {
     fn wants_averaging(&self) -> bool {
         true
     }
+    /// Where the tracked hands are expected in the next frame (boxes in the pixels of an image
+    /// of `size`, as many as fit in `out`; returns how many): a stream's average follows each on
+    /// its own. None here.
+    fn hand_regions(&self, size: (u32, u32), out: &mut [PixelBox]) -> usize {
+        let _ = (size, out);
+        0
+    }
 }
 
 impl Perception for HandTracker {
@@ -148,6 +158,9 @@ impl Perception for HandTracker {
     }
     fn wants_averaging(&self) -> bool {
         HandTracker::wants_averaging(self)
+    }
+    fn hand_regions(&self, size: (u32, u32), out: &mut [PixelBox]) -> usize {
+        HandTracker::hand_regions(self, size, out)
     }
     fn request_detection(&mut self) {
         HandTracker::request_detection(self)

@@ -211,6 +211,13 @@ fn pixels(l: &Landmarks, w: u32, h: u32) -> [[f32; 2]; 21] {
     l.map(|p| [p[0] * w as f32, p[1] * h as f32])
 }
 
+/// The box of a hand's landmarks in a `w × h` image, pixels: x0, y0, x1, y1.
+pub(crate) fn landmark_box(l: &Landmarks, w: u32, h: u32) -> [f32; 4] {
+    pixels(l, w, h).iter().fold([f32::MAX, f32::MAX, f32::MIN, f32::MIN], |b, q| {
+        [b[0].min(q[0]), b[1].min(q[1]), b[2].max(q[0]), b[3].max(q[1])]
+    })
+}
+
 /// For each land hand, the mean landmark error (pixels) of the view hand that is the same hand.
 pub(crate) fn matches(land: &[Landmarks], view: &[Landmarks], w: u32, h: u32) -> Vec<Option<f64>> {
     land.iter()
@@ -279,9 +286,7 @@ pub(crate) fn hand_free_crop(img: &RgbImage, hands: &[Landmarks]) -> Option<RgbI
     let boxes: Vec<[i64; 4]> = hands
         .iter()
         .map(|l| {
-            let p = pixels(l, img.width, img.height);
-            let (x0, x1) = p.iter().fold((f32::MAX, f32::MIN), |a, q| (a.0.min(q[0]), a.1.max(q[0])));
-            let (y0, y1) = p.iter().fold((f32::MAX, f32::MIN), |a, q| (a.0.min(q[1]), a.1.max(q[1])));
+            let [x0, y0, x1, y1] = landmark_box(l, img.width, img.height);
             let m = 0.6 * (x1 - x0).max(y1 - y0) + 20.0;
             let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
             [(cx - m) as i64, (cy - m) as i64, (cx + m) as i64, (cy + m) as i64]
