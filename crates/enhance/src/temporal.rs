@@ -26,7 +26,8 @@
 //! ([`Average::push_following`]), then each [`TILE`]-pixel tile of the frame, is lined up the
 //! same way inside it (its profiles matched, the frames' difference checked on every row of
 //! it), and its 2 × 2 blocks that fit the frame better moved are moved (the hand), the others
-//! left (the still background around it).
+//! left (the still background around it). The tiles' profiles and the scene's come from one
+//! pass over the frame; the average's are made again only where it moved before the tiles.
 
 use diversign_core::image::{PixelBox, RgbImage};
 
@@ -83,6 +84,15 @@ pub struct Average {
     /// The shifts followed inside the regions, and scratch for a region's moved values.
     region_shifts: Vec<[i32; 2]>,
     region: Vec<f32>,
+    /// The profiles of the tiles, the frame's (0) and the average's (1), made in one pass that
+    /// also gives the scene's: per band of [`TILE`] rows each column's sum over the band, per
+    /// strip of [`TILE`] columns each row's sum over the strip.
+    band_cols: [Vec<f32>; 2],
+    strip_rows: [Vec<f32>; 2],
+    /// One row's sums of each pixel's three channels, the frame's and the average's.
+    sums: [Vec<f32>; 2],
+    /// The bands whose average moved after their profiles were made (a region was followed).
+    stale: Vec<bool>,
     /// Whether the tiles are followed (always, but in a test that compares).
     tiles: bool,
 }
@@ -104,6 +114,10 @@ impl Default for Average {
             moved: Vec::new(),
             region_shifts: Vec::new(),
             region: Vec::new(),
+            band_cols: Default::default(),
+            strip_rows: Default::default(),
+            sums: Default::default(),
+            stale: Vec::new(),
             tiles: true,
         }
     }
@@ -170,10 +184,19 @@ impl Average {
         self.shift = [0, 0];
         self.region_shifts.clear();
         if self.count.iter().any(|&c| c > 0) {
+            // The profiles of every tile and of the scene, in one pass.
+            let (t, bands) = (TILE as usize, h.div_ceil(TILE as usize));
+            for ty in 0..bands {
+                self.band_profiles(img, ty, true);
+            }
+            self.stale.clear();
+            self.stale.resize(bands, false);
             let d = self.find_shift(img);
             if d != [0, 0] {
                 self.move_average(d, w, h);
                 self.shift = d;
+                // The average moved: its profiles again (the frame's stand).
+                self.stale.fill(true);
             }
             // The regions are where the hands were: moved with the scene first.
             let moved = |v: u32, d: i32| (v as i64 + d as i64).clamp(0, u32::MAX as i64) as u32;
@@ -185,14 +208,23 @@ impl Average {
                     x1: moved(r.x1, dx),
                     y1: moved(r.y1, dy),
                 };
-                let r = self.follow_region(img, r);
-                self.region_shifts.push(r);
+                let d = self.follow_region(img, r);
+                if d != [0, 0] {
+                    // The average moved there: the bands it overlaps need their profiles again.
+                    let (a, b) = (r.y0 as usize / t, (r.y1 as usize).div_ceil(t).min(bands));
+                    self.stale.iter_mut().take(b).skip(a).for_each(|s| *s = true);
+                }
+                self.region_shifts.push(d);
             }
-            // Then whatever else moves on its own (a hand not tracked yet): tile by tile.
+            // Then whatever else moves on its own (a hand not tracked yet): tile by tile (a
+            // tile's move changes the average inside it alone, so the others' profiles stand).
             if self.tiles {
-                for y0 in (0..img.height).step_by(TILE as usize) {
-                    for x0 in (0..img.width).step_by(TILE as usize) {
-                        self.follow_region(img, PixelBox { x0, y0, x1: x0 + TILE, y1: y0 + TILE });
+                for ty in 0..bands {
+                    if self.stale[ty] {
+                        self.band_profiles(img, ty, false);
+                    }
+                    for tx in 0..w.div_ceil(t) {
+                        self.follow_tile(img, tx, ty);
                     }
                 }
             }
@@ -300,8 +332,86 @@ impl Average {
     /// of noise, where nothing lines up, a shift may be taken by chance: moving an even field
     /// changes nothing but restarts the blocks at its edges.)
     fn find_shift(&mut self, img: &RgbImage) -> [i32; 2] {
-        let whole = [0, 0, img.width as usize, img.height as usize];
-        self.shift_in(img, whole, 4)
+        let (w, h) = (img.width as usize, img.height as usize);
+        // The scene's profiles are the bands' and the strips' summed ([`Average::band_profiles`]).
+        let [fc, ac, fr, ar] = &mut self.profiles;
+        for (p, bands) in [(&mut *fc, &self.band_cols[0]), (&mut *ac, &self.band_cols[1])] {
+            p.clear();
+            p.resize(w, 0.0);
+            for band in bands.chunks_exact(w) {
+                p.iter_mut().zip(band).for_each(|(p, b)| *p += b);
+            }
+        }
+        for (p, strips) in [(&mut *fr, &self.strip_rows[0]), (&mut *ar, &self.strip_rows[1])] {
+            p.clear();
+            p.resize(h, 0.0);
+            for strip in strips.chunks_exact(h) {
+                p.iter_mut().zip(strip).for_each(|(p, s)| *p += s);
+            }
+        }
+        checked_shift(img, &self.avg, [fc, ac, fr, ar], [0, 0, w, h], 4)
+    }
+
+    /// Makes the profiles of band `ty` ([`TILE`] rows; the last may be shorter): each column's
+    /// sum over the band and, per strip of [`TILE`] columns, each row's sum over the strip — the
+    /// frame's and the average's, or (`frame` false) the average's alone (after it moved).
+    fn band_profiles(&mut self, img: &RgbImage, ty: usize, frame: bool) {
+        let (w, h, t) = (img.width as usize, img.height as usize, TILE as usize);
+        let (bands, strips) = (h.div_ceil(t), w.div_ceil(t));
+        for k in 0..2 {
+            self.band_cols[k].resize(bands * w, 0.0);
+            self.strip_rows[k].resize(strips * h, 0.0);
+            self.sums[k].resize(w, 0.0);
+        }
+        let first = if frame { 0 } else { 1 };
+        for cols in &mut self.band_cols[first..] {
+            cols[ty * w..(ty + 1) * w].fill(0.0);
+        }
+        for y in ty * t..((ty + 1) * t).min(h) {
+            let (i, j) = (y * w * 3, (y + 1) * w * 3);
+            if frame {
+                for (s, v) in self.sums[0].iter_mut().zip(img.data[i..j].chunks_exact(3)) {
+                    *s = (v[0] as u32 + v[1] as u32 + v[2] as u32) as f32;
+                }
+            }
+            for (s, a) in self.sums[1].iter_mut().zip(self.avg[i..j].chunks_exact(3)) {
+                *s = a[0] + a[1] + a[2];
+            }
+            for k in first..2 {
+                let sums = &self.sums[k];
+                let cols = &mut self.band_cols[k][ty * w..(ty + 1) * w];
+                cols.iter_mut().zip(sums).for_each(|(c, s)| *c += s);
+                for (tx, strip) in sums.chunks(t).enumerate() {
+                    self.strip_rows[k][tx * h + y] = lane_sum(strip);
+                }
+            }
+        }
+    }
+
+    /// Follows what moves inside tile (`tx`, `ty`) as [`Average::follow_region`] does, from the
+    /// profiles [`Average::band_profiles`] made.
+    fn follow_tile(&mut self, img: &RgbImage, tx: usize, ty: usize) {
+        let (w, h, t) = (img.width as usize, img.height as usize, TILE as usize);
+        let (x0, y0) = (tx * t, ty * t);
+        let (x1, y1) = ((x0 + t).min(w), (y0 + t).min(h));
+        if x1 < x0 + MIN_REGION as usize || y1 < y0 + MIN_REGION as usize {
+            return;
+        }
+        let (c, r) = (ty * w, tx * h);
+        let p = [
+            &self.band_cols[0][c + x0..c + x1],
+            &self.band_cols[1][c + x0..c + x1],
+            &self.strip_rows[0][r + y0..r + y1],
+            &self.strip_rows[1][r + y0..r + y1],
+        ];
+        // In the tests, every tile's profiles are checked against the frame and the average as
+        // they are now (a band left stale after a region moved fails there).
+        #[cfg(test)]
+        tests::same_profiles(img, &self.avg, p, [x0, y0, x1, y1]);
+        let d = checked_shift(img, &self.avg, p, [x0, y0, x1, y1], 1);
+        if d != [0, 0] {
+            self.move_region(img, d, [x0, y0, x1, y1]);
+        }
     }
 
     /// [`Average::find_shift`] inside the box `[x0, y0, x1, y1]` (pixels, inside the frame):
@@ -333,15 +443,7 @@ impl Average {
             fr[y - y0] = rf;
             ar[y - y0] = ra;
         }
-        let d = [best_shift(fc, ac), best_shift(fr, ar)];
-        let r = [x0, y0, x1, y1];
-        if d == [0, 0]
-            || frame_difference(img, &self.avg, d, r, step)
-                >= frame_difference(img, &self.avg, [0, 0], r, step)
-        {
-            return [0, 0];
-        }
-        d
+        checked_shift(img, &self.avg, [fc, ac, fr, ar], [x0, y0, x1, y1], step)
     }
 
     /// Follows what moves inside `region` (pixels; clipped to the frame and widened to whole
@@ -372,9 +474,13 @@ impl Average {
     /// that moved), else the block stays (the still background around the hand).
     fn move_region(&mut self, img: &RgbImage, [dx, dy]: [i32; 2], [x0, y0, x1, y1]: [usize; 4]) {
         let (w, h) = (img.width as usize, img.height as usize);
-        let bw = w.div_ceil(2);
+        let (bw, bh) = (w.div_ceil(2), h.div_ceil(2));
+        // The counts before the move, of the block rows its sources lie in (pixel rows y0 − dy to
+        // y1 − 1 − dy, in the frame): from block row `lo` on.
+        let src = |y: i64| (y - dy as i64).clamp(0, h as i64 - 1) as usize / 2;
+        let (lo, hi) = (src(y0 as i64), (src(y1 as i64 - 1) + 1).min(bh));
         self.moved.clear();
-        self.moved.extend_from_slice(&self.count);
+        self.moved.extend_from_slice(&self.count[lo * bw..hi * bw]);
         // The moved values of the whole region first (their sources may lie inside it).
         self.region.clear();
         for y in y0..y1 {
@@ -410,7 +516,7 @@ impl Average {
                     let n = ((2 * bx + 2).min(x1) - 2 * bx) * 3;
                     self.avg[i..i + n].copy_from_slice(&self.region[k..k + n]);
                 }
-                self.count[by * bw + bx] = least_count(&self.moved, bw, xs, ys);
+                self.count[by * bw + bx] = least_count(&self.moved, bw, xs, ys.map(|y| y - lo));
             }
         }
     }
@@ -445,6 +551,36 @@ impl Average {
             }
         }
     }
+}
+
+/// The shift that lines up the box `r` (pixels, inside the frame) of `img` and the average
+/// `avg` from their column and row profiles there (the frame's columns, the average's, the
+/// frame's rows, the average's): each axis's [`best_shift`], kept when the frames' difference
+/// over every `step`-th row of the box is smaller at it than unshifted; else none.
+fn checked_shift(
+    img: &RgbImage,
+    avg: &[f32],
+    [fc, ac, fr, ar]: [&[f32]; 4],
+    r: [usize; 4],
+    step: usize,
+) -> [i32; 2] {
+    let d = [best_shift(fc, ac), best_shift(fr, ar)];
+    if d == [0, 0] || frame_difference(img, avg, d, r, step) >= frame_difference(img, avg, [0, 0], r, step) {
+        return [0, 0];
+    }
+    d
+}
+
+/// The sum of `v`, in eight lanes (so that it vectorises; the frame's sums are whole numbers,
+/// exact in any order).
+fn lane_sum(v: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let chunks = v.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().sum();
+    for c in chunks {
+        lanes.iter_mut().zip(c).for_each(|(l, x)| *l += x);
+    }
+    lanes.iter().sum::<f32>() + tail
 }
 
 /// Block `b` of an axis of `len` pixels holds pixels 2b and 2b + 1 (the last may hold one);
@@ -550,6 +686,31 @@ fn spatial_sigma(img: &RgbImage) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Asserts that `p` (a tile's profiles: the frame's columns, the average's, the frame's rows,
+    /// the average's) are the sums of `img` and `avg` inside the box `[x0, y0, x1, y1]` (up to
+    /// the rounding of their order).
+    pub(super) fn same_profiles(img: &RgbImage, avg: &[f32], p: [&[f32]; 4], [x0, y0, x1, y1]: [usize; 4]) {
+        let w = img.width as usize;
+        let pixel = |y: usize, x: usize| {
+            let i = (y * w + x) * 3;
+            let v = (img.data[i] as u32 + img.data[i + 1] as u32 + img.data[i + 2] as u32) as f32;
+            [v, avg[i] + avg[i + 1] + avg[i + 2]]
+        };
+        for k in 0..2 {
+            let cols: Vec<f32> = (x0..x1).map(|x| (y0..y1).map(|y| pixel(y, x)[k]).sum()).collect();
+            let rows: Vec<f32> = (y0..y1).map(|y| (x0..x1).map(|x| pixel(y, x)[k]).sum()).collect();
+            for (got, want) in [(p[k], &cols), (p[2 + k], &rows)] {
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(want) {
+                    assert!(
+                        (g - w).abs() <= 0.01 + 1e-5 * w.abs(),
+                        "tile {x0},{y0}: profile {g} against {w}"
+                    );
+                }
+            }
+        }
+    }
 
     /// A deterministic noise in −a..a (a hash of the index and the frame).
     fn noise(i: usize, t: usize, a: f32) -> f32 {
