@@ -316,8 +316,7 @@ impl Average {
                 (&img.data[i..j], &mut self.avg[i..j], &mut self.out.data[i..j], &self.row[..n]);
             for k in 0..n {
                 a[k] += f[k] * (v[k] as f32 - a[k]);
-                // 0–255 by construction (a mean of levels): the cast through i32 vectorises.
-                o[k] = (a[k] + 0.5) as i32 as u8;
+                o[k] = level(a[k]);
             }
         }
         self.still = still as f32 / (bw * bh).max(1) as f32;
@@ -571,6 +570,22 @@ fn checked_shift(
     d
 }
 
+/// The 8-bit level of an average value `a` (0–255 by construction: a mean of levels), rounded
+/// half up — `(a + 0.5) as u8` exactly, in float and bit operations alone so that the loop that
+/// calls it vectorises (a float-to-integer `as` is saturating, and the compiler makes it a
+/// branch per value): `m`'s mantissa holds the nearest whole number of `s`, one less where that
+/// is above `s`.
+#[inline(always)]
+fn level(a: f32) -> u8 {
+    const WHOLE: f32 = 8_388_608.0; // 2^23: a float at it has no fraction bits
+    // `max` and `min`, not `clamp`: a NaN gives 0, as the cast does.
+    #[allow(clippy::manual_clamp)]
+    let s = (a + 0.5).max(0.0).min(255.5);
+    let m = s + WHOLE;
+    let above = (m - WHOLE > s) as u32;
+    (m.to_bits().wrapping_sub(above) & 0xFF) as u8
+}
+
 /// The sum of `v`, in eight lanes (so that it vectorises; the frame's sums are whole numbers,
 /// exact in any order).
 fn lane_sum(v: &[f32]) -> f32 {
@@ -686,6 +701,31 @@ fn spatial_sigma(img: &RgbImage) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_level_is_the_value_rounded_half_up_as_a_cast_gives_it() {
+        let cast = |a: f32| (a + 0.5).clamp(0.0, 255.0) as u8;
+        let mut n = 0;
+        // Every 1/4096 of a level, and the floats on either side of each whole and half level.
+        for i in 0..=256 * 4096 {
+            let a = i as f32 / 4096.0 - 0.5;
+            let mut near = vec![a];
+            if i % 2048 == 0 {
+                let (mut up, mut down) = (a, a);
+                for _ in 0..4 {
+                    up = up.next_up();
+                    down = down.next_down();
+                    near.extend([up, down]);
+                }
+            }
+            for a in near.into_iter().filter(|a| (0.0..=255.0).contains(a)) {
+                assert_eq!(level(a), cast(a), "level of {a}");
+                n += 1;
+            }
+        }
+        assert!(n > 1_000_000, "{n} values");
+        assert_eq!((level(f32::NAN), level(-3.0), level(300.0)), (0, 0, 255));
+    }
 
     /// Asserts that `p` (a tile's profiles: the frame's columns, the average's, the frame's rows,
     /// the average's) are the sums of `img` and `avg` inside the box `[x0, y0, x1, y1]` (up to
