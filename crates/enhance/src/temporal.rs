@@ -91,7 +91,8 @@ pub struct Average {
     strip_rows: [Vec<f32>; 2],
     /// One row's sums of each pixel's three channels, the frame's and the average's.
     sums: [Vec<f32>; 2],
-    /// The bands whose average moved after their profiles were made (a region was followed).
+    /// The bands whose average's profiles are out of date (the scene or a region moved it after
+    /// they were made).
     stale: Vec<bool>,
     /// Whether the tiles are followed (always, but in a test that compares).
     tiles: bool,
@@ -185,7 +186,7 @@ impl Average {
         self.region_shifts.clear();
         if self.count.iter().any(|&c| c > 0) {
             // The profiles of every tile and of the scene, in one pass.
-            let (t, bands) = (TILE as usize, h.div_ceil(TILE as usize));
+            let bands = tiles_along(h);
             for ty in 0..bands {
                 self.band_profiles(img, ty, true);
             }
@@ -209,11 +210,6 @@ impl Average {
                     y1: moved(r.y1, dy),
                 };
                 let d = self.follow_region(img, r);
-                if d != [0, 0] {
-                    // The average moved there: the bands it overlaps need their profiles again.
-                    let (a, b) = (r.y0 as usize / t, (r.y1 as usize).div_ceil(t).min(bands));
-                    self.stale.iter_mut().take(b).skip(a).for_each(|s| *s = true);
-                }
                 self.region_shifts.push(d);
             }
             // Then whatever else moves on its own (a hand not tracked yet): tile by tile (a
@@ -223,7 +219,7 @@ impl Average {
                     if self.stale[ty] {
                         self.band_profiles(img, ty, false);
                     }
-                    for tx in 0..w.div_ceil(t) {
+                    for tx in 0..tiles_along(w) {
                         self.follow_tile(img, tx, ty);
                     }
                 }
@@ -351,12 +347,13 @@ impl Average {
         checked_shift(img, &self.avg, [fc, ac, fr, ar], [0, 0, w, h], 4)
     }
 
-    /// Makes the profiles of band `ty` ([`TILE`] rows; the last may be shorter): each column's
-    /// sum over the band and, per strip of [`TILE`] columns, each row's sum over the strip — the
-    /// frame's and the average's, or (`frame` false) the average's alone (after it moved).
+    /// Makes the profiles of band `ty` (the rows of the tiles' row `ty`, [`tile_span`]): each
+    /// column's sum over the band and, per strip of tiles' columns, each row's sum over the
+    /// strip — the frame's and the average's, or (`frame` false) the average's alone (after it
+    /// moved).
     fn band_profiles(&mut self, img: &RgbImage, ty: usize, frame: bool) {
-        let (w, h, t) = (img.width as usize, img.height as usize, TILE as usize);
-        let (bands, strips) = (h.div_ceil(t), w.div_ceil(t));
+        let (w, h) = (img.width as usize, img.height as usize);
+        let (bands, strips) = (tiles_along(h), tiles_along(w));
         for k in 0..2 {
             self.band_cols[k].resize(bands * w, 0.0);
             self.strip_rows[k].resize(strips * h, 0.0);
@@ -366,7 +363,8 @@ impl Average {
         for cols in &mut self.band_cols[first..] {
             cols[ty * w..(ty + 1) * w].fill(0.0);
         }
-        for y in ty * t..((ty + 1) * t).min(h) {
+        let (y0, y1) = tile_span(ty, h);
+        for y in y0..y1 {
             let (i, j) = (y * w * 3, (y + 1) * w * 3);
             if frame {
                 for (s, v) in self.sums[0].iter_mut().zip(img.data[i..j].chunks_exact(3)) {
@@ -380,19 +378,20 @@ impl Average {
                 let sums = &self.sums[k];
                 let cols = &mut self.band_cols[k][ty * w..(ty + 1) * w];
                 cols.iter_mut().zip(sums).for_each(|(c, s)| *c += s);
-                for (tx, strip) in sums.chunks(t).enumerate() {
-                    self.strip_rows[k][tx * h + y] = lane_sum(strip);
+                for tx in 0..strips {
+                    let (a, b) = tile_span(tx, w);
+                    self.strip_rows[k][tx * h + y] = lane_sum(&sums[a..b]);
                 }
             }
         }
     }
 
-    /// Follows what moves inside tile (`tx`, `ty`) as [`Average::follow_region`] does, from the
-    /// profiles [`Average::band_profiles`] made.
+    /// Follows what moves inside tile (`tx`, `ty`) ([`tile_span`]: the box
+    /// [`Average::follow_region`] would make of it) as that does, from the profiles
+    /// [`Average::band_profiles`] made.
     fn follow_tile(&mut self, img: &RgbImage, tx: usize, ty: usize) {
-        let (w, h, t) = (img.width as usize, img.height as usize, TILE as usize);
-        let (x0, y0) = (tx * t, ty * t);
-        let (x1, y1) = ((x0 + t).min(w), (y0 + t).min(h));
+        let (w, h) = (img.width as usize, img.height as usize);
+        let ((x0, x1), (y0, y1)) = (tile_span(tx, w), tile_span(ty, h));
         if x1 < x0 + MIN_REGION as usize || y1 < y0 + MIN_REGION as usize {
             return;
         }
@@ -448,8 +447,9 @@ impl Average {
     /// Follows what moves inside `region` (pixels; clipped to the frame and widened to whole
     /// blocks): the shift that lines it up ([`Average::shift_in`], every row checked), and the
     /// blocks inside it that fit the frame better moved by it ([`Average::move_region`]) — each
-    /// keeping the least count of the blocks its pixels came from. Returns the shift ([0, 0]:
-    /// none, or a region too small).
+    /// keeping the least count of the blocks its pixels came from, and the bands it overlaps
+    /// marked for their profiles to be made again. Returns the shift ([0, 0]: none, or a region
+    /// too small).
     fn follow_region(&mut self, img: &RgbImage, r: PixelBox) -> [i32; 2] {
         let (w, h) = (img.width, img.height);
         let PixelBox { x0, y0, x1, y1 } = r;
@@ -463,6 +463,9 @@ impl Average {
         let d = self.shift_in(img, r, 1);
         if d != [0, 0] {
             self.move_region(img, d, r);
+            let band = |y: usize| (y / TILE as usize).min(self.stale.len().saturating_sub(1));
+            let (a, b) = (band(r[1]), band(r[3] - 1));
+            self.stale.iter_mut().take(b + 1).skip(a).for_each(|s| *s = true);
         }
         d
     }
@@ -570,20 +573,39 @@ fn checked_shift(
     d
 }
 
-/// The 8-bit level of an average value `a` (0–255 by construction: a mean of levels), rounded
-/// half up — `(a + 0.5) as u8` exactly, in float and bit operations alone so that the loop that
+/// The 8-bit level of an average value `a` (0–255 by construction: a mean of levels): the
+/// whole part of `a + 0.5` computed in f32 — `(a + 0.5) as u8` exactly (below 0 and NaN: 0,
+/// above 255: 255), in float and bit operations alone so that the loop that
 /// calls it vectorises (a float-to-integer `as` is saturating, and the compiler makes it a
 /// branch per value): `m`'s mantissa holds the nearest whole number of `s`, one less where that
 /// is above `s`.
 #[inline(always)]
 fn level(a: f32) -> u8 {
     const WHOLE: f32 = 8_388_608.0; // 2^23: a float at it has no fraction bits
-    // `max` and `min`, not `clamp`: a NaN gives 0, as the cast does.
+                                    // `max` and `min`, not `clamp`: a NaN gives 0, as the cast does.
     #[allow(clippy::manual_clamp)]
     let s = (a + 0.5).max(0.0).min(255.5);
     let m = s + WHOLE;
     let above = (m - WHOLE > s) as u32;
     (m.to_bits().wrapping_sub(above) & 0xFF) as u8
+}
+
+/// How many tiles an axis of `len` pixels holds: [`TILE`] pixels each, the last shorter, or one
+/// pixel longer where a single pixel would be left over (as a region is widened to the frame's
+/// edge, [`Average::follow_region`]).
+fn tiles_along(len: usize) -> usize {
+    let t = TILE as usize;
+    if len > t && len % t == 1 {
+        len / t
+    } else {
+        len.div_ceil(t)
+    }
+}
+
+/// The pixels `[start, end)` of tile `i` along an axis of `len` pixels ([`tiles_along`]).
+fn tile_span(i: usize, len: usize) -> (usize, usize) {
+    let t = TILE as usize;
+    (i * t, if i + 1 >= tiles_along(len) { len } else { (i + 1) * t })
 }
 
 /// The sum of `v`, in eight lanes (so that it vectorises; the frame's sums are whole numbers,
@@ -703,8 +725,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_single_pixel_left_over_joins_the_last_tile_as_a_region_would() {
+        let spans = |len: usize| (0..tiles_along(len)).map(|i| tile_span(i, len)).collect::<Vec<_>>();
+        assert_eq!(spans(64), [(0, 32), (32, 64)]);
+        assert_eq!(spans(65), [(0, 32), (32, 65)]);
+        assert_eq!(spans(66), [(0, 32), (32, 64), (64, 66)]);
+        assert_eq!(spans(33), [(0, 33)]);
+        assert_eq!((spans(31), spans(1)), (vec![(0, 31)], vec![(0, 1)]));
+        // The average's bands are these.
+        let mut a = Average::default();
+        let f = RgbImage { width: 65, height: 65, data: vec![100; 65 * 65 * 3] };
+        a.push(&f, 4);
+        a.push(&f, 4);
+        assert_eq!(a.stale.len(), 2, "two bands of tiles on 65 rows");
+    }
+
+    #[test]
     fn a_level_is_the_value_rounded_half_up_as_a_cast_gives_it() {
-        let cast = |a: f32| (a + 0.5).clamp(0.0, 255.0) as u8;
+        let cast = |a: f32| (a + 0.5) as i32 as u8; // what the update did before
         let mut n = 0;
         // Every 1/4096 of a level, and the floats on either side of each whole and half level.
         for i in 0..=256 * 4096 {
@@ -1098,6 +1136,7 @@ mod tests {
         let at = (30, 20);
         let (mut followed, mut not) =
             (Average { tiles: false, ..Average::default() }, Average { tiles: false, ..Average::default() });
+        let mut tiled = Average::default();
         let (mut a, mut b) = (0.0, 0.0);
         for t in 0..8 {
             let f = hand_over(t, at, |x, y| scene(x % 64, y % 48, [0, 0]));
@@ -1105,9 +1144,13 @@ mod tests {
             let region = PixelBox { x0, y0, x1: x0 + 30, y1: y0 + 30 };
             a = hand_residual(followed.push_following(&f, 4, &[region]), t, at);
             b = hand_residual(not.push(&f, 4), t, at);
+            // With the tiles too: they run after the region moved the average, on profiles
+            // made again where it did (checked against direct sums in `follow_tile`).
+            tiled.push_following(&f, 4, &[region]);
             assert_eq!(followed.shift(), [0, 0], "frame {t}");
             if t > 0 {
                 assert_eq!(followed.region_shifts(), &[[1, 1]], "frame {t}");
+                assert_eq!(tiled.region_shifts(), &[[1, 1]], "frame {t}, with the tiles");
             }
         }
         // One frame's noise: ±30 is σ 17.3; with 4 frames followed, about 0.4 of it.
