@@ -463,8 +463,8 @@ impl Average {
         let d = self.shift_in(img, r, 1);
         if d != [0, 0] {
             self.move_region(img, d, r);
-            let band = |y: usize| (y / TILE as usize).min(self.stale.len().saturating_sub(1));
-            let (a, b) = (band(r[1]), band(r[3] - 1));
+            let h = img.height as usize;
+            let (a, b) = (tile_of(r[1], h), tile_of(r[3] - 1, h));
             self.stale.iter_mut().take(b + 1).skip(a).for_each(|s| *s = true);
         }
         d
@@ -581,8 +581,9 @@ fn checked_shift(
 /// is above `s`.
 #[inline(always)]
 fn level(a: f32) -> u8 {
-    const WHOLE: f32 = 8_388_608.0; // 2^23: a float at it has no fraction bits
-                                    // `max` and `min`, not `clamp`: a NaN gives 0, as the cast does.
+    // 2^23: a float at it has no fraction bits.
+    const WHOLE: f32 = 8_388_608.0;
+    // `max` and `min`, not `clamp`: a NaN gives 0, as the cast does.
     #[allow(clippy::manual_clamp)]
     let s = (a + 0.5).max(0.0).min(255.5);
     let m = s + WHOLE;
@@ -602,10 +603,16 @@ fn tiles_along(len: usize) -> usize {
     }
 }
 
-/// The pixels `[start, end)` of tile `i` along an axis of `len` pixels ([`tiles_along`]).
+/// The pixels `[start, end)` of tile `i` along an axis of `len` pixels ([`tiles_along`]: the
+/// last one ends at `len`, and a tile that leaves at most one pixel after it is the last).
 fn tile_span(i: usize, len: usize) -> (usize, usize) {
-    let t = TILE as usize;
-    (i * t, if i + 1 >= tiles_along(len) { len } else { (i + 1) * t })
+    let end = (i + 1) * TILE as usize;
+    (i * TILE as usize, if end + 1 >= len { len } else { end })
+}
+
+/// The tile ([`tile_span`]) pixel `p` of an axis of `len` pixels lies in.
+fn tile_of(p: usize, len: usize) -> usize {
+    (p / TILE as usize).min(tiles_along(len).saturating_sub(1))
 }
 
 /// The sum of `v`, in eight lanes (so that it vectorises; the frame's sums are whole numbers,
@@ -732,6 +739,7 @@ mod tests {
         assert_eq!(spans(66), [(0, 32), (32, 64), (64, 66)]);
         assert_eq!(spans(33), [(0, 33)]);
         assert_eq!((spans(31), spans(1)), (vec![(0, 31)], vec![(0, 1)]));
+        assert_eq!((tile_of(64, 65), tile_of(64, 66), tile_of(0, 1)), (1, 2, 0));
         // The average's bands are these.
         let mut a = Average::default();
         let f = RgbImage { width: 65, height: 65, data: vec![100; 65 * 65 * 3] };
