@@ -73,6 +73,12 @@ pub struct DistanceArgs {
     /// with the colour around it).
     #[arg(long, value_name = "PX", default_value_t = 0.0)]
     pub hand_motion: f32,
+    /// Video mode (--clips, --still): the hands come closer and draw back, each hand's box
+    /// scaled about its centre PCT percent of its size a frame (0 to 5), back and forth between
+    /// 0.8 and 1.2 of it, growing first (SYNTHETIC: bilinear, where the box was is filled with the
+    /// colour around it); with --hand-motion it also moves.
+    #[arg(long, value_name = "PCT", default_value_t = 0.0)]
+    pub hand_zoom: f32,
     /// Replace the files of an earlier evaluation in --out.
     #[arg(long)]
     pub force: bool,
@@ -98,13 +104,14 @@ pub fn run(a: DistanceArgs) -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     let video = a.clips || a.still.is_some();
-    // A motion in pixels a frame: within its bound, and only where frames follow each other.
-    for (flag, px, max) in [
-        ("--drift", a.drift, distance::MAX_DRIFT),
-        ("--hand-motion", a.hand_motion, distance::MAX_HAND_MOTION),
+    // A motion a frame: within its bound, and only where frames follow each other.
+    for (flag, px, max, unit) in [
+        ("--drift", a.drift, distance::MAX_DRIFT, "pixels"),
+        ("--hand-motion", a.hand_motion, distance::MAX_HAND_MOTION, "pixels"),
+        ("--hand-zoom", a.hand_zoom, distance::MAX_HAND_ZOOM, "percent"),
     ] {
         if !(px.is_finite() && (0.0..=max).contains(&px)) {
-            bail!("{flag} {px}: 0 to {max} pixels a frame");
+            bail!("{flag} {px}: 0 to {max} {unit} a frame");
         }
         if px > 0.0 && !video {
             bail!("{flag} is for video mode: give --clips or --still");
@@ -299,8 +306,13 @@ fn run_clips(
         })
         .collect();
     let t0 = std::time::Instant::now();
-    distance::evaluate_clips(clips, &a.widths, [a.drift, a.hand_motion], waters, &mut systems, &mut |m| {
-        eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64())
-    })
+    distance::evaluate_clips(
+        clips,
+        &a.widths,
+        [a.drift, a.hand_motion, a.hand_zoom],
+        waters,
+        &mut systems,
+        &mut |m| eprintln!("  {m} ({:.0} s)", t0.elapsed().as_secs_f64()),
+    )
     .map_err(|e| anyhow::anyhow!(e))
 }

@@ -274,6 +274,18 @@ fn bad_distance_and_search_flags_are_clear_errors() {
         &["distance", &p, "--hand-motion", "1", "--out", &o],
         "--hand-motion is for video mode: give --clips or --still",
     );
+    fail(
+        &["distance", &p, "--still", "4", "--hand-zoom", "6", "--out", &o],
+        "--hand-zoom 6: 0 to 5 percent a frame",
+    );
+    fail(
+        &["distance", &p, "--still", "4", "--hand-zoom=-1", "--out", &o],
+        "--hand-zoom -1: 0 to 5 percent a frame",
+    );
+    fail(
+        &["distance", &p, "--hand-zoom", "2", "--out", &o],
+        "--hand-zoom is for video mode: give --clips or --still",
+    );
     fail(&["hands", &p, "--search", "5", "--out", &o], "zoom 5: each level must be 2 to 4");
     fail(&["hands", &p, "--search", "2,x", "--out", &o], "expected zoom levels such as 2,3");
     fail(
@@ -512,6 +524,47 @@ fn the_average_follows_a_moving_hand() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
     assert_eq!(json["hand_motion_px"].as_f64(), Some(1.0));
+}
+
+/// Video mode, the hands coming closer and drawing back (`--hand-zoom 2`: each hand's box scaled
+/// 2 % of its size a frame between 0.8 and 1.2 of it, SYNTHETIC), the two drone photos of the
+/// test above, 23 px, coastal water at 2 m: the run says what was done and records it; the
+/// average keeps 63 of the 68 hands (one frame with a false hand), without it 20 (a change in
+/// these counts is a change in what the average does with a hand whose size changes).
+#[test]
+fn a_hand_coming_closer_is_evaluated_as_it_grows_and_shrinks() {
+    let out = tmp("distance-hand-zoom").join("d");
+    let photos = [
+        fixture("drone/further/01d95249-331c-4665-abbc-8614ba725782_org.jpg"),
+        fixture("drone/further/22eb1f3d-3313-4877-97dc-b2447e64dd86_org.jpg"),
+    ];
+    ok(&[
+        "distance",
+        &photos[0],
+        &photos[1],
+        "--still",
+        "34",
+        "--water",
+        "1C:2",
+        "--widths",
+        "23",
+        "--hand-zoom",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let r = row(&out, "diversign (search 2,3");
+    assert_eq!(
+        (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
+        (Some(68), Some(63), Some(1))
+    );
+    assert_eq!(row(&out, "diversign without averaging")["found"].as_u64(), Some(20));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("The hands come closer and draw back: each hand's box is scaled about its centre, 2 % of its size a frame, back and forth between 0.8 and 1.2 of it"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    assert_eq!(json["hand_zoom_pct"].as_f64(), Some(2.0));
+    assert!(json.get("hand_motion_px").is_none(), "the hands did not move");
 }
 
 /// Video mode, a 23 px hand held still (a drone photo shrunk, 24 frames): MediaPipe's graph

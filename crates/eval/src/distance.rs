@@ -224,6 +224,10 @@ pub struct Distance {
     /// SYNTHETIC; absent: they did not).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hand_motion_px: Option<f32>,
+    /// Video mode: how many percent a frame the hands' size changed ([`hand_scale_at`],
+    /// SYNTHETIC; absent: it did not).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_zoom_pct: Option<f32>,
     /// One row per system × water × width.
     pub rows: Vec<Row>,
     /// Hand-free frames per system × water.
@@ -474,6 +478,7 @@ pub fn evaluate(
         photos: photos.len(),
         drift_px: None,
         hand_motion_px: None,
+        hand_zoom_pct: None,
         rows,
         hand_free,
         frames,
@@ -551,6 +556,19 @@ pub fn hand_at(speed: f32, i: usize) -> [i32; 2] {
     [back_and_forth(t / 2.0, HAND_SPAN / 2.0).round() as i32, back_and_forth(t, HAND_SPAN).round() as i32]
 }
 
+/// The most a hand's size changes a frame, percent (`evaluate_clips`' `hand_zoom`).
+pub const MAX_HAND_ZOOM: f32 = 5.0;
+/// How far a hand's size goes from what it was, as a fraction: between 1 − `ZOOM_SPAN` and
+/// 1 + `ZOOM_SPAN` of it.
+pub const ZOOM_SPAN: f32 = 0.2;
+
+/// The size of a hand whose size changes `pct` percent a frame by frame `i`, as a fraction of
+/// what it was: back and forth between 1 − [`ZOOM_SPAN`] and 1 + [`ZOOM_SPAN`] (a triangle wave,
+/// growing first) — a diver's hand reaching towards the camera and drawing back.
+pub fn hand_scale_at(pct: f32, i: usize) -> f32 {
+    1.0 + back_and_forth(pct / 100.0 * i as f32, ZOOM_SPAN)
+}
+
 /// A hand's box in a frame `w` × `h`, pixels (x0, y0, x1, y1, end exclusive): its landmarks'
 /// box with a quarter of its larger side around it (the hand's edge and some of what is behind
 /// it move with it), clipped to the frame.
@@ -573,7 +591,83 @@ pub fn move_hands(frame: &RgbImage, hands: &[Landmarks], d: [i32; 2]) -> (RgbIma
         return (out, hands.to_vec());
     }
     let boxes: Vec<[usize; 4]> = hands.iter().map(|l| hand_box(l, w, h)).collect();
-    for &[x0, y0, x1, y1] in &boxes {
+    fill_boxes(frame, &mut out, &boxes);
+    let mut moved = Vec::with_capacity(hands.len());
+    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
+        // Kept inside the frame: the shift clamped so that the box stays whole.
+        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu - x1) as i64);
+        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu - y1) as i64);
+        for y in y0..y1 {
+            let t = (y as i64 + dy) as usize;
+            let (s, e) = ((y * wu + x0) * 3, (y * wu + x1) * 3);
+            let at = (t * wu) as i64 * 3 + (x0 as i64 + dx) * 3;
+            out.data[at as usize..at as usize + (e - s)].copy_from_slice(&frame.data[s..e]);
+        }
+        let (fx, fy) = (dx as f32 / w as f32, dy as f32 / h as f32);
+        moved.push(l.map(|p| [p[0] + fx, p[1] + fy, p[2]]));
+    }
+    (out, moved)
+}
+
+/// [`move_hands`] with each hand's box also scaled by `scale` about its centre (bilinear; the
+/// scaled box clipped to the frame, the shift not): a hand coming closer or drawing back over
+/// the still picture. SYNTHETIC as `move_hands` is. A scale of 1 is `move_hands` exactly.
+pub fn move_and_scale_hands(
+    frame: &RgbImage,
+    hands: &[Landmarks],
+    d: [i32; 2],
+    scale: f32,
+) -> (RgbImage, Vec<Landmarks>) {
+    let (w, h) = (frame.width, frame.height);
+    let (wu, hu) = (w as usize, h as usize);
+    if scale == 1.0 || !scale.is_finite() || scale <= 0.0 || wu == 0 || hu == 0 {
+        return move_hands(frame, hands, d);
+    }
+    let mut out = frame.clone();
+    let boxes: Vec<[usize; 4]> = hands.iter().map(|l| hand_box(l, w, h)).collect();
+    fill_boxes(frame, &mut out, &boxes);
+    let mut moved = Vec::with_capacity(hands.len());
+    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
+        if x1 <= x0 || y1 <= y0 {
+            moved.push(*l);
+            continue;
+        }
+        let (cx, cy) = ((x0 + x1) as f32 / 2.0, (y0 + y1) as f32 / 2.0);
+        let (tx, ty) = (cx + d[0] as f32, cy + d[1] as f32);
+        let (hx, hy) = ((x1 - x0) as f32 / 2.0 * scale, (y1 - y0) as f32 / 2.0 * scale);
+        let clip = |v: f32, n: usize| v.round().clamp(0.0, n as f32) as usize;
+        let (ax0, ax1, ay0, ay1) =
+            (clip(tx - hx, wu), clip(tx + hx, wu), clip(ty - hy, hu), clip(ty + hy, hu));
+        // Each target pixel's centre mapped back into the box, sampled between its four pixels.
+        let (lx, hxs, ly, hys) = (x0 as f32, (x1 - 1) as f32, y0 as f32, (y1 - 1) as f32);
+        for y in ay0..ay1 {
+            let sy = (cy + (y as f32 + 0.5 - ty) / scale - 0.5).clamp(ly, hys);
+            let (ya, fy) = (sy.floor() as usize, sy - sy.floor());
+            let yb = (ya + 1).min(y1 - 1);
+            for x in ax0..ax1 {
+                let sx = (cx + (x as f32 + 0.5 - tx) / scale - 0.5).clamp(lx, hxs);
+                let (xa, fx) = (sx.floor() as usize, sx - sx.floor());
+                let xb = (xa + 1).min(x1 - 1);
+                let at = |xx: usize, yy: usize, c: usize| frame.data[(yy * wu + xx) * 3 + c] as f32;
+                for c in 0..3 {
+                    let top = at(xa, ya, c) * (1.0 - fx) + at(xb, ya, c) * fx;
+                    let bottom = at(xa, yb, c) * (1.0 - fx) + at(xb, yb, c) * fx;
+                    out.data[(y * wu + x) * 3 + c] = (top * (1.0 - fy) + bottom * fy).round() as u8;
+                }
+            }
+        }
+        let (wf, hf) = (w as f32, h as f32);
+        moved.push(l.map(|p| {
+            [(tx + (p[0] * wf - cx) * scale) / wf, (ty + (p[1] * hf - cy) * scale) / hf, p[2] * scale]
+        }));
+    }
+    (out, moved)
+}
+
+/// `out` with each box of `boxes` filled with the mean colour of `frame`'s pixels just outside it.
+fn fill_boxes(frame: &RgbImage, out: &mut RgbImage, boxes: &[[usize; 4]]) {
+    let (wu, hu) = (frame.width as usize, frame.height as usize);
+    for &[x0, y0, x1, y1] in boxes {
         // The ring of pixels just outside the box.
         let (mut acc, mut n) = ([0u64; 3], 0u64);
         for y in y0.saturating_sub(1)..(y1 + 1).min(hu) {
@@ -596,32 +690,19 @@ pub fn move_hands(frame: &RgbImage, hands: &[Landmarks], d: [i32; 2]) -> (RgbIma
             }
         }
     }
-    let mut moved = Vec::with_capacity(hands.len());
-    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
-        // Kept inside the frame: the shift clamped so that the box stays whole.
-        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu - x1) as i64);
-        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu - y1) as i64);
-        for y in y0..y1 {
-            let t = (y as i64 + dy) as usize;
-            let (s, e) = ((y * wu + x0) * 3, (y * wu + x1) * 3);
-            let at = (t * wu) as i64 * 3 + (x0 as i64 + dx) * 3;
-            out.data[at as usize..at as usize + (e - s)].copy_from_slice(&frame.data[s..e]);
-        }
-        let (fx, fy) = (dx as f32 / w as f32, dy as f32 / h as f32);
-        moved.push(l.map(|p| [p[0] + fx, p[1] + fy, p[2]]));
-    }
-    (out, moved)
 }
 
 /// Runs the clips' evaluation (video mode): per system, its hands in every full-size frame on
 /// land, then every clip shrunk to each width in each water, frame after frame; with `drift` > 0
 /// the shrunk scene moves that many pixels a frame ([`drift_at`]: a drifting camera), with
 /// `hand_motion` > 0 the hands move that many pixels a frame over it ([`hand_at`],
-/// [`move_hands`]: SYNTHETIC); the full-size reference frames do not move.
+/// [`move_hands`]: SYNTHETIC), with `hand_zoom` > 0 their size changes that many percent a frame
+/// ([`hand_scale_at`], [`move_and_scale_hands`]: SYNTHETIC); the full-size reference frames do
+/// not move.
 pub fn evaluate_clips(
     clips: &[Clip],
     widths: &[f32],
-    [drift, hand_motion]: [f32; 2],
+    [drift, hand_motion, hand_zoom]: [f32; 3],
     waters: &[Option<View>],
     systems: &mut [ClipSystem],
     progress: &mut dyn FnMut(&str),
@@ -659,7 +740,12 @@ pub fn evaluate_clips(
                         let (w, h) = (f.width, f.height);
                         let (frame, placed) = shrink_into_frame_at(f, k, drift_at(drift, i));
                         let expected = shrunk_landmarks(hands, k, placed, w, h);
-                        let (frame, expected) = move_hands(&frame, &expected, hand_at(hand_motion, i));
+                        let (frame, expected) = move_and_scale_hands(
+                            &frame,
+                            &expected,
+                            hand_at(hand_motion, i),
+                            hand_scale_at(hand_zoom, i),
+                        );
                         let frame = match water {
                             None => frame,
                             Some(v) => {
@@ -684,6 +770,7 @@ pub fn evaluate_clips(
         photos: clips.len(),
         drift_px: (drift > 0.0).then_some(drift),
         hand_motion_px: (hand_motion > 0.0).then_some(hand_motion),
+        hand_zoom_pct: (hand_zoom > 0.0).then_some(hand_zoom),
         rows,
         hand_free: Vec::new(),
         frames: Vec::new(),
@@ -729,6 +816,15 @@ pub fn markdown(d: &Distance) -> String {
              along a line across ±{HAND_SPAN} px vertically and ±{} px horizontally (SYNTHETIC: where the box \
              was is filled with the colour around it).\n\n",
             HAND_SPAN / 2.0
+        ));
+    }
+    if let Some(pct) = d.hand_zoom_pct {
+        out.push_str(&format!(
+            "The hands come closer and draw back: each hand's box is scaled about its centre, {pct} % of its size a \
+             frame, back and forth between {} and {} of it (SYNTHETIC, bilinear; where the box was is filled with the \
+             colour around it).\n\n",
+            1.0 - ZOOM_SPAN,
+            1.0 + ZOOM_SPAN
         ));
     }
     out.push_str("| system | where | hand px | frames | found / full-size | landmark error (% of width) | frames with a false hand | ms/frame |\n");
@@ -846,6 +942,49 @@ mod tests {
         assert!((moved[0][0][0] - 1.0 / 40.0).abs() < 1e-6 && (moved[0][0][1] - 14.0 / 20.0).abs() < 1e-6);
         let (same, at) = move_hands(&img, &[hand], [0, 0]);
         assert!(same.data == img.data && at[0] == hand);
+    }
+
+    #[test]
+    fn a_hand_coming_closer_grows_about_its_centre_and_its_landmarks_with_it() {
+        assert_eq!(hand_scale_at(0.0, 30), 1.0, "no zoom: its size");
+        let path: Vec<f32> = (0..100).map(|i| hand_scale_at(2.0, i)).collect();
+        assert!((path[10] - 1.2).abs() < 1e-5 && (path[30] - 0.8).abs() < 1e-5, "{path:?}");
+        assert!(path.iter().all(|s| (0.8 - 1e-5..=1.2 + 1e-5).contains(s)));
+        assert!(path.windows(2).all(|w| (w[1] - w[0]).abs() <= 0.02 + 1e-5));
+        // A 40 × 40 grey picture, a "hand" of landmarks over x 14–22, y 14–22 (box 12–25 with a
+        // quarter of its side around: centre 18.5), painted in two halves: red left, blue right.
+        let (w, h) = (40usize, 40usize);
+        let mut data = vec![100u8; w * h * 3];
+        for y in 12..25 {
+            for x in 12..25 {
+                let c = if x < 18 { 0 } else { 2 };
+                data[(y * w + x) * 3 + c] = 250;
+            }
+        }
+        let img = RgbImage { width: 40, height: 40, data };
+        let hand: Landmarks = std::array::from_fn(|i| {
+            let (x, y) = (14.0 + 2.0 * (i % 5) as f32, 14.0 + 2.0 * (i / 5).min(4) as f32);
+            [x / w as f32, y / h as f32, 0.0]
+        });
+        assert_eq!(hand_box(&hand, 40, 40), [12, 12, 25, 25]);
+        let px = |f: &RgbImage, x: usize, y: usize| [0, 1, 2].map(|c| f.data[(y * w + x) * 3 + c]);
+        // Twice the size, 3 px right: the box spans x 8.5–34.5 (centre 21.5), y 5.5–31.5.
+        let (out, moved) = move_and_scale_hands(&img, &[hand], [3, 0], 2.0);
+        assert_eq!(px(&out, 10, 20), [250, 100, 100], "red, left of the old box");
+        assert_eq!(px(&out, 33, 20), [100, 100, 250], "blue, right of it");
+        assert_eq!(px(&out, 19, 6), [250, 100, 100], "the top row, left of the centre");
+        assert_eq!(px(&out, 5, 20), [100, 100, 100], "outside: untouched");
+        // The landmarks grow about the box's centre and move with it.
+        let l0 = [moved[0][0][0] * w as f32, moved[0][0][1] * h as f32];
+        assert!((l0[0] - (21.5 + 2.0 * (14.0 - 18.5))).abs() < 1e-4, "{l0:?}");
+        assert!((l0[1] - (18.5 + 2.0 * (14.0 - 18.5))).abs() < 1e-4, "{l0:?}");
+        // Half the size: where the box was and the hand is not now is the grey around it.
+        let (out, _) = move_and_scale_hands(&img, &[hand], [0, 0], 0.5);
+        assert_eq!(px(&out, 12, 12), [100, 100, 100]);
+        assert_eq!(px(&out, 16, 18), [250, 100, 100]);
+        assert_eq!(px(&out, 21, 18), [100, 100, 250]);
+        // A scale of 1 is the move alone, exactly.
+        assert!(move_and_scale_hands(&img, &[hand], [3, 2], 1.0) == move_hands(&img, &[hand], [3, 2]));
     }
 
     #[test]
