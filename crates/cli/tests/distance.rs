@@ -493,26 +493,7 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
 /// 20 in a release build; without the average 6).
 #[test]
 fn the_average_follows_a_moving_hand() {
-    let out = tmp("distance-hand-moving").join("d");
-    let photos = [
-        fixture("drone/further/01d95249-331c-4665-abbc-8614ba725782_org.jpg"),
-        fixture("drone/further/22eb1f3d-3313-4877-97dc-b2447e64dd86_org.jpg"),
-    ];
-    ok(&[
-        "distance",
-        &photos[0],
-        &photos[1],
-        "--still",
-        "34",
-        "--water",
-        "1C:2",
-        "--widths",
-        "23",
-        "--hand-motion",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = coastal_clips("distance-hand-moving", &["--hand-motion", "1"]);
     let r = row(&out, "diversign (search 2,3");
     assert_eq!(
         (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
@@ -526,6 +507,23 @@ fn the_average_follows_a_moving_hand() {
     assert_eq!(json["hand_motion_px"].as_f64(), Some(1.0));
 }
 
+/// `distance` on two drone photos as still clips of 34 frames, 23 px, coastal water at 2 m, with
+/// `extra` flags; returns the output folder.
+fn coastal_clips(name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let out = tmp(name).join("d");
+    let photos = [
+        fixture("drone/further/01d95249-331c-4665-abbc-8614ba725782_org.jpg"),
+        fixture("drone/further/22eb1f3d-3313-4877-97dc-b2447e64dd86_org.jpg"),
+    ];
+    let o = out.to_str().unwrap().to_string();
+    let mut args = vec![
+        "distance", &photos[0], &photos[1], "--still", "34", "--water", "1C:2", "--widths", "23", "--out", &o,
+    ];
+    args.extend_from_slice(extra);
+    ok(&args);
+    out
+}
+
 /// Video mode, the hands coming closer and drawing back (`--hand-zoom 2`: each hand's box scaled
 /// 2 % of its size a frame between 0.8 and 1.2 of it, SYNTHETIC), the two drone photos of the
 /// test above, 23 px, coastal water at 2 m: the run says what was done and records it; the
@@ -533,26 +531,7 @@ fn the_average_follows_a_moving_hand() {
 /// these counts is a change in what the average does with a hand whose size changes).
 #[test]
 fn a_hand_coming_closer_is_evaluated_as_it_grows_and_shrinks() {
-    let out = tmp("distance-hand-zoom").join("d");
-    let photos = [
-        fixture("drone/further/01d95249-331c-4665-abbc-8614ba725782_org.jpg"),
-        fixture("drone/further/22eb1f3d-3313-4877-97dc-b2447e64dd86_org.jpg"),
-    ];
-    ok(&[
-        "distance",
-        &photos[0],
-        &photos[1],
-        "--still",
-        "34",
-        "--water",
-        "1C:2",
-        "--widths",
-        "23",
-        "--hand-zoom",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = coastal_clips("distance-hand-zoom", &["--hand-zoom", "2"]);
     let r = row(&out, "diversign (search 2,3");
     assert_eq!(
         (r["hands"].as_u64(), r["found"].as_u64(), r["false_frames"].as_u64()),
