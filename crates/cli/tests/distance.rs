@@ -526,7 +526,8 @@ fn coastal_clips(name: &str, extra: &[&str]) -> std::path::PathBuf {
 
 /// Video mode, the hands coming closer and drawing back (`--hand-zoom 2`: each hand's box scaled
 /// 2 % of its size a frame between 0.8 and 1.2 of it, SYNTHETIC), the two drone photos of the
-/// test above, 23 px, coastal water at 2 m: the run says what was done and records it; the
+/// test above, 23 px, coastal water at 2 m: the report says what was done and distance.json
+/// records it; the
 /// average keeps 63 of the 68 hands (one frame with a false hand), without it 20 (a change in
 /// these counts is a change in what the average does with a hand whose size changes).
 #[test]

@@ -610,8 +610,9 @@ pub fn move_hands(frame: &RgbImage, hands: &[Landmarks], d: [i32; 2]) -> (RgbIma
 }
 
 /// [`move_hands`] with each hand's box also scaled by `scale` about its centre (bilinear; the
-/// scaled box clipped to the frame, the shift not): a hand coming closer or drawing back over
-/// the still picture. SYNTHETIC as `move_hands` is. A scale of 1 is `move_hands` exactly.
+/// shift clamped as `move_hands` clamps it, the scaled box clipped to the frame; the pixels whose
+/// centres lie in the scaled box are drawn): a hand coming closer or drawing back over the still
+/// picture. SYNTHETIC as `move_hands` is. A scale of 1 is `move_hands`.
 pub fn move_and_scale_hands(
     frame: &RgbImage,
     hands: &[Landmarks],
@@ -627,15 +628,20 @@ pub fn move_and_scale_hands(
     let boxes: Vec<[usize; 4]> = hands.iter().map(|l| hand_box(l, w, h)).collect();
     fill_boxes(frame, &mut out, &boxes);
     let mut moved = Vec::with_capacity(hands.len());
+    let (wf, hf) = (w as f32, h as f32);
     for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
+        // The shift clamped as `move_hands` clamps it (the box at its own size kept whole).
+        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu as i64 - x1 as i64).max(-(x0 as i64))) as f32;
+        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu as i64 - y1 as i64).max(-(y0 as i64))) as f32;
         if x1 <= x0 || y1 <= y0 {
-            moved.push(*l);
+            moved.push(l.map(|p| [p[0] + dx / wf, p[1] + dy / hf, p[2]]));
             continue;
         }
         let (cx, cy) = ((x0 + x1) as f32 / 2.0, (y0 + y1) as f32 / 2.0);
-        let (tx, ty) = (cx + d[0] as f32, cy + d[1] as f32);
+        let (tx, ty) = (cx + dx, cy + dy);
         let (hx, hy) = ((x1 - x0) as f32 / 2.0 * scale, (y1 - y0) as f32 / 2.0 * scale);
-        let clip = |v: f32, n: usize| v.round().clamp(0.0, n as f32) as usize;
+        // The first pixel whose centre is at or past `v`.
+        let clip = |v: f32, n: usize| (v - 0.5).ceil().clamp(0.0, n as f32) as usize;
         let (ax0, ax1, ay0, ay1) =
             (clip(tx - hx, wu), clip(tx + hx, wu), clip(ty - hy, hu), clip(ty + hy, hu));
         // Each target pixel's centre mapped back into the box, sampled between its four pixels.
@@ -656,7 +662,6 @@ pub fn move_and_scale_hands(
                 }
             }
         }
-        let (wf, hf) = (w as f32, h as f32);
         moved.push(l.map(|p| {
             [(tx + (p[0] * wf - cx) * scale) / wf, (ty + (p[1] * hf - cy) * scale) / hf, p[2] * scale]
         }));
@@ -968,9 +973,16 @@ mod tests {
         });
         assert_eq!(hand_box(&hand, 40, 40), [12, 12, 25, 25]);
         let px = |f: &RgbImage, x: usize, y: usize| [0, 1, 2].map(|c| f.data[(y * w + x) * 3 + c]);
-        // Twice the size, 3 px right: the box spans x 8.5–34.5 (centre 21.5), y 5.5–31.5.
+        // Twice the size, 3 px right: the box spans x 8.5–34.5 (centre 21.5), y 5.5–31.5, so
+        // pixels 8–33 and 5–30 (their centres inside it).
         let (out, moved) = move_and_scale_hands(&img, &[hand], [3, 0], 2.0);
         assert_eq!(px(&out, 10, 20), [250, 100, 100], "red, left of the old box");
+        assert_eq!((px(&out, 8, 20), px(&out, 33, 20)), ([250, 100, 100], [100, 100, 250]), "its edges");
+        assert_eq!((px(&out, 7, 20), px(&out, 34, 20)), ([100; 3], [100; 3]), "just outside");
+        assert_eq!(
+            (px(&out, 25, 5), px(&out, 25, 30), px(&out, 25, 31)),
+            ([100, 100, 250], [100, 100, 250], [100; 3])
+        );
         assert_eq!(px(&out, 33, 20), [100, 100, 250], "blue, right of it");
         assert_eq!(px(&out, 19, 6), [250, 100, 100], "the top row, left of the centre");
         assert_eq!(px(&out, 5, 20), [100, 100, 100], "outside: untouched");
@@ -983,8 +995,12 @@ mod tests {
         assert_eq!(px(&out, 12, 12), [100, 100, 100]);
         assert_eq!(px(&out, 16, 18), [250, 100, 100]);
         assert_eq!(px(&out, 21, 18), [100, 100, 250]);
-        // A scale of 1 is the move alone, exactly.
-        assert!(move_and_scale_hands(&img, &[hand], [3, 2], 1.0) == move_hands(&img, &[hand], [3, 2]));
+        // Near a scale of 1 the hand is where the move alone puts it, the shift clamped alike at
+        // the frame's edge (the box kept whole: x 12 − 20 → 0).
+        let (near, at) = move_and_scale_hands(&img, &[hand], [-20, 0], 1.0 + 1e-6);
+        let (moved, at1) = move_hands(&img, &[hand], [-20, 0]);
+        assert!(near.data == moved.data, "the same pixels");
+        assert!((at[0][0][0] - at1[0][0][0]).abs() < 1e-5 && (at[0][0][0] * 40.0 - 2.0).abs() < 1e-3);
     }
 
     #[test]
