@@ -31,8 +31,7 @@ fn the_search_finds_hands_mediapipe_s_graph_loses_at_17_px() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let d: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let d = distance_json(&out);
     let rows = d["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 2, "{d}");
     let (mp, ours) = (&rows[0], &rows[1]);
@@ -85,9 +84,13 @@ fn the_search_finds_hands_mediapipe_s_graph_loses_at_17_px() {
 }
 
 /// The row of the system whose name starts with `system` in `out`/distance.json.
+/// The evaluation's distance.json in `out`.
+fn distance_json(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap()
+}
+
 fn row(out: &std::path::Path, system: &str) -> serde_json::Value {
-    let d: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let d = distance_json(out);
     let rows = d["rows"].as_array().unwrap();
     rows.iter().find(|r| r["system"].as_str().unwrap().starts_with(system)).unwrap().clone()
 }
@@ -394,8 +397,7 @@ fn a_23_px_hand_in_water_lost_to_the_blur_is_found_in_the_fine_view() {
         out.to_str().unwrap(),
     ]);
     ok(&args);
-    let d: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let d = distance_json(&out);
     let rows = d["rows"].as_array().unwrap();
     let got: Vec<(String, String, u64, u64, u64, u64, u64)> = rows
         .iter()
@@ -480,8 +482,7 @@ fn averaging_over_frames_finds_small_hands_in_noisy_water_that_one_frame_loses()
     assert_eq!(row(&half, "diversign without averaging")["found"].as_u64(), Some(47));
     let md = std::fs::read_to_string(drift.join("report.md")).unwrap();
     assert!(md.contains("The camera drifts: the shrunk scene moves 1 px a frame"), "{md}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(drift.join("distance.json")).unwrap()).unwrap();
+    let json = distance_json(&drift);
     assert_eq!(json["drift_px"].as_f64(), Some(1.0));
     assert!(json.get("hand_motion_px").is_none(), "the hands held still");
 }
@@ -502,8 +503,7 @@ fn the_average_follows_a_moving_hand() {
     assert_eq!(row(&out, "diversign without averaging")["found"].as_u64(), Some(6));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("The hands move over the still scene: each hand's box moves 1 px a frame"), "{md}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let json = distance_json(&out);
     assert_eq!(json["hand_motion_px"].as_f64(), Some(1.0));
 }
 
@@ -527,9 +527,9 @@ fn coastal_clips(name: &str, extra: &[&str]) -> std::path::PathBuf {
 /// Video mode, the hands coming closer and drawing back (`--hand-zoom 2`: each hand's box scaled
 /// 2 % of its size a frame between 0.8 and 1.2 of it, SYNTHETIC), the two drone photos of the
 /// test above, 23 px, coastal water at 2 m: the report says what was done and distance.json
-/// records it; the
-/// average keeps 63 of the 68 hands (one frame with a false hand), without it 20 (a change in
-/// these counts is a change in what the average does with a hand whose size changes).
+/// records it; the average keeps 63 of the 68 hands (one frame with a false hand), without it 20
+/// (a change in these counts is a change in what the average does with a hand whose size
+/// changes).
 #[test]
 fn a_hand_coming_closer_is_evaluated_as_it_grows_and_shrinks() {
     let out = coastal_clips("distance-hand-zoom", &["--hand-zoom", "2"]);
@@ -541,8 +541,7 @@ fn a_hand_coming_closer_is_evaluated_as_it_grows_and_shrinks() {
     assert_eq!(row(&out, "diversign without averaging")["found"].as_u64(), Some(20));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("The hands come closer and draw back: each hand's box is scaled about its centre, 2 % of its size a frame, back and forth between 0.8 and 1.2 of it"), "{md}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
+    let json = distance_json(&out);
     assert_eq!(json["hand_zoom_pct"].as_f64(), Some(2.0));
     assert!(json.get("hand_motion_px").is_none(), "the hands did not move");
 }

@@ -226,7 +226,7 @@ pub struct Distance {
     pub hand_motion_px: Option<f32>,
     /// Video mode: how many percent a frame the hands' size changed ([`hand_scale_at`],
     /// SYNTHETIC; absent: it did not).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub hand_zoom_pct: Option<f32>,
     /// One row per system × water × width.
     pub rows: Vec<Row>,
@@ -593,10 +593,9 @@ pub fn move_hands(frame: &RgbImage, hands: &[Landmarks], d: [i32; 2]) -> (RgbIma
     let boxes: Vec<[usize; 4]> = hands.iter().map(|l| hand_box(l, w, h)).collect();
     fill_boxes(frame, &mut out, &boxes);
     let mut moved = Vec::with_capacity(hands.len());
-    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
-        // Kept inside the frame: the shift clamped so that the box stays whole.
-        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu - x1) as i64);
-        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu - y1) as i64);
+    for (l, b) in hands.iter().zip(&boxes) {
+        let &[x0, y0, x1, y1] = b;
+        let [dx, dy] = kept_inside(d, b, wu, hu);
         for y in y0..y1 {
             let t = (y as i64 + dy) as usize;
             let (s, e) = ((y * wu + x0) * 3, (y * wu + x1) * 3);
@@ -629,10 +628,9 @@ pub fn move_and_scale_hands(
     fill_boxes(frame, &mut out, &boxes);
     let mut moved = Vec::with_capacity(hands.len());
     let (wf, hf) = (w as f32, h as f32);
-    for (l, &[x0, y0, x1, y1]) in hands.iter().zip(&boxes) {
-        // The shift clamped as `move_hands` clamps it (the box at its own size kept whole).
-        let dx = (d[0] as i64).clamp(-(x0 as i64), (wu as i64 - x1 as i64).max(-(x0 as i64))) as f32;
-        let dy = (d[1] as i64).clamp(-(y0 as i64), (hu as i64 - y1 as i64).max(-(y0 as i64))) as f32;
+    for (l, b) in hands.iter().zip(&boxes) {
+        let &[x0, y0, x1, y1] = b;
+        let [dx, dy] = kept_inside(d, b, wu, hu).map(|v| v as f32);
         if x1 <= x0 || y1 <= y0 {
             moved.push(l.map(|p| [p[0] + dx / wf, p[1] + dy / hf, p[2]]));
             continue;
@@ -667,6 +665,16 @@ pub fn move_and_scale_hands(
         }));
     }
     (out, moved)
+}
+
+/// Shift `d` of a box `[x0, y0, x1, y1]` in a `wu` × `hu` frame, clamped so that the box stays
+/// whole inside it (a box with no pixels, its ends crossed, stays where its start may go).
+fn kept_inside(d: [i32; 2], &[x0, y0, x1, y1]: &[usize; 4], wu: usize, hu: usize) -> [i64; 2] {
+    let keep = |d: i32, lo: usize, hi: usize, n: usize| {
+        let (lo, hi, n) = (lo as i64, hi as i64, n as i64);
+        (d as i64).clamp(-lo, (n - hi).max(-lo))
+    };
+    [keep(d[0], x0, x1, wu), keep(d[1], y0, y1, hu)]
 }
 
 /// `out` with each box of `boxes` filled with the mean colour of `frame`'s pixels just outside it.
